@@ -1,0 +1,107 @@
+"""The vehicle's performance envelope: what the master asks of the vehicle.
+
+The capability interface (also the FMU's queries):
+
+* :func:`corner_speed_limit_mps` - the highest steady speed on a curvature;
+* :func:`accel_available_mps2` - full-throttle acceleration at (speed, curvature);
+* :func:`decel_available_mps2` - full-braking deceleration at (speed, curvature), positive;
+* :func:`operating_point` - gear, engine speed, torque, power, fuel rate and grip used for a
+  demanded acceleration.
+
+Curvature is signed (left positive) [1/m]; only its magnitude matters here.  Grade [rad] is
+positive uphill.  All functions take scalars or numpy arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import kernel
+from .aero import downforce_per_speed2_kgpm, drag_force_N
+from .params import G_MPS2
+from .powertrain import engine_force_N, engine_speed_radps, engine_torque_Nm, gear_index, overall_ratio
+from .tyre import braking_limit_N, lateral_limit_mps2, mu_long, normal_load_N, rolling_resistance_N, traction_limit_N
+
+
+@kernel
+def corner_speed_limit_mps(p, curvature_1pm, grade_rad):
+    """Highest speed [m/s] at which the tyres hold the curvature: m v^2 |k| = mu_lat(Fz) Fz.
+
+    With Fz = m g cos(grade) + k_a v^2 and mu_lat linear in Fz this is a quadratic in v^2,
+    solved exactly (without load sensitivity it reduces to
+    v = sqrt(mu g R / (1 - mu k_a R / m))).  Capped at the top speed, also on straights and
+    where downforce outgrows the lateral demand (no root).
+    """
+    kappa = np.abs(curvature_1pm)
+    ka = downforce_per_speed2_kgpm(p)
+    f0 = p.mass_kg * G_MPS2 * np.cos(grade_rad)
+    b = p.load_sensitivity_lat_per_kgf / (4.0 * G_MPS2)
+    a = p.mu_lat + 0.25 * p.load_sensitivity_lat_per_kgf * p.reference_mass_lat_kg
+    # (a - b Fz) Fz - m kappa u = 0 with Fz = f0 + ka u  ->  c2 u^2 + c1 u + c0 = 0
+    c2 = b * ka * ka
+    c1 = 2.0 * b * ka * f0 - a * ka + p.mass_kg * kappa
+    c0 = f0 * (b * f0 - a)
+    disc = c1 * c1 - 4.0 * c2 * c0
+    den = c1 + np.sqrt(np.maximum(disc, 0.0))
+    ok = (disc >= 0.0) & (den > 0.0) & (c0 < 0.0)
+    u = np.where(ok, -2.0 * c0 / np.where(ok, den, 1.0), np.inf)
+    return np.minimum(np.sqrt(u), p.top_speed_mps)
+
+
+@kernel
+def resistance_N(p, v_mps, grade_rad):
+    """Drag + rolling resistance + grade force [N] at speed ``v_mps``."""
+    fz = normal_load_N(p, v_mps, grade_rad)
+    return (drag_force_N(p, v_mps) + rolling_resistance_N(p, fz)
+            + p.mass_kg * G_MPS2 * np.sin(grade_rad))
+
+
+@kernel
+def accel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
+    """Full-throttle acceleration [m/s^2]: (min(engine force, traction limit) - resistance) / m."""
+    drive = np.minimum(engine_force_N(p, v_mps), traction_limit_N(p, v_mps, curvature_1pm, grade_rad))
+    return (drive - resistance_N(p, v_mps, grade_rad)) / p.mass_kg
+
+
+@kernel
+def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
+    """Full-braking deceleration [m/s^2], positive: (braking limit + resistance) / m."""
+    return (braking_limit_N(p, v_mps, curvature_1pm, grade_rad) + resistance_N(p, v_mps, grade_rad)) / p.mass_kg
+
+
+@kernel
+def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """The vehicle's state when it runs at ``v_mps`` on ``curvature_1pm`` with acceleration ``ax_mps2``.
+
+    Returns a tuple of
+    ``(gear, engine_speed_radps, torque_Nm, engine_power_W, fuel_rate_kgps, throttle, brake,
+    traction_limited, grip_used)``:
+    gear is 1-based; torque and power are what the engine delivers for the demanded
+    acceleration (0 when the brakes work); throttle is that torque over the full-throttle
+    torque [0..1]; brake is the braking force over the braking limit [0..1];
+    traction_limited is 1.0 where the tyres, not the engine, cap full throttle and the demand
+    reaches that cap; grip_used is the combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2).
+    """
+    g = gear_index(p, v_mps)
+    omega = engine_speed_radps(p, v_mps, g)
+    f_wheel = p.mass_kg * ax_mps2 + resistance_N(p, v_mps, grade_rad)  # force the tyres put down
+    f_drive = np.maximum(f_wheel, 0.0)
+    f_brake = np.maximum(-f_wheel, 0.0)
+    ratio = overall_ratio(p, g)
+    torque = f_drive * p.tyre_radius_m / (ratio * p.drivetrain_efficiency)
+    power = f_drive * v_mps / p.drivetrain_efficiency
+    fuel_rate = power / (p.fuel_energy_density_Jpkg * p.thermal_efficiency)
+    full = engine_force_N(p, v_mps)
+    throttle = np.minimum(torque / np.maximum(engine_torque_Nm(p, omega), 1e-300), 1.0)
+    fz = normal_load_N(p, v_mps, grade_rad)
+    fx_trac = traction_limit_N(p, v_mps, curvature_1pm, grade_rad)
+    fx_brake = braking_limit_N(p, v_mps, curvature_1pm, grade_rad)
+    brake = np.minimum(f_brake / np.maximum(fx_brake, 1e-300), 1.0)
+    limited = np.where((fx_trac < full) & (f_drive >= fx_trac * (1.0 - 1e-9)) & (f_drive > 0.0), 1.0, 0.0)
+    fx_max = np.maximum(mu_long(p, fz), 0.0) * fz * np.where(f_wheel > 0.0, p.driven_weight_fraction, 1.0)
+    ay = v_mps * v_mps * np.abs(curvature_1pm)
+    ay_max = lateral_limit_mps2(p, v_mps, grade_rad)
+    fx_ratio = np.abs(f_wheel) / np.maximum(fx_max, 1e-300)
+    ay_ratio = ay / np.maximum(ay_max, 1e-300)
+    grip = np.sqrt(fx_ratio * fx_ratio + ay_ratio * ay_ratio)
+    return g + 1, omega, torque, power, fuel_rate, throttle, brake, limited, grip

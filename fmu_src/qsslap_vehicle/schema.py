@@ -1,0 +1,75 @@
+"""The canonical vehicle parameters: one table, used by the file readers, the FMU, sweeps and docs.
+
+Every key is the name a vehicle file uses (``section.key`` in TOML), the name of the FMU
+parameter (arrays as ``key[1]``, ``key[2]`` ...) and the name a sweep varies.  The unit is
+part of the key wherever the quantity has one; display units in file keys (``_rpm``) are
+converted to SI (rad/s) when the file is read.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+
+class Key(NamedTuple):
+    key: str  #: canonical name
+    unit: str  #: unit of the value as written in the file ("1" = dimensionless)
+    kind: str  #: "scalar" or "array"
+    default: float | None  #: None = required
+    low: float | None  #: smallest allowed value (inclusive unless strict)
+    strict: bool  #: True: value must be > low
+    description: str
+
+
+def _k(key, unit, default, low, strict, description, kind="scalar"):
+    return Key(key, unit, kind, default, low, strict, description)
+
+
+KEYS: tuple[Key, ...] = (
+    _k("mass_kg", "kg", None, 0.0, True, "vehicle mass with driver and fuel"),
+    _k("aero.drag_coefficient", "1", None, 0.0, False, "drag coefficient CD (on aero.frontal_area_m2)"),
+    _k("aero.lift_coefficient", "1", 0.0, None, False,
+       "downforce coefficient CL (> 0 pushes the car down; OptimumLap's 'Downforce Coefficient')"),
+    _k("aero.frontal_area_m2", "m2", None, 0.0, True, "frontal area A for drag and downforce"),
+    _k("aero.air_density_kgpm3", "kg/m3", 1.225, 0.0, True, "air density rho"),
+    _k("tyre.radius_m", "m", None, 0.0, True, "tyre rolling (dynamic) radius of the driven wheels"),
+    _k("tyre.rolling_resistance_coefficient", "1", 0.0, 0.0, False,
+       "rolling resistance coefficient Crr; Frr = Crr * normal load (downforce included)"),
+    _k("tyre.mu_long", "1", None, 0.0, True, "longitudinal friction coefficient at the reference mass"),
+    _k("tyre.mu_lat", "1", None, 0.0, True, "lateral friction coefficient at the reference mass"),
+    _k("tyre.load_sensitivity_long_per_kgf", "1/kgf", 0.0, None, False,
+       "drop of mu_long per kgf of load per wheel above the reference (0 = off)"),
+    _k("tyre.load_sensitivity_lat_per_kgf", "1/kgf", 0.0, None, False,
+       "drop of mu_lat per kgf of load per wheel above the reference (0 = off)"),
+    _k("tyre.reference_mass_long_kg", "kg", 0.0, 0.0, False,
+       "reference mass for the longitudinal load sensitivity (OptimumLap 'Mass Longitudinal Friction')"),
+    _k("tyre.reference_mass_lat_kg", "kg", 0.0, 0.0, False,
+       "reference mass for the lateral load sensitivity (OptimumLap 'Mass Lateral Friction')"),
+    _k("drivetrain.driven_weight_fraction", "1", 0.5, 0.0, True,
+       "share of the normal load on the driven wheels (OptimumLap 'Percent Weight on Driven Wheel')"),
+    _k("drivetrain.efficiency", "1", None, 0.0, True, "drivetrain efficiency, engine to wheels"),
+    _k("drivetrain.final_drive_ratio", "1", None, 0.0, True, "final drive ratio"),
+    _k("drivetrain.gear_ratios", "1", None, 0.0, True, "gear ratios, first gear first", kind="array"),
+    _k("engine.speed_rpm", "rpm", None, 0.0, False,
+       "engine speeds of the torque table, strictly increasing", kind="array"),
+    _k("engine.torque_Nm", "N.m", None, 0.0, False,
+       "full-throttle engine torque at engine.speed_rpm (linear in between, held outside)", kind="array"),
+    _k("engine.rev_limit_rpm", "rpm", None, 0.0, True, "rev limit"),
+    _k("engine.thermal_efficiency", "1", 0.3, 0.0, True, "engine thermal efficiency (fuel energy to work)"),
+    _k("engine.fuel_energy_density_Jpkg", "J/kg", 47.2e6, 0.0, True, "fuel lower heating value"),
+    _k("scaling.power_factor", "1", 1.0, 0.0, True, "multiplies engine torque"),
+    _k("scaling.aero_factor", "1", 1.0, 0.0, False, "multiplies drag and downforce coefficients"),
+    _k("scaling.grip_factor", "1", 1.0, 0.0, True, "multiplies both friction coefficients"),
+)
+
+#: optional overrides that OptimumLap stores in its files (used by compat="optimumlap")
+OVERRIDE_KEYS: tuple[Key, ...] = (
+    _k("drivetrain.shift_speeds_mps", "m/s", None, 0.0, True,
+       "up-shift speeds 1->2, 2->3, ... (default: tractive-force crossover, computed)", kind="array"),
+    _k("top_speed_mps", "m/s", None, 0.0, True,
+       "speed cap (default: rev-limited speed in top gear, computed)"),
+)
+
+BY_NAME: dict[str, Key] = {k.key: k for k in KEYS + OVERRIDE_KEYS}
+SCALAR_KEYS = tuple(k.key for k in KEYS if k.kind == "scalar")
+ARRAY_KEYS = tuple(k.key for k in KEYS if k.kind == "array")

@@ -1,0 +1,266 @@
+"""The vehicle data class and its file readers (qsslap TOML and OptimumLap ``.OLVeh``).
+
+A :class:`Vehicle` is a name plus the canonical parameters of :mod:`.schema`, in the units
+of the schema (rpm for ``*_rpm`` keys, SI otherwise).  :meth:`Vehicle.params` turns it into the
+flat SI record the physics functions take.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+
+from .errors import InputError
+from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
+
+RPM_TO_RADPS = math.pi / 30.0
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A vehicle: ``name`` and ``values`` (canonical key -> float or tuple of floats)."""
+
+    name: str
+    values: MappingProxyType
+    source: str = "<vehicle>"
+    #: what OptimumLap stored beside the inputs (shift speeds, top speed ...), for reference
+    stored: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
+
+    @classmethod
+    def from_values(cls, name, values, source="<vehicle>", stored=None):
+        """Build and validate a vehicle from canonical keys (missing optional keys take defaults)."""
+        full = {}
+        for k in KEYS:
+            if k.key in values:
+                full[k.key] = values[k.key]
+            elif k.default is not None:
+                full[k.key] = k.default
+            else:
+                raise InputError(source, k.key, "required parameter is missing")
+        for k in OVERRIDE_KEYS:
+            if values.get(k.key) is not None:
+                full[k.key] = values[k.key]
+        unknown = sorted(set(values) - set(BY_NAME))
+        if unknown:
+            raise InputError(source, unknown[0], "unknown parameter (see README, 'Vehicle files')")
+        clean = {key: _check(source, key, val) for key, val in full.items()}
+        _check_tables(source, clean)
+        return cls(name, MappingProxyType(clean), str(source), MappingProxyType(dict(stored or {})))
+
+    def __getitem__(self, key):
+        return self.values[key]
+
+    def replace(self, changes: dict | None = None, **kw) -> Vehicle:
+        """A copy with some canonical parameters changed (validated again)."""
+        new = dict(self.values)
+        new.update(changes or {})
+        new.update(kw)
+        return Vehicle.from_values(self.name, new, self.source, self.stored)
+
+    def without_overrides(self) -> Vehicle:
+        """A copy that computes shift speeds and top speed afresh."""
+        new = {k: v for k, v in self.values.items() if k not in {o.key for o in OVERRIDE_KEYS}}
+        return Vehicle.from_values(self.name, new, self.source, self.stored)
+
+    def params(self):
+        """The flat SI record (:class:`~.params.VehicleParams`) for the physics functions."""
+        from .params import VehicleParams
+        from .powertrain import crossover_shift_speeds_mps
+
+        v = self.values
+        grip, aero = v["scaling.grip_factor"], v["scaling.aero_factor"]
+        gears = np.array(v["drivetrain.gear_ratios"], dtype=float)
+        rev = v["engine.rev_limit_rpm"] * RPM_TO_RADPS
+        top_rev = rev * v["tyre.radius_m"] / (gears[-1] * v["drivetrain.final_drive_ratio"])
+        p = VehicleParams(
+            mass_kg=float(v["mass_kg"]),
+            drag_coefficient=v["aero.drag_coefficient"] * aero,
+            lift_coefficient=v["aero.lift_coefficient"] * aero,
+            frontal_area_m2=float(v["aero.frontal_area_m2"]),
+            air_density_kgpm3=float(v["aero.air_density_kgpm3"]),
+            tyre_radius_m=float(v["tyre.radius_m"]),
+            rolling_resistance_coefficient=float(v["tyre.rolling_resistance_coefficient"]),
+            mu_long=v["tyre.mu_long"] * grip,
+            mu_lat=v["tyre.mu_lat"] * grip,
+            load_sensitivity_long_per_kgf=v["tyre.load_sensitivity_long_per_kgf"] * grip,
+            load_sensitivity_lat_per_kgf=v["tyre.load_sensitivity_lat_per_kgf"] * grip,
+            reference_mass_long_kg=float(v["tyre.reference_mass_long_kg"]),
+            reference_mass_lat_kg=float(v["tyre.reference_mass_lat_kg"]),
+            driven_weight_fraction=float(v["drivetrain.driven_weight_fraction"]),
+            drivetrain_efficiency=float(v["drivetrain.efficiency"]),
+            final_drive_ratio=float(v["drivetrain.final_drive_ratio"]),
+            gear_ratios=gears,
+            shift_speeds_mps=np.zeros(len(gears) - 1),
+            engine_speed_radps=np.array(v["engine.speed_rpm"], dtype=float) * RPM_TO_RADPS,
+            engine_torque_Nm=np.array(v["engine.torque_Nm"], dtype=float) * v["scaling.power_factor"],
+            rev_limit_radps=rev,
+            top_speed_mps=float(v.get("top_speed_mps", top_rev)),
+            thermal_efficiency=float(v["engine.thermal_efficiency"]),
+            fuel_energy_density_Jpkg=float(v["engine.fuel_energy_density_Jpkg"]),
+        )
+        shifts = v.get("drivetrain.shift_speeds_mps")
+        shifts = crossover_shift_speeds_mps(p) if shifts is None else np.array(shifts, dtype=float)
+        return p._replace(shift_speeds_mps=np.ascontiguousarray(shifts, dtype=float))
+
+
+def _check(source, key, val):
+    spec = BY_NAME[key]
+    if spec.kind == "array":
+        if isinstance(val, (str, bytes)) or not hasattr(val, "__len__"):
+            raise InputError(source, key, f"must be a list of numbers, got {val!r}")
+        if len(val) == 0:
+            raise InputError(source, key, "is empty")
+        return tuple(_number(source, f"{key}[{i + 1}]", x, spec) for i, x in enumerate(val))
+    return _number(source, key, val, spec)
+
+
+def _number(source, key, val, spec):
+    if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)):
+        raise InputError(source, key, f"must be a number, got {val!r}")
+    val = float(val)
+    if not math.isfinite(val):
+        raise InputError(source, key, f"must be a finite number, got {val}")
+    if spec.low is not None:
+        if spec.strict and val <= spec.low:
+            raise InputError(source, key, f"must be > {spec.low:g}, got {val:g}")
+        if not spec.strict and val < spec.low:
+            raise InputError(source, key, f"must be >= {spec.low:g}, got {val:g}")
+    if key.endswith(("efficiency", "driven_weight_fraction")) and val > 1.0:
+        raise InputError(source, key, f"is a fraction and must be <= 1, got {val:g}")
+    return val
+
+
+def _check_tables(source, v):
+    rpm, torque = v["engine.speed_rpm"], v["engine.torque_Nm"]
+    if len(rpm) != len(torque):
+        raise InputError(source, "engine.torque_Nm",
+                         f"has {len(torque)} values but engine.speed_rpm has {len(rpm)}")
+    for i in range(1, len(rpm)):
+        if rpm[i] <= rpm[i - 1]:
+            raise InputError(source, f"engine.speed_rpm[{i + 1}]",
+                             f"rpm table must be strictly increasing ({rpm[i]:g} after {rpm[i - 1]:g})")
+    shifts = v.get("drivetrain.shift_speeds_mps")
+    if shifts is not None and len(shifts) != len(v["drivetrain.gear_ratios"]) - 1:
+        raise InputError(source, "drivetrain.shift_speeds_mps",
+                         f"needs {len(v['drivetrain.gear_ratios']) - 1} values (one per up-shift), got {len(shifts)}")
+
+
+# ----------------------------------------------------------------------------- readers
+
+def load_vehicle(path) -> Vehicle:
+    """Read a vehicle file: qsslap TOML (``.toml``) or OptimumLap (``.OLVeh``), by extension."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext == ".toml":
+        return read_toml(path)
+    if ext == ".olveh":
+        return read_olveh(path)
+    raise InputError(path, None, f"unknown vehicle file type {path.suffix!r} (expected .toml or .OLVeh)")
+
+
+def read_toml(path) -> Vehicle:
+    """Read a qsslap vehicle file (TOML; tables are the sections of the canonical keys)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise InputError(path, None, "is not UTF-8 text") from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, None, f"not valid TOML ({exc})") from None
+    name = doc.pop("name", path.stem)
+    if not isinstance(name, str):
+        raise InputError(path, "name", "must be a string")
+    doc.pop("description", None)
+    flat = {}
+
+    def walk(prefix, table):
+        for k, val in table.items():
+            key = f"{prefix}{k}"
+            if isinstance(val, dict):
+                walk(key + ".", val)
+            else:
+                flat[key] = val
+
+    walk("", doc)
+    return Vehicle.from_values(name, flat, path)
+
+
+#: OptimumLap .OLVeh record key -> (canonical key, factor to the canonical unit)
+OLVEH_KEYS = {
+    "mass": ("mass_kg", 1.0),
+    "dragcoefficient": ("aero.drag_coefficient", 1.0),
+    "liftcoefficient": ("aero.lift_coefficient", 1.0),
+    "frontarea": ("aero.frontal_area_m2", 1.0),
+    "airdensity": ("aero.air_density_kgpm3", 1.0),
+    "tireradius": ("tyre.radius_m", 1.0),
+    "tirerollingdrag": ("tyre.rolling_resistance_coefficient", 1.0),
+    "longfriction": ("tyre.mu_long", 1.0),
+    "latfriction": ("tyre.mu_lat", 1.0),
+    "sensitivitylongfriction": ("tyre.load_sensitivity_long_per_kgf", 1.0),
+    "sensitivitylatfriction": ("tyre.load_sensitivity_lat_per_kgf", 1.0),
+    "masslongfriction": ("tyre.reference_mass_long_kg", 1.0),
+    "masslatfriction": ("tyre.reference_mass_lat_kg", 1.0),
+    "weightdrivenwheel": ("drivetrain.driven_weight_fraction", 1.0),
+    "driveefficiency": ("drivetrain.efficiency", 1.0),
+    "finaldriveratio": ("drivetrain.final_drive_ratio", 1.0),
+    "gearratiodata": ("drivetrain.gear_ratios", 1.0),
+    "rpmdata": ("engine.speed_rpm", 1.0 / RPM_TO_RADPS),
+    "torquedata": ("engine.torque_Nm", 1.0),
+    "revlimit": ("engine.rev_limit_rpm", 1.0 / RPM_TO_RADPS),
+    "engineefficiency": ("engine.thermal_efficiency", 1.0),
+    "fuelenergydensity": ("engine.fuel_energy_density_Jpkg", 1.0),
+    "powerfactor": ("scaling.power_factor", 1.0),
+    "aerofactor": ("scaling.aero_factor", 1.0),
+    "gripfactor": ("scaling.grip_factor", 1.0),
+}
+OLVEH_HEADER_STRINGS = 13
+
+
+def read_olveh(path) -> Vehicle:
+    """Read an OptimumLap 1.0.5 vehicle file.
+
+    The shift speeds and top speed OptimumLap computed and stored are kept in
+    ``Vehicle.stored`` and set as the overrides ``drivetrain.shift_speeds_mps`` and
+    ``top_speed_mps`` (OptimumLap's own crossover search lands a few rpm off an exact one;
+    :meth:`Vehicle.without_overrides` computes them afresh).
+    """
+    from .dotnet import read_checked, read_records
+
+    s = read_checked(path)
+    if s.byte("header") != 0:
+        raise InputError(path, "header", "not an OptimumLap vehicle file (first byte is not 0)")
+    header = [s.string(f"header string {i + 1}") for i in range(OLVEH_HEADER_STRINGS)]
+    rec = read_records(s, ())
+    rec.update(read_records(s, ()))
+    if s.pos != len(s.data):
+        raise InputError(path, "records", f"{len(s.data) - s.pos} unexpected bytes after the last record")
+    values = {}
+    for ol, (key, factor) in OLVEH_KEYS.items():
+        if ol not in rec:
+            if BY_NAME[key].default is None:
+                raise InputError(path, ol, "record is missing")
+            continue
+        val = rec[ol]
+        values[key] = [x * factor for x in val] if isinstance(val, list) else val * factor
+    gears = values.get("drivetrain.gear_ratios") or [1.0]
+    n_shift = max(len(gears) - 1, 0)
+    stored = {k: v for k, v in rec.items() if k not in OLVEH_KEYS}
+    shifts = [rec[f"shiftSpeed{i}to{i + 1}"] for i in range(1, n_shift + 1) if f"shiftSpeed{i}to{i + 1}" in rec]
+    if len(shifts) != n_shift and "gearshiftpoints" in rec and len(rec["gearshiftpoints"]) >= n_shift:
+        fd, r = values["drivetrain.final_drive_ratio"], values["tyre.radius_m"]
+        shifts = [w * r / (g * fd) for w, g in zip(rec["gearshiftpoints"][:n_shift], gears)]
+    if len(shifts) == n_shift:
+        values["drivetrain.shift_speeds_mps"] = shifts
+    if "topSpeed" in rec:
+        values["top_speed_mps"] = rec["topSpeed"]
+    name = header[4] or Path(path).stem
+    return Vehicle.from_values(name, values, path, stored)

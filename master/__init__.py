@@ -1,0 +1,20 @@
+"""qsslap: quasi-steady-state lap-time simulation of Formula SAE / Formula Student cars.
+
+    >>> import qsslap
+    >>> car = qsslap.load_vehicle("vehicles/rs8.toml")
+    >>> track = qsslap.load_track("tracks/endurance.csv")
+    >>> result = qsslap.simulate(car, track)
+    >>> result.lap_time, result.kpis["v_avg_mps"], result.channels.columns
+"""
+
+from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.vehicle import Vehicle, load_vehicle
+
+from .io.track_files import load_track, write_track_csv
+from .results import Result
+from .simulate import simulate
+from .track import Mesh, Segment, Track
+
+__all__ = ["InputError", "Mesh", "Result", "Segment", "Track", "Vehicle", "load_track", "load_vehicle",
+           "simulate", "write_track_csv"]
+__version__ = "0.1.0"

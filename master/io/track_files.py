@@ -1,0 +1,138 @@
+"""qsslap's own track file: a commented CSV.
+
+Two layouts, told apart by the header row::
+
+    # qsslap track        <- '#' lines are comments ...
+    # name: FSAE acceleration
+    # closed: false       <- ... except '# key: value' directives before the header
+    kind,length_m,radius_m
+    straight,75,
+    left,20,9.125         <- kind: straight | left | right; radius_m empty or 0 on straights
+
+    # closed: true
+    s_m,curvature_1pm     <- stations: distance [m] from 0, increasing, with the signed
+    0,0                      curvature [1/m] (left positive); the last s_m is the length
+    1.0,0.02                 (for a closed track the last station is the start again)
+
+Directives: ``name`` (text), ``closed`` (true/false, default false).  Extra columns are kept
+(e.g. ``x_m,y_m``) but not used by the solver.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+from qsslap_vehicle.errors import InputError
+
+from ..track import KINDS, Track
+from .oltra import make_segment
+
+TRUE = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
+
+
+def load_track(path) -> Track:
+    """Read a track by extension: ``.csv`` (qsslap) or ``.OLTra`` (OptimumLap)."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext == ".csv":
+        return read_track_csv(path)
+    if ext == ".oltra":
+        from .oltra import read_oltra
+
+        return read_oltra(path)
+    raise InputError(path, None, f"unknown track file type {path.suffix!r} (expected .csv or .OLTra)")
+
+
+def _float(path, field, text):
+    try:
+        val = float(text)
+    except ValueError:
+        raise InputError(path, field, f"not a number: {text!r}") from None
+    if not math.isfinite(val):
+        raise InputError(path, field, f"must be a finite number, got {text!r}")
+    return val
+
+
+def read_track_csv(path) -> Track:
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise InputError(path, None, "is not UTF-8 text") from None
+    meta = {}
+    body = []
+    for no, line in enumerate(lines, 1):
+        stripped = line.strip()
+        if not stripped:
+            continue
+        if stripped.startswith("#"):
+            text = stripped.lstrip("#").strip()
+            if not body and ":" in text:
+                key, _, val = text.partition(":")
+                if key.strip() in ("name", "closed"):
+                    meta[key.strip()] = val.strip()
+            continue
+        body.append((no, line))
+    if not body:
+        raise InputError(path, "header", "no header row (expected 'kind,length_m,radius_m' or 's_m,curvature_1pm')")
+    closed_text = meta.get("closed", "false").lower()
+    if closed_text not in TRUE:
+        raise InputError(path, "closed", f"must be true or false, got {meta['closed']!r}")
+    closed = TRUE[closed_text]
+    name = meta.get("name", path.stem)
+    rows = list(csv.reader([text for _, text in body]))
+    header = [h.strip() for h in rows[0]]
+    data = [(body[i][0], [c.strip() for c in row]) for i, row in enumerate(rows) if i > 0]
+    if not data:
+        raise InputError(path, "rows", "track has no rows after the header")
+    if header[:2] == ["kind", "length_m"]:
+        segs = []
+        for no, row in data:
+            if len(row) < 2:
+                raise InputError(path, f"line {no}", "expected kind,length_m[,radius_m]")
+            kind = row[0].lower()
+            if kind not in KINDS:
+                raise InputError(path, f"line {no} kind", f"must be straight, left or right, got {row[0]!r}")
+            length = _float(path, f"line {no} length_m", row[1])
+            rtext = row[2] if len(row) > 2 and "radius_m" in header else ""
+            radius = _float(path, f"line {no} radius_m", rtext) if rtext else 0.0
+            if kind == "straight" and radius != 0.0:
+                raise InputError(path, f"line {no} radius_m", "a straight has no radius (leave it empty)")
+            segs.append(make_segment(path, f"line {no}", length, radius, float(KINDS[kind])))
+        return Track(name, closed, tuple(segs), source=str(path))
+    if header[:2] == ["s_m", "curvature_1pm"]:
+        s = np.array([_float(path, f"line {no} s_m", row[0]) for no, row in data])
+        k = np.array([_float(path, f"line {no} curvature_1pm", row[1] if len(row) > 1 else "")
+                      for no, row in data])
+        if len(s) < 2:
+            raise InputError(path, "s_m", "a station track needs at least two stations")
+        if s[0] != 0.0:
+            raise InputError(path, "s_m", f"must start at 0, got {s[0]:g}")
+        bad = np.nonzero(np.diff(s) <= 0)[0]
+        if len(bad):
+            raise InputError(path, f"line {data[bad[0] + 1][0]} s_m", "stations must be strictly increasing")
+        return Track(name, closed, (), s, k, source=str(path))
+    raise InputError(path, "header", f"unknown columns {','.join(header)!r} "
+                     "(expected 'kind,length_m,radius_m' or 's_m,curvature_1pm')")
+
+
+def write_track_csv(track: Track, path, comment: str = "") -> None:
+    """Write ``track`` in qsslap's CSV format (atomically: a temporary file, then renamed)."""
+    path = Path(path)
+    out = ["# qsslap track file (format: README, 'Track files')"]
+    out += [f"# {line}" for line in comment.splitlines()]
+    out += [f"# name: {track.name}", f"# closed: {'true' if track.closed else 'false'}"]
+    if track.segments:
+        out.append("kind,length_m,radius_m")
+        out += [f"{s.kind},{s.length_m!r},{repr(s.radius_m) if s.radius_m else ''}" for s in track.segments]
+    else:
+        out.append("s_m,curvature_1pm")
+        out += [f"{s!r},{k!r}" for s, k in zip(track.station_s_m.tolist(), track.station_curvature_1pm.tolist())]
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("\n".join(out) + "\n", encoding="utf-8")
+    tmp.replace(path)

@@ -1,0 +1,98 @@
+"""The native backend: the pass loops of :mod:`.passes` compiled by numba around the compiled
+physics of :mod:`qsslap_vehicle.envelope` (plain Python where numba is switched off)."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+from qsslap_vehicle import envelope
+from qsslap_vehicle._jit import ENABLED
+
+from . import passes
+
+
+def _cache_dir():
+    """numba's on-disk cache, keyed by the source of the physics and the passes.
+
+    numba checks only the modification time of the file of the compiled function, not of the
+    functions compiled into it; a directory per source digest never serves stale code.
+    """
+    import numba
+    import qsslap_vehicle
+
+    h = hashlib.sha1(numba.__version__.encode())
+    for f in sorted(Path(qsslap_vehicle.__file__).parent.glob("*.py")) + [Path(passes.__file__)]:
+        h.update(f.read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qsslap"
+    return base / f"numba-{h.hexdigest()[:16]}"
+
+
+if ENABLED:
+    import numba
+
+    numba.config.CACHE_DIR = str(_cache_dir())
+
+    def _compile(f):
+        return numba.njit(cache=True)(f)
+else:  # pragma: no cover - QSSLAP_JIT=0
+
+    def _compile(f):
+        return f
+
+
+corner_limits = _compile(passes.corner_limits)
+profile_open = _compile(passes.profile_open)
+profile_closed = _compile(passes.profile_closed)
+step_times = _compile(passes.step_times)
+profile_optimumlap = _compile(passes.profile_optimumlap)
+corner = _compile(envelope.corner_speed_limit_mps)
+accel = _compile(envelope.accel_available_mps2)
+decel = _compile(envelope.decel_available_mps2)
+
+
+class NativeVehicle:
+    """The capability interface over :mod:`qsslap_vehicle.envelope` for one parameter record."""
+
+    backend = "native"
+
+    def __init__(self, params):
+        self.p = params
+        self.corner = corner
+        self.accel = accel
+        self.decel = decel
+
+    def operating_points(self, v, kappa, grade, ax):
+        """Arrays of the operating point at every node (see ``envelope.operating_point``)."""
+        return envelope.operating_point(self.p, v, kappa, grade, ax)
+
+    def forces(self, v, grade):
+        """(drag [N], downforce [N], normal load [N]) at speeds ``v`` on grades ``grade``."""
+        from qsslap_vehicle import aero, tyre
+
+        return aero.drag_force_N(self.p, v), aero.downforce_N(self.p, v), tyre.normal_load_N(self.p, v, grade)
+
+    def resistance(self, v, grade):
+        """Drag + rolling resistance + grade force [N]."""
+        return envelope.resistance_N(self.p, v, grade)
+
+    @property
+    def mass_kg(self):
+        return self.p.mass_kg
+
+    @property
+    def efficiency(self):
+        return self.p.drivetrain_efficiency
+
+    @property
+    def fuel_energy_density_Jpkg(self):
+        return self.p.fuel_energy_density_Jpkg
+
+    @property
+    def thermal_efficiency(self):
+        return self.p.thermal_efficiency
+
+    @property
+    def n_gears(self):
+        return len(self.p.gear_ratios)

@@ -1,0 +1,191 @@
+"""Tracks and their meshes.
+
+A :class:`Track` is either a list of :class:`Segment` (straights and arcs) or a list of
+stations (distance along the line with a curvature each, for tracks built from data).  A
+:class:`Mesh` is what the solver walks: node positions along the line and the signed
+curvature (left positive) [1/m] at every node.
+
+Two meshes exist, one per numerics:
+
+* :func:`mesh_segments` (default numerics): every segment is cut into equal steps no longer
+  than ``ds``; nodes sit on every segment boundary, so no step straddles two segments; a
+  boundary node takes the tighter of its two curvatures (the car is at corner speed where the
+  corner begins).
+* :func:`mesh_optimumlap` reproduces OptimumLap 1.0.5 exactly (see its docstring).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from qsslap_vehicle.errors import InputError
+
+KINDS = {"straight": 0, "left": 1, "right": -1}
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A straight (``radius_m == 0``) or an arc turning ``direction`` (+1 left, -1 right)."""
+
+    length_m: float
+    radius_m: float = 0.0
+    direction: int = 0
+
+    @property
+    def curvature_1pm(self) -> float:
+        """Signed curvature [1/m], left positive; 0 on a straight."""
+        return 0.0 if self.radius_m == 0.0 else self.direction / self.radius_m
+
+    @property
+    def kind(self) -> str:
+        return {0: "straight", 1: "left", -1: "right"}[self.direction]
+
+
+@dataclass(frozen=True)
+class Track:
+    """A track: ``segments`` or stations (``station_s_m``, ``station_curvature_1pm``)."""
+
+    name: str
+    closed: bool
+    segments: tuple[Segment, ...] = ()
+    station_s_m: np.ndarray | None = None
+    station_curvature_1pm: np.ndarray | None = None
+    source: str = "<track>"
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not self.segments and self.station_s_m is None:
+            raise InputError(self.source, "segments", "track has no segments")
+
+    @property
+    def length(self) -> float:
+        """Length of the line [m] (one lap for a closed track)."""
+        if self.segments:
+            return float(math.fsum(s.length_m for s in self.segments))
+        return float(self.station_s_m[-1] - self.station_s_m[0])
+
+    length_m = length
+
+    def mesh(self, ds: float = 0.5) -> Mesh:
+        """The default-numerics mesh at spacing ``ds`` [m]."""
+        if self.segments:
+            return mesh_segments(self, ds)
+        return mesh_stations(self, ds)
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """Nodes the solver walks.
+
+    ``s_m`` [m] node positions, increasing, ``s_m[0] == 0`` for the default mesh;
+    ``curvature_1pm`` [1/m] per node; ``straight`` per node (True where the node is on a
+    straight); ``grade_rad`` per node; ``cell_curvature_1pm`` per step (the default
+    numerics integrate each step on it).  For a closed track the last node is the finish line,
+    which is the start line again.
+    """
+
+    s_m: np.ndarray
+    curvature_1pm: np.ndarray
+    straight: np.ndarray
+    grade_rad: np.ndarray
+    closed: bool
+    cell_curvature_1pm: np.ndarray  #: curvature of each step (n - 1 values)
+
+    @property
+    def n(self) -> int:
+        return len(self.s_m)
+
+    @property
+    def ds_m(self) -> np.ndarray:
+        """Step lengths [m] between consecutive nodes (n - 1 values)."""
+        return np.diff(self.s_m)
+
+
+def _check_ds(ds):
+    if not (isinstance(ds, (int, float)) and math.isfinite(ds) and ds > 0):
+        raise InputError("--ds", "ds", f"mesh spacing must be a positive number of metres, got {ds!r}")
+
+
+def mesh_segments(track: Track, ds: float) -> Mesh:
+    """Default mesh: each segment in ceil(L/ds) equal steps, nodes on every boundary."""
+    _check_ds(ds)
+    s = [0.0]
+    kap = []
+    pos = 0.0
+    for seg in track.segments:
+        n = max(1, math.ceil(seg.length_m / ds - 1e-9))
+        h = seg.length_m / n
+        for j in range(1, n + 1):
+            s.append(pos + j * h if j < n else pos + seg.length_m)
+        pos += seg.length_m
+        kap.append(seg.curvature_1pm)
+    counts = [max(1, math.ceil(seg.length_m / ds - 1e-9)) for seg in track.segments]
+    # node curvature: interior nodes take their segment's; boundary nodes the tighter neighbour
+    node_k = np.empty(len(s))
+    i = 0
+    for seg_k, n in zip(kap, counts):
+        node_k[i:i + n + 1] = seg_k
+        i += n
+    bounds = np.cumsum([0] + counts)
+    nseg = len(kap)
+    for b in range(nseg + 1):
+        left = kap[b - 1] if b > 0 else (kap[-1] if track.closed else None)
+        right = kap[b] if b < nseg else (kap[0] if track.closed else None)
+        cands = [c for c in (left, right) if c is not None]
+        node_k[bounds[b]] = max(cands, key=abs)
+    s_arr = np.array(s)
+    cell_k = np.repeat(np.array(kap, dtype=float), counts)
+    return Mesh(s_arr, node_k, node_k == 0.0, np.zeros(len(s)), track.closed, cell_k)
+
+
+def mesh_stations(track: Track, ds: float) -> Mesh:
+    """Mesh of a station track: curvature interpolated linearly at an even spacing <= ds."""
+    _check_ds(ds)
+    s0 = np.asarray(track.station_s_m, dtype=float)
+    k0 = np.asarray(track.station_curvature_1pm, dtype=float)
+    length = s0[-1] - s0[0]
+    n = max(1, math.ceil(length / ds - 1e-9))
+    s = np.linspace(0.0, length, n + 1)
+    k = np.interp(s, s0 - s0[0], k0)
+    return Mesh(s, k, k == 0.0, np.zeros(n + 1), track.closed, 0.5 * (k[1:] + k[:-1]))
+
+
+def mesh_optimumlap(track: Track, ds: float) -> Mesh:
+    """OptimumLap 1.0.5's mesh, node for node (MODEL.md, "Solver" 1).
+
+    Walk the segments with a carried remainder ``c`` (0 at the start): segment k gets
+    ``n_k = floor((L_k + c)/ds)`` nodes on the global grid s = ds, 2 ds, ... (the first node is
+    at s = ds, not 0) and ``c = L_k + c - n_k ds``.  A node's radius is R_k, except where the
+    next segment turns the same way: then it ramps linearly towards the next radius,
+    ``r_j = R_k + (R_{k+1} - R_k) j ds / L_k`` (not clipped).  A last, shorter step ends at the
+    total length, with the last segment's radius.
+    """
+    _check_ds(ds)
+    if not track.segments:
+        raise InputError(track.source, "segments", "compat='optimumlap' needs a track of segments")
+    segs = track.segments
+    c = 0.0
+    radii, dirs = [], []
+    for k, seg in enumerate(segs):
+        n_k = math.floor((seg.length_m + c) / ds)
+        c = seg.length_m + c - n_k * ds
+        nxt = segs[k + 1] if k + 1 < len(segs) else None
+        ramp = (nxt is not None and seg.direction != 0 and nxt.direction == seg.direction
+                and seg.radius_m != 0.0 and nxt.radius_m != 0.0)
+        for j in range(1, n_k + 1):
+            r = seg.radius_m + (nxt.radius_m - seg.radius_m) * j * ds / seg.length_m if ramp else seg.radius_m
+            radii.append(r)
+            dirs.append(seg.direction)
+    n = len(radii)
+    s = np.arange(1, n + 1) * ds
+    total = track.length
+    if total - s[-1] > 1e-9 * max(total, 1.0):
+        s = np.append(s, total)
+        radii.append(segs[-1].radius_m)
+        dirs.append(segs[-1].direction)
+    r = np.array(radii)
+    d = np.array(dirs, dtype=float)
+    k = np.where(r != 0.0, d / np.where(r != 0.0, r, 1.0), 0.0)
+    return Mesh(s, k, r == 0.0, np.zeros(len(s)), track.closed, k[:-1].copy())
