@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+
 from qsslap_vehicle.params import G_MPS2
 
 #: channel name -> description (units in the names)

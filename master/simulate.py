@@ -7,6 +7,7 @@ The orchestration is thin: the physics is in :mod:`qsslap_vehicle`, the passes i
 from __future__ import annotations
 
 import numpy as np
+
 from qsslap_vehicle.errors import InputError
 
 from .results import Result, build_result
@@ -34,14 +35,16 @@ def make_backend(vehicle, backend="native", fmu=None, compat=None):
 
 
 def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", fmu=None,
-             start_speed_mps=None, caps=None) -> Result:
+             start_speed_mps=None, end_speed_mps=None, caps=None) -> Result:
     """Simulate one lap (closed track: the periodic flying lap) or one run (open track).
 
     ``ds`` [m] mesh spacing (default 0.5 m; 0.25 m with ``compat="optimumlap"``);
     ``compat="optimumlap"`` reproduces OptimumLap 1.0.5's numerics and uses the shift speeds
     and top speed stored in an ``.OLVeh``; ``start_speed_mps`` enters an open track at that
     speed (default: standing start, 0 m/s; OptimumLap: 1 m/s) or, given for a closed track,
-    runs it as one lap from that speed instead of the periodic lap.
+    runs it as one lap from that speed instead of the periodic lap; ``end_speed_mps`` caps the
+    speed at the end of such a run (default numerics only; e.g. the first lap of endurance
+    brakes into the flying laps).
     """
     if compat not in (None, "optimumlap"):
         raise InputError("--compat", "compat", f"unknown numerics {compat!r} (expected optimumlap)")
@@ -50,10 +53,12 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
     if compat == "optimumlap":
         ds = OPTIMUMLAP_DS_M if ds is None else ds
         mesh = mesh_optimumlap(track, ds)
+        if end_speed_mps is not None:
+            raise InputError("end_speed_mps", "end_speed_mps", "not available with compat='optimumlap'")
         return _run_optimumlap(caps, vehicle, track, mesh, start_speed_mps)
     ds = DEFAULT_DS_M if ds is None else ds
     mesh = track.mesh(ds)
-    return _run_default(caps, vehicle, track, mesh, start_speed_mps)
+    return _run_default(caps, vehicle, track, mesh, start_speed_mps, end_speed_mps)
 
 
 def _solver(caps):
@@ -64,7 +69,7 @@ def _solver(caps):
     return s
 
 
-def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps):
+def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps, end_speed_mps=None):
     s = _solver(caps)
     vlim = s.corner_limits(caps.p, caps.corner, mesh.curvature_1pm, mesh.grade_rad)
     if mesh.closed and start_speed_mps is None:
@@ -73,8 +78,11 @@ def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps):
                                      mesh.grade_rad, vlim, start, TOL, MAX_SWEEPS)
     else:
         v0 = 0.0 if start_speed_mps is None else float(start_speed_mps)
+        v_end = np.inf if end_speed_mps is None else float(end_speed_mps)
+        if not (v0 >= 0.0 and v_end >= 0.0):
+            raise InputError("start_speed_mps", "start_speed_mps", "speeds must be >= 0 m/s")
         v = s.profile_open(caps.p, caps.accel, caps.decel, mesh.s_m, mesh.cell_curvature_1pm,
-                           mesh.grade_rad, vlim, v0)
+                           mesh.grade_rad, vlim, v0, v_end)
         sweeps = 1
     dt = s.step_times(mesh.s_m, v)
     if not np.all(np.isfinite(dt)):

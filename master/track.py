@@ -20,6 +20,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from qsslap_vehicle.errors import InputError
 
 KINDS = {"straight": 0, "left": 1, "right": -1}

@@ -25,6 +25,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+
 from qsslap_vehicle.errors import InputError
 
 from ..track import KINDS, Track

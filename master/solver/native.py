@@ -20,6 +20,7 @@ def _cache_dir():
     functions compiled into it; a directory per source digest never serves stale code.
     """
     import numba
+
     import qsslap_vehicle
 
     h = hashlib.sha1(numba.__version__.encode())

@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from qsslap_vehicle._jit import kernel
 
 
@@ -76,10 +77,11 @@ def backward_pass(p, decel, s, kappa_cell, grade, v, v_end):
 
 
 @kernel
-def profile_open(p, accel, decel, s, kappa_cell, grade, vlim, v_start):
-    """Speed at every node of an open track entered at ``v_start`` [m/s] (0 = standing start)."""
+def profile_open(p, accel, decel, s, kappa_cell, grade, vlim, v_start, v_end):
+    """Speed at every node of an open track entered at ``v_start`` [m/s] (0 = standing start)
+    and left at no more than ``v_end`` [m/s] (``inf``: free)."""
     v = forward_pass(p, accel, s, kappa_cell, grade, vlim, v_start)
-    return backward_pass(p, decel, s, kappa_cell, grade, v, v[len(s) - 1])
+    return backward_pass(p, decel, s, kappa_cell, grade, v, v_end)
 
 
 @kernel

@@ -1,0 +1,180 @@
+"""The FSAE dynamic events as runs of :func:`qsslap.simulate`.
+
+==============  ====================================================================
+acceleration    75 m from rest at the start line (``staged_m=0.30``: from rest 0.30 m
+                behind the line, timed from the line, as rule D.9 stages the car)
+skidpad         a steady-state lap of the closed circle (centre-line radius 9.125 m)
+autocross       one run of an open course from a standing start
+endurance       a standing-start first lap, then flying laps to ~22 km; energy and fuel
+                for the whole run
+==============  ====================================================================
+
+Each event works on the bundled track (``tracks/``) by default and takes any other track.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from qsslap_vehicle.errors import InputError
+
+from .io.track_files import load_track
+from .results import Result
+from .simulate import make_backend, simulate
+from .track import Segment, Track
+
+EVENTS = ("acceleration", "skidpad", "autocross", "endurance")
+TRACKS_DIR = Path(__file__).resolve().parent.parent / "tracks"
+DEFAULT_TRACKS = {e: TRACKS_DIR / f"{e}.csv" for e in EVENTS}
+ENDURANCE_DISTANCE_M = 22_000.0  #: FSAE D.12: about 22 km
+
+
+@dataclass
+class EventResult:
+    """One event: its KPIs (``kpis``, SI, unit-suffixed keys, incl. ``time_s``) and the runs."""
+
+    event: str
+    kpis: dict
+    runs: dict = field(default_factory=dict)  #: name -> Result
+
+    @property
+    def result(self) -> Result:
+        """The main run (the one lap or run the event times)."""
+        return self.runs["lap"]
+
+
+def default_track(event):
+    path = DEFAULT_TRACKS[event]
+    if not path.exists():
+        raise InputError(path, None, "bundled track is missing (give --track PATH)")
+    return load_track(path)
+
+
+def run_event(event, vehicle, track=None, *, ds=None, compat=None, backend="native", fmu=None,
+              staged_m=0.0, laps=None, start=None) -> EventResult:
+    """Run one FSAE event.  ``track`` is a Track, a path, or None for the bundled one.
+
+    ``start`` ("standing" or "rolling") overrides the event's start: a rolling start runs a
+    closed track as its periodic flying lap.
+    """
+    if event not in EVENTS:
+        raise InputError("event", "event", f"unknown event {event!r} (expected one of {', '.join(EVENTS)})")
+    if start not in (None, "standing", "rolling"):
+        raise InputError("--start", "start", f"must be standing or rolling, got {start!r}")
+    if track is None:
+        track = default_track(event)
+    elif not isinstance(track, Track):
+        track = load_track(track)
+    caps = make_backend(vehicle, backend, fmu, compat)
+    kw = dict(ds=ds, compat=compat, caps=caps)
+    if event == "acceleration":
+        return _acceleration(vehicle, track, staged_m, kw, start)
+    if event == "skidpad":
+        return _skidpad(vehicle, track, kw, start)
+    if event == "autocross":
+        return _single(event, vehicle, track, kw, start)
+    return _endurance(vehicle, track, kw, laps, start)
+
+
+def _start_speed(track, start):
+    """start_speed_mps for simulate(): None = the track's natural start (open: standing)."""
+    if start == "rolling":
+        if not track.closed:
+            raise InputError(track.source, "start", "a rolling start needs a closed track (its periodic lap)")
+        return None
+    if start == "standing" and track.closed:
+        return 0.0
+    return None
+
+
+def _kpis(res: Result, **extra):
+    k = dict(res.kpis)
+    k["time_s"] = res.lap_time
+    k.update(extra)
+    return k
+
+
+def _single(event, vehicle, track, kw, start):
+    res = simulate(vehicle, track, start_speed_mps=_start_speed(track, start), **kw)
+    return EventResult(event, _kpis(res), {"lap": res})
+
+
+def _acceleration(vehicle, track, staged_m, kw, start):
+    if track.closed:
+        raise InputError(track.source, "closed", "the acceleration event needs an open track")
+    if not (math.isfinite(staged_m) and staged_m >= 0):
+        raise InputError("--staged", "staged_m", f"must be >= 0 m, got {staged_m!r}")
+    if staged_m == 0.0 or kw.get("compat") == "optimumlap":
+        return _single("acceleration", vehicle, track, kw, start)
+    run_in = Segment(staged_m)
+    if track.segments and track.segments[0].radius_m == 0.0:
+        segs = (Segment(track.segments[0].length_m + staged_m),) + track.segments[1:]
+    else:
+        segs = (run_in,) + tuple(track.segments)
+    staged = Track(track.name, False, segs, source=track.source)
+    res = simulate(vehicle, staged, **kw)
+    ch = res.channels
+    t_line = float(np.interp(staged_m, ch["s_m"], ch["t_s"]))
+    v_line = float(np.interp(staged_m, ch["s_m"], ch["v_mps"]))
+    k = _kpis(res, time_s=res.lap_time - t_line, lap_time_s=res.lap_time - t_line, staged_m=staged_m,
+              v_at_start_line_mps=v_line)
+    return EventResult("acceleration", k, {"lap": res})
+
+
+def _skidpad(vehicle, track, kw, start):
+    if not track.closed:
+        raise InputError(track.source, "closed", "the skid pad event needs a closed track (one timed circle)")
+    res = simulate(vehicle, track, start_speed_mps=_start_speed(track, start), **kw)
+    k = _kpis(res)
+    ch = res.channels
+    k["ay_steady_mps2"] = float(np.abs(ch["ay_mps2"]).mean())
+    k["gear_engaged"] = int(np.bincount(ch["gear"]).argmax())
+    return EventResult("skidpad", k, {"lap": res})
+
+
+def _endurance(vehicle, track, kw, laps, start):
+    if not track.closed:
+        raise InputError(track.source, "closed", "the endurance event needs a closed track")
+    n = laps if laps is not None else max(1, round(ENDURANCE_DISTANCE_M / track.length))
+    if int(n) != n or n < 1:
+        raise InputError("--laps", "laps", f"must be a whole number >= 1, got {laps!r}")
+    n = int(n)
+    flying = simulate(vehicle, track, **kw)
+    if start == "rolling":
+        first = flying
+    elif kw.get("compat") == "optimumlap":
+        first = simulate(vehicle, track, start_speed_mps=1.0, **kw)  # OptimumLap's open-track start
+    else:
+        # first lap from rest, braking into the line at the flying lap's speed there
+        first = simulate(vehicle, track, start_speed_mps=0.0, end_speed_mps=float(flying.channels["v_mps"].iloc[0]),
+                         **kw)
+    total_t = first.lap_time + (n - 1) * flying.lap_time
+    fk, lk = first.kpis, flying.kpis
+    k = dict(lk)
+    k.update({
+        "time_s": total_t,
+        "lap_time_s": flying.lap_time,
+        "first_lap_time_s": first.lap_time,
+        "laps": n,
+        "distance_m": n * track.length,
+        "v_avg_mps": n * track.length / total_t,
+        "energy_J": fk["energy_J"] + (n - 1) * lk["energy_J"],
+        "fuel_kg": fk["fuel_kg"] + (n - 1) * lk["fuel_kg"],
+        "wheel_energy_J": fk["wheel_energy_J"] + (n - 1) * lk["wheel_energy_J"],
+        "braking_energy_J": fk["braking_energy_J"] + (n - 1) * lk["braking_energy_J"],
+        "gear_shifts": fk["gear_shifts"] + (n - 1) * lk["gear_shifts"],
+        "v_min_mps": min(fk["v_min_mps"], lk["v_min_mps"]),
+        "lap_energy_J": lk["energy_J"],
+        "lap_fuel_kg": lk["fuel_kg"],
+    })
+    return EventResult("endurance", k, {"lap": flying, "first_lap": first})
+
+
+def run_all(vehicle, tracks=None, **kw) -> dict:
+    """All four events; ``tracks`` maps event -> track (missing: bundled)."""
+    tracks = tracks or {}
+    return {e: run_event(e, vehicle, tracks.get(e), **kw) for e in EVENTS}
