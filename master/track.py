@@ -55,6 +55,9 @@ class Track:
     station_curvature_1pm: np.ndarray | None = None
     source: str = "<track>"
     meta: dict = field(default_factory=dict)
+    #: OptimumLap's reading of its segment lists: where a corner is followed by one turning the
+    #: same way, its radius blends linearly into the next one along the segment
+    blend_radii: bool = False
 
     def __post_init__(self):
         if not self.segments and self.station_s_m is None:
@@ -110,35 +113,49 @@ def _check_ds(ds):
 
 
 def mesh_segments(track: Track, ds: float) -> Mesh:
-    """Default mesh: each segment in ceil(L/ds) equal steps, nodes on every boundary."""
+    """Default mesh: each segment in ceil(L/ds) equal steps, nodes on every boundary.
+
+    A boundary node takes the tighter of its two segments' curvatures.  With
+    ``track.blend_radii`` a corner followed by one turning the same way has its radius blend
+    linearly into the next (node and step curvatures follow the blended radius).
+    """
     _check_ds(ds)
-    s = [0.0]
-    kap = []
-    pos = 0.0
-    for seg in track.segments:
-        n = max(1, math.ceil(seg.length_m / ds - 1e-9))
-        h = seg.length_m / n
-        for j in range(1, n + 1):
-            s.append(pos + j * h if j < n else pos + seg.length_m)
-        pos += seg.length_m
-        kap.append(seg.curvature_1pm)
-    counts = [max(1, math.ceil(seg.length_m / ds - 1e-9)) for seg in track.segments]
-    # node curvature: interior nodes take their segment's; boundary nodes the tighter neighbour
+    segs = track.segments
+    lengths = np.array([g.length_m for g in segs])
+    kap = np.array([g.curvature_1pm for g in segs])
+    counts = np.maximum(1, np.ceil(lengths / ds - 1e-9).astype(np.int64))
+    starts = np.concatenate(([0.0], np.cumsum(lengths)))
+    bounds = np.concatenate(([0], np.cumsum(counts)))
+    seg_of_cell = np.repeat(np.arange(len(segs)), counts)
+    j = np.arange(bounds[-1]) - bounds[seg_of_cell]  # step index within its segment
+    h = lengths / counts
+    s = np.empty(bounds[-1] + 1)
+    s[0] = 0.0
+    s[1:] = starts[seg_of_cell] + (j + 1) * h[seg_of_cell]
+    s[bounds[1:]] = starts[1:]  # segment ends exactly
+    cell_k = kap[seg_of_cell]
     node_k = np.empty(len(s))
-    i = 0
-    for seg_k, n in zip(kap, counts):
-        node_k[i:i + n + 1] = seg_k
-        i += n
-    bounds = np.cumsum([0] + counts)
-    nseg = len(kap)
-    for b in range(nseg + 1):
-        left = kap[b - 1] if b > 0 else (kap[-1] if track.closed else None)
-        right = kap[b] if b < nseg else (kap[0] if track.closed else None)
-        cands = [c for c in (left, right) if c is not None]
-        node_k[bounds[b]] = max(cands, key=abs)
-    s_arr = np.array(s)
-    cell_k = np.repeat(np.array(kap, dtype=float), counts)
-    return Mesh(s_arr, node_k, node_k == 0.0, np.zeros(len(s)), track.closed, cell_k)
+    node_k[:-1] = cell_k
+    node_k[-1] = kap[-1]
+    if track.blend_radii:
+        radius = np.array([g.radius_m for g in segs])
+        direction = np.array([g.direction for g in segs])
+        nxt_r = np.append(radius[1:], 0.0)
+        blend = (direction != 0) & (np.append(direction[1:], 0) == direction)
+        cells = blend[seg_of_cell]
+        k = seg_of_cell[cells]
+        x_node = j[cells] * h[k]
+        r_node = radius[k] + (nxt_r[k] - radius[k]) * x_node / lengths[k]
+        r_mid = radius[k] + (nxt_r[k] - radius[k]) * (x_node + 0.5 * h[k]) / lengths[k]
+        node_k[:-1][cells] = direction[k] / r_node
+        cell_k[cells] = direction[k] / r_mid
+    # boundary nodes: the tighter neighbour (the car is at corner speed where a corner begins)
+    left = np.concatenate(([kap[-1] if track.closed else 0.0], cell_k[bounds[1:] - 1]))
+    right = np.concatenate((cell_k[bounds[:-1]], [kap[0] if track.closed else 0.0]))
+    if not track.closed:
+        left[0], right[-1] = right[0], left[-1]
+    node_k[bounds] = np.where(np.abs(left) >= np.abs(right), left, right)
+    return Mesh(s, node_k, node_k == 0.0, np.zeros(len(s)), track.closed, cell_k)
 
 
 def mesh_stations(track: Track, ds: float) -> Mesh:

@@ -23,6 +23,8 @@ CONFIGS = {"Open Circuit": False, "Closed Circuit": True}
 
 
 def read_oltra(path) -> Track:
+    """Read an OptimumLap track; consecutive corners turning the same way blend their radii
+    (``Track.blend_radii``), as OptimumLap meshes them."""
     path = Path(path)
     s = read_checked(path)
     s.byte("version byte")
@@ -54,7 +56,7 @@ def read_oltra(path) -> Track:
     for i, (L, R, D) in enumerate(zip(lengths, radii, dirs)):
         segs.append(make_segment(path, f"segment {i + 1}", L, R, D))
     return Track(header["name"] or path.stem, CONFIGS[header["configuration"]], tuple(segs), source=str(path),
-                 meta={"header": header, "records": records})
+                 meta={"header": header, "records": records}, blend_radii=True)
 
 
 def make_segment(source, where, length, radius, direction) -> Segment:

@@ -1,0 +1,265 @@
+"""Every reader rejects malformed files with one clear line naming the file and the field.
+
+Malformed OptimumLap files are made here, at test time, from the shared originals (with the
+SHA-1 trailer recomputed where the test is about a field); none is committed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import struct
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, shared_path
+
+import qsslap
+from qsslap import InputError
+
+RAW = ("reference", "optimumlap", "raw")
+
+
+def resign(body: bytes) -> bytes:
+    return body + hashlib.sha1(body).digest()
+
+
+def olveh_bytes():
+    return shared_path(*RAW, "FSAE No Aero.OLVeh").read_bytes()[:-20]
+
+
+def oltra_bytes():
+    return shared_path(*RAW, "FSAE Endurance Nebraska 2012.OLTra").read_bytes()[:-20]
+
+
+def value_offset(body: bytes, key: str) -> int:
+    """Offset of the float64 (or int32 array count) of record ``key``."""
+    k = key.encode()
+    i = body.index(bytes([len(k)]) + k + bytes([len(k)]) + k)
+    j = body.index(b"\x01", i + 2 * (len(k) + 1))  # the type code string, length 1
+    while body[j + 1:j + 2] not in (b"4", b"5", b"6"):
+        j = body.index(b"\x01", j + 1)
+    return j + 2
+
+
+def write(tmp_path, name, data):
+    p = tmp_path / name
+    p.write_bytes(data)
+    return p
+
+
+def expect(path, *words, loader=None):
+    loader = loader or (qsslap.load_vehicle if str(path).lower().endswith((".olveh", ".toml")) else qsslap.load_track)
+    with pytest.raises(InputError) as info:
+        loader(path)
+    msg = str(info.value)
+    assert str(path) in msg and "\n" not in msg
+    for w in words:
+        assert w in msg, msg
+    return msg
+
+
+# ----------------------------------------------------------------------------- OptimumLap vehicle
+
+def test_olveh_truncated(tmp_path):
+    data = shared_path(*RAW, "FSAE No Aero.OLVeh").read_bytes()
+    expect(write(tmp_path, "t.OLVeh", data[: len(data) // 2]), "SHA-1")
+
+
+def test_olveh_truncated_but_resigned(tmp_path):
+    body = olveh_bytes()
+    expect(write(tmp_path, "t.OLVeh", resign(body[: len(body) - 100])), "truncated")
+
+
+def test_olveh_wrong_type_code(tmp_path):
+    body = bytearray(olveh_bytes())
+    off = value_offset(bytes(body), "mass")
+    body[off - 1:off] = b"9"
+    expect(write(tmp_path, "t.OLVeh", resign(bytes(body))), "mass", "type code")
+
+
+def test_olveh_nan(tmp_path):
+    body = bytearray(olveh_bytes())
+    off = value_offset(bytes(body), "dragcoefficient")
+    body[off:off + 8] = struct.pack("<d", float("nan"))
+    expect(write(tmp_path, "t.OLVeh", resign(bytes(body))), "dragcoefficient", "finite")
+
+
+def test_olveh_zero_gear_ratio(tmp_path):
+    body = bytearray(olveh_bytes())
+    off = value_offset(bytes(body), "gearratiodata") + 4
+    body[off:off + 8] = struct.pack("<d", 0.0)
+    expect(write(tmp_path, "t.OLVeh", resign(bytes(body))), "drivetrain.gear_ratios[1]", "> 0")
+
+
+def test_olveh_non_increasing_rpm(tmp_path):
+    body = bytearray(olveh_bytes())
+    off = value_offset(bytes(body), "rpmdata") + 4 + 8  # second rpm point
+    body[off:off + 8] = struct.pack("<d", 1.0)
+    expect(write(tmp_path, "t.OLVeh", resign(bytes(body))), "engine.speed_rpm[2]", "increasing")
+
+
+def test_olveh_empty_torque_table(tmp_path):
+    body = olveh_bytes()
+    off = value_offset(body, "torquedata")
+    (n,) = struct.unpack_from("<i", body, off)
+    cut = body[:off] + struct.pack("<i", 0) + body[off + 4 + 8 * n:]
+    expect(write(tmp_path, "t.OLVeh", resign(cut)), "engine.torque_Nm", "empty")
+
+
+# ----------------------------------------------------------------------------- OptimumLap track
+
+def test_oltra_truncated(tmp_path):
+    data = shared_path(*RAW, "FSAE Endurance Nebraska 2012.OLTra").read_bytes()
+    expect(write(tmp_path, "t.OLTra", data[:-7]), "SHA-1")
+    expect(write(tmp_path, "u.OLTra", resign(oltra_bytes()[:300])), "truncated")
+
+
+def first_length_offset(body):
+    # the three arrays follow the header; find the length array by its count (54 segments)
+    i = body.index(struct.pack("<i", 54))
+    return i + 4
+
+
+def test_oltra_negative_length(tmp_path):
+    body = bytearray(oltra_bytes())
+    off = first_length_offset(bytes(body))
+    body[off:off + 8] = struct.pack("<d", -37.7)
+    expect(write(tmp_path, "t.OLTra", resign(bytes(body))), "segment 1 length", "> 0")
+
+
+def test_oltra_nan_radius(tmp_path):
+    body = bytearray(oltra_bytes())
+    off = first_length_offset(bytes(body)) + 8 * 54 + 4 + 8  # radius of segment 2
+    body[off:off + 8] = struct.pack("<d", float("nan"))
+    expect(write(tmp_path, "t.OLTra", resign(bytes(body))), "segment radius[2]", "finite")
+
+
+def test_oltra_corner_with_zero_radius(tmp_path):
+    body = bytearray(oltra_bytes())
+    off = first_length_offset(bytes(body)) + 8 * 54 + 4 + 8  # segment 2 turns left
+    body[off:off + 8] = struct.pack("<d", 0.0)
+    expect(write(tmp_path, "t.OLTra", resign(bytes(body))), "segment 2 radius", "radius > 0")
+
+
+def test_oltra_wrong_type_code(tmp_path):
+    body = bytearray(oltra_bytes())
+    off = value_offset(bytes(body), "totallength")
+    body[off - 1:off] = b"3"
+    expect(write(tmp_path, "t.OLTra", resign(bytes(body))), "totallength", "type code")
+
+
+# ----------------------------------------------------------------------------- qsslap's own files
+
+GOOD_TOML = """
+name = "reader test car"
+mass_kg = 255.0
+[aero]
+drag_coefficient = 1.0
+lift_coefficient = 2.0
+frontal_area_m2 = 1.1
+[tyre]
+radius_m = 0.23
+mu_long = 1.6
+mu_lat = 1.7
+[drivetrain]
+efficiency = 0.9
+final_drive_ratio = 3.5
+gear_ratios = [2.5, 2.0, 1.6]
+[engine]
+rev_limit_rpm = 11000.0
+speed_rpm = [3000, 4000, 8000, 11000]
+torque_Nm = [30, 40, 45, 35]
+"""
+
+
+def test_good_toml_reads(tmp_path):
+    car = qsslap.load_vehicle(write(tmp_path, "car.toml", GOOD_TOML.encode()))
+    assert car.name == "reader test car" and car["tyre.rolling_resistance_coefficient"] == 0.0
+
+
+@pytest.mark.parametrize("old,new,words", [
+    ("mass_kg = 255.0", "mass_kg = -255.0", ("mass_kg", "> 0")),
+    ("mass_kg = 255.0", "mass_kg = nan", ("mass_kg", "finite")),
+    ("mass_kg = 255.0", 'mass_kg = "heavy"', ("mass_kg", "number")),
+    ("mass_kg = 255.0", "", ("mass_kg", "missing")),
+    ("gear_ratios = [", "gear_ratios = [0.0, ", ("drivetrain.gear_ratios[1]", "> 0")),
+    ("speed_rpm = [3000, 4000", "speed_rpm = [3000, 3000", ("engine.speed_rpm[2]", "increasing")),
+    ("mass_kg = 255.0", "mass_kgg = 255.0\nmass_kg = 255.0", ("mass_kgg", "unknown")),
+    ("[aero]", "[aero\n", ("not valid TOML",)),
+])
+def test_toml_vehicle_rejects(tmp_path, old, new, words):
+    assert old in GOOD_TOML
+    text = GOOD_TOML.replace(old, new, 1)
+    expect(write(tmp_path, "car.toml", text.encode()), *words)
+
+
+def test_toml_empty_torque_table(tmp_path):
+    import re
+
+    text = re.sub(r"torque_Nm = \[[^\]]*\]", "torque_Nm = []", GOOD_TOML)
+    text = re.sub(r"speed_rpm = \[[^\]]*\]", "speed_rpm = []", text)
+    expect(write(tmp_path, "car.toml", text.encode()), "empty")
+
+
+TRACK_HEAD = "# closed: false\nkind,length_m,radius_m\n"
+
+
+@pytest.mark.parametrize("rows,words", [
+    ("straight,-5,\n", ("line 3 length", "> 0")),
+    ("left,10,0\n", ("line 3 radius", "radius > 0")),
+    ("left,10,\n", ("line 3 radius", "radius > 0")),
+    ("left,nan,10\n", ("line 3 length_m", "finite")),
+    ("curvy,10,10\n", ("line 3 kind", "straight, left or right")),
+    ("straight,ten,\n", ("line 3 length_m", "not a number")),
+    ("", ("rows", "no rows")),
+])
+def test_csv_track_rejects(tmp_path, rows, words):
+    expect(write(tmp_path, "t.csv", (TRACK_HEAD + rows).encode()), *words)
+
+
+def test_unknown_extensions(tmp_path):
+    expect(write(tmp_path, "car.json", b"{}"), "unknown vehicle file type", loader=qsslap.load_vehicle)
+    expect(write(tmp_path, "t.gpx", b""), "unknown track file type", loader=qsslap.load_track)
+
+
+def test_missing_file(tmp_path):
+    expect(tmp_path / "nope.toml", "cannot read", loader=qsslap.load_vehicle)
+
+
+def test_command_line_prints_one_line_and_exits_non_zero(tmp_path):
+    bad = write(tmp_path, "bad.toml", GOOD_TOML.replace("mass_kg = 255.0", "mass_kg = -1.0").encode())
+    proc = subprocess.run([sys.executable, "-m", "qsslap.cli", "event", "acceleration", str(bad)],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and str(bad) in lines[0] and "mass_kg" in lines[0]
+    assert proc.stdout == ""
+
+
+def test_command_line_bad_track_leaves_existing_output(tmp_path):
+    out = tmp_path / "channels.csv"
+    out.write_text("precious\n")
+    bad = write(tmp_path, "t.csv", (TRACK_HEAD + "left,10,0\n").encode())
+    car = write(tmp_path, "car.toml", GOOD_TOML.encode())
+    proc = subprocess.run([sys.executable, "-m", "qsslap.cli", "run", str(car), str(bad),
+                           "--channels", str(out)], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert out.read_text() == "precious\n"
+
+
+def test_real_files_read():
+    for name in ("FSAE No Aero.OLVeh", "FSAE Aero.OLVeh", "2013.OLVeh", "FSAE No Aero EV - Emrax - 200V.OLVeh"):
+        qsslap.load_vehicle(shared_path(*RAW, name))
+    decoded = shared_path("reference", "optimumlap", "decoded")
+    for path in sorted(Path(decoded).glob("*.csv")):
+        import csv
+
+        rows = [r for r in csv.reader(path.read_text().splitlines()[2:]) if r]
+        name = path.stem.replace("_", " ") + ".OLTra"
+        track = qsslap.load_track(shared_path(*RAW, name))
+        assert len(track.segments) == len(rows)
+        for seg, row in zip(track.segments, rows):
+            assert (seg.length_m, seg.radius_m, seg.direction) == (float(row[1]), float(row[2]), int(float(row[3])))
