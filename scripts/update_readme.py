@@ -1,0 +1,50 @@
+"""Regenerate the tables of README.md that come from the code (the vehicle keys).
+
+    python scripts/update_readme.py          # rewrite README.md
+    python scripts/update_readme.py --check  # exit 1 if README.md is out of date
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+START, END = "<!-- vehicle-keys:start -->", "<!-- vehicle-keys:end -->"
+
+
+def keys_table() -> str:
+    from qsslap_vehicle.schema import KEYS, OVERRIDE_KEYS
+
+    rows = ["| key | unit | default | meaning |", "|---|---|---|---|"]
+    for k in KEYS + OVERRIDE_KEYS:
+        if k in OVERRIDE_KEYS:
+            default = "computed"
+        else:
+            default = "required" if k.default is None else f"{k.default:g}"
+        kind = " (list)" if k.kind == "array" else ""
+        rows.append(f"| `{k.key}`{kind} | {k.unit} | {default} | {k.description.replace('|', '/')} |")
+    return "\n".join(rows)
+
+
+def render(text: str) -> str:
+    block = f"{START}\n{keys_table()}\n{END}"
+    return re.sub(re.escape(START) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S)
+
+
+def main() -> int:
+    path = ROOT / "README.md"
+    text = path.read_text(encoding="utf-8")
+    new = render(text)
+    if "--check" in sys.argv:
+        if new != text:
+            print("README.md is out of date: run python scripts/update_readme.py", file=sys.stderr)
+            return 1
+        return 0
+    path.write_text(new, encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

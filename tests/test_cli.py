@@ -1,0 +1,90 @@
+"""The command line: JSON keys, the readable table, channels CSV, the installed entry point."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+
+import pandas as pd
+import pytest
+from conftest import ROOT
+
+from qsslap.cli import main
+from qsslap.results import CHANNELS
+
+RS8 = str(ROOT / "vehicles" / "rs8.toml")
+REQUIRED = ("lap_time_s", "v_max_mps", "v_min_mps", "v_avg_mps", "v_mean_nodes_mps", "energy_J", "fuel_kg",
+            "gear_shifts", "ay_max_mps2", "ax_max_mps2", "ax_min_mps2")
+
+
+def run_json(capsys, *argv):
+    assert main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_event_all_json(capsys):
+    out = run_json(capsys, "event", "all", RS8, "--json")
+    assert set(out) == {"acceleration", "skidpad", "autocross", "endurance"}
+    for event, kpis in out.items():
+        for key in REQUIRED + ("time_s",):
+            assert key in kpis, (event, key)
+        assert kpis["ay_max_mps2"] >= 0 and kpis["ax_max_mps2"] >= 0 and kpis["ax_min_mps2"] <= 0
+        assert kpis["v_min_mps"] * (1 - 1e-12) <= kpis["v_avg_mps"] <= kpis["v_max_mps"] * (1 + 1e-12)
+    end = out["endurance"]
+    assert end["time_s"] == pytest.approx(end["first_lap_time_s"] + (end["laps"] - 1) * end["lap_time_s"])
+    assert 21_000 < end["distance_m"] < 23_000
+    assert end["fuel_kg"] == pytest.approx(end["energy_J"] / (26.8e6 * 0.30), rel=0.2)  # E100, ~30 %
+    # the skid pad lap is steady: one speed all round
+    sk = out["skidpad"]
+    assert sk["v_max_mps"] == pytest.approx(sk["v_min_mps"], rel=1e-3)
+
+
+def test_run_json_and_channels(capsys, tmp_path):
+    csv = tmp_path / "ch.csv"
+    kpis = run_json(capsys, "run", RS8, str(ROOT / "tracks" / "endurance.csv"), "--json", "--channels", str(csv),
+                    "--ds", "1.0")
+    ch = pd.read_csv(csv)
+    assert list(ch.columns) == list(CHANNELS)
+    assert ch["t_s"].iloc[-1] == pytest.approx(kpis["lap_time_s"], rel=1e-9)
+    assert ch["s_m"].iloc[-1] == pytest.approx(kpis["distance_m"])
+    assert not (tmp_path / "ch.csv.tmp").exists()
+
+
+def test_readable_table(capsys):
+    assert main(["event", "skidpad", RS8]) == 0
+    text = capsys.readouterr().out
+    assert "lap_time [s]" in text and "v_max [km/h]" in text and "ay_max [g]" in text
+
+
+def test_event_with_track_and_compat(capsys):
+    track = str(ROOT / "tracks" / "acceleration.csv")
+    default = run_json(capsys, "event", "acceleration", RS8, "--track", track, "--json")
+    compat = run_json(capsys, "event", "acceleration", RS8, "--track", track, "--json", "--compat", "optimumlap")
+    staged = run_json(capsys, "event", "acceleration", RS8, "--json", "--staged", "0.3")
+    assert compat["v_min_mps"] == pytest.approx(1.0)  # OptimumLap starts open tracks at 1 m/s
+    assert default["v_min_mps"] == 0.0
+    assert staged["time_s"] < default["time_s"]  # rolling over the line is faster
+    assert staged["v_at_start_line_mps"] > 0
+
+
+def test_bad_arguments_exit_non_zero(capsys):
+    assert main(["event", "endurance", RS8, "--track", str(ROOT / "tracks" / "acceleration.csv")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "closed" in err[0]
+    assert main(["run", RS8, str(ROOT / "tracks" / "skidpad.csv"), "--ds", "-1"]) == 2
+
+
+@pytest.mark.skipif(shutil.which("qsslap") is None, reason="qsslap entry point not installed")
+def test_entry_point():
+    proc = subprocess.run(["qsslap", "event", "skidpad", RS8, "--json"], capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["time_s"] > 0
+
+
+def test_readme_vehicle_keys_are_current():
+    import sys
+
+    proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "update_readme.py"), "--check"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
