@@ -98,7 +98,7 @@ def _plugins():
     return out
 
 
-PLUGINS: tuple[str, ...] = ()
+PLUGINS: tuple[str, ...] = ("qsslap.cli_compare",)
 
 
 def cmd_run(args) -> int:

@@ -1,0 +1,192 @@
+"""Side-by-side comparison of any number of cars: the seed paper's Tables 2, 3 and 5-8.
+
+:func:`compare` computes everything (SI, unit-suffixed keys); :func:`format_tables` prints it
+in display units (km/h, g, kN ...), one column per car.  Sections:
+
+* ``vehicle``: Table 5's vehicle KPIs (OptimumLap's explicit-Euler definitions and the exact
+  values beside them);
+* ``shift``: Table 2's up-shift speeds (crossover; OptimumLap-stored where the file has them);
+* ``top_speed``: Table 3's top speed with the resistive forces switched on one by one;
+* one section per event: Tables 6-8's event KPIs.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.params import G_MPS2
+
+from . import vehicle_kpis as vk
+from .events import DEFAULT_TRACKS, EVENTS, run_event
+
+KPH = 3.6
+G = 1.0 / G_MPS2
+
+#: (key, label, display unit, factor) of the vehicle-KPI rows (Table 5)
+VEHICLE_ROWS = (
+    ("top_speed_mps", "highest speed (drag-limited)", "km/h", KPH),
+    ("top_speed_rev_limit_mps", "top speed at the rev limit (top gear)", "km/h", KPH),
+    ("traction_limit_force_N", "traction limit (force)", "N", 1.0),
+    ("traction_limit_speed_mps", "traction limit (speed)", "km/h", KPH),
+    ("time_0_100kph_euler_s", "time 0-100 km/h (OptimumLap Euler)", "s", 1.0),
+    ("time_0_100kph_exact_s", "time 0-100 km/h (exact)", "s", 1.0),
+    ("time_0_100m_euler_s", "time 0-100 m (OptimumLap Euler)", "s", 1.0),
+    ("time_0_100m_exact_s", "time 0-100 m (exact)", "s", 1.0),
+    ("braking_distance_100_0kph_euler_m", "distance 100-0 km/h (OptimumLap Euler)", "m", 1.0),
+    ("braking_distance_100_0kph_exact_m", "distance 100-0 km/h (exact)", "m", 1.0),
+    # (the Euler braking time is left out: its last step, ds / v at a speed just above 0, is an artefact)
+    ("braking_time_100_0kph_exact_s", "time 100-0 km/h (exact)", "s", 1.0),
+    ("downforce_100kph_N", "downforce at 100 km/h", "N", 1.0),
+    ("drag_100kph_N", "aerodynamic drag at 100 km/h", "N", 1.0),
+    ("drag_rolling_100kph_N", "drag + rolling resistance at 100 km/h", "N", 1.0),
+)
+
+#: (key, label) of Table 3's rows
+TOP_SPEED_ROWS = (
+    ("none", "none"),
+    ("rolling", "rolling"),
+    ("aero", "aerodynamic"),
+    ("rolling_aero_no_downforce", "rolling + aerodynamic, neglecting downforce"),
+    ("rolling_aero", "rolling + aerodynamic, incl. downforce"),
+)
+
+#: (key, label, display unit, factor) of the event rows (Tables 6-8); ``gear_engaged``: skid pad only
+EVENT_ROWS = (
+    ("lap_time_s", "lap time", "s", 1.0),
+    ("time_s", "event time", "s", 1.0),
+    ("time_accelerating_pct", "% accelerating", "%", 1.0),
+    ("time_braking_pct", "% braking", "%", 1.0),
+    ("time_constant_speed_pct", "% coasting (constant speed)", "%", 1.0),
+    ("v_min_mps", "lowest speed", "km/h", KPH),
+    ("v_avg_mps", "average speed (distance / time)", "km/h", KPH),
+    ("v_mean_nodes_mps", "average speed (mean of nodes, OptimumLap)", "km/h", KPH),
+    ("v_max_mps", "highest speed", "km/h", KPH),
+    ("fuel_kg", "fuel consumption", "kg", 1.0),
+    ("energy_J", "energy spent", "kJ", 1e-3),
+    ("gear_shifts", "gear shifts", "", 1.0),
+    ("ay_max_mps2", "max lateral acceleration", "g", G),
+    ("ax_max_mps2", "max longitudinal acceleration", "g", G),
+    ("ax_min_mps2", "max longitudinal deceleration", "g", -G),
+    ("gear_engaged", "engaged gear", "", 1.0),
+)
+EVENT_KEYS = tuple(r[0] for r in EVENT_ROWS)
+
+
+def default_events(tracks=None) -> tuple[str, ...]:
+    """The events with a bundled track (or a given one)."""
+    tracks = tracks or {}
+    return tuple(e for e in EVENTS if e in tracks or DEFAULT_TRACKS[e].exists())
+
+
+def vehicle_section(vehicle) -> dict:
+    """Tables 2, 3 and 5 of one car (SI)."""
+    k = vk.vehicle_kpis(vehicle)
+    return {
+        "vehicle_kpis": {key: k[key] for key, *_ in VEHICLE_ROWS},
+        "shift_speeds_mps": {"crossover": k["shift_speeds_crossover_mps"], "stored": k["shift_speeds_stored_mps"]},
+        "top_speeds_mps": {key: k[f"top_speed_{key}_mps"] for key, _ in TOP_SPEED_ROWS},
+    }
+
+
+def event_section(vehicle, events, tracks=None, starts=None, *, compat=None, ds=None) -> dict:
+    """Tables 6-8 of one car: event -> the KPIs of :data:`EVENT_ROWS` (SI)."""
+    tracks, starts = tracks or {}, starts or {}
+    out = {}
+    for e in events:
+        ds_e = ds.get(e) if isinstance(ds, dict) else ds
+        r = run_event(e, vehicle, tracks.get(e), ds=ds_e, compat=compat, start=starts.get(e))
+        out[e] = {key: r.kpis[key] for key in EVENT_KEYS if key in r.kpis}
+    return out
+
+
+def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=None) -> dict:
+    """Everything the tables show, SI: ``{"events": [...], "vehicles": [{name, source, ...}]}``.
+
+    ``vehicles``: Vehicle objects; ``events``: names (default: those with a track);
+    ``tracks``: event -> Track or path; ``starts``: event -> "standing"/"rolling";
+    ``ds``: mesh spacing [m] (one value, or event -> value).
+    """
+    tracks = dict(tracks or {})
+    for e in list(tracks) + list(starts or {}):
+        if e not in EVENTS:
+            raise InputError("--track/--start", e, f"unknown event (expected one of {', '.join(EVENTS)})")
+    events = default_events(tracks) if events is None else tuple(events)
+    for e in events:
+        if e not in EVENTS:
+            raise InputError("--events", e, f"unknown event (expected one of {', '.join(EVENTS)})")
+    if not vehicles:
+        raise InputError("compare", "vehicles", "give at least one vehicle")
+    cars = []
+    for v in vehicles:
+        row = {"name": v.name, "source": str(v.source)}
+        row.update(vehicle_section(v))
+        row["events"] = event_section(v, events, tracks, starts, compat=compat, ds=ds)
+        cars.append(row)
+    return {"events": list(events), "compat": compat, "vehicles": cars}
+
+
+# ----------------------------------------------------------------------------- printing
+
+def _fmt(x, factor=1.0):
+    if x is None:
+        return "-"
+    if isinstance(x, int) and not isinstance(x, bool):
+        return str(x)
+    x = float(x) * factor
+    if not math.isfinite(x):
+        return "n/a" if math.isnan(x) else "never"
+    return f"{x:.2f}" if abs(x) >= 100 else f"{x:.3f}"
+
+
+def _column_names(cars):
+    names = [c["name"] for c in cars]
+    if len(set(names)) < len(names):
+        names = [f"{c['name']} ({Path(c['source']).name})" for c in cars]
+    return names
+
+
+def _table(title, rows, names):
+    """rows: (label, unit, [cell text per car])."""
+    labels = [f"{lab} [{unit}]" if unit else lab for lab, unit, _ in rows]
+    w0 = max([len(title)] + [len(x) for x in labels])
+    widths = [max(10, len(n), *(len(r[2][i]) for r in rows)) for i, n in enumerate(names)]
+    out = [f"{title:<{w0}}  " + "  ".join(f"{n:>{w}}" for n, w in zip(names, widths))]
+    out.append("-" * len(out[0]))
+    for lab, (_, _, cells) in zip(labels, rows):
+        out.append(f"{lab:<{w0}}  " + "  ".join(f"{c:>{w}}" for c, w in zip(cells, widths)))
+    return "\n".join(out)
+
+
+def table_rows(data) -> dict:
+    """Section title -> rows (label, display unit, cells), as :func:`format_tables` prints them."""
+    cars = data["vehicles"]
+    sections = {}
+    sections["Vehicle KPIs (Table 5)"] = [
+        (lab, unit, [_fmt(c["vehicle_kpis"][key], f) for c in cars]) for key, lab, unit, f in VEHICLE_ROWS]
+    n_shift = max(len(c["shift_speeds_mps"]["crossover"]) for c in cars)
+    rows = []
+    for i in range(n_shift):
+        for kind in ("crossover", "stored"):
+            vals = [c["shift_speeds_mps"][kind] for c in cars]
+            if kind == "stored" and all(v is None for v in vals):
+                continue
+            rows.append((f"gear {i + 1}-{i + 2} ({kind})", "km/h",
+                         [_fmt(v[i] if v is not None and i < len(v) else None, KPH) for v in vals]))
+    sections["Shift speeds (Table 2)"] = rows
+    sections["Top speed by resistive force (Table 3)"] = [
+        (lab, "km/h", [_fmt(c["top_speeds_mps"][key], KPH) for c in cars]) for key, lab in TOP_SPEED_ROWS]
+    for e in data["events"]:
+        rows = []
+        for key, lab, unit, f in EVENT_ROWS:
+            if not any(key in c["events"][e] for c in cars):
+                continue
+            rows.append((lab, unit, [_fmt(c["events"][e].get(key), f) for c in cars]))
+        sections[f"Event: {e}"] = rows
+    return sections
+
+
+def format_tables(data) -> str:
+    names = _column_names(data["vehicles"])
+    return "\n\n".join(_table(title, rows, names) for title, rows in table_rows(data).items())
