@@ -98,7 +98,7 @@ def _plugins():
     return out
 
 
-PLUGINS: tuple[str, ...] = ("qsslap.cli_compare",)
+PLUGINS: tuple[str, ...] = ("qsslap.cli_compare", "qsslap.cli_track")
 
 
 def cmd_run(args) -> int:

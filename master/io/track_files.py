@@ -117,7 +117,13 @@ def read_track_csv(path) -> Track:
         bad = np.nonzero(np.diff(s) <= 0)[0]
         if len(bad):
             raise InputError(path, f"line {data[bad[0] + 1][0]} s_m", "stations must be strictly increasing")
-        return Track(name, closed, (), s, k, source=str(path))
+        meta = {}
+        if "x_m" in header and "y_m" in header:  # the line's position (plots only)
+            for col in ("x_m", "y_m"):
+                i = header.index(col)
+                meta[col] = np.array([_float(path, f"line {no} {col}", row[i] if len(row) > i else "")
+                                      for no, row in data])
+        return Track(name, closed, (), s, k, source=str(path), meta=meta)
     raise InputError(path, "header", f"unknown columns {','.join(header)!r} "
                      "(expected 'kind,length_m,radius_m' or 's_m,curvature_1pm')")
 
@@ -132,8 +138,14 @@ def write_track_csv(track: Track, path, comment: str = "") -> None:
         out.append("kind,length_m,radius_m")
         out += [f"{s.kind},{s.length_m!r},{repr(s.radius_m) if s.radius_m else ''}" for s in track.segments]
     else:
-        out.append("s_m,curvature_1pm")
-        out += [f"{s!r},{k!r}" for s, k in zip(track.station_s_m.tolist(), track.station_curvature_1pm.tolist())]
+        s_k = list(zip(track.station_s_m.tolist(), track.station_curvature_1pm.tolist()))
+        x, y = track.meta.get("x_m"), track.meta.get("y_m")
+        if x is not None and y is not None and len(x) == len(y) == len(s_k):  # the line's position too
+            out.append("s_m,curvature_1pm,x_m,y_m")
+            out += [f"{s!r},{k!r},{float(xi)!r},{float(yi)!r}" for (s, k), xi, yi in zip(s_k, x, y)]
+        else:
+            out.append("s_m,curvature_1pm")
+            out += [f"{s!r},{k!r}" for s, k in s_k]
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text("\n".join(out) + "\n", encoding="utf-8")
     tmp.replace(path)
