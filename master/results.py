@@ -86,6 +86,7 @@ def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, low
         # OptimumLap's "energy spent": (m a + drag) ds over accelerating nodes, over the driveline
         wheel = np.where(ax[1:] > 0.0, caps.mass_kg * ax[1:] + drag[1:], 0.0) * h
         res_work = np.zeros(n - 1)
+        demand = ax
     else:
         ax_step = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * h)
         ax = np.append(ax_step, ax_step[0] if mesh.closed else ax_step[-1])
@@ -93,8 +94,16 @@ def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, low
         # work of each step: m a ds + resistance at the step's mean speed x ds
         res_work = caps.resistance(0.5 * (v[1:] + v[:-1]), 0.5 * (grade[1:] + grade[:-1])) * h
         wheel = caps.mass_kg * ax_step * h + res_work
-    op = caps.operating_points(v, kappa, grade, ax)
-    gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = (np.asarray(x) for x in op)
+        # steps taken at full throttle: the operating point shows full throttle there, not the
+        # step's mean acceleration (which sits a little below the node's full-throttle value)
+        a_full = full_throttle_accel(caps, v, h, mesh.cell_curvature_1pm, grade)
+        demand = ax.copy()
+        demand[:-1] = np.where(np.isnan(a_full), ax[:-1], a_full)
+    op = caps.operating_points(v, kappa, grade, demand)
+    gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = (np.asarray(x, dtype=float) for x in op)
+    if compat != "optimumlap":  # the driver is flat out on full-throttle steps, also where the tyres limit
+        throttle = throttle.copy()
+        throttle[:-1][~np.isnan(a_full)] = 1.0
     ch = pd.DataFrame({
         "s_m": s, "t_s": t, "v_mps": v, "v_limit_mps": vlim, "ax_mps2": ax, "ay_mps2": v * v * kappa,
         "curvature_1pm": kappa, "gear": gear.astype(int), "engine_speed_radps": omega, "torque_Nm": torque,
@@ -107,9 +116,96 @@ def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, low
     kpis["wheel_energy_J"] = wheel_J
     kpis["braking_energy_J"] = float(np.sum(np.maximum(-wheel, 0.0)))
     kpis["resistance_energy_J"] = float(np.sum(res_work))
+    if compat != "optimumlap":
+        v_mid, g_mid = 0.5 * (v[1:] + v[:-1]), 0.5 * (grade[1:] + grade[:-1])
+        drag_work = caps.forces(v_mid, g_mid)[0] * h
+        grade_work = caps.mass_kg * G_MPS2 * np.sin(g_mid) * h
+        kpis["drag_energy_J"] = float(np.sum(drag_work))
+        kpis["rolling_energy_J"] = float(np.sum(res_work - drag_work - grade_work))
+        kpis["grade_energy_J"] = float(np.sum(grade_work))
+    kpis.update(energy_kpis(_energy_params(caps, vehicle), energy_J, wheel, dt, compat))
     kpis["sweeps"] = int(sweeps)
     return Result(float(t[-1]), kpis, ch, getattr(vehicle, "name", ""), track.name, compat,
                   {"mesh": mesh, "dt_s": dt})
+
+
+#: kg CO2 per kWh of electric energy (FSAE 2024 D.13.4)
+CO2_KGPKWH = 0.65
+J_PER_KWH = 3.6e6
+#: energy KPIs that add up over the runs of an event (endurance: first lap + (n - 1) flying laps)
+ADDITIVE_KPIS = ("energy_J", "fuel_kg", "wheel_energy_J", "braking_energy_J", "resistance_energy_J",
+                 "drag_energy_J", "rolling_energy_J", "grade_energy_J", "tank_energy_J", "battery_energy_J",
+                 "battery_out_energy_J", "regen_energy_J", "fuel_l", "co2_kg")
+
+
+def _energy_params(caps, vehicle):
+    """The parameter record with the energy fields: the backend's own, else the vehicle's (None: defaults)."""
+    from qsslap_vehicle.params import VehicleParams
+
+    p = getattr(caps, "p", None)
+    if isinstance(p, VehicleParams):
+        return p
+    if hasattr(vehicle, "params"):
+        return vehicle.params()
+    base = {f: 0.0 for f in VehicleParams._fields if f not in VehicleParams._field_defaults}
+    base.update(drivetrain_efficiency=caps.efficiency, thermal_efficiency=caps.thermal_efficiency,
+                fuel_energy_density_Jpkg=caps.fuel_energy_density_Jpkg, driven_weight_fraction=0.5)
+    return VehicleParams(**base)
+
+
+def energy_kpis(p, energy_J, wheel_J, dt, compat=None) -> dict:
+    """Energy at the tank or battery, fuel volume and CO2 from the shaft energy ``energy_J`` [J].
+
+    ``wheel_J`` is the work at the wheels of every step [J] (< 0: braking), ``dt`` the step
+    times [s].  Combustion: tank energy = shaft energy / thermal efficiency, fuel mass = tank
+    energy / energy density, CO2 = fuel volume x ``engine.fuel_co2_kgpl``.  Electric: battery
+    energy = shaft energy / motor efficiency - regenerated energy; regeneration recovers
+    ``regen.efficiency`` of the braking work of the driven wheels (their share of the braking is
+    ``drivetrain.driven_weight_fraction``), capped at ``regen.power_limit_W`` at the battery;
+    CO2 = battery energy [kWh] x 0.65 kg/kWh.  With ``compat="optimumlap"`` the shaft energy is
+    OptimumLap's "energy spent" and no energy is regenerated.
+    """
+    k = {}
+    if p.electric:
+        out = energy_J / p.motor_efficiency
+        regen_J = 0.0
+        if compat != "optimumlap" and p.regen_efficiency > 0.0:
+            brake_J = np.maximum(-np.asarray(wheel_J), 0.0)
+            regen = brake_J * p.driven_weight_fraction * p.regen_efficiency
+            regen_J = float(np.sum(np.minimum(regen, p.regen_power_limit_W * dt)))
+        batt = out - regen_J
+        k.update(tank_energy_J=0.0, battery_out_energy_J=out, regen_energy_J=regen_J, battery_energy_J=batt,
+                 fuel_l=0.0, co2_kg=batt / J_PER_KWH * CO2_KGPKWH)
+        if compat != "optimumlap":
+            k["fuel_kg"] = 0.0
+        if p.battery_energy_J > 0.0:
+            k["battery_used_pct"] = 100.0 * batt / p.battery_energy_J
+    else:
+        tank = energy_J / p.thermal_efficiency
+        fuel_l = tank / p.fuel_energy_density_Jpkg / p.fuel_density_kgpl
+        k.update(tank_energy_J=tank, battery_out_energy_J=0.0, regen_energy_J=0.0, battery_energy_J=0.0,
+                 fuel_l=fuel_l, co2_kg=fuel_l * p.fuel_co2_kgpl)
+    return k
+
+
+def _accel_many(caps, v, k, g):
+    many = getattr(caps, "accel_many", None)
+    if many is not None:
+        return np.asarray(many(v, k, g), dtype=float)
+    return np.array([caps.accel(caps.p, a, b, c) for a, b, c in zip(v, k, g)])
+
+
+def full_throttle_accel(caps, v, h, kappa_cell, grade):
+    """Per step: the full-throttle acceleration at its start node [m/s^2] where the step was
+    taken at full throttle (the forward pass's midpoint step from v_i reproduces v_i+1), else NaN."""
+    g = grade[:-1]
+    v0 = v[:-1]
+    a1 = _accel_many(caps, v0, kappa_cell, g)
+    u_mid = np.maximum(v0 * v0 + a1 * h, 0.0)
+    a2 = _accel_many(caps, np.sqrt(u_mid), kappa_cell, g)
+    v1 = np.sqrt(np.maximum(v0 * v0 + 2.0 * a2 * h, 0.0))
+    full = (np.abs(v[1:] - v1) <= 1e-12 * np.maximum(v1, 1.0)) & (a1 > 0.0)
+    return np.where(full, a1, np.nan)
 
 
 def optimumlap_ax(v, h, lowered, at_limit, closed):

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 try:  # a bundled copy inside an FMU never compiles: the FMU host may not have numba
     from . import _bundled  # noqa: F401
 
@@ -35,3 +37,40 @@ def kernel(func):
     if ENABLED:
         return register_jitable(func)
     return func
+
+
+def interp(x, xp, fp):
+    """Linear interpolation in a table, held at the end values: ``np.interp``.
+
+    Compiled into the native solver as a binary search for scalar ``x`` (numba's own
+    ``np.interp`` allocates on every scalar call, ten times slower), with numpy's arithmetic:
+    ``slope * (x - xp[j]) + fp[j]``.
+    """
+    return np.interp(x, xp, fp)
+
+
+if ENABLED:
+    from numba import types
+    from numba.extending import overload
+
+    @overload(interp)
+    def _interp_compiled(x, xp, fp):
+        if isinstance(x, types.Float):
+            def scalar(x, xp, fp):
+                n = len(xp)
+                if x <= xp[0]:
+                    return fp[0]
+                if x >= xp[n - 1]:
+                    return fp[n - 1]
+                lo = 0
+                hi = n - 1
+                while hi - lo > 1:
+                    mid = (lo + hi) >> 1
+                    if xp[mid] <= x:
+                        lo = mid
+                    else:
+                        hi = mid
+                return (fp[hi] - fp[lo]) / (xp[hi] - xp[lo]) * (x - xp[lo]) + fp[lo]
+
+            return scalar
+        return lambda x, xp, fp: np.interp(x, xp, fp)

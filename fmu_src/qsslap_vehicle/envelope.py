@@ -19,7 +19,7 @@ import numpy as np
 from ._jit import kernel
 from .aero import downforce_per_speed2_kgpm, drag_force_N
 from .params import G_MPS2
-from .powertrain import engine_force_N, engine_speed_radps, engine_torque_Nm, gear_index, overall_ratio
+from .powertrain import engine_force_N, engine_speed_radps, gear_index, overall_ratio, power_limited_force_N
 from .tyre import braking_limit_N, lateral_limit_mps2, mu_long, normal_load_N, rolling_resistance_N, traction_limit_N
 
 
@@ -85,14 +85,15 @@ def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     g = gear_index(p, v_mps)
     omega = engine_speed_radps(p, v_mps, g)
     f_wheel = p.mass_kg * ax_mps2 + resistance_N(p, v_mps, grade_rad)  # force the tyres put down
-    f_drive = np.maximum(f_wheel, 0.0)
+    # the power cap holds at the node (inf for a car without one)
+    f_drive = np.minimum(np.maximum(f_wheel, 0.0), power_limited_force_N(p, v_mps))
     f_brake = np.maximum(-f_wheel, 0.0)
     ratio = overall_ratio(p, g)
     torque = f_drive * p.tyre_radius_m / (ratio * p.drivetrain_efficiency)
     power = f_drive * v_mps / p.drivetrain_efficiency
-    fuel_rate = power / (p.fuel_energy_density_Jpkg * p.thermal_efficiency)
+    fuel_rate = power / (p.fuel_energy_density_Jpkg * p.thermal_efficiency) * (1.0 - p.electric)
     full = engine_force_N(p, v_mps)
-    throttle = np.minimum(torque / np.maximum(engine_torque_Nm(p, omega), 1e-300), 1.0)
+    throttle = np.minimum(f_drive / np.maximum(full, 1e-300), 1.0)
     fz = normal_load_N(p, v_mps, grade_rad)
     fx_trac = traction_limit_N(p, v_mps, curvature_1pm, grade_rad)
     fx_brake = braking_limit_N(p, v_mps, curvature_1pm, grade_rad)

@@ -38,3 +38,12 @@ class VehicleParams(NamedTuple):
     top_speed_mps: float  #: speed cap of the corner limit
     thermal_efficiency: float
     fuel_energy_density_Jpkg: float
+    # energy and electric powertrain (defaults: a combustion car without a power cap)
+    fuel_density_kgpl: float = 0.745
+    fuel_co2_kgpl: float = 2.31
+    electric: float = 0.0  #: 1.0 = electric motor
+    power_limit_W: float = np.inf  #: battery (electric) or shaft (ic) power cap; inf = none
+    motor_efficiency: float = 1.0  #: battery to motor shaft (electric)
+    battery_energy_J: float = 0.0  #: usable battery energy (0 = not given)
+    regen_efficiency: float = 0.0  #: driven wheels' braking energy to the battery (0 = off)
+    regen_power_limit_W: float = np.inf  #: cap on regenerated power at the battery; inf = none

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel
+from ._jit import interp, kernel
 
 
 @kernel
@@ -33,15 +33,28 @@ def engine_speed_radps(p, v_mps, gear_idx):
 @kernel
 def engine_torque_Nm(p, omega_radps):
     """Full-throttle engine torque [N.m] at ``omega_radps``: linear in the table, held outside it."""
-    return np.interp(omega_radps, p.engine_speed_radps, p.engine_torque_Nm)
+    return interp(omega_radps, p.engine_speed_radps, p.engine_torque_Nm)
+
+
+@kernel
+def shaft_power_limit_W(p):
+    """Cap on the engine/motor shaft power [W] (inf = none): the battery power cap x the motor
+    and inverter efficiency for an electric car, the shaft power cap for a combustion engine."""
+    return p.power_limit_W * (1.0 - p.electric + p.electric * p.motor_efficiency)
+
+
+@kernel
+def power_limited_force_N(p, v_mps):
+    """Largest wheel force [N] the power cap allows at ``v_mps``: P_shaft x eta / v (inf = none)."""
+    return shaft_power_limit_W(p) * p.drivetrain_efficiency / np.maximum(v_mps, 1e-9)
 
 
 @kernel
 def engine_force_in_gear_N(p, v_mps, gear_idx):
-    """Full-throttle tractive force at the wheels [N] in gear ``gear_idx`` at ``v_mps``."""
+    """Full-throttle tractive force at the wheels [N] in gear ``gear_idx`` at ``v_mps`` (power cap applied)."""
     omega = engine_speed_radps(p, v_mps, gear_idx)
-    return (engine_torque_Nm(p, omega) * overall_ratio(p, gear_idx)
-            * p.drivetrain_efficiency / p.tyre_radius_m)
+    return np.minimum(engine_torque_Nm(p, omega) * overall_ratio(p, gear_idx)
+                      * p.drivetrain_efficiency / p.tyre_radius_m, power_limited_force_N(p, v_mps))
 
 
 @kernel

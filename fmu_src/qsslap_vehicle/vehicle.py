@@ -19,6 +19,9 @@ from .errors import InputError
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
 
 RPM_TO_RADPS = math.pi / 30.0
+KWH_TO_J = 3.6e6
+#: ``engine.kind`` in a file -> the canonical ``engine.electric``
+ENGINE_KINDS = {"ic": 0.0, "electric": 1.0}
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,7 @@ class Vehicle:
     @classmethod
     def from_values(cls, name, values, source="<vehicle>", stored=None):
         """Build and validate a vehicle from canonical keys (missing optional keys take defaults)."""
+        values = _engine_kind(source, values)
         full = {}
         for k in KEYS:
             if k.key in values:
@@ -102,10 +106,32 @@ class Vehicle:
             top_speed_mps=float(v.get("top_speed_mps", top_rev)),
             thermal_efficiency=float(v["engine.thermal_efficiency"]),
             fuel_energy_density_Jpkg=float(v["engine.fuel_energy_density_Jpkg"]),
+            fuel_density_kgpl=float(v["engine.fuel_density_kgpl"]),
+            fuel_co2_kgpl=float(v["engine.fuel_co2_kgpl"]),
+            electric=float(v["engine.electric"]),
+            power_limit_W=float(v["engine.power_limit_W"]) or math.inf,
+            motor_efficiency=float(v["engine.motor_efficiency"]) if v["engine.electric"] else 1.0,
+            battery_energy_J=float(v["battery.energy_kWh"]) * KWH_TO_J,
+            regen_efficiency=float(v["regen.efficiency"]) if v["engine.electric"] else 0.0,
+            regen_power_limit_W=float(v["regen.power_limit_W"]) or math.inf,
         )
         shifts = v.get("drivetrain.shift_speeds_mps")
         shifts = crossover_shift_speeds_mps(p) if shifts is None else np.array(shifts, dtype=float)
         return p._replace(shift_speeds_mps=np.ascontiguousarray(shifts, dtype=float))
+
+
+def _engine_kind(source, values):
+    """Turn ``engine.kind = "ic" | "electric"`` into the numeric ``engine.electric``."""
+    if "engine.kind" not in values:
+        return values
+    values = dict(values)
+    kind = values.pop("engine.kind")
+    if kind not in ENGINE_KINDS:
+        raise InputError(source, "engine.kind", f"must be one of {', '.join(map(repr, ENGINE_KINDS))}, got {kind!r}")
+    if "engine.electric" in values and float(values["engine.electric"]) != ENGINE_KINDS[kind]:
+        raise InputError(source, "engine.kind", "contradicts engine.electric")
+    values["engine.electric"] = ENGINE_KINDS[kind]
+    return values
 
 
 def _check(source, key, val):
@@ -113,10 +139,13 @@ def _check(source, key, val):
     if spec.kind == "array":
         if isinstance(val, (str, bytes)) or not hasattr(val, "__len__"):
             raise InputError(source, key, f"must be a list of numbers, got {val!r}")
-        if len(val) == 0:
+        if len(val) == 0 and key != "drivetrain.shift_speeds_mps":  # one gear: no shifts
             raise InputError(source, key, "is empty")
         return tuple(_number(source, f"{key}[{i + 1}]", x, spec) for i, x in enumerate(val))
-    return _number(source, key, val, spec)
+    val = _number(source, key, val, spec)
+    if key == "engine.electric" and val not in (0.0, 1.0):
+        raise InputError(source, key, f"must be 0 (ic) or 1 (electric), got {val:g}")
+    return val
 
 
 def _number(source, key, val, spec):
@@ -231,7 +260,9 @@ def read_olveh(path) -> Vehicle:
     The shift speeds and top speed OptimumLap computed and stored are kept in
     ``Vehicle.stored`` and set as the overrides ``drivetrain.shift_speeds_mps`` and
     ``top_speed_mps`` (OptimumLap's own crossover search lands a few rpm off an exact one;
-    :meth:`Vehicle.without_overrides` computes them afresh).
+    :meth:`Vehicle.without_overrides` computes them afresh).  A thermal efficiency or fuel
+    energy density of 0 (OptimumLap's "not set") takes the schema default; the keys so
+    defaulted are listed in ``stored["defaulted"]``.
     """
     from .dotnet import read_checked, read_records
 
@@ -244,7 +275,11 @@ def read_olveh(path) -> Vehicle:
     if s.pos != len(s.data):
         raise InputError(path, "records", f"{len(s.data) - s.pos} unexpected bytes after the last record")
     values = {}
+    defaulted = []
     for ol, (key, factor) in OLVEH_KEYS.items():
+        if ol in ("engineefficiency", "fuelenergydensity") and rec.get(ol, 1.0) <= 0.0:
+            defaulted.append(key)  # OptimumLap leaves these 0 when unused: take the default
+            continue
         if ol not in rec:
             if BY_NAME[key].default is None:
                 raise InputError(path, ol, "record is missing")
@@ -254,6 +289,7 @@ def read_olveh(path) -> Vehicle:
     gears = values.get("drivetrain.gear_ratios") or [1.0]
     n_shift = max(len(gears) - 1, 0)
     stored = {k: v for k, v in rec.items() if k not in OLVEH_KEYS}
+    stored["defaulted"] = defaulted
     shifts = [rec[f"shiftSpeed{i}to{i + 1}"] for i in range(1, n_shift + 1) if f"shiftSpeed{i}to{i + 1}" in rec]
     if len(shifts) != n_shift and "gearshiftpoints" in rec and len(rec["gearshiftpoints"]) >= n_shift:
         fd, r = values["drivetrain.final_drive_ratio"], values["tyre.radius_m"]

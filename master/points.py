@@ -1,0 +1,374 @@
+"""Competition points: FSAE 2024 scoring (rules D.9-D.13) and a Formula Student Germany variant.
+
+The score formulas take corrected times [s] (run time + penalties) and the field's data; what a
+competition supplies (fastest times, the lowest CO2, the laps-score table, EF_max) comes from a
+``competition.toml`` (:func:`load_competition`, format in ``docs/energy.md`` and
+``examples/competition.toml``).  Whatever the file leaves out takes the documented default:
+the best of the cars scored together (:func:`score_field`; a car scored alone stands in for its
+own field and scores the maximum, except efficiency, whose EF_min is fixed by the rules).
+
+FSAE 2024 maximum points: acceleration 100, skid pad 75, autocross 125, endurance 275
+(250 time + 25 laps), efficiency 100.  Formula Student Germany (``rules="fsg"``; from secondary
+sources, unverified against the official FS rules): acceleration 75, skid pad 75, autocross 100,
+endurance 250, efficiency 75.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from qsslap_vehicle.errors import InputError
+
+RULES = ("fsae", "fsg")
+
+#: FSAE 2024 D.13.4: CO2 per litre of fuel / per kWh
+CO2_GASOLINE_KGPL = 2.31
+CO2_E85_KGPL = 1.65
+CO2_ELECTRIC_KGPKWH = 0.65
+#: FSAE 2024 D.13.4.c: the EF_min car emits this much per 100 km at 1.45 Tmin
+EF_MIN_CO2_IC_KGP100KM = 60.06
+EF_MIN_CO2_EV_KGP100KM = 20.02
+
+#: cone penalty [s] by rules and event (FSAE D.9-D.11; FSG skid pad 0.2 s)
+CONE_S = {"fsae": {"acceleration": 2.0, "skidpad": 0.125, "autocross": 2.0, "endurance": 2.0},
+          "fsg": {"acceleration": 2.0, "skidpad": 0.2, "autocross": 2.0, "endurance": 2.0}}
+MAX_POINTS = {"fsae": {"acceleration": 100.0, "skidpad": 75.0, "autocross": 125.0, "endurance": 275.0,
+                       "efficiency": 100.0},
+              "fsg": {"acceleration": 75.0, "skidpad": 75.0, "autocross": 100.0, "endurance": 250.0,
+                      "efficiency": 75.0}}
+
+
+def _check_rules(rules):
+    if rules not in RULES:
+        raise InputError("--rules", "rules", f"must be one of {', '.join(RULES)}, got {rules!r}")
+
+
+def _check_times(t, t_min, what):
+    for name, x in ((what, t), (f"fastest {what}", t_min)):
+        if not (isinstance(x, (int, float)) and math.isfinite(x) and x > 0):
+            raise InputError("points", name, f"time must be a positive number of seconds, got {x!r}")
+
+
+def _linear(t, t_min, tmax_factor):
+    """((Tmax/T) - 1) / ((Tmax/Tmin) - 1), clipped at 0 (T >= Tmax) and 1 (T <= Tmin)."""
+    tmax = tmax_factor * t_min
+    return min(max((tmax / t - 1.0) / (tmax / t_min - 1.0), 0.0), 1.0)
+
+
+def _squared(t, t_min, tmax_factor):
+    tmax = tmax_factor * t_min
+    return min(max(((tmax / t) ** 2 - 1.0) / ((tmax / t_min) ** 2 - 1.0), 0.0), 1.0)
+
+
+# ----------------------------------------------------------------------------- event scores
+
+def acceleration_score(t_s, t_min_s, rules="fsae", cones=0):
+    """Acceleration points (FSAE D.9: Tmax = 1.5 Tmin, 95.5 x ratio + 4.5; 4.5 at T >= Tmax)."""
+    _check_rules(rules)
+    t = t_s + CONE_S[rules]["acceleration"] * cones
+    _check_times(t, t_min_s, "acceleration")
+    if rules == "fsae":
+        return 95.5 * _linear(t, t_min_s, 1.5) + 4.5
+    pm = MAX_POINTS["fsg"]["acceleration"]
+    return 0.95 * pm * _linear(t, t_min_s, 1.5) + 0.05 * pm
+
+
+def skidpad_score(t_s, t_min_s, rules="fsae", cones=0):
+    """Skid pad points (FSAE D.10: Tmax = 1.25 Tmin, 71.5 x squared ratio + 3.5).
+
+    ``t_s`` is the corrected time: (right + left lap) / 2; cones add 0.125 s (FSG 0.2 s) each.
+    """
+    _check_rules(rules)
+    t = t_s + CONE_S[rules]["skidpad"] * cones
+    _check_times(t, t_min_s, "skid pad")
+    if rules == "fsae":
+        return 71.5 * _squared(t, t_min_s, 1.25) + 3.5
+    pm = MAX_POINTS["fsg"]["skidpad"]
+    return 0.95 * pm * _squared(t, t_min_s, 1.25) + 0.05 * pm
+
+
+def autocross_score(t_s, t_min_s, rules="fsae", cones=0, off_course=0):
+    """Autocross points (FSAE D.11: Tmax = 1.45 Tmin, 118.5 x ratio + 6.5; FSG Tmax = 1.25 Tmin)."""
+    _check_rules(rules)
+    t = t_s + CONE_S[rules]["autocross"] * cones + 20.0 * off_course
+    _check_times(t, t_min_s, "autocross")
+    if rules == "fsae":
+        return 118.5 * _linear(t, t_min_s, 1.45) + 6.5
+    pm = MAX_POINTS["fsg"]["autocross"]
+    return 0.95 * pm * _linear(t, t_min_s, 1.25) + 0.05 * pm
+
+
+def endurance_time_score(t_s, t_min_s, rules="fsae"):
+    """Endurance time points (FSAE D.12: 250 x ratio with Tmax = 1.45 Tmin, 0 at T >= Tmax;
+    FSG: 0.9 Pmax x ratio + 0.1 Pmax for finishing, Tmax = 1.333 Tmin)."""
+    _check_rules(rules)
+    _check_times(t_s, t_min_s, "endurance")
+    if rules == "fsae":
+        return 250.0 * _linear(t_s, t_min_s, 1.45)
+    pm = MAX_POINTS["fsg"]["endurance"]
+    return 0.9 * pm * _linear(t_s, t_min_s, 1.333) + 0.1 * pm
+
+
+def laps_score(laps_completed, laps_points):
+    """Endurance laps points (FSAE D.12): the sum of ``laps_points[k]`` (points for completing
+    lap k + 1) over the completed laps, at most 25."""
+    n = int(laps_completed)
+    return min(float(sum(laps_points[:n])), 25.0)
+
+
+def default_laps_points(laps_total):
+    """Default laps-score table: the 25 points shared evenly over the event's laps."""
+    return [25.0 / laps_total] * int(laps_total)
+
+
+def efficiency_factor(t_s, laps, co2_kg, t_min_s, laps_t_min, co2_min_kg, laps_co2_min):
+    """FSAE D.13 EF = [(Tmin/Laps_Tmin)/(T/Laps)] x [(CO2min/Laps_CO2min)/(CO2/Laps)]."""
+    return (t_min_s / laps_t_min) / (t_s / laps) * (co2_min_kg / laps_co2_min) / (co2_kg / laps)
+
+
+def ef_min(t_min_s, laps_t_min, co2_min_kg, laps_co2_min, lap_length_m, electric=False):
+    """EF of the reference worst car: average lap 1.45 x the fastest one and 60.06 kg CO2 per
+    100 km (IC) or 20.02 kg/100 km (EV) over a lap of ``lap_length_m``."""
+    per_100km = EF_MIN_CO2_EV_KGP100KM if electric else EF_MIN_CO2_IC_KGP100KM
+    co2_lap = per_100km * lap_length_m / 100e3
+    return (1.0 / 1.45) * (co2_min_kg / laps_co2_min) / co2_lap
+
+
+def efficiency_score(ef, ef_min_value, ef_max, eligible=True, rules="fsae"):
+    """Efficiency points: Pmax (EF - EF_min) / (EF_max - EF_min), clipped to [0, Pmax]; 0 if not
+    eligible (average lap > 1.45 x the fastest average lap)."""
+    _check_rules(rules)
+    pm = MAX_POINTS[rules]["efficiency"]
+    if not eligible or ef_max <= ef_min_value:
+        return 0.0
+    return min(max(pm * (ef - ef_min_value) / (ef_max - ef_min_value), 0.0), pm)
+
+
+def fsg_efficiency_factor(t_s, energy_kWh):
+    """FSG (unverified): efficiency factor T^2 x E (smaller is better)."""
+    return t_s * t_s * energy_kWh
+
+
+def fsg_efficiency_score(ef, ef_best):
+    """FSG (unverified): Pmax ((EF_max/EF) - 1)/((EF_max/EF_best) - 1) with EF_max = 1.5 EF_best."""
+    pm = MAX_POINTS["fsg"]["efficiency"]
+    ef_max = 1.5 * ef_best
+    return min(max(pm * (ef_max / ef - 1.0) / (ef_max / ef_best - 1.0), 0.0), pm)
+
+
+# ----------------------------------------------------------------------------- competition data
+
+@dataclass
+class Competition:
+    """The field's data; ``None`` = the car's own result stands in (see module docstring)."""
+
+    name: str = "own field (defaults)"
+    rules: str = "fsae"
+    acceleration_s: float | None = None  #: fastest corrected time
+    skidpad_s: float | None = None
+    autocross_s: float | None = None
+    endurance_s: float | None = None  #: fastest endurance total (corrected)
+    endurance_laps: int | None = None  #: laps of the fastest endurance team (Laps_Tmin)
+    co2_min_kg: float | None = None  #: lowest CO2 of the field
+    co2_min_laps: int | None = None  #: laps of that team (Laps_CO2min)
+    ef_max: float | None = None  #: best efficiency factor of the field (default max(own EF, 1))
+    fsg_ef_best: float | None = None  #: FSG: smallest T^2 E of the field [s^2 kWh]
+    laps_points: list | None = None  #: points for completing lap 1, 2, ...
+    penalties: dict = field(default_factory=dict)  #: e.g. {"acceleration_cones": 1}
+    source: str = "<defaults>"
+
+
+_FIELDS = {
+    ("rules",): "rules", ("name",): "name",
+    ("fastest", "acceleration_s"): "acceleration_s", ("fastest", "skidpad_s"): "skidpad_s",
+    ("fastest", "autocross_s"): "autocross_s", ("fastest", "endurance_s"): "endurance_s",
+    ("fastest", "endurance_laps"): "endurance_laps",
+    ("efficiency", "co2_min_kg"): "co2_min_kg", ("efficiency", "co2_min_laps"): "co2_min_laps",
+    ("efficiency", "ef_max"): "ef_max", ("efficiency", "fsg_ef_best"): "fsg_ef_best",
+    ("endurance", "laps_points"): "laps_points",
+}
+_PENALTIES = ("acceleration_cones", "skidpad_cones", "autocross_cones", "autocross_off_course")
+
+
+def load_competition(path) -> Competition:
+    """Read a ``competition.toml`` (see ``examples/competition.toml``)."""
+    path = Path(path)
+    try:
+        doc = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(path, None, f"not valid TOML ({exc})") from None
+    comp = Competition(source=str(path))
+    seen = set()
+    for keys, attr in _FIELDS.items():
+        node = doc
+        for k in keys:
+            node = node.get(k) if isinstance(node, dict) else None
+        if node is None:
+            continue
+        seen.add(".".join(keys))
+        name = ".".join(keys)
+        if attr in ("rules", "name"):
+            if not isinstance(node, str):
+                raise InputError(path, name, "must be a string")
+        elif attr == "laps_points":
+            if not isinstance(node, list) or not all(_num(x) and x >= 0 for x in node):
+                raise InputError(path, name, "must be a list of numbers >= 0 (points for lap 1, 2, ...)")
+            node = [float(x) for x in node]
+        elif not (_num(node) and node > 0):
+            raise InputError(path, name, f"must be a number > 0, got {node!r}")
+        setattr(comp, attr, node)
+    if comp.rules not in RULES:
+        raise InputError(path, "rules", f"must be one of {', '.join(RULES)}, got {comp.rules!r}")
+    pen = doc.get("penalties", {})
+    if not isinstance(pen, dict):
+        raise InputError(path, "penalties", "must be a table")
+    for k, val in pen.items():
+        if k not in _PENALTIES:
+            raise InputError(path, f"penalties.{k}", f"unknown (expected one of {', '.join(_PENALTIES)})")
+        if not (_num(val) and val >= 0 and int(val) == val):
+            raise InputError(path, f"penalties.{k}", f"must be a whole number >= 0, got {val!r}")
+        comp.penalties[k] = int(val)
+        seen.add(f"penalties.{k}")
+    known_sections = {"fastest", "efficiency", "endurance", "penalties"}
+    for sec, val in doc.items():
+        if isinstance(val, dict):
+            if sec not in known_sections:
+                raise InputError(path, sec, "unknown section")
+            for k in val:
+                if f"{sec}.{k}" not in seen:
+                    raise InputError(path, f"{sec}.{k}", "unknown key")
+        elif sec not in ("rules", "name", "description"):
+            raise InputError(path, sec, "unknown key")
+    return comp
+
+
+def _num(x):
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+# ----------------------------------------------------------------------------- a car's points
+
+def endurance_totals(ev) -> dict:
+    """Totals of an endurance EventResult from its runs (first lap + (laps - 1) flying laps)."""
+    from .results import ADDITIVE_KPIS
+
+    k = dict(ev.kpis)
+    runs = ev.runs
+    if "first_lap" in runs and "lap" in runs:
+        n = int(k.get("laps", 1))
+        first, lap = runs["first_lap"].kpis, runs["lap"].kpis
+        for key in ADDITIVE_KPIS:
+            if key in first and key in lap:
+                k[key] = first[key] + (n - 1) * lap[key]
+    return k
+
+
+def field_competition(cars: list, comp: Competition | None = None, rules: str | None = None,
+                      electric=None) -> Competition:
+    """``comp`` with its missing field data taken from ``cars`` (a list of ``run_all`` results):
+    the fastest times and the lowest CO2 of these cars, and the best EF among them."""
+    from dataclasses import replace
+
+    comp = replace(comp or Competition())
+    rules = rules or comp.rules
+    origin = {}
+    for event in ("acceleration", "skidpad", "autocross"):
+        times = [float(c[event].kpis["time_s"]) for c in cars if event in c]
+        if getattr(comp, f"{event}_s") is None and times:
+            setattr(comp, f"{event}_s", min(times))
+            origin[event] = "cars"
+    end = [endurance_totals(c["endurance"]) for c in cars if "endurance" in c]
+    if end:
+        if comp.endurance_s is None:
+            best = min(end, key=lambda k: k["time_s"])
+            comp.endurance_s, origin["endurance"] = float(best["time_s"]), "cars"
+            comp.endurance_laps = comp.endurance_laps or int(best.get("laps", 1))
+        if comp.co2_min_kg is None:
+            best = min(end, key=lambda k: k["co2_kg"])
+            comp.co2_min_kg, origin["co2"] = float(best["co2_kg"]), "cars"
+            comp.co2_min_laps = comp.co2_min_laps or int(best.get("laps", 1))
+        if comp.ef_max is None and rules == "fsae":
+            efs = [score_car(c, comp, rules, bool(e))["efficiency"]["ef"]
+                   for c, e in zip(cars, electric or [False] * len(cars)) if "endurance" in c]
+            comp.ef_max, origin["ef_max"] = max(efs), "cars"
+        if comp.fsg_ef_best is None and rules == "fsg":
+            efs = [score_car(c, comp, rules)["efficiency"]["ef"] for c in cars if "endurance" in c]
+            comp.fsg_ef_best, origin["ef_best"] = min(efs), "cars"
+    if origin:
+        comp.name = f"{comp.name}; from the cars given: {', '.join(origin)}"
+    return comp
+
+
+def score_field(cars: list, comp: Competition | None = None, rules: str | None = None, electric=None) -> list:
+    """Points of every car in ``cars`` (``run_all`` results); what ``comp`` leaves out comes from
+    these cars (:func:`field_competition`): the default field is the cars scored together."""
+    full = field_competition(cars, comp, rules, electric)
+    electric = electric or [False] * len(cars)
+    return [score_car(c, full, rules, bool(e)) for c, e in zip(cars, electric)]
+
+
+def score_car(events: dict, comp: Competition | None = None, rules: str | None = None,
+              electric: bool = False) -> dict:
+    """Points of one car from its ``run_all`` results (event -> EventResult).
+
+    Returns ``{event: {"time_s", "fastest_s", "points", "max_points", ...}, "total": points}``;
+    ``fastest_from`` says whether the field's time came from the competition file or the car.
+    """
+    comp = comp or Competition()
+    rules = rules or comp.rules
+    _check_rules(rules)
+    pen = comp.penalties
+    out = {}
+
+    def fastest(attr, own):
+        val = getattr(comp, attr)
+        return (own, "own") if val is None else (float(val), "competition")
+
+    for event, func, kw in (("acceleration", acceleration_score, {"cones": pen.get("acceleration_cones", 0)}),
+                            ("skidpad", skidpad_score, {"cones": pen.get("skidpad_cones", 0)}),
+                            ("autocross", autocross_score, {"cones": pen.get("autocross_cones", 0),
+                                                            "off_course": pen.get("autocross_off_course", 0)})):
+        if event not in events:
+            continue
+        t = float(events[event].kpis["time_s"])
+        tmin, src = fastest(f"{event}_s", t)
+        out[event] = {"time_s": t, "fastest_s": tmin, "fastest_from": src,
+                      "points": func(t, tmin, rules, **kw), "max_points": MAX_POINTS[rules][event]}
+    if "endurance" in events:
+        ek = endurance_totals(events["endurance"])
+        t, laps = float(ek["time_s"]), int(ek.get("laps", 1))
+        lap_len = float(ek["distance_m"]) / laps
+        tmin, src = fastest("endurance_s", t)
+        laps_tmin = comp.endurance_laps or laps
+        table = comp.laps_points or default_laps_points(laps)
+        time_pts = endurance_time_score(t, tmin, rules)
+        lap_pts = laps_score(laps, table) if rules == "fsae" else 0.0
+        out["endurance"] = {"time_s": t, "fastest_s": tmin, "fastest_from": src, "laps": laps,
+                            "time_points": time_pts, "laps_points": lap_pts, "points": time_pts + lap_pts,
+                            "max_points": MAX_POINTS[rules]["endurance"]}
+        co2 = float(ek["co2_kg"])
+        co2_min = comp.co2_min_kg if comp.co2_min_kg is not None else co2
+        laps_co2 = comp.co2_min_laps or laps
+        eligible = (t / laps) <= 1.45 * (tmin / laps_tmin)
+        eff = {"co2_kg": co2, "co2_min_kg": co2_min, "eligible": eligible,
+               "max_points": MAX_POINTS[rules]["efficiency"]}
+        if rules == "fsae":
+            ef = efficiency_factor(t, laps, co2, tmin, laps_tmin, co2_min, laps_co2)
+            efm = ef_min(tmin, laps_tmin, co2_min, laps_co2, lap_len, electric)
+            ef_max = comp.ef_max if comp.ef_max is not None else max(ef, 1.0)
+            eff.update(ef=ef, ef_min=efm, ef_max=ef_max, points=efficiency_score(ef, efm, ef_max, eligible, rules))
+        else:
+            e_kwh = (float(ek.get("battery_energy_J", 0.0)) or float(ek.get("tank_energy_J", 0.0))) / 3.6e6
+            ef = fsg_efficiency_factor(t, e_kwh)
+            best = comp.fsg_ef_best if comp.fsg_ef_best is not None else ef
+            eff.update(ef=ef, ef_best=best, points=fsg_efficiency_score(ef, best) if eligible else 0.0)
+        out["efficiency"] = eff
+    out["total"] = float(sum(v["points"] for v in out.values() if isinstance(v, dict)))
+    out["rules"] = rules
+    out["competition"] = comp.name
+    return out
