@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import qsslap
-from qsslap.simulate import TOL, MAX_SWEEPS, make_backend
+from qsslap.simulate import MAX_SWEEPS, TOL, make_backend
 from qsslap.solver import passes
 from qsslap_vehicle import envelope
 
@@ -60,9 +60,9 @@ def main():
     from qsslap.solver import native
 
     def native_solver():
-        vlim = native.corner_limits(p, native.corner, mesh.curvature_1pm, mesh.grade_rad)
+        vlim = native.corner_limits(p, mesh.curvature_1pm, mesh.grade_rad)
         start = int(np.argmin(vlim[:-1]))
-        v, _ = native.profile_closed(p, native.accel, native.decel, mesh.s_m, mesh.cell_curvature_1pm,
+        v, _ = native.profile_closed(p, mesh.s_m, mesh.cell_curvature_1pm,
                                      mesh.grade_rad, vlim, start, TOL, MAX_SWEEPS)
         return native.step_times(mesh.s_m, v).sum()
 

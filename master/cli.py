@@ -12,6 +12,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
 
@@ -57,6 +58,7 @@ def _add_numerics(p):
     p.add_argument("--backend", choices=["native", "fmu"], default="native", help="vehicle backend")
     p.add_argument("--fmu", default=None, help="FMU for --backend fmu (default dist/QSSVehicle.fmu)")
     p.add_argument("--json", action="store_true", help="print the KPIs as one JSON object")
+    p.add_argument("--plots", metavar="DIR", default=None, help="write the figures (PNG and SVG) to this directory")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,7 +100,7 @@ def _plugins():
     return out
 
 
-PLUGINS: tuple[str, ...] = ("qsslap.cli_compare", "qsslap.cli_track")
+PLUGINS: tuple[str, ...] = ("qsslap.cli_compare", "qsslap.cli_track", "qsslap.cli_results")
 
 
 def cmd_run(args) -> int:
@@ -113,6 +115,10 @@ def cmd_run(args) -> int:
             res.to_csv(args.channels)
         except OSError as exc:
             raise InputError(args.channels, None, f"cannot write channels ({exc.strerror})") from None
+    if args.plots:
+        from qsslap.plots import write_plots
+
+        write_plots([res], args.plots, vehicles=[vehicle], labels=[Path(args.vehicle).name])
     if args.json:
         print(json.dumps(res.kpis))
     else:
@@ -134,6 +140,11 @@ def cmd_event(args) -> int:
         r = run_event(name, vehicle, args.track, ds=args.ds, compat=args.compat, backend=args.backend,
                       fmu=args.fmu, staged_m=args.staged, laps=args.laps, start=args.start)
         out[name] = r.kpis
+        if args.plots:
+            from qsslap.plots import write_plots
+
+            write_plots([r.result], args.plots, vehicles=[vehicle], labels=[Path(args.vehicle).name],
+                        prefix=f"{name}_")
     if args.json:
         print(json.dumps(out if args.event == "all" else out[args.event]))
     else:

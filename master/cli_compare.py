@@ -24,6 +24,7 @@ def register(subparsers):
     p.add_argument("--compat", choices=["optimumlap"], default=None, help="OptimumLap 1.0.5's numerics")
     p.add_argument("--ds", type=float, default=None, help="mesh spacing [m]")
     p.add_argument("--json", action="store_true", help="print SI results as one JSON object")
+    p.add_argument("--plots", metavar="DIR", default=None, help="write the figures of every event (PNG and SVG)")
     p.set_defaults(func=cmd_compare)
     return p
 
@@ -63,7 +64,16 @@ def cmd_compare(args) -> int:
     if args.ds is not None and not (math.isfinite(args.ds) and args.ds > 0):
         raise InputError("--ds", "ds", f"must be > 0 m, got {args.ds!r}")
     cars = [load_vehicle(v) for v in args.vehicles]
-    data = compare(cars, events, tracks, starts, compat=args.compat, ds=args.ds)
+    runs = {} if args.plots else None
+    data = compare(cars, events, tracks, starts, compat=args.compat, ds=args.ds, results=runs)
+    if args.plots:
+        from pathlib import Path
+
+        from .plots import write_plots
+
+        labels = [Path(v).name for v in args.vehicles]
+        for event, results in runs.items():
+            write_plots(results, args.plots, vehicles=cars, labels=labels, prefix=f"{event}_")
     if args.json:
         print(json.dumps(_jsonable(data)))
     else:

@@ -90,23 +90,29 @@ def vehicle_section(vehicle) -> dict:
     }
 
 
-def event_section(vehicle, events, tracks=None, starts=None, *, compat=None, ds=None) -> dict:
-    """Tables 6-8 of one car: event -> the KPIs of :data:`EVENT_ROWS` (SI)."""
+def event_section(vehicle, events, tracks=None, starts=None, *, compat=None, ds=None, results=None) -> dict:
+    """Tables 6-8 of one car: event -> the KPIs of :data:`EVENT_ROWS` (SI).
+
+    ``results`` (a dict), if given, collects each event's main run: event -> [Result, ...].
+    """
     tracks, starts = tracks or {}, starts or {}
     out = {}
     for e in events:
         ds_e = ds.get(e) if isinstance(ds, dict) else ds
         r = run_event(e, vehicle, tracks.get(e), ds=ds_e, compat=compat, start=starts.get(e))
         out[e] = {key: r.kpis[key] for key in EVENT_KEYS if key in r.kpis}
+        if results is not None:
+            results.setdefault(e, []).append(r.result)
     return out
 
 
-def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=None) -> dict:
+def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=None, results=None) -> dict:
     """Everything the tables show, SI: ``{"events": [...], "vehicles": [{name, source, ...}]}``.
 
     ``vehicles``: Vehicle objects; ``events``: names (default: those with a track);
     ``tracks``: event -> Track or path; ``starts``: event -> "standing"/"rolling";
-    ``ds``: mesh spacing [m] (one value, or event -> value).
+    ``ds``: mesh spacing [m] (one value, or event -> value); ``results`` (a dict), if given,
+    collects the runs: event -> [Result per car].
     """
     tracks = dict(tracks or {})
     for e in list(tracks) + list(starts or {}):
@@ -122,7 +128,7 @@ def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=
     for v in vehicles:
         row = {"name": v.name, "source": str(v.source)}
         row.update(vehicle_section(v))
-        row["events"] = event_section(v, events, tracks, starts, compat=compat, ds=ds)
+        row["events"] = event_section(v, events, tracks, starts, compat=compat, ds=ds, results=results)
         cars.append(row)
     return {"events": list(events), "compat": compat, "vehicles": cars}
 

@@ -23,7 +23,7 @@ import numpy as np
 from qsslap_vehicle.errors import InputError
 
 from .io.track_files import load_track
-from .results import Result
+from .results import ADDITIVE_KPIS, Result
 from .simulate import make_backend, simulate
 from .track import Segment, Track
 
@@ -155,6 +155,7 @@ def _endurance(vehicle, track, kw, laps, start):
     total_t = first.lap_time + (n - 1) * flying.lap_time
     fk, lk = first.kpis, flying.kpis
     k = dict(lk)
+    k.update({key: fk[key] + (n - 1) * lk[key] for key in ADDITIVE_KPIS + ("gear_shifts",) if key in lk})
     k.update({
         "time_s": total_t,
         "lap_time_s": flying.lap_time,
@@ -162,15 +163,12 @@ def _endurance(vehicle, track, kw, laps, start):
         "laps": n,
         "distance_m": n * track.length,
         "v_avg_mps": n * track.length / total_t,
-        "energy_J": fk["energy_J"] + (n - 1) * lk["energy_J"],
-        "fuel_kg": fk["fuel_kg"] + (n - 1) * lk["fuel_kg"],
-        "wheel_energy_J": fk["wheel_energy_J"] + (n - 1) * lk["wheel_energy_J"],
-        "braking_energy_J": fk["braking_energy_J"] + (n - 1) * lk["braking_energy_J"],
-        "gear_shifts": fk["gear_shifts"] + (n - 1) * lk["gear_shifts"],
         "v_min_mps": min(fk["v_min_mps"], lk["v_min_mps"]),
         "lap_energy_J": lk["energy_J"],
         "lap_fuel_kg": lk["fuel_kg"],
     })
+    if "battery_used_pct" in lk and lk["battery_energy_J"]:  # the whole run's share of the battery
+        k["battery_used_pct"] = lk["battery_used_pct"] * k["battery_energy_J"] / lk["battery_energy_J"]
     return EventResult("endurance", k, {"lap": flying, "first_lap": first})
 
 

@@ -62,26 +62,29 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
 
 
 def _solver(caps):
+    """The pass functions for ``caps``: compiled for the native backend, plain Python otherwise."""
     if caps.backend == "native":
-        from .solver import native as s
-    else:
-        from .solver import passes as s
-    return s
+        from .solver import native
+
+        return native
+    from .solver.native import PythonSolver
+
+    return PythonSolver(caps)
 
 
 def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps, end_speed_mps=None):
     s = _solver(caps)
-    vlim = s.corner_limits(caps.p, caps.corner, mesh.curvature_1pm, mesh.grade_rad)
+    vlim = s.corner_limits(caps.p, mesh.curvature_1pm, mesh.grade_rad)
     if mesh.closed and start_speed_mps is None:
         start = int(np.argmin(vlim[:-1]))
-        v, sweeps = s.profile_closed(caps.p, caps.accel, caps.decel, mesh.s_m, mesh.cell_curvature_1pm,
+        v, sweeps = s.profile_closed(caps.p, mesh.s_m, mesh.cell_curvature_1pm,
                                      mesh.grade_rad, vlim, start, TOL, MAX_SWEEPS)
     else:
         v0 = 0.0 if start_speed_mps is None else float(start_speed_mps)
         v_end = np.inf if end_speed_mps is None else float(end_speed_mps)
         if not (v0 >= 0.0 and v_end >= 0.0):
             raise InputError("start_speed_mps", "start_speed_mps", "speeds must be >= 0 m/s")
-        v = s.profile_open(caps.p, caps.accel, caps.decel, mesh.s_m, mesh.cell_curvature_1pm,
+        v = s.profile_open(caps.p, mesh.s_m, mesh.cell_curvature_1pm,
                            mesh.grade_rad, vlim, v0, v_end)
         sweeps = 1
     dt = s.step_times(mesh.s_m, v)
@@ -92,11 +95,11 @@ def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps, end_speed_mp
 
 def _run_optimumlap(caps, vehicle, track, mesh: Mesh, start_speed_mps):
     s = _solver(caps)
-    vlim = s.corner_limits(caps.p, caps.corner, mesh.curvature_1pm, mesh.grade_rad)
+    vlim = s.corner_limits(caps.p, mesh.curvature_1pm, mesh.grade_rad)
     v0 = OPTIMUMLAP_START_MPS if start_speed_mps is None else float(start_speed_mps)
     if v0 <= 0:
         raise InputError("--start-speed", "start_speed_mps", "OptimumLap's numerics cannot start from 0 m/s")
-    v, lowered, sweeps = s.profile_optimumlap(caps.p, caps.accel, caps.decel, mesh.s_m, mesh.curvature_1pm,
+    v, lowered, sweeps = s.profile_optimumlap(caps.p, mesh.s_m, mesh.curvature_1pm,
                                               mesh.straight, mesh.grade_rad, vlim, mesh.closed, v0,
                                               TOL, MAX_SWEEPS)
     dt = optimumlap_step_times(mesh.s_m, v, lowered)

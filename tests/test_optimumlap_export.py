@@ -10,10 +10,9 @@ import io
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import shared_path
 
 import qsslap
-
-from conftest import shared_path
 
 
 def read_export():

@@ -43,14 +43,56 @@ else:  # pragma: no cover - QSSLAP_JIT=0
         return f
 
 
-corner_limits = _compile(passes.corner_limits)
-profile_open = _compile(passes.profile_open)
-profile_closed = _compile(passes.profile_closed)
+_corner = envelope.corner_speed_limit_mps
+_accel = envelope.accel_available_mps2
+_decel = envelope.decel_available_mps2
+
+
+# The entry points bind the physics as globals: numba keys its cache on the argument types, and
+# a compiled function passed as an argument has a new type in every process (never a cache hit).
+def _corner_limits(p, kappa, grade):
+    return passes.corner_limits(p, _corner, kappa, grade)
+
+
+def _profile_open(p, s, kappa_cell, grade, vlim, v_start, v_end):
+    return passes.profile_open(p, _accel, _decel, s, kappa_cell, grade, vlim, v_start, v_end)
+
+
+def _profile_closed(p, s, kappa_cell, grade, vlim, start, tol, max_sweeps):
+    return passes.profile_closed(p, _accel, _decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps)
+
+
+def _profile_optimumlap(p, s, kappa, straight, grade, vlim, closed, v_start, tol, max_sweeps):
+    return passes.profile_optimumlap(p, _accel, _decel, s, kappa, straight, grade, vlim, closed, v_start, tol,
+                                     max_sweeps)
+
+
+corner_limits = _compile(_corner_limits)
+profile_open = _compile(_profile_open)
+profile_closed = _compile(_profile_closed)
+profile_optimumlap = _compile(_profile_optimumlap)
 step_times = _compile(passes.step_times)
-profile_optimumlap = _compile(passes.profile_optimumlap)
-corner = _compile(envelope.corner_speed_limit_mps)
-accel = _compile(envelope.accel_available_mps2)
-decel = _compile(envelope.decel_available_mps2)
+
+
+class PythonSolver:
+    """The same passes as plain Python over a backend's capability functions (the FMU backend)."""
+
+    def __init__(self, caps):
+        self.caps = caps
+
+    def corner_limits(self, p, kappa, grade):
+        return passes.corner_limits(p, self.caps.corner, kappa, grade)
+
+    def profile_open(self, p, *args):
+        return passes.profile_open(p, self.caps.accel, self.caps.decel, *args)
+
+    def profile_closed(self, p, *args):
+        return passes.profile_closed(p, self.caps.accel, self.caps.decel, *args)
+
+    def profile_optimumlap(self, p, *args):
+        return passes.profile_optimumlap(p, self.caps.accel, self.caps.decel, *args)
+
+    step_times = staticmethod(passes.step_times)
 
 
 class NativeVehicle:
@@ -60,13 +102,17 @@ class NativeVehicle:
 
     def __init__(self, params):
         self.p = params
-        self.corner = corner
-        self.accel = accel
-        self.decel = decel
+        self.corner = _corner
+        self.accel = _accel
+        self.decel = _decel
 
     def operating_points(self, v, kappa, grade, ax):
         """Arrays of the operating point at every node (see ``envelope.operating_point``)."""
         return envelope.operating_point(self.p, v, kappa, grade, ax)
+
+    def accel_many(self, v, kappa, grade):
+        """Full-throttle acceleration [m/s^2] at arrays of speed, curvature and grade."""
+        return envelope.accel_available_mps2(self.p, v, kappa, grade)
 
     def forces(self, v, grade):
         """(drag [N], downforce [N], normal load [N]) at speeds ``v`` on grades ``grade``."""
