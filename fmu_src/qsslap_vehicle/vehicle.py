@@ -72,7 +72,17 @@ class Vehicle:
         return Vehicle.from_values(self.name, new, self.source, self.stored)
 
     def params(self):
-        """The flat SI record (:class:`~.params.VehicleParams`) for the physics functions."""
+        """The flat SI record (:class:`~.params.VehicleParams`) for the physics functions.
+
+        Computed once per vehicle (the vehicle is immutable) and shared: do not modify its arrays.
+        """
+        cached = self.__dict__.get("_params")
+        if cached is None:
+            cached = self._make_params()
+            object.__setattr__(self, "_params", cached)
+        return cached
+
+    def _make_params(self):
         from .params import VehicleParams
         from .powertrain import crossover_shift_speeds_mps
 
