@@ -10,11 +10,13 @@
 from qsslap_vehicle.errors import InputError
 from qsslap_vehicle.vehicle import Vehicle, load_vehicle
 
+from .events import run_all, run_event
+from .io.importers import import_track
 from .io.track_files import load_track, write_track_csv
 from .results import Result
 from .simulate import simulate
 from .track import Mesh, Segment, Track
 
-__all__ = ["InputError", "Mesh", "Result", "Segment", "Track", "Vehicle", "load_track", "load_vehicle",
-           "simulate", "write_track_csv"]
+__all__ = ["InputError", "Mesh", "Result", "Segment", "Track", "Vehicle", "import_track", "load_track",
+           "load_vehicle", "run_all", "run_event", "simulate", "write_track_csv"]
 __version__ = "0.1.0"

@@ -141,23 +141,36 @@ def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS):
 
 # ----------------------------------------------------------------------------- run figures
 
-def track_xy(s_m, curvature_1pm):
-    """Track coordinates [m] from heading = integral of curvature ds (trapezoid), starting at
-    (0, 0) heading +x; positions by the midpoint heading of each step."""
+def track_xy(s_m, curvature_1pm, step_curvature_1pm=None):
+    """Track coordinates [m] from heading = integral of curvature ds, starting at (0, 0) heading +x.
+
+    With ``step_curvature_1pm`` (the mesh's curvature of each step, n - 1 values) every step is
+    an exact arc (heading +k ds, chord at the mid heading), so a closed lap of arcs closes;
+    otherwise the node curvatures are integrated by the trapezoid rule.
+    """
     s = np.asarray(s_m, dtype=float)
-    k = np.asarray(curvature_1pm, dtype=float)
     h = np.diff(s)
-    psi = np.concatenate(([0.0], np.cumsum(0.5 * (k[1:] + k[:-1]) * h)))
+    if step_curvature_1pm is not None:
+        kc = np.asarray(step_curvature_1pm, dtype=float)
+    else:
+        k = np.asarray(curvature_1pm, dtype=float)
+        kc = 0.5 * (k[1:] + k[:-1])
+    psi = np.concatenate(([0.0], np.cumsum(kc * h)))
     psi_mid = 0.5 * (psi[1:] + psi[:-1])
-    x = np.concatenate(([0.0], np.cumsum(np.cos(psi_mid) * h)))
-    y = np.concatenate(([0.0], np.cumsum(np.sin(psi_mid) * h)))
+    chord = h * np.sinc(kc * h / (2.0 * np.pi))  # 2 sin(k h / 2) / k
+    x = np.concatenate(([0.0], np.cumsum(np.cos(psi_mid) * chord)))
+    y = np.concatenate(([0.0], np.cumsum(np.sin(psi_mid) * chord)))
     return x, y
 
 
 def plot_track_map(result, save_as=None, label=None, formats=FORMATS):
     """Fig. 5: the track map coloured by speed."""
     ch = result.channels
-    x, y = track_xy(ch["s_m"], ch["curvature_1pm"])
+    mesh = result.info.get("mesh")
+    step_k = getattr(mesh, "cell_curvature_1pm", None)
+    if step_k is not None and len(step_k) != len(ch) - 1:
+        step_k = None
+    x, y = track_xy(ch["s_m"], ch["curvature_1pm"], step_k)
     v = ch["v_mps"].to_numpy()
     fig, ax = plt.subplots(figsize=(6.5, 5.5), layout="constrained")
     sc = ax.scatter(x, y, c=v * 3.6, s=4, cmap="viridis")

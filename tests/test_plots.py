@@ -86,12 +86,22 @@ def test_track_map_figure(tmp_path, runs):
     d = data[FILES[0]]
     ch = runs[0].channels
     same(d["v_mps"], ch["v_mps"])
-    x, y = plots.track_xy(ch["s_m"], ch["curvature_1pm"])
+    x, y = plots.track_xy(ch["s_m"], ch["curvature_1pm"], runs[0].info["mesh"].cell_curvature_1pm)
     same(d["x_m"], x)
     same(d["y_m"], y)
     # the heading turns by the integral of curvature: 2 pi over this course
     s, k = ch["s_m"].to_numpy(), ch["curvature_1pm"].to_numpy()
     assert np.sum(0.5 * (k[1:] + k[:-1]) * np.diff(s)) == pytest.approx(2 * math.pi, rel=0.05)
+
+
+def test_track_map_of_a_closed_lap_closes(tmp_path):
+    import qsslap
+
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    res = qsslap.simulate(car, qsslap.load_track(ROOT / "tracks" / "endurance.csv"), ds=1.0)
+    data = plots.plot_track_map(res, tmp_path / "map")
+    (d,) = data.values()
+    assert math.hypot(d["x_m"][-1] - d["x_m"][0], d["y_m"][-1] - d["y_m"][0]) < 1e-6
 
 
 def test_track_xy_of_a_circle():
