@@ -101,9 +101,11 @@ def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, low
         demand[:-1] = np.where(np.isnan(a_full), ax[:-1], a_full)
     op = caps.operating_points(v, kappa, grade, demand)
     gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = (np.asarray(x, dtype=float) for x in op)
+    throttle = throttle.copy()
     if compat != "optimumlap":  # the driver is flat out on full-throttle steps, also where the tyres limit
-        throttle = throttle.copy()
         throttle[:-1][~np.isnan(a_full)] = 1.0
+    else:  # OptimumLap: flat out on the straights the forward pass reached uncapped
+        throttle[mesh.straight & (lowered == 0) & (v < vlim)] = 1.0
     ch = pd.DataFrame({
         "s_m": s, "t_s": t, "v_mps": v, "v_limit_mps": vlim, "ax_mps2": ax, "ay_mps2": v * v * kappa,
         "curvature_1pm": kappa, "gear": gear.astype(int), "engine_speed_radps": omega, "torque_Nm": torque,

@@ -68,6 +68,7 @@ KPI_MAP = {
     "Percent in Corners [%]": ("time_in_corners_pct", 1.0),
     "Percent Accelerating [%]": ("time_accelerating_pct", 1.0),
     "Percent Braking [%]": ("time_braking_pct", 1.0),
+    "Percent 100% Throttle [%]": ("time_full_throttle_pct", 1.0),
     "Lowest Speed [km/h]": ("v_min_mps", 3.6),
     "Highest Speed [km/h]": ("v_max_mps", 3.6),
     "Average Speed [km/h]": ("v_mean_nodes_mps", 3.6),  # OptimumLap's mean of node speeds
