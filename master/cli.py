@@ -100,7 +100,7 @@ def _plugins():
     return out
 
 
-PLUGINS: tuple[str, ...] = ("qsslap.cli_compare", "qsslap.cli_track", "qsslap.cli_results")
+PLUGINS: tuple[str, ...] = ("qsslap.cli_compare", "qsslap.cli_track", "qsslap.cli_results", "qsslap.cli_sweep")
 
 
 def cmd_run(args) -> int:

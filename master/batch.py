@@ -1,0 +1,239 @@
+"""The batched native solver: many setups of one vehicle on one track in one call.
+
+The setups' parameter records (:class:`~qsslap_vehicle.params.VehicleParams`, one per setup)
+go into a numba typed list; one numba entry function, compiled with ``parallel=True``, runs a
+``prange`` loop over the setups that calls the very same pass functions of
+:mod:`qsslap.solver.passes` with the very same compiled physics as the one-at-a-time native
+backend (:mod:`qsslap.solver.native`).  No physics and no pass is written twice, so every
+setup's lap time is bit-identical (``==``) to ``qsslap.simulate(vehicle.replace(changes), track)``;
+with ``kpis="full"`` the KPIs are built by the same :func:`qsslap.results.build_result` from
+the same profile, so they are identical too.
+
+Two things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
+
+* the corner speed limit is a pure function of (curvature, grade), so it is evaluated once per
+  distinct (curvature, grade) pair of the mesh and scattered to the nodes;
+* the up-shift speeds (the tractive-force crossover, computed in Python by ``Vehicle.params``)
+  depend only on the powertrain keys, so setups that share them share one computation.
+
+Only the default numerics run batched; ``compat="optimumlap"`` and the FMU backend run setup by
+setup (:func:`qsslap.sweep.evaluate_setup`).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from qsslap_vehicle import envelope
+from qsslap_vehicle.errors import InputError
+
+from .simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
+from .solver import native, passes
+from .solver.native import ENABLED
+
+#: canonical keys that the up-shift speeds (tractive-force crossover) depend on
+#: the keys the tractive-force crossover (the shift speeds) depends on
+POWERTRAIN_KEYS = ("drivetrain.gear_ratios", "drivetrain.final_drive_ratio", "tyre.radius_m", "engine.speed_rpm",
+                   "engine.torque_Nm", "engine.rev_limit_rpm", "scaling.power_factor", "drivetrain.efficiency",
+                   "engine.power_limit_W", "engine.electric", "engine.motor_efficiency")
+SHIFT_KEY = "drivetrain.shift_speeds_mps"
+
+
+_corner = envelope.corner_speed_limit_mps
+_accel = envelope.accel_available_mps2
+_decel = envelope.decel_available_mps2
+
+
+def _entry(plist, ku, gu, inv, s, kappa_cell, grade, periodic, v_start, v_end, tol,
+           max_sweeps, out_t, out_sweeps, out_ok, keep, out_v, out_vlim):
+    """The setups loop (parallel with numba): corner limits, the passes and the lap time per setup.
+
+    The compiled physics are globals here, not arguments: a function taking dispatchers as
+    arguments is compiled anew in every process (numba cannot find it in its cache).
+    """
+    n_setups = len(plist)
+    n = len(inv)
+    for i in _prange(n_setups):
+        p = plist[i]
+        vu = passes.corner_limits(p, _corner, ku, gu)
+        vlim = np.empty(n)
+        for j in range(n):
+            vlim[j] = vu[inv[j]]
+        if periodic:
+            start = np.argmin(vlim[:-1])
+            v, sweeps = passes.profile_closed(p, _accel, _decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps)
+        else:
+            v = passes.profile_open(p, _accel, _decel, s, kappa_cell, grade, vlim, v_start, v_end)
+            sweeps = 1
+        dt = passes.step_times(s, v)
+        t = 0.0  # sequential, as np.cumsum in build_result
+        ok = True
+        for j in range(n - 1):
+            t += dt[j]
+            if not math.isfinite(dt[j]):
+                ok = False
+        out_t[i] = t
+        out_sweeps[i] = sweeps
+        out_ok[i] = ok
+        if keep:
+            for j in range(n):
+                out_v[i, j] = v[j]
+                out_vlim[i, j] = vlim[j]
+
+
+if ENABLED:
+    import numba
+    from numba.core.errors import NumbaTypeSafetyWarning
+
+    _prange = numba.prange
+    _solve = numba.njit(parallel=True, cache=True)(_entry)
+else:  # pragma: no cover - QSSLAP_JIT=0: the same loop as plain Python
+    _prange = range
+    _solve = _entry
+    NumbaTypeSafetyWarning = Warning
+
+
+def _typed_list(params):
+    if not ENABLED:  # pragma: no cover
+        return list(params)
+    from numba.typed import List
+
+    out = List()
+    for p in params:
+        out.append(p)
+    return out
+
+
+@dataclass
+class BatchResult:
+    """Per setup: ``lap_time_s``, ``sweeps``, ``ok`` (False where the car cannot move) and,
+    with ``keep_profiles``, ``v_mps`` and ``v_limit_mps`` (setups x nodes)."""
+
+    lap_time_s: np.ndarray
+    sweeps: np.ndarray
+    ok: np.ndarray
+    v_mps: np.ndarray | None = None
+    v_limit_mps: np.ndarray | None = None
+
+
+def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep_profiles=False,
+                 threads=None) -> BatchResult:
+    """Run the setups ``params`` (a sequence of VehicleParams of one shape) on ``mesh``.
+
+    ``start_speed_mps``/``end_speed_mps`` as in :func:`qsslap.simulate` (default numerics):
+    a closed mesh without a start speed runs the periodic lap, anything else one run from
+    ``start_speed_mps`` (default 0) capped at ``end_speed_mps`` at the end.
+    ``threads``: numba threads for this call (default: numba's, i.e. all cores).
+    """
+    params = list(params)
+    m = len(params)
+    n = mesh.n
+    periodic = bool(mesh.closed and start_speed_mps is None)
+    v0 = 0.0 if start_speed_mps is None else float(start_speed_mps)
+    v_end = math.inf if end_speed_mps is None else float(end_speed_mps)
+    if not (v0 >= 0.0 and v_end >= 0.0):
+        raise InputError("start_speed_mps", "start_speed_mps", "speeds must be >= 0 m/s")
+    out_t = np.empty(m)
+    out_sw = np.zeros(m, dtype=np.int64)
+    out_ok = np.zeros(m, dtype=np.bool_)
+    shape = (m, n) if keep_profiles else (0, n)
+    out_v = np.empty(shape)
+    out_vl = np.empty(shape)
+    if m == 0:
+        return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None, out_vl if keep_profiles else None)
+    key = np.stack([mesh.curvature_1pm, mesh.grade_rad], axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    ku = np.ascontiguousarray(uniq[:, 0])
+    gu = np.ascontiguousarray(uniq[:, 1])
+    inv = np.ascontiguousarray(inv.ravel(), dtype=np.int64)
+    args = (_typed_list(params), ku, gu, inv,
+            np.ascontiguousarray(mesh.s_m, dtype=float), np.ascontiguousarray(mesh.cell_curvature_1pm, dtype=float),
+            np.ascontiguousarray(mesh.grade_rad, dtype=float), periodic, v0, v_end, TOL, MAX_SWEEPS,
+            out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl)
+    old = None
+    if ENABLED and threads is not None:
+        old = numba.get_num_threads()
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NumbaTypeSafetyWarning)  # prange's unsigned index into the list
+            _solve(*args)
+    finally:
+        if old is not None:
+            numba.set_num_threads(old)
+    return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None, out_vl if keep_profiles else None)
+
+
+class ParamsBuilder:
+    """``Vehicle.replace(changes)`` and its parameter record, sharing the up-shift speeds.
+
+    The record of a setup is exactly what ``simulate`` builds (``Vehicle.params()`` of the
+    changed vehicle, without stored overrides unless ``compat="optimumlap"``); the crossover
+    search runs once per distinct set of powertrain values and is handed to the others as the
+    shift-speed override, which ``Vehicle.params()`` copies unchanged.
+    """
+
+    def __init__(self, vehicle, compat=None):
+        self.base = vehicle if compat == "optimumlap" else vehicle.without_overrides()
+        self.has_override = self.base.values.get(SHIFT_KEY) is not None
+        self.cache = {}
+
+    def vehicle(self, changes):
+        return self.base.replace(dict(changes))
+
+    def params(self, vehicle):
+        if self.has_override:
+            return vehicle.params()
+        key = tuple(vehicle.values[k] for k in POWERTRAIN_KEYS)
+        shifts = self.cache.get(key)
+        if shifts is not None:
+            try:
+                return vehicle.replace({SHIFT_KEY: shifts}).params()
+            except InputError:  # a crossover the override's validation refuses (e.g. 0 m/s): the slow way
+                pass
+        p = vehicle.params()
+        self.cache[key] = tuple(float(x) for x in p.shift_speeds_mps)
+        return p
+
+
+def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=None, end_speed_mps=None,
+                   kpis="full", threads=None, builder=None):
+    """``[qsslap.simulate(vehicle.replace(c), track, ds=ds, ...) for c in changes_list]``, batched.
+
+    Returns one dict per setup: ``lap_time_s`` and ``sweeps`` (``kpis="time"``) or all of the
+    result's KPIs (``kpis="full"``), plus ``error`` ("" or the message ``simulate`` raises).
+    """
+    from .results import build_result
+    from .solver.native import NativeVehicle
+
+    if kpis not in ("full", "time"):
+        raise InputError("--kpis", "kpis", f"must be full or time, got {kpis!r}")
+    builder = builder or ParamsBuilder(vehicle)
+    ds = DEFAULT_DS_M if ds is None else ds
+    mesh = track.mesh(ds)
+    vehicles = [builder.vehicle(c) for c in changes_list]
+    params = [builder.params(v) for v in vehicles]
+    res = solve_params(params, mesh, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps,
+                       keep_profiles=kpis == "full", threads=threads)
+    out = []
+    for i, (veh, p) in enumerate(zip(vehicles, params)):
+        if not res.ok[i]:
+            err = InputError(veh.source, None, "the car cannot move on this track (speed stays 0)")
+            out.append({"lap_time_s": math.nan, "error": str(err)})
+            continue
+        if kpis == "time":
+            out.append({"lap_time_s": float(res.lap_time_s[i]), "sweeps": int(res.sweeps[i]), "error": ""})
+            continue
+        v = res.v_mps[i].copy()
+        vlim = res.v_limit_mps[i].copy()
+        dt = native.step_times(mesh.s_m, v)
+        r = build_result(NativeVehicle(p), veh, track, mesh, v, vlim, dt, compat=None, sweeps=int(res.sweeps[i]))
+        k = dict(r.kpis)
+        k["lap_time_s"] = r.lap_time
+        k["error"] = ""
+        out.append(k)
+    return out

@@ -1,0 +1,130 @@
+"""Sweeps on a Dask cluster (``dask.distributed``).
+
+``--workers N`` starts a :class:`~dask.distributed.LocalCluster` of N worker processes on this
+machine; ``--scheduler tcp://HOST:PORT`` uses a running scheduler (workers started on other
+machines with ``dask worker tcp://HOST:PORT``, see ``docs/sweeps.md``).
+
+The client sends the sweep's definition once per worker process (the vehicle's values, the
+target, the parameter keys) and then chunks of setups; each worker process keeps one state per
+sweep (the vehicle, the shared up-shift speeds, and on ``--backend fmu`` the FMU it loads in
+that process) and returns rows.  The client writes the rows as they come, so the output and
+its resumption are the same as a local run's; only the order of the chunks in a CSV differs
+(``qsslap.sweep.read_table`` returns setup order).
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections import deque
+
+from qsslap_vehicle.errors import InputError
+
+#: per worker process: sweep token -> (vehicle, target, keys, builder)
+_STATE: dict = {}
+
+
+def _pack_vehicle(v):
+    return (v.name, dict(v.values), v.source, dict(v.stored))
+
+
+def _unpack_vehicle(packed):
+    from qsslap_vehicle.vehicle import Vehicle
+
+    name, values, source, stored = packed
+    return Vehicle.from_values(name, values, source, stored)
+
+
+def _state(token, spec):
+    st = _STATE.get(token)
+    if st is None:
+        from .batch import ParamsBuilder
+
+        packed, target, keys = spec
+        vehicle = _unpack_vehicle(packed)
+        builder = ParamsBuilder(vehicle) if target.batched else None
+        st = _STATE[token] = (vehicle, target, keys, builder)
+        while len(_STATE) > 4:  # old sweeps of a long-lived worker
+            _STATE.pop(next(iter(_STATE)))
+    return st
+
+
+def work_chunk(token, spec, indices, rows, threads=1):
+    """Run on a worker: the rows of one chunk of setups (as :func:`qsslap.sweep.evaluate_chunk`)."""
+    from .sweep import evaluate_chunk
+
+    vehicle, target, keys, builder = _state(token, spec)
+    return evaluate_chunk(vehicle, target, keys, indices, rows, threads=threads, builder=builder)
+
+
+class DaskRunner:
+    """Runs a sweep's chunks on a Dask cluster: a new local one (``workers``) or ``scheduler``."""
+
+    def __init__(self, workers=None, scheduler=None, threads_per_worker=1, window=None):
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            raise InputError("--workers", "workers",
+                             "needs dask.distributed (pip install 'qsslap[dask]')") from None
+        self.cluster = None
+        self.threads = int(threads_per_worker)
+        if scheduler:
+            try:
+                self.client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError) as exc:
+                raise InputError("--scheduler", "scheduler", f"cannot reach {scheduler} ({exc})") from None
+        else:
+            if workers is None or workers < 1:
+                raise InputError("--workers", "workers", f"must be >= 1, got {workers}")
+            self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=40)
+            self.client = Client(self.cluster)
+        self.window = window
+
+    @property
+    def n_workers(self):
+        return max(1, len(self.client.scheduler_info().get("workers", {})))
+
+    def map_chunks(self, vehicle, target, keys, table, chunk_list):
+        """Yield the rows of every chunk as workers finish them (at most a window in flight)."""
+        from dask.distributed import as_completed
+
+        token = uuid.uuid4().hex
+        spec = (_pack_vehicle(vehicle), target, list(keys))
+        [spec_f] = self.client.scatter([spec], broadcast=True, hash=False)  # a key of its own per sweep run
+        todo = deque(chunk_list)
+        window = self.window or 4 * self.n_workers
+        ac = as_completed()
+        inflight = set()
+
+        def submit():
+            idx = todo.popleft()
+            fut = self.client.submit(work_chunk, token, spec_f, idx, table[idx], self.threads, pure=False)
+            inflight.add(fut)
+            ac.add(fut)
+
+        try:
+            for _ in range(min(window, len(todo))):
+                submit()
+            for fut in ac:
+                rows = fut.result()
+                inflight.discard(fut)
+                fut.release()
+                if todo:
+                    submit()
+                yield rows
+        finally:  # interrupted (or done): nothing left running for this sweep
+            if inflight:
+                self.client.cancel(list(inflight))
+
+    def close(self):
+        try:
+            self.client.close(timeout=20)
+        finally:
+            if self.cluster is not None:
+                self.cluster.close(timeout=20)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

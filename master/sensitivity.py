@@ -1,0 +1,264 @@
+"""Sensitivities of event times (and points) to the vehicle's parameters, at the baseline.
+
+Central differences: for a parameter with baseline x0 the runs are at x0 (1 +- h) (step
+dx = h |x0|, ``h`` = 1e-3 by default, stated in the output); where x0 = 0 the step is
+absolute, dx = h in the parameter's unit.  Each derivative is computed again with half the
+step; the relative difference of the two is printed as ``check`` (a kink - a gear change, a
+corner that becomes traction-limited - shows up there as a large value).  Where x0 (1 - h) is
+outside the parameter's allowed range a forward difference is used instead.
+
+Reported per parameter and event: d(time)/d(param) per unit of the parameter and per 1 % of
+it (0.01 x0 d(time)/d(param)), and with competition data d(points)/d(param) likewise; ranked
+by the size of the effect of 1 % (the time of all events summed, or the points).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.schema import BY_NAME
+
+from .sweep import Target, changes_for, check_key, evaluate_chunk
+
+DEFAULT_STEP = 1e-3
+#: parameters of a default sensitivity study (those present and non-zero in the vehicle)
+DEFAULT_KEYS = ("mass_kg", "aero.drag_coefficient", "aero.lift_coefficient", "aero.frontal_area_m2",
+                "tyre.mu_long", "tyre.mu_lat", "tyre.radius_m", "drivetrain.final_drive_ratio",
+                "drivetrain.efficiency", "scaling.power_factor", "engine.rev_limit_rpm")
+
+
+@dataclass
+class Sensitivity:
+    """One parameter on one event (``event``: "total" for the sum over the events)."""
+
+    key: str
+    event: str
+    x0: float
+    dx: float  #: step of the central difference [unit of the parameter]
+    scheme: str  #: "central" or "forward"
+    time_s: float
+    dt_dx: float  #: [s per unit]
+    dt_pct: float  #: [s per 1 % of x0]
+    check: float  #: |d(h) - d(h/2)| / max(|d(h)|, tiny): agreement with the half step
+    points: float = math.nan
+    dp_dx: float = math.nan
+    dp_pct: float = math.nan
+    unit: str = ""
+
+
+@dataclass
+class Study:
+    step: float
+    events: list
+    rows: list = field(default_factory=list)  #: Sensitivity, ranked
+
+
+def _value(vehicle, key):
+    import re
+
+    m = re.match(r"^(.*)\[(\d+)\]$", key)
+    if m:
+        return float(vehicle.values[m.group(1)][int(m.group(2)) - 1])
+    return float(vehicle.values[key])
+
+
+def _allowed(vehicle, key, x):
+    try:
+        vehicle.replace(changes_for(vehicle, [key], [x]))
+        return True
+    except InputError:
+        return False
+
+
+def _unit(key):
+    base = key.split("[")[0]
+    return BY_NAME[base].unit
+
+
+def default_keys(vehicle):
+    return [k for k in DEFAULT_KEYS if k in vehicle.values and float(vehicle.values[k]) != 0.0]
+
+
+def sensitivities(vehicle, targets: dict, keys=None, step=DEFAULT_STEP) -> Study:
+    """``targets``: event name -> :class:`~qsslap.sweep.Target`. Returns the ranked :class:`Study`."""
+    if not (0 < step < 0.5):
+        raise InputError("--step", "step", f"must be between 0 and 0.5, got {step!r}")
+    keys = list(keys) if keys else default_keys(vehicle)
+    for k in keys:
+        check_key(k, vehicle)
+    plan = []  # (key, x0, dx, scheme, [x values: x0, +h, -h, +h/2, -h/2])
+    for key in keys:
+        x0 = _value(vehicle, key)
+        dx = step * abs(x0) if x0 != 0.0 else step
+        scheme = "central" if _allowed(vehicle, key, x0 - dx) else "forward"
+        if scheme == "forward":
+            xs = [x0, x0 + dx, x0 + 2 * dx, x0 + 0.5 * dx, x0 + dx]
+        else:
+            xs = [x0, x0 + dx, x0 - dx, x0 + 0.5 * dx, x0 - 0.5 * dx]
+        for x in xs:
+            if not _allowed(vehicle, key, x):
+                raise InputError("--param", key, f"step to {x:g} is outside the parameter's range")
+        plan.append((key, x0, dx, scheme, xs))
+    study = Study(step, list(targets))
+    per_event = {}
+    for event, target in targets.items():
+        time_key = target.time_key
+        for key, x0, dx, scheme, xs in plan:
+            rows = evaluate_chunk(vehicle, target, [key], np.arange(len(xs)), np.array(xs)[:, None])
+            t = [r.get(time_key, math.nan) for r in rows]
+            p = [r.get("points", math.nan) for r in rows]
+            bad = [r["error"] for r in rows if r.get("error")]
+            if bad:
+                raise InputError(event, key, bad[0])
+            d, d_half = _derivs(t, dx, scheme)
+            s = Sensitivity(key, event, x0, dx, scheme, t[0], d, d * 0.01 * x0, _check(d, d_half), unit=_unit(key))
+            if target.competition:
+                dp, _ = _derivs(p, dx, scheme)
+                s.points, s.dp_dx, s.dp_pct = p[0], dp, dp * 0.01 * x0
+            per_event[(event, key)] = s
+            study.rows.append(s)
+    if len(targets) > 1:
+        for key, x0, dx, scheme, _ in plan:
+            parts = [per_event[(e, key)] for e in targets]
+            tot = Sensitivity(key, "total", x0, dx, scheme, sum(s.time_s for s in parts), sum(s.dt_dx for s in parts),
+                              sum(s.dt_pct for s in parts), max(s.check for s in parts), unit=_unit(key))
+            if all(not math.isnan(s.points) for s in parts):
+                tot.points = sum(s.points for s in parts)
+                tot.dp_dx = sum(s.dp_dx for s in parts)
+                tot.dp_pct = sum(s.dp_pct for s in parts)
+            study.rows.append(tot)
+    study.rows.sort(key=lambda s: (s.event, -(abs(s.dp_pct) if not math.isnan(s.dp_pct) else abs(s.dt_pct))))
+    return study
+
+
+def _derivs(y, dx, scheme):
+    if scheme == "central":
+        d = (y[1] - y[2]) / (2 * dx)
+        d_half = (y[3] - y[4]) / dx
+    else:  # forward, second order: (-3 y0 + 4 y1 - y2) / (2 dx); half step: (y(dx/2) - y0) / (dx/2)
+        d = (-3 * y[0] + 4 * y[1] - y[2]) / (2 * dx)
+        d_half = (y[3] - y[0]) / (0.5 * dx)
+    return d, d_half
+
+
+def _check(d, d_half):
+    scale = max(abs(d), abs(d_half))
+    return 0.0 if scale == 0.0 else abs(d - d_half) / scale
+
+
+def format_study(study: Study) -> str:
+    lines = [f"finite differences: step h = {study.step:g} x |x0| (absolute h where x0 = 0); "
+             f"check = relative difference to the half step"]
+    has_pts = any(not math.isnan(s.dp_dx) for s in study.rows)
+    for event in sorted({s.event for s in study.rows}, key=lambda e: (e == "total", e)):
+        rows = [s for s in study.rows if s.event == event]
+        lines.append("")
+        lines.append(f"{event}: time {rows[0].time_s:.4f} s" + (f", points {rows[0].points:.3f}" if has_pts else ""))
+        head = f"  {'rank':>4}  {'parameter':<34} {'x0':>12} {'dt/dx':>14} {'unit':>10} {'dt per 1%':>11}"
+        if has_pts:
+            head += f" {'dpts/dx':>12} {'dpts per 1%':>12}"
+        head += f" {'check':>8}  scheme"
+        lines.append(head)
+        for i, s in enumerate(rows, 1):
+            line = (f"  {i:>4}  {s.key:<34} {s.x0:>12.6g} {s.dt_dx:>14.6g} {'s/' + s.unit:>10} "
+                    f"{s.dt_pct:>9.5f} s")
+            if has_pts:
+                line += f" {s.dp_dx:>12.6g} {s.dp_pct:>12.5f}"
+            line += f" {s.check:>8.1e}  {s.scheme}"
+            lines.append(line)
+    return "\n".join(lines)
+
+
+# ----------------------------------------------------------------------------- plots
+
+def _span_values(vehicle, key, span, n):
+    x0 = _value(vehicle, key)
+    if x0 == 0.0:
+        xs = np.linspace(0.0, span, n)
+    else:
+        xs = x0 * np.linspace(1 - span, 1 + span, n)
+    return np.array([x for x in xs if _allowed(vehicle, key, x)])
+
+
+def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11):
+    """One PNG per parameter: each event's time vs the parameter over x0 (1 +- span)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from pathlib import Path
+
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files = []
+    for key in keys:
+        xs = _span_values(vehicle, key, span, n)
+        fig, axes = plt.subplots(len(targets), 1, figsize=(6, 2.6 * len(targets)), squeeze=False)
+        for ax, (event, target) in zip(axes[:, 0], targets.items()):
+            rows = evaluate_chunk(vehicle, target, [key], np.arange(len(xs)), xs[:, None])
+            t = [r.get(target.time_key, math.nan) for r in rows]
+            ax.plot(xs, t, "o-", ms=3)
+            ax.axvline(_value(vehicle, key), color="0.6", lw=0.8)
+            ax.set_ylabel(f"{event} time [s]")
+            ax.grid(alpha=0.3)
+        axes[-1, 0].set_xlabel(f"{key} [{_unit(key)}]")
+        fig.suptitle(f"{vehicle.name}: time vs {key}")
+        fig.tight_layout()
+        path = out_dir / f"sensitivity_{key.replace('[', '_').replace(']', '').replace('.', '_')}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        files.append(path)
+    return files
+
+
+def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11):
+    """A 2-D map of the event time over two parameters (x0 (1 +- span) each), as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    xs = _span_values(vehicle, key_x, span, n)
+    ys = _span_values(vehicle, key_y, span, n)
+    grid = np.array([(x, y) for y in ys for x in xs])
+    rows = evaluate_chunk(vehicle, target, [key_x, key_y], np.arange(len(grid)), grid)
+    t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
+    fig, ax = plt.subplots(figsize=(6, 4.8))
+    mesh = ax.pcolormesh(xs, ys, t, shading="nearest", cmap="viridis")
+    cs = ax.contour(xs, ys, t, colors="w", linewidths=0.6)
+    ax.clabel(cs, fontsize=7, fmt="%.3f")
+    ax.plot([_value(vehicle, key_x)], [_value(vehicle, key_y)], "r+", ms=10)
+    fig.colorbar(mesh, ax=ax, label=f"{event} time [s]")
+    ax.set_xlabel(f"{key_x} [{_unit(key_x)}]")
+    ax.set_ylabel(f"{key_y} [{_unit(key_y)}]")
+    ax.set_title(f"{vehicle.name}: {event}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def study_targets(events, *, track=None, competition=None, **kw) -> dict:
+    from .events import EVENTS, default_track
+    from .io.track_files import load_track
+
+    targets = {}
+    for e in events:
+        if e not in EVENTS:
+            raise InputError("event", "event", f"unknown event {e!r} (expected one of {', '.join(EVENTS)})")
+        tr = default_track(e) if track is None else (load_track(track) if isinstance(track, (str, bytes)) else track)
+        targets[e] = Target(track=tr, event=e, competition=competition, **kw)
+    if track is not None and len(events) > 1:
+        raise InputError("--track", "track", "give --track with a single event")
+    return targets
+
+
+def to_records(study: Study) -> list[dict]:
+    from dataclasses import asdict
+
+    return [asdict(s) for s in study.rows]

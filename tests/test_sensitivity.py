@@ -1,0 +1,81 @@
+"""Sensitivities against closed forms: the steady skid pad of a car without aero."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from conftest import ROOT, synthetic_car
+
+import qsslap
+from qsslap import InputError
+from qsslap.sensitivity import format_study, plot_lines, plot_map, sensitivities, study_targets
+
+
+@pytest.fixture(scope="module")
+def study():
+    car = synthetic_car()
+    return car, sensitivities(car, study_targets(["skidpad"]), ["tyre.mu_lat", "mass_kg", "tyre.mu_long"])
+
+
+def test_skidpad_closed_forms(study):
+    car, st = study
+    rows = {s.key: s for s in st.rows}
+    t = rows["tyre.mu_lat"].time_s
+    mu = car["tyre.mu_lat"]
+    # t = 2 pi R / sqrt(mu g R): t ~ mu^-1/2, so dt/dmu = -t / (2 mu)
+    assert rows["tyre.mu_lat"].dt_dx == pytest.approx(-t / (2 * mu), rel=0.01)
+    assert rows["tyre.mu_lat"].dt_pct == pytest.approx(-t / (2 * mu) * 0.01 * mu, rel=0.01)
+    # no aero, no load sensitivity: the corner limit does not depend on the mass (t ~ m^0)
+    assert abs(rows["mass_kg"].dt_dx) * car["mass_kg"] < 1e-3 * t * 0.01
+    assert abs(rows["tyre.mu_long"].dt_dx) < 1e-9
+    assert st.rows[0].key == "tyre.mu_lat"  # ranked first
+    assert rows["tyre.mu_lat"].check < 1e-3  # half step agrees
+    assert rows["tyre.mu_lat"].dx == pytest.approx(1e-3 * mu)
+    text = format_study(st)
+    assert "step h = 0.001" in text and "tyre.mu_lat" in text
+
+
+def test_zero_baseline_uses_absolute_forward_step():
+    car = synthetic_car()
+    st = sensitivities(car, study_targets(["skidpad"]), ["aero.drag_coefficient"])
+    s = st.rows[0]
+    assert s.scheme == "forward" and s.dx == 1e-3 and abs(s.dt_dx) < 1e-9  # no drag effect at corner speed
+
+
+def test_points_sensitivity_with_competition(tmp_path):
+    comp = tmp_path / "comp.toml"
+    comp.write_text("[fastest]\nskidpad_s = 4.5\n")
+    car = synthetic_car()
+    st = sensitivities(car, study_targets(["skidpad"], competition=str(comp)), ["tyre.mu_lat"])
+    s = st.rows[0]
+    assert s.dp_dx > 0 and not math.isnan(s.points)
+    # chain rule against the points formula's slope, by a finite difference of the score itself
+    from qsslap import points
+
+    h = 1e-6
+    slope = (points.skidpad_score(s.time_s + h, 4.5) - points.skidpad_score(s.time_s - h, 4.5)) / (2 * h)
+    assert s.dp_dx == pytest.approx(slope * s.dt_dx, rel=0.01)
+
+
+def test_two_events_and_plots(tmp_path):
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    targets = study_targets(["acceleration", "skidpad"])
+    st = sensitivities(car, targets, ["mass_kg", "aero.lift_coefficient"])
+    assert {s.event for s in st.rows} == {"acceleration", "skidpad", "total"}
+    acc = next(s for s in st.rows if s.event == "acceleration" and s.key == "mass_kg")
+    assert acc.dt_dx > 0  # heavier is slower off the line
+    files = plot_lines(car, targets, ["mass_kg"], tmp_path, n=5)
+    assert files[0].read_bytes()[:4] == b"\x89PNG"
+    p = plot_map(car, "skidpad", targets["skidpad"], "mass_kg", "aero.lift_coefficient", tmp_path / "m.png", n=4)
+    assert p.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_bad_input():
+    car = synthetic_car()
+    with pytest.raises(InputError):
+        sensitivities(car, study_targets(["skidpad"]), ["nope"])
+    with pytest.raises(InputError):
+        study_targets(["drag_race"])
+    with pytest.raises(InputError):
+        sensitivities(car, study_targets(["skidpad"]), ["mass_kg"], step=0.7)
