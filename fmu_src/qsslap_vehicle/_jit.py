@@ -32,8 +32,17 @@ def kernel(func):
 
     Called from Python it is the plain function (numpy arrays or scalars); referenced from a
     numba-compiled function (the native solver's loops) it is compiled into it
-    (``numba.extending.register_jitable``).  Without numba it is returned unchanged.
+    (``numba.extending.register_jitable``), without numba's reference counting: a physics
+    function allocates nothing, and the counting of the parameter record's arrays at every
+    call costs more than the arithmetic.  Without numba it is returned unchanged.
     """
+    if ENABLED:
+        return register_jitable(_nrt=False)(func)
+    return func
+
+
+def loop_kernel(func):
+    """Like :func:`kernel`, for loops that allocate their result arrays (the solver's passes)."""
     if ENABLED:
         return register_jitable(func)
     return func

@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel
+from ._jit import kernel, loop_kernel
 from .aero import downforce_per_speed2_kgpm, drag_force_N
 from .params import G_MPS2
 from .powertrain import engine_force_N, engine_speed_radps, gear_index, overall_ratio, power_limited_force_N
 from .tyre import braking_limit_N, lateral_limit_mps2, mu_long, normal_load_N, rolling_resistance_N, traction_limit_N
 
 
-@kernel
+@loop_kernel  # np.where: may allocate
 def corner_speed_limit_mps(p, curvature_1pm, grade_rad):
     """Highest speed [m/s] at which the tyres hold the curvature: m v^2 |k| = mu_lat(Fz) Fz.
 
@@ -69,7 +69,7 @@ def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
     return (braking_limit_N(p, v_mps, curvature_1pm, grade_rad) + resistance_N(p, v_mps, grade_rad)) / p.mass_kg
 
 
-@kernel
+@loop_kernel  # np.where: may allocate
 def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     """The vehicle's state when it runs at ``v_mps`` on ``curvature_1pm`` with acceleration ``ax_mps2``.
 

@@ -35,8 +35,12 @@ class Vehicle:
     stored: MappingProxyType = field(default_factory=lambda: MappingProxyType({}))
 
     @classmethod
-    def from_values(cls, name, values, source="<vehicle>", stored=None):
-        """Build and validate a vehicle from canonical keys (missing optional keys take defaults)."""
+    def from_values(cls, name, values, source="<vehicle>", stored=None, _checked=None):
+        """Build and validate a vehicle from canonical keys (missing optional keys take defaults).
+
+        ``_checked``: keys whose values are known to be valid already (``replace`` passes the
+        unchanged ones), not checked again.
+        """
         values = _engine_kind(source, values)
         full = {}
         for k in KEYS:
@@ -52,7 +56,9 @@ class Vehicle:
         unknown = sorted(set(values) - set(BY_NAME))
         if unknown:
             raise InputError(source, unknown[0], "unknown parameter (see README, 'Vehicle files')")
-        clean = {key: _check(source, key, val) for key, val in full.items()}
+        checked = _checked or {}
+        clean = {key: (val if checked.get(key, _MISSING) is val else _check(source, key, val))
+                 for key, val in full.items()}
         _check_tables(source, clean)
         return cls(name, MappingProxyType(clean), str(source), MappingProxyType(dict(stored or {})))
 
@@ -64,7 +70,7 @@ class Vehicle:
         new = dict(self.values)
         new.update(changes or {})
         new.update(kw)
-        return Vehicle.from_values(self.name, new, self.source, self.stored)
+        return Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
 
     def without_overrides(self) -> Vehicle:
         """A copy that computes shift speeds and top speed afresh."""
@@ -142,6 +148,9 @@ def _engine_kind(source, values):
         raise InputError(source, "engine.kind", "contradicts engine.electric")
     values["engine.electric"] = ENGINE_KINDS[kind]
     return values
+
+
+_MISSING = object()
 
 
 def _check(source, key, val):

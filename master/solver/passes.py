@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from qsslap_vehicle._jit import kernel
+from qsslap_vehicle._jit import loop_kernel as kernel
 
 
 @kernel
