@@ -172,5 +172,19 @@ def main(argv=None) -> int:
     return code
 
 
+def console_main() -> None:
+    """The ``qsslap`` executable: :func:`main`, then exit without the FMU's exit-time abort.
+
+    pythonfmu's native library can abort at interpreter exit after all output is written;
+    when the FMU backend was used the process ends through ``os._exit`` after flushing.
+    """
+    code = main()
+    if "qsslap.solver.fmu" in sys.modules:
+        from .solver.fmu import safe_exit
+
+        safe_exit(code)
+    sys.exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console_main()

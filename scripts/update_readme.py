@@ -1,4 +1,4 @@
-"""Regenerate the tables of README.md that come from the code (the vehicle keys).
+"""Regenerate the tables of README.md that come from the code (the vehicle keys, the FMU's interface).
 
     python scripts/update_readme.py          # rewrite README.md
     python scripts/update_readme.py --check  # exit 1 if README.md is out of date
@@ -12,6 +12,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 START, END = "<!-- vehicle-keys:start -->", "<!-- vehicle-keys:end -->"
+FMU_START, FMU_END = "<!-- fmu-interface:start -->", "<!-- fmu-interface:end -->"
 
 
 def keys_table() -> str:
@@ -28,9 +29,26 @@ def keys_table() -> str:
     return "\n".join(rows)
 
 
+def fmu_table() -> str:
+    """The interface of the FMU built from fmu_src/ with the default vehicle (built in a temp dir)."""
+    import tempfile
+
+    sys.path.insert(0, str(ROOT))
+    import build_fmu
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = build_fmu.build(output=Path(tmp) / "QSSVehicle.fmu")
+        return build_fmu.interface_table(path)
+
+
+def _replace(text, start, end, body):
+    block = f"{start}\n{body}\n{end}"
+    return re.sub(re.escape(start) + ".*?" + re.escape(end), lambda _: block, text, flags=re.S)
+
+
 def render(text: str) -> str:
-    block = f"{START}\n{keys_table()}\n{END}"
-    return re.sub(re.escape(START) + ".*?" + re.escape(END), lambda _: block, text, flags=re.S)
+    text = _replace(text, START, END, keys_table())
+    return _replace(text, FMU_START, FMU_END, fmu_table())
 
 
 def main() -> int:

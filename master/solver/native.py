@@ -81,6 +81,9 @@ class PythonSolver:
         self.caps = caps
 
     def corner_limits(self, p, kappa, grade):
+        many = getattr(self.caps, "corner_many", None)
+        if many is not None:  # a backend that answers many curvatures at once (the FMU's batch block)
+            return many(kappa, grade)
         return passes.corner_limits(p, self.caps.corner, kappa, grade)
 
     def profile_open(self, p, *args):

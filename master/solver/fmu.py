@@ -1,0 +1,768 @@
+"""The FMU backend: the vehicle's capabilities queried from an FMI 2.0 co-simulation FMU through fmpy.
+
+:class:`FMUVehicle` loads an FMU that implements qsslap's vehicle interface (docs/fmu.md; the
+project's own ``dist/QSSVehicle.fmu`` from ``python build_fmu.py``, or any other FMU with the
+same variables), sets the vehicle's parameters, initialises it and offers what
+:class:`~.native.NativeVehicle` offers: ``corner``, ``accel`` and ``decel`` as plain functions of
+``(p, ...)`` with ``p`` the FMUVehicle itself (the pass loops of :mod:`.passes` run them as plain
+Python), ``operating_points``, ``forces``, ``resistance`` and the constants ``mass_kg``,
+``efficiency``, ``fuel_energy_density_Jpkg``, ``thermal_efficiency`` and ``n_gears``.
+
+Everything comes from FMU variables: this module does not import the physics
+(``qsslap_vehicle``); the vehicle is only read as a mapping of canonical keys to values.
+
+A query is set -> doStep -> get, as FMI 2.0 co-simulation requires: the query inputs are set
+(only those that changed), one doStep latches them, the outputs asked for are read.  The
+calls go straight to the FMU's C functions with preallocated buffers (fmpy's Python wrappers
+cost more than the query).  Corner limits are cached per (curvature, grade), full-throttle
+and full-braking answers per (speed, curvature, grade).  Where the FMU has the optional
+``batch.*`` block, the array methods (``operating_points``, ``forces``, ``resistance``,
+``corner_many``, ``accel_many``, ``decel_many``) ask up to 32 points per doStep.
+
+At process exit a pythonfmu FMU's native library can abort after all work is done (see
+docs/fmu.md); a command line that used this backend ends with :func:`safe_exit`.
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import os
+import re
+import shutil
+import sys
+import tempfile
+import threading
+import warnings
+import weakref
+from collections import deque
+from pathlib import Path
+
+import numpy as np
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_FMU = PROJECT_ROOT / "dist" / "QSSVehicle.fmu"
+
+#: the query inputs, in the order the buffers hold them
+QUERY_INPUTS = ("query.curvature_1pm", "query.v_mps", "query.grade_rad", "query.ax_mps2")
+#: operating point outputs (Real) in the order of ``envelope.operating_point`` after the gear
+OP_OUTPUTS = ("op.engine_speed_radps", "op.torque_Nm", "op.power_W", "op.fuel_rate_kgps", "op.throttle",
+              "op.brake", "op.traction_limited", "op.grip_used")
+FORCE_OUTPUTS = ("op.drag_N", "op.downforce_N", "op.normal_load_N", "op.resistance_N")
+REQUIRED = {
+    "Real": QUERY_INPUTS + ("corner_speed_limit_mps", "accel_available_mps2", "decel_available_mps2")
+    + OP_OUTPUTS + FORCE_OUTPUTS + ("mass_kg", "drivetrain.efficiency", "engine.fuel_energy_density_Jpkg",
+                                    "engine.thermal_efficiency"),
+    "Integer": ("op.gear", "drivetrain.n_gears"),
+}
+#: the optional batch interface (docs/fmu.md): inputs and Real outputs after "batch."
+BATCH_INPUTS = ("curvature_1pm", "v_mps", "grade_rad", "ax_mps2")
+BATCH_OP_OUTPUTS = ("engine_speed_radps", "torque_Nm", "power_W", "fuel_rate_kgps", "throttle", "brake",
+                    "traction_limited", "grip_used")
+BATCH_FORCE_OUTPUTS = ("drag_N", "downforce_N", "normal_load_N", "resistance_N")
+BATCH_ACCEL_OUTPUTS = ("accel_available_mps2",)
+BATCH_DECEL_OUTPUTS = ("decel_available_mps2",)
+BATCH_CORNER_OUTPUTS = ("corner_speed_limit_mps",)
+#: array keys -> the Integer parameter giving the number of entries in use
+COUNT_PARAMETERS = {"drivetrain.gear_ratios": "drivetrain.n_gears", "engine.speed_rpm": "engine.n_points",
+                    "engine.torque_Nm": "engine.n_points"}
+#: OptimumLap's stored overrides: used (0 = not given) when use_stored_shift_speeds is true
+OVERRIDE_KEYS = ("drivetrain.shift_speeds_mps", "top_speed_mps")
+
+FMI_OK_OR_WARNING = 1
+FMI_FATAL = 4
+STEP_S = 1e-3  #: communication step of a query (any positive value: nothing integrates)
+CACHE_LIMIT = 500_000  #: entries per answer cache before it is emptied
+_INVALID = re.compile(r"invalid parameter (\S+): (.*)", re.S)
+
+
+class FMUInputError(ValueError):
+    """Stand-in for qsslap's InputError where ``qsslap_vehicle`` cannot be imported (same attributes)."""
+
+    def __init__(self, source, field, problem):
+        self.source, self.field, self.problem = str(source), field, problem
+        super().__init__(f"{self.source}: {field}: {problem}" if field else f"{self.source}: {problem}")
+
+
+def _input_error(source, field, problem):
+    """qsslap's InputError, imported only when there is an error to report: the type lives beside
+    the physics, which this module does not load otherwise."""
+    try:
+        from qsslap_vehicle.errors import InputError
+    except ImportError:
+        return FMUInputError(source, field, problem)
+    return InputError(source, field, problem)
+
+
+def resolve_fmu_path(fmu_path=None) -> Path:
+    """The FMU file: ``fmu_path``, else ``dist/QSSVehicle.fmu`` of the project (then of the working directory)."""
+    if fmu_path is not None:
+        path = Path(fmu_path)
+        if not path.is_file():
+            raise _input_error(path, None, "FMU file not found")
+        return path
+    for path in (DEFAULT_FMU, Path.cwd() / "dist" / "QSSVehicle.fmu"):
+        if path.is_file():
+            return path
+    raise _input_error(DEFAULT_FMU, None, "FMU not found: run python build_fmu.py (or pass --fmu PATH)")
+
+
+# ----------------------------------------------------------------------------- extraction cache
+# An FMU is unzipped once per content into $XDG_CACHE_HOME/qsslap/fmu/<digest>/ (default
+# ~/.cache), shared by processes and kept (worker processes that are killed cannot clean up after
+# themselves); where that folder is not writable, into a temporary folder removed at exit.
+
+_lock = threading.Lock()
+_extracted: dict[tuple, tuple] = {}  # (path, mtime, size) -> (unzip dir, model description)
+_temporary: list[tuple[str, int]] = []  # (fallback temporary folder, pid that made it)
+_live: weakref.WeakSet = weakref.WeakSet()
+KEEP_DAYS = 30  #: extracted FMUs not used for this long are removed when another one is extracted
+
+
+def _cache_root() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "qsslap" / "fmu"
+
+
+def _unzip(path: Path) -> str:
+    """The folder holding ``path`` unzipped (extracted now if this content was not yet)."""
+    import hashlib
+
+    from fmpy import extract
+
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:20]
+    root = _cache_root()
+    target = root / digest
+    try:
+        if not (target / "modelDescription.xml").is_file():
+            root.mkdir(parents=True, exist_ok=True)
+            tmp = tempfile.mkdtemp(prefix=f".{digest}-", dir=root)
+            extract(str(path), unzipdir=tmp)
+            try:
+                os.rename(tmp, target)
+            except OSError:  # another process extracted it meanwhile
+                shutil.rmtree(tmp, ignore_errors=True)
+            _prune(root, keep=target)
+        os.utime(target)
+        return str(target)
+    except OSError:
+        tmp = tempfile.mkdtemp(prefix="qsslap_fmu_")
+        _temporary.append((tmp, os.getpid()))
+        return extract(str(path), unzipdir=tmp)
+
+
+def _prune(root: Path, keep: Path):
+    """Remove extracted FMUs (and abandoned partial extractions) unused for KEEP_DAYS."""
+    import time
+
+    limit = time.time() - KEEP_DAYS * 86400
+    for d in root.iterdir():
+        try:
+            if d != keep and d.is_dir() and d.stat().st_mtime < limit:
+                shutil.rmtree(d, ignore_errors=True)
+        except OSError:
+            pass
+
+
+def _load(path: Path):
+    """(unzip directory, model description) of ``path``, looked up once per process and file version."""
+    from fmpy import read_model_description
+
+    st = path.stat()
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    with _lock:
+        if key not in _extracted:
+            _extracted[key] = (_unzip(path), read_model_description(str(path)))
+        return _extracted[key]
+
+
+def _cleanup():
+    """Free every live FMU instance and remove this process's temporary extractions."""
+    for fv in list(_live):
+        fv.close()
+    with _lock:
+        for tmp, pid in _temporary:
+            if pid == os.getpid():  # a forked child leaves its parent's folders alone
+                shutil.rmtree(tmp, ignore_errors=True)
+        _temporary.clear()
+        _extracted.clear()
+
+
+atexit.register(_cleanup)
+
+
+def safe_exit(code: int = 0):
+    """End the process with status ``code`` after freeing the FMUs and flushing stdout/stderr.
+
+    pythonfmu's native library can abort in its destructors at interpreter exit (reading freed
+    memory: ``free(): corrupted ...``) after all results are written; ``os._exit`` skips them,
+    so a command line that used the FMU backend exits with its own status every time.
+    """
+    try:
+        _cleanup()
+    finally:
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except Exception:  # noqa: BLE001 - a closed stream must not change the exit status
+                pass
+        os._exit(int(code))
+
+
+# ----------------------------------------------------------------------------- capability functions
+# plain functions of (p, ...), p the FMUVehicle: what the pass loops call
+
+
+def corner(p, curvature_1pm, grade_rad):
+    """Corner speed limit [m/s] (cached per curvature and grade)."""
+    key = (curvature_1pm, grade_rad)
+    r = p._corner_cache.get(key)
+    if r is None:
+        r = p._corner_cache[key] = p._ask(curvature_1pm, None, grade_rad, p._vr_corner)
+    return r
+
+
+def _cached(cache_name, vr_name, doc):
+    """A capability function of (p, v, curvature, grade) answered by one FMU output, cached per arguments."""
+    def query(p, v_mps, curvature_1pm, grade_rad):
+        cache = getattr(p, cache_name)
+        key = (v_mps, curvature_1pm, grade_rad)
+        r = cache.get(key)
+        if r is None:
+            if len(cache) > CACHE_LIMIT:
+                cache.clear()
+            r = cache[key] = p._ask(curvature_1pm, v_mps, grade_rad, getattr(p, vr_name))
+        return r
+
+    query.__doc__ = doc
+    return query
+
+
+accel = _cached("_accel_cache", "_vr_accel", "Full-throttle acceleration [m/s^2].")
+decel = _cached("_decel_cache", "_vr_decel", "Full-braking deceleration [m/s^2], positive.")
+
+
+def _c_function(dll, name, value_type):
+    """A fresh ctypes handle (``dll[name]``, not fmpy's) of fmi2Get/SetXXX(c, vr[], n, value[])."""
+    f = dll[name]
+    f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t] + value_type
+    f.restype = ctypes.c_int
+    return f
+
+
+class _BatchPlan:
+    """Value references and buffers of one batch layout (m entries)."""
+
+    def __init__(self, m, in_vrs, out_vrs, gear_vrs):
+        self.n_in, self.n_out = len(in_vrs), len(out_vrs)
+        self.in_vr = (ctypes.c_uint * len(in_vrs))(*in_vrs)
+        self.out_vr = (ctypes.c_uint * len(out_vrs))(*out_vrs)
+        self.inputs = np.zeros(len(in_vrs))
+        self.outputs = np.zeros(len(out_vrs))
+        self.in_ptr = self.inputs.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        self.out_ptr = self.outputs.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+        if gear_vrs is not None:
+            self.gear_vr = (ctypes.c_uint * m)(*gear_vrs)
+            self.gears = np.zeros(m, dtype=np.int32)
+            self.gear_ptr = self.gears.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
+
+
+class FMUVehicle:
+    """The capability interface answered by an FMU instance.
+
+    ``fmu_path``: the FMU (default ``dist/QSSVehicle.fmu``).  ``vehicle``: a
+    :class:`~qsslap_vehicle.vehicle.Vehicle` (anything with ``values`` and ``source``), a path
+    to a vehicle file (passed to the FMU's ``vehicle_file``) or None (the FMU's default
+    vehicle).  ``compat="optimumlap"`` uses the vehicle's stored shift speeds and top speed
+    (parameter ``use_stored_shift_speeds``); otherwise the FMU computes them.
+
+    A Vehicle is passed parameter by parameter (exact: what the vehicle holds, also after
+    ``Vehicle.replace``); only where its tables are longer than the FMU's array parameters is
+    its file handed over instead, and the values the FMU then reports are checked against
+    the vehicle.  Bad parameters raise :class:`InputError` with the FMU's own message.
+    """
+
+    backend = "fmu"
+
+    def __init__(self, fmu_path=None, vehicle=None, compat=None, *, instance_name="qsslap"):
+        from fmpy.fmi2 import FMU2Slave
+
+        try:
+            from fmpy.fmi1 import FMICallException  # fmpy >= 0.3.20
+        except ImportError:  # pragma: no cover - older fmpy raises plain exceptions
+            FMICallException = Exception
+
+        self.path = resolve_fmu_path(fmu_path)
+        unzip, md = _load(self.path)
+        if md.fmiVersion != "2.0" or md.coSimulation is None:
+            raise _input_error(self.path, None, "not an FMI 2.0 co-simulation FMU")
+        self._md = md
+        self._vars = {v.name: v for v in md.modelVariables}
+        self._check_interface()
+        self.ignored_parameters: tuple[str, ...] = ()
+        self.log = deque(maxlen=200)  #: (status, message) the FMU logged
+        self._log_key, self._callbacks = _make_callbacks(self.log)
+        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                              instanceName=instance_name)
+        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self._closed = False
+        self._initialised = False
+        self._fatal = False
+        _live.add(self)
+        try:
+            self._fmu.setupExperiment(startTime=0.0)
+            self._fmu.enterInitializationMode()
+            file_check = self._set_vehicle(vehicle, compat)
+            _claim_logger()
+            self._fmu.exitInitializationMode()
+            self._initialised = True
+        except FMICallException as exc:
+            err = self._error(exc)
+            self._fatal = getattr(exc, "status", FMI_FATAL) >= FMI_FATAL
+            self.close()
+            raise err from None
+        except Exception:
+            self.close()
+            raise
+        self._bind()
+        if file_check is not None:
+            self._check_readback(*file_check)
+        self.p = weakref.proxy(self)  # what the pass loops pass back as p (a proxy: no reference cycle)
+        self.corner = corner
+        self.accel = accel
+        self.decel = decel
+        self._corner_cache: dict = {}
+        self._accel_cache: dict = {}
+        self._decel_cache: dict = {}
+        self._forces_memo: list = []
+        self.mass_kg = self.get_real("mass_kg")
+        self.efficiency = self.get_real("drivetrain.efficiency")
+        self.fuel_energy_density_Jpkg = self.get_real("engine.fuel_energy_density_Jpkg")
+        self.thermal_efficiency = self.get_real("engine.thermal_efficiency")
+        self.n_gears = self.get_integer("drivetrain.n_gears")
+
+    # ----------------------------------------------------------------------- set-up
+
+    def _check_interface(self):
+        missing = [f"{name} ({kind})" for kind, names in REQUIRED.items() for name in names
+                   if name not in self._vars or self._vars[name].type != kind]
+        if missing:
+            raise _input_error(self.path, missing[0], "the FMU lacks this variable of qsslap's vehicle interface "
+                               f"(docs/fmu.md){' and ' + str(len(missing) - 1) + ' more' if len(missing) > 1 else ''}")
+
+    def _vr(self, name):
+        return self._vars[name].valueReference
+
+    def _array_size(self, key):
+        n = 0
+        while f"{key}[{n + 1}]" in self._vars:
+            n += 1
+        return n
+
+    def _set_vehicle(self, vehicle, compat):
+        """Set the parameters for ``vehicle``; returns what to check after initialisation (or None)."""
+        reals, ints, bools, strings = {}, {}, {}, {}
+        stored = compat == "optimumlap"
+        if "use_stored_shift_speeds" in self._vars:
+            bools["use_stored_shift_speeds"] = stored
+        elif stored and (not hasattr(vehicle, "values") or any(k in vehicle.values for k in OVERRIDE_KEYS)):
+            raise _input_error(self.path, "use_stored_shift_speeds",
+                               "compat='optimumlap' needs it for the vehicle's stored shift speeds")
+        if "time_domain" in self._vars:
+            bools["time_domain"] = False  # queries only: doStep must not integrate
+        file_check = None
+        if vehicle is None:
+            pass
+        elif isinstance(vehicle, (str, os.PathLike)):
+            strings["vehicle_file"] = str(Path(vehicle).resolve())
+        else:
+            values = dict(vehicle.values)
+            too_long = [k for k, val in values.items() if isinstance(val, tuple) and k not in OVERRIDE_KEYS
+                        and 0 < self._array_size(k) < len(val)]
+            source = Path(str(getattr(vehicle, "source", "")))
+            if too_long and "vehicle_file" in self._vars and source.is_file():
+                strings["vehicle_file"] = str(source.resolve())
+                file_check = (values, source)
+            elif too_long:
+                key = too_long[0]
+                raise _input_error(self.path, key, f"the vehicle has {len(values[key])} entries, the FMU's array "
+                                   f"parameters {self._array_size(key)}: rebuild it (python build_fmu.py --vehicle "
+                                   f"FILE) with a vehicle that has tables this long")
+            else:
+                self._parameter_values(values, stored, reals, ints)
+        if strings and "vehicle_file" not in self._vars:
+            raise _input_error(self.path, "vehicle_file", "this FMU cannot read vehicle files")
+        for kind, table in (("Real", reals), ("Integer", ints), ("Boolean", bools), ("String", strings)):
+            if table:
+                vrs = [self._vr(n) for n in table]
+                getattr(self._fmu, f"set{kind}")(vrs, list(table.values()))
+        return file_check
+
+    def _parameter_values(self, values, stored, reals, ints):
+        """Fill ``reals``/``ints`` with the FMU parameters of ``values`` (canonical key -> value)."""
+        ignored = []
+        for key, val in values.items():
+            if key in OVERRIDE_KEYS:
+                continue
+            if isinstance(val, tuple):
+                n = len(val)
+                if n and f"{key}[1]" not in self._vars:
+                    ignored.append(key)
+                    continue
+                for i, x in enumerate(val):
+                    reals[f"{key}[{i + 1}]"] = float(x)
+                count = COUNT_PARAMETERS.get(key)
+                if count in self._vars:
+                    ints[count] = n
+                elif n != self._array_size(key):
+                    raise _input_error(self.path, key, f"the vehicle has {n} entries, the FMU {self._array_size(key)}"
+                                       f" and no parameter {count} to use fewer")
+            elif key in self._vars:
+                reals[key] = float(val)
+            else:
+                ignored.append(key)
+        if stored and "use_stored_shift_speeds" in self._vars:  # each override: the vehicle's value or 0 (computed)
+            for key in OVERRIDE_KEYS:
+                val = values.get(key)
+                if key in self._vars:
+                    reals[key] = float(val or 0.0)
+                    continue
+                size = self._array_size(key)
+                val = tuple(val or ())
+                if len(val) > size:
+                    raise _input_error(self.path, key, f"the vehicle has {len(val)} entries, the FMU {size}")
+                for i in range(size):
+                    reals[f"{key}[{i + 1}]"] = float(val[i]) if i < len(val) else 0.0
+        if ignored:
+            self.ignored_parameters = tuple(ignored)
+            warnings.warn(f"{self.path}: the FMU has no parameter for {', '.join(ignored)} (not used by its model; "
+                          "an FMU built from older sources? rebuild: python build_fmu.py)", stacklevel=4)
+
+    def _check_readback(self, values, source):
+        """After initialising from ``source``: the FMU's parameters must equal the vehicle's values."""
+        for key, val in values.items():
+            if key in OVERRIDE_KEYS:
+                continue
+            if isinstance(val, tuple):
+                n = min(len(val), self._array_size(key))
+                got = tuple(self.get_real(f"{key}[{i + 1}]") for i in range(n))
+                same = got == tuple(float(x) for x in val[:n])
+            elif key in self._vars:
+                same = self.get_real(key) == float(val)
+            else:
+                continue
+            if not same:
+                self.close()
+                raise _input_error(self.path, key, f"the vehicle differs from its file {source} and its tables are "
+                                   "longer than the FMU's arrays: rebuild the FMU with a vehicle with tables this long")
+
+    def _error(self, exc):
+        """An InputError from a failed FMI call (exception or message) and what the FMU logged."""
+        for status, msg in self.log:
+            m = _INVALID.match(msg)
+            if status >= 3 and m:
+                return _input_error(self.path, m.group(1), m.group(2).strip())
+        logged = "; ".join(msg for status, msg in self.log if status >= 2)
+        return _input_error(self.path, None, f"{exc}{': ' + logged if logged else ''}")
+
+    def _bind(self):
+        """The C functions and buffers of the hot path."""
+        dll = self._fmu.dll
+        self._c = ctypes.c_void_p(self._fmu.component)  # converted once, not at every call
+        self._c_set = _c_function(dll, "fmi2SetReal", [ctypes.POINTER(ctypes.c_double)])
+        self._c_get = _c_function(dll, "fmi2GetReal", [ctypes.POINTER(ctypes.c_double)])
+        self._c_get_int = _c_function(dll, "fmi2GetInteger", [ctypes.POINTER(ctypes.c_int)])
+        self._c_step = dll["fmi2DoStep"]
+        self._c_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+        self._c_step.restype = ctypes.c_int
+        self._t = 0.0
+        self._vr_all = (ctypes.c_uint * 4)(*(self._vr(n) for n in QUERY_INPUTS))
+        self._vr_corner = (ctypes.c_uint * 1)(self._vr("corner_speed_limit_mps"))
+        self._vr_accel = (ctypes.c_uint * 1)(self._vr("accel_available_mps2"))
+        self._vr_decel = (ctypes.c_uint * 1)(self._vr("decel_available_mps2"))
+        self._vr_op = (ctypes.c_uint * len(OP_OUTPUTS))(*(self._vr(n) for n in OP_OUTPUTS))
+        self._vr_forces = (ctypes.c_uint * len(FORCE_OUTPUTS))(*(self._vr(n) for n in FORCE_OUTPUTS))
+        self._vr_gear = (ctypes.c_uint * 1)(self._vr("op.gear"))
+        self._buf_in = (ctypes.c_double * 4)()
+        self._buf_vr = (ctypes.c_uint * 4)()
+        self._buf_out = (ctypes.c_double * 8)()
+        self._buf_int = (ctypes.c_int * 1)()
+        # the inputs as last set (None: unknown) - only changed ones are set again
+        self._last = [None, None, None, None]
+        # the batch interface, where the FMU has it (all of it)
+        size = self._array_size("batch.v_mps")
+        names = [f"batch.{n}[{size}]" for n in BATCH_INPUTS + BATCH_OP_OUTPUTS + BATCH_FORCE_OUTPUTS
+                 + BATCH_ACCEL_OUTPUTS + BATCH_DECEL_OUTPUTS + BATCH_CORNER_OUTPUTS + ("gear",)]
+        self._batch_size = size if size and "batch.n" in self._vars and all(n in self._vars for n in names) else 0
+        self._batch_n = None
+        self._batch_plans: dict = {}
+
+    # ----------------------------------------------------------------------- the hot path
+
+    def _call_failed(self, what, status):
+        self._fatal = self._fatal or status >= FMI_FATAL
+        label = {2: "discard", 3: "error", 4: "fatal"}.get(status, "illegal status")
+        raise self._error(f"{what} failed with status {status} ({label})")
+
+    def _ask(self, k, v, g, out_vr, a=None, n_out=1):
+        """Set the query inputs that changed (None = not needed), doStep, read ``n_out`` Reals of ``out_vr``."""
+        last, buf, vrs, vr_all = self._last, self._buf_in, self._buf_vr, self._vr_all
+        n = 0
+        if k is not None and k != last[0]:
+            buf[n] = last[0] = k
+            vrs[n] = vr_all[0]
+            n += 1
+        if v is not None and v != last[1]:
+            buf[n] = last[1] = v
+            vrs[n] = vr_all[1]
+            n += 1
+        if g is not None and g != last[2]:
+            buf[n] = last[2] = g
+            vrs[n] = vr_all[2]
+            n += 1
+        if a is not None and a != last[3]:
+            buf[n] = last[3] = a
+            vrs[n] = vr_all[3]
+            n += 1
+        c = self._c
+        if n:
+            status = self._c_set(c, vrs, n, buf)
+            if status > FMI_OK_OR_WARNING:
+                self._call_failed("fmi2SetReal", status)
+        t = self._t
+        self._t = t + STEP_S
+        status = self._c_step(c, t, STEP_S, 1)
+        if status > FMI_OK_OR_WARNING:
+            self._call_failed("fmi2DoStep", status)
+        out = self._buf_out
+        status = self._c_get(c, out_vr, n_out, out)
+        if status > FMI_OK_OR_WARNING:
+            self._call_failed("fmi2GetReal", status)
+        return out[0] if n_out == 1 else out[:n_out]
+
+    # ----------------------------------------------------------------------- arrays
+
+    def operating_points(self, v, kappa, grade, ax):
+        """Arrays of the operating point at every node (as ``envelope.operating_point``):
+        (gear, engine speed, torque, power, fuel rate, throttle, brake, traction limited, grip used)."""
+        v, kappa, grade, ax = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (v, kappa, grade, ax)))
+        shape = v.shape
+        v, kappa, grade, ax = (x.ravel() for x in (v, kappa, grade, ax))
+        if self._batch_size:
+            gear, rest = self._batched((kappa, v, grade, ax), BATCH_OP_OUTPUTS, gears=True)
+        else:
+            gear = np.empty(v.size, dtype=np.int64)
+            rest = np.empty((len(OP_OUTPUTS), v.size))
+            gi = self._buf_int
+            for i, (vi, ki, gr, ai) in enumerate(zip(v, kappa, grade, ax)):
+                rest[:, i] = self._ask(ki, vi, gr, self._vr_op, a=ai, n_out=len(OP_OUTPUTS))
+                status = self._c_get_int(self._c, self._vr_gear, 1, gi)
+                if status > FMI_OK_OR_WARNING:
+                    self._call_failed("fmi2GetInteger", status)
+                gear[i] = gi[0]
+        return (gear.reshape(shape),) + tuple(r.reshape(shape) for r in rest)
+
+    def _forces(self, v, grade):
+        """(drag, downforce, normal load, resistance) [N] at ``v`` on ``grade`` (the last two calls are kept)."""
+        v, grade = np.broadcast_arrays(np.asarray(v, dtype=float), np.asarray(grade, dtype=float))
+        key = (v.shape, v.tobytes(), grade.tobytes())
+        for k, out in self._forces_memo:
+            if k == key:
+                return out
+        flat_v, flat_g = v.ravel(), grade.ravel()
+        if self._batch_size:
+            out = self._batched((None, flat_v, flat_g, None), BATCH_FORCE_OUTPUTS)[1]
+        else:
+            out = np.empty((len(FORCE_OUTPUTS), v.size))
+            for i, (vi, gi) in enumerate(zip(flat_v, flat_g)):
+                out[:, i] = self._ask(None, vi, gi, self._vr_forces, n_out=len(FORCE_OUTPUTS))
+        out = out.reshape((len(FORCE_OUTPUTS),) + v.shape)
+        self._forces_memo = [(key, out)] + self._forces_memo[:1]
+        return out
+
+    def _batched(self, inputs, outputs, gears=False):
+        """Answer len(v) queries ``batch.n`` at a time: set the given input columns (None = leave),
+        doStep, read the Real ``outputs`` (names after ``batch.``) and, with ``gears``, the gears."""
+        size, vr = self._batch_size, self._vr
+        n = next(len(x) for x in inputs if x is not None)
+        names = [f"batch.{BATCH_INPUTS[j]}" for j, x in enumerate(inputs) if x is not None]
+        columns = [np.asarray(x, dtype=float) for x in inputs if x is not None]
+        out = np.empty((len(outputs), n))
+        gear = np.empty(n, dtype=np.int64) if gears else None
+        for lo in range(0, n, size):
+            m = min(size, n - lo)
+            plan = self._batch_plans.get((m, tuple(names), outputs, gears))
+            if plan is None:
+                plan = self._batch_plans[(m, tuple(names), outputs, gears)] = _BatchPlan(
+                    m, [vr(f"{name}[{i + 1}]") for name in names for i in range(m)],
+                    [vr(f"batch.{name}[{i + 1}]") for name in outputs for i in range(m)],
+                    [vr(f"batch.gear[{i + 1}]") for i in range(m)] if gears else None)
+            if m != self._batch_n:
+                self._fmu.setInteger([vr("batch.n")], [m])
+                self._batch_n = m
+            for j, col in enumerate(columns):
+                plan.inputs[j * m:(j + 1) * m] = col[lo:lo + m]
+            status = self._c_set(self._c, plan.in_vr, plan.n_in, plan.in_ptr)
+            if status > FMI_OK_OR_WARNING:
+                self._call_failed("fmi2SetReal", status)
+            t = self._t
+            self._t = t + STEP_S
+            status = self._c_step(self._c, t, STEP_S, 1)
+            if status > FMI_OK_OR_WARNING:
+                self._call_failed("fmi2DoStep", status)
+            status = self._c_get(self._c, plan.out_vr, plan.n_out, plan.out_ptr)
+            if status > FMI_OK_OR_WARNING:
+                self._call_failed("fmi2GetReal", status)
+            out[:, lo:lo + m] = plan.outputs.reshape(len(outputs), m)
+            if gears:
+                status = self._c_get_int(self._c, plan.gear_vr, m, plan.gear_ptr)
+                if status > FMI_OK_OR_WARNING:
+                    self._call_failed("fmi2GetInteger", status)
+                gear[lo:lo + m] = plan.gears
+        return gear, out
+
+    def corner_many(self, kappa, grade):
+        """Corner speed limit [m/s] at every (curvature, grade) (one query per distinct pair)."""
+        kappa, grade = np.broadcast_arrays(np.asarray(kappa, dtype=float), np.asarray(grade, dtype=float))
+        shape = kappa.shape
+        pairs = list(zip(kappa.ravel().tolist(), grade.ravel().tolist()))
+        cache = self._corner_cache
+        todo = sorted({pair for pair in pairs if pair not in cache})
+        if todo:
+            k, g = np.array(todo).T
+            if self._batch_size:
+                got = self._batched((k, None, g, None), BATCH_CORNER_OUTPUTS)[1][0].tolist()
+            else:
+                got = [self._ask(ki, None, gi, self._vr_corner) for ki, gi in zip(k, g)]
+            cache.update(zip(todo, got))
+        return np.array([cache[pair] for pair in pairs]).reshape(shape)
+
+    def accel_many(self, v, kappa, grade):
+        """Full-throttle acceleration [m/s^2] at every (speed, curvature, grade) (cached answers reused)."""
+        return self._many(v, kappa, grade, self._accel_cache, self._vr_accel, BATCH_ACCEL_OUTPUTS)
+
+    def decel_many(self, v, kappa, grade):
+        """Full-braking deceleration [m/s^2], positive, at every (speed, curvature, grade)."""
+        return self._many(v, kappa, grade, self._decel_cache, self._vr_decel, BATCH_DECEL_OUTPUTS)
+
+    def _many(self, v, kappa, grade, cache, out_vr, batch_outputs):
+        v, kappa, grade = np.broadcast_arrays(*(np.asarray(x, dtype=float) for x in (v, kappa, grade)))
+        shape = v.shape
+        v, kappa, grade = v.ravel(), kappa.ravel(), grade.ravel()
+        out = np.empty(v.size)
+        missing = []
+        for i, key in enumerate(zip(v.tolist(), kappa.tolist(), grade.tolist())):
+            r = cache.get(key)
+            if r is None:
+                missing.append(i)
+            else:
+                out[i] = r
+        if missing:
+            idx = np.array(missing)
+            if self._batch_size:
+                got = self._batched((kappa[idx], v[idx], grade[idx], None), batch_outputs)[1][0]
+            else:
+                got = np.array([self._ask(kappa[i], v[i], grade[i], out_vr) for i in idx])
+            out[idx] = got
+            if len(cache) > CACHE_LIMIT:
+                cache.clear()
+            cache.update(zip(zip(v[idx].tolist(), kappa[idx].tolist(), grade[idx].tolist()), got.tolist()))
+        return out.reshape(shape)
+
+    def forces(self, v, grade):
+        """(drag [N], downforce [N], normal load [N]) at speeds ``v`` on grades ``grade``."""
+        f = self._forces(v, grade)
+        return f[0], f[1], f[2]
+
+    def resistance(self, v, grade):
+        """Drag + rolling resistance + grade force [N]."""
+        return self._forces(v, grade)[3]
+
+    # ----------------------------------------------------------------------- variables, life cycle
+
+    def get_real(self, name) -> float:
+        """A Real variable of the FMU by name (parameters read back the values in effect)."""
+        return float(self._fmu.getReal([self._vr(name)])[0])
+
+    def get_integer(self, name) -> int:
+        return int(self._fmu.getInteger([self._vr(name)])[0])
+
+    def close(self):
+        """Terminate and free the FMU instance (idempotent; the shared library stays loaded).
+
+        An instance that returned fmi2Fatal is left alone: FMI 2.0 allows no further call for it,
+        and freeing a pythonfmu instance after an exception in its slave corrupts the host's
+        memory (a segfault at a later garbage collection).
+        """
+        if getattr(self, "_closed", True):
+            return
+        self._closed = True
+        _live.discard(self)
+        if self._fatal:
+            return
+        _claim_logger()
+        if self._initialised:
+            self._fmu.terminate()
+        self._fmu.fmi2FreeInstance(self._fmu.component)
+        _logs.pop(self._log_key, None)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - nothing to do at garbage collection
+            pass
+
+
+# ----------------------------------------------------------------------------- logging
+# fmpy's logger proxy (fmpy.logging.addLoggerProxy) formats the FMU's printf-style messages and
+# forwards them to ONE process-wide Python logger, the one most recently registered.  A logger
+# that dies with its FMUVehicle would leave the proxy calling freed memory (a segfault on the
+# next message, e.g. at exit), so there is one immortal logger here that routes each message by
+# componentEnvironment to the log of the FMUVehicle that owns the instance.
+
+_logs: dict[int, deque] = {}
+_log_keys = iter(range(1, 1 << 62))
+_logger_thunk = None
+_scratch_callbacks = None
+
+
+def _dispatch(env, instance_name, status, category, message):
+    log = _logs.get(env or 0)
+    if log is not None:
+        log.append((int(status), message.decode("utf-8", "replace") if message else ""))
+
+
+def _claim_logger():
+    """Make this module's logger the one fmpy's proxy calls (other fmpy users may have replaced it)."""
+    global _logger_thunk, _scratch_callbacks
+    from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.logging import addLoggerProxy
+
+    if _logger_thunk is None:
+        _logger_thunk = fmi2CallbackLoggerTYPE(_dispatch)
+        _scratch_callbacks = fmi2CallbackFunctions()
+    _scratch_callbacks.logger = _logger_thunk
+    addLoggerProxy(ctypes.byref(_scratch_callbacks))
+
+
+def _make_callbacks(log):
+    """(key, FMI 2.0 callbacks) whose messages land in ``log`` (through the proxy and :func:`_dispatch`)."""
+    from fmpy import calloc, free
+    from fmpy.fmi2 import fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions
+    from fmpy.logging import addLoggerProxy
+
+    _claim_logger()
+    key = next(_log_keys)
+    _logs[key] = log
+    cb = fmi2CallbackFunctions()
+    cb.logger = _logger_thunk
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    cb.componentEnvironment = key
+    addLoggerProxy(ctypes.byref(cb))  # cb.logger becomes the proxy, which calls _logger_thunk
+    return key, cb

@@ -1,0 +1,84 @@
+"""Walk a mesh through the FMU in a process that cannot load qsslap's physics.
+
+    python isolated_walk.py FMU VEHICLE_FILE {default,optimumlap} MESH.npz OUT.npz
+
+Imports fmpy, numpy and, by file path, the master's pass loops (``master/solver/passes.py``)
+and FMU backend (``master/solver/fmu.py``); the package ``qsslap_vehicle`` (and ``qsslap``,
+which imports it) is blocked: any attempt to import it fails.  The passes' one import from it,
+the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity.
+So every answer comes from the FMU's own bundled copy of the physics.  Runs the passes as
+``qsslap.simulate`` does for that numerics, writes the speed profile (and OptimumLap's lowered
+flags) to OUT.npz and checks that ``qsslap_vehicle`` never entered ``sys.modules`` while the
+FMU's bundled package did.
+"""
+
+from __future__ import annotations
+
+import importlib.abc
+import importlib.util
+import os
+import sys
+import types
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+TOL, MAX_SWEEPS = 1e-12, 200  # as qsslap.simulate
+OPTIMUMLAP_START_MPS = 1.0
+
+
+class _Block(importlib.abc.MetaPathFinder):
+    """Refuse qsslap and qsslap_vehicle (the host's physics)."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in ("qsslap", "qsslap_vehicle"):
+            raise ImportError(f"{name} is blocked in this process")
+        return None
+
+
+def _load(name, path):
+    spec = importlib.util.spec_from_file_location(name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
+    import numpy as np
+
+    sys.meta_path.insert(0, _Block())
+    stand_in = types.ModuleType("qsslap_vehicle._jit")
+    stand_in.__getattr__ = lambda name: (lambda f: f)  # kernel, loop_kernel, ...: identity decorators
+    sys.modules["qsslap_vehicle._jit"] = stand_in
+    passes = _load("walk_passes", ROOT / "master" / "solver" / "passes.py")
+    fmu = _load("walk_fmu", ROOT / "master" / "solver" / "fmu.py")
+
+    mesh = np.load(mesh_file)
+    s, kappa, cell, grade = mesh["s_m"], mesh["curvature_1pm"], mesh["cell_curvature_1pm"], mesh["grade_rad"]
+    closed = bool(mesh["closed"])
+    compat = "optimumlap" if numerics == "optimumlap" else None
+    caps = fmu.FMUVehicle(fmu_path, vehicle_file, compat=compat)
+    vlim = passes.corner_limits(caps.p, caps.corner, kappa, grade)
+    lowered = np.zeros(len(s), dtype=np.int8)
+    if compat == "optimumlap":
+        v, lowered, _ = passes.profile_optimumlap(caps.p, caps.accel, caps.decel, s, kappa, mesh["straight"], grade,
+                                                  vlim, closed, OPTIMUMLAP_START_MPS, TOL, MAX_SWEEPS)
+    elif closed:
+        start = int(np.argmin(vlim[:-1]))
+        v, _ = passes.profile_closed(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, start, TOL, MAX_SWEEPS)
+    else:
+        v = passes.profile_open(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, 0.0, np.inf)
+    caps.close()
+    host = sorted(m for m in sys.modules if m.split(".")[0] in ("qsslap", "qsslap_vehicle")
+                  and m != "qsslap_vehicle._jit")
+    bundled = sorted(m for m in sys.modules if m.startswith("qssfmu_") and m.endswith("_vehicle"))
+    np.savez(out_file, v_mps=v, lowered=lowered, vlim_mps=vlim)
+    print(f"host physics modules: {host}; 'qsslap_vehicle' in sys.modules: {'qsslap_vehicle' in sys.modules}; "
+          f"bundled: {bundled}")
+    ok = not host and "qsslap_vehicle" not in sys.modules and bool(bundled)
+    sys.stdout.flush()
+    os._exit(0 if ok else 3)
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:6])
