@@ -15,7 +15,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, read_text_file
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
 
 RPM_TO_RADPS = math.pi / 30.0
@@ -214,12 +214,7 @@ def load_vehicle(path) -> Vehicle:
 def read_toml(path) -> Vehicle:
     """Read a qsslap vehicle file (TOML; tables are the sections of the canonical keys)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError(path, None, "is not UTF-8 text") from None
+    text = read_text_file(path)
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import InputError, read_text_file
 
 from .. import geometry as geo
 from ..track import Track
@@ -110,12 +110,7 @@ def read_table(path) -> Table:
     lower case without surrounding spaces.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError(path, None, "is not UTF-8 text") from None
+    text = read_text_file(path, encoding="utf-8-sig")
     comments, body = [], []
     for no, line in enumerate(text.splitlines(), 1):
         stripped = line.strip()

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import InputError, read_text_file
 
 from ..track import KINDS, Track
 from .oltra import make_segment
@@ -59,12 +59,7 @@ def _float(path, field, text):
 
 def read_track_csv(path) -> Track:
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise InputError(path, None, "is not UTF-8 text") from None
+    lines = read_text_file(path).splitlines()
     meta = {}
     body = []
     for no, line in enumerate(lines, 1):
