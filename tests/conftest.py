@@ -52,3 +52,24 @@ def nebraska():
     veh = qsslap.load_vehicle(shared_path("reference", "optimumlap", "raw", "FSAE No Aero.OLVeh"))
     track = qsslap.load_track(shared_path("reference", "optimumlap", "raw", "FSAE Endurance Nebraska 2012.OLTra"))
     return veh, track
+
+
+# pythonfmu's native library can abort at interpreter exit ("free(): corrupted ...") after all
+# results are written (../shared/reference/fmi-notes.md): a test run that loaded an FMU in
+# process ends through os._exit with pytest's own status, after pytest has finished reporting.
+_EXIT = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    import os
+    import sys
+
+    if "fmpy" in sys.modules and "status" in _EXIT:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT["status"])
