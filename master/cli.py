@@ -30,6 +30,7 @@ DISPLAY = (
     ("_m", "m", 1.0),
     ("_pct", "%", 1.0),
     ("_g", "g", 1.0),
+    ("_l", "l", 1.0),
 )
 
 
@@ -44,7 +45,12 @@ def display(key, value):
 
 
 def kpi_table(kpis: dict, title: str = "") -> str:
-    rows = [display(k, v) for k, v in kpis.items()]
+    rows, seen = [], set()
+    for k, v in kpis.items():
+        label, text = display(k, v)
+        if label not in seen:  # e.g. ay_max_mps2 and ay_max_g both show as "ay_max [g]"
+            seen.add(label)
+            rows.append((label, text))
     width = max(len(r[0]) for r in rows)
     lines = [title] if title else []
     lines += [f"  {label:<{width}}  {text:>14}" for label, text in rows]
