@@ -32,12 +32,14 @@ def kernel(func):
 
     Called from Python it is the plain function (numpy arrays or scalars); referenced from a
     numba-compiled function (the native solver's loops) it is compiled into it
-    (``numba.extending.register_jitable``), without numba's reference counting: a physics
-    function allocates nothing, and the counting of the parameter record's arrays at every
-    call costs more than the arithmetic.  Without numba it is returned unchanged.
+    (``numba.extending.register_jitable``), without numba's reference counting (a physics
+    function allocates nothing, and counting the parameter record's arrays at every call costs
+    more than the arithmetic) and with numpy's error model (no zero test before each division:
+    every divisor here is a validated positive parameter or guarded by a floor).  Without numba
+    it is returned unchanged.
     """
     if ENABLED:
-        return register_jitable(_nrt=False)(func)
+        return register_jitable(_nrt=False, error_model="numpy")(func)
     return func
 
 
