@@ -85,3 +85,18 @@ if ENABLED:
 
             return scalar
         return lambda x, xp, fp: np.interp(x, xp, fp)
+
+
+def select(condition, a, b):
+    """``np.where(condition, a, b)``; compiled for scalars as a plain conditional (numba's
+    ``np.where`` on scalars allocates a 0-d array on every call)."""
+    return np.where(condition, a, b)
+
+
+if ENABLED:
+
+    @overload(select)
+    def _select_compiled(condition, a, b):
+        if isinstance(condition, types.Boolean):
+            return lambda condition, a, b: a if condition else b
+        return lambda condition, a, b: np.where(condition, a, b)

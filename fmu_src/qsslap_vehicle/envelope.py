@@ -16,14 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel, loop_kernel
+from ._jit import kernel, loop_kernel, select
 from .aero import downforce_per_speed2_kgpm, drag_force_N
 from .params import G_MPS2
 from .powertrain import engine_force_N, engine_speed_radps, gear_index, overall_ratio, power_limited_force_N
 from .tyre import braking_limit_N, lateral_limit_mps2, mu_long, normal_load_N, rolling_resistance_N, traction_limit_N
 
 
-@loop_kernel  # np.where: may allocate
+@kernel
 def corner_speed_limit_mps(p, curvature_1pm, grade_rad):
     """Highest speed [m/s] at which the tyres hold the curvature: m v^2 |k| = mu_lat(Fz) Fz.
 
@@ -44,7 +44,7 @@ def corner_speed_limit_mps(p, curvature_1pm, grade_rad):
     disc = c1 * c1 - 4.0 * c2 * c0
     den = c1 + np.sqrt(np.maximum(disc, 0.0))
     ok = (disc >= 0.0) & (den > 0.0) & (c0 < 0.0)
-    u = np.where(ok, -2.0 * c0 / np.where(ok, den, 1.0), np.inf)
+    u = select(ok, -2.0 * c0 / select(ok, den, 1.0), np.inf)
     return np.minimum(np.sqrt(u), p.top_speed_mps)
 
 
