@@ -73,9 +73,20 @@ class Vehicle:
         return Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
 
     def without_overrides(self) -> Vehicle:
-        """A copy that computes shift speeds and top speed afresh."""
-        new = {k: v for k, v in self.values.items() if k not in {o.key for o in OVERRIDE_KEYS}}
-        return Vehicle.from_values(self.name, new, self.source, self.stored)
+        """The vehicle with shift speeds and top speed computed afresh (itself if it has no overrides).
+
+        Made once per vehicle, so that its parameter record is computed once too.
+        """
+        cached = self.__dict__.get("_without_overrides")
+        if cached is None:
+            keys = {o.key for o in OVERRIDE_KEYS}
+            if keys.isdisjoint(self.values):
+                cached = self
+            else:
+                new = {k: v for k, v in self.values.items() if k not in keys}
+                cached = Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
+            object.__setattr__(self, "_without_overrides", cached)
+        return cached
 
     def params(self):
         """The flat SI record (:class:`~.params.VehicleParams`) for the physics functions.
