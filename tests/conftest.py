@@ -1,47 +1,49 @@
-"""Shared fixtures: the project root, ../shared (skip where absent), a synthetic test car."""
+"""Shared fixtures, the test markers and the hypothesis profiles.
+
+Markers (registered in pyproject.toml):
+
+* ``integration``: builds an FMU or starts a subprocess; ``pytest -m "not integration"`` is the
+  fast local loop.
+* ``requires_shared``: reads ../shared (tests skip, saying why, where it is absent).
+* ``requires_fmu``: needs fmpy and pythonfmu (the ``fmu`` extra).
+
+With ``QSSLAP_REQUIRE_ALL=1`` (set by ``.ci/run``) a test that would skip because a host, a
+browser or a package that CI installs is missing fails instead: under CI every dependency is
+there, so a skip would hide a broken install.  Skips for ../shared stay skips.
+
+Hypothesis: the ``ci`` profile (derandomized, a fixed number of examples) is loaded where
+``CI`` is set, the ``dev`` profile (random, its own database) elsewhere;
+``HYPOTHESIS_PROFILE`` chooses explicitly.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-SHARED = ROOT.parent / "shared"
-OPTIMUMLAP = SHARED / "reference" / "optimumlap"
+from tests.helpers import shared_path
+
+try:
+    from hypothesis import HealthCheck, settings
+
+    settings.register_profile("ci", derandomize=True, deadline=None, print_blob=True,
+                              suppress_health_check=[HealthCheck.too_slow])
+    settings.register_profile("dev", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev"))
+except ImportError:  # pragma: no cover - hypothesis is in the test extra
+    pass
+
+REQUIRE_ALL = os.environ.get("QSSLAP_REQUIRE_ALL") == "1"
 
 
-def shared_path(*parts) -> Path:
-    """A file under ../shared, or skip the test saying why."""
-    path = SHARED.joinpath(*parts)
-    if not path.exists():
-        pytest.skip(f"{path} is absent (../shared holds the third-party reference data)")
-    return path
-
-
-def synthetic_car(**changes):
-    """A one-gear, constant-torque test car (no aero, no load sensitivity unless changed)."""
-    from qsslap import Vehicle
-
-    values = {
-        "mass_kg": 250.0,
-        "aero.drag_coefficient": 0.0,
-        "aero.lift_coefficient": 0.0,
-        "aero.frontal_area_m2": 1.0,
-        "aero.air_density_kgpm3": 1.2,
-        "tyre.radius_m": 0.25,
-        "tyre.rolling_resistance_coefficient": 0.0,
-        "tyre.mu_long": 1.4,
-        "tyre.mu_lat": 1.5,
-        "drivetrain.efficiency": 0.9,
-        "drivetrain.final_drive_ratio": 4.0,
-        "drivetrain.gear_ratios": [2.0],
-        "engine.speed_rpm": [1000.0, 20000.0],
-        "engine.torque_Nm": [50.0, 50.0],
-        "engine.rev_limit_rpm": 20000.0,
-    }
-    values.update(changes)
-    return Vehicle.from_values("synthetic", values, "<synthetic>")
+def require(condition: bool, reason: str) -> None:
+    """Skip (locally) or fail (under CI, ``QSSLAP_REQUIRE_ALL=1``) unless ``condition`` holds."""
+    if condition:
+        return
+    if REQUIRE_ALL:
+        pytest.fail(f"required under CI: {reason}")
+    pytest.skip(reason)
 
 
 @pytest.fixture
@@ -52,6 +54,15 @@ def nebraska():
     veh = qsslap.load_vehicle(shared_path("reference", "optimumlap", "raw", "FSAE No Aero.OLVeh"))
     track = qsslap.load_track(shared_path("reference", "optimumlap", "raw", "FSAE Endurance Nebraska 2012.OLTra"))
     return veh, track
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tests under tests/fmu/ need the fmu extra; those that use ``nebraska`` read ../shared."""
+    for item in items:
+        if "/tests/fmu/" in str(item.path).replace(os.sep, "/"):
+            item.add_marker(pytest.mark.requires_fmu)
+        if "nebraska" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.requires_shared)
 
 
 # pythonfmu's native library can abort at interpreter exit ("free(): corrupted ...") after all
@@ -66,7 +77,6 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    import os
     import sys
 
     if "fmpy" in sys.modules and "status" in _EXIT:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import ROOT
+from tests.helpers import ROOT
 
 import qsslap
 from qsslap import cli

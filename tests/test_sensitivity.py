@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import ROOT, synthetic_car
+from tests.helpers import ROOT, synthetic_car
 
 import qsslap
 from qsslap import InputError

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from conftest import ROOT, shared_path, synthetic_car
+from tests.helpers import ROOT, shared_path, synthetic_car
 
 import qsslap
 from qsslap import vehicle_kpis as vk

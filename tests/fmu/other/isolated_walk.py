@@ -21,7 +21,7 @@ import sys
 import types
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[3]
 TOL, MAX_SWEEPS = 1e-12, 200  # as qsslap.simulate
 OPTIMUMLAP_START_MPS = 1.0
 

@@ -8,7 +8,7 @@ import subprocess
 
 import pandas as pd
 import pytest
-from conftest import ROOT
+from tests.helpers import ROOT
 
 from qsslap.cli import main
 from qsslap.results import CHANNELS

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import ROOT, synthetic_car
+from tests.helpers import ROOT, synthetic_car
 
 import qsslap
 from qsslap import InputError

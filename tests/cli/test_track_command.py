@@ -12,7 +12,7 @@ import pytest
 from qsslap.cli_track import main_track, register
 from qsslap.io.track_files import load_track
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared"
 
 

@@ -10,7 +10,7 @@ import io
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import shared_path
+from tests.helpers import shared_path
 
 import qsslap
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ROOT, synthetic_car
+from tests.helpers import ROOT, synthetic_car
 
 import qsslap
 from qsslap.track import Segment, Track, mesh_optimumlap

@@ -14,7 +14,7 @@ from qsslap.io import importers as im
 from qsslap.io.track_files import read_track_csv, write_track_csv
 from qsslap_vehicle.errors import InputError
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared"
 CENTRELINES = SHARED / "data" / "centerlines"
 CONES = SHARED / "data" / "cones"

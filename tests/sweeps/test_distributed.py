@@ -6,7 +6,7 @@ import subprocess
 import sys
 
 import pytest
-from conftest import ROOT
+from tests.helpers import ROOT
 
 import qsslap
 from qsslap.sweep import Target, parse_param, read_table, run_sweep, setup_table

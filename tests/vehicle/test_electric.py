@@ -13,7 +13,7 @@ from qsslap import InputError, Segment, Track
 from qsslap_vehicle import envelope
 from qsslap_vehicle.vehicle import read_toml
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 EV = ROOT / "vehicles" / "ev_example.toml"
 
 

@@ -4,7 +4,7 @@ parameters, the time-domain default experiment, exit statuses.
 
 The FMUs are built here (session fixtures, into a temporary directory): ``QSSVehicle`` with
 ``vehicles/rs8.toml`` (or a synthetic car where that file is absent), a second QSSVehicle
-with another default vehicle, and MiniCar (``tests/fmu_other``), an independently written FMU
+with another default vehicle, and MiniCar (``tests/fmu/other``), an independently written FMU
 with the same query interface.
 """
 
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import OPTIMUMLAP, ROOT, shared_path, synthetic_car
+from tests.helpers import OPTIMUMLAP, ROOT, shared_path, synthetic_car
 
 import qsslap
 from qsslap.simulate import optimumlap_step_times
@@ -38,7 +38,7 @@ from fmpy import read_model_description  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 S = qsslap.Segment
-OTHER = Path(__file__).parent / "fmu_other"
+OTHER = Path(__file__).parent / "other"
 BUNDLED_TRACKS = sorted((ROOT / "tracks").glob("*.csv"))
 NUMERICS = (None, "optimumlap")
 REL_TOL = 1e-9  #: lap time, relative

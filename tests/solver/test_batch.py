@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from tests.helpers import ROOT
 
 import qsslap
 from qsslap.batch import ParamsBuilder, simulate_batch, solve_params

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import synthetic_car
+from tests.helpers import synthetic_car
 from scipy.optimize import brentq
 
 import qsslap

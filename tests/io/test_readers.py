@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import ROOT, shared_path
+from tests.helpers import ROOT, shared_path
 
 import qsslap
 from qsslap import InputError

@@ -1,0 +1,44 @@
+"""Shared test helpers: the project root, ../shared (skip where absent), a synthetic test car."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+OPTIMUMLAP = SHARED / "reference" / "optimumlap"
+
+
+def shared_path(*parts) -> Path:
+    """A file under ../shared, or skip the test saying why."""
+    path = SHARED.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"{path} is absent (../shared holds the third-party reference data)")
+    return path
+
+
+def synthetic_car(**changes):
+    """A one-gear, constant-torque test car (no aero, no load sensitivity unless changed)."""
+    from qsslap import Vehicle
+
+    values = {
+        "mass_kg": 250.0,
+        "aero.drag_coefficient": 0.0,
+        "aero.lift_coefficient": 0.0,
+        "aero.frontal_area_m2": 1.0,
+        "aero.air_density_kgpm3": 1.2,
+        "tyre.radius_m": 0.25,
+        "tyre.rolling_resistance_coefficient": 0.0,
+        "tyre.mu_long": 1.4,
+        "tyre.mu_lat": 1.5,
+        "drivetrain.efficiency": 0.9,
+        "drivetrain.final_drive_ratio": 4.0,
+        "drivetrain.gear_ratios": [2.0],
+        "engine.speed_rpm": [1000.0, 20000.0],
+        "engine.torque_Nm": [50.0, 50.0],
+        "engine.rev_limit_rpm": 20000.0,
+    }
+    values.update(changes)
+    return Vehicle.from_values("synthetic", values, "<synthetic>")
