@@ -55,6 +55,7 @@ powertrain = importlib.import_module(VEHICLE_PACKAGE + ".powertrain")
 schema = importlib.import_module(VEHICLE_PACKAGE + ".schema")
 tyre = importlib.import_module(VEHICLE_PACKAGE + ".tyre")
 vehicle_mod = importlib.import_module(VEHICLE_PACKAGE + ".vehicle")
+_version = importlib.import_module(VEHICLE_PACKAGE + "._version")
 
 PARAMETER_SOURCE = "FMU parameters"
 DISTANCE_75M = 75.0  #: the acceleration event's length [m] (sizes the default experiment)
@@ -141,7 +142,7 @@ class QSSVehicle(Fmi2Slave):
     author = "qsslap"
     description = ("qsslap point-mass vehicle (engine map, gearbox, aero, load-sensitive tyres): capability "
                    "queries for a lap-time master and a time-domain mode driven by throttle, brake and curvature")
-    version = "0.1.0"
+    version = _version.__version__
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -7,7 +7,8 @@
     >>> result.lap_time, result.kpis["v_avg_mps"], result.channels.columns
 """
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle._version import __version__
+from qsslap_vehicle.errors import ArgumentError, InputError
 from qsslap_vehicle.vehicle import Vehicle, load_vehicle
 
 from .events import run_all, run_event
@@ -17,6 +18,5 @@ from .results import Result
 from .simulate import simulate
 from .track import Mesh, Segment, Track
 
-__all__ = ["InputError", "Mesh", "Result", "Segment", "Track", "Vehicle", "import_track", "load_track",
-           "load_vehicle", "run_all", "run_event", "simulate", "write_track_csv"]
-__version__ = "0.1.0"
+__all__ = ["__version__", "ArgumentError", "InputError", "Mesh", "Result", "Segment", "Track", "Vehicle",
+           "import_track", "load_track", "load_vehicle", "run_all", "run_event", "simulate", "write_track_csv"]

@@ -5,11 +5,11 @@ from __future__ import annotations
 import json
 
 import pytest
-from tests.helpers import ROOT
 
 import qsslap
 from qsslap import cli
 from qsslap.compare import EVENT_ROWS, TOP_SPEED_ROWS, VEHICLE_ROWS, compare, format_tables, vehicle_section
+from tests.helpers import ROOT
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
 RS9 = ROOT / "vehicles" / "rs9.toml"

@@ -5,11 +5,11 @@ from __future__ import annotations
 import math
 
 import pytest
-from tests.helpers import ROOT, synthetic_car
 
 import qsslap
 from qsslap import InputError
 from qsslap.sensitivity import format_study, plot_lines, plot_map, sensitivities, study_targets
+from tests.helpers import ROOT, synthetic_car
 
 
 @pytest.fixture(scope="module")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import math
 
 import pytest
-from tests.helpers import ROOT, shared_path, synthetic_car
 
 import qsslap
 from qsslap import vehicle_kpis as vk
+from tests.helpers import ROOT, shared_path, synthetic_car
 
 V100 = 100 / 3.6
 F_ENGINE = 50.0 * 8.0 * 0.9 / 0.25  # synthetic car: constant torque, one gear of 2.0 x 4.0

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-G_MPS2 = 9.81  #: gravity [m/s^2], as OptimumLap uses it
+from .units import G_MPS2  # noqa: F401  (gravity, re-exported for the physics modules)
 
 
 class VehicleParams(NamedTuple):

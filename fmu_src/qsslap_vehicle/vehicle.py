@@ -17,9 +17,8 @@ import numpy as np
 
 from .errors import InputError, read_text_file
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
+from .units import KWH_TO_J, RPM_TO_RADPS
 
-RPM_TO_RADPS = math.pi / 30.0
-KWH_TO_J = 3.6e6
 #: ``engine.kind`` in a file -> the canonical ``engine.electric``
 ENGINE_KINDS = {"ic": 0.0, "electric": 1.0}
 

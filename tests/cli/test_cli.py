@@ -8,10 +8,10 @@ import subprocess
 
 import pandas as pd
 import pytest
-from tests.helpers import ROOT
 
 from qsslap.cli import main
 from qsslap.results import CHANNELS
+from tests.helpers import ROOT
 
 RS8 = str(ROOT / "vehicles" / "rs8.toml")
 REQUIRED = ("lap_time_s", "v_max_mps", "v_min_mps", "v_avg_mps", "v_mean_nodes_mps", "energy_J", "fuel_kg",

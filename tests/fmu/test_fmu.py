@@ -24,12 +24,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from tests.helpers import OPTIMUMLAP, ROOT, shared_path, synthetic_car
 
 import qsslap
 from qsslap.simulate import optimumlap_step_times
 from qsslap.solver import passes
 from qsslap.solver.fmu import FMUVehicle, resolve_fmu_path
+from tests.helpers import OPTIMUMLAP, ROOT, shared_path, synthetic_car
 
 pytest.importorskip("fmpy", reason="fmpy is not installed (pip install -e .[fmu])")
 pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")

@@ -13,10 +13,10 @@ import sys
 from pathlib import Path
 
 import pytest
-from tests.helpers import ROOT, shared_path
 
 import qsslap
 from qsslap import InputError
+from tests.helpers import ROOT, shared_path
 
 RAW = ("reference", "optimumlap", "raw")
 

@@ -6,10 +6,10 @@ import math
 
 import numpy as np
 import pytest
-from tests.helpers import ROOT
 
 import qsslap
 from qsslap.batch import ParamsBuilder, simulate_batch, solve_params
+from tests.helpers import ROOT
 
 
 @pytest.fixture(scope="module")

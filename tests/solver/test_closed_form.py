@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from tests.helpers import synthetic_car
 from scipy.optimize import brentq
 
 import qsslap
 from qsslap_vehicle import envelope
+from tests.helpers import synthetic_car
 
 G = 9.81
 

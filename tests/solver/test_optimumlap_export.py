@@ -10,9 +10,9 @@ import io
 import numpy as np
 import pandas as pd
 import pytest
-from tests.helpers import shared_path
 
 import qsslap
+from tests.helpers import shared_path
 
 
 def read_export():

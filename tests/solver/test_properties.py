@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from tests.helpers import ROOT
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import qsslap
+from tests.helpers import ROOT
 
 CAR = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
 TRACK = qsslap.Track("test lap", True, (

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from tests.helpers import ROOT, synthetic_car
 
 import qsslap
 from qsslap.track import Segment, Track, mesh_optimumlap
 from qsslap_vehicle import envelope
+from tests.helpers import ROOT, synthetic_car
 
 CAR = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
 SEGS = (Segment(15.0, 6.0, 1), Segment(80.0), Segment(30.0, 15.0, -1), Segment(50.0), Segment(20.0, 8.0, 1),

@@ -6,10 +6,10 @@ import subprocess
 import sys
 
 import pytest
-from tests.helpers import ROOT
 
 import qsslap
 from qsslap.sweep import Target, parse_param, read_table, run_sweep, setup_table
+from tests.helpers import ROOT
 
 pytest.importorskip("dask.distributed")
 

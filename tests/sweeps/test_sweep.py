@@ -11,7 +11,6 @@ import time
 
 import numpy as np
 import pytest
-from tests.helpers import ROOT, synthetic_car
 
 import qsslap
 from qsslap import InputError
@@ -23,6 +22,7 @@ from qsslap.sweep import (
     run_sweep,
     setup_table,
 )
+from tests.helpers import ROOT, synthetic_car
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
 SKIDPAD = ROOT / "tracks" / "skidpad.csv"

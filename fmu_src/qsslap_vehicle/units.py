@@ -1,0 +1,22 @@
+"""Unit factors, once: SI inside, display units (km/h, rpm, kW, g, kWh) only at the edges.
+
+Every conversion in qsslap and in the FMU uses these names; a value in display units is
+``si_value * FACTOR`` (e.g. ``v_mps * MPS_TO_KMH``).
+"""
+
+from __future__ import annotations
+
+import math
+
+G_MPS2 = 9.81  #: gravity [m/s^2], as OptimumLap uses it (also 1 g for display, and 1 kgf = 9.81 N)
+KGF_N = G_MPS2  #: one kilogram-force [N]
+MPS_TO_KMH = 3.6  #: m/s -> km/h
+KMH_TO_MPS = 1.0 / MPS_TO_KMH
+RADPS_TO_RPM = 30.0 / math.pi  #: rad/s -> rpm
+RPM_TO_RADPS = math.pi / 30.0  #: rpm -> rad/s
+W_TO_KW = 1e-3  #: W -> kW
+J_TO_KJ = 1e-3  #: J -> kJ
+J_PER_KWH = 3.6e6  #: J in one kWh
+KWH_TO_J = J_PER_KWH
+MPS2_TO_G = 1.0 / G_MPS2  #: m/s^2 -> g
+L_PER_M3 = 1000.0  #: litres in one cubic metre
