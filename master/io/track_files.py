@@ -20,16 +20,15 @@ Directives: ``name`` (text), ``closed`` (true/false, default false).  Extra colu
 
 from __future__ import annotations
 
-import csv
-import math
 from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError, read_text_file
+from qsslap_vehicle.errors import InputError
 
 from ..track import KINDS, Track
 from .oltra import make_segment
+from .tables import parse_float, read_table
 
 TRUE = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": False}
 
@@ -47,43 +46,25 @@ def load_track(path) -> Track:
     raise InputError(path, None, f"unknown track file type {path.suffix!r} (expected .csv or .OLTra)")
 
 
-def _float(path, field, text):
-    try:
-        val = float(text)
-    except ValueError:
-        raise InputError(path, field, f"not a number: {text!r}") from None
-    if not math.isfinite(val):
-        raise InputError(path, field, f"must be a finite number, got {text!r}")
-    return val
-
-
 def read_track_csv(path) -> Track:
+    """Read qsslap's track CSV (layouts: the module docstring); bad input raises :class:`InputError`."""
     path = Path(path)
-    lines = read_text_file(path).splitlines()
+    # comma-separated, the first row is the header (names as written), UTF-8 without a BOM
+    table = read_table(path, header="first", delimiter=",", encoding="utf-8", allow_empty=True)
     meta = {}
-    body = []
-    for no, line in enumerate(lines, 1):
-        stripped = line.strip()
-        if not stripped:
-            continue
-        if stripped.startswith("#"):
-            text = stripped.lstrip("#").strip()
-            if not body and ":" in text:
-                key, _, val = text.partition(":")
-                if key.strip() in ("name", "closed"):
-                    meta[key.strip()] = val.strip()
-            continue
-        body.append((no, line))
-    if not body:
+    for text in table.comments:                 # '# key: value' directives before the header
+        if ":" in text:
+            key, _, val = text.partition(":")
+            if key.strip() in ("name", "closed"):
+                meta[key.strip()] = val.strip()
+    if not table.header:
         raise InputError(path, "header", "no header row (expected 'kind,length_m,radius_m' or 's_m,curvature_1pm')")
     closed_text = meta.get("closed", "false").lower()
     if closed_text not in TRUE:
         raise InputError(path, "closed", f"must be true or false, got {meta['closed']!r}")
     closed = TRUE[closed_text]
     name = meta.get("name", path.stem)
-    rows = list(csv.reader([text for _, text in body]))
-    header = [h.strip() for h in rows[0]]
-    data = [(body[i][0], [c.strip() for c in row]) for i, row in enumerate(rows) if i > 0]
+    header, data = table.raw_names, table.rows
     if not data:
         raise InputError(path, "rows", "track has no rows after the header")
     if header[:2] == ["kind", "length_m"]:
@@ -94,16 +75,16 @@ def read_track_csv(path) -> Track:
             kind = row[0].lower()
             if kind not in KINDS:
                 raise InputError(path, f"line {no} kind", f"must be straight, left or right, got {row[0]!r}")
-            length = _float(path, f"line {no} length_m", row[1])
+            length = parse_float(path, f"line {no} length_m", row[1])
             rtext = row[2] if len(row) > 2 and "radius_m" in header else ""
-            radius = _float(path, f"line {no} radius_m", rtext) if rtext else 0.0
+            radius = parse_float(path, f"line {no} radius_m", rtext) if rtext else 0.0
             if kind == "straight" and radius != 0.0:
                 raise InputError(path, f"line {no} radius_m", "a straight has no radius (leave it empty)")
             segs.append(make_segment(path, f"line {no}", length, radius, float(KINDS[kind])))
         return Track(name, closed, tuple(segs), source=str(path))
     if header[:2] == ["s_m", "curvature_1pm"]:
-        s = np.array([_float(path, f"line {no} s_m", row[0]) for no, row in data])
-        k = np.array([_float(path, f"line {no} curvature_1pm", row[1] if len(row) > 1 else "")
+        s = np.array([parse_float(path, f"line {no} s_m", row[0]) for no, row in data])
+        k = np.array([parse_float(path, f"line {no} curvature_1pm", row[1] if len(row) > 1 else "")
                       for no, row in data])
         if len(s) < 2:
             raise InputError(path, "s_m", "a station track needs at least two stations")
@@ -116,7 +97,7 @@ def read_track_csv(path) -> Track:
         if "x_m" in header and "y_m" in header:  # the line's position (plots only)
             for col in ("x_m", "y_m"):
                 i = header.index(col)
-                meta[col] = np.array([_float(path, f"line {no} {col}", row[i] if len(row) > i else "")
+                meta[col] = np.array([parse_float(path, f"line {no} {col}", row[i] if len(row) > i else "")
                                       for no, row in data])
         return Track(name, closed, (), s, k, source=str(path), meta=meta)
     raise InputError(path, "header", f"unknown columns {','.join(header)!r} "
