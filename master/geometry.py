@@ -21,7 +21,8 @@ that turns a polyline into a station track is :func:`centreline`:
    few ``smooth_m``.  For a closed lap the filter is circular, so the seam is like any other
    point; at the ends of an open line the kernel is renormalised over the line.
 
-Signed curvature is left positive (counter-clockwise turning).
+Signed curvature is left positive (counter-clockwise turning).  Ordering scattered points (cone
+maps) into a polyline, and pairing two of them, is in :mod:`qsslap.ordering`.
 """
 
 from __future__ import annotations
@@ -165,6 +166,27 @@ def fit_circle(x, y, refine=True):
             break
     rms = float(np.sqrt(np.mean((np.hypot(x - xc, y - yc) - r) ** 2)))
     return float(xc), float(yc), float(abs(r)), rms
+
+
+def circle_residuals(x, y, xc, yc, r):
+    """Radial distance of points from a circle, ``| |p - c| - r |`` [m].
+
+    All arguments broadcast: one circle for all points, or a circle per point (``xc``, ``yc``,
+    ``r`` arrays of the points' length).
+
+    Parameters
+    ----------
+    x, y : array_like
+        Points [m].
+    xc, yc, r : float or array_like
+        Centre [m] and radius [m].
+
+    Returns
+    -------
+    numpy.ndarray
+        Distances [m], >= 0.
+    """
+    return np.abs(np.hypot(np.asarray(x, dtype=float) - xc, np.asarray(y, dtype=float) - yc) - r)
 
 
 # ---------------------------------------------------------------------------------------------

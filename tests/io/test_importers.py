@@ -11,6 +11,7 @@ import pytest
 import qsslap
 from qsslap import geometry as geo
 from qsslap.io import importers as im
+from qsslap.io.importers.cones import _dedupe
 from qsslap.io.track_files import read_track_csv, write_track_csv
 from qsslap_vehicle.errors import InputError
 
@@ -35,7 +36,7 @@ def car():
 def load_cones(name):
     yaml = pytest.importorskip("yaml")
     data = yaml.safe_load(need(CONES / name).read_text())
-    return im._dedupe(np.array(data["cones_left"], float)), im._dedupe(np.array(data["cones_right"], float))
+    return _dedupe(np.array(data["cones_left"], float)), _dedupe(np.array(data["cones_right"], float))
 
 
 # --- x/y centre lines and racelines ---------------------------------------------------------

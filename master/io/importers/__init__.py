@@ -1,0 +1,94 @@
+"""Tracks from real data: centre lines, GPS traces, logged laps and cone maps.
+
+Each importer reads one documented file layout (``docs/track-import.md``) and returns the same
+station :class:`~qsslap.track.Track` the solver uses, with the line's x/y and the unfiltered
+curvature in ``track.meta``.  The file readers are thin: the work is done by the ``track_from_*``
+functions, which take numpy arrays and are pure.
+
+=========  ======================================================  ==========================
+kind       file                                                     array function
+=========  ======================================================  ==========================
+``xy``     CSV ``x_m,y_m[,w_tr_right_m,w_tr_left_m]`` (TUMFTM)     :func:`track_from_xy`
+``gps``    CSV ``lat_deg,lon_deg[,alt_m]`` or a GPX track           :func:`track_from_latlon`
+``log``    CSV ``s_m`` or ``t_s``, ``v_mps``, ``ay_mps2`` or        :func:`track_from_log`
+           ``yaw_rate_radps``
+``cones``  YAML ``cones_left`` / ``cones_right`` (AMZ fssim)        :func:`track_from_cones`
+=========  ======================================================  ==========================
+
+A skid-pad cone map (two pairs of concentric cone circles, a figure 8) is recognised by
+:func:`detect_skidpad` and imports as one timed circle with the fitted centre-line radius.
+
+One module per kind (:mod:`.xy`, :mod:`.gps`, :mod:`.log`, :mod:`.cones` with :mod:`.skidpad`),
+the shared defaults in :mod:`.base`; tables are read by :mod:`qsslap.io.tables`, the geometry
+is :mod:`qsslap.geometry` and :mod:`qsslap.ordering`.  This module guesses the kind
+(:func:`detect_kind`) and dispatches (:func:`import_track`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from qsslap_vehicle.errors import InputError
+
+from ...track import Track
+from ..tables import Table, read_table
+from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS
+from .cones import CONE_RESAMPLE_M, import_cones, order_cones, track_from_cones
+from .gps import WGS84_A_M, WGS84_F, geodetic_to_enu, import_gps, track_from_latlon
+from .log import G0_MPS2, LOG_AY, LOG_SPEED, LOG_YAW, distance_from_time, import_log, log_curvature, track_from_log
+from .skidpad import detect_skidpad, skidpad_track
+from .xy import import_xy, track_from_xy
+
+__all__ = [
+    "CONE_RESAMPLE_M", "DEFAULT_DS_M", "DEFAULT_SMOOTH_M", "DEFAULT_V_MIN_MPS", "G0_MPS2", "IMPORTERS", "KINDS",
+    "WGS84_A_M", "WGS84_F", "Table", "detect_kind", "detect_skidpad",
+    "distance_from_time", "geodetic_to_enu", "import_cones", "import_gps", "import_log", "import_track",
+    "import_xy", "log_curvature", "order_cones", "read_table", "skidpad_track", "track_from_cones",
+    "track_from_latlon", "track_from_log", "track_from_xy",
+]
+
+KINDS = ("xy", "gps", "log", "cones")
+#: the file reader of each kind
+IMPORTERS = {"xy": import_xy, "gps": import_gps, "log": import_log, "cones": import_cones}
+
+
+def detect_kind(path) -> str:
+    """Guess the kind of a track data file from its extension and column names."""
+    path = Path(path)
+    ext = path.suffix.lower()
+    if ext in (".yaml", ".yml"):
+        return "cones"
+    if ext == ".gpx":
+        return "gps"
+    table = read_table(path)
+    names = set(table.names)
+    if names & {"lat_deg", "lat", "latitude", "latitude_deg"}:
+        return "gps"
+    if names & (set(LOG_SPEED)) and names & (set(LOG_AY) | set(LOG_YAW)):
+        return "log"
+    if names & {"x_m", "x"} or not table.header:
+        return "xy"
+    raise InputError(path, "header", f"cannot tell what kind of track data this is (columns: {', '.join(table.names)});"
+                     " give --kind xy|gps|log|cones")
+
+
+def import_track(path, kind=None, **options) -> Track:
+    """Import a track data file of ``kind`` (``xy``, ``gps``, ``log``, ``cones``; None: guess).
+
+    ``options`` are passed to the importer (``closed``, ``smooth_m``, ``ds``, ``name``, and
+    per kind ``allow_crossing``, ``v_min_mps``, ``circle``); None values are dropped.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(path, None, "no such file")
+    kind = detect_kind(path) if kind is None else kind
+    if kind not in IMPORTERS:
+        raise InputError(path, "kind", f"unknown kind {kind!r} (expected one of: {', '.join(KINDS)})")
+    options = {k: v for k, v in options.items() if v is not None}
+    if kind == "log":
+        options.pop("allow_crossing", None)
+    if kind != "cones":
+        options.pop("circle", None)
+    if kind != "log":
+        options.pop("v_min_mps", None)
+    return IMPORTERS[kind](path, **options)

@@ -1,0 +1,162 @@
+"""GPS traces (CSV of latitude/longitude, or GPX): ``docs/track-import.md``, "gps".
+
+WGS-84 latitude/longitude are projected exactly (via ECEF) to the local east/north tangent plane
+(:func:`geodetic_to_enu`), then imported as an x/y line (:func:`~.xy.track_from_xy`).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from qsslap_vehicle.errors import InputError
+
+from ... import geometry as geo
+from ...track import Track
+from ..tables import is_number, read_table
+from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M
+from .xy import track_from_xy
+
+# WGS-84
+WGS84_A_M = 6378137.0  #: semi-major axis [m]
+WGS84_F = 1.0 / 298.257223563  #: flattening
+
+
+def geodetic_to_enu(lat_deg, lon_deg, h_m=None, lat0_deg=None, lon0_deg=None, h0_m=0.0):
+    """Project WGS-84 latitude/longitude to a local east/north/up frame (exact, via ECEF).
+
+    The frame is the tangent plane at the reference point (default: the middle of the points'
+    latitude and longitude range).  Over a few kilometres the plane distorts distances by
+    less than 1e-6 relative (the tangent plane's foreshortening is ``(d/R)**2 / 2``).
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : array_like
+        Geodetic latitude and longitude [deg].
+    h_m : array_like, optional
+        Height above the ellipsoid [m] (default 0).
+    lat0_deg, lon0_deg, h0_m : float, optional
+        Reference point [deg, deg, m].
+
+    Returns
+    -------
+    east_m, north_m, up_m : numpy.ndarray
+        Local coordinates [m].
+    """
+    lat = np.radians(np.asarray(lat_deg, dtype=float))
+    lon = np.radians(np.asarray(lon_deg, dtype=float))
+    h = np.zeros_like(lat) if h_m is None else np.asarray(h_m, dtype=float)
+    if lat0_deg is None:
+        lat0_deg = 0.5 * (np.degrees(lat.min()) + np.degrees(lat.max()))
+    if lon0_deg is None:
+        lon0_deg = 0.5 * (np.degrees(lon.min()) + np.degrees(lon.max()))
+    lat0, lon0 = math.radians(lat0_deg), math.radians(lon0_deg)
+    e2 = WGS84_F * (2.0 - WGS84_F)
+
+    def ecef(phi, lam, hh):
+        n = WGS84_A_M / np.sqrt(1.0 - e2 * np.sin(phi) ** 2)
+        return ((n + hh) * np.cos(phi) * np.cos(lam), (n + hh) * np.cos(phi) * np.sin(lam),
+                (n * (1.0 - e2) + hh) * np.sin(phi))
+
+    X, Y, Z = ecef(lat, lon, h)
+    X0, Y0, Z0 = ecef(np.array(lat0), np.array(lon0), np.array(h0_m))
+    dx, dy, dz = X - X0, Y - Y0, Z - Z0
+    sl, cl = math.sin(lon0), math.cos(lon0)
+    sp, cp = math.sin(lat0), math.cos(lat0)
+    east = -sl * dx + cl * dy
+    north = -sp * cl * dx - sp * sl * dy + cp * dz
+    up = cp * cl * dx + cp * sl * dy + sp * dz
+    return east, north, up
+
+
+def track_from_latlon(lat_deg, lon_deg, alt_m=None, *, closed=None, smooth_m=DEFAULT_SMOOTH_M["gps"],
+                      ds=DEFAULT_DS_M, name="track", source="<gps>", allow_crossing=False) -> Track:
+    """A station track from a GPS trace (WGS-84 latitude/longitude, optional elevation).
+
+    The points are projected to the local tangent plane (:func:`geodetic_to_enu`, east = x,
+    north = y) and then treated as an x/y line (:func:`track_from_xy`).  The elevation, if
+    given, is kept as ``meta["z_m"]`` at the stations (relative to its lowest point); the
+    solver does not use it yet.
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : array_like
+        Latitude and longitude [deg] in driving order.
+    alt_m : array_like, optional
+        Elevation [m].
+    closed, smooth_m, ds, name, source, allow_crossing
+        As for :func:`track_from_xy`.
+    """
+    lat = np.asarray(lat_deg, dtype=float).ravel()
+    lon = np.asarray(lon_deg, dtype=float).ravel()
+    if lat.shape != lon.shape:
+        raise InputError(source, "points", f"{len(lat)} latitudes but {len(lon)} longitudes")
+    bad = np.nonzero(~(np.isfinite(lat) & np.isfinite(lon)))[0]
+    if len(bad):
+        raise InputError(source, f"point {bad[0] + 1}", "latitude/longitude is not a finite number (NaN or inf)")
+    if np.any(np.abs(lat) > 90.0) or np.any(np.abs(lon) > 360.0):
+        raise InputError(source, "lat/lon", "latitude must be within +-90 deg and longitude within +-360 deg")
+    if len(lat) < geo.MIN_POINTS:
+        raise InputError(source, "points", f"too few points: {len(lat)} (a track needs at least {geo.MIN_POINTS})")
+    if np.ptp(lat) > 1.0 or np.ptp(np.degrees(np.unwrap(np.radians(lon)))) > 1.0:
+        raise InputError(source, "lat/lon", "the trace spans more than 1 deg: not one track")
+    east, north, _ = geodetic_to_enu(lat, lon)
+    z = None
+    if alt_m is not None:
+        z = np.asarray(alt_m, dtype=float).ravel()
+        if np.all(np.isfinite(z)):
+            z = z - z.min()
+    return track_from_xy(east, north, closed=closed, smooth_m=smooth_m, ds=ds, name=name, source=source,
+                         z_m=z, allow_crossing=allow_crossing, kind="gps")
+
+
+def _read_gpx(path):
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise InputError(path, None, f"cannot read GPX ({exc})") from None
+    pts = root.findall(".//{*}trkpt") or root.findall(".//{*}rtept")
+    if not pts:
+        raise InputError(path, "trkpt", "no track points (trkpt) in the GPX file")
+    lat, lon, ele = [], [], []
+    for k, p in enumerate(pts, 1):
+        try:
+            lat.append(float(p.get("lat")))
+            lon.append(float(p.get("lon")))
+        except (TypeError, ValueError):
+            raise InputError(path, f"trkpt {k}", "lat/lon attribute missing or not a number") from None
+        e = p.find("{*}ele")
+        ele.append(float(e.text) if e is not None and e.text and is_number(e.text.strip()) else math.nan)
+    ele = np.array(ele)
+    return np.array(lat), np.array(lon), (ele if np.all(np.isfinite(ele)) else None)
+
+
+def import_gps(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, allow_crossing=False) -> Track:
+    """Read a GPS trace: a CSV with ``lat_deg,lon_deg[,alt_m]`` columns, or a ``.gpx`` track.
+
+    Column names accepted: latitude ``lat_deg``, ``lat``, ``latitude``; longitude ``lon_deg``,
+    ``lon``, ``lng``, ``longitude``; elevation ``alt_m``, ``ele_m``, ``elevation_m``,
+    ``height_m``, ``alt``, ``ele``, ``elevation``.  Without a header: ``lat, lon[, alt]``.
+    Other columns (time, speed, ...) are ignored.
+    """
+    path = Path(path)
+    smooth_m = DEFAULT_SMOOTH_M["gps"] if smooth_m is None else smooth_m
+    if path.suffix.lower() == ".gpx":
+        lat, lon, alt = _read_gpx(path)
+    else:
+        table = read_table(path)
+        ila = table.require(("lat_deg", "latitude_deg", "lat", "latitude"), "latitude", 0)
+        ilo = table.require(("lon_deg", "lng_deg", "longitude_deg", "lon", "lng", "long", "longitude"),
+                       "longitude", 1)
+        ial = table.find(("alt_m", "altitude_m", "elevation_m", "ele_m", "height_m", "h_m", "alt", "altitude",
+                          "elevation", "ele", "height"))
+        if ial is None and not table.header and len(table.names) >= 3:
+            ial = 2
+        lat, lon = table.column(ila, table.names[ila]), table.column(ilo, table.names[ilo])
+        alt = table.column(ial, table.names[ial]) if ial is not None else None
+    return track_from_latlon(lat, lon, alt, closed=closed, smooth_m=smooth_m, ds=ds, name=name or path.stem,
+                             source=str(path), allow_crossing=allow_crossing)
