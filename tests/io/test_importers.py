@@ -363,3 +363,84 @@ def test_malformed_gps_is_rejected(tmp_path):
         im.import_track(tmp_path / "missing.csv")
     with pytest.raises(InputError, match="unknown kind"):
         im.import_track(f, kind="laser")
+
+
+# --- options per kind -----------------------------------------------------------------------
+
+def _log_file(tmp_path):
+    t = np.arange(0.0, 20.0, 0.05)
+    return _write(tmp_path, "lap.csv", "t_s,v_mps,ay_mps2\n" + "".join(
+        f"{a:.2f},12.0,{144.0 / 30.0 if a > 10.0 else 0.0}\n" for a in t))
+
+
+def test_options_table_matches_the_importers():
+    import inspect
+
+    for kind in im.KINDS:
+        params = inspect.signature(im.IMPORTERS[kind]).parameters
+        assert set(im.OPTIONS[kind]) == {n for n, p in params.items() if p.kind is p.KEYWORD_ONLY}, kind
+
+
+@pytest.mark.parametrize("kind, option, value", [
+    ("log", "allow_crossing", True),
+    ("log", "allow_crossing", False),
+    ("log", "circle", "left"),
+    ("xy", "circle", "right"),
+    ("xy", "v_min_mps", 2.0),
+    ("gps", "circle", "left"),
+    ("gps", "v_min_mps", 0.0),
+    ("cones", "v_min_mps", 3.0),
+])
+def test_option_of_another_kind_is_refused_before_reading(tmp_path, kind, option, value):
+    from qsslap_vehicle.errors import ArgumentError
+
+    missing = tmp_path / "not_there.csv"              # never opened: the refusal comes first
+    with pytest.raises(ArgumentError) as exc:
+        im.import_track(missing, kind, **{option: value})
+    assert exc.value.argument == option
+    assert str(exc.value).startswith(f"{option}: does not apply to {kind} data")
+    assert "--" not in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_option_of_another_kind_is_refused_after_detection(tmp_path):
+    from qsslap_vehicle.errors import ArgumentError
+
+    f = _log_file(tmp_path)
+    with pytest.raises(ArgumentError, match="allow_crossing: does not apply to log data") as exc:
+        im.import_track(f, allow_crossing=True)
+    assert exc.value.argument == "allow_crossing"
+    with pytest.raises(ArgumentError, match="v_min_mps: does not apply to xy data"):
+        im.import_track(circle_file(tmp_path), v_min_mps=1.0)
+
+
+def circle_file(tmp_path, radius=30.0):
+    th = np.arange(0, 2 * math.pi, 2.0 / radius)
+    return _write(tmp_path, "ring.csv", "x_m,y_m\n" + "".join(
+        f"{radius * math.cos(a)},{radius * math.sin(a)}\n" for a in th))
+
+
+def test_none_means_not_given_for_every_kind(tmp_path):
+    unset = dict(closed=None, smooth_m=None, ds=None, name=None, allow_crossing=None, circle=None, v_min_mps=None)
+    log = im.import_track(_log_file(tmp_path), **unset)
+    assert log.meta["kind"] == "log" and log.closed and log.meta["v_min_mps"] == im.DEFAULT_V_MIN_MPS
+    ring = im.import_track(circle_file(tmp_path), **unset)
+    assert ring.meta["kind"] == "xy" and ring.meta["smooth_m"] == im.DEFAULT_SMOOTH_M["xy"]
+
+
+def test_options_that_apply_are_passed_on(tmp_path):
+    log = im.import_track(_log_file(tmp_path), "log", v_min_mps=1.5, closed=False, name="lap 1", smooth_m=1.0)
+    assert log.meta["v_min_mps"] == 1.5 and not log.closed and log.name == "lap 1" and log.meta["smooth_m"] == 1.0
+    ring = im.import_track(circle_file(tmp_path), allow_crossing=True, ds=2.0)
+    assert np.median(np.diff(ring.station_s_m)) == pytest.approx(2.0, rel=0.01)
+    lane = _write(tmp_path, "lane.yaml", "cones_left: [[0, 0], [5, 0], [10, 0], [15, 0]]\n"
+                  "cones_right: [[0, -3], [5, -3], [10, -3], [15, -3]]\n")
+    track = im.import_track(lane, circle="left", allow_crossing=True, closed=False)
+    assert track.meta["kind"] == "cones" and not track.closed and track.length == pytest.approx(15.0, rel=0.01)
+
+
+def test_unknown_option_name_is_a_type_error(tmp_path):
+    from qsslap_vehicle.errors import ArgumentTypeError
+
+    with pytest.raises(ArgumentTypeError, match="smooth: is not an option of import_track") as exc:
+        im.import_track(tmp_path / "not_there.csv", "xy", smooth=3.0)
+    assert exc.value.argument == "smooth" and isinstance(exc.value, TypeError)

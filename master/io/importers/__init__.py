@@ -21,14 +21,15 @@ A skid-pad cone map (two pairs of concentric cone circles, a figure 8) is recogn
 One module per kind (:mod:`.xy`, :mod:`.gps`, :mod:`.log`, :mod:`.cones` with :mod:`.skidpad`),
 the shared defaults in :mod:`.base`; tables are read by :mod:`qsslap.io.tables`, the geometry
 is :mod:`qsslap.geometry` and :mod:`qsslap.ordering`.  This module guesses the kind
-(:func:`detect_kind`) and dispatches (:func:`import_track`).
+(:func:`detect_kind`), names the options each kind takes (:data:`OPTIONS`) and dispatches
+(:func:`import_track`).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
 
 from ...track import Track
 from ..tables import Table, read_table
@@ -41,7 +42,7 @@ from .xy import import_xy, track_from_xy
 
 __all__ = [
     "CONE_RESAMPLE_M", "DEFAULT_DS_M", "DEFAULT_SMOOTH_M", "DEFAULT_V_MIN_MPS", "G0_MPS2", "IMPORTERS", "KINDS",
-    "WGS84_A_M", "WGS84_F", "Table", "detect_kind", "detect_skidpad",
+    "OPTIONS", "WGS84_A_M", "WGS84_F", "Table", "check_options", "detect_kind", "detect_skidpad",
     "distance_from_time", "geodetic_to_enu", "import_cones", "import_gps", "import_log", "import_track",
     "import_xy", "log_curvature", "order_cones", "read_table", "skidpad_track", "track_from_cones",
     "track_from_latlon", "track_from_log", "track_from_xy",
@@ -50,6 +51,37 @@ __all__ = [
 KINDS = ("xy", "gps", "log", "cones")
 #: the file reader of each kind
 IMPORTERS = {"xy": import_xy, "gps": import_gps, "log": import_log, "cones": import_cones}
+_COMMON = ("closed", "smooth_m", "ds", "name")
+#: the options (keyword arguments of :data:`IMPORTERS`) each kind takes
+OPTIONS = {
+    "xy": _COMMON + ("allow_crossing",),
+    "gps": _COMMON + ("allow_crossing",),
+    "log": _COMMON + ("v_min_mps",),
+    "cones": _COMMON + ("circle", "allow_crossing"),
+}
+_ALL_OPTIONS = tuple(dict.fromkeys(o for kind in KINDS for o in OPTIONS[kind]))
+
+
+def check_options(kind, options):
+    """The options given for ``kind``: those not None; refuse the ones ``kind`` does not take.
+
+    Raises :class:`~qsslap_vehicle.errors.ArgumentTypeError` for a name no importer takes and
+    :class:`~qsslap_vehicle.errors.ArgumentError` (``.argument`` = the option) for an option of
+    another kind (``allow_crossing`` for a log, ``circle`` for an x/y line, ...).  None means
+    "not given" and is accepted for every option.
+    """
+    given = {k: v for k, v in options.items() if v is not None}
+    for key in given:
+        if key not in _ALL_OPTIONS:
+            raise ArgumentTypeError(key, f"is not an option of import_track (options: {', '.join(_ALL_OPTIONS)})")
+    if kind not in OPTIONS:
+        return given
+    for key in given:
+        if key not in OPTIONS[kind]:
+            takers = [k for k in KINDS if key in OPTIONS[k]]
+            raise ArgumentError(key, f"does not apply to {kind} data (only to {', '.join(takers)} data; "
+                                f"{kind} takes {', '.join(OPTIONS[kind])})")
+    return given
 
 
 def detect_kind(path) -> str:
@@ -75,20 +107,19 @@ def detect_kind(path) -> str:
 def import_track(path, kind=None, **options) -> Track:
     """Import a track data file of ``kind`` (``xy``, ``gps``, ``log``, ``cones``; None: guess).
 
-    ``options`` are passed to the importer (``closed``, ``smooth_m``, ``ds``, ``name``, and
-    per kind ``allow_crossing``, ``v_min_mps``, ``circle``); None values are dropped.
+    ``options`` are passed to the importer of the kind (:data:`IMPORTERS`): ``closed``,
+    ``smooth_m``, ``ds``, ``name`` for every kind, ``allow_crossing`` for xy, gps and cones,
+    ``circle`` for cones, ``v_min_mps`` for log (:data:`OPTIONS`).  None values mean "not given"
+    (the importer's default).  An option the kind does not take raises
+    :class:`~qsslap_vehicle.errors.ArgumentError` before the file is read (for ``kind=None``,
+    after the kind is detected from the file), a name no importer takes
+    :class:`~qsslap_vehicle.errors.ArgumentTypeError`.
     """
     path = Path(path)
+    check_options(kind, options)                # unknown names, and options of another kind
     if not path.exists():
         raise InputError(path, None, "no such file")
     kind = detect_kind(path) if kind is None else kind
     if kind not in IMPORTERS:
         raise InputError(path, "kind", f"unknown kind {kind!r} (expected one of: {', '.join(KINDS)})")
-    options = {k: v for k, v in options.items() if v is not None}
-    if kind == "log":
-        options.pop("allow_crossing", None)
-    if kind != "cones":
-        options.pop("circle", None)
-    if kind != "log":
-        options.pop("v_min_mps", None)
-    return IMPORTERS[kind](path, **options)
+    return IMPORTERS[kind](path, **check_options(kind, options))
