@@ -96,3 +96,15 @@ def test_parse_float_and_is_number():
     with pytest.raises(InputError, match="^f: a: not a number: ''$"):
         parse_float("f", "a", "")
     assert is_number("1e3") and not is_number("x") and not is_number("")
+
+
+def test_track_files_read_through_it_keep_file_line_and_field(tmp_path):
+    from qsslap.io.track_files import read_track_csv
+
+    f = write(tmp_path, "# name: lane\n# closed: false\n\nkind,length_m,radius_m\n# note\n\nstraight,10,\nleft,ten,5\n")
+    with pytest.raises(InputError) as exc:
+        read_track_csv(f)
+    assert str(exc.value) == f"{f}: line 8 length_m: not a number: 'ten'"
+    f = write(tmp_path, "# name: lane\n# closed: yes\nkind,length_m,radius_m\n straight , 10 ,\n", "ok.csv")
+    track = read_track_csv(f)
+    assert track.name == "lane" and track.closed and track.length == pytest.approx(10.0)
