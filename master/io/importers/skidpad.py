@@ -21,12 +21,19 @@ from .base import DEFAULT_DS_M, station_track
 def detect_skidpad(left, right, tol=0.05):
     """Recognise a skid-pad cone map: two pairs of concentric cone circles (a figure 8).
 
-    The cones of both sides are split into two groups (:func:`~qsslap.ordering.two_means`, then each cone to the
-    circle of its side it fits best); each group's left and right cones are fitted with a least-squares
-    circle (:func:`~qsslap.geometry.fit_circle`).  It is a skid pad when every fit's residual is
-    below ``tol`` times its radius, each group's two circles are concentric (centres within 10 %
-    of the radius) with distinct radii (inner and outer ring), and the two groups' centres are
-    1.5 to 2.5 centre-line radii apart.  Listing order plays no part.
+    The cones of both sides are split into two groups (:func:`~qsslap.ordering.two_means`, then
+    each cone to the circle of its side it fits best); each group's left and right cones are
+    fitted with a least-squares circle (:func:`~qsslap.geometry.fit_circle`).  It is a skid pad
+    when every fit's residual is below ``tol`` times its radius, each group's two circles are
+    concentric (centres within 10 % of the radius) with distinct radii (inner and outer ring),
+    and the two groups' centres are 1.5 to 2.5 centre-line radii apart.  Listing order plays no part.
+
+    Parameters
+    ----------
+    left, right : array_like, shape (n, 2)
+        Cone positions [m] on the car's left and right, in any order (at least 8 each).
+    tol : float
+        Largest fit residual, relative to the radius.
 
     Returns
     -------
