@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 from .results import Result, build_result
+from .solver.contract import NATIVE, Backend, check_backend
 from .track import Mesh, Track, mesh_optimumlap
 
 DEFAULT_DS_M = 0.5  #: default mesh spacing of the default numerics [m]
@@ -20,9 +21,10 @@ TOL = 1e-12
 MAX_SWEEPS = 200
 
 
-def make_backend(vehicle, backend="native", fmu=None, compat=None):
-    """The capability object for ``vehicle`` on ``backend`` ("native" or "fmu")."""
-    if backend == "native":
+def make_backend(vehicle, backend="native", fmu=None, compat=None) -> Backend:
+    """The capability object (:class:`~.solver.contract.Backend`) for ``vehicle`` on ``backend``
+    ("native" or "fmu"; ``fmu``: the FMU's path for "fmu")."""
+    if backend == NATIVE:
         from .solver.native import NativeVehicle
 
         v = vehicle if compat == "optimumlap" else vehicle.without_overrides()
@@ -31,11 +33,11 @@ def make_backend(vehicle, backend="native", fmu=None, compat=None):
         from .solver.fmu import FMUVehicle
 
         return FMUVehicle(fmu, vehicle, compat=compat)
-    raise InputError("--backend", "backend", f"unknown backend {backend!r} (expected native or fmu)")
+    raise ArgumentError("backend", f"unknown backend {backend!r} (expected native or fmu)")
 
 
 def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", fmu=None,
-             start_speed_mps=None, end_speed_mps=None, caps=None) -> Result:
+             start_speed_mps=None, end_speed_mps=None, caps: Backend | None = None) -> Result:
     """Simulate one lap (closed track: the periodic flying lap) or one run (open track).
 
     ``ds`` [m] mesh spacing (default 0.5 m; 0.25 m with ``compat="optimumlap"``);
@@ -44,30 +46,33 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
     speed (default: standing start, 0 m/s; OptimumLap: 1 m/s) or, given for a closed track,
     runs it as one lap from that speed instead of the periodic lap; ``end_speed_mps`` caps the
     speed at the end of such a run (default numerics only; e.g. the first lap of endurance
-    brakes into the flying laps).
+    brakes into the flying laps).  ``caps``: a backend made already (:func:`make_backend`, or
+    any object implementing :class:`~.solver.contract.Backend`), used instead of ``backend``/``fmu``.
     """
     if compat not in (None, "optimumlap"):
-        raise InputError("--compat", "compat", f"unknown numerics {compat!r} (expected optimumlap)")
+        raise ArgumentError("compat", f"unknown numerics {compat!r} (expected optimumlap)")
     if caps is None:
         caps = make_backend(vehicle, backend, fmu, compat)
+    else:
+        check_backend(caps)
     if compat == "optimumlap":
         ds = OPTIMUMLAP_DS_M if ds is None else ds
         mesh = mesh_optimumlap(track, ds)
         if end_speed_mps is not None:
-            raise InputError("end_speed_mps", "end_speed_mps", "not available with compat='optimumlap'")
+            raise ArgumentError("end_speed_mps", "not available with compat='optimumlap'")
         return _run_optimumlap(caps, vehicle, track, mesh, start_speed_mps)
     ds = DEFAULT_DS_M if ds is None else ds
     mesh = track.mesh(ds)
     return _run_default(caps, vehicle, track, mesh, start_speed_mps, end_speed_mps)
 
 
-def _solver(caps):
+def _solver(caps: Backend):
     """The pass functions for ``caps``: compiled for the native backend, plain Python otherwise."""
-    if caps.backend == "native":
+    if caps.backend == NATIVE:
         from .solver import native
 
         return native
-    from .solver.native import PythonSolver
+    from .solver.python import PythonSolver
 
     return PythonSolver(caps)
 
@@ -83,7 +88,7 @@ def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps, end_speed_mp
         v0 = 0.0 if start_speed_mps is None else float(start_speed_mps)
         v_end = np.inf if end_speed_mps is None else float(end_speed_mps)
         if not (v0 >= 0.0 and v_end >= 0.0):
-            raise InputError("start_speed_mps", "start_speed_mps", "speeds must be >= 0 m/s")
+            raise ArgumentError("start_speed_mps", "speeds must be >= 0 m/s")
         v = s.profile_open(caps.p, mesh.s_m, mesh.cell_curvature_1pm,
                            mesh.grade_rad, vlim, v0, v_end)
         sweeps = 1
@@ -98,7 +103,7 @@ def _run_optimumlap(caps, vehicle, track, mesh: Mesh, start_speed_mps):
     vlim = s.corner_limits(caps.p, mesh.curvature_1pm, mesh.grade_rad)
     v0 = OPTIMUMLAP_START_MPS if start_speed_mps is None else float(start_speed_mps)
     if v0 <= 0:
-        raise InputError("--start-speed", "start_speed_mps", "OptimumLap's numerics cannot start from 0 m/s")
+        raise ArgumentError("start_speed_mps", "OptimumLap's numerics cannot start from 0 m/s")
     v, lowered, sweeps = s.profile_optimumlap(caps.p, mesh.s_m, mesh.curvature_1pm,
                                               mesh.straight, mesh.grade_rad, vlim, mesh.closed, v0,
                                               TOL, MAX_SWEEPS)

@@ -3,9 +3,12 @@ physics of :mod:`qsslap_vehicle.envelope` (plain Python where numba is switched 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 from pathlib import Path
+
+import numpy as np
 
 from qsslap_vehicle import envelope
 from qsslap_vehicle._jit import ENABLED
@@ -13,12 +16,9 @@ from qsslap_vehicle._jit import ENABLED
 from . import passes
 
 
-def _cache_dir():
-    """numba's on-disk cache, keyed by the source of the physics and the passes.
-
-    numba checks only the modification time of the file of the compiled function, not of the
-    functions compiled into it; a directory per source digest never serves stale code.
-    """
+@functools.cache
+def _source_digest():
+    """Digest of numba's version, the physics package and the passes (what the compiled code is made of)."""
     import numba
 
     import qsslap_vehicle
@@ -26,14 +26,66 @@ def _cache_dir():
     h = hashlib.sha1(numba.__version__.encode())
     for f in sorted(Path(qsslap_vehicle.__file__).parent.glob("*.py")) + [Path(passes.__file__)]:
         h.update(f.read_bytes())
-    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qsslap"
-    return base / f"numba-{h.hexdigest()[:16]}"
+    return h.hexdigest()[:16]
+
+
+def _cache_dir(base=None):
+    """numba's on-disk cache for qsslap's compiled functions, keyed by the source they are made of.
+
+    numba checks only the file of a compiled function (its modification time or its content,
+    by version), not the files of the functions compiled into it; a directory per source digest
+    never serves stale code.  ``base``: the parent directory (default
+    ``$XDG_CACHE_HOME/qsslap``, ``~/.cache/qsslap``).
+    """
+    if base is None:
+        base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qsslap"
+    return Path(base) / f"numba-{_source_digest()}"
+
+
+def _is_qsslap_source(py_file) -> bool:
+    """True for a source file of the master (``qsslap``) or the physics (``qsslap_vehicle``)."""
+    import qsslap
+    import qsslap_vehicle
+
+    path = Path(py_file).resolve()
+    return any(path.is_relative_to(Path(pkg.__file__).resolve().parent) for pkg in (qsslap, qsslap_vehicle))
 
 
 if ENABLED:
     import numba
+    from numba.core import caching
 
-    numba.config.CACHE_DIR = str(_cache_dir())
+    class _QsslapCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
+        """Where numba caches qsslap's own compiled functions (this module's, ``qsslap.batch``'s).
+
+        It claims functions defined in qsslap's source files only, so every other numba user in
+        the process keeps numba's own choice, and it never writes ``numba.config.CACHE_DIR``.
+        The directory is :func:`_cache_dir`: under the user's cache directory where one is set
+        (``NUMBA_CACHE_DIR``: ``$NUMBA_CACHE_DIR/qsslap/numba-<digest>``), else under
+        ``$XDG_CACHE_HOME/qsslap``.  ``NUMBA_CACHE_LOCATOR_CLASSES`` (in numba versions that read it) replaces
+        numba's locator list, this one included.
+        """
+
+        def __init__(self, py_func, py_file):
+            self._py_file = py_file
+            self._lineno = py_func.__code__.co_firstlineno
+            user = numba.config.CACHE_DIR
+            base = _cache_dir(Path(user) / "qsslap" if user else None)
+            self._cache_path = str(base / self.get_suitable_cache_subpath(py_file))
+
+        def get_cache_path(self):
+            return self._cache_path
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            if not _is_qsslap_source(py_file):
+                return None
+            return super().from_function(py_func, py_file)
+
+    # numba's list of locators, tried in order (the class is CacheImpl in numba 0.68, _CacheImpl in older versions)
+    _LOCATORS = (caching.CacheImpl if hasattr(caching, "CacheImpl") else caching._CacheImpl)._locator_classes
+    if _QsslapCacheLocator not in _LOCATORS:
+        _LOCATORS.insert(0, _QsslapCacheLocator)
 
     def _compile(f):
         return numba.njit(cache=True)(f)
@@ -74,32 +126,9 @@ profile_optimumlap = _compile(_profile_optimumlap)
 step_times = _compile(passes.step_times)
 
 
-class PythonSolver:
-    """The same passes as plain Python over a backend's capability functions (the FMU backend)."""
-
-    def __init__(self, caps):
-        self.caps = caps
-
-    def corner_limits(self, p, kappa, grade):
-        many = getattr(self.caps, "corner_many", None)
-        if many is not None:  # a backend that answers many curvatures at once (the FMU's batch block)
-            return many(kappa, grade)
-        return passes.corner_limits(p, self.caps.corner, kappa, grade)
-
-    def profile_open(self, p, *args):
-        return passes.profile_open(p, self.caps.accel, self.caps.decel, *args)
-
-    def profile_closed(self, p, *args):
-        return passes.profile_closed(p, self.caps.accel, self.caps.decel, *args)
-
-    def profile_optimumlap(self, p, *args):
-        return passes.profile_optimumlap(p, self.caps.accel, self.caps.decel, *args)
-
-    step_times = staticmethod(passes.step_times)
-
-
 class NativeVehicle:
-    """The capability interface over :mod:`qsslap_vehicle.envelope` for one parameter record."""
+    """The capability interface (:class:`~.contract.Backend`) over :mod:`qsslap_vehicle.envelope`
+    for one parameter record ``params`` (:class:`~qsslap_vehicle.params.VehicleParams`)."""
 
     backend = "native"
 
@@ -113,9 +142,17 @@ class NativeVehicle:
         """Arrays of the operating point at every node (see ``envelope.operating_point``)."""
         return envelope.operating_point(self.p, v, kappa, grade, ax)
 
+    def corner_many(self, kappa, grade):
+        """Corner speed limit [m/s] at arrays of curvature and grade."""
+        return envelope.corner_speed_limit_mps(self.p, np.asarray(kappa, dtype=float), np.asarray(grade, dtype=float))
+
     def accel_many(self, v, kappa, grade):
         """Full-throttle acceleration [m/s^2] at arrays of speed, curvature and grade."""
         return envelope.accel_available_mps2(self.p, v, kappa, grade)
+
+    def decel_many(self, v, kappa, grade):
+        """Full-braking deceleration [m/s^2], positive, at arrays of speed, curvature and grade."""
+        return envelope.decel_available_mps2(self.p, v, kappa, grade)
 
     def forces(self, v, grade):
         """(drag [N], downforce [N], normal load [N]) at speeds ``v`` on grades ``grade``."""
@@ -129,20 +166,25 @@ class NativeVehicle:
 
     @property
     def mass_kg(self):
+        """Vehicle mass [kg]."""
         return self.p.mass_kg
 
     @property
     def efficiency(self):
+        """Drivetrain efficiency [1]."""
         return self.p.drivetrain_efficiency
 
     @property
     def fuel_energy_density_Jpkg(self):
+        """Fuel lower heating value [J/kg]."""
         return self.p.fuel_energy_density_Jpkg
 
     @property
     def thermal_efficiency(self):
+        """Engine thermal efficiency [1]."""
         return self.p.thermal_efficiency
 
     @property
     def n_gears(self):
+        """Number of gears."""
         return len(self.p.gear_ratios)

@@ -336,6 +336,19 @@ def test_minicar_refuses_what_it_does_not_model(minicar_fmu, vehicle_a):
             FMUVehicle(minicar_fmu, vehicle_a)  # more gears than MiniCar's one
 
 
+@pytest.mark.integration
+def test_fmu_backend_implements_the_contract(fmu_a, minicar_fmu, vehicle_a):
+    from qsslap.solver.contract import Backend, missing_members
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # MiniCar has no load-sensitivity parameters
+        backends = [FMUVehicle(fmu_a, vehicle_a), FMUVehicle(minicar_fmu, synthetic_car())]
+    for caps in backends:
+        assert missing_members(caps) == []
+        assert isinstance(caps, Backend)
+        caps.close()
+
+
 # ----------------------------------------------------------------------------- isolation
 
 @pytest.mark.parametrize("case", ["nebraska-default", "nebraska-optimumlap", "vehicle_a-mixed",
