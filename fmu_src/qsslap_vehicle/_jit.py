@@ -1,4 +1,4 @@
-"""Compile the physics with numba where it is installed; run it as plain Python elsewhere.
+"""Compile the physics with numba in the installed package; run it as plain Python in the FMU.
 
 The same source runs in both: the native backend calls the numba-compiled functions, the FMU
 runs them as plain Python (its bundled copy carries a ``_bundled`` marker module, and
@@ -14,17 +14,16 @@ import numpy as np
 try:  # a bundled copy inside an FMU never compiles: the FMU host may not have numba
     from . import _bundled  # noqa: F401
 
-    ENABLED = False
-except ImportError:
-    if os.environ.get("QSSLAP_JIT", "1") == "0":
-        ENABLED = False
-    else:
-        try:
-            from numba.extending import register_jitable
+    BUNDLED = True
+except ImportError:  # the installed package: no marker
+    BUNDLED = False
 
-            ENABLED = True
-        except ImportError:  # pragma: no cover - numba is a dependency of the package
-            ENABLED = False
+#: compile with numba: always in the installed package (numba is a dependency, imported
+#: unguarded), never in the FMU's bundled copy, and not with ``QSSLAP_JIT=0``
+ENABLED = not BUNDLED and os.environ.get("QSSLAP_JIT", "1") != "0"
+
+if ENABLED:
+    from numba.extending import register_jitable
 
 
 def kernel(func):
