@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 
@@ -76,27 +77,26 @@ class Vehicle:
 
         Made once per vehicle, so that its parameter record is computed once too.
         """
-        cached = self.__dict__.get("_without_overrides")
-        if cached is None:
-            keys = {o.key for o in OVERRIDE_KEYS}
-            if keys.isdisjoint(self.values):
-                cached = self
-            else:
-                new = {k: v for k, v in self.values.items() if k not in keys}
-                cached = Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
-            object.__setattr__(self, "_without_overrides", cached)
-        return cached
+        return self._without_overrides
+
+    @cached_property
+    def _without_overrides(self) -> Vehicle:
+        keys = {o.key for o in OVERRIDE_KEYS}
+        if keys.isdisjoint(self.values):
+            return self
+        new = {k: v for k, v in self.values.items() if k not in keys}
+        return Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
 
     def params(self):
         """The flat SI record (:class:`~.params.VehicleParams`) for the physics functions.
 
         Computed once per vehicle (the vehicle is immutable) and shared: do not modify its arrays.
         """
-        cached = self.__dict__.get("_params")
-        if cached is None:
-            cached = self._make_params()
-            object.__setattr__(self, "_params", cached)
-        return cached
+        return self._params
+
+    @cached_property
+    def _params(self):
+        return self._make_params()
 
     def _make_params(self):
         from .params import VehicleParams
