@@ -16,13 +16,13 @@ import math
 from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
-from qsslap_vehicle.params import G_MPS2
+from qsslap_vehicle.units import J_TO_KJ, MPS2_TO_G, MPS_TO_KMH
 
 from . import vehicle_kpis as vk
 from .events import DEFAULT_TRACKS, EVENTS, run_event
 
-KPH = 3.6
-G = 1.0 / G_MPS2
+KPH = MPS_TO_KMH
+G = MPS2_TO_G
 
 #: (key, label, display unit, factor) of the vehicle-KPI rows (Table 5)
 VEHICLE_ROWS = (
@@ -64,7 +64,7 @@ EVENT_ROWS = (
     ("v_mean_nodes_mps", "average speed (mean of nodes, OptimumLap)", "km/h", KPH),
     ("v_max_mps", "highest speed", "km/h", KPH),
     ("fuel_kg", "fuel consumption", "kg", 1.0),
-    ("energy_J", "energy spent", "kJ", 1e-3),
+    ("energy_J", "energy spent", "kJ", J_TO_KJ),
     ("gear_shifts", "gear shifts", "", 1.0),
     ("ay_max_mps2", "max lateral acceleration", "g", G),
     ("ax_max_mps2", "max longitudinal acceleration", "g", G),

@@ -12,7 +12,6 @@ the vehicle file names).  Axes are in display units (rpm, N.m, kW, km/h, m, g).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import matplotlib
@@ -21,9 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from qsslap_vehicle.params import G_MPS2  # noqa: E402
+from qsslap_vehicle.units import G_MPS2, MPS2_TO_G, MPS_TO_KMH, RADPS_TO_RPM, W_TO_KW  # noqa: E402
 
-RADPS_TO_RPM = 30.0 / math.pi
 FORMATS = ("png", "svg")
 DPI = 110
 
@@ -83,8 +81,8 @@ def plot_engine(vehicles, save_as=None, labels=None, formats=FORMATS):
         rpm, tq, pw = engine_curve(veh)
         c = f"C{i}"
         lt, = ax1.plot(rpm, tq, color=c, label=f"{lab} torque")
-        lp, = ax2.plot(rpm, pw / 1e3, color=c, ls="--", label=f"{lab} power")
-        out[lab] = {"engine_speed_rpm": _xy(lt)[0], "torque_Nm": _xy(lt)[1], "power_W": _xy(lp)[1] * 1e3}
+        lp, = ax2.plot(rpm, pw * W_TO_KW, color=c, ls="--", label=f"{lab} power")
+        out[lab] = {"engine_speed_rpm": _xy(lt)[0], "torque_Nm": _xy(lt)[1], "power_W": _xy(lp)[1] / W_TO_KW}
     ax1.set_xlabel("engine speed [rpm]")
     ax1.set_ylabel("torque [N.m] (solid)")
     ax2.set_ylabel("power [kW] (dashed)")
@@ -123,12 +121,12 @@ def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS):
         d = {}
         ls = styles[i % len(styles)]
         for g, (vg, f) in enumerate(forces):
-            line, = ax.plot(vg * 3.6, f, ls=ls, color=f"C{g}", label=f"{lab} gear {g + 1}")
+            line, = ax.plot(vg * MPS_TO_KMH, f, ls=ls, color=f"C{g}", label=f"{lab} gear {g + 1}")
             x, y = _xy(line)
-            d[f"gear_{g + 1}"] = {"v_mps": x / 3.6, "force_N": y}
-        line, = ax.plot(v * 3.6, res, ls=ls, color="k", label=f"{lab} resistance")
+            d[f"gear_{g + 1}"] = {"v_mps": x / MPS_TO_KMH, "force_N": y}
+        line, = ax.plot(v * MPS_TO_KMH, res, ls=ls, color="k", label=f"{lab} resistance")
         x, y = _xy(line)
-        d["resistance"] = {"v_mps": x / 3.6, "force_N": y}
+        d["resistance"] = {"v_mps": x / MPS_TO_KMH, "force_N": y}
         out[lab] = d
     ax.set_xlabel("speed [km/h]")
     ax.set_ylabel("force at the wheels [N]")
@@ -173,7 +171,7 @@ def plot_track_map(result, save_as=None, label=None, formats=FORMATS):
     x, y = track_xy(ch["s_m"], ch["curvature_1pm"], step_k)
     v = ch["v_mps"].to_numpy()
     fig, ax = plt.subplots(figsize=(6.5, 5.5), layout="constrained")
-    sc = ax.scatter(x, y, c=v * 3.6, s=4, cmap="viridis")
+    sc = ax.scatter(x, y, c=v * MPS_TO_KMH, s=4, cmap="viridis")
     ax.plot([x[0]], [y[0]], "r>", ms=8, label="start")
     cb = fig.colorbar(sc, ax=ax)
     cb.set_label("speed [km/h]")
@@ -185,7 +183,7 @@ def plot_track_map(result, save_as=None, label=None, formats=FORMATS):
     ax.legend(fontsize=8)
     off = sc.get_offsets()
     out = {lab: {"x_m": np.asarray(off[:, 0], dtype=float), "y_m": np.asarray(off[:, 1], dtype=float),
-                 "v_mps": np.asarray(sc.get_array(), dtype=float) / 3.6}}
+                 "v_mps": np.asarray(sc.get_array(), dtype=float) / MPS_TO_KMH}}
     save(fig, save_as, formats)
     return out
 
@@ -213,14 +211,14 @@ def _overlay(results, labels, save_as, xcol, ycol, xlabel, ylabel, title, fx=1.0
 def plot_speed(results, save_as=None, labels=None, formats=FORMATS):
     """Fig. 6: speed vs distance, several cars overlaid."""
     out = _overlay(results, labels, save_as, "s_m", "v_mps", "distance [m]", "speed [km/h]",
-                   f"Speed vs distance: {_list(results)[0].track_name}", fy=3.6, formats=formats)
+                   f"Speed vs distance: {_list(results)[0].track_name}", fy=MPS_TO_KMH, formats=formats)
     return {k: {"s_m": d["x"], "v_mps": d["v_mps"]} for k, d in out.items()}
 
 
 def plot_lateral(results, save_as=None, labels=None, formats=FORMATS):
     """Fig. 7: lateral acceleration vs distance."""
     out = _overlay(results, labels, save_as, "s_m", "ay_mps2", "distance [m]", "lateral acceleration [g]",
-                   f"Lateral acceleration vs distance: {_list(results)[0].track_name}", fy=1.0 / G_MPS2,
+                   f"Lateral acceleration vs distance: {_list(results)[0].track_name}", fy=MPS2_TO_G,
                    formats=formats)
     return {k: {"s_m": d["x"], "ay_mps2": d["ay_mps2"]} for k, d in out.items()}
 
@@ -240,7 +238,7 @@ def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS):
         ch = res.channels
         r, mask = _radius(ch)
         ay = np.abs(ch["ay_mps2"].to_numpy()[mask])
-        line, = ax.plot(r, ay / G_MPS2, "o", ms=3, alpha=0.6, label=lab)
+        line, = ax.plot(r, ay * MPS2_TO_G, "o", ms=3, alpha=0.6, label=lab)
         x, y = _xy(line)
         out[lab] = {"radius_m": x, "ay_abs_mps2": y * G_MPS2}
     ax.set_xscale("log")
@@ -260,7 +258,7 @@ def plot_gg(results, save_as=None, labels=None, formats=FORMATS):
     out = {}
     for res, lab in zip(results, _labels(results, labels)):
         ch = res.channels
-        line, = ax.plot(ch["ay_mps2"] / G_MPS2, ch["ax_mps2"] / G_MPS2, ".", ms=2, label=lab)
+        line, = ax.plot(ch["ay_mps2"] * MPS2_TO_G, ch["ax_mps2"] * MPS2_TO_G, ".", ms=2, label=lab)
         x, y = _xy(line)
         out[lab] = {"ay_mps2": x * G_MPS2, "ax_mps2": y * G_MPS2}
     ax.axhline(0, color="0.5", lw=0.5)
