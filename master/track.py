@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 KINDS = {"straight": 0, "left": 1, "right": -1}
 
@@ -107,9 +107,13 @@ class Mesh:
         return np.diff(self.s_m)
 
 
-def _check_ds(ds):
-    if not (isinstance(ds, (int, float)) and math.isfinite(ds) and ds > 0):
-        raise InputError("--ds", "ds", f"mesh spacing must be a positive number of metres, got {ds!r}")
+def check_ds(ds, argument="ds") -> float:
+    """``ds`` [m] as a float if it is a valid mesh spacing (a finite number > 0), else an
+    :class:`ArgumentError` naming ``argument``.  The one check of a spacing: every mesh uses it."""
+    if isinstance(ds, bool) or not (isinstance(ds, (int, float, np.integer, np.floating)) and math.isfinite(ds)
+                                    and ds > 0):
+        raise ArgumentError(argument, f"mesh spacing must be a positive number of metres, got {ds!r}")
+    return float(ds)
 
 
 def mesh_segments(track: Track, ds: float) -> Mesh:
@@ -119,7 +123,7 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
     ``track.blend_radii`` a corner followed by one turning the same way has its radius blend
     linearly into the next (node and step curvatures follow the blended radius).
     """
-    _check_ds(ds)
+    ds = check_ds(ds)
     segs = track.segments
     lengths = np.array([g.length_m for g in segs])
     kap = np.array([g.curvature_1pm for g in segs])
@@ -160,7 +164,7 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
 
 def mesh_stations(track: Track, ds: float) -> Mesh:
     """Mesh of a station track: curvature interpolated linearly at an even spacing <= ds."""
-    _check_ds(ds)
+    ds = check_ds(ds)
     s0 = np.asarray(track.station_s_m, dtype=float)
     k0 = np.asarray(track.station_curvature_1pm, dtype=float)
     length = s0[-1] - s0[0]
@@ -180,7 +184,7 @@ def mesh_optimumlap(track: Track, ds: float) -> Mesh:
     ``r_j = R_k + (R_{k+1} - R_k) j ds / L_k`` (not clipped).  A last, shorter step ends at the
     total length, with the last segment's radius.
     """
-    _check_ds(ds)
+    ds = check_ds(ds)
     if not track.segments:
         raise InputError(track.source, "segments", "compat='optimumlap' needs a track of segments")
     segs = track.segments

@@ -73,3 +73,28 @@ def test_default_mesh_has_nodes_on_every_boundary():
     for e in ends:
         assert np.min(np.abs(mesh.s_m - e)) < 1e-9
     assert np.all(np.diff(mesh.s_m) <= 0.7 + 1e-12)
+
+
+@pytest.mark.parametrize("ds", [0, -0.5, math.nan, math.inf, "0.5", None, True])
+@pytest.mark.parametrize("mesh", ["segments", "stations", "optimumlap"])
+def test_every_mesh_checks_ds_once_naming_the_argument(ds, mesh):
+    from qsslap.track import check_ds, mesh_segments, mesh_stations
+
+    seg_track = Track("t", True, SEGS)
+    station_track = Track("s", False, station_s_m=np.array([0.0, 10.0, 20.0]),
+                          station_curvature_1pm=np.array([0.0, 0.05, 0.0]))
+    make = {"segments": lambda: mesh_segments(seg_track, ds), "stations": lambda: mesh_stations(station_track, ds),
+            "optimumlap": lambda: mesh_optimumlap(seg_track, ds)}[mesh]
+    with pytest.raises(qsslap.ArgumentError, match="^ds: mesh spacing must be a positive number of metres") as e:
+        make()
+    assert e.value.argument == "ds"
+    with pytest.raises(qsslap.ArgumentError):
+        check_ds(ds)
+
+
+def test_check_ds_accepts_numbers():
+    from qsslap.track import check_ds
+
+    assert check_ds(1) == 1.0 and check_ds(np.float64(0.25)) == 0.25 and check_ds(0.5) == 0.5
+    with pytest.raises(qsslap.ArgumentError, match="^ds: mesh spacing"):
+        qsslap.simulate(CAR, Track("t", True, SEGS), ds=-1.0)
