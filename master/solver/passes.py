@@ -1,7 +1,7 @@
 """The three-pass speed profile: corner limits, forward (acceleration) pass, backward (braking) pass.
 
 Written once, as plain loops over the mesh nodes that only ask the vehicle through the
-capability functions::
+capability functions of the backend contract (:class:`.contract.Backend`)::
 
     corner(p, curvature_1pm, grade_rad) -> v_max [m/s]
     accel(p, v_mps, curvature_1pm, grade_rad) -> a [m/s^2]  (full throttle)
