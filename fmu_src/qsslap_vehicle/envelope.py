@@ -6,13 +6,21 @@ The capability interface (also the FMU's queries):
 * :func:`accel_available_mps2` - full-throttle acceleration at (speed, curvature);
 * :func:`decel_available_mps2` - full-braking deceleration at (speed, curvature), positive;
 * :func:`operating_point` - gear, engine speed, torque, power, fuel rate and grip used for a
-  demanded acceleration.
+  demanded acceleration (an :class:`OperatingPoint`).
+
+One longitudinal force balance serves the envelope, the vehicle KPIs and the time domain
+(:mod:`.timedomain`): :func:`drive_force_N` (throttle x engine force, capped by traction),
+:func:`brake_force_N` (brake x braking limit) and :func:`longitudinal_accel_mps2`
+((drive - brake - resistance) / m); full-throttle acceleration and full-braking deceleration are
+its two extremes.
 
 Curvature is signed (left positive) [1/m]; only its magnitude matters here.  Grade [rad] is
 positive uphill.  All functions take scalars or numpy arrays.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -57,24 +65,57 @@ def resistance_N(p, v_mps, grade_rad):
 
 
 @kernel
+def drive_force_N(p, v_mps, curvature_1pm, grade_rad, throttle):
+    """Driving force at the wheels [N]: throttle x full-throttle engine force, capped by the traction limit."""
+    return np.minimum(throttle * engine_force_N(p, v_mps), traction_limit_N(p, v_mps, curvature_1pm, grade_rad))
+
+
+@kernel
+def brake_force_N(p, v_mps, curvature_1pm, grade_rad, brake):
+    """Braking force of the tyres [N]: brake x the braking limit (friction ellipse)."""
+    return brake * braking_limit_N(p, v_mps, curvature_1pm, grade_rad)
+
+
+@kernel
+def longitudinal_accel_mps2(p, drive_N, brake_N, resistance_force_N):
+    """The longitudinal force balance: (drive - brake - resistance) / m [m/s^2]."""
+    return (drive_N - brake_N - resistance_force_N) / p.mass_kg
+
+
+@kernel
 def accel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
     """Full-throttle acceleration [m/s^2]: (min(engine force, traction limit) - resistance) / m."""
-    drive = np.minimum(engine_force_N(p, v_mps), traction_limit_N(p, v_mps, curvature_1pm, grade_rad))
-    return (drive - resistance_N(p, v_mps, grade_rad)) / p.mass_kg
+    return longitudinal_accel_mps2(p, drive_force_N(p, v_mps, curvature_1pm, grade_rad, 1.0), 0.0,
+                                   resistance_N(p, v_mps, grade_rad))
 
 
 @kernel
 def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
     """Full-braking deceleration [m/s^2], positive: (braking limit + resistance) / m."""
-    return (braking_limit_N(p, v_mps, curvature_1pm, grade_rad) + resistance_N(p, v_mps, grade_rad)) / p.mass_kg
+    return -longitudinal_accel_mps2(p, 0.0, brake_force_N(p, v_mps, curvature_1pm, grade_rad, 1.0),
+                                    resistance_N(p, v_mps, grade_rad))
+
+
+class OperatingPoint(NamedTuple):
+    """What :func:`operating_point` returns (a tuple: positional unpacking works too)."""
+
+    gear: object  #: engaged gear, 1 = first
+    engine_speed_radps: object
+    torque_Nm: object  #: delivered for the demanded acceleration (0 when braking)
+    power_W: object  #: engine power delivered
+    fuel_rate_kgps: object
+    throttle: object  #: delivered over full-throttle torque [0..1]
+    brake: object  #: braking force over the braking limit [0..1]
+    traction_limited: object  #: 1.0 where the tyres cap full throttle and the demand reaches that cap
+    grip_used: object  #: combined friction use
 
 
 @loop_kernel  # np.where: may allocate
 def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     """The vehicle's state when it runs at ``v_mps`` on ``curvature_1pm`` with acceleration ``ax_mps2``.
 
-    Returns a tuple of
-    ``(gear, engine_speed_radps, torque_Nm, engine_power_W, fuel_rate_kgps, throttle, brake,
+    Returns an :class:`OperatingPoint`
+    ``(gear, engine_speed_radps, torque_Nm, power_W, fuel_rate_kgps, throttle, brake,
     traction_limited, grip_used)``:
     gear is 1-based; torque and power are what the engine delivers for the demanded
     acceleration (0 when the brakes work); throttle is that torque over the full-throttle
@@ -105,4 +146,4 @@ def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     fx_ratio = np.abs(f_wheel) / np.maximum(fx_max, 1e-300)
     ay_ratio = ay / np.maximum(ay_max, 1e-300)
     grip = np.sqrt(fx_ratio * fx_ratio + ay_ratio * ay_ratio)
-    return g + 1, omega, torque, power, fuel_rate, throttle, brake, limited, grip
+    return OperatingPoint(g + 1, omega, torque, power, fuel_rate, throttle, brake, limited, grip)

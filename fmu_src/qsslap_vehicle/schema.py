@@ -19,72 +19,124 @@ class Key(NamedTuple):
     low: float | None  #: smallest allowed value (inclusive unless strict)
     strict: bool  #: True: value must be > low
     description: str
+    high: float | None = None  #: largest allowed value (inclusive): a hard limit, like low
+    typical: tuple[float, float] | None = None  #: validated range: values outside it are allowed, with a warning
 
 
-def _k(key, unit, default, low, strict, description, kind="scalar"):
-    return Key(key, unit, kind, default, low, strict, description)
+def _k(key, unit, default, low, strict, description, kind="scalar", high=None, typical=None):
+    return Key(key, unit, kind, default, low, strict, description, high, typical)
 
 
 KEYS: tuple[Key, ...] = (
-    _k("mass_kg", "kg", None, 0.0, True, "vehicle mass with driver and fuel"),
-    _k("aero.drag_coefficient", "1", None, 0.0, False, "drag coefficient CD (on aero.frontal_area_m2)"),
-    _k("aero.lift_coefficient", "1", 0.0, None, False,
-       "downforce coefficient CL (> 0 pushes the car down; OptimumLap's 'Downforce Coefficient')"),
-    _k("aero.frontal_area_m2", "m2", None, 0.0, True, "frontal area A for drag and downforce"),
-    _k("aero.air_density_kgpm3", "kg/m3", 1.225, 0.0, True, "air density rho"),
-    _k("tyre.radius_m", "m", None, 0.0, True, "tyre rolling (dynamic) radius of the driven wheels"),
+    _k("mass_kg", "kg", None, 0.0, True, "vehicle mass with driver and fuel", high=10000.0, typical=(150.0, 450.0)),
+    _k("aero.drag_coefficient", "1", None, 0.0, False, "drag coefficient CD (on aero.frontal_area_m2)",
+       high=10.0, typical=(0.3, 2.5)),
+    _k("aero.lift_coefficient", "1", 0.0, -20.0, False,
+       "downforce coefficient CL (> 0 pushes the car down; OptimumLap's 'Downforce Coefficient')",
+       high=20.0, typical=(-0.5, 6.0)),
+    _k("aero.frontal_area_m2", "m2", None, 0.0, True, "frontal area A for drag and downforce",
+       high=20.0, typical=(0.5, 2.0)),
+    _k("aero.air_density_kgpm3", "kg/m3", 1.225, 0.0, True, "air density rho", high=5.0, typical=(0.9, 1.4)),
+    _k("tyre.radius_m", "m", None, 0.0, True, "tyre rolling (dynamic) radius of the driven wheels",
+       high=5.0, typical=(0.15, 0.35)),
     _k("tyre.rolling_resistance_coefficient", "1", 0.0, 0.0, False,
-       "rolling resistance coefficient Crr; Frr = Crr * normal load (downforce included)"),
-    _k("tyre.mu_long", "1", None, 0.0, True, "longitudinal friction coefficient at the reference mass"),
-    _k("tyre.mu_lat", "1", None, 0.0, True, "lateral friction coefficient at the reference mass"),
-    _k("tyre.load_sensitivity_long_per_kgf", "1/kgf", 0.0, None, False,
-       "drop of mu_long per kgf of load per wheel above the reference (0 = off)"),
-    _k("tyre.load_sensitivity_lat_per_kgf", "1/kgf", 0.0, None, False,
-       "drop of mu_lat per kgf of load per wheel above the reference (0 = off)"),
+       "rolling resistance coefficient Crr; Frr = Crr * normal load (downforce included)",
+       high=1.0, typical=(0.0, 0.05)),
+    _k("tyre.mu_long", "1", None, 0.0, True, "longitudinal friction coefficient at the reference mass",
+       high=10.0, typical=(0.8, 2.5)),
+    _k("tyre.mu_lat", "1", None, 0.0, True, "lateral friction coefficient at the reference mass",
+       high=10.0, typical=(0.8, 2.5)),
+    _k("tyre.load_sensitivity_long_per_kgf", "1/kgf", 0.0, -1.0, False,
+       "drop of mu_long per kgf of load per wheel above the reference (0 = off)", high=1.0, typical=(0.0, 0.02)),
+    _k("tyre.load_sensitivity_lat_per_kgf", "1/kgf", 0.0, -1.0, False,
+       "drop of mu_lat per kgf of load per wheel above the reference (0 = off)", high=1.0, typical=(0.0, 0.02)),
     _k("tyre.reference_mass_long_kg", "kg", 0.0, 0.0, False,
-       "reference mass for the longitudinal load sensitivity (OptimumLap 'Mass Longitudinal Friction')"),
+       "reference mass for the longitudinal load sensitivity (OptimumLap 'Mass Longitudinal Friction')",
+       high=10000.0, typical=(0.0, 450.0)),
     _k("tyre.reference_mass_lat_kg", "kg", 0.0, 0.0, False,
-       "reference mass for the lateral load sensitivity (OptimumLap 'Mass Lateral Friction')"),
+       "reference mass for the lateral load sensitivity (OptimumLap 'Mass Lateral Friction')",
+       high=10000.0, typical=(0.0, 450.0)),
     _k("drivetrain.driven_weight_fraction", "1", 0.5, 0.0, True,
-       "share of the normal load on the driven wheels (OptimumLap 'Percent Weight on Driven Wheel')"),
-    _k("drivetrain.efficiency", "1", None, 0.0, True, "drivetrain efficiency, engine to wheels"),
-    _k("drivetrain.final_drive_ratio", "1", None, 0.0, True, "final drive ratio"),
-    _k("drivetrain.gear_ratios", "1", None, 0.0, True, "gear ratios, first gear first", kind="array"),
+       "share of the normal load on the driven wheels (OptimumLap 'Percent Weight on Driven Wheel')",
+       high=1.0, typical=(0.3, 1.0)),
+    _k("drivetrain.efficiency", "1", None, 0.0, True, "drivetrain efficiency, engine to wheels",
+       high=1.0, typical=(0.7, 1.0)),
+    _k("drivetrain.final_drive_ratio", "1", None, 0.0, True, "final drive ratio", high=100.0, typical=(1.0, 15.0)),
+    _k("drivetrain.gear_ratios", "1", None, 0.0, True, "gear ratios, first gear first", kind="array",
+       high=100.0, typical=(0.5, 5.0)),
     _k("engine.speed_rpm", "rpm", None, 0.0, False,
-       "engine speeds of the torque table, strictly increasing", kind="array"),
+       "engine speeds of the torque table, strictly increasing", kind="array", high=100000.0, typical=(0.0, 25000.0)),
     _k("engine.torque_Nm", "N.m", None, 0.0, False,
-       "full-throttle engine torque at engine.speed_rpm (linear in between, held outside)", kind="array"),
-    _k("engine.rev_limit_rpm", "rpm", None, 0.0, True, "rev limit"),
-    _k("engine.thermal_efficiency", "1", 0.3, 0.0, True, "engine thermal efficiency (fuel energy to work)"),
-    _k("engine.fuel_energy_density_Jpkg", "J/kg", 47.2e6, 0.0, True, "fuel lower heating value"),
+       "full-throttle engine torque at engine.speed_rpm (linear in between, held outside)", kind="array",
+       high=100000.0, typical=(0.0, 500.0)),
+    _k("engine.rev_limit_rpm", "rpm", None, 0.0, True, "rev limit", high=100000.0, typical=(3000.0, 25000.0)),
+    _k("engine.thermal_efficiency", "1", 0.3, 0.0, True, "engine thermal efficiency (fuel energy to work)",
+       high=1.0, typical=(0.15, 0.5)),
+    _k("engine.fuel_energy_density_Jpkg", "J/kg", 47.2e6, 0.0, True, "fuel lower heating value",
+       high=200000000.0, typical=(20000000.0, 50000000.0)),
     _k("engine.fuel_density_kgpl", "kg/l", 0.745, 0.0, True,
-       "fuel density (gasoline 0.745; ethanol E100 0.789), for the fuel volume and CO2"),
+       "fuel density (gasoline 0.745; ethanol E100 0.789), for the fuel volume and CO2", high=2.0, typical=(0.6, 0.9)),
     _k("engine.fuel_co2_kgpl", "kg/l", 2.31, 0.0, False,
-       "CO2 per litre of fuel (FSAE D.13: gasoline 2.31, E85 1.65; E100 1.51)"),
+       "CO2 per litre of fuel (FSAE D.13: gasoline 2.31, E85 1.65; E100 1.51)", high=10.0, typical=(1.0, 3.5)),
     _k("engine.electric", "1", 0.0, 0.0, False,
-       "0 = combustion engine, 1 = electric motor (a file writes engine.kind = \"ic\" | \"electric\")"),
+       "0 = combustion engine, 1 = electric motor (a file writes engine.kind = \"ic\" | \"electric\")", high=1.0),
     _k("engine.power_limit_W", "W", 0.0, 0.0, False,
        "power cap at every node (0 = none): electric: power drawn from the battery (FSAE EV 80 kW); "
-       "ic: engine shaft power"),
+       "ic: engine shaft power", high=10000000.0, typical=(0.0, 200000.0)),
     _k("engine.motor_efficiency", "1", 0.9, 0.0, True,
-       "electric: motor and inverter efficiency, battery to motor shaft (unused for ic)"),
-    _k("battery.energy_kWh", "kWh", 0.0, 0.0, False, "electric: usable battery energy (0 = not given)"),
+       "electric: motor and inverter efficiency, battery to motor shaft (unused for ic)", high=1.0, typical=(0.7, 1.0)),
+    _k("battery.energy_kWh", "kWh", 0.0, 0.0, False, "electric: usable battery energy (0 = not given)",
+       high=10000.0, typical=(0.0, 20.0)),
     _k("regen.efficiency", "1", 0.0, 0.0, False,
-       "electric: share of the driven wheels' braking energy that reaches the battery (0 = no regeneration)"),
-    _k("regen.power_limit_W", "W", 0.0, 0.0, False, "electric: cap on the regenerated power at the battery (0 = none)"),
-    _k("scaling.power_factor", "1", 1.0, 0.0, True, "multiplies engine torque"),
-    _k("scaling.aero_factor", "1", 1.0, 0.0, False, "multiplies drag and downforce coefficients"),
-    _k("scaling.grip_factor", "1", 1.0, 0.0, True, "multiplies both friction coefficients"),
+       "electric: share of the driven wheels' braking energy that reaches the battery (0 = no regeneration)",
+       high=1.0, typical=(0.0, 0.9)),
+    _k("regen.power_limit_W", "W", 0.0, 0.0, False, "electric: cap on the regenerated power at the battery (0 = none)",
+       high=10000000.0, typical=(0.0, 200000.0)),
+    _k("scaling.power_factor", "1", 1.0, 0.0, True, "multiplies engine torque", high=100.0, typical=(0.5, 2.0)),
+    _k("scaling.aero_factor", "1", 1.0, 0.0, False, "multiplies drag and downforce coefficients",
+       high=100.0, typical=(0.5, 2.0)),
+    _k("scaling.grip_factor", "1", 1.0, 0.0, True, "multiplies both friction coefficients",
+       high=100.0, typical=(0.5, 2.0)),
 )
 
 #: optional overrides that OptimumLap stores in its files (used by compat="optimumlap")
 OVERRIDE_KEYS: tuple[Key, ...] = (
     _k("drivetrain.shift_speeds_mps", "m/s", None, 0.0, True,
-       "up-shift speeds 1->2, 2->3, ... (default: tractive-force crossover, computed)", kind="array"),
+       "up-shift speeds 1->2, 2->3, ... (default: tractive-force crossover, computed)", kind="array",
+       high=200.0, typical=(1.0, 60.0)),
     _k("top_speed_mps", "m/s", None, 0.0, True,
-       "speed cap (default: rev-limited speed in top gear, computed)"),
+       "speed cap (default: rev-limited speed in top gear, computed)", high=200.0, typical=(10.0, 60.0)),
 )
 
 BY_NAME: dict[str, Key] = {k.key: k for k in KEYS + OVERRIDE_KEYS}
 SCALAR_KEYS = tuple(k.key for k in KEYS if k.kind == "scalar")
 ARRAY_KEYS = tuple(k.key for k in KEYS if k.kind == "array")
+
+
+def check_value(key: str, value: float) -> str | None:
+    """What is wrong with ``value`` for ``key`` (an array key: one entry) against its hard limits, or None.
+
+    The problem reads like the readers' messages: ``must be > 0, got -5``.
+    """
+    spec = BY_NAME[key]
+    if value != value or value in (float("inf"), float("-inf")):
+        return f"must be a finite number, got {value}"
+    if spec.low is not None:
+        if spec.strict and value <= spec.low:
+            return f"must be > {spec.low:g}, got {value:g}"
+        if not spec.strict and value < spec.low:
+            return f"must be >= {spec.low:g}, got {value:g}"
+    if spec.high is not None and value > spec.high:
+        return f"must be <= {spec.high:g}, got {value:g}"
+    return None
+
+
+def check_typical(key: str, value: float) -> str | None:
+    """A warning where ``value`` lies outside the validated (typical) range of ``key``, else None."""
+    spec = BY_NAME[key]
+    if spec.typical is None:
+        return None
+    lo, hi = spec.typical
+    if lo <= value <= hi:
+        return None
+    return f"{value:g} is outside the validated range {lo:g} .. {hi:g} {spec.unit}".rstrip()
