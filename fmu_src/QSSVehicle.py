@@ -1,39 +1,38 @@
 """QSSVehicle: qsslap's point-mass vehicle as an FMI 2.0 co-simulation slave (pythonfmu).
 
 This file is the *template* of the slave script.  ``build_fmu.py`` copies it into the FMU
-under a module name unique to the build (``qssfmu_<digest>_slave``) and replaces the two
+under a module name unique to the build (``qssfmu_<digest>_slave``) and replaces the three
 constants below, so that the FMU imports its own bundled copy of the physics
 (``qssfmu_<digest>_vehicle``, with a ``_bundled`` marker: plain Python, no numba) and never a
 ``qsslap_vehicle`` the host may have imported, nor the copy inside another QSSVehicle FMU.
 Run unbuilt (tests, development), it uses the installed ``qsslap_vehicle``.
 
-The interface (docs/fmu.md has the full table):
+The variables are those of ``qsslap_vehicle.interface.VARIABLES`` (one table; docs/fmu.md
+shows it).  Semantics (FMI 2.0 as declared):
 
-* parameters: every canonical vehicle key of ``schema.KEYS`` (arrays as ``key[1]`` ...,
-  sized by the default vehicle, with the counts ``drivetrain.n_gears`` and
-  ``engine.n_points``), the overrides ``drivetrain.shift_speeds_mps[i]`` and
-  ``top_speed_mps`` (0 = computed) with ``use_stored_shift_speeds``, the String
-  ``vehicle_file`` (a whole ``.toml`` or ``.OLVeh``, read during initialisation, wins over
-  the others) and the time-domain settings ``time_domain``, ``v_start_mps`` and
-  ``max_substep_s``.  After initialisation every vehicle parameter reads back the value in
-  effect.
-* capability queries (set -> doStep -> get): inputs ``query.*``; outputs
-  ``corner_speed_limit_mps``, ``accel_available_mps2``, ``decel_available_mps2`` and the
-  operating point ``op.*``.  doStep latches the query inputs; each group of outputs is
-  computed on its first read after the step, so a query costs only what it reads.
-* time domain (``time_domain = true``, the default): doStep integrates speed and distance
-  from the inputs ``throttle``, ``brake`` and ``curvature_1pm`` (classical Runge-Kutta,
-  sub-steps of at most ``max_substep_s``); outputs ``v_mps``, ``s_m``, ``ax_mps2``, ``gear``,
-  ``engine_speed_radps``.
-
-Invalid parameters end initialisation with an exception (pythonfmu: fmi2Fatal) after logging
-``invalid parameter <name>: <problem>`` at status error.
+* parameters read back exactly what was set; what the FMU derives (shift speeds, top speed,
+  the values a ``vehicle_file`` sets) is reported by the calculated parameters ``effective.*``;
+* a value that is invalid by itself is refused by its setter, a fixed parameter set after
+  initialisation is refused (nothing changes), an invalid combination is refused by
+  ``exit_initialization_mode``: each raises :class:`RefusedCall` with a one-line message that
+  names the variable (``mass_kg: must be > 0, got -5``), after logging it at status error;
+* outputs declared to depend on inputs (``query.*`` -> corner/accel/decel/``op.*``; the time
+  domain's ``ax_mps2`` and ``td.*`` on ``throttle``, ``brake``, ``curvature_1pm``,
+  ``grade_rad``) answer the inputs as set, no doStep needed: each group is computed on its
+  first read and kept while the inputs it depends on stay the same;
+* doStep integrates the time domain (``time_domain = true``) with the inputs held over the
+  step (``qsslap_vehicle.timedomain``); ``v_mps``, ``s_m``, ``gear``, ``engine_speed_radps`` are
+  its state and change only there;
+* FMU state: ``_get_fmu_state``/``_set_fmu_state`` copy the whole internal state,
+  ``_fmu_state_to_bytes``/``_fmu_state_from_bytes`` serialise it (pickle): a restored state
+  steps to bit-identical results, also in a second instance.
 """
 
 from __future__ import annotations
 
 import importlib
 import math
+import pickle
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
@@ -51,46 +50,25 @@ BUILD_ID = "unbuilt"
 aero = importlib.import_module(VEHICLE_PACKAGE + ".aero")
 envelope = importlib.import_module(VEHICLE_PACKAGE + ".envelope")
 errors = importlib.import_module(VEHICLE_PACKAGE + ".errors")
-powertrain = importlib.import_module(VEHICLE_PACKAGE + ".powertrain")
+interface = importlib.import_module(VEHICLE_PACKAGE + ".interface")
+params_mod = importlib.import_module(VEHICLE_PACKAGE + ".params")
 schema = importlib.import_module(VEHICLE_PACKAGE + ".schema")
+timedomain = importlib.import_module(VEHICLE_PACKAGE + ".timedomain")
 tyre = importlib.import_module(VEHICLE_PACKAGE + ".tyre")
 vehicle_mod = importlib.import_module(VEHICLE_PACKAGE + ".vehicle")
 _version = importlib.import_module(VEHICLE_PACKAGE + "._version")
 
 PARAMETER_SOURCE = "FMU parameters"
 DISTANCE_75M = 75.0  #: the acceleration event's length [m] (sizes the default experiment)
-BATCH = 32  #: operating points one doStep answers through the batch.* variables
-#: batch outputs (locals): name, unit, description; the operating point, then the forces
-BATCH_OUTPUTS = (
-    ("engine_speed_radps", "rad/s", "engine speed"),
-    ("torque_Nm", "N.m", "engine torque delivered"),
-    ("power_W", "W", "engine power delivered"),
-    ("fuel_rate_kgps", "kg/s", "fuel mass flow"),
-    ("throttle", None, "throttle [0..1]"),
-    ("brake", None, "brake [0..1]"),
-    ("traction_limited", None, "1 where the tyres cap full throttle, else 0"),
-    ("grip_used", None, "combined friction use"),
-    ("drag_N", "N", "aerodynamic drag"),
-    ("downforce_N", "N", "aerodynamic downforce"),
-    ("normal_load_N", "N", "total normal load"),
-    ("resistance_N", "N", "drag + rolling resistance + grade force"),
-    ("accel_available_mps2", "m/s2", "full-throttle acceleration"),
-    ("decel_available_mps2", "m/s2", "full-braking deceleration (positive)"),
-    ("corner_speed_limit_mps", "m/s", "corner speed limit"),
-)
-#: groups of BATCH_OUTPUTS rows computed together (each on its first read after a doStep)
-BATCH_GROUPS = ((0, 8), (8, 12), (12, 13), (13, 14), (14, 15))
-BATCH_INPUTS = (
-    ("curvature_1pm", "1/m", "signed path curvature"),
-    ("v_mps", "m/s", "speed"),
-    ("grade_rad", "rad", "road grade"),
-    ("ax_mps2", "m/s2", "demanded longitudinal acceleration"),
-)
+STATE_FORMAT = 1  #: version of the serialised FMU state
+INSTANTIATED, INITIALISATION, STEP, TERMINATED = "instantiated", "initialisation", "step", "terminated"
+BATCH = interface.BATCH
 
 # --------------------------------------------------------------------------- units
 
 #: unit name -> (base-unit exponents, factor): value in base units = factor * value
 UNITS = {
+    "1": ({}, 1.0),
     "m": ({"m": 1}, 1.0),
     "m2": ({"m": 2}, 1.0),
     "m/s": ({"m": 1, "s": -1}, 1.0),
@@ -120,20 +98,15 @@ DISPLAY_UNITS = {
     "W": ("kW", 1e-3),
 }
 
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
-#: output group -> the query inputs (curvature, speed, grade, acceleration) its values depend on
-GROUP_KEYS = {
-    "corner": lambda k, v, g, a: (k, g),
-    "accel": lambda k, v, g, a: (k, v, g),
-    "decel": lambda k, v, g, a: (k, v, g),
-    "op": lambda k, v, g, a: (k, v, g, a),
-    "forces": lambda k, v, g, a: (v, g),
-}
+#: output group -> indices of the query inputs (curvature, speed, grade, acceleration) it depends on
+QUERY_KEYS = {"corner": (0, 2), "accel": (0, 1, 2), "decel": (0, 1, 2), "op": (0, 1, 2, 3), "forces": (1, 2)}
 
 
-def _unit_of_schema(unit):
-    """The FMU unit of a schema unit ("1" = dimensionless: none)."""
-    return None if unit == "1" else unit
+class RefusedCall(ValueError):
+    """An FMI call the FMU refuses (fmi2Error): the message names the variable and the reason."""
 
 
 class QSSVehicle(Fmi2Slave):
@@ -141,32 +114,38 @@ class QSSVehicle(Fmi2Slave):
 
     author = "qsslap"
     description = ("qsslap point-mass vehicle (engine map, gearbox, aero, load-sensitive tyres): capability "
-                   "queries for a lap-time master and a time-domain mode driven by throttle, brake and curvature")
+                   "queries for a lap-time master and a time-domain mode driven by throttle, brake, curvature "
+                   "and grade")
     version = _version.__version__
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self._real_get = {}  # vr -> getter
-        self._real_set = {}  # vr -> setter
-        self._units = {}  # variable name -> unit
-        self._ranges = {}  # variable name -> (min, max)
-        self._output_deps = {}  # output vr -> the query inputs it depends on ("curvature", "speed", ...)
-        self._initialising = False
-        self.p = None  # VehicleParams once initialised
-
+        self._get = {}  # vr -> getter (every type)
+        self._set = {}  # vr -> setter
+        self._var = {}  # vr -> (interface Variable, index or -1)
         default = self._default_vehicle()
-        self._sizes = {
-            "drivetrain.gear_ratios": len(default["drivetrain.gear_ratios"]),
-            "engine.speed_rpm": len(default["engine.speed_rpm"]),
-            "engine.torque_Nm": len(default["engine.speed_rpm"]),
-            "drivetrain.shift_speeds_mps": max(len(default["drivetrain.gear_ratios"]) - 1, 0),
-        }
         self._vehicle_name = default.name
-        self._register_vehicle_parameters(default)
-        self._register_settings()
-        self._register_queries()
-        self._register_time_domain()
-        self._register_batch()
+        # the internal state: everything _get_fmu_state copies
+        self._par = {}  # parameter name -> value as set
+        self._query = [0.0, 0.0, 0.0, 0.0]  # curvature, speed, grade, acceleration
+        self._drive = [1.0, 0.0, 0.0, 0.0]  # throttle, brake, curvature, grade
+        self._batch_in = np.zeros((len(interface.BATCH_INPUTS), BATCH))
+        self._state = {"t": 0.0, "v": 0.0, "s": 0.0}
+        self._mode = INSTANTIATED
+        self._config = None  # (Vehicle or None, VehicleParams, effective values) once computed
+        self._cache = {}  # output group -> (key, values)
+        self._batch_version = 0  # counts changes of the batch inputs
+        self._start_values(default)
+        for name, var, index in interface.scalar_names():
+            self._register(name, var, index)
+        vr_of = {v.name: vr for vr, v in self.vars.items()}
+        first = interface.BATCH_INPUTS[0]
+        last = interface.BATCH_INPUTS[-1]
+        # contiguous blocks of value references: vectorised set/get of the batch block
+        self._batch_in_vrs = (vr_of[f"batch.{first}[1]"], vr_of[f"batch.{last}[{BATCH}]"] + 1)
+        self._batch_out_vrs = (vr_of[f"batch.{interface.BATCH_OUTPUTS[0]}[1]"],
+                               vr_of[f"batch.{interface.BATCH_OUTPUTS[-1]}[{BATCH}]"] + 1)
+        self._initial_state = self._get_fmu_state()
 
     # ----------------------------------------------------------------------- registration
 
@@ -176,376 +155,286 @@ class QSSVehicle(Fmi2Slave):
             raise RuntimeError("QSSVehicle needs its resources folder (the default vehicle)")
         return vehicle_mod.load_vehicle(Path(self.resources) / DEFAULT_VEHICLE_FILE)
 
-    def _real(self, name, causality, variability, description, unit=None, getter=None, setter=None,
-              initial=None):
-        var = Real(name, causality=causality, variability=variability, description=description,
-                   getter=getter, setter=setter, initial=initial)
-        self.register_variable(var, nested=False)
-        self._real_get[var.value_reference] = getter
+    def _start_values(self, default):
+        """The parameters' start values: the default vehicle (arrays padded with 0), the settings."""
+        for name, var, index in interface.scalar_names():
+            if var.causality != "parameter" or var.group == "batch":
+                continue
+            if var.group == "vehicle":
+                val = default[var.key]
+                if var.size:
+                    problem = interface.capacity_problem(var.key, len(val))
+                    if problem:
+                        raise errors.InputError(default.source, var.key, problem)
+                    val = val[index] if index < len(val) else 0.0
+                self._par[name] = bool(val) if var.type == "Boolean" else float(val)
+            elif var.group == "count":
+                key = "drivetrain.gear_ratios" if name == "drivetrain.n_gears" else "engine.speed_rpm"
+                self._par[name] = len(default[key])
+            elif var.group == "override":
+                val = default.values.get(var.key)
+                if var.size:
+                    val = val[index] if val is not None and index < len(val) else 0.0
+                self._par[name] = float(val or 0.0)
+        self._par.update({"vehicle_file": "", "use_stored_shift_speeds": False, "time_domain": True,
+                          "v_start_mps": 0.0, "max_substep_s": 1e-3, "batch.n": 0})
+
+    def _register(self, name, var, index):
+        causality = Fmi2Causality[var.causality]
+        variability = Fmi2Variability[var.variability]
+        getter, setter = self._accessors(name, var, index)
+        kind = _TYPES[var.type]
+        sv = kind(name, causality=causality, variability=variability,
+                  description=var.description if index < 0 else f"{var.description} (entry {index + 1})",
+                  getter=getter, setter=setter)
+        self.register_variable(sv, nested=False)
+        vr = sv.value_reference
+        self._get[vr] = getter
         if setter is not None:
-            self._real_set[var.value_reference] = setter
-        if unit is not None:
-            self._units[name] = unit
-        return var.value_reference
+            self._set[vr] = setter
+        self._var[vr] = (var, index)
 
-    def _parameter(self, name, description, unit, store, key, index=None):
-        """A Real parameter kept in ``store[key]`` (or ``store[key][index]``)."""
-        if index is None:
-            def get():
-                return store[key]
-
-            def put(x):
-                store[key] = float(x)
-        else:
-            def get():
-                return store[key][index]
+    def _accessors(self, name, var, index):
+        """(getter, setter) of one FMU variable."""
+        group = var.group
+        if var.causality == "parameter" and (group != "batch" or name == "batch.n"):
+            return (lambda: self._par[name]), self._parameter_setter(name, var, index)
+        if group == "effective":
+            return (lambda: self._effective()[name]), None
+        if group == "query":
+            i = interface.QUERY_INPUTS.index(name)
+            q = self._query
 
             def put(x):
-                store[key][index] = float(x)
-        return self._real(name, Fmi2Causality.parameter, Fmi2Variability.fixed, description, unit, get, put)
+                q[i] = float(x)
 
-    def _register_vehicle_parameters(self, default):
-        """One parameter per canonical key; arrays as key[1] ... key[n], n from the default vehicle."""
-        self._values = {}
-        for k in schema.KEYS:
-            unit = _unit_of_schema(k.unit)
-            if k.kind == "scalar":
-                self._values[k.key] = float(default[k.key])
-                self._parameter(k.key, k.description, unit, self._values, k.key)
-            else:
-                self._values[k.key] = [float(x) for x in default[k.key]]
-                for i in range(self._sizes[k.key]):
-                    self._parameter(f"{k.key}[{i + 1}]", f"{k.description} (entry {i + 1})", unit,
-                                    self._values, k.key, i)
-        self._counts = {"drivetrain.n_gears": self._sizes["drivetrain.gear_ratios"],
-                        "engine.n_points": self._sizes["engine.speed_rpm"]}
-        self._integer_parameter("drivetrain.n_gears", "number of gears in use: drivetrain.gear_ratios[1..n_gears]")
-        self._integer_parameter("engine.n_points",
-                                "number of torque-table points in use: engine.speed_rpm[1..n_points], "
-                                "engine.torque_Nm[1..n_points]")
-        # OptimumLap's stored overrides (0 = not given: computed)
-        stored = {k.key: default.values.get(k.key) for k in schema.OVERRIDE_KEYS}
-        shifts = stored["drivetrain.shift_speeds_mps"] or [0.0] * self._sizes["drivetrain.shift_speeds_mps"]
-        self._values["drivetrain.shift_speeds_mps"] = [float(x) for x in shifts]
-        self._values["top_speed_mps"] = float(stored["top_speed_mps"] or 0.0)
-        for k in schema.OVERRIDE_KEYS:
-            what = f"{k.description}; used with use_stored_shift_speeds = true, 0 = computed"
-            if k.kind == "scalar":
-                self._parameter(k.key, what, "m/s", self._values, k.key)
-            else:
-                for i in range(self._sizes[k.key]):
-                    self._parameter(f"{k.key}[{i + 1}]", f"{what} (up-shift {i + 1} to {i + 2})", "m/s",
-                                    self._values, k.key, i)
+            return (lambda: q[i]), put
+        if group == "drive":
+            i = interface.DRIVE_INPUTS.index(name)
+            d = self._drive
 
-    def _integer_parameter(self, name, description):
-        store = self._counts
+            def put_drive(x):
+                d[i] = float(x)
 
-        def put(x):
-            store[name] = int(x)
+            return (lambda: d[i]), put_drive
+        if group in QUERY_KEYS:
+            if name == interface.OP_GEAR:
+                return (lambda: self._group("op")[0]), None
+            fields = {"corner": (interface.CORNER,), "accel": (interface.ACCEL,), "decel": (interface.DECEL,),
+                      "op": (None,) + interface.OP_OUTPUTS, "forces": interface.FORCE_OUTPUTS}[group]
+            j = fields.index(name)
+            return (lambda: self._group(group)[j]), None
+        if group == "state":
+            st = self._state
+            if name == "v_mps":
+                return (lambda: st["v"]), None
+            if name == "s_m":
+                return (lambda: st["s"]), None
+            j = 4 if name == "gear" else 5
+            return (lambda: self._td()[j]), None
+        if group == "td":
+            field = "accel_mps2" if name == "ax_mps2" else name.split(".", 1)[1]
+            j = timedomain.DriveState._fields.index(field)
+            return (lambda: self._td()[j]), None
+        if group == "batch":
+            row, what = name.split("[")[0].split(".", 1)[1], None
+            if row in interface.BATCH_INPUTS:
+                r = interface.BATCH_INPUTS.index(row)
+                x = self._batch_in
 
-        self.register_variable(Integer(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                                       description=description, getter=lambda: store[name], setter=put),
-                               nested=False)
+                def put_batch(value):
+                    self._check_finite(name, value)
+                    x[r, index] = value
+                    self._batch_version += 1
 
-    def _register_settings(self):
-        self.vehicle_file = ""
-        self.use_stored_shift_speeds = False
-        self.time_domain = True
-        self.v_start_mps = 0.0
-        self.max_substep_s = 1e-3
-        fixed = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed)
-        self.register_variable(String(
-            "vehicle_file", description="a whole vehicle file (.toml or .OLVeh) read during initialisation; "
-            "overrides the vehicle parameters; relative paths: working directory, then the FMU's resources; "
-            "empty = use the parameters", **fixed), nested=False)
-        self.register_variable(Boolean(
-            "use_stored_shift_speeds", description="true: use the stored up-shift speeds and top speed "
-            "(drivetrain.shift_speeds_mps, top_speed_mps, or those an .OLVeh stores) where given "
-            "(OptimumLap numerics); false: compute them (tractive-force crossover, rev-limited top speed)",
-            **fixed), nested=False)
-        self.register_variable(Boolean(
-            "time_domain", description="true: doStep integrates speed and distance from throttle, brake and "
-            "curvature_1pm; false: doStep only answers the capability queries", **fixed), nested=False)
+                return (lambda: float(x[r, index])), put_batch
+            if row == "gear":
+                return (lambda: self._batch("op")[0][index]), None
+            r = interface.BATCH_OUTPUTS.index(row)
+            what = next(g for g, (lo, hi) in interface.BATCH_GROUPS.items() if lo <= r < hi)
+            return (lambda: self._batch(what)[1][r * BATCH + index]), None
+        raise AssertionError(f"no accessors for {name} (group {group})")
 
-        def put_v(x):
-            self.v_start_mps = float(x)
-
-        def put_h(x):
-            self.max_substep_s = float(x)
-
-        self._real("v_start_mps", Fmi2Causality.parameter, Fmi2Variability.fixed,
-                   "time domain: speed at the start time", "m/s", lambda: self.v_start_mps, put_v)
-        self._real("max_substep_s", Fmi2Causality.parameter, Fmi2Variability.fixed,
-                   "time domain: longest Runge-Kutta sub-step inside one doStep", "s",
-                   lambda: self.max_substep_s, put_h)
-
-    def _input(self, group, name, unit, description, store, index, start=0.0, lo=None, hi=None):
-        """A continuous Real input kept in ``store[index]``; latched at every doStep."""
-        store[index] = start
-        latched = self._latched
-
-        def get():
-            return store[index]
+    def _parameter_setter(self, name, var, index):
+        """The setter of a parameter: per-value checks, fixed parameters only before initialisation."""
+        convert = _CONVERT[var.type]
+        fixed = var.variability == "fixed"
+        key = var.key
+        par = self._par
 
         def put(x):
-            store[index] = float(x)
-            if self._initialising:
-                latched[group][index] = float(x)
+            if fixed and self._mode in (STEP, TERMINATED):
+                self._refuse(name, "is a fixed parameter: it can only be set before the end of initialisation "
+                                   "(fmi2ExitInitializationMode); nothing changed")
+            x = convert(x)
+            if var.type in ("Real", "Integer"):
+                self._check_finite(name, x)
+                if var.group == "vehicle" and not (index >= 0 and x == 0.0):  # 0: an entry not in use
+                    problem = schema.check_value(key, x)
+                    if problem:
+                        self._refuse(name, problem)
+                elif var.group == "override":
+                    if x != 0.0:
+                        problem = schema.check_value(key, x)
+                        if problem:
+                            self._refuse(name, f"{problem} (0 = computed)")
+                elif var.min is not None and not var.min <= x <= var.max:
+                    self._refuse(name, f"must be in {var.min:g} .. {var.max:g}, got {x:g}")
+            par[name] = x
+            if fixed:
+                self._config = None
+                self._cache.clear()
+            elif name == "batch.n":
+                self._cache.pop("batch", None)
 
-        vr = self._real(name, Fmi2Causality.input, Fmi2Variability.continuous, description, unit, get, put)
-        if lo is not None:
-            self._ranges[name] = (lo, hi)
-        return vr
+        return put
 
-    def _output(self, group, name, unit, description, getter, deps):
-        vr = self._real(name, Fmi2Causality.output, Fmi2Variability.continuous, description, unit, getter)
-        self._output_deps[vr] = deps
-        return vr
+    def _check_finite(self, name, x):
+        if not math.isfinite(x):
+            self._refuse(name, f"must be a finite number, got {x}")
 
-    def _register_queries(self):
-        """Inputs query.*; outputs computed lazily per group from the inputs latched at doStep."""
-        self._query_in = [0.0, 0.0, 0.0, 0.0]  # curvature, speed, grade, acceleration
-        self._latched = {"query": [0.0, 0.0, 0.0, 0.0], "drive": [1.0, 0.0, 0.0]}
-        self._cache = {}
-        q = self._query_in
-        self._input("query", "query.curvature_1pm", "1/m", "query: signed path curvature (left positive)", q, 0)
-        self._input("query", "query.v_mps", "m/s", "query: speed", q, 1)
-        self._input("query", "query.grade_rad", "rad", "query: road grade (uphill positive)", q, 2)
-        self._input("query", "query.ax_mps2", "m/s2", "query: demanded longitudinal acceleration "
-                    "(for the operating point)", q, 3)
-        group = self._group
-        k_g, k_v_g, all_q, v_g = ("curvature", "grade"), ("curvature", "speed", "grade"), \
-            ("curvature", "speed", "grade", "ax"), ("speed", "grade")
-        self._output("corner", "corner_speed_limit_mps", "m/s",
-                      "highest steady speed on query.curvature_1pm (capped at the top speed)",
-                      lambda: group("corner")[0], k_g)
-        self._output("accel", "accel_available_mps2", "m/s2",
-                     "full-throttle acceleration at query.v_mps on query.curvature_1pm (friction ellipse)",
-                     lambda: group("accel")[0], k_v_g)
-        self._output("decel", "decel_available_mps2", "m/s2",
-                     "full-braking deceleration (positive) at query.v_mps on query.curvature_1pm",
-                     lambda: group("decel")[0], k_v_g)
-        op = (
-            ("op.engine_speed_radps", "rad/s", "engine speed", 1),
-            ("op.torque_Nm", "N.m", "engine torque delivered for query.ax_mps2 (0 when braking)", 2),
-            ("op.power_W", "W", "engine power delivered for query.ax_mps2", 3),
-            ("op.fuel_rate_kgps", "kg/s", "fuel mass flow for that power", 4),
-            ("op.throttle", None, "delivered over full-throttle torque [0..1]", 5),
-            ("op.brake", None, "braking force over the braking limit [0..1]", 6),
-            ("op.traction_limited", None, "1 where the tyres, not the engine, cap full throttle and the demand "
-             "reaches that cap, else 0", 7),
-            ("op.grip_used", None, "combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2)", 8),
-        )
-        for name, unit, what, i in op:
-            self._output("op", name, unit, f"operating point: {what}", lambda i=i: group("op")[i], all_q)
-        self.register_variable(Integer("op.gear", causality=Fmi2Causality.output,
-                                       variability=Fmi2Variability.discrete,
-                                       description="operating point: engaged gear at query.v_mps (1 = first)",
-                                       getter=lambda: group("op")[0]), nested=False)
-        self._output_deps[len(self.vars) - 1] = ("speed",)
-        forces = (
-            ("op.drag_N", "N", "aerodynamic drag at query.v_mps", 0),
-            ("op.downforce_N", "N", "aerodynamic downforce at query.v_mps", 1),
-            ("op.normal_load_N", "N", "total normal load on the tyres at query.v_mps on query.grade_rad", 2),
-            ("op.resistance_N", "N", "drag + rolling resistance + grade force at query.v_mps on query.grade_rad", 3),
-        )
-        for name, unit, what, i in forces:
-            self._output("forces", name, unit, what, lambda i=i: group("forces")[i], v_g)
-
-    def _register_time_domain(self):
-        self._drive_in = [0.0, 0.0, 0.0]  # throttle, brake, curvature
-        d = self._drive_in
-        self._input("drive", "throttle", None, "time domain: throttle, delivered over full-throttle torque "
-                    "(clipped to [0, 1])", d, 0, start=1.0, lo=0.0, hi=1.0)
-        self._input("drive", "brake", None, "time domain: braking force over the braking limit "
-                    "(clipped to [0, 1])", d, 1, start=0.0, lo=0.0, hi=1.0)
-        self._input("drive", "curvature_1pm", "1/m", "time domain: signed path curvature (left positive)", d, 2)
-        self._state = {"v": 0.0, "s": 0.0, "a": 0.0, "gear": 1, "omega": 0.0}
-        st = self._state
-        self._output("drive", "v_mps", "m/s", "time domain: speed", lambda: st["v"], ())
-        self._output("drive", "s_m", "m", "time domain: distance travelled since the start time", lambda: st["s"], ())
-        self._output("drive", "ax_mps2", "m/s2", "time domain: longitudinal acceleration at the end of the step",
-                     lambda: st["a"], ())
-        self._output("drive", "engine_speed_radps", "rad/s", "time domain: engine speed", lambda: st["omega"], ())
-        self.register_variable(Integer("gear", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
-                                       description="time domain: engaged gear (1 = first)",
-                                       getter=lambda: st["gear"]), nested=False)
-        self._output_deps[len(self.vars) - 1] = ()
-
-    def _register_batch(self):
-        """batch.*: up to BATCH operating-point queries answered by one doStep, vectorised.
-
-        For a master that needs the operating point and the forces at every node of a lap: the
-        inputs are tunable parameters (set between doSteps, as a co-simulation master may) and
-        the outputs locals, so neither clutters an ordinary simulation (no input warnings, no
-        output columns).  ``batch.n`` says how many entries are in use."""
-        self._batch_in = np.zeros((len(BATCH_INPUTS), BATCH))
-        self._batch_n = 0
-        self._batch_out = None  # (gear array, Real outputs array) for the latched batch
-        self._batch_latched = (0, self._batch_in.copy())
-        self._batch_dirty = False
-        tunable = dict(causality=Fmi2Causality.parameter, variability=Fmi2Variability.tunable)
-
-        def put_n(x):
-            self._batch_n = int(x)
-            self._batch_dirty = True
-
-        self.register_variable(Integer("batch.n", description=f"batch: number of entries in use (0..{BATCH})",
-                                       getter=lambda: self._batch_n, setter=put_n, **tunable), nested=False)
-        first = len(self.vars)
-        for row, (name, unit, what) in enumerate(BATCH_INPUTS):
-            for i in range(BATCH):
-                def get(row=row, i=i):
-                    return float(self._batch_in[row, i])
-
-                def put(x, row=row, i=i):
-                    self._batch_in[row, i] = x
-                    self._batch_dirty = True
-
-                self._real(f"batch.{name}[{i + 1}]", Fmi2Causality.parameter, Fmi2Variability.tunable,
-                           f"batch query: {what} (entry {i + 1})", unit, get, put)
-        self._batch_in_vrs = (first, len(self.vars))  # row-major: vr - first = row * BATCH + i
-        first = len(self.vars)
-        for i in range(BATCH):
-            self.register_variable(Integer(f"batch.gear[{i + 1}]", causality=Fmi2Causality.local,
-                                           variability=Fmi2Variability.discrete,
-                                           description=f"batch answer: engaged gear (entry {i + 1})",
-                                           getter=lambda i=i: self._batch_answer(0, 1)[0][i]), nested=False)
-        self._batch_gear_vrs = (first, len(self.vars))
-        first = len(self.vars)
-        for row, (name, unit, what) in enumerate(BATCH_OUTPUTS):
-            for i in range(BATCH):
-                self._real(f"batch.{name}[{i + 1}]", Fmi2Causality.local, Fmi2Variability.continuous,
-                           f"batch answer: {what} (entry {i + 1})", unit,
-                           lambda j=row * BATCH + i, row=row: self._batch_answer(row, row + 1)[1][j])
-        self._batch_out_vrs = (first, len(self.vars))
-
-    def _batch_answer(self, row_lo=0, row_hi=None):
-        """(gears, Real outputs row-major) of the batch latched at the last doStep, as Python lists;
-        the groups of rows ``row_lo .. row_hi - 1`` (default: all) are computed if they are not yet."""
-        row_hi = len(BATCH_OUTPUTS) if row_hi is None else row_hi
-        if self._batch_out is None:
-            self._batch_out = ([1] * BATCH, [0.0] * (len(BATCH_OUTPUTS) * BATCH), set())
-        gears, flat, done = self._batch_out
-        n, x = self._batch_latched
-        p = self.p
-        for group, (lo, hi) in enumerate(BATCH_GROUPS):
-            if hi <= row_lo or lo >= row_hi or group in done:
-                continue
-            done.add(group)
-            if p is None or n == 0:
-                continue
-            k, v, g, a = (x[row, :n] for row in range(len(BATCH_INPUTS)))
-            if group == 0:
-                gear_n, *rows = envelope.operating_point(p, v, k, g, a)
-                gears[:n] = np.asarray(gear_n).tolist()
-            elif group == 1:
-                rows = (aero.drag_force_N(p, v), aero.downforce_N(p, v), tyre.normal_load_N(p, v, g),
-                        envelope.resistance_N(p, v, g))
-            elif group == 2:
-                rows = (envelope.accel_available_mps2(p, v, k, g),)
-            elif group == 3:
-                rows = (envelope.decel_available_mps2(p, v, k, g),)
-            else:
-                rows = (envelope.corner_speed_limit_mps(p, k, g),)
-            for r, values in enumerate(rows, start=lo):
-                flat[r * BATCH:r * BATCH + n] = np.broadcast_to(values, (n,)).tolist()
-        return self._batch_out
+    def _refuse(self, name, problem):
+        """Log and raise the refusal of a call about variable ``name``."""
+        message = f"{name}: {problem}"
+        self.log(f"invalid parameter {message}", Fmi2Status.error)
+        raise RefusedCall(message)
 
     # ----------------------------------------------------------------------- FMI calls
 
-    # get/set: one getter or setter per variable, with fast paths for blocks of batch.* variables
-
     def get_real(self, vrs):
+        get = self._get
         if len(vrs) == 1:  # the common query: one output
-            getter = self._real_get.get(vrs[0])
-            if getter is not None:
-                return [getter()]
+            return [float(get[vrs[0]]())]
         lo, hi = self._batch_out_vrs
-        first, last = min(vrs, default=0), max(vrs, default=0)
-        if first >= lo and last < hi:
-            flat = self._batch_answer((first - lo) // BATCH, (last - lo) // BATCH + 1)[1]
+        if lo <= vrs[0] < hi and lo <= vrs[-1] < hi:  # a block of batch answers: each group computed once
+            r0, r1 = (min(vrs) - lo) // BATCH, (max(vrs) - lo) // BATCH
+            for group, (g0, g1) in interface.BATCH_GROUPS.items():
+                if g0 <= r1 and r0 < g1:
+                    self._batch(group)
+            flat = self._batch(None)[1]
             return [flat[vr - lo] for vr in vrs]
-        get = self._real_get
-        try:
-            return [get[vr]() for vr in vrs]
-        except KeyError as exc:
-            raise TypeError(f"variable with valueReference={exc.args[0]} is not of type Real") from None
+        return [float(get[vr]()) for vr in vrs]
 
     def set_real(self, vrs, values):
-        if len(vrs) == 1:  # the common query: one input changed
-            setter = self._real_set.get(vrs[0])
-            if setter is not None:
-                setter(values[0])
+        put = self._set
+        try:
+            if len(vrs) == 1:  # the common query: one input changed
+                put[vrs[0]](values[0])
                 return
-        lo, hi = self._batch_in_vrs
-        if vrs and min(vrs) >= lo and max(vrs) < hi:
-            self._batch_in.flat[np.asarray(vrs) - lo] = values
-            self._batch_dirty = True
-            return
-        put = self._real_set
+            lo, hi = self._batch_in_vrs
+            if lo <= min(vrs) and max(vrs) < hi:  # a block of batch inputs, vectorised
+                x = np.asarray(values, dtype=float)
+                if not np.all(np.isfinite(x)):
+                    bad = int(np.nonzero(~np.isfinite(x))[0][0])
+                    self._check_finite(self.vars[vrs[bad]].name, float(x[bad]))
+                self._batch_in.flat[np.asarray(vrs) - lo] = x
+                self._batch_version += 1
+                return
+            for vr, x in zip(vrs, values):
+                put[vr](x)
+        except KeyError as exc:
+            self._not_settable(exc.args[0])
+
+    def get_integer(self, vrs):
+        get = self._get
+        return [int(get[vr]()) for vr in vrs]
+
+    def set_integer(self, vrs, values):
+        self._set_each(vrs, values)
+
+    def get_boolean(self, vrs):
+        return [bool(self._get[vr]()) for vr in vrs]
+
+    def set_boolean(self, vrs, values):
+        self._set_each(vrs, values)
+
+    def get_string(self, vrs):
+        return [str(self._get[vr]()) for vr in vrs]
+
+    def set_string(self, vrs, values):
+        self._set_each(vrs, values)
+
+    def _set_each(self, vrs, values):
+        put = self._set
         try:
             for vr, x in zip(vrs, values):
                 put[vr](x)
         except KeyError as exc:
-            raise TypeError(f"variable with valueReference={exc.args[0]} is not a settable Real") from None
+            self._not_settable(exc.args[0])
 
-    def get_integer(self, vrs):
-        lo, hi = self._batch_gear_vrs
-        if vrs and min(vrs) >= lo and max(vrs) < hi:
-            gears = self._batch_answer(0, 1)[0]
-            return [gears[vr - lo] for vr in vrs]
-        return super().get_integer(vrs)
+    def _not_settable(self, vr):
+        if vr not in self._var:
+            raise RefusedCall(f"valueReference {vr}: no such variable") from None
+        var = self._var[vr][0]
+        name = self.vars[vr].name
+        raise RefusedCall(f"{name}: cannot be set (causality {var.causality})") from None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._start_time = start_time
+        self._state["t"] = float(start_time)
 
     def enter_initialization_mode(self):
-        self._initialising = True
-        self._latch()
+        self._mode = INITIALISATION
 
     def exit_initialization_mode(self):
-        try:
-            self._configure()
-        except errors.InputError as exc:
-            field = exc.field if exc.source == PARAMETER_SOURCE else "vehicle_file"
-            problem = exc.problem if exc.source == PARAMETER_SOURCE else str(exc)
-            self.log(f"invalid parameter {field}: {problem}", Fmi2Status.error)
-            raise
-        except Exception as exc:
-            self.log(f"initialisation failed: {exc!r}", Fmi2Status.error)
-            raise
-        self._initialising = False
-        self._latch()
+        self._configured()
         st = self._state
-        st["v"], st["s"] = self.v_start_mps, 0.0
-        self._update_drive_outputs()
+        st["v"], st["s"] = self._par["v_start_mps"], 0.0
+        self._cache.clear()
+        self._mode = STEP
 
     def do_step(self, current_time, step_size):
-        self._latch()
-        if self.time_domain and step_size > 0.0:
+        if self._mode != STEP:
+            raise RefusedCall(f"fmi2DoStep: not in step mode (mode {self._mode})")
+        if not step_size > 0.0:
+            raise RefusedCall(f"fmi2DoStep: the step size must be > 0, got {step_size!r}")
+        if self._par["time_domain"]:
             self._integrate(step_size)
+        self._state["t"] = current_time + step_size
         return True
 
-    # ----------------------------------------------------------------------- initialisation
+    def terminate(self):
+        self._mode = TERMINATED
+
+    def reset(self):
+        """fmi2Reset: back to the state right after instantiation (parameters at their start values)."""
+        self._set_fmu_state(self._initial_state)
+
+    # ----------------------------------------------------------------------- configuration
+
+    def _configured(self):
+        """(vehicle, params, effective values) for the parameters as set: computed once per set of
+        parameters; an invalid combination raises :class:`RefusedCall` naming the parameter."""
+        cfg = self._config
+        if cfg is None:
+            try:
+                cfg = self._config = self._configure()
+            except errors.InputError as exc:
+                if exc.source == PARAMETER_SOURCE:
+                    self._refuse(exc.field or "parameters", exc.problem)
+                self._refuse("vehicle_file", str(exc))
+        return cfg
 
     def _configure(self):
-        """Validate the parameters (or read vehicle_file) and set the physics record ``self.p``."""
-        if self.vehicle_file:
-            vehicle = vehicle_mod.load_vehicle(self._find_file(self.vehicle_file))
+        par = self._par
+        if par["vehicle_file"]:
+            vehicle = vehicle_mod.load_vehicle(self._find_file(par["vehicle_file"]))
+            for key in interface.CAPACITY:
+                val = vehicle.values.get(key)
+                problem = None if val is None else interface.capacity_problem(key, len(val))
+                if problem:
+                    raise errors.InputError(PARAMETER_SOURCE, "vehicle_file", f"{vehicle.source}: {key} {problem}")
         else:
-            vehicle = vehicle_mod.Vehicle.from_values(self._vehicle_name, self._parameter_values(),
-                                                      PARAMETER_SOURCE)
-        if not self.use_stored_shift_speeds:
+            vehicle = vehicle_mod.Vehicle.from_values(self._vehicle_name, self._parameter_values(), PARAMETER_SOURCE)
+        if not par["use_stored_shift_speeds"]:
             vehicle = vehicle.without_overrides()
-        if not (math.isfinite(self.v_start_mps) and self.v_start_mps >= 0.0):
-            raise errors.InputError(PARAMETER_SOURCE, "v_start_mps", f"must be >= 0 m/s, got {self.v_start_mps!r}")
-        if not (math.isfinite(self.max_substep_s) and self.max_substep_s > 0.0):
-            raise errors.InputError(PARAMETER_SOURCE, "max_substep_s", f"must be > 0 s, got {self.max_substep_s!r}")
-        self.p = vehicle.params()
-        self._cache.clear()
-        self._batch_out = None
-        self._report(vehicle)
+        p = vehicle.params()
+        for key, val in vehicle.values.items():
+            for x in (val if isinstance(val, tuple) else (val,)):
+                note = schema.check_typical(key, float(x))
+                if note:
+                    self.log(f"{key}: {note}", Fmi2Status.warning)
+                    break
+        return vehicle, p, self._effective_values(vehicle, p)
 
     def _find_file(self, name):
         path = Path(name)
@@ -556,20 +445,18 @@ class QSSVehicle(Fmi2Slave):
         return path
 
     def _parameter_values(self):
-        """The canonical values of the parameters (counts applied, overrides if given)."""
-        v = self._values
-        values = {k.key: v[k.key] for k in schema.KEYS if k.kind == "scalar"}
-        n_gears, n_points = self._counts["drivetrain.n_gears"], self._counts["engine.n_points"]
-        for name, n, size in (("drivetrain.n_gears", n_gears, self._sizes["drivetrain.gear_ratios"]),
-                              ("engine.n_points", n_points, self._sizes["engine.speed_rpm"])):
-            if not 1 <= n <= size:
-                raise errors.InputError(PARAMETER_SOURCE, name, f"must be in 1..{size} (the size of this FMU's "
-                                        f"arrays; use vehicle_file for larger tables), got {n}")
-        values["drivetrain.gear_ratios"] = tuple(v["drivetrain.gear_ratios"][:n_gears])
-        values["engine.speed_rpm"] = tuple(v["engine.speed_rpm"][:n_points])
-        values["engine.torque_Nm"] = tuple(v["engine.torque_Nm"][:n_points])
-        if self.use_stored_shift_speeds:
-            shifts = v["drivetrain.shift_speeds_mps"][:n_gears - 1]
+        """The canonical values of the parameters (counts applied, overrides if used and given)."""
+        par = self._par
+        values = {}
+        for k in schema.KEYS:
+            if k.kind == "scalar":
+                values[k.key] = float(par[k.key])
+        n_gears, n_points = par["drivetrain.n_gears"], par["engine.n_points"]
+        values["drivetrain.gear_ratios"] = tuple(par[f"drivetrain.gear_ratios[{i}]"] for i in range(1, n_gears + 1))
+        values["engine.speed_rpm"] = tuple(par[f"engine.speed_rpm[{i}]"] for i in range(1, n_points + 1))
+        values["engine.torque_Nm"] = tuple(par[f"engine.torque_Nm[{i}]"] for i in range(1, n_points + 1))
+        if par["use_stored_shift_speeds"]:
+            shifts = [par[f"drivetrain.shift_speeds_mps[{i}]"] for i in range(1, n_gears)]
             given = [x != 0.0 for x in shifts]
             if any(given) and not all(given):
                 i = given.index(False)
@@ -577,56 +464,55 @@ class QSSVehicle(Fmi2Slave):
                                         "is 0 (computed) while other up-shift speeds are given: give all or none")
             if shifts and all(given):
                 values["drivetrain.shift_speeds_mps"] = tuple(shifts)
-            if v["top_speed_mps"] != 0.0:
-                values["top_speed_mps"] = v["top_speed_mps"]
+            if par["top_speed_mps"] != 0.0:
+                values["top_speed_mps"] = par["top_speed_mps"]
         return values
 
-    def _report(self, vehicle):
-        """Make the parameters read back the values in effect (arrays: as many entries as fit)."""
-        v = self._values
-        for k in schema.KEYS:
-            val = vehicle[k.key]
-            if k.kind == "scalar":
-                v[k.key] = float(val)
+    @staticmethod
+    def _effective_values(vehicle, p):
+        """effective.* of ``vehicle`` (the values in effect) and its derived shift speeds and top speed."""
+        eff = {}
+        for name, var, index in interface.scalar_names():
+            if var.group != "effective":
+                continue
+            key = var.key
+            if key == "drivetrain.shift_speeds_mps":
+                val = p.shift_speeds_mps[index] if index < len(p.shift_speeds_mps) else 0.0
+            elif key == "top_speed_mps":
+                val = p.top_speed_mps
+            elif key is None:  # a count
+                val = len(vehicle["drivetrain.gear_ratios"] if "n_gears" in name else vehicle["engine.speed_rpm"])
+            elif var.size:
+                arr = vehicle[key]
+                val = arr[index] if index < len(arr) else 0.0
             else:
-                n = min(len(val), self._sizes[k.key])
-                v[k.key][:n] = [float(x) for x in val[:n]]
-        self._counts["drivetrain.n_gears"] = len(vehicle["drivetrain.gear_ratios"])
-        self._counts["engine.n_points"] = len(vehicle["engine.speed_rpm"])
-        n = min(len(self.p.shift_speeds_mps), self._sizes["drivetrain.shift_speeds_mps"])
-        v["drivetrain.shift_speeds_mps"][:n] = [float(x) for x in self.p.shift_speeds_mps[:n]]
-        v["top_speed_mps"] = float(self.p.top_speed_mps)
+                val = vehicle[key]
+            eff[name] = _CONVERT[var.type](val)
+        return eff
+
+    def _effective(self):
+        return self._configured()[2]
+
+    def _params(self):
+        cfg = self._config
+        return cfg[1] if cfg is not None else self._configured()[1]
 
     # ----------------------------------------------------------------------- queries
 
-    def _latch(self):
-        """Take the inputs as they are now: the outputs until the next doStep answer these."""
-        self._latched["query"][:] = self._query_in
-        self._latched["drive"][:] = self._drive_in
-        if self._batch_dirty:
-            self._batch_dirty = False
-            if not 0 <= self._batch_n <= BATCH:
-                raise ValueError(f"batch.n must be in 0..{BATCH}, got {self._batch_n}")
-            self._batch_latched = (self._batch_n, self._batch_in.copy())
-            self._batch_out = None
-
     def _group(self, name):
-        """Output group ``name`` for the latched query inputs: computed on first use, then kept
-        while the inputs it depends on stay the same (the corner limit does not depend on speed)."""
-        k, v, g, a = self._latched["query"]
-        key = GROUP_KEYS[name](k, v, g, a)
+        """Output group ``name`` for the query inputs as they are now: computed on first use, then
+        kept while the inputs it depends on stay the same (the corner limit does not depend on speed)."""
+        q = self._query
+        key = tuple(q[i] for i in QUERY_KEYS[name])
         hit = self._cache.get(name)
         if hit is not None and hit[0] == key:
             return hit[1]
-        out = self._compute(name)
+        out = self._compute(name, self._params(), *q)
         self._cache[name] = (key, out)
         return out
 
-    def _compute(self, name):
-        p = self.p
-        if p is None:  # before initialisation (start values at build time)
-            return (1,) + (0.0,) * 8 if name == "op" else (0.0,) * 4
-        k, v, g, a = self._latched["query"]
+    @staticmethod
+    def _compute(name, p, k, v, g, a):
         if name == "corner":
             return (float(envelope.corner_speed_limit_mps(p, k, g)),)
         if name == "accel":
@@ -634,115 +520,152 @@ class QSSVehicle(Fmi2Slave):
         if name == "decel":
             return (float(envelope.decel_available_mps2(p, v, k, g)),)
         if name == "op":
-            gear, *rest = envelope.operating_point(p, v, k, g, a)
-            return (int(gear),) + tuple(float(x) for x in rest)
+            op = envelope.operating_point(p, v, k, g, a)
+            return (int(op.gear),) + tuple(float(x) for x in op[1:])
         return (float(aero.drag_force_N(p, v)), float(aero.downforce_N(p, v)),
                 float(tyre.normal_load_N(p, v, g)), float(envelope.resistance_N(p, v, g)))
 
     # ----------------------------------------------------------------------- time domain
 
-    def _drive_accel(self, v):
-        """Acceleration [m/s^2] at speed ``v`` for the latched throttle, brake and curvature (flat road)."""
-        p = self.p
-        throttle, brake, k = self._latched["drive"]
-        throttle = min(max(throttle, 0.0), 1.0)
-        brake = min(max(brake, 0.0), 1.0)
-        force = min(throttle * float(powertrain.engine_force_N(p, v)),
-                    float(tyre.traction_limit_N(p, v, k, 0.0)))
-        if brake > 0.0:
-            force -= brake * float(tyre.braking_limit_N(p, v, k, 0.0))
-        a = (force - float(envelope.resistance_N(p, v, 0.0))) / p.mass_kg
-        return max(a, 0.0) if v <= 0.0 else a
+    def _td(self):
+        """The time domain's outputs (timedomain.DriveState) at the current speed with the inputs as set."""
+        d = self._drive
+        key = (self._state["v"], d[0], d[1], d[2], d[3])
+        hit = self._cache.get("td")
+        if hit is not None and hit[0] == key:
+            return hit[1]
+        out = timedomain.drive_state(self._params(), key[0], d[2], d[3], d[0], d[1])
+        self._cache["td"] = (key, out)
+        return out
 
     def _integrate(self, step_size):
-        """Classical Runge-Kutta on (distance, speed) in sub-steps of at most max_substep_s."""
-        n = max(1, math.ceil(step_size / self.max_substep_s - 1e-9))
-        h = step_size / n
-        st = self._state
-        v, s = st["v"], st["s"]
-        f = self._drive_accel
-        for _ in range(n):
-            a1 = f(v)
-            v2 = max(v + 0.5 * h * a1, 0.0)
-            a2 = f(v2)
-            v3 = max(v + 0.5 * h * a2, 0.0)
-            a3 = f(v3)
-            v4 = max(v + h * a3, 0.0)
-            a4 = f(v4)
-            s += h * (v + 2.0 * v2 + 2.0 * v3 + v4) / 6.0
-            v = max(v + h * (a1 + 2.0 * a2 + 2.0 * a3 + a4) / 6.0, 0.0)
-        st["v"], st["s"] = v, s
-        self._update_drive_outputs()
+        """Classical Runge-Kutta in sub-steps of at most max_substep_s, the inputs held over the step."""
+        n = max(1, math.ceil(step_size / self._par["max_substep_s"] - 1e-9))
+        st, d = self._state, self._drive
+        st["v"], st["s"] = timedomain.rk4_step(self._params(), st["v"], st["s"], step_size / n, n,
+                                               d[2], d[3], d[0], d[1])
 
-    def _update_drive_outputs(self):
-        st, p = self._state, self.p
-        v = st["v"]
-        g = int(powertrain.gear_index(p, v))
-        st["gear"] = g + 1
-        st["omega"] = float(powertrain.engine_speed_radps(p, v, g))
-        st["a"] = self._drive_accel(v)
+    # ----------------------------------------------------------------------- batch
 
-    def time_to_distance_s(self, distance_m=DISTANCE_75M, dt_s=1e-3, t_max_s=60.0):
-        """Time of a standing-start full-throttle run to ``distance_m`` (None if not reached by ``t_max_s``)."""
-        saved = dict(self._state), list(self._latched["drive"])
-        self._state.update(v=self.v_start_mps, s=0.0)
-        self._latched["drive"][:] = [1.0, 0.0, 0.0]
-        t, s_prev, t_hit = 0.0, 0.0, None
-        while t < t_max_s:
-            self._integrate(dt_s)
-            t += dt_s
-            s = self._state["s"]
-            if s >= distance_m:
-                t_hit = t - dt_s * (s - distance_m) / (s - s_prev)
-                break
-            s_prev = s
-        self._state.update(saved[0])
-        self._latched["drive"][:] = saved[1]
-        return t_hit
+    def _batch(self, group):
+        """(gears, Real answers row-major) of the batch inputs as set; group ``group`` computed if it is not
+        (None: only what is computed already)."""
+        key = (self._par["batch.n"], self._batch_version)
+        hit = self._cache.get("batch")
+        if hit is None or hit[0] != key:
+            hit = self._cache["batch"] = (key, ([1] * BATCH, [0.0] * (len(interface.BATCH_OUTPUTS) * BATCH), set()))
+        gears, flat, done = hit[1]
+        if group is None or group in done:
+            return hit[1]
+        done.add(group)
+        n = self._par["batch.n"]
+        if n == 0:
+            return hit[1]
+        p = self._params()
+        k, v, g, a = (self._batch_in[row, :n] for row in range(len(interface.BATCH_INPUTS)))
+        if group == "op":
+            op = envelope.operating_point(p, v, k, g, a)
+            gears[:n] = np.asarray(op.gear).tolist()
+            rows = op[1:]
+        elif group == "forces":
+            rows = (aero.drag_force_N(p, v), aero.downforce_N(p, v), tyre.normal_load_N(p, v, g),
+                    envelope.resistance_N(p, v, g))
+        elif group == "accel":
+            rows = (envelope.accel_available_mps2(p, v, k, g),)
+        elif group == "decel":
+            rows = (envelope.decel_available_mps2(p, v, k, g),)
+        else:
+            rows = (envelope.corner_speed_limit_mps(p, k, g),)
+        for r, values in enumerate(rows, start=interface.BATCH_GROUPS[group][0]):
+            flat[r * BATCH:r * BATCH + n] = np.broadcast_to(values, (n,)).tolist()
+        return hit[1]
+
+    # ----------------------------------------------------------------------- FMU state
+
+    def _get_fmu_state(self):
+        """A copy of the whole internal state (parameters, inputs, time-domain state, mode, configuration)."""
+        return {"format": STATE_FORMAT, "build": BUILD_ID, "par": dict(self._par), "query": list(self._query),
+                "drive": list(self._drive), "batch_in": self._batch_in.copy(), "state": dict(self._state),
+                "mode": self._mode, "config": self._config}
+
+    def _set_fmu_state(self, state):
+        if state.get("format") != STATE_FORMAT or state.get("build") != BUILD_ID:
+            raise RefusedCall(f"FMU state: made by another build ({state.get('build')!r}, this is {BUILD_ID!r})")
+        self._par.clear()
+        self._par.update(state["par"])
+        self._query[:] = state["query"]
+        self._drive[:] = state["drive"]
+        self._batch_in[...] = state["batch_in"]
+        self._state.clear()
+        self._state.update(state["state"])
+        self._mode = state["mode"]
+        self._config = state["config"]
+        self._cache.clear()
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        portable = dict(state)
+        cfg = state["config"]
+        # the vehicle object holds mapping proxies (not picklable) and is not needed to step on
+        portable["config"] = None if cfg is None else (None, tuple(cfg[1]), cfg[2])
+        return pickle.dumps(portable, protocol=pickle.HIGHEST_PROTOCOL)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        try:
+            state = pickle.loads(bytes(data))
+            cfg = state["config"]
+        except Exception as exc:  # noqa: BLE001 - any corruption is one refusal
+            raise RefusedCall(f"FMU state: not a serialised QSSVehicle state ({exc})") from None
+        if cfg is not None:
+            state["config"] = (None, params_mod.VehicleParams(*cfg[1]), cfg[2])
+        return state
 
     # ----------------------------------------------------------------------- model description
 
+    def time_to_distance_s(self, distance_m=DISTANCE_75M):
+        """Time of a standing-start full-throttle run to ``distance_m`` with the default vehicle."""
+        return timedomain.time_to_distance_s(self._params(), distance_m, self._par["v_start_mps"])
+
     def to_xml(self, model_options=None):
-        """pythonfmu's description plus units, ranges, exact start values, ModelStructure with
-        Outputs and InitialUnknowns (with dependencies) and a DefaultExperiment sized to the
-        default vehicle's 75 m run (called once, at build time)."""
-        self.p = vehicle_mod.load_vehicle(Path(self.resources) / DEFAULT_VEHICLE_FILE).without_overrides().params()
+        """pythonfmu's description plus units, min/max, exact start values, ModelStructure with
+        Outputs (dependencies from the interface table) and InitialUnknowns, the FMU-state
+        capabilities and a DefaultExperiment sized to the default vehicle's 75 m run (called
+        once, at build time)."""
         t75 = self.time_to_distance_s()
         stop = 60.0 if t75 is None else float(max(1, math.ceil(1.25 * t75)))
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=stop, step_size=0.01)
-        self.p = None
-        self._cache.clear()
-        root = super().to_xml(model_options or {})
+        options = dict(model_options or {})
+        options.update(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+        root = super().to_xml(options)
         root.insert(list(root).index(root.find("CoSimulation")) + 1, self._unit_definitions())
-        by_name = {v.name: v for v in self.vars.values()}
         for sv in root.find("ModelVariables"):
-            var = by_name[sv.get("name")]
-            real = sv.find("Real")
-            if real is None:
-                continue
-            unit = self._units.get(var.name)
-            if unit is not None:
-                real.set("unit", unit)
-                if unit in DISPLAY_UNITS:
-                    real.set("displayUnit", DISPLAY_UNITS[unit][0])
-            if var.name in self._ranges:
-                lo, hi = self._ranges[var.name]
-                real.set("min", repr(lo))
-                real.set("max", repr(hi))
-            if real.get("start") is not None:
-                real.set("start", repr(float(var.getter())))
+            var, index = self._var[int(sv.get("valueReference"))]
+            typed = sv[0]
+            if var.type == "Real":
+                if var.unit is not None:
+                    typed.set("unit", var.unit)
+                    if var.unit in DISPLAY_UNITS:
+                        typed.set("displayUnit", DISPLAY_UNITS[var.unit][0])
+                if typed.get("start") is not None:
+                    typed.set("start", repr(float(self._get[int(sv.get("valueReference"))]())))
+            if var.type in ("Real", "Integer") and var.min is not None:
+                fmt = repr if var.type == "Real" else (lambda x: str(int(x)))
+                typed.set("min", fmt(var.min))
+                typed.set("max", fmt(var.max))
+            if var.causality == "input" and var.start is not None and var.type == "Real":
+                typed.set("start", repr(float(var.start)))
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)
         self._model_structure(structure)
         return root
 
-    def _unit_definitions(self):
+    @staticmethod
+    def _unit_definitions():
         defs = Element("UnitDefinitions")
-        for name in sorted(set(self._units.values())):
+        for name in interface.UNITS:
             unit = SubElement(defs, "Unit", name=name)
-            if name not in UNITS:  # a unit this template does not know yet: named, without base units
-                continue
             exps, factor = UNITS[name]
             base = {k: str(e) for k, e in exps.items()}
             if factor != 1.0:
@@ -754,19 +677,16 @@ class QSSVehicle(Fmi2Slave):
         return defs
 
     def _model_structure(self, structure):
-        """Outputs depend on the query inputs they are computed from (time-domain outputs on none:
-        they are states of the integration); at initialisation also on every parameter."""
-        index = {vr: vr + 1 for vr in self.vars}  # pythonfmu numbers variables in registration order
-        names = {"curvature": "query.curvature_1pm", "speed": "query.v_mps", "grade": "query.grade_rad",
-                 "ax": "query.ax_mps2"}
-        vr_of = {v.name: vr for vr, v in self.vars.items()}
-        params = [index[vr] for vr, v in self.vars.items() if v.causality == Fmi2Causality.parameter]
+        """Outputs with the dependencies of the interface table (state outputs: none); InitialUnknowns:
+        every output and calculated parameter (no dependencies attribute: on every known)."""
+        index = {v.name: vr + 1 for vr, v in self.vars.items()}  # pythonfmu numbers variables in order
         outputs = SubElement(structure, "Outputs")
         initial = SubElement(structure, "InitialUnknowns")
-        for vr, v in self.vars.items():
-            if v.causality != Fmi2Causality.output:
-                continue
-            deps = sorted(index[vr_of[names[d]]] for d in self._output_deps[vr])
-            SubElement(outputs, "Unknown", index=str(index[vr]), dependencies=" ".join(map(str, deps)))
-            SubElement(initial, "Unknown", index=str(index[vr]),
-                       dependencies=" ".join(map(str, sorted(deps + params))))
+        for vr in self.vars:
+            var = self._var[vr][0]
+            if var.causality == "output":
+                deps = sorted(index[d] for d in var.depends)
+                SubElement(outputs, "Unknown", index=str(vr + 1), dependencies=" ".join(map(str, deps)))
+        for vr in self.vars:
+            if self._var[vr][0].causality in ("output", "calculatedParameter"):
+                SubElement(initial, "Unknown", index=str(vr + 1))

@@ -8,16 +8,21 @@ same variables), sets the vehicle's parameters, initialises it and offers what
 Python), ``operating_points``, ``forces``, ``resistance`` and the constants ``mass_kg``,
 ``efficiency``, ``fuel_energy_density_Jpkg``, ``thermal_efficiency`` and ``n_gears``.
 
-Everything comes from FMU variables: this module does not import the physics
-(``qsslap_vehicle``); the vehicle is only read as a mapping of canonical keys to values.
+Everything comes from FMU variables: this module does not import the physics; it takes the
+variable names from the interface table ``qsslap_vehicle.interface`` (names only) and reads the
+vehicle only as a mapping of canonical keys to values.  The values in effect (mass,
+efficiencies, number of gears) are read from the calculated parameters ``effective.<key>``
+where the FMU has them, else from the parameters.
 
-A query is set -> doStep -> get, as FMI 2.0 co-simulation requires: the query inputs are set
-(only those that changed), one doStep latches them, the outputs asked for are read.  The
+A query sets the query inputs that changed and reads the outputs asked for.  Where the FMU
+declares those outputs dependent on the query inputs (direct feedthrough, as QSSVehicle does)
+that is all (set -> get, 2 FMI calls); an FMU that declares no such dependency (it computes in
+doStep, like the MiniCar of the tests) gets a doStep in between (set -> doStep -> get).  The
 calls go straight to the FMU's C functions with preallocated buffers (fmpy's Python wrappers
 cost more than the query).  Corner limits are cached per (curvature, grade), full-throttle
 and full-braking answers per (speed, curvature, grade).  Where the FMU has the optional
 ``batch.*`` block, the array methods (``operating_points``, ``forces``, ``resistance``,
-``corner_many``, ``accel_many``, ``decel_many``) ask up to 32 points per doStep.
+``corner_many``, ``accel_many``, ``decel_many``) ask up to 32 points per set -> get.
 
 At process exit a pythonfmu FMU's native library can abort after all work is done (see
 docs/fmu.md); a command line that used this backend ends with :func:`safe_exit`.
@@ -40,34 +45,29 @@ from pathlib import Path
 
 import numpy as np
 
+from qsslap_vehicle import interface
+
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_FMU = PROJECT_ROOT / "dist" / "QSSVehicle.fmu"
 
-#: the query inputs, in the order the buffers hold them
-QUERY_INPUTS = ("query.curvature_1pm", "query.v_mps", "query.grade_rad", "query.ax_mps2")
-#: operating point outputs (Real) in the order of ``envelope.operating_point`` after the gear
-OP_OUTPUTS = ("op.engine_speed_radps", "op.torque_Nm", "op.power_W", "op.fuel_rate_kgps", "op.throttle",
-              "op.brake", "op.traction_limited", "op.grip_used")
-FORCE_OUTPUTS = ("op.drag_N", "op.downforce_N", "op.normal_load_N", "op.resistance_N")
-REQUIRED = {
-    "Real": QUERY_INPUTS + ("corner_speed_limit_mps", "accel_available_mps2", "decel_available_mps2")
-    + OP_OUTPUTS + FORCE_OUTPUTS + ("mass_kg", "drivetrain.efficiency", "engine.fuel_energy_density_Jpkg",
-                                    "engine.thermal_efficiency"),
-    "Integer": ("op.gear", "drivetrain.n_gears"),
-}
-#: the optional batch interface (docs/fmu.md): inputs and Real outputs after "batch."
-BATCH_INPUTS = ("curvature_1pm", "v_mps", "grade_rad", "ax_mps2")
-BATCH_OP_OUTPUTS = ("engine_speed_radps", "torque_Nm", "power_W", "fuel_rate_kgps", "throttle", "brake",
-                    "traction_limited", "grip_used")
-BATCH_FORCE_OUTPUTS = ("drag_N", "downforce_N", "normal_load_N", "resistance_N")
-BATCH_ACCEL_OUTPUTS = ("accel_available_mps2",)
-BATCH_DECEL_OUTPUTS = ("decel_available_mps2",)
-BATCH_CORNER_OUTPUTS = ("corner_speed_limit_mps",)
-#: array keys -> the Integer parameter giving the number of entries in use
-COUNT_PARAMETERS = {"drivetrain.gear_ratios": "drivetrain.n_gears", "engine.speed_rpm": "engine.n_points",
-                    "engine.torque_Nm": "engine.n_points"}
-#: OptimumLap's stored overrides: used (0 = not given) when use_stored_shift_speeds is true
-OVERRIDE_KEYS = ("drivetrain.shift_speeds_mps", "top_speed_mps")
+# the names come from the FMU interface's one table (qsslap_vehicle.interface: names only, no physics)
+QUERY_INPUTS = interface.QUERY_INPUTS  #: in the order the buffers hold them
+OP_OUTPUTS = interface.OP_OUTPUTS  #: Real operating-point outputs, envelope.OperatingPoint order after the gear
+FORCE_OUTPUTS = interface.FORCE_OUTPUTS
+REQUIRED = interface.REQUIRED
+BATCH_INPUTS = interface.BATCH_INPUTS
+BATCH_OP_OUTPUTS = interface.OP_FIELDS
+BATCH_FORCE_OUTPUTS = interface.FORCE_FIELDS
+BATCH_ACCEL_OUTPUTS = (interface.ACCEL,)
+BATCH_DECEL_OUTPUTS = (interface.DECEL,)
+BATCH_CORNER_OUTPUTS = (interface.CORNER,)
+COUNT_PARAMETERS = interface.COUNT_PARAMETERS
+OVERRIDE_KEYS = interface.OVERRIDE_NAMES
+EFFECTIVE = interface.EFFECTIVE
+#: the query outputs and the query inputs each is computed from: where an FMU declares these
+#: dependencies (direct feedthrough), a query is set -> get; otherwise set -> doStep -> get
+FEEDTHROUGH_OUTPUTS = {v.name: v.depends for v in interface.VARIABLES
+                       if v.group in ("corner", "accel", "decel", "op", "forces")}
 
 FMI_OK_OR_WARNING = 1
 FMI_FATAL = 4
@@ -311,7 +311,7 @@ class FMUVehicle:
         try:
             self._fmu.setupExperiment(startTime=0.0)
             self._fmu.enterInitializationMode()
-            file_check = self._set_vehicle(vehicle, compat)
+            self._set_vehicle(vehicle, compat)
             _claim_logger()
             self._fmu.exitInitializationMode()
             self._initialised = True
@@ -324,8 +324,6 @@ class FMUVehicle:
             self.close()
             raise
         self._bind()
-        if file_check is not None:
-            self._check_readback(*file_check)
         self.p = weakref.proxy(self)  # what the pass loops pass back as p (a proxy: no reference cycle)
         self.corner = corner
         self.accel = accel
@@ -334,11 +332,13 @@ class FMUVehicle:
         self._accel_cache: dict = {}
         self._decel_cache: dict = {}
         self._forces_memo: list = []
-        self.mass_kg = self.get_real("mass_kg")
-        self.efficiency = self.get_real("drivetrain.efficiency")
-        self.fuel_energy_density_Jpkg = self.get_real("engine.fuel_energy_density_Jpkg")
-        self.thermal_efficiency = self.get_real("engine.thermal_efficiency")
-        self.n_gears = self.get_integer("drivetrain.n_gears")
+        # the values in effect: the calculated parameters effective.<key> where the FMU has them
+        # (a vehicle_file, derived values), else the parameters as set
+        self.mass_kg = self.get_real(self._effective_name("mass_kg"))
+        self.efficiency = self.get_real(self._effective_name("drivetrain.efficiency"))
+        self.fuel_energy_density_Jpkg = self.get_real(self._effective_name("engine.fuel_energy_density_Jpkg"))
+        self.thermal_efficiency = self.get_real(self._effective_name("engine.thermal_efficiency"))
+        self.n_gears = self.get_integer(self._effective_name("drivetrain.n_gears"))
 
     # ----------------------------------------------------------------------- set-up
 
@@ -358,8 +358,12 @@ class FMUVehicle:
             n += 1
         return n
 
+    def _effective_name(self, name):
+        """``effective.<name>`` where the FMU reports the value in effect, else ``name``."""
+        return EFFECTIVE + name if EFFECTIVE + name in self._vars else name
+
     def _set_vehicle(self, vehicle, compat):
-        """Set the parameters for ``vehicle``; returns what to check after initialisation (or None)."""
+        """Set the parameters for ``vehicle`` (a Vehicle, a vehicle file or None)."""
         reals, ints, bools, strings = {}, {}, {}, {}
         stored = compat == "optimumlap"
         if "use_stored_shift_speeds" in self._vars:
@@ -369,36 +373,21 @@ class FMUVehicle:
                                "compat='optimumlap' needs it for the vehicle's stored shift speeds")
         if "time_domain" in self._vars:
             bools["time_domain"] = False  # queries only: doStep must not integrate
-        file_check = None
         if vehicle is None:
             pass
         elif isinstance(vehicle, (str, os.PathLike)):
+            if "vehicle_file" not in self._vars:
+                raise _input_error(self.path, "vehicle_file", "this FMU cannot read vehicle files")
             strings["vehicle_file"] = str(Path(vehicle).resolve())
         else:
-            values = dict(vehicle.values)
-            too_long = [k for k, val in values.items() if isinstance(val, tuple) and k not in OVERRIDE_KEYS
-                        and 0 < self._array_size(k) < len(val)]
-            source = Path(str(getattr(vehicle, "source", "")))
-            if too_long and "vehicle_file" in self._vars and source.is_file():
-                strings["vehicle_file"] = str(source.resolve())
-                file_check = (values, source)
-            elif too_long:
-                key = too_long[0]
-                raise _input_error(self.path, key, f"the vehicle has {len(values[key])} entries, the FMU's array "
-                                   f"parameters {self._array_size(key)}: rebuild it (python build_fmu.py --vehicle "
-                                   f"FILE) with a vehicle that has tables this long")
-            else:
-                self._parameter_values(values, stored, reals, ints)
-        if strings and "vehicle_file" not in self._vars:
-            raise _input_error(self.path, "vehicle_file", "this FMU cannot read vehicle files")
+            self._parameter_values(dict(vehicle.values), stored, reals, ints, bools)
         for kind, table in (("Real", reals), ("Integer", ints), ("Boolean", bools), ("String", strings)):
             if table:
                 vrs = [self._vr(n) for n in table]
                 getattr(self._fmu, f"set{kind}")(vrs, list(table.values()))
-        return file_check
 
-    def _parameter_values(self, values, stored, reals, ints):
-        """Fill ``reals``/``ints`` with the FMU parameters of ``values`` (canonical key -> value)."""
+    def _parameter_values(self, values, stored, reals, ints, bools):
+        """Fill ``reals``/``ints``/``bools`` with the FMU parameters of ``values`` (canonical key -> value)."""
         ignored = []
         for key, val in values.items():
             if key in OVERRIDE_KEYS:
@@ -408,16 +397,23 @@ class FMUVehicle:
                 if n and f"{key}[1]" not in self._vars:
                     ignored.append(key)
                     continue
+                size = self._array_size(key)
+                if n > size:
+                    raise _input_error(self.path, key, f"the vehicle has {n} entries, more than the FMU's capacity "
+                                       f"of {size}")
                 for i, x in enumerate(val):
                     reals[f"{key}[{i + 1}]"] = float(x)
                 count = COUNT_PARAMETERS.get(key)
                 if count in self._vars:
                     ints[count] = n
-                elif n != self._array_size(key):
-                    raise _input_error(self.path, key, f"the vehicle has {n} entries, the FMU {self._array_size(key)}"
+                elif n != size:
+                    raise _input_error(self.path, key, f"the vehicle has {n} entries, the FMU {size}"
                                        f" and no parameter {count} to use fewer")
             elif key in self._vars:
-                reals[key] = float(val)
+                if self._vars[key].type == "Boolean":  # canonical 0/1 (engine.electric)
+                    bools[key] = bool(val)
+                else:
+                    reals[key] = float(val)
             else:
                 ignored.append(key)
         if stored and "use_stored_shift_speeds" in self._vars:  # each override: the vehicle's value or 0 (computed)
@@ -429,31 +425,14 @@ class FMUVehicle:
                 size = self._array_size(key)
                 val = tuple(val or ())
                 if len(val) > size:
-                    raise _input_error(self.path, key, f"the vehicle has {len(val)} entries, the FMU {size}")
+                    raise _input_error(self.path, key, f"the vehicle has {len(val)} entries, more than the FMU's "
+                                       f"capacity of {size}")
                 for i in range(size):
                     reals[f"{key}[{i + 1}]"] = float(val[i]) if i < len(val) else 0.0
         if ignored:
             self.ignored_parameters = tuple(ignored)
             warnings.warn(f"{self.path}: the FMU has no parameter for {', '.join(ignored)} (not used by its model; "
                           "an FMU built from older sources? rebuild: python build_fmu.py)", stacklevel=4)
-
-    def _check_readback(self, values, source):
-        """After initialising from ``source``: the FMU's parameters must equal the vehicle's values."""
-        for key, val in values.items():
-            if key in OVERRIDE_KEYS:
-                continue
-            if isinstance(val, tuple):
-                n = min(len(val), self._array_size(key))
-                got = tuple(self.get_real(f"{key}[{i + 1}]") for i in range(n))
-                same = got == tuple(float(x) for x in val[:n])
-            elif key in self._vars:
-                same = self.get_real(key) == float(val)
-            else:
-                continue
-            if not same:
-                self.close()
-                raise _input_error(self.path, key, f"the vehicle differs from its file {source} and its tables are "
-                                   "longer than the FMU's arrays: rebuild the FMU with a vehicle with tables this long")
 
     def _error(self, exc):
         """An InputError from a failed FMI call (exception or message) and what the FMU logged."""
@@ -495,6 +474,18 @@ class FMUVehicle:
         self._batch_size = size if size and "batch.n" in self._vars and all(n in self._vars for n in names) else 0
         self._batch_n = None
         self._batch_plans: dict = {}
+        self._feedthrough = self._declares_feedthrough()
+        self.fmi_calls_per_query = 2 if self._feedthrough else 3  #: set, [doStep,] get
+
+    def _declares_feedthrough(self) -> bool:
+        """True where the FMU declares every query output dependent on the query inputs it is computed
+        from (ModelStructure/Outputs): it answers the inputs as set, no doStep needed."""
+        declared = {u.variable.name: u.dependencies for u in self._md.outputs}
+        for name, needed in FEEDTHROUGH_OUTPUTS.items():
+            deps = declared.get(name)
+            if deps is None or not set(needed) <= {d.name for d in deps}:
+                return False
+        return True
 
     # ----------------------------------------------------------------------- the hot path
 
@@ -504,7 +495,8 @@ class FMUVehicle:
         raise self._error(f"{what} failed with status {status} ({label})")
 
     def _ask(self, k, v, g, out_vr, a=None, n_out=1):
-        """Set the query inputs that changed (None = not needed), doStep, read ``n_out`` Reals of ``out_vr``."""
+        """Set the query inputs that changed (None = not needed), doStep unless the FMU declares feedthrough,
+        read ``n_out`` Reals of ``out_vr``."""
         last, buf, vrs, vr_all = self._last, self._buf_in, self._buf_vr, self._vr_all
         n = 0
         if k is not None and k != last[0]:
@@ -528,16 +520,21 @@ class FMUVehicle:
             status = self._c_set(c, vrs, n, buf)
             if status > FMI_OK_OR_WARNING:
                 self._call_failed("fmi2SetReal", status)
-        t = self._t
-        self._t = t + STEP_S
-        status = self._c_step(c, t, STEP_S, 1)
-        if status > FMI_OK_OR_WARNING:
-            self._call_failed("fmi2DoStep", status)
+        if not self._feedthrough:
+            self._step()
         out = self._buf_out
         status = self._c_get(c, out_vr, n_out, out)
         if status > FMI_OK_OR_WARNING:
             self._call_failed("fmi2GetReal", status)
         return out[0] if n_out == 1 else out[:n_out]
+
+    def _step(self):
+        """One doStep (for an FMU that updates its outputs only there)."""
+        t = self._t
+        self._t = t + STEP_S
+        status = self._c_step(self._c, t, STEP_S, 1)
+        if status > FMI_OK_OR_WARNING:
+            self._call_failed("fmi2DoStep", status)
 
     # ----------------------------------------------------------------------- arrays
 
@@ -581,7 +578,8 @@ class FMUVehicle:
 
     def _batched(self, inputs, outputs, gears=False):
         """Answer len(v) queries ``batch.n`` at a time: set the given input columns (None = leave),
-        doStep, read the Real ``outputs`` (names after ``batch.``) and, with ``gears``, the gears."""
+        doStep (unless feedthrough), read the Real ``outputs`` (names after ``batch.``) and, with ``gears``,
+        the gears."""
         size, vr = self._batch_size, self._vr
         n = next(len(x) for x in inputs if x is not None)
         names = [f"batch.{BATCH_INPUTS[j]}" for j, x in enumerate(inputs) if x is not None]
@@ -604,11 +602,8 @@ class FMUVehicle:
             status = self._c_set(self._c, plan.in_vr, plan.n_in, plan.in_ptr)
             if status > FMI_OK_OR_WARNING:
                 self._call_failed("fmi2SetReal", status)
-            t = self._t
-            self._t = t + STEP_S
-            status = self._c_step(self._c, t, STEP_S, 1)
-            if status > FMI_OK_OR_WARNING:
-                self._call_failed("fmi2DoStep", status)
+            if not self._feedthrough:  # QSSVehicle's batch answers follow the batch inputs as set
+                self._step()
             status = self._c_get(self._c, plan.out_vr, plan.n_out, plan.out_ptr)
             if status > FMI_OK_OR_WARNING:
                 self._call_failed("fmi2GetReal", status)
