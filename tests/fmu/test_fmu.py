@@ -5,7 +5,9 @@ parameters, the time-domain default experiment, exit statuses.
 The FMUs are built here (session fixtures, into a temporary directory): ``QSSVehicle`` with
 ``vehicles/rs8.toml`` (or a synthetic car where that file is absent), a second QSSVehicle
 with another default vehicle, and MiniCar (``tests/fmu/other``), an independently written FMU
-with the same query interface.
+with the same query interface.  Every test here builds or loads an FMU: all are marked
+``integration`` (``pytest -m "not integration"`` skips them); the slave's semantics are tested in
+process, without building, in ``test_slave.py``.
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install
 
 from fmpy import read_model_description  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
+
+from qsslap_vehicle import interface  # noqa: E402
+
+pytestmark = pytest.mark.integration
 
 S = qsslap.Segment
 OTHER = Path(__file__).parent / "other"
@@ -193,20 +199,38 @@ def test_model_description(fmu_a, vehicle_a):
         for v in md.modelVariables:
             if v.type == "Real" and v.name.split("[")[0].endswith(suffix):
                 assert v.unit == unit, (v.name, v.unit)
-    # every canonical key is a parameter; arrays sized by the default vehicle
+    # every canonical key is a parameter (with min and max) and has its effective.* twin; arrays
+    # at the fixed capacities, whatever the default vehicle
     for key, val in vehicle_a.values.items():
         if key in ("drivetrain.shift_speeds_mps", "top_speed_mps"):
             continue
         if isinstance(val, tuple):
-            assert f"{key}[{len(val)}]" in by_name and f"{key}[{len(val) + 1}]" not in by_name
+            cap = interface.CAPACITY[key]
+            assert f"{key}[{cap}]" in by_name and f"{key}[{cap + 1}]" not in by_name
+            assert by_name[f"effective.{key}[{cap}]"].causality == "calculatedParameter"
         else:
             assert by_name[key].causality == "parameter"
+            assert by_name[f"effective.{key}"].causality == "calculatedParameter"
+    for v in md.modelVariables:
+        if v.causality == "parameter" and v.type == "Real" and not v.name.startswith("batch."):
+            assert v.min is not None and v.max is not None, v.name
+        if v.type == "Real":
+            assert v.unit is not None, v.name
+    assert by_name["engine.electric"].type == "Boolean"
+    assert by_name["mass_kg"].variability == "fixed" and by_name["batch.v_mps[1]"].variability == "tunable"
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     outputs = [v for v in md.modelVariables if v.causality == "output"]
+    calculated = [v for v in md.modelVariables if v.causality == "calculatedParameter"]
     assert {u.variable.name for u in md.outputs} == {v.name for v in outputs}
-    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs}
+    assert {u.variable.name for u in md.initialUnknowns} == {v.name for v in outputs + calculated}
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
     assert deps["corner_speed_limit_mps"] == {"query.curvature_1pm", "query.grade_rad"}
-    assert deps["v_mps"] == set()
+    assert deps["v_mps"] == set() and deps["s_m"] == set()
+    assert deps["td.corner_speed_limit_mps"] == {"curvature_1pm", "grade_rad"}
+    assert deps["td.power_W"] == {"throttle", "brake", "curvature_1pm", "grade_rad"}
+    for name, var in interface.BY_VARIABLE.items():  # the table is the model description
+        if var.causality == "output":
+            assert deps[name] == set(var.depends), name
 
 
 def test_fmu_bundles_physics_under_unique_names(fmu_a, fmu_b):
@@ -294,15 +318,35 @@ def test_changed_vehicle_is_passed_parameter_by_parameter(fmu_a, vehicle_a):
     caps.close()
 
 
-def test_vehicle_tables_longer_than_the_fmu(fmu_a, no_aero_olveh):
-    """The .OLVeh's 60-point torque table exceeds the FMU's arrays: its file is handed over,
-    which is refused once the vehicle no longer equals its file."""
-    vehicle = qsslap.load_vehicle(no_aero_olveh)
-    caps = FMUVehicle(fmu_a, vehicle)
-    assert caps.get_integer("engine.n_points") == len(vehicle["engine.speed_rpm"])
+def _bigger(vehicle, n_points, n_gears):
+    """``vehicle`` with a finer torque table (``n_points``, same curve) and ``n_gears`` gears."""
+    rpm0, tq0 = vehicle["engine.speed_rpm"], vehicle["engine.torque_Nm"]
+    rpm = tuple(np.linspace(rpm0[0], rpm0[-1], n_points).tolist())
+    gears = tuple(np.geomspace(vehicle["drivetrain.gear_ratios"][0], vehicle["drivetrain.gear_ratios"][-1],
+                               n_gears).tolist())
+    values = {k: v for k, v in vehicle.values.items() if k not in ("drivetrain.shift_speeds_mps", "top_speed_mps")}
+    values.update({"engine.speed_rpm": rpm, "engine.torque_Nm": tuple(np.interp(rpm, rpm0, tq0).tolist()),
+                   "drivetrain.gear_ratios": gears})
+    return qsslap.Vehicle.from_values("bigger", values)
+
+
+def test_vehicle_tables_longer_than_the_default_vehicle(fmu_a, vehicle_a, tmp_path):
+    """Tables longer than the default vehicle's fit the fixed capacities (10 gears, 64 points) and are
+    passed parameter by parameter; past the capacity they are refused with an error naming it."""
+    bigger = _bigger(vehicle_a, 60, 8)
+    caps = FMUVehicle(fmu_a, bigger)
+    assert caps.get_integer("engine.n_points") == 60 and caps.n_gears == 8
+    track = SYNTHETIC_TRACKS["mixed closed"]
+    _assert_agree(qsslap.simulate(bigger, track), qsslap.simulate(bigger, track, caps=caps))
     caps.close()
-    with pytest.raises(qsslap.InputError, match="differs from its file"):
-        FMUVehicle(fmu_a, vehicle.replace(mass_kg=300.0))
+    too_big = _bigger(vehicle_a, 70, 6)
+    with pytest.raises(qsslap.InputError, match="capacity of 64"):
+        FMUVehicle(fmu_a, too_big)
+    path = tmp_path / "big.toml"
+    path.write_text(_toml("big", dict(too_big.values)), encoding="utf-8")
+    with pytest.raises(qsslap.InputError, match="capacity of 64") as err:
+        FMUVehicle(fmu_a, path)
+    assert err.value.field == "vehicle_file"
 
 
 def test_fmu_default_vehicle_and_vehicle_file(fmu_a, vehicle_a, vehicle_a_path):
@@ -360,7 +404,7 @@ def test_walk_in_a_process_without_host_physics(fmu_a, vehicle_a, vehicle_a_path
     proc = _run([sys.executable, str(OTHER / "isolated_walk.py"), str(fmu_a), str(vehicle_file),
                  compat or "default", str(tmp_path / "mesh.npz"), str(tmp_path / "out.npz")])
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "'qsslap_vehicle' in sys.modules: False" in proc.stdout
+    assert "host physics modules: []" in proc.stdout
     out = np.load(tmp_path / "out.npz")
     v = out["v_mps"]
     dt = (optimumlap_step_times(mesh.s_m, v, out["lowered"]) if compat else passes.step_times(mesh.s_m, v))
@@ -515,14 +559,14 @@ BAD_PARAMETER_SCRIPT = textwrap.dedent('''
     f.instantiate(callbacks=cb, loggingOn=True)
     f.setupExperiment(startTime=0.0)
     f.enterInitializationMode()
-    if case == "mass":
-        f.setReal([vr["mass_kg"]], [-250.0])
-    elif case == "file":
-        f.setString([vr["vehicle_file"]], ["/nonexistent/car.toml"])
-    elif case == "rpm":
-        second = f.getReal([vr["engine.speed_rpm[2]"]])[0]
-        f.setReal([vr["engine.speed_rpm[3]"]], [second])
-    try:
+    try:  # a value invalid by itself: refused by fmi2SetReal; a combination: by fmi2ExitInitializationMode
+        if case == "mass":
+            f.setReal([vr["mass_kg"]], [-250.0])
+        elif case == "file":
+            f.setString([vr["vehicle_file"]], ["/nonexistent/car.toml"])
+        elif case == "rpm":
+            second = f.getReal([vr["engine.speed_rpm[2]"]])[0]
+            f.setReal([vr["engine.speed_rpm[3]"]], [second])
         f.exitInitializationMode()
         status = 0
     except FMICallException as exc:

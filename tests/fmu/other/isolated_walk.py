@@ -3,13 +3,15 @@
     python isolated_walk.py FMU VEHICLE_FILE {default,optimumlap} MESH.npz OUT.npz
 
 Imports fmpy, numpy and, by file path, the master's pass loops (``master/solver/passes.py``)
-and FMU backend (``master/solver/fmu.py``); the package ``qsslap_vehicle`` (and ``qsslap``,
+and FMU backend (``master/solver/fmu.py``); the physics of ``qsslap_vehicle`` (and ``qsslap``,
 which imports it) is blocked: any attempt to import it fails.  The passes' one import from it,
-the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity.
-So every answer comes from the FMU's own bundled copy of the physics.  Runs the passes as
-``qsslap.simulate`` does for that numerics, writes the speed profile (and OptimumLap's lowered
-flags) to OUT.npz and checks that ``qsslap_vehicle`` never entered ``sys.modules`` while the
-FMU's bundled package did.
+the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity; the
+backend's one import, the interface table (names only: ``interface`` and the ``schema`` it
+reads), is loaded by file path under an empty stand-in of the package.  So every answer comes
+from the FMU's own bundled copy of the physics.  Runs the passes as ``qsslap.simulate`` does
+for that numerics, writes the speed profile (and OptimumLap's lowered flags) to OUT.npz and
+checks that no physics module of ``qsslap_vehicle`` entered ``sys.modules`` while the FMU's
+bundled package did.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[3]
 TOL, MAX_SWEEPS = 1e-12, 200  # as qsslap.simulate
 OPTIMUMLAP_START_MPS = 1.0
+NAMES_ONLY = ("schema", "interface")  #: modules of qsslap_vehicle the backend may load: no physics
 
 
 class _Block(importlib.abc.MetaPathFinder):
@@ -50,6 +53,11 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
     stand_in = types.ModuleType("qsslap_vehicle._jit")
     stand_in.__getattr__ = lambda name: (lambda f: f)  # kernel, loop_kernel, ...: identity decorators
     sys.modules["qsslap_vehicle._jit"] = stand_in
+    package = types.ModuleType("qsslap_vehicle")  # an empty package: only the names below are in it
+    package.__path__ = []
+    sys.modules["qsslap_vehicle"] = package
+    for name in NAMES_ONLY:
+        setattr(package, name, _load(f"qsslap_vehicle.{name}", ROOT / "fmu_src" / "qsslap_vehicle" / f"{name}.py"))
     passes = _load("walk_passes", ROOT / "master" / "solver" / "passes.py")
     fmu = _load("walk_fmu", ROOT / "master" / "solver" / "fmu.py")
 
@@ -69,13 +77,12 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
     else:
         v = passes.profile_open(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, 0.0, np.inf)
     caps.close()
-    host = sorted(m for m in sys.modules if m.split(".")[0] in ("qsslap", "qsslap_vehicle")
-                  and m != "qsslap_vehicle._jit")
+    allowed = {"qsslap_vehicle", "qsslap_vehicle._jit"} | {f"qsslap_vehicle.{n}" for n in NAMES_ONLY}
+    host = sorted(m for m in sys.modules if m.split(".")[0] in ("qsslap", "qsslap_vehicle") and m not in allowed)
     bundled = sorted(m for m in sys.modules if m.startswith("qssfmu_") and m.endswith("_vehicle"))
     np.savez(out_file, v_mps=v, lowered=lowered, vlim_mps=vlim)
-    print(f"host physics modules: {host}; 'qsslap_vehicle' in sys.modules: {'qsslap_vehicle' in sys.modules}; "
-          f"bundled: {bundled}")
-    ok = not host and "qsslap_vehicle" not in sys.modules and bool(bundled)
+    print(f"host physics modules: {host}; bundled: {bundled}")
+    ok = not host and bool(bundled)
     sys.stdout.flush()
     os._exit(0 if ok else 3)
 

@@ -14,12 +14,16 @@ is written from scratch with ``math`` for a deliberately small class of cars:
 * corner limit ``m v^2 |k| = mu_lat (m g cos(grade) + k_a v^2)`` solved for v, capped at the
   rev-limited top speed.
 
-Parameters exist only for what it models; there is no time-domain mode.
+Parameters exist only for what it models; there is no time-domain mode.  It computes its
+outputs in doStep and declares them so (ModelStructure ``dependencies=""``: no direct
+feedthrough), so the master queries it set -> doStep -> get; it reports the values in effect
+as the calculated parameters ``effective.mass_kg`` ... (docs/fmu.md, "another FMU").
 """
 
 from __future__ import annotations
 
 import math
+from xml.etree.ElementTree import SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
@@ -36,6 +40,9 @@ START = {
     "engine.thermal_efficiency": 0.3, "engine.fuel_energy_density_Jpkg": 47.2e6, "engine.power_limit_W": 0.0,
     "scaling.power_factor": 1.0, "scaling.aero_factor": 1.0, "scaling.grip_factor": 1.0,
 }
+
+#: the values in effect it reports (calculated parameters effective.<name>)
+EFFECTIVE = ("mass_kg", "drivetrain.efficiency", "engine.fuel_energy_density_Jpkg", "engine.thermal_efficiency")
 
 
 class MiniCar(Fmi2Slave):
@@ -79,6 +86,29 @@ class MiniCar(Fmi2Slave):
                                    nested=False)
         self.register_variable(Integer("op.gear", causality=Fmi2Causality.output, variability=Fmi2Variability.discrete,
                                        description="gear", getter=lambda: 1), nested=False)
+        for name in EFFECTIVE:
+            self.register_variable(Real("effective." + name, causality=Fmi2Causality.calculatedParameter,
+                                        variability=Fmi2Variability.fixed, description="value in effect",
+                                        getter=lambda n=name: self.par[n]), nested=False)
+        self.register_variable(Integer("effective.drivetrain.n_gears", causality=Fmi2Causality.calculatedParameter,
+                                       variability=Fmi2Variability.fixed, description="gears in effect",
+                                       getter=lambda: 1), nested=False)
+
+    def to_xml(self, model_options=None):
+        """pythonfmu's description with honest dependencies: the outputs change only in doStep
+        (``dependencies=""``); InitialUnknowns: the outputs and calculated parameters."""
+        root = super().to_xml(model_options or {})
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        outputs = SubElement(structure, "Outputs")
+        initial = SubElement(structure, "InitialUnknowns")
+        for i, v in enumerate(self.vars.values()):
+            if v.causality == Fmi2Causality.output:
+                SubElement(outputs, "Unknown", index=str(i + 1), dependencies="")
+            if v.causality in (Fmi2Causality.output, Fmi2Causality.calculatedParameter):
+                SubElement(initial, "Unknown", index=str(i + 1))
+        return root
 
     def _param(self, name, getter, setter):
         self.register_variable(Real(name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
