@@ -23,10 +23,11 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
+from qsslap_vehicle import envelope
 from qsslap_vehicle.aero import downforce_N, drag_force_N
 from qsslap_vehicle.params import G_MPS2
 from qsslap_vehicle.powertrain import crossover_shift_speeds_mps, engine_force_N, rev_limit_speed_mps
-from qsslap_vehicle.tyre import braking_limit_N, traction_limit_N
+from qsslap_vehicle.tyre import traction_limit_N
 
 V100_MPS = 100.0 / 3.6  #: 100 km/h
 EULER_DS_M = 0.1  #: OptimumLap's step of the vehicle KPIs
@@ -55,20 +56,22 @@ def resistance_N(p, v, rolling=True, aero=True, downforce=True):
 
 
 def drive_force_N(p, v):
-    """Full-throttle driving force on a straight [N]: min(engine force, traction limit)."""
+    """Full-throttle driving force on a straight [N]: min(engine force, traction limit)
+    (the envelope's force balance, :func:`qsslap_vehicle.envelope.drive_force_N`)."""
     v = np.asarray(v, dtype=float)
-    return np.minimum(engine_force_N(p, v), traction_limit_N(p, v, 0.0 * v, 0.0 * v))
+    return envelope.drive_force_N(p, v, 0.0 * v, 0.0 * v, 1.0)
 
 
 def accel_mps2(p, v):
-    """Full-throttle acceleration on a flat straight [m/s^2] (all resistances)."""
-    return (drive_force_N(p, v) - resistance_N(p, v)) / p.mass_kg
+    """Full-throttle acceleration on a flat straight [m/s^2] (all resistances): the envelope's."""
+    v = np.asarray(v, dtype=float)
+    return envelope.accel_available_mps2(p, v, 0.0 * v, 0.0 * v)
 
 
 def decel_mps2(p, v):
-    """Full-braking deceleration on a flat straight [m/s^2], positive."""
+    """Full-braking deceleration on a flat straight [m/s^2], positive: the envelope's."""
     v = np.asarray(v, dtype=float)
-    return (braking_limit_N(p, v, 0.0 * v, 0.0 * v) + resistance_N(p, v)) / p.mass_kg
+    return envelope.decel_available_mps2(p, v, 0.0 * v, 0.0 * v)
 
 
 def rev_limited_top_speed_mps(vehicle) -> float:
