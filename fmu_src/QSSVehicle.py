@@ -30,9 +30,13 @@ shows it).  Semantics (FMI 2.0 as declared):
 
 from __future__ import annotations
 
+import bisect
 import importlib
+import importlib.util
 import math
 import pickle
+import types
+from operator import itemgetter
 from pathlib import Path
 from xml.etree.ElementTree import Element, SubElement
 
@@ -57,6 +61,92 @@ timedomain = importlib.import_module(VEHICLE_PACKAGE + ".timedomain")
 tyre = importlib.import_module(VEHICLE_PACKAGE + ".tyre")
 vehicle_mod = importlib.import_module(VEHICLE_PACKAGE + ".vehicle")
 _version = importlib.import_module(VEHICLE_PACKAGE + "._version")
+
+# --------------------------------------------------------------------------- scalar numpy
+# The bundled physics runs as plain Python, where numpy's functions on Python floats cost ~1 us
+# each (most of a query).  In the FMU's own private copy of the physics, ``np`` is this module:
+# the same functions, exact (IEEE) and bit-identical for float arguments, numpy's for arrays.
+# The scalar queries pass a parameter record whose tables are tuples (bisect, no array access).
+
+_FLOATS = (float, int)
+
+
+def _minimum(a, b):
+    if type(a) in _FLOATS and type(b) in _FLOATS:
+        return a if a < b or a != a else b
+    return np.minimum(a, b)
+
+
+def _maximum(a, b):
+    if type(a) in _FLOATS and type(b) in _FLOATS:
+        return a if a > b or a != a else b
+    return np.maximum(a, b)
+
+
+def _sqrt(x):
+    if type(x) in _FLOATS:
+        return math.sqrt(x) if x >= 0.0 else math.nan
+    return np.sqrt(x)
+
+
+def _abs(x):
+    if type(x) in _FLOATS:
+        return abs(x)
+    return np.abs(x)
+
+
+def _cos(x):
+    return math.cos(x) if type(x) in _FLOATS else np.cos(x)
+
+
+def _sin(x):
+    return math.sin(x) if type(x) in _FLOATS else np.sin(x)
+
+
+def _where(condition, a, b):
+    if type(condition) is bool and type(a) in _FLOATS and type(b) in _FLOATS:
+        return a if condition else b
+    return np.where(condition, a, b)
+
+
+def _searchsorted(a, v, side="left"):
+    if type(a) is tuple and type(v) in _FLOATS:
+        return bisect.bisect_right(a, v) if side == "right" else bisect.bisect_left(a, v)
+    return np.searchsorted(a, v, side=side)
+
+
+def _interp(x, xp, fp):
+    if type(xp) is tuple and type(x) in _FLOATS:
+        n = len(xp)
+        if x <= xp[0]:
+            return fp[0]
+        if x >= xp[n - 1]:
+            return fp[n - 1]
+        j = bisect.bisect_right(xp, x) - 1
+        return (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j]) * (x - xp[j]) + fp[j]
+    return np.interp(x, xp, fp)
+
+
+SCALAR_NUMPY = types.ModuleType("scalar_numpy", "numpy with exact scalar fast paths (QSSVehicle)")
+SCALAR_NUMPY.__dict__.update(minimum=_minimum, maximum=_maximum, sqrt=_sqrt, abs=_abs, cos=_cos, sin=_sin,
+                             where=_where, searchsorted=_searchsorted, interp=_interp)
+SCALAR_NUMPY.__getattr__ = lambda name: getattr(np, name)  # everything else: numpy itself
+#: the array fields of the parameter record (tuples in the scalar record)
+TABLE_FIELDS = ("gear_ratios", "shift_speeds_mps", "engine_speed_radps", "engine_torque_Nm")
+#: True in a built FMU: the physics is this FMU's private copy, which may run on SCALAR_NUMPY
+BUNDLED = importlib.util.find_spec(VEHICLE_PACKAGE + "._bundled") is not None
+if BUNDLED:
+    for _m in ("aero", "tyre", "powertrain", "envelope", "timedomain", "_jit"):
+        importlib.import_module(f"{VEHICLE_PACKAGE}.{_m}").np = SCALAR_NUMPY
+
+
+def scalar_record(p):
+    """The parameter record for scalar queries: its tables as tuples of floats where the physics runs on
+    SCALAR_NUMPY (a built FMU), else ``p`` itself."""
+    if not BUNDLED:
+        return p
+    return p._replace(**{f: tuple(float(x) for x in getattr(p, f)) for f in TABLE_FIELDS})
+
 
 PARAMETER_SOURCE = "FMU parameters"
 DISTANCE_75M = 75.0  #: the acceleration event's length [m] (sizes the default experiment)
@@ -103,6 +193,7 @@ _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 #: output group -> indices of the query inputs (curvature, speed, grade, acceleration) it depends on
 QUERY_KEYS = {"corner": (0, 2), "accel": (0, 1, 2), "decel": (0, 1, 2), "op": (0, 1, 2, 3), "forces": (1, 2)}
+_KEY_OF = {name: itemgetter(*idx) for name, idx in QUERY_KEYS.items()}
 
 
 class RefusedCall(ValueError):
@@ -132,7 +223,7 @@ class QSSVehicle(Fmi2Slave):
         self._batch_in = np.zeros((len(interface.BATCH_INPUTS), BATCH))
         self._state = {"t": 0.0, "v": 0.0, "s": 0.0}
         self._mode = INSTANTIATED
-        self._config = None  # (Vehicle or None, VehicleParams, effective values) once computed
+        self._config = None  # (Vehicle or None, VehicleParams, effective values, scalar record) once computed
         self._cache = {}  # output group -> (key, values)
         self._batch_version = 0  # counts changes of the batch inputs
         self._start_values(default)
@@ -434,7 +525,7 @@ class QSSVehicle(Fmi2Slave):
                 if note:
                     self.log(f"{key}: {note}", Fmi2Status.warning)
                     break
-        return vehicle, p, self._effective_values(vehicle, p)
+        return vehicle, p, self._effective_values(vehicle, p), scalar_record(p)
 
     def _find_file(self, name):
         path = Path(name)
@@ -494,8 +585,13 @@ class QSSVehicle(Fmi2Slave):
         return self._configured()[2]
 
     def _params(self):
+        """The parameter record of the scalar queries and the time domain."""
         cfg = self._config
-        return cfg[1] if cfg is not None else self._configured()[1]
+        return cfg[3] if cfg is not None else self._configured()[3]
+
+    def _array_params(self):
+        """The parameter record with array tables (vectorised batch queries)."""
+        return self._configured()[1]
 
     # ----------------------------------------------------------------------- queries
 
@@ -503,7 +599,7 @@ class QSSVehicle(Fmi2Slave):
         """Output group ``name`` for the query inputs as they are now: computed on first use, then
         kept while the inputs it depends on stay the same (the corner limit does not depend on speed)."""
         q = self._query
-        key = tuple(q[i] for i in QUERY_KEYS[name])
+        key = _KEY_OF[name](q)
         hit = self._cache.get(name)
         if hit is not None and hit[0] == key:
             return hit[1]
@@ -561,7 +657,7 @@ class QSSVehicle(Fmi2Slave):
         n = self._par["batch.n"]
         if n == 0:
             return hit[1]
-        p = self._params()
+        p = self._array_params()
         k, v, g, a = (self._batch_in[row, :n] for row in range(len(interface.BATCH_INPUTS)))
         if group == "op":
             op = envelope.operating_point(p, v, k, g, a)
@@ -607,7 +703,7 @@ class QSSVehicle(Fmi2Slave):
         portable = dict(state)
         cfg = state["config"]
         # the vehicle object holds mapping proxies (not picklable) and is not needed to step on
-        portable["config"] = None if cfg is None else (None, tuple(cfg[1]), cfg[2])
+        portable["config"] = None if cfg is None else (None, tuple(cfg[1]), cfg[2], tuple(cfg[3]))
         return pickle.dumps(portable, protocol=pickle.HIGHEST_PROTOCOL)
 
     @staticmethod
@@ -618,7 +714,7 @@ class QSSVehicle(Fmi2Slave):
         except Exception as exc:  # noqa: BLE001 - any corruption is one refusal
             raise RefusedCall(f"FMU state: not a serialised QSSVehicle state ({exc})") from None
         if cfg is not None:
-            state["config"] = (None, params_mod.VehicleParams(*cfg[1]), cfg[2])
+            state["config"] = (None, params_mod.VehicleParams(*cfg[1]), cfg[2], params_mod.VehicleParams(*cfg[3]))
         return state
 
     # ----------------------------------------------------------------------- model description
