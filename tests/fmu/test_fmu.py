@@ -647,6 +647,55 @@ def test_drive_example(fmu_a, tmp_path):
     assert np.all(run.loc[braking, "ax_mps2"] < 0.0)
     assert np.all(run["v_mps"] >= 0.0) and np.all(np.diff(run["s_m"]) >= 0.0)
     assert run["v_mps"].iloc[-1] > run.loc[braking, "v_mps"].min()
+    # the time domain's outputs follow the car's speed and curvature: no constant columns
+    for name in [c for c in run.columns if c.startswith("td.")] + ["ax_mps2", "engine_speed_radps"]:
+        assert run[name].nunique() > 2, name
+    assert run["td.corner_speed_limit_mps"].iloc[-1] < run["td.corner_speed_limit_mps"].iloc[0]
+    assert run.loc[braking, "td.power_W"].max() == 0.0 and run.loc[braking, "td.brake_force_N"].min() > 0.0
+
+
+def test_fmu_state_rollback_through_the_fmi_calls(fmu_a):
+    """fmi2GetFMUstate/SetFMUstate and (de)serialisation through pythonfmu's binary: a restored state
+    steps to bit-identical results, also in a second instance."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu_a))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    unzip = extract(str(fmu_a))
+    out = [vr[n] for n in ("v_mps", "s_m", "td.power_W", "ax_mps2")]
+
+    def instance(name):
+        f = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="QSSVehicle", instanceName=name)
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        return f
+
+    def run(f, t0):
+        rows = []
+        for i in range(30):
+            if i == 10:
+                f.setReal([vr["throttle"], vr["curvature_1pm"]], [0.4, 0.02])
+            f.doStep(t0 + 0.05 * i, 0.05)
+            rows.append(f.getReal(out))
+        return rows
+
+    a, b = instance("a"), instance("b")
+    run(a, 0.0)
+    state = a.getFMUState()
+    data = a.serializeFMUState(state)
+    first = run(a, 1.5)
+    a.setFMUState(state)
+    assert run(a, 1.5) == first
+    restored = b.deSerializeFMUstate(data)
+    b.setFMUState(restored)
+    assert run(b, 1.5) == first
+    for f, s in ((a, state), (b, restored)):
+        f.freeFMUState(s)
+        f.terminate()
+        f.freeInstance()
 
 
 # ----------------------------------------------------------------------------- events, command line, exit status

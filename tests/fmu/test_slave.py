@@ -375,3 +375,30 @@ def test_reset_returns_to_the_instantiated_state(make, rs8):
     s.enter_initialization_mode()
     s.exit_initialization_mode()
     assert _get(s, "effective.mass_kg") == 290.0
+
+
+# ----------------------------------------------------------------------------- scalar fast paths
+
+def test_scalar_numpy_is_numpy_for_floats_and_arrays(slave_module):
+    """The exact scalar fast paths the built FMU's physics runs on: numpy's results, bit for bit."""
+    sn = slave_module.SCALAR_NUMPY
+    rng = np.random.default_rng(3)
+    xs = rng.normal(0.0, 10.0, 200).tolist() + [0.0, -0.0, 1e-300, math.inf, -math.inf]
+    table = tuple(sorted(rng.uniform(0.0, 50.0, 12).tolist()))
+    values = tuple(rng.uniform(0.0, 50.0, 12).tolist())
+    for x, y in zip(xs, reversed(xs)):
+        for name in ("minimum", "maximum"):
+            assert getattr(sn, name)(x, y) == getattr(np, name)(x, y), (name, x, y)
+        for name in ("abs", "cos", "sin"):
+            if math.isfinite(x) or name == "abs":
+                assert getattr(sn, name)(x) == getattr(np, name)(x), (name, x)
+        assert sn.sqrt(abs(x)) == np.sqrt(abs(x))
+        assert sn.where(x > y, x, y) == np.where(x > y, x, y)
+        for side in ("left", "right"):
+            assert sn.searchsorted(table, x, side=side) == np.searchsorted(np.array(table), x, side=side)
+        if math.isfinite(x):
+            assert sn.interp(x + 25.0, table, values) == pytest.approx(np.interp(x + 25.0, table, values),
+                                                                        rel=1e-15, abs=1e-15)
+    assert math.isnan(sn.sqrt(-1.0)) and math.isnan(sn.minimum(math.nan, 1.0)) and math.isnan(sn.maximum(1.0, math.nan))
+    arr = np.array(xs[:10])
+    assert np.array_equal(sn.minimum(arr, 0.5), np.minimum(arr, 0.5)) and sn.inf == np.inf
