@@ -455,10 +455,13 @@ class QSSVehicle(Fmi2Slave):
 
     def _not_settable(self, vr):
         if vr not in self._var:
-            raise RefusedCall(f"valueReference {vr}: no such variable") from None
-        var = self._var[vr][0]
-        name = self.vars[vr].name
-        raise RefusedCall(f"{name}: cannot be set (causality {var.causality})") from None
+            self._fail(f"valueReference {vr}: no such variable")
+        self._fail(f"{self.vars[vr].name}: cannot be set (causality {self._var[vr][0].causality})")
+
+    def _fail(self, message):
+        """Log and raise the refusal of a call (not about a parameter's value)."""
+        self.log(message, Fmi2Status.error)
+        raise RefusedCall(message) from None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._state["t"] = float(start_time)
@@ -475,9 +478,9 @@ class QSSVehicle(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         if self._mode != STEP:
-            raise RefusedCall(f"fmi2DoStep: not in step mode (mode {self._mode})")
+            self._fail(f"fmi2DoStep: not in step mode (mode {self._mode})")
         if not step_size > 0.0:
-            raise RefusedCall(f"fmi2DoStep: the step size must be > 0, got {step_size!r}")
+            self._fail(f"fmi2DoStep: the step size must be > 0, got {step_size!r}")
         if self._par["time_domain"]:
             self._integrate(step_size)
         self._state["t"] = current_time + step_size
@@ -686,7 +689,7 @@ class QSSVehicle(Fmi2Slave):
 
     def _set_fmu_state(self, state):
         if state.get("format") != STATE_FORMAT or state.get("build") != BUILD_ID:
-            raise RefusedCall(f"FMU state: made by another build ({state.get('build')!r}, this is {BUILD_ID!r})")
+            self._fail(f"FMU state: made by another build ({state.get('build')!r}, this is {BUILD_ID!r})")
         self._par.clear()
         self._par.update(state["par"])
         self._query[:] = state["query"]

@@ -675,7 +675,7 @@ class FMUVehicle:
     # ----------------------------------------------------------------------- variables, life cycle
 
     def get_real(self, name) -> float:
-        """A Real variable of the FMU by name (parameters read back the values in effect)."""
+        """A Real variable of the FMU by name (parameters read back as set; the values in effect: effective.*)."""
         return float(self._fmu.getReal([self._vr(name)])[0])
 
     def get_integer(self, name) -> int:

@@ -654,6 +654,39 @@ def test_drive_example(fmu_a, tmp_path):
     assert run.loc[braking, "td.power_W"].max() == 0.0 and run.loc[braking, "td.brake_force_N"].min() > 0.0
 
 
+def test_feedthrough_and_parameters_as_set_through_the_fmi_calls(fmu_a, vehicle_a):
+    """Through pythonfmu's binary: query outputs answer the inputs just set (no doStep), the same as
+    after a doStep; parameters read back as set, derived values in effective.*."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    from qsslap_vehicle import envelope
+
+    md = read_model_description(str(fmu_a))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_a)), modelIdentifier="QSSVehicle", instanceName="q")
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.setReal([vr["mass_kg"]], [vehicle_a["mass_kg"] + 10.0])
+    f.setBoolean([vr["time_domain"]], [False])
+    f.exitInitializationMode()
+    p = vehicle_a.replace(mass_kg=vehicle_a["mass_kg"] + 10.0).without_overrides().params()
+    out = [vr[n] for n in ("accel_available_mps2", "corner_speed_limit_mps", "op.power_W")]
+    for k, v in ((0.05, 20.0), (0.01, 12.0), (0.0, 30.0)):
+        f.setReal([vr["query.v_mps"], vr["query.curvature_1pm"], vr["query.ax_mps2"]], [v, k, 1.0])
+        got = f.getReal(out)
+        assert got[0] == float(envelope.accel_available_mps2(p, v, k, 0.0))
+        assert got[1] == float(envelope.corner_speed_limit_mps(p, k, 0.0))
+        f.doStep(0.0, 0.01)
+        assert f.getReal(out) == got
+    assert f.getReal([vr["mass_kg"], vr["top_speed_mps"]]) == [vehicle_a["mass_kg"] + 10.0, 0.0]
+    assert f.getReal([vr["effective.top_speed_mps"], vr["effective.drivetrain.shift_speeds_mps[1]"]]) == [
+        p.top_speed_mps, p.shift_speeds_mps[0]]
+    f.terminate()
+    f.freeInstance()
+
+
 def test_fmu_state_rollback_through_the_fmi_calls(fmu_a):
     """fmi2GetFMUstate/SetFMUstate and (de)serialisation through pythonfmu's binary: a restored state
     steps to bit-identical results, also in a second instance."""
