@@ -102,10 +102,6 @@ class Variable(NamedTuple):
         return tuple(f"{self.name}[{i}]" for i in range(1, self.size + 1))
 
 
-def _unit(schema_unit):
-    return schema_unit
-
-
 def _vehicle_variables():
     out = []
     for k in KEYS:
@@ -114,7 +110,7 @@ def _vehicle_variables():
                 "0 = combustion engine, 1 = electric motor", "false = combustion engine, true = electric motor"),
                 "vehicle", key=k.key))
             continue
-        out.append(Variable(k.key, "Real", "parameter", "fixed", _unit(k.unit), k.description, "vehicle",
+        out.append(Variable(k.key, "Real", "parameter", "fixed", k.unit, k.description, "vehicle",
                             size=CAPACITY.get(k.key, 0), min=k.low, max=k.high, key=k.key))
     out.append(Variable("drivetrain.n_gears", "Integer", "parameter", "fixed", None,
                         f"number of gears in use: drivetrain.gear_ratios[1..n_gears] (capacity {GEARS})", "count",
@@ -261,11 +257,11 @@ def _batch():
                             **tunable))
     out.append(Variable("batch.gear", "Integer", "local", "discrete", None, "batch answer: engaged gear", "batch",
                         size=BATCH))
-    units = {v.name.split(".", 1)[-1]: v.unit for v in _queries() if v.causality == "output"}
-    units.update({CORNER: "m/s", ACCEL: "m/s2", DECEL: "m/s2"})
+    answers = {v.name.split(".", 1)[-1]: v for v in _queries() if v.causality == "output"}
     for name in BATCH_OUTPUTS:
-        out.append(Variable(f"batch.{name}", "Real", "local", "continuous", units.get(name, "1"),
-                            f"batch answer: {name.replace('_', ' ')}", "batch", size=BATCH))
+        what = answers[name].description.replace("operating point: ", "").replace("query.", "batch.")
+        out.append(Variable(f"batch.{name}", "Real", "local", "continuous", answers[name].unit,
+                            f"batch answer: {what}", "batch", size=BATCH))
     return out
 
 
