@@ -230,6 +230,7 @@ class QSSVehicle(Fmi2Slave):
         for name, var, index in interface.scalar_names():
             self._register(name, var, index)
         vr_of = {v.name: vr for vr, v in self.vars.items()}
+        self._input_vrs = frozenset(vr for vr, (var, _) in self._var.items() if var.causality == "input")
         first = interface.BATCH_INPUTS[0]
         last = interface.BATCH_INPUTS[-1]
         # contiguous blocks of value references: vectorised set/get of the batch block
@@ -421,10 +422,13 @@ class QSSVehicle(Fmi2Slave):
                 self._batch_in.flat[np.asarray(vrs) - lo] = x
                 self._batch_version += 1
                 return
-            for vr, x in zip(vrs, values):
-                put[vr](x)
+            if self._input_vrs.issuperset(vrs):  # inputs only (a query): nothing to refuse
+                for vr, x in zip(vrs, values):
+                    put[vr](x)
+                return
         except KeyError as exc:
             self._not_settable(exc.args[0])
+        self._set_each(vrs, values)
 
     def get_integer(self, vrs):
         get = self._get
@@ -446,12 +450,21 @@ class QSSVehicle(Fmi2Slave):
         self._set_each(vrs, values)
 
     def _set_each(self, vrs, values):
+        """Set several variables: all or, where one is refused, none (the parameters as they were)."""
         put = self._set
+        saved = dict(self._par), list(self._query), list(self._drive)
         try:
             for vr, x in zip(vrs, values):
+                if vr not in put:
+                    self._not_settable(vr)
                 put[vr](x)
-        except KeyError as exc:
-            self._not_settable(exc.args[0])
+        except Exception:
+            self._par.clear()
+            self._par.update(saved[0])
+            self._query[:], self._drive[:] = saved[1], saved[2]
+            self._config = None
+            self._cache.clear()
+            raise
 
     def _not_settable(self, vr):
         if vr not in self._var:

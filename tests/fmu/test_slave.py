@@ -209,6 +209,17 @@ def test_a_vehicle_file_past_the_capacity_names_it(make, slave_module, tmp_path)
         s.exit_initialization_mode()
 
 
+def test_a_refused_set_of_several_variables_changes_none(make, slave_module):
+    s = make(initialise=False)
+    names = ["mass_kg", "tyre.mu_lat", "drivetrain.efficiency"]
+    before = [_get(s, n) for n in names]
+    with pytest.raises(slave_module.RefusedCall, match="^drivetrain.efficiency: must be <= 1"):
+        s.set_real([s.vr[n] for n in names], [300.0, 1.7, 1.2])
+    assert [_get(s, n) for n in names] == before
+    s.set_real([s.vr[n] for n in names], [300.0, 1.7, 0.9])
+    assert [_get(s, n) for n in names] == [300.0, 1.7, 0.9]
+
+
 def test_outputs_cannot_be_set(make, slave_module):
     s = make()
     with pytest.raises(slave_module.RefusedCall, match="^corner_speed_limit_mps: cannot be set"):
