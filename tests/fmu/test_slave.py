@@ -413,3 +413,10 @@ def test_scalar_numpy_is_numpy_for_floats_and_arrays(slave_module):
     assert math.isnan(sn.sqrt(-1.0)) and math.isnan(sn.minimum(math.nan, 1.0)) and math.isnan(sn.maximum(1.0, math.nan))
     arr = np.array(xs[:10])
     assert np.array_equal(sn.minimum(arr, 0.5), np.minimum(arr, 0.5)) and sn.inf == np.inf
+
+
+def test_values_outside_the_validated_range_are_allowed_with_a_warning(make):
+    s = make(mass_kg=600.0)  # hard limit 1e4, validated range 150 .. 450 kg
+    assert _get(s, "effective.mass_kg") == 600.0
+    warnings = [m.msg for m in s.log_queue if m.status.name == "warning"]
+    assert any(w.startswith("mass_kg: 600 is outside the validated range 150 .. 450 kg") for w in warnings), warnings
