@@ -3,7 +3,7 @@
     python benchmarks/bench_sweep.py [--setups 10000] [--kpis time|full] [--threads N]
 
 Runs a Latin-hypercube sweep of mass, grip, downforce, drag and frontal area through
-``qsslap.sweep.run_sweep`` (the batched solver, rows written to a CSV as it goes) and prints
+``qsslap.sweeps.run_sweep`` (the batched solver, rows written to a CSV as it goes) and prints
 setups/s and ms per setup-lap beside the one-at-a-time rate of ``qsslap.simulate``.  Target:
 <= 20 s for 10 000 setups on 2 cores (<= 2 ms per setup-lap).  The compile (or cache load) of
 the numba functions is timed separately by a warm-up.
@@ -39,14 +39,14 @@ def main(argv=None):
 
     import qsslap
     from qsslap.batch import simulate_batch
-    from qsslap.sweep import Target, parse_param, read_table, run_sweep, setup_table
+    from qsslap.sweeps import Target, parse_param, read_table, run_sweep, setup_table
 
     veh = qsslap.load_vehicle(args.vehicle)
     track = qsslap.load_track(TRACK)
     ds = 0.25
     n_nodes = track.mesh(ds).n
     keys, table = setup_table([parse_param(p) for p in PARAMS], samples=args.setups, method="lhs", seed=1)
-    from qsslap.sweep import changes_for
+    from qsslap.sweeps import changes_for
 
     t0 = time.perf_counter()
     simulate_batch(veh, track, [changes_for(veh, keys, table[0])], ds=ds, kpis=args.kpis)

@@ -16,7 +16,9 @@ from .io.importers import import_track
 from .io.track_files import load_track, write_track_csv
 from .results import Result
 from .simulate import simulate
+from .sweeps import sweep
 from .track import Mesh, Segment, Track
 
 __all__ = ["__version__", "ArgumentError", "InputError", "Mesh", "Result", "Segment", "Track", "Vehicle",
-           "import_track", "load_track", "load_vehicle", "run_all", "run_event", "simulate", "write_track_csv"]
+           "import_track", "load_track", "load_vehicle", "run_all", "run_event", "simulate", "sweep",
+           "write_track_csv"]

@@ -17,7 +17,7 @@ Two things make a batch cheaper than a loop of ``simulate`` calls, without chang
   depend only on the powertrain keys, so setups that share them share one computation.
 
 Only the default numerics run batched; ``compat="optimumlap"`` and the FMU backend run setup by
-setup (:func:`qsslap.sweep.evaluate_setup`).
+setup (:func:`qsslap.sweeps.evaluate_setup`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qsslap_vehicle import envelope
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 from .simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
 from .solver import native, passes
@@ -211,7 +211,7 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
     from .solver.native import NativeVehicle
 
     if kpis not in ("full", "time"):
-        raise InputError("--kpis", "kpis", f"must be full or time, got {kpis!r}")
+        raise ArgumentError("kpis", f"must be full or time, got {kpis!r}")
     builder = builder or ParamsBuilder(vehicle)
     ds = DEFAULT_DS_M if ds is None else ds
     mesh = track.mesh(ds)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError
 from qsslap_vehicle.params import G_MPS2
 
 from . import vehicle_kpis as vk
@@ -115,15 +115,16 @@ def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=
     collects the runs: event -> [Result per car].
     """
     tracks = dict(tracks or {})
-    for e in list(tracks) + list(starts or {}):
-        if e not in EVENTS:
-            raise InputError("--track/--start", e, f"unknown event (expected one of {', '.join(EVENTS)})")
+    for argument, given in (("tracks", tracks), ("starts", starts or {})):
+        for e in given:
+            if e not in EVENTS:
+                raise ArgumentError(argument, f"{e}: unknown event (expected one of {', '.join(EVENTS)})")
     events = default_events(tracks) if events is None else tuple(events)
     for e in events:
         if e not in EVENTS:
-            raise InputError("--events", e, f"unknown event (expected one of {', '.join(EVENTS)})")
+            raise ArgumentError("events", f"{e}: unknown event (expected one of {', '.join(EVENTS)})")
     if not vehicles:
-        raise InputError("compare", "vehicles", "give at least one vehicle")
+        raise ArgumentError("vehicles", "give at least one vehicle")
     cars = []
     for v in vehicles:
         row = {"name": v.name, "source": str(v.source)}

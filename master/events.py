@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 from .io.track_files import load_track
 from .results import ADDITIVE_KPIS, Result
@@ -50,7 +50,7 @@ class EventResult:
 def default_track(event):
     path = DEFAULT_TRACKS[event]
     if not path.exists():
-        raise InputError(path, None, "bundled track is missing (give --track PATH)")
+        raise InputError(path, None, "bundled track is missing (give a track file)")
     return load_track(path)
 
 
@@ -64,7 +64,7 @@ def run_event(event, vehicle, track=None, *, ds=None, compat=None, backend="nati
     if event not in EVENTS:
         raise InputError("event", "event", f"unknown event {event!r} (expected one of {', '.join(EVENTS)})")
     if start not in (None, "standing", "rolling"):
-        raise InputError("--start", "start", f"must be standing or rolling, got {start!r}")
+        raise ArgumentError("start", f"must be standing or rolling, got {start!r}")
     if track is None:
         track = default_track(event)
     elif not isinstance(track, Track):
@@ -107,7 +107,7 @@ def _acceleration(vehicle, track, staged_m, kw, start):
     if track.closed:
         raise InputError(track.source, "closed", "the acceleration event needs an open track")
     if not (math.isfinite(staged_m) and staged_m >= 0):
-        raise InputError("--staged", "staged_m", f"must be >= 0 m, got {staged_m!r}")
+        raise ArgumentError("staged_m", f"must be >= 0 m, got {staged_m!r}")
     if staged_m == 0.0 or kw.get("compat") == "optimumlap":
         return _single("acceleration", vehicle, track, kw, start)
     run_in = Segment(staged_m)
@@ -141,7 +141,7 @@ def _endurance(vehicle, track, kw, laps, start):
         raise InputError(track.source, "closed", "the endurance event needs a closed track")
     n = laps if laps is not None else max(1, round(ENDURANCE_DISTANCE_M / track.length))
     if int(n) != n or n < 1:
-        raise InputError("--laps", "laps", f"must be a whole number >= 1, got {laps!r}")
+        raise ArgumentError("laps", f"must be a whole number >= 1, got {laps!r}")
     n = int(n)
     flying = simulate(vehicle, track, **kw)
     if start == "rolling":

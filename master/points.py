@@ -20,7 +20,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 RULES = ("fsae", "fsg")
 
@@ -43,7 +43,7 @@ MAX_POINTS = {"fsae": {"acceleration": 100.0, "skidpad": 75.0, "autocross": 125.
 
 def _check_rules(rules):
     if rules not in RULES:
-        raise InputError("--rules", "rules", f"must be one of {', '.join(RULES)}, got {rules!r}")
+        raise ArgumentError("rules", f"must be one of {', '.join(RULES)}, got {rules!r}")
 
 
 def _check_times(t, t_min, what):

@@ -16,6 +16,7 @@ from pathlib import Path
 from qsslap_vehicle.errors import InputError
 
 from . import plots
+from .display import display
 from .events import EVENTS
 
 EVENT_TITLES = {"acceleration": "Acceleration", "skidpad": "Skid pad", "autocross": "Autocross",
@@ -27,8 +28,6 @@ ENERGY_KEYS = ("energy_J", "wheel_energy_J", "braking_energy_J", "drag_energy_J"
 
 def fmt(key, value):
     """(label, text) in display units, as the command line prints them."""
-    from .cli import display
-
     return display(key, value)
 
 

@@ -19,10 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 from qsslap_vehicle.schema import BY_NAME
 
-from .sweep import Target, changes_for, check_key, evaluate_chunk
+from .sweeps import ParamError, Target, changes_for, check_key, evaluate_chunk
 
 DEFAULT_STEP = 1e-3
 #: parameters of a default sensitivity study (those present and non-zero in the vehicle)
@@ -84,9 +84,9 @@ def default_keys(vehicle):
 
 
 def sensitivities(vehicle, targets: dict, keys=None, step=DEFAULT_STEP) -> Study:
-    """``targets``: event name -> :class:`~qsslap.sweep.Target`. Returns the ranked :class:`Study`."""
+    """``targets``: event name -> :class:`~qsslap.sweeps.Target`. Returns the ranked :class:`Study`."""
     if not (0 < step < 0.5):
-        raise InputError("--step", "step", f"must be between 0 and 0.5, got {step!r}")
+        raise ArgumentError("step", f"must be between 0 and 0.5, got {step!r}")
     keys = list(keys) if keys else default_keys(vehicle)
     for k in keys:
         check_key(k, vehicle)
@@ -101,7 +101,7 @@ def sensitivities(vehicle, targets: dict, keys=None, step=DEFAULT_STEP) -> Study
             xs = [x0, x0 + dx, x0 - dx, x0 + 0.5 * dx, x0 - 0.5 * dx]
         for x in xs:
             if not _allowed(vehicle, key, x):
-                raise InputError("--param", key, f"step to {x:g} is outside the parameter's range")
+                raise ParamError(key, f"step to {x:g} is outside the parameter's range")
         plan.append((key, x0, dx, scheme, xs))
     study = Study(step, list(targets))
     per_event = {}
@@ -243,6 +243,19 @@ def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11):
     return path
 
 
+def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11):
+    """:func:`plot_map` of the first event of ``targets`` into ``out_dir``, named after the event and keys."""
+    from pathlib import Path
+
+    for k in (key_x, key_y):
+        check_key(k, vehicle)
+    event = next(iter(targets))
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    name = f"map_{event}_{key_x}_{key_y}".replace(".", "_").replace("[", "_").replace("]", "") + ".png"
+    return plot_map(vehicle, event, targets[event], key_x, key_y, out_dir / name, span, n)
+
+
 def study_targets(events, *, track=None, competition=None, **kw) -> dict:
     from .events import EVENTS, default_track
     from .io.track_files import load_track
@@ -254,7 +267,7 @@ def study_targets(events, *, track=None, competition=None, **kw) -> dict:
         tr = default_track(e) if track is None else (load_track(track) if isinstance(track, (str, bytes)) else track)
         targets[e] = Target(track=tr, event=e, competition=competition, **kw)
     if track is not None and len(events) > 1:
-        raise InputError("--track", "track", "give --track with a single event")
+        raise ArgumentError("track", "applies to a single event, not several")
     return targets
 
 

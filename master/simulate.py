@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 from .results import Result, build_result
 from .track import Mesh, Track, mesh_optimumlap
@@ -31,7 +31,7 @@ def make_backend(vehicle, backend="native", fmu=None, compat=None):
         from .solver.fmu import FMUVehicle
 
         return FMUVehicle(fmu, vehicle, compat=compat)
-    raise InputError("--backend", "backend", f"unknown backend {backend!r} (expected native or fmu)")
+    raise ArgumentError("backend", f"unknown backend {backend!r} (expected native or fmu)")
 
 
 def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", fmu=None,
@@ -47,7 +47,7 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
     brakes into the flying laps).
     """
     if compat not in (None, "optimumlap"):
-        raise InputError("--compat", "compat", f"unknown numerics {compat!r} (expected optimumlap)")
+        raise ArgumentError("compat", f"unknown numerics {compat!r} (expected optimumlap)")
     if caps is None:
         caps = make_backend(vehicle, backend, fmu, compat)
     if compat == "optimumlap":
@@ -98,7 +98,7 @@ def _run_optimumlap(caps, vehicle, track, mesh: Mesh, start_speed_mps):
     vlim = s.corner_limits(caps.p, mesh.curvature_1pm, mesh.grade_rad)
     v0 = OPTIMUMLAP_START_MPS if start_speed_mps is None else float(start_speed_mps)
     if v0 <= 0:
-        raise InputError("--start-speed", "start_speed_mps", "OptimumLap's numerics cannot start from 0 m/s")
+        raise ArgumentError("start_speed_mps", "OptimumLap's numerics cannot start from 0 m/s")
     v, lowered, sweeps = s.profile_optimumlap(caps.p, mesh.s_m, mesh.curvature_1pm,
                                               mesh.straight, mesh.grade_rad, vlim, mesh.closed, v0,
                                               TOL, MAX_SWEEPS)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 KINDS = {"straight": 0, "left": 1, "right": -1}
 
@@ -109,7 +109,7 @@ class Mesh:
 
 def _check_ds(ds):
     if not (isinstance(ds, (int, float)) and math.isfinite(ds) and ds > 0):
-        raise InputError("--ds", "ds", f"mesh spacing must be a positive number of metres, got {ds!r}")
+        raise ArgumentError("ds", f"mesh spacing must be a positive number of metres, got {ds!r}")
 
 
 def mesh_segments(track: Track, ds: float) -> Mesh:

@@ -39,7 +39,6 @@ def test_every_row_is_printed(data):
 
 
 def test_cli_json_parses_and_is_si(monkeypatch, capsys):
-    monkeypatch.setattr(cli, "PLUGINS", ("qsslap.cli_compare",))
     code = cli.main(["compare", str(RS8), str(RS9), "--events", "skidpad", "--start", "skidpad=rolling", "--compat",
                      "optimumlap", "--json"])
     assert code == 0
@@ -53,7 +52,6 @@ def test_cli_json_parses_and_is_si(monkeypatch, capsys):
 
 @pytest.mark.parametrize("argv", [["--start", "skidpad=flying"], ["--track", "skidpad"], ["--events", "drag"]])
 def test_cli_bad_input_exits_2(monkeypatch, capsys, argv):
-    monkeypatch.setattr(cli, "PLUGINS", ("qsslap.cli_compare",))
     assert cli.main(["compare", str(RS8), *argv]) == 2
     assert "qsslap: error" in capsys.readouterr().err
 

@@ -35,8 +35,8 @@ def tracks(tmp_path_factory):
 
 
 @pytest.fixture
-def plugins(monkeypatch):
-    monkeypatch.setattr(cli, "PLUGINS", ("qsslap.cli_results",))
+def plugins():
+    """The commands are always registered (there is no plugin tuple to patch any more)."""
 
 
 def track_args(tracks):

@@ -1,4 +1,4 @@
-"""``qsslap track import|show`` (run in-process through :func:`qsslap.cli_track.main_track`)."""
+"""``qsslap track import|show`` (run in-process through :func:`qsslap.cli.main`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from qsslap.cli_track import main_track, register
+from qsslap.cli import main as main_track
+from qsslap.cli.track import register
 from qsslap.io.track_files import load_track
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -8,7 +8,7 @@ import sys
 import pytest
 
 import qsslap
-from qsslap.sweep import Target, parse_param, read_table, run_sweep, setup_table
+from qsslap.sweeps import Target, parse_param, read_table, run_sweep, setup_table
 from tests.helpers import ROOT
 
 pytest.importorskip("dask.distributed")
@@ -18,7 +18,7 @@ RS8 = ROOT / "vehicles" / "rs8.toml"
 
 @pytest.fixture(scope="module")
 def runner():
-    from qsslap.distributed import DaskRunner
+    from qsslap.sweeps import DaskRunner
 
     r = DaskRunner(workers=2)
     yield r

@@ -14,7 +14,7 @@ import pytest
 
 import qsslap
 from qsslap import InputError
-from qsslap.sweep import (
+from qsslap.sweeps import (
     CSVStore,
     Target,
     parse_param,
@@ -119,7 +119,7 @@ def test_parquet_resume_in_process(tmp_path):
 
 
 def _cmd(out, extra=()):
-    return [sys.executable, "-m", "qsslap.cli_sweep", "sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=230:270:2",
+    return [sys.executable, "-m", "qsslap.cli", "sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=230:270:2",
             "-p", "tyre.mu_lat=1.6,1.7", "-o", str(out), "--chunk", "1", *extra]
 
 
@@ -132,7 +132,7 @@ def _rows(path):
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
-    from qsslap.cli_sweep import main
+    from qsslap.cli import main
 
     out = tmp_path_factory.mktemp("sweep") / "full.csv"
     assert main(_cmd(out)[3:]) == 0  # the same command, in this process
@@ -161,7 +161,7 @@ def test_killed_half_way_and_restarted(tmp_path, uninterrupted, sig):
 
 
 def test_restart_with_other_sweep_is_refused(tmp_path, capsys):
-    from qsslap.cli_sweep import main
+    from qsslap.cli import main
 
     out = tmp_path / "s.csv"
     assert main(_cmd(out, ["-p", "tyre.mu_long=1.7", "--chunk", "40"])[3:]) == 0
@@ -187,7 +187,6 @@ def test_error_row_keeps_table_shape(tmp_path):
 def test_register_adds_both_commands(tmp_path, monkeypatch, capsys):
     from qsslap import cli
 
-    monkeypatch.setattr(cli, "PLUGINS", ("qsslap.cli_sweep",))
     out = tmp_path / "c.csv"
     assert cli.main(["sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=250,260", "--kpis", "time", "-o", str(out)]) == 0
     assert read_table(out)["setup"].tolist() == [0, 1]

@@ -1,15 +1,15 @@
 """Sweeps on a Dask cluster (``dask.distributed``).
 
-``--workers N`` starts a :class:`~dask.distributed.LocalCluster` of N worker processes on this
-machine; ``--scheduler tcp://HOST:PORT`` uses a running scheduler (workers started on other
+``workers=N`` starts a :class:`~dask.distributed.LocalCluster` of N worker processes on this
+machine; ``scheduler="tcp://HOST:PORT"`` uses a running scheduler (workers started on other
 machines with ``dask worker tcp://HOST:PORT``, see ``docs/sweeps.md``).
 
 The client sends the sweep's definition once per worker process (the vehicle's values, the
 target, the parameter keys) and then chunks of setups; each worker process keeps one state per
-sweep (the vehicle, the shared up-shift speeds, and on ``--backend fmu`` the FMU it loads in
+sweep (the vehicle, the shared up-shift speeds, and on the FMU backend the FMU it loads in
 that process) and returns rows.  The client writes the rows as they come, so the output and
 its resumption are the same as a local run's; only the order of the chunks in a CSV differs
-(``qsslap.sweep.read_table`` returns setup order).
+(:func:`qsslap.sweeps.read_table` returns setup order).
 """
 
 from __future__ import annotations
@@ -17,7 +17,9 @@ from __future__ import annotations
 import uuid
 from collections import deque
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError
+
+from .run import _batch, evaluate_chunk
 
 #: per worker process: sweep token -> (vehicle, target, keys, builder)
 _STATE: dict = {}
@@ -37,11 +39,9 @@ def _unpack_vehicle(packed):
 def _state(token, spec):
     st = _STATE.get(token)
     if st is None:
-        from .batch import ParamsBuilder
-
         packed, target, keys = spec
         vehicle = _unpack_vehicle(packed)
-        builder = ParamsBuilder(vehicle) if target.batched else None
+        builder = _batch().ParamsBuilder(vehicle) if target.batched else None
         st = _STATE[token] = (vehicle, target, keys, builder)
         while len(_STATE) > 4:  # old sweeps of a long-lived worker
             _STATE.pop(next(iter(_STATE)))
@@ -49,9 +49,7 @@ def _state(token, spec):
 
 
 def work_chunk(token, spec, indices, rows, threads=1):
-    """Run on a worker: the rows of one chunk of setups (as :func:`qsslap.sweep.evaluate_chunk`)."""
-    from .sweep import evaluate_chunk
-
+    """Run on a worker: the rows of one chunk of setups (as :func:`qsslap.sweeps.evaluate_chunk`)."""
     vehicle, target, keys, builder = _state(token, spec)
     return evaluate_chunk(vehicle, target, keys, indices, rows, threads=threads, builder=builder)
 
@@ -63,18 +61,18 @@ class DaskRunner:
         try:
             from dask.distributed import Client, LocalCluster
         except ImportError:
-            raise InputError("--workers", "workers",
-                             "needs dask.distributed (pip install 'qsslap[dask]')") from None
+            raise ArgumentError("scheduler" if scheduler else "workers",
+                                "needs dask.distributed (pip install 'qsslap[dask]')") from None
         self.cluster = None
         self.threads = int(threads_per_worker)
         if scheduler:
             try:
                 self.client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError) as exc:
-                raise InputError("--scheduler", "scheduler", f"cannot reach {scheduler} ({exc})") from None
+                raise ArgumentError("scheduler", f"cannot reach {scheduler} ({exc})") from None
         else:
             if workers is None or workers < 1:
-                raise InputError("--workers", "workers", f"must be >= 1, got {workers}")
+                raise ArgumentError("workers", f"must be >= 1, got {workers}")
             self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
                                         dashboard_address=None, silence_logs=40)
             self.client = Client(self.cluster)

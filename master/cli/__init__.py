@@ -1,0 +1,44 @@
+"""The ``qsslap`` command line: a thin layer over the Python API.
+
+Commands parse their arguments and call the library; what they print is formatted in
+:mod:`.format`; bad input prints one line (``qsslap: error: ...``) and exits with 2, Ctrl-C
+with 130 (:mod:`.errors`).
+
+* :mod:`.parser`: the one parser and the one dispatch;
+* :mod:`.options`: options shared by several commands;
+* :mod:`.errors`: the error path and the API parameter -> flag table;
+* :mod:`.format`: tables, summaries, JSON;
+* :mod:`.run` (run, event), :mod:`.compare`, :mod:`.results` (points, report),
+  :mod:`.track` (track import|show), :mod:`.sweep` (sweep, sensitivity).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from .errors import EXIT_INPUT, EXIT_INTERRUPTED, FLAGS
+from .parser import build_parser, dispatch
+
+__all__ = ["EXIT_INPUT", "EXIT_INTERRUPTED", "FLAGS", "build_parser", "console_main", "main"]
+
+
+def main(argv=None) -> int:
+    """Run ``qsslap`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    args = build_parser().parse_args(argv)
+    code = dispatch(args)
+    sys.stdout.flush()
+    return code
+
+
+def console_main() -> None:
+    """The ``qsslap`` executable: :func:`main`, then exit without the FMU's exit-time abort.
+
+    pythonfmu's native library can abort at interpreter exit after all output is written;
+    when the FMU backend was used the process ends through ``os._exit`` after flushing.
+    """
+    code = main()
+    if "qsslap.solver.fmu" in sys.modules:
+        from ..solver.fmu import safe_exit
+
+        safe_exit(code)
+    sys.exit(code)

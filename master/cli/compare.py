@@ -1,0 +1,54 @@
+"""``qsslap compare VEHICLE VEHICLE...``: the seed paper's tables side by side for any number of cars."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from . import options
+from .format import to_json
+
+
+def register(subparsers):
+    p = subparsers.add_parser("compare", help="the paper's tables side by side for several cars")
+    options.add_vehicles(p)
+    p.add_argument("--events", default=None,
+                   help="comma-separated events (default: those with a bundled or given track); 'none' for none")
+    options.add_event_pairs(p)
+    options.add_compat(p)
+    options.add_ds(p)
+    options.add_json(p)
+    options.add_plots(p, help="write the figures of every event (PNG and SVG) to this directory")
+    p.set_defaults(func=cmd_compare)
+
+
+def _events(text):
+    if text is None:
+        return None
+    if text.strip() == "none":
+        return []
+    return [e.strip() for e in text.split(",") if e.strip()]
+
+
+def cmd_compare(args) -> int:
+    from qsslap_vehicle.vehicle import load_vehicle
+
+    from ..compare import compare, format_tables
+
+    tracks = options.track_pairs(args)
+    starts = options.start_pairs(args)
+    events = _events(args.events)
+    options.check_length(args.ds, "--ds")  # before any car is loaded
+    cars = [load_vehicle(v) for v in args.vehicles]
+    runs = {} if args.plots else None
+    data = compare(cars, events, tracks, starts, compat=args.compat, ds=args.ds, results=runs)
+    if args.plots:
+        from ..plots import write_plots
+
+        labels = [Path(v).name for v in args.vehicles]
+        for event, results in runs.items():
+            write_plots(results, args.plots, vehicles=cars, labels=labels, prefix=f"{event}_")
+    if args.json:
+        print(to_json(data))
+    else:
+        print(format_tables(data))
+    return 0

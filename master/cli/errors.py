@@ -1,0 +1,79 @@
+"""The command line's one error path: bad input is one line on stderr and status 2, Ctrl-C is 130.
+
+Library code raises :class:`~qsslap_vehicle.errors.ArgumentError` naming the API parameter
+(``ds``, ``start_speed_mps``, ...); :data:`FLAGS` is the one place that says which flag sets
+which parameter, so the message names the flag the user typed (``--ds: ...``).
+"""
+
+from __future__ import annotations
+
+import sys
+
+from qsslap_vehicle.errors import ArgumentError, InputError
+
+EXIT_OK = 0
+EXIT_INPUT = 2  #: bad input (a file, a field, an argument)
+EXIT_INTERRUPTED = 130  #: SIGINT (128 + 2, as a shell reports it)
+PREFIX = "qsslap: error: "
+
+#: API parameter -> the flag that sets it (every command uses the same flag for a parameter)
+FLAGS = {
+    "ds": "--ds",
+    "compat": "--compat",
+    "backend": "--backend",
+    "fmu": "--fmu",
+    "start_speed_mps": "--start-speed",
+    "staged_m": "--staged",
+    "laps": "--laps",
+    "start": "--start",
+    "starts": "--start",
+    "track": "--track",
+    "tracks": "--track",
+    "events": "--events",
+    "competition": "--competition",
+    "rules": "--rules",
+    "params": "--param",
+    "keys": "--param",
+    "samples": "--samples",
+    "method": "--method",
+    "seed": "--seed",
+    "kpis": "--kpis",
+    "chunk": "--chunk",
+    "threads": "--threads",
+    "workers": "--workers",
+    "scheduler": "--scheduler",
+    "output": "--output",
+    "step": "--step",
+    "smooth_m": "--smooth",
+    "v_min_mps": "--v-min",
+    "allow_crossing": "--allow-crossing",
+    "circle": "--circle",
+    "closed": "--closed/--open",
+    "kind": "--kind",
+    "name": "--name",
+}
+
+
+def usage_error(flag: str, problem: str) -> InputError:
+    """An error about a flag found by the command line itself (``--track: ...``)."""
+    return InputError(flag, None, problem)
+
+
+def message(exc: InputError) -> str:
+    """The one line shown for ``exc``: an API argument under its flag, anything else as it reads."""
+    text = str(exc)
+    if isinstance(exc, ArgumentError) and exc.source == str(exc.argument) and exc.argument in FLAGS:
+        text = f"{FLAGS[exc.argument]}: {exc.problem}"
+    return " ".join(text.splitlines())
+
+
+def run_command(func, args) -> int:
+    """Run one command's function; its errors become one line on stderr and an exit status."""
+    try:
+        return func(args)
+    except InputError as exc:
+        print(PREFIX + message(exc), file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("qsslap: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED

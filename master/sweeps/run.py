@@ -1,0 +1,340 @@
+"""Running a sweep: what each setup runs on, the rows of a chunk, the resumable loop, :func:`sweep`."""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
+
+from .spec import check_key, check_ranges, parse_param, setup_table
+from .store import Sweep, check_meta, store_for
+
+#: tests and debugging: after this many rows are written (and fsync'd) by this run, print
+#: :data:`PAUSED` and block until a signal arrives (a test synchronises on it, then signals)
+PAUSE_ENV = "QSSLAP_SWEEP_PAUSE_AFTER"
+PAUSED = "qsslap: sweep paused"
+
+
+def _batch():
+    """The batched native solver (``qsslap.batch``): the one place the sweeps import it."""
+    from .. import batch
+
+    return batch
+
+
+@dataclass
+class Target:
+    """What each setup runs: a track (``simulate``) or an FSAE event (``run_event``)."""
+
+    track: object = None  #: a Track (None: the event's bundled track)
+    event: str | None = None
+    ds: float | None = None
+    compat: str | None = None
+    backend: str = "native"
+    fmu: str | None = None
+    start_speed_mps: float | None = None  #: track runs
+    staged_m: float = 0.0  #: events
+    laps: int | None = None
+    start: str | None = None
+    kpis: str = "full"  #: full | time (track runs on the batched native solver only)
+    competition: str | None = None  #: competition data for points (qsslap.points)
+
+    @property
+    def time_key(self):
+        return "time_s" if self.event else "lap_time_s"
+
+    @property
+    def batched(self):
+        return self.event is None and self.backend == "native" and self.compat is None
+
+
+def evaluate_setup(vehicle, target: Target) -> dict:
+    """KPIs of one setup, one at a time (any backend, numerics or event); ``error`` on failure."""
+    from ..events import run_event
+    from ..simulate import simulate
+
+    try:
+        if target.event:
+            r = run_event(target.event, vehicle, target.track, ds=target.ds, compat=target.compat,
+                          backend=target.backend, fmu=target.fmu, staged_m=target.staged_m, laps=target.laps,
+                          start=target.start)
+            k = dict(r.kpis)
+            if target.competition:
+                add_points(target, r, k)
+        else:
+            res = simulate(vehicle, target.track, ds=target.ds, compat=target.compat, backend=target.backend,
+                           fmu=target.fmu, start_speed_mps=target.start_speed_mps)
+            k = dict(res.kpis)
+            k["lap_time_s"] = res.lap_time
+            if target.kpis == "time":
+                k = {"lap_time_s": res.lap_time, "sweeps": k["sweeps"]}
+    except InputError as exc:
+        return {target.time_key: math.nan, "error": str(exc).replace("\n", " ")}
+    k["error"] = ""
+    return k
+
+
+def evaluate_chunk(vehicle, target: Target, keys, indices, rows, threads=None, builder=None) -> list[dict]:
+    """Rows (dicts) of the setups ``indices`` with parameter values ``rows``."""
+    from .spec import changes_for
+
+    changes = [changes_for(vehicle, keys, r) for r in rows]
+    if target.batched:
+        batch = _batch()
+        builder = builder or batch.ParamsBuilder(vehicle)
+        kp = batch.simulate_batch(vehicle, target.track, changes, ds=target.ds,
+                                  start_speed_mps=target.start_speed_mps, kpis=target.kpis, threads=threads,
+                                  builder=builder)
+    else:
+        kp = [evaluate_setup(vehicle.replace(c), target) for c in changes]
+    out = []
+    for i, r, k in zip(indices, rows, kp):
+        row = {"setup": int(i)}
+        row.update({key: float(x) for key, x in zip(keys, r)})
+        row.update(k)
+        out.append(row)
+    return out
+
+
+@functools.lru_cache(maxsize=8)
+def _competition(path):
+    from .. import points
+
+    return points.load_competition(path)
+
+
+def add_points(target: Target, result, kpis: dict):
+    """``points`` (and ``efficiency_points`` for endurance) of an event result, with competition data."""
+    from .. import points
+
+    score = points.score_car({target.event: result}, _competition(str(target.competition)))
+    kpis["points"] = float(score[target.event]["points"])
+    if "efficiency" in score:
+        kpis["efficiency_points"] = float(score["efficiency"]["points"])
+
+
+def chunks(pending, size):
+    for i in range(0, len(pending), size):
+        yield pending[i:i + size]
+
+
+def _pause_after():
+    text = os.environ.get(PAUSE_ENV, "").strip()
+    if not text:
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        raise InputError(PAUSE_ENV, None, f"must be a whole number of rows, got {text!r}") from None
+    return n if n >= 1 else None
+
+
+def _pause(count):
+    """The synchronisation point of :data:`PAUSE_ENV`: say so on stderr, then wait for a signal."""
+    print(f"{PAUSED} after {count} rows ({PAUSE_ENV})", file=sys.stderr, flush=True)
+    while True:  # SIGINT raises KeyboardInterrupt here; SIGKILL/SIGTERM end the process
+        time.sleep(3600)
+
+
+def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress=None, runner=None,
+              threads=None, on_chunk=None) -> dict:
+    """Evaluate the setups of ``table`` not yet in ``out`` and append their rows.
+
+    ``runner``: None (this process) or a :class:`qsslap.sweeps.DaskRunner`.
+    ``on_chunk(rows)`` is called after each chunk is written (tests use it).
+    Returns counts: ``total``, ``skipped`` (already there), ``done`` (this run).
+    """
+    out = Path(out)
+    store = store_for(out)
+    done = store.done()
+    n = len(table)
+    if any(i >= n or i < 0 for i in done):
+        raise InputError(out, "setup", "holds setups this sweep does not have")
+    pending = np.array([i for i in range(n) if i not in done], dtype=np.int64)
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1):
+        raise ArgumentError("chunk", f"must be a whole number >= 1, got {chunk!r}")
+    size = chunk or (256 if target.batched else 16)
+    if store.columns is None:
+        store.columns = table_columns(vehicle, target, keys)
+    bar = _progress(n, len(done), progress)
+    pause_after = _pause_after()
+    count = 0
+
+    def written(rows):
+        nonlocal count
+        store.write(rows)
+        count += len(rows)
+        bar.update(len(rows))
+        if on_chunk:
+            on_chunk(rows)
+        if pause_after is not None and count >= pause_after:
+            _pause(count)
+
+    try:
+        if runner is None:
+            builder = _batch().ParamsBuilder(vehicle) if target.batched else None
+            for idx in chunks(pending, size):
+                written(evaluate_chunk(vehicle, target, keys, idx, table[idx], threads=threads, builder=builder))
+        else:
+            gen = runner.map_chunks(vehicle, target, keys, table, list(chunks(pending, size)))
+            try:
+                for rows in gen:
+                    written(rows)
+            finally:
+                gen.close()  # cancels what is still running
+        store.finish()
+    finally:
+        bar.close()
+    return {"total": n, "skipped": len(done), "done": count}
+
+
+def table_columns(vehicle, target, keys) -> list[str]:
+    """The table's columns: setup, parameters, time, points, the KPIs of the baseline run, error."""
+    probe = evaluate_chunk(vehicle, target, [], [0], np.empty((1, 0)))[0]
+    cols = ["setup", *keys, target.time_key]
+    if "points" in probe:
+        cols.append("points")
+    cols += [c for c in probe if c not in cols and c != "error"]
+    return cols + ["error"]
+
+
+def _progress(total, initial, progress):
+    from tqdm import tqdm
+
+    show = sys.stderr.isatty() if progress is None else bool(progress)
+    return tqdm(total=total, initial=initial, disable=not show, unit="setup", dynamic_ncols=True, file=sys.stderr)
+
+
+# ----------------------------------------------------------------------------- the whole sweep
+
+@dataclass(frozen=True)
+class SweepCounts:
+    """What :func:`sweep` did: ``total`` setups, ``skipped`` (already in the output), ``done`` (run now)."""
+
+    output: Path
+    total: int
+    skipped: int
+    done: int
+    elapsed_s: float
+
+    @property
+    def setups_per_s(self) -> float:
+        return self.done / self.elapsed_s if self.elapsed_s > 0 and self.done else math.nan
+
+
+def _sha1(path):
+    """Digest of a file's bytes: a restart over a changed vehicle or track file is refused."""
+    if path is None:
+        return None
+    try:
+        return hashlib.sha1(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def default_fmu(backend, fmu):
+    """The FMU a sweep or study names: ``fmu``, else ``dist/QSSVehicle.fmu`` on the FMU backend."""
+    if backend != "fmu":
+        return fmu
+    return fmu or str(Path("dist") / "QSSVehicle.fmu")
+
+
+def _path_arg(name, value, optional=False):
+    if value is None and optional:
+        return None
+    if not isinstance(value, (str, os.PathLike)):
+        raise ArgumentTypeError(name, f"expected a file path (str or Path), got {type(value).__name__}")
+    return value
+
+
+def sweep(vehicle, target, params, output, *, samples=None, method="random", seed=0, overwrite=False,
+          track=None, start_speed_mps=None, competition=None, ds=None, compat=None, backend="native", fmu=None,
+          staged_m=0.0, laps=None, start=None, kpis="full", chunk=None, threads=None, workers=None,
+          scheduler=None, progress=None) -> SweepCounts:
+    """Run a resumable sweep of setups of one vehicle file and write one row per setup to ``output``.
+
+    ``vehicle``: a vehicle file (.toml or .OLVeh).  ``target``: an event name (acceleration,
+    skidpad, autocross, endurance: ``run_event`` on its bundled track or ``track``, a track
+    file) or a track file (``simulate`` from ``start_speed_mps``).  ``params``: spec texts
+    ``KEY=START:STOP:STEP`` (grid, STOP included), ``KEY=a,b,c`` (list) or ``KEY=LOW:HIGH``
+    (a range, sampled ``samples`` times by ``method`` "random" or "lhs" with ``seed``;
+    ``samples`` without any range is refused).  ``output``: ``.csv`` or ``.parquet``; an
+    output of the same sweep is resumed (only the setups it lacks run), one of another sweep
+    is refused unless ``overwrite``.  ``competition``: competition data (events only) adds the
+    points.  ``ds``, ``compat``, ``backend``, ``fmu``, ``staged_m``, ``laps``, ``start``: as
+    for ``run_event``/``simulate``.  ``kpis``: "full" or "time" (lap time only).  ``chunk``:
+    setups per write (and per Dask task); ``threads``: numba threads of the batched solver;
+    ``workers`` (a local Dask cluster of N processes) or ``scheduler`` (tcp://HOST:PORT);
+    ``progress``: a progress bar on stderr (None: on a terminal).
+
+    Every argument is checked (and every parameter's extreme values against the schema) before
+    anything runs.  Returns :class:`SweepCounts`.
+    """
+    from qsslap_vehicle.vehicle import load_vehicle
+
+    from ..events import EVENTS, default_track
+    from ..io.track_files import load_track
+
+    vehicle_path = _path_arg("vehicle", vehicle)
+    if not isinstance(target, (str, os.PathLike)):
+        raise ArgumentTypeError("target", f"expected an event name or a track file path, got {type(target).__name__}")
+    target = str(target) if target in EVENTS else target
+    track = _path_arg("track", track, optional=True)
+    competition = _path_arg("competition", competition, optional=True)
+    if isinstance(params, (str, bytes)):
+        raise ArgumentTypeError("params", "expected a list of KEY=SPEC texts, got one text")
+    params = list(params)
+    if workers is not None and scheduler:
+        raise ArgumentError("workers", "a local cluster cannot be combined with a scheduler (give one of the two)")
+    car = load_vehicle(vehicle_path)
+    fmu = default_fmu(backend, fmu)
+    is_event = target in EVENTS
+    if is_event:
+        if start_speed_mps is not None:
+            raise ArgumentError("start_speed_mps", "applies to a track, not an event (set the event's start instead)")
+        track_obj = load_track(track) if track else default_track(target)
+        tgt = Target(track=track_obj, event=target, competition=competition, kpis=kpis, ds=ds, compat=compat,
+                     backend=backend, fmu=fmu, staged_m=staged_m, laps=laps, start=start)
+    else:
+        if track:
+            raise ArgumentError("track", "applies only to an event target; the target is a track file")
+        if competition:
+            raise ArgumentError("competition", "points need an event target, not a track file")
+        tgt = Target(track=load_track(target), start_speed_mps=start_speed_mps, kpis=kpis, ds=ds, compat=compat,
+                     backend=backend, fmu=fmu)
+    specs = [parse_param(p) for p in params]
+    for s in specs:
+        check_key(s.key, car)
+    keys, table = setup_table(specs, samples, method, seed)
+    check_ranges(car, keys, table)
+    out = Path(output)
+    options = {"ds": ds, "compat": compat, "backend": backend, "fmu": fmu, "kpis": kpis,
+               "start_speed": start_speed_mps, "staged": staged_m, "laps": laps, "start": start,
+               "track": None if track is None else str(track),
+               "competition": None if competition is None else str(competition),
+               "vehicle_sha1": _sha1(vehicle_path), "track_sha1": _sha1(track or (None if is_event else target))}
+    where = target if is_event else str(Path(target).resolve())
+    definition = Sweep(str(Path(vehicle_path).resolve()), where, params, samples, method, seed, options)
+    check_meta(out, definition, overwrite=overwrite)
+    runner = None
+    if workers is not None or scheduler:
+        from .dask import DaskRunner
+
+        runner = DaskRunner(workers=workers, scheduler=scheduler)
+    t0 = time.perf_counter()
+    try:
+        counts = run_sweep(car, tgt, keys, table, out, chunk=chunk, progress=progress, runner=runner,
+                           threads=threads)
+    finally:
+        if runner is not None:
+            runner.close()
+    return SweepCounts(out, counts["total"], counts["skipped"], counts["done"], time.perf_counter() - t0)
