@@ -145,6 +145,11 @@ def _pause(count):
         time.sleep(3600)
 
 
+def _check_chunk(chunk):
+    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1):
+        raise ArgumentError("chunk", f"must be a whole number >= 1, got {chunk!r}")
+
+
 def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress=None, runner=None,
               threads=None, on_chunk=None) -> dict:
     """Evaluate the setups of ``table`` not yet in ``out`` and append their rows.
@@ -160,8 +165,7 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
     if any(i >= n or i < 0 for i in done):
         raise InputError(out, "setup", "holds setups this sweep does not have")
     pending = np.array([i for i in range(n) if i not in done], dtype=np.int64)
-    if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1):
-        raise ArgumentError("chunk", f"must be a whole number >= 1, got {chunk!r}")
+    _check_chunk(chunk)
     size = chunk or (256 if target.batched else 16)
     if store.columns is None:
         store.columns = table_columns(vehicle, target, keys)
@@ -293,6 +297,7 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
     if isinstance(params, (str, bytes)):
         raise ArgumentTypeError("params", "expected a list of KEY=SPEC texts, got one text")
     params = list(params)
+    _check_chunk(chunk)
     if workers is not None and scheduler:
         raise ArgumentError("workers", "a local cluster cannot be combined with a scheduler (give one of the two)")
     car = load_vehicle(vehicle_path)

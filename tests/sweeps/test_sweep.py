@@ -15,6 +15,7 @@ import pytest
 import qsslap
 from qsslap import InputError
 from qsslap.sweeps import (
+    PAUSE_ENV,
     CSVStore,
     Target,
     parse_param,
@@ -22,6 +23,7 @@ from qsslap.sweeps import (
     run_sweep,
     setup_table,
 )
+from qsslap.sweeps.run import PAUSED
 from tests.helpers import ROOT, synthetic_car
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
@@ -139,22 +141,52 @@ def uninterrupted(tmp_path_factory):
     return read_table(out)
 
 
+def _wait_for_pause(proc, timeout):
+    """The sweep's own synchronisation line (``QSSLAP_SWEEP_PAUSE_AFTER``) from its stderr, or fail."""
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stderr, selectors.EVENT_READ)
+    deadline = time.monotonic() + timeout
+    seen = []
+    while time.monotonic() < deadline:
+        if not sel.select(timeout=max(0.0, deadline - time.monotonic())):
+            break
+        line = proc.stderr.readline()
+        if not line:  # the sweep ended without pausing
+            break
+        seen.append(line)
+        if line.startswith(PAUSED):
+            return line
+    proc.kill()
+    pytest.fail(f"the sweep did not pause (status {proc.wait()}); stderr: {''.join(seen)[-500:]!r}")
+
+
+@pytest.mark.integration
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_killed_half_way_and_restarted(tmp_path, uninterrupted, sig):
     out = tmp_path / "s.csv"
-    env = dict(os.environ, QSSLAP_SWEEP_DELAY_S="0.05")
-    proc = subprocess.Popen(_cmd(out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     n = len(uninterrupted)
-    deadline = time.time() + 240
-    while _rows(out) < n // 3 and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.01)
-    proc.send_signal(sig)
-    proc.wait(timeout=60)
-    assert proc.returncode != 0, "the sweep finished before it was killed"
-    got = _rows(out)
-    assert 0 < got < n
+    env = dict(os.environ, **{PAUSE_ENV: str(n // 3)})  # --chunk 1: paused with exactly n // 3 rows written
+    proc = subprocess.Popen(_cmd(out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = _wait_for_pause(proc, timeout=240)
+        assert f"after {n // 3} rows" in line
+        assert _rows(out) == n // 3
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130
+        assert err.splitlines() == ["qsslap: interrupted"]  # one line, no traceback
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    assert _rows(out) == n // 3
     r = subprocess.run(_cmd(out), check=True, capture_output=True, text=True, timeout=300)
-    assert "already there" in r.stdout
+    assert f"{n} setups, {n // 3} already there, {n - n // 3} run" in r.stdout
     df = read_table(out)
     assert df["setup"].tolist() == list(range(n))  # no duplicate, none missing
     assert df.equals(uninterrupted)

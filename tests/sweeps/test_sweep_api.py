@@ -1,0 +1,89 @@
+"""``qsslap.sweep()`` (what ``qsslap sweep`` calls), ``samples`` without a range, parameter errors."""
+
+from __future__ import annotations
+
+import pytest
+
+import qsslap
+from qsslap import ArgumentError
+from qsslap.cli import main
+from qsslap.sweeps import ParamError, parse_param, read_table, setup_table
+from qsslap_vehicle.errors import ArgumentTypeError
+from tests.helpers import ROOT
+
+RS8 = ROOT / "vehicles" / "rs8.toml"
+SKIDPAD = ROOT / "tracks" / "skidpad.csv"
+
+
+def test_samples_without_a_range_is_refused():
+    specs = [parse_param("mass_kg=230:290:1"), parse_param("tyre.mu_lat=1.5,1.6,1.7")]  # 61 x 3 setups
+    with pytest.raises(ArgumentError) as e:
+        setup_table(specs, samples=10)
+    assert e.value.argument == "samples"
+    assert "LOW:HIGH" in e.value.problem and "183 setups" in e.value.problem
+    keys, table = setup_table(specs)  # without samples: the whole grid
+    assert table.shape == (183, 2)
+    _, mixed = setup_table([*specs, parse_param("aero.lift_coefficient=1:3")], samples=4)  # a range: sampled
+    assert mixed.shape == (183 * 4, 3)
+
+
+def test_cli_samples_with_step_specs_exits_2_and_writes_nothing(tmp_path, capsys):
+    out = tmp_path / "g.csv"
+    assert main(["sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=230:290:1", "-p", "tyre.mu_lat=1.5,1.6,1.7",
+                 "--samples", "10", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert err.startswith("qsslap: error: --samples: applies to LOW:HIGH ranges") and "183 setups" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_sweep_function_runs_and_resumes(tmp_path):
+    assert qsslap.sweep is qsslap.sweeps.sweep
+    out = tmp_path / "s.csv"
+    counts = qsslap.sweep(RS8, SKIDPAD, ["mass_kg=240,260", "tyre.mu_lat=1.6:1.8"], out, samples=2, seed=4,
+                          kpis="time")
+    assert (counts.total, counts.skipped, counts.done) == (4, 0, 4) and counts.output == out
+    df = read_table(out)
+    car, track = qsslap.load_vehicle(RS8), qsslap.load_track(SKIDPAD)
+    for _, row in df.iterrows():
+        ref = qsslap.simulate(car.replace({"mass_kg": row["mass_kg"], "tyre.mu_lat": row["tyre.mu_lat"]}), track)
+        assert row["lap_time_s"] == ref.lap_time
+    again = qsslap.sweep(str(RS8), str(SKIDPAD), ["mass_kg=240,260", "tyre.mu_lat=1.6:1.8"], str(out), samples=2,
+                         seed=4, kpis="time")
+    assert (again.total, again.skipped, again.done) == (4, 4, 0)
+    with pytest.raises(qsslap.InputError, match="different sweep"):
+        qsslap.sweep(RS8, SKIDPAD, ["mass_kg=240,260", "tyre.mu_lat=1.6:1.8"], out, samples=2, seed=5, kpis="time")
+
+
+@pytest.mark.parametrize("kwargs, argument", [
+    ({"target": "skidpad", "start_speed_mps": 5.0}, "start_speed_mps"),
+    ({"target": SKIDPAD, "track": SKIDPAD}, "track"),
+    ({"target": SKIDPAD, "competition": "c.toml"}, "competition"),
+    ({"target": SKIDPAD, "workers": 2, "scheduler": "tcp://127.0.0.1:1"}, "workers"),
+    ({"target": SKIDPAD, "chunk": 0}, "chunk"),
+    ({"target": SKIDPAD, "method": "sobol"}, "method"),
+    ({"target": SKIDPAD, "params": ["mass_kg=1:2"]}, "samples"),
+    ({"target": SKIDPAD, "params": ["mass_kg=-5,250"]}, "params"),
+])
+def test_bad_arguments_name_the_parameter(tmp_path, kwargs, argument):
+    kw = {"params": ["mass_kg=240,250"], **kwargs}
+    with pytest.raises(ArgumentError) as e:
+        qsslap.sweep(RS8, kw.pop("target"), kw.pop("params"), tmp_path / "x.csv", **kw)
+    assert e.value.argument == argument
+    assert "--" not in str(e.value)  # library messages name no flag
+
+
+def test_wrong_types():
+    with pytest.raises(ArgumentTypeError) as e:
+        qsslap.sweep(qsslap.load_vehicle(RS8), "skidpad", ["mass_kg=240"], "x.csv")
+    assert e.value.argument == "vehicle"
+    with pytest.raises(ArgumentTypeError) as e:
+        qsslap.sweep(RS8, "skidpad", "mass_kg=240", "x.csv")
+    assert e.value.argument == "params"
+
+
+def test_param_errors_name_the_key():
+    with pytest.raises(ParamError) as e:
+        parse_param("tyre.mu_lat=1:x")
+    assert e.value.argument == "params" and e.value.field == "tyre.mu_lat"
+    assert str(e.value) == "params: tyre.mu_lat: HIGH 'x' is not a number"
