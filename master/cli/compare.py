@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from . import options
 from .format import to_json
 
@@ -44,7 +42,7 @@ def cmd_compare(args) -> int:
     if args.plots:
         from ..plots import write_plots
 
-        labels = [Path(v).name for v in args.vehicles]
+        labels = options.labels(args.vehicles)
         for event, results in runs.items():
             write_plots(results, args.plots, vehicles=cars, labels=labels, prefix=f"{event}_")
     if args.json:

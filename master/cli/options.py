@@ -28,6 +28,13 @@ def add_vehicles(p):
     p.add_argument("vehicles", nargs="+", metavar="VEHICLE", help="vehicle files (.toml or OptimumLap .OLVeh)")
 
 
+def labels(paths) -> list[str]:
+    """The legend labels of vehicle files in figures: their file names."""
+    from pathlib import Path
+
+    return [Path(p).name for p in paths]
+
+
 def add_ds(p):
     p.add_argument("--ds", type=float, default=None, metavar="M",
                    help="mesh spacing [m] (default 0.5; OptimumLap's numerics 0.25)")

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from qsslap_vehicle.errors import InputError
 
 from . import options
@@ -37,7 +35,7 @@ def register(subparsers):
 def _write_plots(results, directory, vehicle, path, prefix=""):
     from ..plots import write_plots
 
-    write_plots(results, directory, vehicles=[vehicle], labels=[Path(path).name], prefix=prefix)
+    write_plots(results, directory, vehicles=[vehicle], labels=options.labels([path]), prefix=prefix)
 
 
 def cmd_run(args) -> int:
