@@ -43,6 +43,7 @@ FLAGS = {
     "workers": "--workers",
     "scheduler": "--scheduler",
     "output": "--output",
+    "overwrite": "--overwrite",
     "step": "--step",
     "smooth_m": "--smooth",
     "v_min_mps": "--v-min",
@@ -62,7 +63,11 @@ def usage_error(flag: str, problem: str) -> InputError:
 def message(exc: InputError) -> str:
     """The one line shown for ``exc``: an API argument under its flag, anything else as it reads."""
     text = str(exc)
-    if isinstance(exc, ArgumentError) and exc.source == str(exc.argument) and exc.argument in FLAGS:
+    remedy = FLAGS.get(getattr(exc, "remedy", None))
+    if remedy:  # a file the user can tell the command to replace
+        where = f"{exc.source}: {exc.field}" if exc.field else exc.source
+        text = f"{where}: {exc.short_problem} ({remedy} starts afresh)"
+    elif isinstance(exc, ArgumentError) and exc.source == str(exc.argument) and exc.argument in FLAGS:
         text = f"{FLAGS[exc.argument]}: {exc.problem}"
     return " ".join(text.splitlines())
 

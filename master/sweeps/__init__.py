@@ -16,9 +16,10 @@
 from .dask import DaskRunner, work_chunk
 from .run import PAUSE_ENV, SweepCounts, Target, add_points, evaluate_chunk, evaluate_setup, run_sweep, sweep
 from .spec import ParamError, ParamSpec, changes_for, check_key, check_ranges, parse_param, setup_table
-from .store import CSVStore, ParquetStore, Sweep, check_meta, read_table, store_for
+from .store import CSVStore, ParquetStore, Sweep, SweepOutputError, check_meta, read_table, store_for
 
 __all__ = ["CSVStore", "DaskRunner", "PAUSE_ENV", "ParamError", "ParamSpec", "ParquetStore", "Sweep", "SweepCounts",
+           "SweepOutputError",
            "Target", "add_points", "changes_for", "check_key", "check_meta", "check_ranges", "evaluate_chunk",
            "evaluate_setup", "parse_param", "read_table", "run_sweep", "setup_table", "store_for", "sweep",
            "work_chunk"]

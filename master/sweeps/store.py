@@ -231,6 +231,16 @@ class Sweep:
         return json.dumps(asdict(self), indent=1, sort_keys=True)
 
 
+class SweepOutputError(InputError):
+    """An output that holds another sweep (or rows of no sweep); ``remedy``: the argument that starts afresh."""
+
+    remedy = "overwrite"
+
+    def __init__(self, out, field, problem):
+        self.short_problem = problem
+        super().__init__(out, field, f"{problem} (overwrite=True starts afresh)")
+
+
 def meta_path(out) -> Path:
     """``OUT.sweep.json``, the definition beside an output."""
     out = Path(out)
@@ -255,11 +265,11 @@ def check_meta(out: Path, sweep: Sweep, overwrite=False):
         new = json.loads(sweep.to_json())
         if old != new:
             diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
-            raise InputError(out, diff[0] if diff else None,
-                             "holds a different sweep (run the same sweep again to resume, or overwrite it)")
+            raise SweepOutputError(out, diff[0] if diff else None,
+                                   "holds a different sweep (run the same sweep again to resume it)")
     else:
         has_rows = out.exists() or (isinstance(store, ParquetStore) and store.parts.exists())
         if has_rows:
-            raise InputError(out, None, "exists and is not the output of a sweep (overwrite it to start afresh)")
+            raise SweepOutputError(out, None, "exists and is not the output of a sweep")
         out.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(meta, sweep.to_json())

@@ -51,8 +51,20 @@ def test_sweep_function_runs_and_resumes(tmp_path):
     again = qsslap.sweep(str(RS8), str(SKIDPAD), ["mass_kg=240,260", "tyre.mu_lat=1.6:1.8"], str(out), samples=2,
                          seed=4, kpis="time")
     assert (again.total, again.skipped, again.done) == (4, 4, 0)
-    with pytest.raises(qsslap.InputError, match="different sweep"):
+    with pytest.raises(qsslap.InputError, match="different sweep") as e:
         qsslap.sweep(RS8, SKIDPAD, ["mass_kg=240,260", "tyre.mu_lat=1.6:1.8"], out, samples=2, seed=5, kpis="time")
+    assert e.value.field == "seed" and "overwrite=True" in str(e.value) and "--" not in str(e.value)
+
+
+def test_cli_names_overwrite_for_an_output_in_use(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    out.write_text("setup,x\n0,1\n")  # not a sweep's output
+    assert main(["sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=250", "--kpis", "time", "-o", str(out)]) == 2
+    assert capsys.readouterr().err == f"qsslap: error: {out}: exists and is not the output of a sweep " \
+                                      f"(--overwrite starts afresh)\n"
+    assert main(["sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=250", "--kpis", "time", "-o", str(out),
+                 "--overwrite"]) == 0
+    assert read_table(out)["setup"].tolist() == [0]
 
 
 @pytest.mark.parametrize("kwargs, argument", [
