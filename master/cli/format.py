@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..display import DISPLAY, display  # noqa: F401  (DISPLAY: the suffix table, for readers)
+from ..display import display
 
 
 def kpi_table(kpis: dict, title: str = "") -> str:

@@ -53,7 +53,7 @@ def test_the_table_is_found():
     assert ("sweep",) in [w for w, _ in rows] and ("track", "import") in [w for w, _ in rows]
 
 
-@pytest.mark.parametrize("words, text", readme_rows(), ids=lambda x: " ".join(x) if isinstance(x, tuple) else "")
+@pytest.mark.parametrize("words, text", [pytest.param(w, t, id=" ".join(w)) for w, t in readme_rows()])
 def test_every_flag_in_the_row_exists(words, text):
     parser = command_parser(words)
     assert not subparsers(parser), f"'qsslap {' '.join(words)}' needs a sub-command in README"
