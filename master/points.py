@@ -312,6 +312,20 @@ def score_field(cars: list, comp: Competition | None = None, rules: str | None =
     return [score_car(c, full, rules, bool(e)) for c, e in zip(cars, electric)]
 
 
+def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str | None = None, *, tracks=None,
+                   starts=None, ds=None) -> list:
+    """Run the four events for every vehicle (``Vehicle`` objects) and score them as one field.
+
+    ``tracks`` / ``starts``: event -> track (path or Track) / "standing" | "rolling"; ``ds``: mesh
+    spacing [m].  Returns one :func:`score_car` dict per vehicle (:func:`score_field`).
+    """
+    from .events import EVENTS, run_event
+
+    tracks, starts = tracks or {}, starts or {}
+    results = [{e: run_event(e, car, tracks.get(e), ds=ds, start=starts.get(e)) for e in EVENTS} for car in vehicles]
+    return score_field(results, comp or Competition(), rules, [bool(car["engine.electric"]) for car in vehicles])
+
+
 def score_car(events: dict, comp: Competition | None = None, rules: str | None = None,
               electric: bool = False) -> dict:
     """Points of one car from its ``run_all`` results (event -> EventResult).

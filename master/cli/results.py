@@ -35,15 +35,13 @@ def _competition(args):
 def cmd_points(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..events import EVENTS, run_event
-    from ..points import score_field
+    from ..points import score_vehicles
 
     comp = _competition(args)
     tracks = options.track_pairs(args)
     starts = options.start_pairs(args)
     cars = [load_vehicle(path) for path in args.vehicles]
-    res = [{e: run_event(e, car, tracks.get(e), ds=args.ds, start=starts.get(e)) for e in EVENTS} for car in cars]
-    scores = score_field(res, comp, args.rules, [bool(car["engine.electric"]) for car in cars])
+    scores = score_vehicles(cars, comp, args.rules, tracks=tracks, starts=starts, ds=args.ds)
     out = dict(zip(args.vehicles, scores))
     print(to_json(out) if args.json else points_table(out))
     return 0
