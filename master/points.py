@@ -20,7 +20,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 RULES = ("fsae", "fsg")
 
@@ -43,7 +43,7 @@ MAX_POINTS = {"fsae": {"acceleration": 100.0, "skidpad": 75.0, "autocross": 125.
 
 def _check_rules(rules):
     if rules not in RULES:
-        raise InputError("--rules", "rules", f"must be one of {', '.join(RULES)}, got {rules!r}")
+        raise ArgumentError("rules", f"must be one of {', '.join(RULES)}, got {rules!r}")
 
 
 def _check_times(t, t_min, what):
@@ -310,6 +310,20 @@ def score_field(cars: list, comp: Competition | None = None, rules: str | None =
     full = field_competition(cars, comp, rules, electric)
     electric = electric or [False] * len(cars)
     return [score_car(c, full, rules, bool(e)) for c, e in zip(cars, electric)]
+
+
+def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str | None = None, *, tracks=None,
+                   starts=None, ds=None) -> list:
+    """Run the four events for every vehicle (``Vehicle`` objects) and score them as one field.
+
+    ``tracks`` / ``starts``: event -> track (path or Track) / "standing" | "rolling"; ``ds``: mesh
+    spacing [m].  Returns one :func:`score_car` dict per vehicle (:func:`score_field`).
+    """
+    from .events import EVENTS, run_event
+
+    tracks, starts = tracks or {}, starts or {}
+    results = [{e: run_event(e, car, tracks.get(e), ds=ds, start=starts.get(e)) for e in EVENTS} for car in vehicles]
+    return score_field(results, comp or Competition(), rules, [bool(car["engine.electric"]) for car in vehicles])
 
 
 def score_car(events: dict, comp: Competition | None = None, rules: str | None = None,

@@ -14,7 +14,8 @@ import pytest
 
 import qsslap
 from qsslap import InputError
-from qsslap.sweep import (
+from qsslap.sweeps import (
+    PAUSE_ENV,
     CSVStore,
     Target,
     parse_param,
@@ -22,6 +23,7 @@ from qsslap.sweep import (
     run_sweep,
     setup_table,
 )
+from qsslap.sweeps.run import PAUSED
 from tests.helpers import ROOT, synthetic_car
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
@@ -119,7 +121,7 @@ def test_parquet_resume_in_process(tmp_path):
 
 
 def _cmd(out, extra=()):
-    return [sys.executable, "-m", "qsslap.cli_sweep", "sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=230:270:2",
+    return [sys.executable, "-m", "qsslap.cli", "sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=230:270:2",
             "-p", "tyre.mu_lat=1.6,1.7", "-o", str(out), "--chunk", "1", *extra]
 
 
@@ -132,36 +134,66 @@ def _rows(path):
 
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
-    from qsslap.cli_sweep import main
+    from qsslap.cli import main
 
     out = tmp_path_factory.mktemp("sweep") / "full.csv"
     assert main(_cmd(out)[3:]) == 0  # the same command, in this process
     return read_table(out)
 
 
+def _wait_for_pause(proc, timeout):
+    """The sweep's own synchronisation line (``QSSLAP_SWEEP_PAUSE_AFTER``) from its stderr, or fail."""
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stderr, selectors.EVENT_READ)
+    deadline = time.monotonic() + timeout
+    seen = []
+    while time.monotonic() < deadline:
+        if not sel.select(timeout=max(0.0, deadline - time.monotonic())):
+            break
+        line = proc.stderr.readline()
+        if not line:  # the sweep ended without pausing
+            break
+        seen.append(line)
+        if line.startswith(PAUSED):
+            return line
+    proc.kill()
+    pytest.fail(f"the sweep did not pause (status {proc.wait()}); stderr: {''.join(seen)[-500:]!r}")
+
+
+@pytest.mark.integration
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
 def test_killed_half_way_and_restarted(tmp_path, uninterrupted, sig):
     out = tmp_path / "s.csv"
-    env = dict(os.environ, QSSLAP_SWEEP_DELAY_S="0.05")
-    proc = subprocess.Popen(_cmd(out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     n = len(uninterrupted)
-    deadline = time.time() + 240
-    while _rows(out) < n // 3 and time.time() < deadline and proc.poll() is None:
-        time.sleep(0.01)
-    proc.send_signal(sig)
-    proc.wait(timeout=60)
-    assert proc.returncode != 0, "the sweep finished before it was killed"
-    got = _rows(out)
-    assert 0 < got < n
+    env = dict(os.environ, **{PAUSE_ENV: str(n // 3)})  # --chunk 1: paused with exactly n // 3 rows written
+    proc = subprocess.Popen(_cmd(out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = _wait_for_pause(proc, timeout=240)
+        assert f"after {n // 3} rows" in line
+        assert _rows(out) == n // 3
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130
+        assert err.splitlines() == ["qsslap: interrupted"]  # one line, no traceback
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    assert _rows(out) == n // 3
     r = subprocess.run(_cmd(out), check=True, capture_output=True, text=True, timeout=300)
-    assert "already there" in r.stdout
+    assert f"{n} setups, {n // 3} already there, {n - n // 3} run" in r.stdout
     df = read_table(out)
     assert df["setup"].tolist() == list(range(n))  # no duplicate, none missing
     assert df.equals(uninterrupted)
 
 
 def test_restart_with_other_sweep_is_refused(tmp_path, capsys):
-    from qsslap.cli_sweep import main
+    from qsslap.cli import main
 
     out = tmp_path / "s.csv"
     assert main(_cmd(out, ["-p", "tyre.mu_long=1.7", "--chunk", "40"])[3:]) == 0
@@ -187,7 +219,6 @@ def test_error_row_keeps_table_shape(tmp_path):
 def test_register_adds_both_commands(tmp_path, monkeypatch, capsys):
     from qsslap import cli
 
-    monkeypatch.setattr(cli, "PLUGINS", ("qsslap.cli_sweep",))
     out = tmp_path / "c.csv"
     assert cli.main(["sweep", str(RS8), str(SKIDPAD), "-p", "mass_kg=250,260", "--kpis", "time", "-o", str(out)]) == 0
     assert read_table(out)["setup"].tolist() == [0, 1]
