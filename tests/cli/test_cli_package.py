@@ -148,7 +148,7 @@ def test_no_import_cycle():
 
 #: flags other engineers' modules still name (their owners replace them); nothing may be added
 KNOWN_FLAGS_OUTSIDE_CLI = {("geometry.py", "--allow-crossing"), ("solver/fmu.py", "--fmu"),
-                           ("solver/fmu.py", "--vehicle"), ("io/importers.py", "--kind")}
+                           ("solver/fmu.py", "--vehicle"), ("io/importers/__init__.py", "--kind")}
 
 
 def test_no_argparse_or_flag_outside_the_cli():
