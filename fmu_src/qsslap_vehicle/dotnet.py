@@ -10,9 +10,12 @@ from __future__ import annotations
 import hashlib
 import math
 import struct
-from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, input_path, regular_file_size
+
+#: Largest OptimumLap file read [bytes]: OptimumLap's own files are under 100 kB (a track of
+#: 1000 segments with its per-node elevation); 64 MiB is any plausible track many times over.
+MAX_BINARY_FILE_BYTES = 64 * 2**20
 
 
 class BinaryStream:
@@ -73,9 +76,15 @@ class BinaryStream:
         return [self.float64(f"{field}[{i + 1}]") for i in range(n)]
 
 
-def read_checked(path) -> BinaryStream:
-    """Open an OptimumLap file and check its SHA-1 trailer; return a stream over the body."""
-    path = Path(path)
+def read_checked(path, argument="path") -> BinaryStream:
+    """Open an OptimumLap file and check its SHA-1 trailer; return a stream over the body.
+
+    Anything but a regular file of at most :data:`MAX_BINARY_FILE_BYTES` (a FIFO, a device, a
+    directory) is refused before it is opened; a ``path`` that is not a path raises
+    :class:`~.errors.ArgumentTypeError` naming ``argument``.
+    """
+    path = input_path(path, argument)
+    regular_file_size(path, MAX_BINARY_FILE_BYTES)
     try:
         data = path.read_bytes()
     except OSError as exc:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import stat
+
 
 class InputError(ValueError):
     """Bad input: names the file (or source), the field and what is wrong, on one line."""
@@ -32,12 +35,51 @@ class ArgumentTypeError(ArgumentError, TypeError):
     """An argument of the wrong type (a path where a Track is expected, None for a vehicle ...)."""
 
 
-def read_text_file(path, encoding="utf-8") -> str:
-    """The text of an input file, or an :class:`InputError` naming it (unreadable, not UTF-8)."""
+#: Largest text input file read (vehicle TOML, track CSV, track data) [bytes].  A 100 Hz GPS
+#: trace of a whole day is ~300 MB less than this; parsed into cells a file takes ~10x its size
+#: in memory, so larger files would exhaust it rather than be read.
+MAX_TEXT_FILE_BYTES = 256 * 2**20
+
+_KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+          (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def input_path(path, argument="path"):
+    """``path`` as a :class:`pathlib.Path`, or :class:`ArgumentTypeError` naming ``argument`` if it
+    is not a path (None, a number, a Track ...)."""
     from pathlib import Path
 
+    if isinstance(path, (bytes, bytearray)):
+        path = os.fsdecode(bytes(path))
+    if not isinstance(path, (str, os.PathLike)):
+        raise ArgumentTypeError(argument, f"must be a file path (str or os.PathLike), got {type(path).__name__}")
+    return Path(path)
+
+
+def regular_file_size(path, max_bytes) -> int:
+    """The size of ``path`` [bytes] if it is a regular file of at most ``max_bytes``, else
+    :class:`InputError` naming it.  Uses ``os.stat`` only, so a FIFO or a device is refused
+    without being opened (opening a FIFO blocks until something writes to it)."""
     try:
-        return Path(path).read_text(encoding=encoding)
+        st = os.stat(path)
+    except OSError as exc:
+        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        what = next((name for test, name in _KINDS if test(st.st_mode)), "not a regular file")
+        raise InputError(path, None, f"is {what}, not a regular file")
+    if st.st_size > max_bytes:
+        raise InputError(path, None, f"file is {st.st_size:,} bytes, more than the limit of {max_bytes:,} bytes")
+    return st.st_size
+
+
+def read_text_file(path, encoding="utf-8", argument="path") -> str:
+    """The text of an input file, or an :class:`InputError` naming it (unreadable, not a regular
+    file, larger than :data:`MAX_TEXT_FILE_BYTES`, not UTF-8); a ``path`` that is not a path
+    raises :class:`ArgumentTypeError` naming ``argument``."""
+    path = input_path(path, argument)
+    regular_file_size(path, MAX_TEXT_FILE_BYTES)
+    try:
+        return path.read_text(encoding=encoding)
     except OSError as exc:
         raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
     except UnicodeDecodeError:
