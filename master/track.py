@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
+
+from .limits import check_mesh_size, check_stations
 
 KINDS = {"straight": 0, "left": 1, "right": -1}
 
@@ -62,6 +64,8 @@ class Track:
     def __post_init__(self):
         if not self.segments and self.station_s_m is None:
             raise InputError(self.source, "segments", "track has no segments")
+        if not self.segments:  # a station track: arrays of numbers, equal lengths, increasing (qsslap.limits)
+            check_stations(self.source, self.station_s_m, self.station_curvature_1pm, error=_argument_error)
 
     @property
     def length(self) -> float:
@@ -107,6 +111,11 @@ class Mesh:
         return np.diff(self.s_m)
 
 
+def _argument_error(source, field, problem):
+    """The error of a bad Track field: ``.argument`` is the field, the message names the source."""
+    return ArgumentError(field, problem, source)
+
+
 def _check_ds(ds):
     if not (isinstance(ds, (int, float)) and math.isfinite(ds) and ds > 0):
         raise InputError("--ds", "ds", f"mesh spacing must be a positive number of metres, got {ds!r}")
@@ -120,6 +129,7 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
     linearly into the next (node and step curvatures follow the blended radius).
     """
     _check_ds(ds)
+    check_mesh_size(track.length, ds)
     segs = track.segments
     lengths = np.array([g.length_m for g in segs])
     kap = np.array([g.curvature_1pm for g in segs])
@@ -161,6 +171,7 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
 def mesh_stations(track: Track, ds: float) -> Mesh:
     """Mesh of a station track: curvature interpolated linearly at an even spacing <= ds."""
     _check_ds(ds)
+    check_mesh_size(track.length, ds)
     s0 = np.asarray(track.station_s_m, dtype=float)
     k0 = np.asarray(track.station_curvature_1pm, dtype=float)
     length = s0[-1] - s0[0]
@@ -181,6 +192,7 @@ def mesh_optimumlap(track: Track, ds: float) -> Mesh:
     total length, with the last segment's radius.
     """
     _check_ds(ds)
+    check_mesh_size(track.length, ds)
     if not track.segments:
         raise InputError(track.source, "segments", "compat='optimumlap' needs a track of segments")
     segs = track.segments

@@ -17,6 +17,7 @@ from pathlib import Path
 from qsslap_vehicle.dotnet import read_checked, read_records
 from qsslap_vehicle.errors import InputError
 
+from ..limits import check_segment_size, check_track_length
 from ..track import Segment, Track
 
 CONFIGS = {"Open Circuit": False, "Closed Circuit": True}
@@ -25,8 +26,8 @@ CONFIGS = {"Open Circuit": False, "Closed Circuit": True}
 def read_oltra(path) -> Track:
     """Read an OptimumLap track; consecutive corners turning the same way blend their radii
     (``Track.blend_radii``), as OptimumLap meshes them."""
-    path = Path(path)
     s = read_checked(path)
+    path = Path(path)
     s.byte("version byte")
     names = ("version", "created", "modified", "GUID", "name", "configuration", "direction", "type")
     header = {n: s.string(n) for n in names}
@@ -55,12 +56,17 @@ def read_oltra(path) -> Track:
     segs = []
     for i, (L, R, D) in enumerate(zip(lengths, radii, dirs)):
         segs.append(make_segment(path, f"segment {i + 1}", L, R, D))
+    check_track_length(path, "segment length", math.fsum(lengths))
     return Track(header["name"] or path.stem, CONFIGS[header["configuration"]], tuple(segs), source=str(path),
                  meta={"header": header, "records": records}, blend_radii=True)
 
 
 def make_segment(source, where, length, radius, direction) -> Segment:
-    """Validate one segment; ``where`` (e.g. "segment 3", "line 7") starts the field names."""
+    """Validate one segment; ``where`` (e.g. "segment 3", "line 7") starts the field names.
+
+    Besides its form (finite, length > 0, a direction of -1/0/+1 matching the radius), its size
+    is checked against :mod:`qsslap.limits` (segment length and corner radius).
+    """
     for what, val in (("length", length), ("radius", radius), ("direction", direction)):
         if not math.isfinite(val):
             raise InputError(source, f"{where} {what}", f"must be a finite number, got {val}")
@@ -75,4 +81,5 @@ def make_segment(source, where, length, radius, direction) -> Segment:
         raise InputError(source, f"{where} radius", "a corner needs a radius > 0 m (radius 0 means straight)")
     if direction == 0 and radius != 0:
         raise InputError(source, f"{where} direction", f"radius {radius:g} m given but direction is 0 (straight)")
+    check_segment_size(source, where, length, radius)
     return Segment(float(length), float(radius), int(direction))

@@ -24,8 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import InputError, input_path
 
+from ..limits import MAX_CURVATURE_1PM, MAX_STATIONS, MIN_RADIUS_M, check_stations, check_track_length
 from ..track import KINDS, Track
 from .oltra import make_segment
 from .tables import parse_float, read_table
@@ -34,8 +35,12 @@ TRUE = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": 
 
 
 def load_track(path) -> Track:
-    """Read a track by extension: ``.csv`` (qsslap) or ``.OLTra`` (OptimumLap)."""
-    path = Path(path)
+    """Read a track by extension: ``.csv`` (qsslap) or ``.OLTra`` (OptimumLap).
+
+    A ``path`` that is not a path (None, a Track) raises
+    :class:`~qsslap_vehicle.errors.ArgumentTypeError` (``.argument == "path"``).
+    """
+    path = input_path(path)
     ext = path.suffix.lower()
     if ext == ".csv":
         return read_track_csv(path)
@@ -48,7 +53,7 @@ def load_track(path) -> Track:
 
 def read_track_csv(path) -> Track:
     """Read qsslap's track CSV (layouts: the module docstring); bad input raises :class:`InputError`."""
-    path = Path(path)
+    path = input_path(path)
     # comma-separated, the first row is the header (names as written), UTF-8 without a BOM
     table = read_table(path, header="first", delimiter=",", encoding="utf-8", allow_empty=True)
     meta = {}
@@ -81,8 +86,11 @@ def read_track_csv(path) -> Track:
             if kind == "straight" and radius != 0.0:
                 raise InputError(path, f"line {no} radius_m", "a straight has no radius (leave it empty)")
             segs.append(make_segment(path, f"line {no}", length, radius, float(KINDS[kind])))
+        check_track_length(path, "length_m", sum(g.length_m for g in segs))
         return Track(name, closed, tuple(segs), source=str(path))
     if header[:2] == ["s_m", "curvature_1pm"]:
+        if len(data) > MAX_STATIONS:
+            raise InputError(path, "s_m", f"{len(data):,} stations, more than the limit of {MAX_STATIONS:,}")
         s = np.array([parse_float(path, f"line {no} s_m", row[0]) for no, row in data])
         k = np.array([parse_float(path, f"line {no} curvature_1pm", row[1] if len(row) > 1 else "")
                       for no, row in data])
@@ -93,6 +101,11 @@ def read_track_csv(path) -> Track:
         bad = np.nonzero(np.diff(s) <= 0)[0]
         if len(bad):
             raise InputError(path, f"line {data[bad[0] + 1][0]} s_m", "stations must be strictly increasing")
+        big = np.nonzero(np.abs(k) > MAX_CURVATURE_1PM)[0]
+        if len(big):
+            raise InputError(path, f"line {data[big[0]][0]} curvature_1pm", f"|curvature| {abs(k[big[0]]):g} 1/m "
+                             f"is tighter than the limit of {MAX_CURVATURE_1PM:g} 1/m (radius {MIN_RADIUS_M:g} m)")
+        check_stations(path, s, k, "s_m", "curvature_1pm")  # the length and count limits
         meta = {}
         if "x_m" in header and "y_m" in header:  # the line's position (plots only)
             for col in ("x_m", "y_m"):
