@@ -33,11 +33,16 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
+from .limits import MAX_MESH_NODES, check_ds, check_mesh_size, check_smooth, check_smooth_for_line, check_track_length
+
 MIN_POINTS = 4  #: fewest distinct points a line may have
 DUPLICATE_M = 1e-6  #: consecutive points closer than this [m] are duplicates
 MAX_TURN_DEG = 160.0  #: a line turning more than this at one point doubles back
 CLOSE_GAP_STEPS = 3.0  #: a closed lap's seam gap may be at most this many median steps
 _CHUNK = 256
+#: above this many multiply-adds (samples x kernel length) an open line is convolved by FFT
+#: (O(n log n)) instead of directly; below it the direct sum (bit-identical to before) is used
+_DIRECT_MAX_OPS = 20_000_000
 
 
 # ---------------------------------------------------------------------------------------------
@@ -354,7 +359,7 @@ def check_no_crossing(x, y, source="<line>", closed=False):
         what = "closed lap" if closed else "line"
         raise InputError(source, f"segments {i + 1} and {j + 1}",
                          f"the {what} crosses itself at ({cx:.2f}, {cy:.2f}) m "
-                         "(points out of order, or a figure 8: allow it with --allow-crossing)")
+                         "(points out of order, or a figure 8: allow it with allow_crossing=True)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -452,7 +457,16 @@ def _convolve(v, kernel, closed):
         folded = np.zeros(n)
         np.add.at(folded, np.arange(-half, half + 1) % n, kernel)
         return np.fft.irfft(np.fft.rfft(v) * np.fft.rfft(folded), n)
-    return np.convolve(v, kernel, mode="full")[half: half + n]
+    return _linear_convolve(v, kernel)[half: half + n]
+
+
+def _linear_convolve(v, kernel):
+    """``np.convolve(v, kernel, "full")``, by FFT when the direct sum would be long."""
+    if len(v) * len(kernel) <= _DIRECT_MAX_OPS:
+        return np.convolve(v, kernel, mode="full")
+    size = len(v) + len(kernel) - 1
+    nfft = 1 << (size - 1).bit_length()
+    return np.fft.irfft(np.fft.rfft(v, nfft) * np.fft.rfft(kernel, nfft), nfft)[:size]
 
 
 def smooth_gaussian(values, h, sigma_m, closed=False, weights=None):
@@ -514,7 +528,7 @@ def smooth_positions(x, y, h, sigma_m, closed=False):
     out = []
     for v in (x, y):
         pad = np.pad(v, half, mode="reflect", reflect_type="odd")
-        out.append(np.convolve(pad, k, mode="valid"))
+        out.append(_linear_convolve(pad, k)[len(k) - 1: len(pad)])  # mode="valid"
     return out[0], out[1]
 
 
@@ -562,15 +576,21 @@ def centreline(x, y, *, closed, ds=1.0, smooth_m=5.0, source="<line>", allow_cro
         three-point curvature (unfiltered) and where they are, ``spacing_m`` the working grid's
         spacing [m], and each ``extra`` key at the stations.
     """
-    if not (isinstance(ds, (int, float)) and math.isfinite(ds) and ds > 0):
-        raise InputError(source, "ds", f"station spacing must be a positive number of metres, got {ds!r}")
-    if not (isinstance(smooth_m, (int, float)) and math.isfinite(smooth_m) and smooth_m >= 0):
-        raise InputError(source, "smooth", f"smoothing width must be a number of metres >= 0, got {smooth_m!r}")
+    check_ds(ds, "ds", source, what="station spacing")
+    check_smooth(smooth_m, "smooth_m", source)
     x, y = check_polyline(x, y, source, closed)
+    line_m = polyline_length(x, y, closed)
+    check_track_length(source, "points", line_m)
+    check_smooth_for_line(smooth_m, line_m, "smooth_m", source)
+    check_mesh_size(line_m, ds, "ds", source)
     extra = {k: np.asarray(v, dtype=float)[: len(x)] for k, v in (extra or {}).items()}
+    h_want = internal_spacing(x, y, ds, smooth_m)
+    if line_m / h_want > MAX_MESH_NODES:
+        raise InputError(source, "points", f"the line ({line_m:.4g} m) would need a working grid of "
+                         f"{line_m / h_want:.3g} points at {h_want:.3g} m (from the point spacing), more than "
+                         f"the limit of {MAX_MESH_NODES:,}")
     if not allow_crossing:
         check_no_crossing(x, y, source, closed)
-    h_want = internal_spacing(x, y, ds, smooth_m)
     s0, xr, yr, h0 = resample(x, y, h_want, closed)
     # the length is measured on the smoothed line (noise does not lengthen it); the working grid
     # is even along it, and the curvature is the turning per step of that grid

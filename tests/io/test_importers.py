@@ -354,7 +354,7 @@ def test_malformed_logs_are_rejected(tmp_path, text, match):
 
 def test_malformed_gps_is_rejected(tmp_path):
     f = _write(tmp_path, "gps.csv", "lat,lon\n95,10\n95.1,10\n95.2,10\n95.3,10.1\n")
-    with pytest.raises(InputError, match="within"):
+    with pytest.raises(InputError, match=r"line 2 lat: 95 deg is outside -90\.\.90 deg"):
         im.import_gps(f)
     f = _write(tmp_path, "far.csv", "lat,lon\n10,10\n12,10\n14,10\n16,10.1\n")
     with pytest.raises(InputError, match="more than 1 deg"):

@@ -35,17 +35,39 @@ from ...track import Track
 from ..tables import Table, read_table
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS
 from .cones import CONE_RESAMPLE_M, import_cones, order_cones, track_from_cones
-from .gps import WGS84_A_M, WGS84_F, geodetic_to_enu, import_gps, track_from_latlon
-from .log import G0_MPS2, LOG_AY, LOG_SPEED, LOG_YAW, distance_from_time, import_log, log_curvature, track_from_log
+from .gps import (
+    LAT_NAMES,
+    LATLON_ORDERS,
+    LON_NAMES,
+    WGS84_A_M,
+    WGS84_F,
+    check_latlon,
+    geodetic_to_enu,
+    import_gps,
+    track_from_latlon,
+    unwrap_longitude,
+)
+from .log import (
+    G0_MPS2,
+    LOG_AY,
+    LOG_SPEED,
+    LOG_YAW,
+    check_lateral,
+    distance_from_time,
+    import_log,
+    log_curvature,
+    track_from_log,
+)
 from .skidpad import detect_skidpad, skidpad_track
 from .xy import import_xy, track_from_xy
 
 __all__ = [
     "CONE_RESAMPLE_M", "DEFAULT_DS_M", "DEFAULT_SMOOTH_M", "DEFAULT_V_MIN_MPS", "G0_MPS2", "IMPORTERS", "KINDS",
-    "OPTIONS", "WGS84_A_M", "WGS84_F", "Table", "check_options", "detect_kind", "detect_skidpad",
+    "LATLON_ORDERS", "LAT_NAMES", "LON_NAMES", "OPTIONS", "WGS84_A_M", "WGS84_F", "Table", "check_lateral",
+    "check_latlon", "check_options", "detect_kind", "detect_skidpad",
     "distance_from_time", "geodetic_to_enu", "import_cones", "import_gps", "import_log", "import_track",
     "import_xy", "log_curvature", "order_cones", "read_table", "skidpad_track", "track_from_cones",
-    "track_from_latlon", "track_from_log", "track_from_xy",
+    "track_from_latlon", "track_from_log", "track_from_xy", "unwrap_longitude",
 ]
 
 KINDS = ("xy", "gps", "log", "cones")
@@ -55,7 +77,7 @@ _COMMON = ("closed", "smooth_m", "ds", "name")
 #: the options (keyword arguments of :data:`IMPORTERS`) each kind takes
 OPTIONS = {
     "xy": _COMMON + ("allow_crossing",),
-    "gps": _COMMON + ("allow_crossing",),
+    "gps": _COMMON + ("allow_crossing", "latlon_order"),
     "log": _COMMON + ("v_min_mps",),
     "cones": _COMMON + ("circle", "allow_crossing"),
 }
@@ -94,14 +116,14 @@ def detect_kind(path) -> str:
         return "gps"
     table = read_table(path)
     names = set(table.names)
-    if names & {"lat_deg", "lat", "latitude", "latitude_deg"}:
+    if names & set(LAT_NAMES):
         return "gps"
     if names & (set(LOG_SPEED)) and names & (set(LOG_AY) | set(LOG_YAW)):
         return "log"
     if names & {"x_m", "x"} or not table.header:
         return "xy"
     raise InputError(path, "header", f"cannot tell what kind of track data this is (columns: {', '.join(table.names)});"
-                     " give --kind xy|gps|log|cones")
+                     " give kind='xy', 'gps', 'log' or 'cones'")
 
 
 def import_track(path, kind=None, **options) -> Track:
@@ -109,8 +131,8 @@ def import_track(path, kind=None, **options) -> Track:
 
     ``options`` are passed to the importer of the kind (:data:`IMPORTERS`): ``closed``,
     ``smooth_m``, ``ds``, ``name`` for every kind, ``allow_crossing`` for xy, gps and cones,
-    ``circle`` for cones, ``v_min_mps`` for log (:data:`OPTIONS`).  None values mean "not given"
-    (the importer's default).  An option the kind does not take raises
+    ``latlon_order`` for gps, ``circle`` for cones, ``v_min_mps`` for log (:data:`OPTIONS`).
+    None values mean "not given" (the importer's default).  An option the kind does not take raises
     :class:`~qsslap_vehicle.errors.ArgumentError` before the file is read (for ``kind=None``,
     after the kind is detected from the file), a name no importer takes
     :class:`~qsslap_vehicle.errors.ArgumentTypeError`.

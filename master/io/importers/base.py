@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
-
+from ...limits import check_ds, check_smooth
 from ...track import Track
 
 DEFAULT_DS_M = 1.0  #: station spacing of an imported track [m]
@@ -19,11 +16,11 @@ DEFAULT_V_MIN_MPS = 3.0  #: below this speed a logged sample gives no curvature 
 
 
 def check_width(smooth_m, ds, source):
-    """Reject a station spacing ``ds`` [m] that is not > 0 or a filter width ``smooth_m`` [m] < 0."""
-    if not (isinstance(ds, (int, float)) and math.isfinite(ds) and ds > 0):
-        raise InputError(source, "ds", f"station spacing must be a positive number of metres, got {ds!r}")
-    if not (isinstance(smooth_m, (int, float)) and math.isfinite(smooth_m) and smooth_m >= 0):
-        raise InputError(source, "smooth", f"smoothing width must be a number of metres >= 0, got {smooth_m!r}")
+    """Reject a station spacing ``ds`` [m] that is not a number >= ``limits.MIN_DS_M`` or a filter
+    width ``smooth_m`` [m] that is < 0 or above ``limits.MAX_SMOOTH_M``
+    (:class:`~qsslap_vehicle.errors.ArgumentError`, ``.argument`` ``ds`` / ``smooth_m``)."""
+    check_ds(ds, "ds", source, what="station spacing")
+    check_smooth(smooth_m, "smooth_m", source)
 
 
 def station_track(out, *, name, closed, source, kind, smooth_m, meta=None) -> Track:

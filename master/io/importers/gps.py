@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import ArgumentError, InputError
 
 from ... import geometry as geo
 from ...track import Track
@@ -22,6 +22,36 @@ from .xy import track_from_xy
 # WGS-84
 WGS84_A_M = 6378137.0  #: semi-major axis [m]
 WGS84_F = 1.0 / 298.257223563  #: flattening
+LATLON_ORDERS = ("latlon", "lonlat")  #: column orders of a GPS file whose columns are not named
+LAT_NAMES = ("lat_deg", "latitude_deg", "lat", "latitude")  #: latitude column names [deg]
+LON_NAMES = ("lon_deg", "lng_deg", "longitude_deg", "lon", "lng", "long", "longitude")  #: longitude columns [deg]
+
+
+def check_latlon(lat_deg, lon_deg, source="<gps>", label=None):
+    """Refuse a latitude outside +-90 deg or a longitude outside +-180 deg, naming the sample.
+
+    ``label(i, what)`` names sample i (default ``point <i + 1> latitude``).  A latitude beyond 90
+    whose longitude is within 90 hints that the columns are swapped.
+    """
+    lat = np.asarray(lat_deg, dtype=float)
+    lon = np.asarray(lon_deg, dtype=float)
+    name = label or (lambda i, what: f"point {i + 1} {what}")
+    bad = np.nonzero(np.abs(lat) > 90.0)[0]
+    if len(bad):
+        i = int(bad[0])
+        hint = (" (latitude and longitude swapped? the columns are taken from their names, else in "
+                "latlon_order)" if abs(lon[i]) <= 90.0 else "")
+        raise InputError(source, name(i, "latitude"), f"{lat[i]:g} deg is outside -90..90 deg{hint}")
+    bad = np.nonzero(np.abs(lon) > 180.0)[0]
+    if len(bad):
+        i = int(bad[0])
+        raise InputError(source, name(i, "longitude"), f"{lon[i]:g} deg is outside -180..180 deg")
+
+
+def unwrap_longitude(lon_deg):
+    """Longitudes [deg] made continuous across the date line (jumps of more than 180 deg between
+    consecutive samples are taken as +-360 deg wraps): a trace across 180 deg stays one line."""
+    return np.unwrap(np.asarray(lon_deg, dtype=float), period=360.0)
 
 
 def geodetic_to_enu(lat_deg, lon_deg, h_m=None, lat0_deg=None, lon0_deg=None, h0_m=0.0):
@@ -75,8 +105,11 @@ def track_from_latlon(lat_deg, lon_deg, alt_m=None, *, closed=None, smooth_m=DEF
                       ds=DEFAULT_DS_M, name="track", source="<gps>", allow_crossing=False) -> Track:
     """A station track from a GPS trace (WGS-84 latitude/longitude, optional elevation).
 
-    The points are projected to the local tangent plane (:func:`geodetic_to_enu`, east = x,
-    north = y) and then treated as an x/y line (:func:`track_from_xy`).  The elevation, if
+    Latitudes beyond +-90 deg and longitudes beyond +-180 deg are refused naming the point
+    (:func:`check_latlon`); longitudes are unwrapped across the date line
+    (:func:`unwrap_longitude`).  The points are projected to the local tangent plane
+    (:func:`geodetic_to_enu`, east = x, north = y) and then treated as an x/y line
+    (:func:`track_from_xy`).  The elevation, if
     given, is kept as ``meta["z_m"]`` at the stations (relative to its lowest point); the
     solver does not use it yet.
 
@@ -96,11 +129,11 @@ def track_from_latlon(lat_deg, lon_deg, alt_m=None, *, closed=None, smooth_m=DEF
     bad = np.nonzero(~(np.isfinite(lat) & np.isfinite(lon)))[0]
     if len(bad):
         raise InputError(source, f"point {bad[0] + 1}", "latitude/longitude is not a finite number (NaN or inf)")
-    if np.any(np.abs(lat) > 90.0) or np.any(np.abs(lon) > 360.0):
-        raise InputError(source, "lat/lon", "latitude must be within +-90 deg and longitude within +-360 deg")
+    check_latlon(lat, lon, source)
+    lon = unwrap_longitude(lon)  # a trace across the date line (179.99 -> -179.99) stays one line
     if len(lat) < geo.MIN_POINTS:
         raise InputError(source, "points", f"too few points: {len(lat)} (a track needs at least {geo.MIN_POINTS})")
-    if np.ptp(lat) > 1.0 or np.ptp(np.degrees(np.unwrap(np.radians(lon)))) > 1.0:
+    if np.ptp(lat) > 1.0 or np.ptp(lon) > 1.0:
         raise InputError(source, "lat/lon", "the trace spans more than 1 deg: not one track")
     east, north, _ = geodetic_to_enu(lat, lon)
     z = None
@@ -135,28 +168,48 @@ def _read_gpx(path):
     return np.array(lat), np.array(lon), (ele if np.all(np.isfinite(ele)) else None)
 
 
-def import_gps(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, allow_crossing=False) -> Track:
+def import_gps(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, allow_crossing=False,
+               latlon_order=None) -> Track:
     """Read a GPS trace: a CSV with ``lat_deg,lon_deg[,alt_m]`` columns, or a ``.gpx`` track.
 
     Column names accepted: latitude ``lat_deg``, ``lat``, ``latitude``; longitude ``lon_deg``,
     ``lon``, ``lng``, ``longitude``; elevation ``alt_m``, ``ele_m``, ``elevation_m``,
-    ``height_m``, ``alt``, ``ele``, ``elevation``.  Without a header: ``lat, lon[, alt]``.
-    Other columns (time, speed, ...) are ignored.
+    ``height_m``, ``alt``, ``ele``, ``elevation``.  Other columns (time, speed, ...) are ignored.
+    Columns that are not named are taken by position in ``latlon_order``: ``"latlon"`` (the
+    default: ``lat, lon[, alt]``) or ``"lonlat"`` (``lon, lat[, alt]``), since swapped values
+    below 90 deg cannot be told apart.  A ``latlon_order`` that contradicts the column names, or
+    one given for a GPX file (named attributes), raises
+    :class:`~qsslap_vehicle.errors.ArgumentError`.  Values out of range are refused naming the
+    line (:func:`check_latlon`).
     """
     path = Path(path)
+    if latlon_order is not None and latlon_order not in LATLON_ORDERS:
+        raise ArgumentError("latlon_order", f"must be one of {', '.join(LATLON_ORDERS)}, got {latlon_order!r}")
     smooth_m = DEFAULT_SMOOTH_M["gps"] if smooth_m is None else smooth_m
     if path.suffix.lower() == ".gpx":
+        if latlon_order is not None:
+            raise ArgumentError("latlon_order", "does not apply to a GPX file (its lat/lon attributes are named)")
         lat, lon, alt = _read_gpx(path)
+        check_latlon(lat, lon, path, lambda i, what: f"trkpt {i + 1} {what}")
     else:
         table = read_table(path)
-        ila = table.require(("lat_deg", "latitude_deg", "lat", "latitude"), "latitude", 0)
-        ilo = table.require(("lon_deg", "lng_deg", "longitude_deg", "lon", "lng", "long", "longitude"),
-                       "longitude", 1)
+        pos_lat, pos_lon = (1, 0) if latlon_order == "lonlat" else (0, 1)
+        named_lat = table.find(LAT_NAMES)
+        named_lon = table.find(LON_NAMES)
+        if latlon_order is not None and named_lat is not None and named_lon is not None \
+                and (named_lat < named_lon) != (pos_lat < pos_lon):
+            raise ArgumentError("latlon_order", f"{latlon_order!r} contradicts the column names "
+                                f"({table.raw_names[named_lat]!r} is column {named_lat + 1}, "
+                                f"{table.raw_names[named_lon]!r} column {named_lon + 1})", path)
+        ila = table.require(LAT_NAMES, "latitude", pos_lat)
+        ilo = table.require(LON_NAMES, "longitude", pos_lon)
         ial = table.find(("alt_m", "altitude_m", "elevation_m", "ele_m", "height_m", "h_m", "alt", "altitude",
                           "elevation", "ele", "height"))
         if ial is None and not table.header and len(table.names) >= 3:
             ial = 2
         lat, lon = table.column(ila, table.names[ila]), table.column(ilo, table.names[ilo])
         alt = table.column(ial, table.names[ial]) if ial is not None else None
+        check_latlon(lat, lon, path,
+                     lambda i, what: f"line {table.rows[i][0]} {table.names[ila if what == 'latitude' else ilo]}")
     return track_from_latlon(lat, lon, alt, closed=closed, smooth_m=smooth_m, ds=ds, name=name or path.stem,
                              source=str(path), allow_crossing=allow_crossing)

@@ -15,6 +15,7 @@ import numpy as np
 from qsslap_vehicle.errors import InputError
 
 from ... import geometry as geo
+from ...limits import MAX_LAT_ACCEL_MPS2, MAX_MESH_NODES, check_mesh_size, check_smooth_for_line, check_track_length
 from ...track import Track
 from ..tables import read_table
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS, check_width, station_track
@@ -58,6 +59,32 @@ def log_curvature(v_mps, ay_mps2=None, yaw_rate_radps=None, v_min_mps=DEFAULT_V_
     else:
         raise ValueError("need ay_mps2 or yaw_rate_radps")
     return np.where(ok, k, np.nan)
+
+
+def check_lateral(v_mps, ay_mps2=None, yaw_rate_radps=None, source="<log>", label=None):
+    """Refuse a logged lateral acceleration (or yaw rate x speed) above ``limits.MAX_LAT_ACCEL_MPS2``.
+
+    ``label(i)`` names sample i in the message (default ``sample <i + 1> ...``; a file reader
+    passes ``line <n> <column>``).  Raises :class:`InputError` with the sample, its value and the limit.
+    """
+    v = np.abs(np.asarray(v_mps, dtype=float))
+    if ay_mps2 is not None:
+        a = np.abs(np.asarray(ay_mps2, dtype=float))
+        what, channel = "lateral acceleration", "lateral acceleration"
+    elif yaw_rate_radps is not None:
+        a = np.abs(np.asarray(yaw_rate_radps, dtype=float)) * v
+        what, channel = "yaw rate x speed", "yaw rate"
+    else:
+        return
+    bad = np.nonzero(~(a <= MAX_LAT_ACCEL_MPS2))[0]
+    if not len(bad):
+        return
+    i = int(bad[0])
+    where = label(i) if label is not None else f"sample {i + 1} {channel}"
+    value = (f"{a[i]:g} m/s^2" if ay_mps2 is not None else
+             f"{a[i]:g} m/s^2 ({abs(float(np.asarray(yaw_rate_radps, dtype=float)[i])):g} rad/s at {v[i]:g} m/s)")
+    raise InputError(source, where, f"{what} {value} is above the limit of {MAX_LAT_ACCEL_MPS2:g} m/s^2 (about 5 g): "
+                     "a wrong unit or a sensor fault")
 
 
 def _fill_gaps(values, closed):
@@ -142,9 +169,13 @@ def track_from_log(v_mps, *, s_m=None, t_s=None, ay_mps2=None, yaw_rate_radps=No
     else:
         raise InputError(source, "distance", "a log needs a distance or a time channel")
     if ay_mps2 is not None:
-        kap = log_curvature(v, ay_mps2=arr(ay_mps2, "lateral acceleration"), v_min_mps=v_min_mps)
+        ay = arr(ay_mps2, "lateral acceleration")
+        check_lateral(v, ay_mps2=ay, source=source)
+        kap = log_curvature(v, ay_mps2=ay, v_min_mps=v_min_mps)
     elif yaw_rate_radps is not None:
-        kap = log_curvature(v, yaw_rate_radps=arr(yaw_rate_radps, "yaw rate"), v_min_mps=v_min_mps)
+        yr = arr(yaw_rate_radps, "yaw rate")
+        check_lateral(v, yaw_rate_radps=yr, source=source)
+        kap = log_curvature(v, yaw_rate_radps=yr, v_min_mps=v_min_mps)
     else:
         raise InputError(source, "lateral acceleration", "a log needs a lateral acceleration or a yaw rate channel")
     s = s - s[0]
@@ -155,9 +186,15 @@ def track_from_log(v_mps, *, s_m=None, t_s=None, ay_mps2=None, yaw_rate_radps=No
     if ok.mean() < 0.5:
         raise InputError(source, "speed", f"below {v_min_mps:g} m/s over {100 * (1 - ok.mean()):.0f} % of the "
                          "samples: too slow to read a curvature from")
+    check_track_length(source, "distance", length)
+    check_smooth_for_line(smooth_m, length, "smooth_m", source)
+    check_mesh_size(length, ds, "ds", source)
     # bin the samples onto an even working grid, then the (masked) Gaussian filter
     step = np.diff(s)
     h = min(ds, 0.25 * smooth_m) if smooth_m > 0 else min(ds, float(np.median(step[step > 0])))
+    if length / h > MAX_MESH_NODES:
+        raise InputError(source, "distance", f"the log ({length:.4g} m) would need a working grid of "
+                         f"{length / h:.3g} points at {h:.3g} m, more than the limit of {MAX_MESH_NODES:,}")
     n_grid = max(int(math.ceil(length / h - 1e-9)), 3)
     h = length / n_grid
     idx = np.rint(s / h).astype(int)
@@ -234,6 +271,9 @@ def import_log(path, *, closed=True, smooth_m=None, ds=DEFAULT_DS_M, name=None,
                          f"{', '.join(list(LOG_AY) + list(LOG_YAW))})")
     ay = table.column(iay, table.names[iay]) * fay if iay is not None else None
     yr = table.column(iyr, table.names[iyr]) * fyr if ay is None else None
+    col = iay if ay is not None else iyr
+    check_lateral(v, ay_mps2=ay, yaw_rate_radps=yr, source=src,
+                  label=lambda i: f"line {table.rows[i][0]} {table.names[col]}")
     return track_from_log(v, s_m=s, t_s=t, ay_mps2=ay, yaw_rate_radps=yr, closed=closed,
                           smooth_m=DEFAULT_SMOOTH_M["log"] if smooth_m is None else smooth_m, ds=ds,
                           v_min_mps=v_min_mps, name=name or Path(path).stem, source=src)
