@@ -15,11 +15,10 @@ import io
 import math
 import re
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import InputError, read_text_file
+from qsslap_vehicle.errors import InputError, input_path, read_text_file
 
 #: a comment row whose cells all look like this lists column names (``# x_m,y_m,w_tr_right_m``)
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_ ./%\[\]()-]*$")
@@ -125,7 +124,7 @@ def read_table(path, *, header="detect", delimiter="detect", encoding="utf-8-sig
     Table
         Names are compared in lower case without surrounding spaces; cells are stripped.
     """
-    path = Path(path)
+    path = input_path(path)
     text = read_text_file(path, encoding=encoding)
     comments, body = [], []
     for no, line in enumerate(text.splitlines(), 1):

@@ -27,9 +27,7 @@ is :mod:`qsslap.geometry` and :mod:`qsslap.ordering`.  This module guesses the k
 
 from __future__ import annotations
 
-from pathlib import Path
-
-from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
+from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError, input_path
 
 from ...track import Track
 from ..tables import Table, read_table
@@ -108,7 +106,7 @@ def check_options(kind, options):
 
 def detect_kind(path) -> str:
     """Guess the kind of a track data file from its extension and column names."""
-    path = Path(path)
+    path = input_path(path)
     ext = path.suffix.lower()
     if ext in (".yaml", ".yml"):
         return "cones"
@@ -137,7 +135,7 @@ def import_track(path, kind=None, **options) -> Track:
     after the kind is detected from the file), a name no importer takes
     :class:`~qsslap_vehicle.errors.ArgumentTypeError`.
     """
-    path = Path(path)
+    path = input_path(path)
     check_options(kind, options)                # unknown names, and options of another kind
     if not path.exists():
         raise InputError(path, None, "no such file")

@@ -7,11 +7,9 @@ recognised first and imports as its timed circle (:mod:`.skidpad`).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
-from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, InputError, input_path, regular_file_size
 
 from ... import geometry as geo
 from ...ordering import dtw_pairs, shortest_tour
@@ -150,13 +148,14 @@ def import_cones(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None
     ``starting_pose_front_wing`` (``[x, y, yaw]``, used as the start when there is no gate);
     other keys are ignored.  See :func:`track_from_cones`.
     """
-    path = Path(path)
+    path = input_path(path)
     try:
         import yaml
     except ImportError:  # pragma: no cover - pyyaml is a dependency
         raise InputError(path, None, "reading a cone map needs PyYAML (pip install pyyaml)") from None
     try:
         loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+        regular_file_size(path, MAX_TEXT_FILE_BYTES)  # a FIFO or a device is refused unopened
         data = yaml.load(path.read_text(encoding="utf-8"), Loader=loader)
     except OSError as exc:
         raise InputError(path, None, f"cannot read file ({exc.strerror})") from None

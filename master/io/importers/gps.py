@@ -7,11 +7,10 @@ WGS-84 latitude/longitude are projected exactly (via ECEF) to the local east/nor
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 
-from qsslap_vehicle.errors import ArgumentError, InputError
+from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, ArgumentError, InputError, input_path, regular_file_size
 
 from ... import geometry as geo
 from ...track import Track
@@ -148,6 +147,7 @@ def track_from_latlon(lat_deg, lon_deg, alt_m=None, *, closed=None, smooth_m=DEF
 def _read_gpx(path):
     import xml.etree.ElementTree as ET
 
+    regular_file_size(path, MAX_TEXT_FILE_BYTES)  # a FIFO or a device is refused unopened
     try:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as exc:
@@ -182,7 +182,7 @@ def import_gps(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, 
     :class:`~qsslap_vehicle.errors.ArgumentError`.  Values out of range are refused naming the
     line (:func:`check_latlon`).
     """
-    path = Path(path)
+    path = input_path(path)
     if latlon_order is not None and latlon_order not in LATLON_ORDERS:
         raise ArgumentError("latlon_order", f"must be one of {', '.join(LATLON_ORDERS)}, got {latlon_order!r}")
     smooth_m = DEFAULT_SMOOTH_M["gps"] if smooth_m is None else smooth_m
