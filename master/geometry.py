@@ -33,7 +33,15 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from .limits import MAX_MESH_NODES, check_ds, check_mesh_size, check_smooth, check_smooth_for_line, check_track_length
+from .limits import (
+    MAX_COORDINATE_M,
+    MAX_MESH_NODES,
+    check_ds,
+    check_mesh_size,
+    check_smooth,
+    check_smooth_for_line,
+    check_track_length,
+)
 
 MIN_POINTS = 4  #: fewest distinct points a line may have
 DUPLICATE_M = 1e-6  #: consecutive points closer than this [m] are duplicates
@@ -200,7 +208,8 @@ def circle_residuals(x, y, xc, yc, r):
 def check_polyline(x, y, source="<line>", closed=False, min_points=MIN_POINTS):
     """Reject a polyline that cannot be a track; return it as float arrays.
 
-    Raises :class:`InputError` for: fewer than ``min_points`` points, a non-finite coordinate,
+    Raises :class:`InputError` for: fewer than ``min_points`` points, a non-finite coordinate or
+    one beyond ``limits.MAX_COORDINATE_M``,
     two consecutive points closer than :data:`DUPLICATE_M`, or a point where the line turns by
     more than :data:`MAX_TURN_DEG` (it doubles back: points out of order).  A closed line is
     first tidied by :func:`close_loop` (a repeated first point at the end is dropped, a tail
@@ -229,6 +238,10 @@ def check_polyline(x, y, source="<line>", closed=False, min_points=MIN_POINTS):
     bad = np.nonzero(~(np.isfinite(x) & np.isfinite(y)))[0]
     if len(bad):
         raise InputError(source, f"point {bad[0] + 1}", "coordinate is not a finite number (NaN or inf)")
+    far = np.nonzero((np.abs(x) > MAX_COORDINATE_M) | (np.abs(y) > MAX_COORDINATE_M))[0]
+    if len(far):
+        raise InputError(source, f"point {far[0] + 1}", f"coordinate ({x[far[0]]:g}, {y[far[0]]:g}) m is beyond the "
+                         f"limit of {MAX_COORDINATE_M:g} m (any frame on Earth is smaller)")
     if closed:
         while len(x) > 1 and math.hypot(x[-1] - x[0], y[-1] - y[0]) < DUPLICATE_M:
             x, y = x[:-1], y[:-1]

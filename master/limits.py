@@ -21,11 +21,12 @@ from qsslap_vehicle.dotnet import MAX_BINARY_FILE_BYTES
 from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, ArgumentError, ArgumentTypeError, InputError
 
 __all__ = [
-    "BYTES_PER_NODE", "MAX_BINARY_FILE_BYTES", "MAX_CURVATURE_1PM", "MAX_LAT_ACCEL_MPS2", "MAX_MESH_NODES",
-    "MAX_RADIUS_M", "MAX_SEGMENT_LENGTH_M", "MAX_SMOOTH_FRACTION", "MAX_SMOOTH_M", "MAX_STATIONS",
-    "MAX_TEXT_FILE_BYTES", "MAX_TRACK_LENGTH_M", "MIN_DS_M", "MIN_RADIUS_M", "MIN_SEGMENT_LENGTH_M",
-    "check_ds", "check_mesh_size", "check_segment_size", "check_smooth", "check_smooth_for_line",
-    "check_stations", "check_track_length",
+    "BYTES_PER_NODE", "MAX_BINARY_FILE_BYTES", "MAX_CONES_PER_SIDE", "MAX_COORDINATE_M", "MAX_CURVATURE_1PM",
+    "MAX_DTW_CELLS",
+    "MAX_LAT_ACCEL_MPS2", "MAX_MESH_NODES", "MAX_RADIUS_M", "MAX_SEGMENT_LENGTH_M", "MAX_SMOOTH_FRACTION",
+    "MAX_SMOOTH_M", "MAX_STATIONS", "MAX_TEXT_FILE_BYTES", "MAX_TRACK_LENGTH_M", "MIN_DS_M", "MIN_RADIUS_M",
+    "MIN_SEGMENT_LENGTH_M", "check_ds", "check_mesh_size", "check_segment_size", "check_smooth",
+    "check_smooth_for_line", "check_stations", "check_track_length",
 ]
 
 #: Smallest mesh or station spacing [m].  1 mm is far below anything the physics resolves (a
@@ -68,6 +69,18 @@ MAX_SMOOTH_M = 200.0
 #: Widest curvature filter relative to the line's length: at half the length the kernel's
 #: +-2 standard deviations cover the whole line, so every station gets the line's mean curvature.
 MAX_SMOOTH_FRACTION = 0.5
+
+#: Largest |x| or |y| of a line's point or a cone [m]: larger than any frame on Earth (UTM
+#: northings are below 1e7 m, ECEF coordinates below 6.4e6 m); beyond it squares overflow.
+MAX_COORDINATE_M = 1e8
+
+#: Most cones on one side of a cone map.  An FSAE trackdrive has a cone every few metres of a
+#: ~1.5 km lap, ~300 a side (fssim's FSG map: 95); ordering 1000 cones (a distance matrix and
+#: 2-opt) takes ~1.5 s, and the cost grows with the square.
+MAX_CONES_PER_SIDE = 1000
+#: Largest pairing of a cone map's two sides (points of the left boundary x points of the right,
+#: both resampled every 1 m): 16 million cells is two 4 km sides, ~4 s and ~0.3 GB.
+MAX_DTW_CELLS = 16_000_000
 
 #: Largest logged lateral acceleration (and yaw rate x speed) [m/s^2], about 5 g.  The best
 #: downforce cars corner at ~3.5 g (FSAE cars ~2 g); a sample beyond 5 g is a wrong unit (g

@@ -321,6 +321,11 @@ def test_gpx_out_of_range_names_the_point(tmp_path):
     refused(lambda: im.import_gps(gpx), "t.gpx", "trkpt 6 latitude", "outside -90..90")
 
 
+def test_xy_coordinates_beyond_any_frame(tmp_path):
+    f = write(tmp_path, "far.csv", "x_m,y_m\n0,0\n1e300,0\n2e300,1e300\n0,1e300\n")
+    refused(lambda: im.import_xy(f), "far.csv", "point 2", "beyond the limit")
+
+
 # ----------------------------------------------------------------------------- logged laps
 
 def _log(tmp_path, column, values, v=15.0):
@@ -348,6 +353,23 @@ def test_log_array_api_names_the_sample():
     ay[9] = 60.0
     refused(lambda: im.track_from_log(v, t_s=np.arange(100) * 0.1, ay_mps2=ay), "sample 10 lateral acceleration",
             "60 m/s^2")
+
+
+# ----------------------------------------------------------------------------- cone maps
+
+def _cone_map(tmp_path, n, r_in, r_out):
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    side = {r: "\n".join(f"- [{r * math.cos(t):.4f}, {r * math.sin(t):.4f}]" for t in a) for r in (r_in, r_out)}
+    return write(tmp_path, "map.yaml", f"cones_left:\n{side[r_in]}\ncones_right:\n{side[r_out]}\n")
+
+
+@pytest.mark.parametrize("n, r_in, r_out, field, words", [
+    (1001, 100.0, 104.0, "cones_left", ["1,001 cones on this side", "limit of 1,000"]),
+    (200, 1e6, 1.00001e6, "cones", ["more than the limit of 16,000,000"]),       # 6000 km of cones
+    (200, 1e300, 1.1e300, "cones_left[0]", ["beyond the limit of 1e+08 m"]),
+])
+def test_cone_map_size(tmp_path, n, r_in, r_out, field, words):
+    refused(lambda: im.import_cones(_cone_map(tmp_path, n, r_in, r_out)), "map.yaml", field, *words)
 
 
 # ----------------------------------------------------------------------------- messages name parameters

@@ -12,6 +12,7 @@ import numpy as np
 from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, InputError, input_path, regular_file_size
 
 from ... import geometry as geo
+from ...limits import MAX_CONES_PER_SIDE, MAX_COORDINATE_M, MAX_DTW_CELLS
 from ...ordering import dtw_pairs, shortest_tour
 from ...track import Track
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, check_width
@@ -46,6 +47,10 @@ def _cone_array(points, source, label):
     bad = np.nonzero(~np.all(np.isfinite(p), axis=1))[0]
     if len(bad):
         raise InputError(source, f"{label}[{bad[0]}]", "cone position is not a finite number")
+    far = np.nonzero(np.any(np.abs(p) > MAX_COORDINATE_M, axis=1))[0]
+    if len(far):
+        raise InputError(source, f"{label}[{far[0]}]", f"cone position ({p[far[0], 0]:g}, {p[far[0], 1]:g}) m is "
+                         f"beyond the limit of {MAX_COORDINATE_M:g} m (any frame on Earth is smaller)")
     return p
 
 
@@ -84,6 +89,9 @@ def track_from_cones(left, right, *, closed=None, start=None, smooth_m=DEFAULT_S
             raise InputError(source, label, "no cones on this side: a centre line needs cones on both sides")
         if len(p) < 3:
             raise InputError(source, label, f"only {len(p)} cone(s) on this side: need at least 3")
+        if len(p) > MAX_CONES_PER_SIDE:
+            raise InputError(source, label, f"{len(p):,} cones on this side, more than the limit of "
+                             f"{MAX_CONES_PER_SIDE:,}")
     check_width(smooth_m, ds, source)
     if circle not in ("right", "left"):
         raise InputError(source, "circle", f"must be right or left, got {circle!r}")
@@ -116,6 +124,11 @@ def track_from_cones(left, right, *, closed=None, start=None, smooth_m=DEFAULT_S
             pr = pr[::-1]
     geo.check_polyline(pl[:, 0], pl[:, 1], source, closed, min_points=3)
     geo.check_polyline(pr[:, 0], pr[:, 1], source, closed, min_points=3)
+    side_m = [geo.polyline_length(q[:, 0], q[:, 1], closed) for q in (pl, pr)]
+    cells = (side_m[0] / CONE_RESAMPLE_M + 1) * (side_m[1] / CONE_RESAMPLE_M + 1)
+    if not cells <= MAX_DTW_CELLS:
+        raise InputError(source, "cones", f"the sides are {side_m[0]:.4g} m and {side_m[1]:.4g} m long: pairing them "
+                         f"needs {cells:.3g} cells, more than the limit of {MAX_DTW_CELLS:,} (two 4 km sides)")
     _, lx, ly, _ = geo.resample(pl[:, 0], pl[:, 1], CONE_RESAMPLE_M, closed)
     _, rx, ry, _ = geo.resample(pr[:, 0], pr[:, 1], CONE_RESAMPLE_M, closed)
     a, b = np.column_stack([lx, ly]), np.column_stack([rx, ry])
