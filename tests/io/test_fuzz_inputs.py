@@ -425,6 +425,28 @@ def test_fuzz_track_csv_lines(tmp_path, text):
     _read_or_refuse(p)
 
 
+wild = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                 st.sampled_from([0.0, -1.0, 1e-300, 1e-4, 0.49, 1e5 + 1, 1e6 + 1, 2e9, 1e300]))
+plausible = st.floats(min_value=0.5, max_value=5000.0)
+magnitude = st.one_of(plausible, plausible, plausible, plausible, wild)         # mostly plausible
+segment_row = st.tuples(st.sampled_from(["straight", "left", "right"]), magnitude,
+                        st.one_of(st.none(), magnitude))
+segment_csv = st.lists(segment_row, min_size=1, max_size=8).map(
+    lambda rows: SEG + "".join(f"{k},{L!r},{'' if r is None or k == 'straight' else repr(r)}\n" for k, L, r in rows))
+curvature = st.one_of(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), wild)
+station_csv = st.lists(st.tuples(magnitude, curvature), min_size=1, max_size=8).map(
+    lambda rows: STA + "0,0\n" + "".join(f"{s!r},{k!r}\n" for s, k in zip(np.cumsum([r[0] for r in rows]).tolist(),
+                                                                           [r[1] for r in rows])))
+
+
+@SETTINGS
+@given(text=st.one_of(segment_csv, station_csv))
+def test_fuzz_track_csv_numbers(tmp_path, text):
+    p = tmp_path / "fuzz.csv"
+    p.write_text(text, encoding="utf-8")
+    _read_or_refuse(p)
+
+
 @SETTINGS
 @given(data=st.binary(max_size=400), prefix=st.sampled_from([b"", b"kind,length_m,radius_m\n",
                                                              b"s_m,curvature_1pm\n"]))
