@@ -241,3 +241,30 @@ def test_bad_widths_are_rejected():
         geo.centreline(x, y, closed=True, smooth_m=-1.0)
     with pytest.raises(InputError, match="station spacing"):
         geo.centreline(x, y, closed=True, ds=0.0)
+
+
+def test_long_kernels_are_convolved_by_fft_to_round_off(monkeypatch):
+    rng = np.random.default_rng(3)
+    v, k = rng.normal(size=3000), geo.gaussian_kernel(0.1, 40.0, order=2)    # 3201 taps
+    direct = np.convolve(v, k, mode="full")
+    monkeypatch.setattr(geo, "_DIRECT_MAX_OPS", 0)                          # force the FFT path
+    fft = geo._linear_convolve(v, k)
+    assert fft.shape == direct.shape
+    np.testing.assert_allclose(fft, direct, rtol=0, atol=1e-12 * np.abs(direct).max())
+    x, y = circle(50.0, 0.5)
+    a = geo.smooth_positions(x, y, 0.5, 20.0, closed=False)
+    monkeypatch.setattr(geo, "_DIRECT_MAX_OPS", 10**12)                      # force the direct sum
+    b = geo.smooth_positions(x, y, 0.5, 20.0, closed=False)
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-9)
+
+
+def test_line_limits_name_the_argument():
+    from qsslap_vehicle.errors import ArgumentError
+
+    x, y = circle(20.0, 1.0)                                                  # a 126 m lap
+    with pytest.raises(ArgumentError, match="line's length") as exc:
+        geo.centreline(x, y, closed=True, smooth_m=70.0, source="line.csv")
+    assert exc.value.argument == "smooth_m" and str(exc.value).startswith("line.csv: smooth_m: ")
+    with pytest.raises(ArgumentError, match="below the smallest") as exc:
+        geo.centreline(x, y, closed=True, ds=1e-6, source="line.csv")
+    assert exc.value.argument == "ds"

@@ -169,6 +169,14 @@ def test_mesh_size_is_refused_up_front(track, ds):
         refused(lambda: mesh_optimumlap(track, ds), "ds", error=ArgumentError, argument="ds")
 
 
+def test_mesh_limit_message_gives_a_spacing_that_works():
+    track = Track("long", False, (Segment(99e3),) * 10)
+    msg = refused(lambda: track.mesh(0.1), "ds >=", error=ArgumentError, argument="ds")
+    ds = float(msg.rsplit("ds >= ", 1)[1].split()[0]) * 1.001
+    assert limits.check_mesh_size(track.length, ds) <= limits.MAX_MESH_NODES
+    assert track.mesh(5.0).n == 198_001                      # well inside the limit: meshed
+
+
 @pytest.mark.parametrize("s, k, field", [
     ([0.0, 1.0, 2.0], [0.0, 0.0], "station_curvature_1pm"),
     ([0.0, 2.0, 1.0], [0.0, 0.0, 0.0], "station_s_m"),
