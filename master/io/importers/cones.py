@@ -162,6 +162,7 @@ def import_cones(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None
     other keys are ignored.  See :func:`track_from_cones`.
     """
     path = input_path(path)
+    check_width(DEFAULT_SMOOTH_M["cones"] if smooth_m is None else smooth_m, ds, path)  # before reading
     try:
         import yaml
     except ImportError:  # pragma: no cover - pyyaml is a dependency

@@ -15,7 +15,7 @@ from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, ArgumentError, InputError
 from ... import geometry as geo
 from ...track import Track
 from ..tables import is_number, read_table
-from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M
+from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, check_width
 from .xy import track_from_xy
 
 # WGS-84
@@ -186,6 +186,7 @@ def import_gps(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, 
     if latlon_order is not None and latlon_order not in LATLON_ORDERS:
         raise ArgumentError("latlon_order", f"must be one of {', '.join(LATLON_ORDERS)}, got {latlon_order!r}")
     smooth_m = DEFAULT_SMOOTH_M["gps"] if smooth_m is None else smooth_m
+    check_width(smooth_m, ds, path)                                   # before reading the file
     if path.suffix.lower() == ".gpx":
         if latlon_order is not None:
             raise ArgumentError("latlon_order", "does not apply to a GPX file (its lat/lon attributes are named)")

@@ -250,6 +250,7 @@ def import_log(path, *, closed=True, smooth_m=None, ds=DEFAULT_DS_M, name=None,
     lateral acceleration ``ay_mps2`` or ``ay_g`` (left positive); yaw rate ``yaw_rate_radps`` or
     ``yaw_rate_degps`` (counter-clockwise positive).  See :func:`track_from_log`.
     """
+    check_width(DEFAULT_SMOOTH_M["log"] if smooth_m is None else smooth_m, ds, path)  # before reading
     table = read_table(path)
     src = table.source
     if not table.header:

@@ -71,6 +71,7 @@ def import_xy(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, a
     half-widths, TUMFTM) and ``z_m``; without a header the columns are taken in TUMFTM's order
     ``x, y, w_right, w_left``.
     """
+    check_width(DEFAULT_SMOOTH_M["xy"] if smooth_m is None else smooth_m, ds, path)   # before reading
     table = read_table(path)
     src = table.source
     ix = table.require(("x_m", "x"), "x", 0)
