@@ -213,6 +213,15 @@ def test_importer_arguments_beyond_the_limits(tmp_path, options, argument, error
     refused(lambda: im.import_track(f, kind="xy", **options), argument, *words, error=error, argument=argument)
 
 
+@pytest.mark.parametrize("importer, name", [(im.import_xy, "a.csv"), (im.import_gps, "a.csv"), (im.import_log, "a.csv"),
+                                            (im.import_cones, "a.yaml")])
+def test_importer_arguments_are_checked_before_the_file_is_read(tmp_path, importer, name):
+    fifo = tmp_path / name
+    os.mkfifo(fifo)                                       # reading it first would block (or say FIFO)
+    refused(lambda: importer(fifo, ds=1e-6), "ds", error=ArgumentError, argument="ds")
+    refused(lambda: importer(fifo, smooth_m=1e6), "smooth_m", error=ArgumentError, argument="smooth_m")
+
+
 def test_log_arguments_beyond_the_limits(tmp_path):
     t = np.arange(0, 10, 0.05)                                 # 10 s at 10 m/s: a 100 m run
     rows = "\n".join(f"{ti:.2f},10,2" for ti in t)
