@@ -1,0 +1,365 @@
+"""Build the vehicle FMU (FMI 2.0 co-simulation; pythonfmu exports it, this project's native layer runs it).
+
+    from qsslap.fmu_build import build, default_fmu_path
+    build()                                  # the default FMU in the user cache (default_fmu_path())
+    build("my_car.toml", "dist/my_car.fmu")  # another default vehicle, another place
+
+Works from a checkout and from an installed qsslap: the slave template, the native layer's C
+sources, the default vehicles and the physics (``qsslap_vehicle``) are package data.
+
+What goes into the FMU (docs/fmu.md, "Building" and "The native layer"):
+
+* the physics ``qsslap_vehicle`` copied as ``qssfmu_<digest>_vehicle`` (plain Python, no numba)
+  and pythonfmu's Python side copied as ``qssfmu_<digest>_pythonfmu``; the slave script
+  ``qssfmu_<digest>_slave.py`` generated from the template imports those two, so neither a host's
+  own ``qsslap_vehicle``/``pythonfmu`` nor another QSSVehicle FMU can shadow them;
+* ``binaries/linux64/QSSVehicle.so``: the native layer ``fmu_src/native/qssfmu.c``, compiled with
+  gcc (GUID check, state machine, statuses, errors always logged, libpython found and loaded);
+  ``binaries/win64/QSSVehicle.dll`` stays pythonfmu's;
+* ``resources/requirements.txt`` (for ``pythonfmu deploy``), the requirements in the
+  modelDescription ``description``, the build-time libpython hint ``resources/qssfmu_python.txt``;
+* a reproducible GUID (a digest of the build inputs), no ``generationDateAndTime``, sorted zip
+  entries with fixed timestamps (``SOURCE_DATE_EPOCH`` or 1980-01-01).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+from xml.dom.minidom import parseString
+from xml.etree import ElementTree
+
+MODEL_IDENTIFIER = "QSSVehicle"
+MIN_PYTHON = (3, 11)
+NUMPY_REQUIREMENT = "numpy>=1.26"
+REQUIREMENTS_TEXT = (f"CPython >= {MIN_PYTHON[0]}.{MIN_PYTHON[1]} with {NUMPY_REQUIREMENT} where the FMU runs "
+                     "(the Linux binary finds a libpython itself; QSSFMU_PYTHON overrides)")
+PYTHON_HINT = "qssfmu_python.txt"
+#: gcc flags of the native layer (part of the GUID: other flags, another binary)
+CFLAGS = ("-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-s", "-Wl,--build-id=none",
+          "-fno-ident")
+LIBS = ("-ldl", "-lpthread")
+MARKER = '''"""Marks this copy of qsslap_vehicle as bundled in an FMU: the physics runs as plain Python
+(``_jit.ENABLED`` is False), the FMU's host need not have numba."""
+'''
+_PACKAGE_ROOT = Path(__file__).resolve().parent
+
+
+class BuildError(Exception):
+    """The FMU cannot be built (bad arguments, no compiler, or it does not validate)."""
+
+
+# ----------------------------------------------------------------------------- where the inputs are
+
+def _fmu_src() -> Path:
+    """The folder with the slave template and native/ (checkout: fmu_src/; installed: qsslap/_fmu_src/)."""
+    for d in (_PACKAGE_ROOT.parent / "fmu_src", _PACKAGE_ROOT / "_fmu_src"):
+        if (d / "QSSVehicle.py").is_file():
+            return d
+    raise BuildError("the FMU sources (QSSVehicle.py, native/) are not installed with qsslap")
+
+
+def data_dir(name: str) -> Path:
+    """The bundled ``vehicles`` or ``tracks`` folder (checkout or installed package data)."""
+    for d in (_PACKAGE_ROOT.parent / name, _PACKAGE_ROOT / f"_{name}"):
+        if d.is_dir():
+            return d
+    raise BuildError(f"the bundled {name}/ folder is not installed with qsslap")
+
+
+def template_path() -> Path:
+    return _fmu_src() / "QSSVehicle.py"
+
+
+def native_sources() -> list[Path]:
+    """The native layer's sources (C file and the FMI headers), in a fixed order."""
+    native = _fmu_src() / "native"
+    return sorted([*native.glob("*.c"), *native.glob("*.h"), *(native / "fmi2").glob("*.h")])
+
+
+def physics_dir() -> Path:
+    spec = importlib.util.find_spec("qsslap_vehicle")
+    if spec is None or spec.origin is None:
+        raise BuildError("qsslap_vehicle (the physics) is not importable")
+    return Path(spec.origin).parent
+
+
+def package_sources() -> list[Path]:
+    """The physics sources that go into the FMU (no caches, no marker of an earlier copy)."""
+    return sorted(f for f in physics_dir().glob("*.py") if f.name != "_bundled.py")
+
+
+def pythonfmu_sources() -> list[Path]:
+    import pythonfmu
+
+    return sorted(Path(pythonfmu.__file__).parent.glob("*.py"))
+
+
+def default_vehicle_path() -> Path:
+    return data_dir("vehicles") / "rs8.toml"
+
+
+# ----------------------------------------------------------------------------- the digest and GUID
+
+def build_digest(vehicle_path=None) -> str:
+    """sha256 (hex) over every build input: template, physics, default vehicle, pythonfmu (version and
+    sources), the native layer's sources and flags.  Same inputs, same digest, same GUID."""
+    from importlib.metadata import version
+
+    vehicle_path = Path(vehicle_path) if vehicle_path is not None else default_vehicle_path()
+    h = hashlib.sha256()
+
+    def add(tag, name, data):
+        h.update(tag.encode() + b"\0" + name.encode() + b"\0" + len(data).to_bytes(8, "little") + data)
+
+    add("template", "QSSVehicle.py", template_path().read_bytes())
+    for f in package_sources():
+        add("physics", f.name, f.read_bytes())
+    add("vehicle", vehicle_path.name, vehicle_path.read_bytes())
+    add("pythonfmu", "version", version("pythonfmu").encode())
+    for f in pythonfmu_sources():
+        add("pythonfmu", f.name, f.read_bytes())
+    native = _fmu_src() / "native"
+    for f in native_sources():
+        add("native", f.relative_to(native).as_posix(), f.read_bytes())
+    add("native", "flags", " ".join(CFLAGS + LIBS).encode())
+    return h.hexdigest()
+
+
+def guid_of(digest: str) -> str:
+    d = digest[:32]
+    return "{" + f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}" + "}"
+
+
+def _cache_root() -> Path:
+    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "qsslap" / "fmu"
+
+
+def default_fmu_path() -> Path:
+    """Where the default FMU lives: ``$XDG_CACHE_HOME/qsslap/fmu/QSSVehicle-<digest>.fmu`` (built on first use
+    by :func:`qsslap.solver.fmu.resolve_fmu_path`; the digest changes with the sources)."""
+    return _cache_root() / f"{MODEL_IDENTIFIER}-{build_digest()[:12]}.fmu"
+
+
+# ----------------------------------------------------------------------------- pieces
+
+def render_slave(package_name: str, vehicle_resource: str, build_id: str) -> str:
+    """The slave script: the template with its three build constants replaced."""
+    text = template_path().read_text(encoding="utf-8")
+    for const, value in (("VEHICLE_PACKAGE", package_name), ("DEFAULT_VEHICLE_FILE", vehicle_resource),
+                         ("BUILD_ID", build_id)):
+        text, n = re.subn(rf'^{const} = "[^"\n]*"$', f"{const} = {value!r}", text, count=1, flags=re.M)
+        if n != 1:
+            raise BuildError(f"{template_path()}: constant {const} not found (the template and the builder disagree)")
+    return text
+
+
+def bundle_imports(text: str, pythonfmu_name: str) -> str:
+    """``from pythonfmu...`` / ``import pythonfmu`` -> the bundled copy's name (the FMU's own pythonfmu)."""
+    text = re.sub(r"^(\s*)from pythonfmu(?=[\s.])", rf"\1from {pythonfmu_name}", text, flags=re.M)
+    return re.sub(r"^(\s*)import pythonfmu\b(?!\s+as)", rf"\1import {pythonfmu_name} as pythonfmu", text, flags=re.M)
+
+
+def check_vehicle(vehicle_path: Path) -> None:
+    """Read the default vehicle with the physics being bundled (clear error if it is bad)."""
+    from qsslap_vehicle.errors import InputError
+    from qsslap_vehicle.vehicle import load_vehicle
+
+    try:
+        load_vehicle(vehicle_path)
+    except InputError as exc:
+        raise BuildError(f"default vehicle: {exc}") from None
+
+
+def compile_native(out: Path, digest: str) -> None:
+    """Compile the native layer for this build (GUID and module prefix compiled in) into ``out``."""
+    gcc = shutil.which(os.environ.get("CC") or "gcc") or shutil.which("gcc")
+    if gcc is None:
+        raise BuildError("gcc not found: the FMU's native layer (fmu_src/native) is compiled with gcc "
+                         "(Debian/Ubuntu: apt-get install gcc); or build with native=False for pythonfmu's "
+                         "prebuilt library, without the guarantees of docs/fmu.md 'The native layer'")
+    native = _fmu_src() / "native"
+    with tempfile.TemporaryDirectory(prefix="qssfmu_cc_") as tmp:
+        work = Path(tmp) / "src"
+        shutil.copytree(native, work)
+        defines = [f'-DQSS_GUID="{guid_of(digest)}"', f'-DQSS_MODEL_IDENTIFIER="{MODEL_IDENTIFIER}"',
+                   f'-DQSS_PREFIX="qssfmu_{digest[:12]}_"', f"-DQSS_MIN_MINOR={MIN_PYTHON[1]}"]
+        cmd = [gcc, *CFLAGS, *defines, "-o", "QSSVehicle.so", "qssfmu.c", *LIBS]
+        proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True,
+                              env={**os.environ, "LC_ALL": "C", "SOURCE_DATE_EPOCH": "0"})
+        if proc.returncode != 0:
+            raise BuildError(f"compiling the native layer failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
+        shutil.copyfile(work / "QSSVehicle.so", out)
+
+
+def python_hint() -> str:
+    """The build machine's Python (libpython, home, site-packages): the native layer's last resort."""
+    import site
+
+    lib = ""
+    for name in (sysconfig.get_config_var("LDLIBRARY"), sysconfig.get_config_var("INSTSONAME")):
+        for d in (sysconfig.get_config_var("LIBDIR"), os.path.join(sys.base_prefix, "lib")):
+            if not lib and name and d and ".so" in name and os.path.isfile(os.path.join(d, name)):
+                lib = os.path.join(d, name)
+    return f"{lib}\n{sys.base_prefix}\n{os.pathsep.join(site.getsitepackages())}\n"
+
+
+def requirements_txt() -> str:
+    return (f"# QSSVehicle FMU: runs in CPython >= {MIN_PYTHON[0]}.{MIN_PYTHON[1]} (3.11 and later) with numpy\n"
+            f"# (pythonfmu deploy QSSVehicle.fmu installs these into the Python that runs it)\n"
+            f"{NUMPY_REQUIREMENT}\n")
+
+
+def _fix_model_description(data: bytes, digest: str, native: bool) -> bytes:
+    root = ElementTree.fromstring(data)
+    for el in root.iter():  # pretty-printed again below: drop the old indentation
+        if el.text is not None and not el.text.strip():
+            el.text = None
+        if el.tail is not None and not el.tail.strip():
+            el.tail = None
+    root.set("guid", guid_of(digest))
+    root.attrib.pop("generationDateAndTime", None)
+    desc = root.get("description") or ""
+    root.set("description", (desc.rstrip(". ") + ". " if desc else "") + "Requires " + REQUIREMENTS_TEXT + ".")
+    cs = root.find("CoSimulation")
+    if cs is not None:
+        flag = "true" if native else "false"
+        cs.set("canGetAndSetFMUstate", flag)
+        cs.set("canSerializeFMUstate", flag)
+    return parseString(ElementTree.tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
+
+
+def _zip_time() -> tuple:
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    if epoch:
+        t = time.gmtime(max(int(epoch), 315532800))
+        return (t.tm_year, t.tm_mon, t.tm_mday, t.tm_hour, t.tm_min, t.tm_sec - t.tm_sec % 2)
+    return (1980, 1, 1, 0, 0, 0)
+
+
+def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
+    stamp = _zip_time()
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, stamp)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = (0o755 if name.endswith((".so", ".dll")) else 0o644) << 16
+            info.create_system = 3
+            z.writestr(info, entries[name])
+
+
+# ----------------------------------------------------------------------------- the build
+
+def build(vehicle_path=None, output=None, validate=True, *, native: bool = True) -> Path:
+    """Build the FMU at ``output`` (default: :func:`default_fmu_path`) with default vehicle ``vehicle_path``
+    (default: the bundled ``vehicles/rs8.toml``); returns the path.
+
+    ``validate``: run fmpy's validation (True), skip it (False), or a callable ``path -> list of problems``;
+    a problem raises :class:`BuildError` and keeps the file as ``<output>.invalid``.  ``native=False``
+    keeps pythonfmu's prebuilt Linux library (no gcc needed; docs/fmu.md lists what is lost).
+    """
+    from pythonfmu import FmuBuilder
+
+    vehicle_path = Path(vehicle_path).resolve() if vehicle_path is not None else default_vehicle_path()
+    if not vehicle_path.is_file():
+        raise BuildError(f"default vehicle file {vehicle_path} not found (pass a vehicle file)")
+    output = Path(output).resolve() if output is not None else default_fmu_path()
+    if output.suffix != ".fmu":
+        raise BuildError(f"output {output} must end in .fmu")
+    check_vehicle(vehicle_path)
+    digest = build_digest(vehicle_path)
+    short = digest[:12]
+    package_name, slave_name, pfmu_name = (f"qssfmu_{short}_vehicle", f"qssfmu_{short}_slave",
+                                           f"qssfmu_{short}_pythonfmu")
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="qssfmu_build_") as tmp:
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
+        pkg = stage / package_name
+        pkg.mkdir()
+        for f in package_sources():
+            shutil.copyfile(f, pkg / f.name)
+        (pkg / "_bundled.py").write_text(MARKER, encoding="utf-8")
+        vehicles = stage / "vehicles"
+        vehicles.mkdir()
+        shutil.copyfile(vehicle_path, vehicles / vehicle_path.name)
+        script = stage / f"{slave_name}.py"
+        script.write_text(render_slave(package_name, f"vehicles/{vehicle_path.name}", short), encoding="utf-8")
+        raw = Path(tmp) / "pythonfmu.fmu"
+        try:
+            FmuBuilder.build_FMU(script, dest=raw, project_files=[pkg, vehicles])
+        finally:
+            # the build imported the slave and its package: forget them (and the staging path)
+            for name in [m for m in sys.modules if m == slave_name or m.split(".")[0] == package_name]:
+                del sys.modules[name]
+            while str(stage) in sys.path:
+                sys.path.remove(str(stage))
+        with zipfile.ZipFile(raw) as z:
+            raw_entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
+        entries: dict[str, bytes] = {}
+        for name, data in raw_entries.items():
+            if name.startswith("resources/pythonfmu/"):
+                name = f"resources/{pfmu_name}/" + name[len("resources/pythonfmu/"):]
+            elif name == f"resources/{slave_name}.py":
+                data = bundle_imports(data.decode("utf-8"), pfmu_name).encode("utf-8")
+            elif name == "modelDescription.xml":
+                data = _fix_model_description(data, digest, native)
+            entries[name] = data
+        if native:
+            so = Path(tmp) / "QSSVehicle.so"
+            compile_native(so, digest)
+            entries[f"binaries/linux64/{MODEL_IDENTIFIER}.so"] = so.read_bytes()
+        entries["resources/requirements.txt"] = requirements_txt().encode()
+        entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
+        partial = output.with_name(f".{output.name}.{os.getpid()}.partial")
+        _write_zip(partial, entries)
+        os.replace(partial, output)
+    checker = validate_fmu if validate is True else (validate or None)
+    if checker is not None:
+        problems = checker(output)
+        if problems:
+            bad = output.with_name(output.name + ".invalid")
+            shutil.move(output, bad)
+            raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
+    return output
+
+
+def validate_fmu(path: Path) -> list[str]:
+    """fmpy's validation of ``path`` (an empty list when it has nothing to say)."""
+    from fmpy.validation import validate_fmu as fmpy_validate
+
+    return [str(p) for p in fmpy_validate(str(path))]
+
+
+def interface_table(path: Path) -> str:
+    """The FMU's variables as a Markdown table (arrays folded into one row ``key[1..n]``)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(path))
+    rows, seen = [], {}
+    for v in md.modelVariables:
+        base, idx = re.match(r"^(.*?)(?:\[(\d+)\])?$", v.name).groups()
+        unit = v.declaredType.unit if v.declaredType is not None else v.unit
+        unit = (unit or "") + (f" ({v.displayUnit})" if getattr(v, "displayUnit", None) else "")
+        if idx is not None:
+            if base in seen:
+                rows[seen[base]][0] = f"`{base}[1..{idx}]`"
+                continue
+            seen[base] = len(rows)
+            desc = re.sub(r" \((entry|up-shift) 1( to 2)?\)$", "", v.description or "")
+            rows.append([f"`{base}[1]`", v.type, v.causality, unit, desc])
+            continue
+        rows.append([f"`{v.name}`", v.type, v.causality, unit, v.description or ""])
+    lines = ["| name | type | causality | unit (display) | meaning |", "|---|---|---|---|---|"]
+    lines += ["| " + " | ".join(r) + " |" for r in rows]
+    return "\n".join(lines)
