@@ -40,9 +40,6 @@ from pathlib import Path
 
 import numpy as np
 
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_FMU = PROJECT_ROOT / "dist" / "QSSVehicle.fmu"
-
 #: the query inputs, in the order the buffers hold them
 QUERY_INPUTS = ("query.curvature_1pm", "query.v_mps", "query.grade_rad", "query.ax_mps2")
 #: operating point outputs (Real) in the order of ``envelope.operating_point`` after the gear
@@ -95,16 +92,23 @@ def _input_error(source, field, problem):
 
 
 def resolve_fmu_path(fmu_path=None) -> Path:
-    """The FMU file: ``fmu_path``, else ``dist/QSSVehicle.fmu`` of the project (then of the working directory)."""
+    """The FMU file: ``fmu_path``, else the one default FMU (:func:`qsslap.fmu_build.default_fmu_path`, in the
+    user cache), built on first use from the installed package (template, physics, default vehicle)."""
     if fmu_path is not None:
         path = Path(fmu_path)
         if not path.is_file():
             raise _input_error(path, None, "FMU file not found")
         return path
-    for path in (DEFAULT_FMU, Path.cwd() / "dist" / "QSSVehicle.fmu"):
-        if path.is_file():
-            return path
-    raise _input_error(DEFAULT_FMU, None, "FMU not found: run python build_fmu.py (or pass --fmu PATH)")
+    from .. import fmu_build
+
+    try:
+        path = fmu_build.default_fmu_path()
+        if not path.is_file():
+            fmu_build.build(output=path)
+    except (fmu_build.BuildError, ImportError, OSError) as exc:
+        raise _input_error("QSSVehicle.fmu", None, f"cannot build the default FMU ({exc}); "
+                           "pass --fmu PATH (python build_fmu.py -o PATH builds one)") from None
+    return path
 
 
 # ----------------------------------------------------------------------------- extraction cache

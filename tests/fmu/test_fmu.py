@@ -560,13 +560,17 @@ def test_bad_vehicle_file_through_the_backend(fmu_a, tmp_path):
 
 
 def test_missing_fmu(tmp_path, monkeypatch):
-    from qsslap.solver import fmu as backend
 
     with pytest.raises(qsslap.InputError, match="not found"):
         FMUVehicle(tmp_path / "none.fmu", None)
-    monkeypatch.setattr(backend, "DEFAULT_FMU", tmp_path / "dist" / "QSSVehicle.fmu")
-    monkeypatch.chdir(tmp_path)
-    with pytest.raises(qsslap.InputError, match="run python build_fmu.py"):
+    from qsslap import fmu_build
+
+    def no_compiler(*args, **kwargs):
+        raise fmu_build.BuildError("gcc not found")
+
+    monkeypatch.setattr(fmu_build, "default_fmu_path", lambda: tmp_path / "cache" / "QSSVehicle-x.fmu")
+    monkeypatch.setattr(fmu_build, "build", no_compiler)
+    with pytest.raises(qsslap.InputError, match="cannot build the default FMU.*gcc not found"):
         resolve_fmu_path(None)
 
 
@@ -717,8 +721,8 @@ def test_c_host_needs_libpython_preloaded(fmu_a, tmp_path):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     stop = float(md.defaultExperiment.stopTime)
     cmd = [str(host), str(unzipped), "QSSVehicle", md.guid, repr(stop), "0.01", str(vr["v_mps"]), str(vr["s_m"])]
-    bare = _run(cmd)
-    assert bare.returncode != 0 and "undefined symbol" in bare.stderr, bare.stderr
+    bare = _run(cmd)  # the native layer loads libpython itself (docs/fmu.md, "The native layer")
+    assert bare.returncode == 0, bare.stderr
     import site
 
     env = {**os.environ, "LD_PRELOAD": str(libpython), "PYTHONHOME": sys.base_prefix,

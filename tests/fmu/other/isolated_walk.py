@@ -68,10 +68,12 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
         v, _ = passes.profile_closed(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, start, TOL, MAX_SWEEPS)
     else:
         v = passes.profile_open(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, 0.0, np.inf)
+    # the bundled package is in sys.modules while the FMU is instantiated (the native layer drops
+    # the FMU's modules when its last instance is freed)
+    bundled = sorted(m for m in sys.modules if m.startswith("qssfmu_") and m.endswith("_vehicle"))
     caps.close()
     host = sorted(m for m in sys.modules if m.split(".")[0] in ("qsslap", "qsslap_vehicle")
                   and m != "qsslap_vehicle._jit")
-    bundled = sorted(m for m in sys.modules if m.startswith("qssfmu_") and m.endswith("_vehicle"))
     np.savez(out_file, v_mps=v, lowered=lowered, vlim_mps=vlim)
     print(f"host physics modules: {host}; 'qsslap_vehicle' in sys.modules: {'qsslap_vehicle' in sys.modules}; "
           f"bundled: {bundled}")
