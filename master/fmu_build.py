@@ -181,8 +181,9 @@ def check_vehicle(vehicle_path: Path) -> None:
         raise BuildError(f"default vehicle: {exc}") from None
 
 
-def compile_native(out: Path, digest: str) -> None:
-    """Compile the native layer for this build (GUID and module prefix compiled in) into ``out``."""
+def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1]) -> None:
+    """Compile the native layer for this build (GUID and module prefix compiled in) into ``out``
+    (``min_minor``: the oldest CPython 3.x it accepts; other values only for tests)."""
     gcc = shutil.which(os.environ.get("CC") or "gcc") or shutil.which("gcc")
     if gcc is None:
         raise BuildError("gcc not found: the FMU's native layer (fmu_src/native) is compiled with gcc "
@@ -193,7 +194,7 @@ def compile_native(out: Path, digest: str) -> None:
         work = Path(tmp) / "src"
         shutil.copytree(native, work)
         defines = [f'-DQSS_GUID="{guid_of(digest)}"', f'-DQSS_MODEL_IDENTIFIER="{MODEL_IDENTIFIER}"',
-                   f'-DQSS_PREFIX="qssfmu_{digest[:12]}_"', f"-DQSS_MIN_MINOR={MIN_PYTHON[1]}"]
+                   f'-DQSS_PREFIX="qssfmu_{digest[:12]}_"', f"-DQSS_MIN_MINOR={int(min_minor)}"]
         cmd = [gcc, *CFLAGS, *defines, "-o", "QSSVehicle.so", "qssfmu.c", *LIBS]
         proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True,
                               env={**os.environ, "LC_ALL": "C", "SOURCE_DATE_EPOCH": "0"})

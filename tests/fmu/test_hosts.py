@@ -52,7 +52,7 @@ def _probe(module):
 
 
 def _require_host(host):
-    module = {"fmpy-simulate": "fmpy", "fmpy-slave": "fmpy", "ctypes": "fmpy"}.get(host, host)
+    module = {"fmpy-simulate": "fmpy", "fmpy-slave": "fmpy", "ctypes": "fmpy", "ctypes-nofree": "fmpy"}.get(host, host)
     ok, why = _probe(module)
     hint = " and apt-get install libtbb12" if module == "ecospy" else ""
     require(ok, f"{module} is not usable here ({why}); pip install {module}{hint}")
