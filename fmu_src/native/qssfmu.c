@@ -529,7 +529,7 @@ static int ask_python(const char *exe, char *lib, char *home, char *sites, char 
     static const char code[] =
         "import os,site,sys,sysconfig\n"
         "v=sysconfig.get_config_var\n"
-        "lib=''\n"
+        "lib=\"\"\n"
         "for name in (v(\"LDLIBRARY\"),v(\"INSTSONAME\")):\n"
         "  for d in (v(\"LIBDIR\"),os.path.join(sys.base_prefix,\"lib\"),v(\"LIBPL\")):\n"
         "    if not lib and name and d and \".so\" in name and os.path.isfile(os.path.join(d,name)):\n"
