@@ -1307,3 +1307,62 @@ FMI2_Export fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind
     (void)s; (void)value;
     return no_status(c, "fmi2GetStringStatus");
 }
+
+/* ------------------------------------------------------------------ model exchange: not provided
+ * Exported as stubs for hosts that bind every FMI 2.0 function (fmi2Instantiate refuses
+ * fmi2ModelExchange, so they are never reached with an instance of this FMU). */
+
+static fmi2Status no_model_exchange(fmi2Component c, const char *fname)
+{
+    Instance *in = (Instance *)c;
+    if (in && in->magic == INSTANCE_MAGIC)
+        logf_(in, fmi2Error, "%s: " QSS_MODEL_IDENTIFIER " is a co-simulation FMU (no model exchange)", fname);
+    return fmi2Error;
+}
+
+FMI2_Export fmi2Status fmi2EnterEventMode(fmi2Component c) { return no_model_exchange(c, "fmi2EnterEventMode"); }
+FMI2_Export fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
+{
+    (void)info;
+    return no_model_exchange(c, "fmi2NewDiscreteStates");
+}
+FMI2_Export fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    return no_model_exchange(c, "fmi2EnterContinuousTimeMode");
+}
+FMI2_Export fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                                   fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation;
+    return no_model_exchange(c, "fmi2CompletedIntegratorStep");
+}
+FMI2_Export fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    (void)time;
+    return no_model_exchange(c, "fmi2SetTime");
+}
+FMI2_Export fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    (void)x; (void)nx;
+    return no_model_exchange(c, "fmi2SetContinuousStates");
+}
+FMI2_Export fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx)
+{
+    (void)derivatives; (void)nx;
+    return no_model_exchange(c, "fmi2GetDerivatives");
+}
+FMI2_Export fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni)
+{
+    (void)eventIndicators; (void)ni;
+    return no_model_exchange(c, "fmi2GetEventIndicators");
+}
+FMI2_Export fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    (void)x; (void)nx;
+    return no_model_exchange(c, "fmi2GetContinuousStates");
+}
+FMI2_Export fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x_nominal[], size_t nx)
+{
+    (void)x_nominal; (void)nx;
+    return no_model_exchange(c, "fmi2GetNominalsOfContinuousStates");
+}

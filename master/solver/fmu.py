@@ -197,9 +197,11 @@ atexit.register(_cleanup)
 def safe_exit(code: int = 0):
     """End the process with status ``code`` after freeing the FMUs and flushing stdout/stderr.
 
-    pythonfmu's native library can abort in its destructors at interpreter exit (reading freed
-    memory: ``free(): corrupted ...``) after all results are written; ``os._exit`` skips them,
-    so a command line that used the FMU backend exits with its own status every time.
+    pythonfmu's own native library (a plain pythonfmu FMU, e.g. tests/fmu/other/minicar_slave.py)
+    can abort in its destructors at interpreter exit (reading freed memory: ``free(): corrupted
+    ...``) after all results are written; ``os._exit`` skips them, so a command line that used the
+    FMU backend exits with its own status every time.  QSSVehicle's own native layer does not need
+    this (docs/fmu.md, "The native layer"); other FMUs the backend may load still can.
     """
     try:
         _cleanup()
