@@ -403,8 +403,13 @@ def test_an_older_python_says_so(private_unzipped, model, vrs, c_host, tmp_path)
 
 
 def _python(minor):
-    """A working python3.M here: on PATH, else a pyenv version (None where there is none)."""
-    candidates = [shutil.which(f"python3.{minor}")]
+    """A working python3.M here: from ``QSSLAP_TEST_PYTHONS`` (python executables, ``os.pathsep``-separated,
+    e.g. virtual environments with numpy), on PATH, else a pyenv version (None where there is none)."""
+    listed = [p for p in os.environ.get("QSSLAP_TEST_PYTHONS", "").split(os.pathsep) if p]
+    versions = {p: subprocess.run([p, "-c", "import sys; print(sys.version_info[1])"], capture_output=True,
+                                  text=True).stdout.strip() for p in listed}
+    candidates = [p for p, v in versions.items() if v == str(minor)]
+    candidates += [shutil.which(f"python3.{minor}")]
     candidates += sorted(str(p) for p in (Path.home() / ".pyenv" / "versions").glob(f"3.{minor}.*/bin/python3.{minor}"))
     for exe in candidates:
         if exe and subprocess.run([exe, "-c", "pass"], capture_output=True).returncode == 0:
