@@ -84,10 +84,12 @@ def test_fmpy_validate_and_fmutool_check_find_no_problems(native_fmu):
     from fmpy.validation import validate_fmu
 
     assert validate_fmu(str(native_fmu)) == []
-    fmutool = shutil.which("fmutool") or str(Path(sys.executable).parent / "fmutool")
-    require(Path(fmutool).is_file(), "fmutool is absent (pip install fmu-manipulation-toolbox)")
-    proc = subprocess.run([fmutool, "-input", str(native_fmu), "-check"], capture_output=True, text=True,
-                          timeout=300)
+    ok = _py("import fmu_manipulation_toolbox.cli.fmutool").returncode == 0
+    require(ok, "fmutool is absent (pip install fmu-manipulation-toolbox)")
+    # fmutool's own entry point, run by this Python (the venv's script may name another interpreter)
+    proc = subprocess.run([sys.executable, "-c", "import sys; from fmu_manipulation_toolbox.cli.fmutool import "
+                           "fmutool; sys.argv[0] = 'fmutool'; sys.exit(fmutool())", "-input", str(native_fmu),
+                           "-check"], capture_output=True, text=True, timeout=300)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
     assert "No semantic error" in out or "compliant" in out, out
