@@ -80,6 +80,14 @@ def test_requirements_are_written_into_the_fmu(native_fmu, model):
     assert not re.search(r"^\s*(from|import) pythonfmu\b", slave_text, re.M)
 
 
+def test_pythonfmu_deploy_finds_the_requirements(native_fmu):
+    """``pythonfmu deploy`` installs resources/requirements.txt into this Python (numpy: already there)."""
+    proc = subprocess.run([sys.executable, "-m", "pythonfmu", "deploy", "-f", str(native_fmu)], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "numpy" in proc.stdout
+
+
 def test_fmpy_validate_and_fmutool_check_find_no_problems(native_fmu):
     from fmpy.validation import validate_fmu
 
