@@ -709,7 +709,7 @@ static char *uri_to_path(const char *uri)
     char *out = malloc(strlen(p) + 1), *o = out;
     if (!out) return NULL;
     for (; *p; p++) {
-        int hi, lo;
+        unsigned int hi, lo;
         if (p[0] == '%' && p[1] && p[2] && sscanf(p + 1, "%1x%1x", &hi, &lo) == 2) {
             *o++ = (char)(hi * 16 + lo);
             p += 2;

@@ -249,6 +249,31 @@ def test_fmu_state_plumbing_round_trips_through_the_slave_hooks(native_fmu):
     assert any("not a serialized state of this QSSVehicle build" in line for line in logs), logs
 
 
+SPACES_SCRIPT = '''
+import shutil, sys
+from pathlib import Path
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+fmu, where = sys.argv[1:3]
+md = read_model_description(fmu)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+d = extract(fmu, unzipdir=where)
+f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="QSSVehicle", instanceName="car")
+f.instantiate(); f.setupExperiment(startTime=0.0); f.enterInitializationMode(); f.exitInitializationMode()
+f.doStep(0.0, 0.01)
+print("V", f.getReal([vr["v_mps"]])[0])
+f.terminate(); f.freeInstance()
+'''
+
+
+def test_resources_in_a_folder_with_spaces_and_accents(native_fmu, tmp_path):
+    """fmpy passes the resources as a percent-encoded file URI: the layer decodes it."""
+    where = tmp_path / "dossier à espaces" / "QSS Vehicle"
+    proc = _py(SPACES_SCRIPT, native_fmu, where)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert float(proc.stdout.split()[1]) > 0.0
+
+
 CYCLES_SCRIPT = '''
 import gc, os, sys
 from fmpy import extract, read_model_description
