@@ -404,6 +404,31 @@ def test_environment_override_names_what_it_tried(private_unzipped, model, vrs, 
         proc.stderr
 
 
+def test_environment_override_with_a_python_executable(private_unzipped, model, vrs, c_host):
+    """QSSFMU_PYTHON=<a virtual environment's python>: its base Python's libpython, its site-packages."""
+    proc = _c_host_run(c_host, private_unzipped, model, vrs, _clean_env(QSSFMU_PYTHON=sys.executable,
+                                                                        PATH="/nonexistent"))
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_an_older_python3_on_path_is_passed_over(private_unzipped, model, vrs, c_host, tmp_path):
+    """python3 on PATH older than 3.11: the layer says so and goes on to the sonames."""
+    old = next((exe for exe in map(_python, range(10, 5, -1)) if exe), None)
+    if old is None:
+        pytest.skip("no CPython older than 3.11 is installed here")
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "python3").symlink_to(old)
+    (private_unzipped / "resources" / "qssfmu_python.txt").write_text("")
+    proc = _c_host_run(c_host, private_unzipped, model, vrs, _clean_env(PATH=str(bin_dir)))
+    debian = Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0").is_file() and \
+        Path("/usr/lib/python3/dist-packages/numpy").is_dir()
+    if debian:
+        assert proc.returncode == 0, proc.stderr
+    else:
+        assert proc.returncode == 4 and "older than 3.11" in proc.stderr, proc.stderr
+
+
 def test_environment_override_with_a_libpython(private_unzipped, model, vrs, c_host):
     import sysconfig
 
