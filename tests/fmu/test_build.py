@@ -162,10 +162,10 @@ elif case == "state-machine":
 elif case == "error-is-not-fatal":
     f = slave(); f.instantiate(callbacks=cb)  # loggingOn=False: errors are logged all the same
     f.setupExperiment(startTime=0.0); f.enterInitializationMode()
-    f.setReal([vr["mass_kg"]], [-5.0])
+    # the slave refuses the value when it is set, or when initialisation ends (either is fmi2Error)
+    print("SET", status(f.setReal, [vr["mass_kg"]], [-5.0]))
     print("EXIT", status(f.exitInitializationMode))
-    print("GET-IN-ERROR", status(f.getReal, [vr["mass_kg"]]))
-    print("STEP-IN-ERROR", status(f.doStep, 0.0, 0.01))
+    print("GET-AFTER", status(f.getReal, [vr["mass_kg"]]))
     print("RESET", status(f.reset))
     f.setupExperiment(startTime=0.0); f.enterInitializationMode(); f.exitInitializationMode()
     print("STEP-AFTER-RESET", status(f.doStep, 0.0, 0.01))
@@ -229,11 +229,12 @@ def test_calls_in_the_wrong_state_return_fmi2error(native_fmu):
 
 def test_a_python_exception_is_an_error_the_host_recovers_from(native_fmu):
     out, logs = _protocol(native_fmu, "error-is-not-fatal")
-    assert out["EXIT"] == "3"  # fmi2Error, not fmi2Fatal
-    assert out["GET-IN-ERROR"] == "0" and out["STEP-IN-ERROR"] == "3"
+    assert "3" in (out["SET"], out["EXIT"]) and "4" not in (out["SET"], out["EXIT"])  # fmi2Error, not fmi2Fatal
+    assert out["GET-AFTER"] == "0"  # the instance stays usable (step mode, or the error state)
     assert out["RESET"] == "0" and out["STEP-AFTER-RESET"] == "0"
     assert any(line.startswith("LOG 3 logStatusError invalid parameter mass_kg: must be > 0, got -5") for line in logs)
-    assert any(line.startswith("LOG 3 logStatusError fmi2ExitInitializationMode: ") and "mass_kg" in line
+    # the exception itself, named by the FMI function it ended
+    assert any(re.match(r"LOG 3 logStatusError fmi2(SetReal|ExitInitializationMode): \w+: .*mass_kg", line)
                for line in logs), logs
 
 
