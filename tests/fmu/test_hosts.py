@@ -30,11 +30,13 @@ HOSTS_PY = OTHER / "hosts.py"
 PYTHON_HOSTS = ("fmpy-simulate", "fmpy-slave", "libcosimpy", "ecospy", "ctypes")
 RUNS = 20
 SHORT_S = 0.2  #: stop time of the repeated runs
-#: libcosim (libcosimc 0.0.6, fixed_step_algorithm::initialize) runs fmi2ExitInitializationMode in a
-#: thread-pool task without a try/catch: any fmi2Error there ends the process in std::terminate
-LIBCOSIM_INIT_ABORT = ("libcosim runs fmi2ExitInitializationMode in a thread-pool task without a try/catch "
-                       "(fixed_step_algorithm::initialize): an fmi2Error from any FMU there ends the process in "
-                       "std::terminate (rc 134), after the FMU's message naming mass_kg is logged")
+#: libcosim (libcosimpy 0.0.6, fixed_step_algorithm::initialize) runs the initialisation calls (start
+#: values, fmi2ExitInitializationMode) in thread-pool tasks without a try/catch: an fmi2Error there
+#: ends the process in std::terminate
+LIBCOSIM_INIT_ABORT = ("libcosim runs the FMU's initialisation calls (start values, fmi2ExitInitializationMode) in "
+                       "thread-pool tasks without a try/catch (fixed_step_algorithm::initialize): an fmi2Error from "
+                       "any FMU there ends the process in std::terminate (rc 134), after the FMU's message naming "
+                       "mass_kg is logged")
 
 
 def _clean_env(**extra):
