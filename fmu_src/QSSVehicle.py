@@ -398,8 +398,9 @@ class QSSVehicle(Fmi2Slave):
         if len(vrs) == 1:  # the common query: one output
             return [float(get[vrs[0]]())]
         lo, hi = self._batch_out_vrs
-        if lo <= vrs[0] < hi and lo <= vrs[-1] < hi:  # a block of batch answers: each group computed once
-            r0, r1 = (min(vrs) - lo) // BATCH, (max(vrs) - lo) // BATCH
+        first, last = min(vrs), max(vrs)
+        if lo <= first and last < hi:  # a block of batch answers only: each group computed once
+            r0, r1 = (first - lo) // BATCH, (last - lo) // BATCH
             for group, (g0, g1) in interface.BATCH_GROUPS.items():
                 if g0 <= r1 and r0 < g1:
                     self._batch(group)

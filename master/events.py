@@ -16,19 +16,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, InputError
 
+from .data import bundled_dir
 from .io.track_files import load_track
 from .results import ADDITIVE_KPIS, Result
 from .simulate import make_backend, simulate
 from .track import Segment, Track
 
 EVENTS = ("acceleration", "skidpad", "autocross", "endurance")
-TRACKS_DIR = Path(__file__).resolve().parent.parent / "tracks"
+TRACKS_DIR = bundled_dir("tracks")
 DEFAULT_TRACKS = {e: TRACKS_DIR / f"{e}.csv" for e in EVENTS}
 ENDURANCE_DISTANCE_M = 22_000.0  #: FSAE D.12: about 22 km
 

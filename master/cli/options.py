@@ -47,7 +47,8 @@ def add_compat(p):
 
 def add_backend(p):
     p.add_argument("--backend", choices=["native", "fmu"], default="native", help="vehicle backend (default native)")
-    p.add_argument("--fmu", default=None, metavar="PATH", help="FMU for --backend fmu (default dist/QSSVehicle.fmu)")
+    p.add_argument("--fmu", default=None, metavar="PATH",
+                   help="FMU for --backend fmu (default: the user-cache FMU, built on first use; see build-fmu)")
 
 
 def add_numerics(p):

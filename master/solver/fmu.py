@@ -47,9 +47,6 @@ import numpy as np
 
 from qsslap_vehicle import interface
 
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_FMU = PROJECT_ROOT / "dist" / "QSSVehicle.fmu"
-
 # the names come from the FMU interface's one table (qsslap_vehicle.interface: names only, no physics)
 QUERY_INPUTS = interface.QUERY_INPUTS  #: in the order the buffers hold them
 OP_OUTPUTS = interface.OP_OUTPUTS  #: Real operating-point outputs, envelope.OperatingPoint order after the gear
@@ -95,16 +92,23 @@ def _input_error(source, field, problem):
 
 
 def resolve_fmu_path(fmu_path=None) -> Path:
-    """The FMU file: ``fmu_path``, else ``dist/QSSVehicle.fmu`` of the project (then of the working directory)."""
+    """The FMU file: ``fmu_path``, else the one default FMU (:func:`qsslap.fmu_build.default_fmu_path`, in the
+    user cache), built on first use from the installed package (template, physics, default vehicle)."""
     if fmu_path is not None:
         path = Path(fmu_path)
         if not path.is_file():
             raise _input_error(path, None, "FMU file not found")
         return path
-    for path in (DEFAULT_FMU, Path.cwd() / "dist" / "QSSVehicle.fmu"):
-        if path.is_file():
-            return path
-    raise _input_error(DEFAULT_FMU, None, "FMU not found: run python build_fmu.py (or pass --fmu PATH)")
+    from .. import fmu_build
+
+    try:
+        path = fmu_build.default_fmu_path()
+        if not path.is_file():
+            fmu_build.build(output=path)
+    except (fmu_build.BuildError, ImportError, OSError) as exc:
+        raise _input_error("QSSVehicle.fmu", None, f"cannot build the default FMU ({exc}); "
+                           "pass --fmu PATH (python build_fmu.py -o PATH builds one)") from None
+    return path
 
 
 # ----------------------------------------------------------------------------- extraction cache
@@ -193,9 +197,11 @@ atexit.register(_cleanup)
 def safe_exit(code: int = 0):
     """End the process with status ``code`` after freeing the FMUs and flushing stdout/stderr.
 
-    pythonfmu's native library can abort in its destructors at interpreter exit (reading freed
-    memory: ``free(): corrupted ...``) after all results are written; ``os._exit`` skips them,
-    so a command line that used the FMU backend exits with its own status every time.
+    pythonfmu's own native library (a plain pythonfmu FMU, e.g. tests/fmu/other/minicar_slave.py)
+    can abort in its destructors at interpreter exit (reading freed memory: ``free(): corrupted
+    ...``) after all results are written; ``os._exit`` skips them, so a command line that used the
+    FMU backend exits with its own status every time.  QSSVehicle's own native layer does not need
+    this (docs/fmu.md, "The native layer"); other FMUs the backend may load still can.
     """
     try:
         _cleanup()

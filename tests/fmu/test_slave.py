@@ -280,6 +280,21 @@ def test_batch_answers_equal_the_scalar_queries(make):
         assert gears[i] == _get(s, "op.gear")
 
 
+
+def test_get_real_of_every_real_at_once_equals_one_by_one(make):
+    """A host may ask for all Reals in one call (the ecos CLI does): the batch fast path must not take
+    a list that only starts and ends inside the batch block."""
+    s = make(time_domain=False)
+    s.enter_initialization_mode()
+    s.exit_initialization_mode()
+    _set(s, "query.v_mps", 17.0)
+    _set(s, "query.curvature_1pm", 0.03)
+    reals = [vr for vr, v in sorted(s.vars.items()) if type(v).__name__ == "Real"]
+    assert s.get_real(reals) == [s.get_real([vr])[0] for vr in reals]
+    around = [reals[-1]] + [s.vr["mass_kg"]] + [reals[-1]]  # first and last in the batch block, one outside
+    assert s.get_real(around) == [s.get_real([vr])[0] for vr in around]
+
+
 # ----------------------------------------------------------------------------- time domain
 
 def test_time_domain_outputs_follow_the_inputs_and_speed(make, rs8):

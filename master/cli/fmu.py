@@ -1,0 +1,29 @@
+"""``qsslap build-fmu [--vehicle FILE] [-o OUT.fmu] [--print-interface]``: the vehicle FMU from the
+installed package (:func:`qsslap.fmu_build.build`)."""
+
+from __future__ import annotations
+
+from qsslap_vehicle.errors import InputError
+
+
+def register(subparsers):
+    p = subparsers.add_parser("build-fmu", help="build the vehicle FMU (FMI 2.0 co-simulation) from this installation")
+    p.add_argument("--vehicle", default=None, metavar="FILE",
+                   help="default vehicle shipped in the FMU (.toml or .OLVeh; default: the bundled vehicles/rs8.toml)")
+    p.add_argument("-o", "--output", default=None, metavar="OUT.fmu",
+                   help="FMU to write (default: the user-cache FMU that --backend fmu uses)")
+    p.add_argument("--print-interface", action="store_true", help="also print the interface as a Markdown table")
+    p.set_defaults(func=cmd_build_fmu)
+
+
+def cmd_build_fmu(args) -> int:
+    from .. import fmu_build
+
+    try:
+        path = fmu_build.build(args.vehicle, args.output)
+    except fmu_build.BuildError as exc:
+        raise InputError(args.output or "build-fmu", None, str(exc)) from None
+    print(f"built {path}; fmpy validate: no problems")
+    if args.print_interface:
+        print(fmu_build.interface_table(path))
+    return 0
