@@ -1,0 +1,12 @@
+"""qsslap's driver: a speed-profile tracking controller for the vehicle FMU's time-domain mode.
+
+Pure functions (plain Python, standard library only, so the copy bundled in the driver FMU
+needs nothing from its host): :mod:`.profile` reads and looks up the target profile by
+distance, :mod:`.controller` turns it into throttle, brake and curvature.
+"""
+
+from .controller import DEFAULTS, ControllerState, command, preview_distance_m
+from .profile import Profile, load_profile, read_profile_text, write_profile
+
+__all__ = ["DEFAULTS", "ControllerState", "Profile", "command", "load_profile", "preview_distance_m",
+           "read_profile_text", "write_profile"]

@@ -1,0 +1,103 @@
+"""The target profile by distance: what the driver tracks.
+
+A profile CSV (written by :func:`write_profile`, read by :func:`load_profile`) has the
+comment directives ``# length_m: L`` and ``# closed: true|false`` and the columns
+
+    s_m, v_mps, curvature_1pm, grade_rad, throttle, brake
+
+one row per node of qsslap's three-pass (QSS) solution: distance from the start line [m],
+target speed [m/s], signed path curvature (left positive) [1/m], road grade (uphill
+positive) [rad], and the QSS operating point's throttle and brake [0..1] (the feed-forward).
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+COLUMNS = ("s_m", "v_mps", "curvature_1pm", "grade_rad", "throttle", "brake")
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Node values of the target profile (tuples, increasing ``s_m`` from 0 to ``length_m``)."""
+
+    s_m: tuple
+    v_mps: tuple
+    curvature_1pm: tuple
+    grade_rad: tuple
+    throttle: tuple
+    brake: tuple
+    length_m: float
+    closed: bool
+
+    def lap_distance_m(self, s_m: float) -> float:
+        """Distance within the lap [m]: ``s_m`` modulo the length on a closed track, clipped on an open one."""
+        if self.closed:
+            return s_m % self.length_m
+        return min(max(s_m, 0.0), self.length_m)
+
+    def at(self, s_m: float) -> dict:
+        """Every column linearly interpolated at distance ``s_m`` [m] (wrapped or clipped first)."""
+        x = self.lap_distance_m(s_m)
+        s = self.s_m
+        i = min(max(bisect.bisect_right(s, x) - 1, 0), len(s) - 2)
+        w = (x - s[i]) / (s[i + 1] - s[i]) if s[i + 1] > s[i] else 0.0
+        return {name: (1.0 - w) * col[i] + w * col[i + 1]
+                for name, col in (("v_mps", self.v_mps), ("curvature_1pm", self.curvature_1pm),
+                                  ("grade_rad", self.grade_rad), ("throttle", self.throttle),
+                                  ("brake", self.brake))} | {"s_m": x}
+
+
+def read_profile_text(text: str, source: str = "profile") -> Profile:
+    """A :class:`Profile` from the CSV text (``source`` names it in errors)."""
+    meta, rows, header = {}, [], None
+    for n, line in enumerate(text.splitlines(), 1):
+        line = line.strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            key, sep, value = line[1:].partition(":")
+            if sep:
+                meta[key.strip()] = value.strip()
+            continue
+        if header is None:
+            header = [h.strip() for h in line.split(",")]
+            missing = [c for c in COLUMNS if c not in header]
+            if missing:
+                raise ValueError(f"{source}: missing column(s) {', '.join(missing)}")
+            continue
+        cells = line.split(",")
+        try:
+            rows.append([float(cells[header.index(c)]) for c in COLUMNS])
+        except (ValueError, IndexError):
+            raise ValueError(f"{source}: line {n}: expected numbers in {', '.join(COLUMNS)}") from None
+    if len(rows) < 2:
+        raise ValueError(f"{source}: needs at least two rows")
+    cols = list(zip(*rows))
+    s = cols[0]
+    if any(b < a for a, b in zip(s, s[1:])) or s[0] != 0.0:
+        raise ValueError(f"{source}: s_m must start at 0 and not decrease")
+    if not all(math.isfinite(x) for col in cols for x in col):
+        raise ValueError(f"{source}: values must be finite")
+    length = float(meta.get("length_m", s[-1]))
+    closed = meta.get("closed", "true").lower() == "true"
+    return Profile(*cols, length_m=length, closed=closed)
+
+
+def load_profile(path) -> Profile:
+    """A :class:`Profile` from a profile CSV file."""
+    with open(path, encoding="utf-8") as f:
+        return read_profile_text(f.read(), str(path))
+
+
+def write_profile(path, columns: dict, length_m: float, closed: bool, comment: str = "") -> None:
+    """Write a profile CSV: ``columns`` maps each of :data:`COLUMNS` to a sequence of node values."""
+    n = len(columns["s_m"])
+    lines = [f"# {line}" for line in comment.splitlines()]
+    lines += [f"# length_m: {float(length_m)!r}", f"# closed: {'true' if closed else 'false'}", ",".join(COLUMNS)]
+    for i in range(n):
+        lines.append(",".join(repr(float(columns[c][i])) for c in COLUMNS))
+    with open(path, "w", encoding="utf-8") as f:
+        f.write("\n".join(lines) + "\n")

@@ -1,0 +1,341 @@
+"""Run an exported SSP archive in an engine and report the closed-loop lap.
+
+Engines: ``fmpy`` (qsslap's own Python master stepping both FMUs through fmpy's
+``FMU2Slave``), ``libcosim`` (libcosimpy's SSP loader) and ``ecos`` (the ``ecos`` command-line
+host shipped in ecospy, run as a subprocess on the archive, unchanged).  All use the one
+coupling: fixed step ``h``, Jacobi (each step, both FMUs advance from the values exchanged at
+its start), the initial outputs propagated before the first step.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import time
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+import numpy as np
+import pandas as pd
+
+from . import names
+from .ssp import CAR_SSV, OSP_NS, PROFILE, SSD_NAME, SSD_NS, read_ssv
+
+ENGINES = ("fmpy", "libcosim", "ecos")
+#: the speed trace counts as tracking where |v - v_qss| <= this share of v_qss
+SPEED_TOLERANCE = 0.02
+
+
+@dataclass
+class CosimResult:
+    """The closed-loop lap of one engine."""
+
+    engine: str
+    lap_time_s: float  #: time at which s_m crosses the lap length (interpolated) [s]
+    qss_lap_time_s: float  #: the QSS flying lap the profile comes from [s]
+    channels: pd.DataFrame  #: t_s, s_m, v_mps, throttle, brake, curvature_1pm, v_qss_mps, error_mps, grip_used
+    step_s: float
+    wall_time_s: float
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def kpis(self) -> dict:
+        return {"engine": self.engine, "lap_time_s": self.lap_time_s, "qss_lap_time_s": self.qss_lap_time_s,
+                "lap_time_delta_pct": 100.0 * (self.lap_time_s / self.qss_lap_time_s - 1.0), "step_s": self.step_s,
+                "wall_time_s": self.wall_time_s, **self.stats}
+
+
+# --------------------------------------------------------------------------- the archive
+
+@dataclass
+class Archive:
+    folder: Path
+    stop_s: float
+    step_s: float
+    components: dict  # name -> fmu path
+    connections: list  # (from inst, from var, to inst, to var)
+    car_values: dict
+
+
+def unpack(path, folder) -> Archive:
+    folder = Path(folder)
+    with zipfile.ZipFile(path) as z:
+        z.extractall(folder)
+    root = ET.parse(folder / SSD_NAME).getroot()
+    q = lambda t: f"{{{SSD_NS}}}{t}"  # noqa: E731
+    exp = root.find(q("DefaultExperiment"))
+    step_el = exp.find(f".//{{{OSP_NS}}}FixedStepAlgorithm")
+    comps = {c.get("name"): folder / c.get("source") for c in root.iter(q("Component"))}
+    conns = [(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+             for c in root.iter(q("Connection"))]
+    return Archive(folder, float(exp.get("stopTime")), float(step_el.get("baseStepSize")), comps, conns,
+                   read_ssv(folder / CAR_SSV))
+
+
+def archive_vehicle(values: dict):
+    """The ``Vehicle`` of a parameter set (canonical keys; arrays from ``key[i]`` up to their counts)."""
+    from qsslap_vehicle import schema
+    from qsslap_vehicle.vehicle import Vehicle
+
+    out = {}
+    counts = {"drivetrain.gear_ratios": values["drivetrain.n_gears"], "engine.speed_rpm": values["engine.n_points"],
+              "engine.torque_Nm": values["engine.n_points"]}
+    for k in schema.KEYS:
+        if k.kind == "scalar" and k.key in values:
+            out[k.key] = values[k.key]
+        elif k.kind == "array":
+            out[k.key] = tuple(values[f"{k.key}[{i}]"] for i in range(1, counts[k.key] + 1))
+    return Vehicle.from_values("ssv", out, "car.ssv")
+
+
+# --------------------------------------------------------------------------- engines
+
+def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    slaves, vrs, types = {}, {}, {}
+    for name, fmu in ar.components.items():
+        md = read_model_description(str(fmu))
+        unz = extract(str(fmu), unzipdir=str(ar.folder / f"_{name}"))
+        sl = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier,
+                       instanceName=name)
+        sl.instantiate()
+        sl.setupExperiment(startTime=0.0)
+        slaves[name] = sl
+        vrs[name] = {v.name: v.valueReference for v in md.modelVariables}
+        types[name] = {v.name: v.type for v in md.modelVariables}
+    try:
+        for sl in slaves.values():
+            sl.enterInitializationMode()
+        car, t_car = vrs[names.CAR], types[names.CAR]
+        for key, value in ar.car_values.items():
+            kind = t_car[key]
+            if kind == "Real":
+                slaves[names.CAR].setReal([car[key]], [float(value)])
+            elif kind == "Integer":
+                slaves[names.CAR].setInteger([car[key]], [int(value)])
+            elif kind == "Boolean":
+                slaves[names.CAR].setBoolean([car[key]], [bool(value)])
+        for sl in slaves.values():
+            sl.exitInitializationMode()
+        conns = [(slaves[a], vrs[a][av], slaves[b], vrs[b][bv]) for a, av, b, bv in ar.connections]
+        logged = [(slaves[i], vrs[i][v], ch) for i, v, ch in names.LOGGED]
+
+        def exchange():  # Jacobi: every output read, then every input set
+            vals = [src.getReal([vr])[0] for src, vr, _, _ in conns]
+            for (_, _, dst, dvr), x in zip(conns, vals):
+                dst.setReal([dvr], [x])
+
+        exchange()  # the initial outputs, before the first step
+        n = int(math.floor(stop_s / step_s + 1e-9))
+        rows = np.empty((n + 1, 1 + len(logged)))
+        t = 0.0
+        for k in range(n + 1):
+            rows[k, 0] = t
+            rows[k, 1:] = [sl.getReal([vr])[0] for sl, vr, _ in logged]
+            if k == n:
+                break
+            for sl in slaves.values():
+                sl.doStep(currentCommunicationPoint=t, communicationStepSize=step_s)
+            t = (k + 1) * step_s
+            exchange()
+        for sl in slaves.values():
+            sl.terminate()
+    finally:
+        for sl in slaves.values():
+            sl.freeInstance()
+    return pd.DataFrame(rows, columns=["t_s", *[ch for _, _, ch in logged]])
+
+
+def _run_libcosim(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    ex = CosimExecution.from_ssp_file(ssp_path=str(ar.folder), step_size=int(round(step_s * 1e9)))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(observer=obs)
+    index = {}
+    for info in ex.slave_infos():
+        index[info.name.decode()] = info.index
+    var_ref = {}
+    for name, idx in index.items():
+        var_ref[name] = {v.name.decode(): v.reference for v in ex.slave_variables(slave_index=idx)}
+    logged = [(index[i], var_ref[i][v], ch) for i, v, ch in names.LOGGED]
+    n = int(math.floor(stop_s / step_s + 1e-9))
+    rows = np.empty((n + 1, 1 + len(logged)))
+    ex.step()  # libcosim initialises (and propagates the initial outputs) in its first step call
+    # the first call also advanced one step: re-read after the fact is not possible, so log from step 1
+    # and take the initial row from the archive's start values
+    rows[0, 0] = 0.0
+    rows[0, 1:] = np.nan
+    for k in range(1, n + 1):
+        rows[k, 0] = k * step_s
+        rows[k, 1:] = [obs.last_real_values(slave_index=si, variable_references=[vr])[0] for si, vr, _ in logged]
+        if k < n:
+            ex.step()
+    return pd.DataFrame(rows, columns=["t_s", *[ch for _, _, ch in logged]])
+
+
+def ecos_binary() -> Path:
+    """The ``ecos`` CLI of ecospy, copied to a temporary folder with the execute bit (the wheel lacks it)."""
+    import ecospy
+
+    src = Path(ecospy.__file__).parent / "binaries"
+    dest = Path(tempfile.gettempdir()) / f"qsslap_ecos_{os.getuid()}"
+    dest.mkdir(exist_ok=True)
+    for f in src.iterdir():
+        target = dest / f.name
+        if not target.exists() or target.stat().st_size != f.stat().st_size:
+            shutil.copy2(f, target)
+        target.chmod(target.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+    return dest / "ecos"
+
+
+def native_host_env() -> dict:
+    """Environment for a C host running pythonfmu FMUs: LD_PRELOAD of libpython and the Python paths.
+
+    Until the vehicle FMU's native layer lands (then C hosts need none of this)."""
+    env = dict(os.environ)
+    libdir = sysconfig.get_config_var("LIBDIR")
+    ldlib = sysconfig.get_config_var("LDLIBRARY") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
+    env["LD_PRELOAD"] = str(Path(libdir) / ldlib)
+    env["PYTHONHOME"] = sys.base_prefix
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p and "site-packages" in p)
+    return env
+
+
+def ecos_command(ssp_path, step_s: float, stop_s: float) -> list:
+    return [str(ecos_binary()), "simulate", "--path", str(Path(ssp_path).resolve()), "--stepSize", repr(step_s),
+            "--stopTime", repr(stop_s)]
+
+
+def read_ecos_csv(folder) -> pd.DataFrame:
+    """The channels from the ``<instance>.csv`` files ecos writes (6 decimals, no row at stopTime)."""
+    frames = {}
+    for inst in (names.CAR, names.DRIVER):
+        hits = sorted(Path(folder).rglob(f"{inst}.csv"))
+        if not hits:
+            raise RuntimeError(f"ecos wrote no {inst}.csv in {folder}")
+        frames[inst] = pd.read_csv(hits[-1], skipinitialspace=True)
+    car = frames[names.CAR]
+    tcol = next(c for c in car.columns if c.lower().startswith("time"))
+    out = {"t_s": car[tcol].to_numpy()}
+    for inst, var, ch in names.LOGGED:
+        df = frames[inst]
+        col = next((c for c in df.columns if c.split("[")[0].strip() == var or c.endswith("::" + var)), None)
+        if col is None:
+            raise RuntimeError(f"ecos output {inst}.csv has no column {var} (has {list(df.columns)[:8]} ...)")
+        out[ch] = df[col].to_numpy()[: len(out["t_s"])]
+    return pd.DataFrame(out)
+
+
+def _run_ecos(ssp_path, stop_s: float, step_s: float) -> pd.DataFrame:
+    with tempfile.TemporaryDirectory(prefix="qsslap_ecos_run_") as tmp:
+        proc = subprocess.run(ecos_command(ssp_path, step_s, stop_s), cwd=tmp, env=native_host_env(),
+                              capture_output=True, text=True)
+        try:
+            return read_ecos_csv(tmp)
+        except RuntimeError as exc:
+            raise RuntimeError(f"{exc}; ecos exit status {proc.returncode}: {proc.stderr[-2000:]}") from None
+
+
+# --------------------------------------------------------------------------- the lap
+
+def crossing_time_s(t, s, distance_m) -> float:
+    """The interpolated instant ``s`` first reaches ``distance_m`` (nan if it never does)."""
+    t, s = np.asarray(t, float), np.asarray(s, float)
+    ok = np.isfinite(s)
+    t, s = t[ok], s[ok]
+    idx = np.flatnonzero(s >= distance_m)
+    if len(idx) == 0 or idx[0] == 0:
+        return float("nan")
+    i = idx[0]
+    return float(t[i - 1] + (t[i] - t[i - 1]) * (distance_m - s[i - 1]) / (s[i] - s[i - 1]))
+
+
+def grip_use(vehicle, v, throttle, brake, curvature) -> np.ndarray:
+    """Combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2) of the time-domain car at each row, from
+    the logged channels and the physics functions (flat road, as the time domain integrates).
+
+    Stand-in until the vehicle FMU outputs ``td.grip_used`` (names.CAR_GRIP_USED_CANDIDATES)."""
+    from qsslap_vehicle import powertrain, tyre
+
+    p = vehicle.params()
+    out = np.empty(len(v))
+    for i, (vi, th, br, k) in enumerate(zip(v, throttle, brake, curvature)):
+        fz = float(tyre.normal_load_N(p, vi, 0.0))
+        mu = max(float(tyre.mu_long(p, fz)), 0.0)
+        th, br = min(max(th, 0.0), 1.0), min(max(br, 0.0), 1.0)
+        drive = min(th * float(powertrain.engine_force_N(p, vi)), float(tyre.traction_limit_N(p, vi, k, 0.0)))
+        fx = drive - br * float(tyre.braking_limit_N(p, vi, k, 0.0))
+        fx_max = mu * fz * (p.driven_weight_fraction if fx > 0.0 else 1.0)
+        ay_max = float(tyre.lateral_limit_mps2(p, vi, 0.0))
+        ax_r = abs(fx) / max(fx_max, 1e-300)
+        ay_r = vi * vi * abs(k) / max(ay_max, 1e-300)
+        out[i] = math.hypot(ax_r, ay_r)
+    return out
+
+
+def analyse(engine, ch: pd.DataFrame, ar: Archive, wall_s: float) -> CosimResult:
+    from qsslap_driver import load_profile
+
+    profile = load_profile(ar.folder / PROFILE)
+    qss_lap = _qss_lap_time(ar.folder / PROFILE)
+    lap_t = crossing_time_s(ch["t_s"], ch["s_m"], profile.length_m)
+    ch = ch[np.isfinite(ch["s_m"])].reset_index(drop=True)
+    ch["v_qss_mps"] = [profile.at(s)["v_mps"] for s in ch["s_m"]]
+    ch["error_mps"] = ch["v_mps"] - ch["v_qss_mps"]
+    # grip use with the curvature the car was given over the step (the driver's output at that instant)
+    ch["grip_used"] = grip_use(archive_vehicle(ar.car_values), ch["v_mps"].to_numpy(), ch["throttle"].to_numpy(),
+                               ch["brake"].to_numpy(), ch["curvature_1pm"].to_numpy())
+    lap = ch[ch["s_m"] <= profile.length_m]
+    ds = np.diff(lap["s_m"].to_numpy(), append=lap["s_m"].iloc[-1])
+    dt = np.diff(lap["t_s"].to_numpy(), append=lap["t_s"].iloc[-1])
+    rel = np.abs(lap["error_mps"].to_numpy()) / np.maximum(lap["v_qss_mps"].to_numpy(), 1e-9)
+    total = max(float(ds.sum()), 1e-12)
+    stats = {
+        "distance_within_2pct_pct": 100.0 * float(ds[rel <= SPEED_TOLERANCE].sum()) / total,
+        "speed_error_rms_mps": float(np.sqrt(np.sum(lap["error_mps"].to_numpy() ** 2 * ds) / total)),
+        "speed_error_max_mps": float(np.max(np.abs(lap["error_mps"]))),
+        "speed_error_mean_mps": float(np.sum(lap["error_mps"].to_numpy() * ds) / total),
+        "grip_used_max": float(lap["grip_used"].max()),
+        "time_grip_above_1_s": float(dt[lap["grip_used"].to_numpy() > 1.0].sum()),
+    }
+    return CosimResult(engine, lap_t, qss_lap, ch, ar.step_s, wall_s, stats)
+
+
+def _qss_lap_time(profile_csv) -> float:
+    with open(profile_csv, encoding="utf-8") as f:
+        for line in f:
+            if line.startswith("#") and ", lap " in line:
+                return float(line.rsplit(", lap ", 1)[1].split()[0])
+    return float("nan")
+
+
+def run_ssp(path, engine: str = "fmpy", *, stop_s=None, step_s=None) -> CosimResult:
+    """Run the archive ``path`` in ``engine`` (``fmpy``, ``libcosim`` or ``ecos``) and analyse the lap."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    with tempfile.TemporaryDirectory(prefix="qsslap_cosim_") as tmp:
+        ar = unpack(path, tmp)
+        stop = float(stop_s) if stop_s is not None else ar.stop_s
+        step = float(step_s) if step_s is not None else ar.step_s
+        ar.step_s = step
+        t0 = time.perf_counter()
+        if engine == "fmpy":
+            ch = _run_fmpy(ar, stop, step)
+        elif engine == "libcosim":
+            ch = _run_libcosim(ar, stop, step)
+        else:
+            ch = _run_ecos(path, stop, step)
+        wall = time.perf_counter() - t0
+        return analyse(engine, ch, ar, wall)

@@ -1,0 +1,220 @@
+"""Export a closed-loop lap as an SSP 1.0 archive: the vehicle FMU, the driver FMU, their
+connections, the vehicle's parameter set and a DefaultExperiment that covers the lap.
+
+Layout of ``lap.ssp`` (a zip):
+
+    SystemStructure.ssd          system "lap": components car and driver, 5 connections,
+                                 DefaultExperiment (start 0, stop = lap + margin) with the
+                                 fixed step as an OSP annotation (libcosim reads it)
+    resources/car.fmu            QSSVehicle (time domain)
+    resources/driver.fmu         QSSDriver with the QSS profile in its resources
+    resources/car.ssv            the vehicle's canonical values (arrays as key[i]), v_start_mps,
+                                 time_domain, and the car's inputs at the driver's initial outputs
+    resources/profile.csv        the QSS profile (also inside driver.fmu), for the report
+
+The coupling every engine uses: fixed step, Jacobi (both FMUs step from the values at the
+start of the step), the initial outputs propagated before the first step; the car's inputs
+also start (in ``car.ssv``) at the driver's initial outputs, so an engine that does not
+propagate at initialisation starts from the same values.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from . import names
+from .build import DEFAULT_STEP_S, build_driver, build_vehicle, qss_profile, stop_time_s
+
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+FMU_TYPE = "application/x-fmu-sharedlibrary"
+SSD_NAME = "SystemStructure.ssd"
+CAR_FMU, DRIVER_FMU, CAR_SSV, PROFILE = ("resources/car.fmu", "resources/driver.fmu", "resources/car.ssv",
+                                        "resources/profile.csv")
+for _p, _ns in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("osp", OSP_NS)):
+    ET.register_namespace(_p, _ns)
+
+
+def _q(ns, tag):
+    return f"{{{ns}}}{tag}"
+
+
+@dataclass(frozen=True)
+class ExportInfo:
+    """What :func:`export_ssp` wrote, besides the archive."""
+
+    path: Path
+    qss_lap_time_s: float
+    stop_time_s: float
+    step_s: float
+    v_start_mps: float
+
+
+def vehicle_parameters(vehicle) -> dict:
+    """The vehicle's canonical values as FMU parameters: ``name -> float|int|bool`` (arrays ``key[i]``, counts)."""
+    out = {}
+    for key, value in vehicle.values.items():
+        if isinstance(value, (tuple, list)):
+            for i, x in enumerate(value, 1):
+                out[f"{key}[{i}]"] = float(x)
+        else:
+            out[key] = float(value)
+    out["drivetrain.n_gears"] = len(vehicle.values["drivetrain.gear_ratios"])
+    out["engine.n_points"] = len(vehicle.values["engine.speed_rpm"])
+    return out
+
+
+def write_ssv(path, values: dict, name: str) -> None:
+    """An SSP 1.0 parameter set (``.ssv``) of ``values`` (float: Real, bool: Boolean, int: Integer)."""
+    root = ET.Element(_q(SSV_NS, "ParameterSet"), {"version": "1.0", "name": name})
+    params = ET.SubElement(root, _q(SSV_NS, "Parameters"))
+    for key, value in values.items():
+        p = ET.SubElement(params, _q(SSV_NS, "Parameter"), {"name": key})
+        if isinstance(value, bool):
+            ET.SubElement(p, _q(SSV_NS, "Boolean"), {"value": "true" if value else "false"})
+        elif isinstance(value, int):
+            ET.SubElement(p, _q(SSV_NS, "Integer"), {"value": str(value)})
+        else:
+            ET.SubElement(p, _q(SSV_NS, "Real"), {"value": repr(float(value))})
+    ET.ElementTree(root).write(path, encoding="UTF-8", xml_declaration=True)
+
+
+def read_ssv(path) -> dict:
+    """The values of an SSP parameter set (as :func:`write_ssv` writes them)."""
+    out = {}
+    for p in ET.parse(path).getroot().iter(_q(SSV_NS, "Parameter")):
+        (v,) = list(p)
+        tag, text = v.tag.split("}")[1], v.get("value")
+        out[p.get("name")] = {"Real": float, "Integer": int, "Boolean": lambda t: t == "true"}.get(tag, str)(text)
+    return out
+
+
+def _connectors(comp, variables):
+    conns = ET.SubElement(comp, _q(SSD_NS, "Connectors"))
+    for name, kind, typ in variables:
+        c = ET.SubElement(conns, _q(SSD_NS, "Connector"), {"name": name, "kind": kind})
+        ET.SubElement(c, _q(SSC_NS, typ))
+
+
+def _fmu_variables(fmu_path) -> set:
+    from fmpy import read_model_description
+
+    return {v.name for v in read_model_description(str(fmu_path)).modelVariables}
+
+
+def write_ssd(path, *, stop_s: float, step_s: float, connections, car_params: list, has_grade: bool) -> None:
+    root = ET.Element(_q(SSD_NS, "SystemStructureDescription"), {"version": "1.0", "name": "lap"})
+    system = ET.SubElement(root, _q(SSD_NS, "System"), {"name": "lap",
+                                                        "description": "qsslap closed-loop lap: driver and car"})
+    elements = ET.SubElement(system, _q(SSD_NS, "Elements"))
+    car = ET.SubElement(elements, _q(SSD_NS, "Component"), {"name": names.CAR, "type": FMU_TYPE, "source": CAR_FMU})
+    car_vars = [(names.CAR_THROTTLE, "input", "Real"), (names.CAR_BRAKE, "input", "Real"),
+                (names.CAR_CURVATURE, "input", "Real"), (names.CAR_S, "output", "Real"),
+                (names.CAR_V, "output", "Real")]
+    if has_grade:
+        car_vars.append((names.CAR_GRADE, "input", "Real"))
+    _connectors(car, car_vars + car_params)
+    bindings = ET.SubElement(car, _q(SSD_NS, "ParameterBindings"))
+    ET.SubElement(bindings, _q(SSD_NS, "ParameterBinding"), {"source": CAR_SSV})
+    drv = ET.SubElement(elements, _q(SSD_NS, "Component"), {"name": names.DRIVER, "type": FMU_TYPE,
+                                                            "source": DRIVER_FMU})
+    _connectors(drv, [(names.DRV_S, "input", "Real"), (names.DRV_V, "input", "Real"),
+                      (names.DRV_THROTTLE, "output", "Real"), (names.DRV_BRAKE, "output", "Real"),
+                      (names.DRV_CURVATURE, "output", "Real"), (names.DRV_GRADE, "output", "Real"),
+                      (names.DRV_TARGET, "output", "Real")])
+    conns = ET.SubElement(system, _q(SSD_NS, "Connections"))
+    for a, av, b, bv in connections:
+        ET.SubElement(conns, _q(SSD_NS, "Connection"), {"startElement": a, "startConnector": av,
+                                                        "endElement": b, "endConnector": bv})
+    ET.SubElement(root, _q(SSD_NS, "DefaultExperiment"), {"startTime": "0.0", "stopTime": repr(float(stop_s))})
+    # libcosim's fixed step (OSP annotation); ecos takes --stepSize, the fmpy engine reads it from here
+    ann = ET.SubElement(ET.SubElement(root.find(_q(SSD_NS, "DefaultExperiment")), _q(SSD_NS, "Annotations")),
+                        _q(SSC_NS, "Annotation"), {"type": "com.opensimulationplatform"})
+    alg = ET.SubElement(ann, _q(OSP_NS, "Algorithm"))
+    ET.SubElement(alg, _q(OSP_NS, "FixedStepAlgorithm"), {"baseStepSize": repr(float(step_s))})
+    ET.ElementTree(root).write(path, encoding="UTF-8", xml_declaration=True)
+
+
+def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, driver_fmu=None) -> ExportInfo:
+    """Write the SSP archive of ``vehicle`` (a file or a ``Vehicle``) driving ``track`` (a file or a
+    ``Track``) at ``output``; ``car_fmu`` reuses a built vehicle FMU (default: built from the vehicle's
+    file). Returns what was written."""
+    from qsslap_driver import Profile, write_profile
+
+    import qsslap
+
+    from .build import BuildError
+
+    vehicle_path = None
+    if isinstance(vehicle, (str, Path)):
+        vehicle_path, vehicle = Path(vehicle), qsslap.load_vehicle(vehicle)
+    if isinstance(track, (str, Path)):
+        track = qsslap.load_track(track)
+    step = float(step_s) if step_s is not None else DEFAULT_STEP_S
+    if not step > 0:
+        raise ValueError(f"step_s must be > 0 s, got {step_s!r}")
+    res, cols = qss_profile(vehicle, track, ds)
+    stop = stop_time_s(res.lap_time)
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="qsslap_ssp_") as tmp:
+        stage = Path(tmp)
+        (stage / "resources").mkdir()
+        prof = stage / PROFILE
+        write_profile(prof, cols, track.length_m, track.closed,
+                      comment=f"qsslap QSS profile: {vehicle.name} on {track.name}, lap {res.lap_time!r} s")
+        if driver_fmu is None:
+            build_driver(prof, stage / DRIVER_FMU, stop_s=stop, step_s=step)
+        else:
+            shutil.copy2(driver_fmu, stage / DRIVER_FMU)
+        if car_fmu is None:
+            source = vehicle_path or (Path(vehicle.source) if vehicle.source else None)
+            if source is None or not source.is_file():
+                raise BuildError("a Vehicle without a file needs car_fmu (a built vehicle FMU)")
+            build_vehicle(source, stage / CAR_FMU)
+        else:
+            shutil.copy2(car_fmu, stage / CAR_FMU)
+        car_vars = _fmu_variables(stage / CAR_FMU)
+        has_grade = names.CAR_GRADE in car_vars
+        profile = Profile(*(tuple(map(float, cols[c])) for c in ("s_m", "v_mps", "curvature_1pm", "grade_rad",
+                                                                   "throttle", "brake")),
+                          length_m=track.length_m, closed=track.closed)
+        v0 = profile.v_mps[0]
+        params = vehicle_parameters(vehicle)
+        missing = [k for k in params if k not in car_vars]
+        if missing:
+            raise BuildError(f"the vehicle FMU has no parameter(s) {', '.join(missing[:5])} (arrays too short?)")
+        first = _initial_driver_outputs(profile, step)
+        values = {**params, names.CAR_TIME_DOMAIN: True, names.CAR_V_START: v0,
+                  names.CAR_THROTTLE: first[0], names.CAR_BRAKE: first[1], names.CAR_CURVATURE: first[2]}
+        write_ssv(stage / CAR_SSV, values, "vehicle")
+        connections = list(names.CONNECTIONS) + (list(names.OPTIONAL_CONNECTIONS) if has_grade else [])
+        car_params = [(k, "parameter", "Integer" if isinstance(v, int) and not isinstance(v, bool) else
+                       "Boolean" if isinstance(v, bool) else "Real")
+                      for k, v in values.items() if k not in (names.CAR_THROTTLE, names.CAR_BRAKE, names.CAR_CURVATURE)]
+        write_ssd(stage / SSD_NAME, stop_s=stop, step_s=step, connections=connections, car_params=car_params,
+                  has_grade=has_grade)
+        tmp_out = output.with_name(output.name + ".part")
+        with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
+            for f in (SSD_NAME, CAR_FMU, DRIVER_FMU, CAR_SSV, PROFILE):
+                z.write(stage / f, f)
+        tmp_out.replace(output)
+    return ExportInfo(output, float(res.lap_time), stop, step, float(v0))
+
+
+def _initial_driver_outputs(profile, step_s):
+    """The driver's outputs at initialisation (car at s = 0 at the profile's speed): throttle, brake, curvature."""
+    from qsslap_driver import ControllerState, command, preview_distance_m
+    from qsslap_driver.controller import DEFAULTS
+
+    v0 = profile.v_mps[0]
+    target = profile.at(preview_distance_m(v0, step_s, DEFAULTS["delay_steps"], DEFAULTS["lookahead_s"]))
+    throttle, brake, _ = command(target, v0, ControllerState(), 0.0, **DEFAULTS)
+    return throttle, brake, target["curvature_1pm"]
