@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 #: default parameters (no tuning needed on the bundled and OptimumLap tracks)
 DEFAULTS = {
-    "kp_per_mps": 0.5,  # [1/(m/s)] pedal per m/s of speed error
+    "kp_per_mps": 1.0,  # [1/(m/s)] pedal per m/s of speed error
     "ki_per_m": 0.05,  # [1/m] pedal per metre of integrated speed error
     "integral_limit": 0.2,  # [1] largest pedal share of the integral term
     "lookahead_s": 0.0,  # [s] preview beyond the communication delay

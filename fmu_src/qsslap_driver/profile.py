@@ -39,15 +39,17 @@ class Profile:
         return min(max(s_m, 0.0), self.length_m)
 
     def at(self, s_m: float) -> dict:
-        """Every column linearly interpolated at distance ``s_m`` [m] (wrapped or clipped first)."""
+        """The columns at distance ``s_m`` [m] (wrapped or clipped first): the speed linearly interpolated,
+        curvature, grade, throttle and brake held from the node at or before ``s_m`` (a mesh step of the QSS
+        passes keeps its first node's geometry and pedal: the braking into a corner ends at its first node)."""
         x = self.lap_distance_m(s_m)
         s = self.s_m
         i = min(max(bisect.bisect_right(s, x) - 1, 0), len(s) - 2)
         w = (x - s[i]) / (s[i + 1] - s[i]) if s[i + 1] > s[i] else 0.0
-        return {name: (1.0 - w) * col[i] + w * col[i + 1]
-                for name, col in (("v_mps", self.v_mps), ("curvature_1pm", self.curvature_1pm),
-                                  ("grade_rad", self.grade_rad), ("throttle", self.throttle),
-                                  ("brake", self.brake))} | {"s_m": x}
+        j = i + 1 if x >= s[i + 1] else i
+        return {"s_m": x, "v_mps": (1.0 - w) * self.v_mps[i] + w * self.v_mps[i + 1],
+                "curvature_1pm": self.curvature_1pm[j], "grade_rad": self.grade_rad[j], "throttle": self.throttle[j],
+                "brake": self.brake[j]}
 
 
 def read_profile_text(text: str, source: str = "profile") -> Profile:

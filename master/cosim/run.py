@@ -125,8 +125,6 @@ def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
                 slaves[names.CAR].setInteger([car[key]], [int(value)])
             elif kind == "Boolean":
                 slaves[names.CAR].setBoolean([car[key]], [bool(value)])
-        for sl in slaves.values():
-            sl.exitInitializationMode()
         conns = [(slaves[a], vrs[a][av], slaves[b], vrs[b][bv]) for a, av, b, bv in ar.connections]
         logged = [(slaves[i], vrs[i][v], ch) for i, v, ch in names.LOGGED]
 
@@ -135,7 +133,12 @@ def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
             for (_, _, dst, dvr), x in zip(conns, vals):
                 dst.setReal([dvr], [x])
 
-        exchange()  # the initial outputs, before the first step
+        # the initial outputs, before the first step: propagated in initialisation mode (as libcosim and
+        # ecos do) and again after it
+        exchange()
+        for sl in slaves.values():
+            sl.exitInitializationMode()
+        exchange()
         n = int(math.floor(stop_s / step_s + 1e-9))
         rows = np.empty((n + 1, 1 + len(logged)))
         t = 0.0
@@ -158,8 +161,10 @@ def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
 
 def _run_libcosim(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
     from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
     from libcosimpy.CosimObserver import CosimObserver
 
+    log_output_level(CosimLogLevel.ERROR)
     ex = CosimExecution.from_ssp_file(ssp_path=str(ar.folder), step_size=int(round(step_s * 1e9)))
     obs = CosimObserver.create_last_value()
     ex.add_observer(observer=obs)
@@ -213,28 +218,29 @@ def native_host_env() -> dict:
     return env
 
 
+#: ecos applies an SSP parameter set only when it is named on its command line
+ECOS_PARAMETER_SET = "vehicle"
+
+
 def ecos_command(ssp_path, step_s: float, stop_s: float) -> list:
+    """The ``ecos`` command line that runs the archive (the parameter set named: ecos applies none otherwise)."""
     return [str(ecos_binary()), "simulate", "--path", str(Path(ssp_path).resolve()), "--stepSize", repr(step_s),
-            "--stopTime", repr(stop_s)]
+            "--stopTime", repr(stop_s), "--parameterSet", ECOS_PARAMETER_SET]
 
 
 def read_ecos_csv(folder) -> pd.DataFrame:
-    """The channels from the ``<instance>.csv`` files ecos writes (6 decimals, no row at stopTime)."""
-    frames = {}
-    for inst in (names.CAR, names.DRIVER):
-        hits = sorted(Path(folder).rglob(f"{inst}.csv"))
-        if not hits:
-            raise RuntimeError(f"ecos wrote no {inst}.csv in {folder}")
-        frames[inst] = pd.read_csv(hits[-1], skipinitialspace=True)
-    car = frames[names.CAR]
-    tcol = next(c for c in car.columns if c.lower().startswith("time"))
-    out = {"t_s": car[tcol].to_numpy()}
+    """The channels from the CSV ecos writes (``<archive>.csv``, columns ``instance::variable[TYPE]``, 6 decimals,
+    a row after every step: none at the start time, none at stopTime)."""
+    hits = sorted(Path(folder).glob("*.csv"))
+    if not hits:
+        raise RuntimeError(f"ecos wrote no CSV in {folder}")
+    df = pd.read_csv(hits[0], skipinitialspace=True)
+    out = {"t_s": df["time"].to_numpy()}
     for inst, var, ch in names.LOGGED:
-        df = frames[inst]
-        col = next((c for c in df.columns if c.split("[")[0].strip() == var or c.endswith("::" + var)), None)
-        if col is None:
-            raise RuntimeError(f"ecos output {inst}.csv has no column {var} (has {list(df.columns)[:8]} ...)")
-        out[ch] = df[col].to_numpy()[: len(out["t_s"])]
+        col = f"{inst}::{var}[REAL]"
+        if col not in df:
+            raise RuntimeError(f"ecos output {hits[0].name} has no column {col}")
+        out[ch] = df[col].to_numpy()
     return pd.DataFrame(out)
 
 
