@@ -223,9 +223,14 @@ ECOS_PARAMETER_SET = "vehicle"
 
 
 def ecos_command(ssp_path, step_s: float, stop_s: float) -> list:
-    """The ``ecos`` command line that runs the archive (the parameter set named: ecos applies none otherwise)."""
-    return [str(ecos_binary()), "simulate", "--path", str(Path(ssp_path).resolve()), "--stepSize", repr(step_s),
-            "--stopTime", repr(stop_s), "--parameterSet", ECOS_PARAMETER_SET]
+    """The ``ecos`` command line that runs the archive (the parameter set named: ecos applies none otherwise;
+    single-threaded: two FMUs gain nothing from its thread pool)."""
+    opts = {"path": str(Path(ssp_path).resolve()), "stepSize": repr(step_s), "stopTime": repr(stop_s),
+            "parameterSet": ECOS_PARAMETER_SET, "noParallel": None}
+    cmd = [str(ecos_binary()), "simulate"]
+    for name, value in opts.items():  # ecos's own option names
+        cmd += [f"--{name}"] + ([] if value is None else [value])
+    return cmd
 
 
 def read_ecos_csv(folder) -> pd.DataFrame:

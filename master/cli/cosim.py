@@ -1,0 +1,79 @@
+"""``qsslap cosim export`` (a closed-loop lap as an SSP archive: vehicle FMU + driver FMU) and
+``qsslap cosim run`` (run it in fmpy, libcosim or ecos and report the lap against the QSS profile)."""
+
+from __future__ import annotations
+
+import math
+
+from qsslap_vehicle.errors import InputError
+
+from . import options
+from .errors import usage_error
+from .format import kpi_table, to_json
+
+ENGINES = ("fmpy", "libcosim", "ecos")
+
+
+def register(subparsers):
+    cosim = subparsers.add_parser("cosim", help="closed-loop co-simulation: the vehicle FMU driven by a driver FMU")
+    sub = cosim.add_subparsers(dest="cosim_command", required=True)
+
+    ex = sub.add_parser("export", help="write an SSP archive: vehicle and driver FMUs, connections, parameter set")
+    options.add_vehicle(ex)
+    ex.add_argument("track", help=options.TRACK_HELP)
+    ex.add_argument("-o", "--output", required=True, metavar="SSP", help="SSP archive to write (lap.ssp)")
+    options.add_ds(ex)
+    ex.add_argument("--step", type=float, default=None, metavar="S",
+                    help="communication step [s] of the DefaultExperiment (default 0.01)")
+    ex.set_defaults(func=cmd_export)
+
+    run = sub.add_parser("run", help="run an SSP archive and report the closed-loop lap against the QSS profile")
+    run.add_argument("ssp", help="SSP archive written by qsslap cosim export")
+    run.add_argument("--engine", choices=ENGINES, default="fmpy",
+                     help="fmpy: qsslap's own master (default); libcosim; ecos: the ecos command-line host")
+    options.add_json(run)
+    run.add_argument("--channels", metavar="CSV", help="write the closed-loop channels to this CSV file")
+    options.add_plots(run, help="write the figure of speed against the QSS profile (PNG and SVG) here")
+    run.set_defaults(func=cmd_run)
+
+
+def cmd_export(args) -> int:
+    from ..cosim import BuildError, export_ssp
+
+    options.check_length(args.ds, "--ds")
+    if args.step is not None and not (math.isfinite(args.step) and args.step > 0):
+        raise usage_error("--step", f"must be > 0 s, got {args.step!r}")
+    if not args.output.endswith(".ssp"):
+        raise usage_error("--output", f"must end in .ssp, got {args.output!r}")
+    try:
+        info = export_ssp(args.vehicle, args.track, args.output, ds=args.ds, step_s=args.step)
+    except BuildError as exc:
+        raise InputError(args.output, None, str(exc).splitlines()[0]) from None
+    print(f"wrote {info.path}: QSS lap {info.qss_lap_time_s:.3f} s, start speed {info.v_start_mps:.3f} m/s, "
+          f"stop time {info.stop_time_s:g} s, step {info.step_s:g} s")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from pathlib import Path
+
+    from ..cosim import run_ssp
+
+    if not Path(args.ssp).is_file():
+        raise InputError(args.ssp, None, "no such SSP archive")
+    res = run_ssp(args.ssp, args.engine)
+    if args.channels:
+        try:
+            res.channels.to_csv(args.channels, index=False)
+        except OSError as exc:
+            raise InputError(args.channels, None, f"cannot write channels ({exc.strerror})") from None
+    if args.plots:
+        from ..cosim.plots import speed_figure
+
+        speed_figure([res], args.plots)
+    if args.json:
+        print(to_json(res.kpis))
+    else:
+        kpis = {k: v for k, v in res.kpis.items() if k != "engine"}
+        print(kpi_table(kpis, f"closed-loop lap in {args.engine}"))
+    return 0

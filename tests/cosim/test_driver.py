@@ -1,0 +1,57 @@
+"""The driver's pure functions: profile file, lookup, pedal split, PI command (no FMU)."""
+
+from __future__ import annotations
+
+import pytest
+from qsslap_driver import ControllerState, command, load_profile, preview_distance_m, write_profile
+from qsslap_driver.controller import DEFAULTS, pedal
+
+COLS = {"s_m": [0.0, 1.0, 2.0], "v_mps": [10.0, 12.0, 14.0], "curvature_1pm": [0.0, 0.1, 0.2],
+        "grade_rad": [0.0, 0.0, 0.01], "throttle": [1.0, 0.5, 0.0], "brake": [0.0, 0.0, 1.0]}
+
+
+@pytest.fixture
+def profile(tmp_path):
+    path = tmp_path / "p.csv"
+    write_profile(path, COLS, 2.0, True, comment="test")
+    return load_profile(path)
+
+
+def test_profile_round_trip_and_lookup(profile):
+    assert profile.length_m == 2.0 and profile.closed
+    at = profile.at(0.5)
+    assert at["v_mps"] == pytest.approx(11.0)  # speed: linear
+    assert at["curvature_1pm"] == 0.0 and at["throttle"] == 1.0  # geometry and pedal: held from the node before
+    assert profile.at(1.0)["curvature_1pm"] == 0.1
+    assert profile.at(2.5)["v_mps"] == pytest.approx(11.0)  # closed: wraps
+    assert profile.lap_distance_m(4.25) == pytest.approx(0.25)
+
+
+def test_bad_profile_names_the_problem(tmp_path):
+    path = tmp_path / "bad.csv"
+    path.write_text("s_m,v_mps\n0,1\n1,2\n")
+    with pytest.raises(ValueError, match="missing column"):
+        load_profile(path)
+
+
+def test_pedal_and_command():
+    assert pedal(0.3) == (0.3, 0.0) and pedal(-2.0) == (0.0, 1.0)
+    st = ControllerState()
+    target = {"v_mps": 20.0, "throttle": 0.2, "brake": 0.0}
+    th, br, err = command(target, 19.8, st, 0.01, **DEFAULTS)
+    assert err == pytest.approx(0.2) and br == 0.0
+    assert th == pytest.approx(0.2 + DEFAULTS["kp_per_mps"] * 0.2 + DEFAULTS["ki_per_m"] * 0.002)
+    th, br, _ = command({"v_mps": 10.0, "throttle": 0.0, "brake": 0.5}, 10.1, ControllerState(), 0.0, **DEFAULTS)
+    assert th == 0.0 and br == pytest.approx(0.5 + DEFAULTS["kp_per_mps"] * 0.1)
+
+
+def test_integral_is_clamped():
+    st = ControllerState()
+    for _ in range(10000):
+        command({"v_mps": 30.0, "throttle": 0.0, "brake": 0.0}, 0.0, st, 0.01, **DEFAULTS)
+    assert st.integral_m * DEFAULTS["ki_per_m"] == pytest.approx(DEFAULTS["integral_limit"])
+
+
+def test_preview_covers_the_communication_delay():
+    assert preview_distance_m(20.0, 0.01, 1.5, 0.0) == pytest.approx(0.3)
+    assert preview_distance_m(-1.0, 0.01, 1.5, 0.1) == 0.0
