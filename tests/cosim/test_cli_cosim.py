@@ -1,0 +1,40 @@
+"""``qsslap cosim export`` and ``qsslap cosim run`` at the command line (the 75 m acceleration run: short)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from tests.helpers import ROOT
+
+QSSLAP = [sys.executable, "-m", "qsslap.cli"]
+
+
+def _qsslap(*args, cwd):
+    return subprocess.run([*QSSLAP, *map(str, args)], cwd=cwd, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.integration
+@pytest.mark.requires_fmu
+def test_export_and_run(tmp_path):
+    pytest.importorskip("pythonfmu")
+    out = _qsslap("cosim", "export", ROOT / "vehicles" / "rs8.toml", ROOT / "tracks" / "acceleration.csv",
+                  "-o", "acc.ssp", "--step", "0.01", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "wrote" in out.stdout and (tmp_path / "acc.ssp").is_file()
+    out = _qsslap("cosim", "run", "acc.ssp", "--json", "--channels", "ch.csv", "--plots", "plots", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    kpis = json.loads(out.stdout)
+    assert kpis["engine"] == "fmpy" and abs(kpis["lap_time_delta_pct"]) < 1.5
+    assert (tmp_path / "ch.csv").is_file() and (tmp_path / "plots" / "cosim_speed.png").is_file()
+
+
+def test_bad_arguments_exit_2(tmp_path):
+    out = _qsslap("cosim", "run", "missing.ssp", cwd=tmp_path)
+    assert out.returncode == 2 and "missing.ssp" in out.stderr
+    out = _qsslap("cosim", "export", ROOT / "vehicles" / "rs8.toml", ROOT / "tracks" / "acceleration.csv",
+                  "-o", "x.ssp", "--step", "0", cwd=tmp_path)
+    assert out.returncode == 2 and "--step" in out.stderr
