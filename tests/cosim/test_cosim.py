@@ -90,6 +90,7 @@ def test_engines_agree_within_one_step(request, which):
     laps = {e: _run(info, e).lap_time_s for e in ("fmpy", "libcosim")}
     laps["ecos"] = _ecos_straight_lap(info) if which == "endurance" else _run(info, "ecos").lap_time_s
     spread = max(laps.values()) - min(laps.values())
+    print(f"{which}: closed-loop laps {laps!r}, spread {spread:.3g} s")
     assert spread <= max(STEP, 1e-4 * laps["fmpy"]), laps
 
 
