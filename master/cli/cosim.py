@@ -59,6 +59,10 @@ def cmd_run(args) -> int:
 
     from ..cosim import run_ssp
 
+    # this loads pythonfmu FMUs into the process: with qsslap.solver.fmu imported, console_main ends
+    # through its safe_exit (pythonfmu's native library can abort in its exit-time destructors)
+    from ..solver import fmu  # noqa: F401
+
     if not Path(args.ssp).is_file():
         raise InputError(args.ssp, None, "no such SSP archive")
     res = run_ssp(args.ssp, args.engine)
