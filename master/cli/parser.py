@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
-from . import compare, fmu, results, run, sweep, track
+from . import compare, cosim, fmu, results, run, sweep, track
 from .errors import run_command
 
 #: the command modules, in the order ``qsslap --help`` lists them
@@ -17,6 +17,7 @@ COMMAND_MODULES = (
     track,  # track import|show
     sweep,  # sweep, sensitivity
     fmu,  # build-fmu
+    cosim,  # cosim export|run
 )
 
 
