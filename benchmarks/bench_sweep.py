@@ -38,7 +38,7 @@ def main(argv=None):
     import numba
 
     import qsslap
-    from qsslap.batch import simulate_batch
+    from qsslap.solver.batch import simulate_batch
     from qsslap.sweep import Target, parse_param, read_table, run_sweep, setup_table
 
     veh = qsslap.load_vehicle(args.vehicle)

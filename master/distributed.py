@@ -37,7 +37,7 @@ def _unpack_vehicle(packed):
 def _state(token, spec):
     st = _STATE.get(token)
     if st is None:
-        from .batch import ParamsBuilder
+        from .solver.batch import ParamsBuilder
 
         packed, target, keys = spec
         vehicle = _unpack_vehicle(packed)

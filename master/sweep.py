@@ -241,7 +241,7 @@ def evaluate_setup(vehicle, target: Target) -> dict:
 
 def evaluate_chunk(vehicle, target: Target, keys, indices, rows, threads=None, builder=None) -> list[dict]:
     """Rows (dicts) of the setups ``indices`` with parameter values ``rows``."""
-    from .batch import ParamsBuilder, simulate_batch
+    from .solver.batch import ParamsBuilder, simulate_batch
 
     changes = [changes_for(vehicle, keys, r) for r in rows]
     if target.batched:
@@ -530,7 +530,7 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
     ``on_chunk(rows)`` is called after each chunk is written (tests use it).
     Returns counts: ``total``, ``skipped`` (already there), ``done`` (this run).
     """
-    from .batch import ParamsBuilder
+    from .solver.batch import ParamsBuilder
 
     out = Path(out)
     store = store_for(out)

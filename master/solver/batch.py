@@ -31,9 +31,9 @@ import numpy as np
 from qsslap_vehicle import envelope
 from qsslap_vehicle.errors import InputError
 
-from .simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
-from .solver import native, passes
-from .solver.native import ENABLED
+from ..simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
+from . import native, passes
+from .native import ENABLED
 
 #: canonical keys that the up-shift speeds (tractive-force crossover) depend on
 #: the keys the tractive-force crossover (the shift speeds) depends on
@@ -207,8 +207,8 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
     Returns one dict per setup: ``lap_time_s`` and ``sweeps`` (``kpis="time"``) or all of the
     result's KPIs (``kpis="full"``), plus ``error`` ("" or the message ``simulate`` raises).
     """
-    from .results import build_result
-    from .solver.native import NativeVehicle
+    from ..results import build_result
+    from .native import NativeVehicle
 
     if kpis not in ("full", "time"):
         raise InputError("--kpis", "kpis", f"must be full or time, got {kpis!r}")

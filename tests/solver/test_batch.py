@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap.batch import ParamsBuilder, simulate_batch, solve_params
+from qsslap.solver.batch import ParamsBuilder, simulate_batch, solve_params
 from tests.helpers import ROOT
 
 
