@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel, loop_kernel, select
+from ._jit import kernel, select
 from .aero import downforce_per_speed2_kgpm, drag_force_N
 from .params import G_MPS2
 from .powertrain import engine_force_N, engine_speed_radps, gear_index, overall_ratio, power_limited_force_N
@@ -69,7 +69,7 @@ def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
     return (braking_limit_N(p, v_mps, curvature_1pm, grade_rad) + resistance_N(p, v_mps, grade_rad)) / p.mass_kg
 
 
-@loop_kernel  # np.where: may allocate
+@kernel
 def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     """The vehicle's state when it runs at ``v_mps`` on ``curvature_1pm`` with acceleration ``ax_mps2``.
 
@@ -98,8 +98,8 @@ def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     fx_trac = traction_limit_N(p, v_mps, curvature_1pm, grade_rad)
     fx_brake = braking_limit_N(p, v_mps, curvature_1pm, grade_rad)
     brake = np.minimum(f_brake / np.maximum(fx_brake, 1e-300), 1.0)
-    limited = np.where((fx_trac < full) & (f_drive >= fx_trac * (1.0 - 1e-9)) & (f_drive > 0.0), 1.0, 0.0)
-    fx_max = np.maximum(mu_long(p, fz), 0.0) * fz * np.where(f_wheel > 0.0, p.driven_weight_fraction, 1.0)
+    limited = select((fx_trac < full) & (f_drive >= fx_trac * (1.0 - 1e-9)) & (f_drive > 0.0), 1.0, 0.0)
+    fx_max = np.maximum(mu_long(p, fz), 0.0) * fz * select(f_wheel > 0.0, p.driven_weight_fraction, 1.0)
     ay = v_mps * v_mps * np.abs(curvature_1pm)
     ay_max = lateral_limit_mps2(p, v_mps, grade_rad)
     fx_ratio = np.abs(f_wheel) / np.maximum(fx_max, 1e-300)
