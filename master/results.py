@@ -7,7 +7,8 @@ kW, g) appear only in the command line's tables and plots.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -38,21 +39,43 @@ CHANNELS = {
 }
 
 
-@dataclass
-class Result:
-    """One simulated run.  ``lap_time`` [s], ``kpis`` (dict), ``channels`` (DataFrame)."""
 
-    lap_time: float
-    kpis: dict
-    channels: pd.DataFrame
-    vehicle_name: str = ""
-    track_name: str = ""
-    compat: str | None = None
-    info: dict = field(default_factory=dict)
+class Result:
+    """One simulated run.  ``lap_time`` [s], ``kpis`` (dict), ``channels`` (DataFrame).
+
+    ``lap_time`` is known when the passes are done; ``kpis`` and ``channels`` are computed
+    on first access (from the same per-node arrays, computed once) and kept.
+    """
+
+    def __init__(self, lap_time: float, kpis: dict | None = None, channels: pd.DataFrame | None = None,
+                 vehicle_name: str = "", track_name: str = "", compat: str | None = None, info: dict | None = None,
+                 *, solution: Solution | None = None):
+        self.lap_time = lap_time
+        self.vehicle_name = vehicle_name
+        self.track_name = track_name
+        self.compat = compat
+        self.info = {} if info is None else info
+        self._solution = solution
+        if kpis is not None:
+            self.__dict__["kpis"] = kpis
+        if channels is not None:
+            self.__dict__["channels"] = channels
+
+    @functools.cached_property
+    def kpis(self) -> dict:
+        return self._solution.kpis()
+
+    @functools.cached_property
+    def channels(self) -> pd.DataFrame:
+        return self._solution.channels()
 
     @property
     def lap_time_s(self) -> float:
         return self.lap_time
+
+    def __repr__(self):
+        return (f"Result(lap_time={self.lap_time!r}, vehicle_name={self.vehicle_name!r}, "
+                f"track_name={self.track_name!r}, compat={self.compat!r})")
 
     def to_csv(self, path) -> None:
         """Write the channels as CSV (atomically: a temporary file, then renamed)."""
@@ -64,71 +87,188 @@ class Result:
         tmp.replace(path)
 
 
-def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, lowered=None) -> Result:
-    """Channels and KPIs of a solved profile ``v`` with step times ``dt``.
+class Nodes(NamedTuple):
+    """The per-node arrays of a solved profile that channels and KPIs are built from."""
 
-    Default numerics: step i (node i to i+1) has the constant acceleration
-    (v_i+1^2 - v_i^2) / (2 ds), shown at node i, and its time counts for node i.
-    OptimumLap numerics: its export's acceleration channel (the Euler step that reached the
-    node, or for nodes the braking pass lowered, the step that leaves it) and its attribution
-    of each step's time to the step's end node.
+    h: np.ndarray  #: step lengths [m]
+    ax: np.ndarray  #: the acceleration channel [m/s^2]
+    nodes: np.ndarray  #: rows kpis.NODE_ROWS x nodes
+    wheel: np.ndarray  #: work at the wheels per step [J] (< 0: braking)
+    res_work: np.ndarray  #: work of the resistance per step [J]
+    drag_work: np.ndarray | None  #: of drag (default numerics)
+    grade_work: np.ndarray | None  #: of the grade (default numerics)
+
+
+class Solution:
+    """A solved profile and what its channels and KPIs need: the backend, mesh, speeds, step times."""
+
+    def __init__(self, caps, vehicle, mesh, v, vlim, dt, compat, sweeps, lowered=None):
+        self.caps, self.vehicle, self.mesh = caps, vehicle, mesh
+        self.v, self.vlim, self.dt = v, vlim, dt
+        self.compat, self.sweeps, self.lowered = compat, sweeps, lowered
+        self._nodes = None
+
+    @property
+    def nodes(self) -> Nodes:
+        if self._nodes is None:
+            self._nodes = node_arrays(self.caps, self.mesh, self.v, self.vlim, self.compat, self.lowered)
+        return self._nodes
+
+    def channels(self) -> pd.DataFrame:
+        return make_channels(self.mesh, self.v, self.vlim, self.dt, self.nodes)
+
+    def kpis(self) -> dict:
+        nd = self.nodes
+        p = _energy_params(self.caps, self.vehicle)
+        vals = kpi_values(self.mesh, self.v, self.vlim, self.dt, nd, self.compat, self.caps.n_gears, p)
+        return kpis_from_values(vals, self.caps, p, self.compat, self.sweeps)
+
+
+def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, lowered=None) -> Result:
+    """The result of a solved profile ``v`` with step times ``dt``: the lap time now, the
+    channels and KPIs when first asked for (:class:`Solution`).
+
+    Only the native backend is asked lazily: other backends (an FMU instance, which may be
+    closed later) answer their queries here.
     """
-    s = mesh.s_m
-    n = len(s)
-    h = np.diff(s)
-    t = np.concatenate(([0.0], np.cumsum(dt)))
-    kappa = mesh.curvature_1pm
-    grade = mesh.grade_rad
-    drag, downforce, fz = caps.forces(v, grade)
+    t_end = float(np.cumsum(dt)[-1]) if len(dt) else 0.0  # as the t_s channel
+    sol = Solution(caps, vehicle, mesh, v, vlim, dt, compat, sweeps, lowered)
+    if getattr(caps, "backend", None) != "native":
+        sol.nodes  # noqa: B018 - ask the backend now
+    return Result(t_end, vehicle_name=getattr(vehicle, "name", ""), track_name=track.name, compat=compat,
+                  info={"mesh": mesh, "dt_s": dt}, solution=sol)
+
+
+def _accel_many(caps, v, k, g):
+    many = getattr(caps, "accel_many", None)
+    if many is not None:
+        return np.asarray(many(v, k, g), dtype=float)
+    return np.array([caps.accel(caps.p, a, b, c) for a, b, c in zip(v, k, g)])
+
+
+def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
+    """The per-node arrays of profile ``v``: the operating point and forces at every node, the
+    acceleration channel and the work of each step.
+
+    Default numerics, native backend: :func:`qsslap.solver.kpis.native_nodes` (compiled).
+    Default numerics, any other backend: the same stages of :mod:`qsslap.solver.kpis` with the
+    backend's answers (``accel_many``, ``operating_points``, ``forces``, ``resistance``).
+    OptimumLap numerics: its export's acceleration channel (the Euler step that reached the
+    node, or for nodes the braking pass lowered, the step that leaves it) and its "energy
+    spent", (m a + drag) ds over the accelerating nodes; the throttle is 1 on the straights
+    the forward pass reached uncapped.
+    """
+    from .solver import kpis as K
+
+    s, kappa, grade = mesh.s_m, mesh.curvature_1pm, mesh.grade_rad
+    if compat is None and getattr(caps, "backend", None) == "native" and K.ENABLED:
+        h, ax, nodes, wheel, res_work, drag_work, grade_work = K.native_nodes_c(
+            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, bool(mesh.closed))
+        return Nodes(h, ax, nodes, wheel, res_work, drag_work, grade_work)
     if compat == "optimumlap":
+        h = np.diff(s)
         ax = optimumlap_ax(v, h, lowered, v == vlim, mesh.closed)
-        step_node = np.arange(1, n)
-        # OptimumLap's "energy spent": (m a + drag) ds over accelerating nodes, over the driveline
-        wheel = np.where(ax[1:] > 0.0, caps.mass_kg * ax[1:] + drag[1:], 0.0) * h
-        res_work = np.zeros(n - 1)
         demand = ax
     else:
-        ax_step = (v[1:] ** 2 - v[:-1] ** 2) / (2.0 * h)
-        ax = np.append(ax_step, ax_step[0] if mesh.closed else ax_step[-1])
-        step_node = np.arange(0, n - 1)
-        # work of each step: m a ds + resistance at the step's mean speed x ds
-        res_work = caps.resistance(0.5 * (v[1:] + v[:-1]), 0.5 * (grade[1:] + grade[:-1])) * h
-        wheel = caps.mass_kg * ax_step * h + res_work
-        # steps taken at full throttle: the operating point shows full throttle there, not the
-        # step's mean acceleration (which sits a little below the node's full-throttle value)
-        a_full = full_throttle_accel(caps, v, h, mesh.cell_curvature_1pm, grade)
-        demand = ax.copy()
-        demand[:-1] = np.where(np.isnan(a_full), ax[:-1], a_full)
+        h, ax, v_mid, g_mid = K.kinematics_c(s, v, grade, bool(mesh.closed))
+        kc, g0 = mesh.cell_curvature_1pm, grade[:-1]
+        a1 = _accel_many(caps, v[:-1], kc, g0)
+        a2 = _accel_many(caps, K.midpoint_speeds_c(v, h, a1), kc, g0)
+        demand, full = K.full_throttle_demand_c(v, h, a1, a2, ax)
     op = caps.operating_points(v, kappa, grade, demand)
-    gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = (np.asarray(x, dtype=float) for x in op)
-    throttle = throttle.copy()
-    if compat != "optimumlap":  # the driver is flat out on full-throttle steps, also where the tyres limit
-        throttle[:-1][~np.isnan(a_full)] = 1.0
-    else:  # OptimumLap: flat out on the straights the forward pass reached uncapped
+    drag, downforce, fz = caps.forces(v, grade)
+    nodes = np.empty((len(K.NODE_ROWS), len(s)))
+    nodes[:9] = [np.asarray(x, dtype=float) for x in op]
+    nodes[9], nodes[10], nodes[11] = drag, downforce, fz
+    throttle = nodes[5]
+    if compat == "optimumlap":
         throttle[mesh.straight & (lowered == 0) & (v < vlim)] = 1.0
-    ch = pd.DataFrame({
-        "s_m": s, "t_s": t, "v_mps": v, "v_limit_mps": vlim, "ax_mps2": ax, "ay_mps2": v * v * kappa,
-        "curvature_1pm": kappa, "gear": gear.astype(int), "engine_speed_radps": omega, "torque_Nm": torque,
-        "power_W": power, "drag_N": drag, "downforce_N": downforce, "normal_load_N": fz, "grip_used": grip,
-        "throttle": throttle, "brake": brake, "traction_limited": limited, "fuel_rate_kgps": fuel_rate,
+        wheel = np.where(ax[1:] > 0.0, caps.mass_kg * ax[1:] + drag[1:], 0.0) * h
+        return Nodes(h, ax, nodes, wheel, np.zeros(len(h)), None, None)
+    throttle[:-1][full] = 1.0  # the driver is flat out on full-throttle steps, also where the tyres limit
+    res_mid = np.asarray(caps.resistance(v_mid, g_mid), dtype=float)
+    drag_mid = np.asarray(caps.forces(v_mid, g_mid)[0], dtype=float)
+    wheel, res_work, drag_work, grade_work = K.step_work_c(caps.mass_kg, ax, h, res_mid, drag_mid, g_mid)
+    return Nodes(h, ax, nodes, wheel, res_work, drag_work, grade_work)
+
+
+def make_channels(mesh, v, vlim, dt, nd: Nodes) -> pd.DataFrame:
+    """The channels (:data:`CHANNELS`) as a DataFrame, one row per node."""
+    kappa = mesh.curvature_1pm
+    r = nd.nodes
+    t = np.concatenate(([0.0], np.cumsum(dt)))
+    return pd.DataFrame({
+        "s_m": mesh.s_m, "t_s": t, "v_mps": v, "v_limit_mps": vlim, "ax_mps2": nd.ax, "ay_mps2": v * v * kappa,
+        "curvature_1pm": kappa, "gear": r[0].astype(int), "engine_speed_radps": r[1], "torque_Nm": r[2],
+        "power_W": r[3], "drag_N": r[9], "downforce_N": r[10], "normal_load_N": r[11], "grip_used": r[8],
+        "throttle": r[5], "brake": r[6], "traction_limited": r[7], "fuel_rate_kgps": r[4],
     })
-    wheel_J = float(np.sum(np.maximum(wheel, 0.0)))
+
+
+def _regen_args(p, compat):
+    """(driven weight share, regeneration efficiency, power cap) for the kernel; efficiency 0 = none."""
+    on = p.electric and compat != "optimumlap" and p.regen_efficiency > 0.0
+    return (float(p.driven_weight_fraction), float(p.regen_efficiency) if on else 0.0,
+            float(p.regen_power_limit_W))
+
+
+def kpi_values(mesh, v, vlim, dt, nd: Nodes, compat, n_gears, p) -> np.ndarray:
+    """The KPI figures of :func:`qsslap.solver.kpis.kpi_values` for one run."""
+    from .solver import kpis as K
+
+    zeros = nd.res_work if nd.drag_work is None else None
+    drag_work = nd.drag_work if zeros is None else np.zeros(len(nd.h))
+    grade_work = nd.grade_work if zeros is None else drag_work
+    return K.kpi_values_c(nd.h, dt, v, vlim, nd.ax, mesh.curvature_1pm, nd.nodes[0], nd.nodes[5], nd.nodes[7],
+                          nd.wheel, nd.res_work, drag_work, grade_work, 1 if compat == "optimumlap" else 0,
+                          compat == "optimumlap", int(n_gears), *_regen_args(p, compat))
+
+
+def kpis_from_values(vals, caps, p, compat, sweeps) -> dict:
+    """The KPI dict (SI, unit-suffixed keys) from the figures of the KPI kernel.
+
+    OptimumLap's KPIs (MODEL.md "Solver" 7) and the honest ones beside them: time shares count
+    each step's time for its start node (OptimumLap: its end node); ``energy_J`` is the work
+    at the wheels over the drivetrain efficiency (OptimumLap: its "energy spent").
+    """
+    from .solver.kpis import N_VALUES
+
+    x = vals.tolist()
+    T, wheel_J = x[0], x[5]
     energy_J = wheel_J / caps.efficiency
-    kpis = make_kpis(ch, dt, h, step_node, energy_J, caps, compat)
-    kpis["wheel_energy_J"] = wheel_J
-    kpis["braking_energy_J"] = float(np.sum(np.maximum(-wheel, 0.0)))
-    kpis["resistance_energy_J"] = float(np.sum(res_work))
+    kp = {
+        "lap_time_s": T,
+        "distance_m": x[1],
+        "v_max_mps": x[2],
+        "v_min_mps": x[3],
+        "v_avg_mps": x[1] / T,
+        "v_mean_nodes_mps": x[4],
+        "energy_J": energy_J,
+        "fuel_kg": energy_J / (caps.fuel_energy_density_Jpkg * caps.thermal_efficiency),
+        "gear_shifts": int(x[11]),
+        "ay_max_mps2": x[12],
+        "ax_max_mps2": x[13],
+        "ax_min_mps2": x[14],
+        "time_in_corners_pct": x[15],
+        "time_accelerating_pct": x[16],
+        "time_braking_pct": x[17],
+        "time_constant_speed_pct": x[18],
+        "time_full_throttle_pct": x[19],
+        "time_traction_limited_pct": x[20],
+    }
+    kp["ay_max_g"] = kp["ay_max_mps2"] / G_MPS2
+    for g in range(1, len(x) - N_VALUES + 1):
+        kp[f"nodes_in_gear_{g}_pct"] = x[N_VALUES + g - 1]
+    kp["wheel_energy_J"] = wheel_J
+    kp["braking_energy_J"] = x[6]
+    kp["resistance_energy_J"] = x[7]
     if compat != "optimumlap":
-        v_mid, g_mid = 0.5 * (v[1:] + v[:-1]), 0.5 * (grade[1:] + grade[:-1])
-        drag_work = caps.forces(v_mid, g_mid)[0] * h
-        grade_work = caps.mass_kg * G_MPS2 * np.sin(g_mid) * h
-        kpis["drag_energy_J"] = float(np.sum(drag_work))
-        kpis["rolling_energy_J"] = float(np.sum(res_work - drag_work - grade_work))
-        kpis["grade_energy_J"] = float(np.sum(grade_work))
-    kpis.update(energy_kpis(_energy_params(caps, vehicle), energy_J, wheel, dt, compat))
-    kpis["sweeps"] = int(sweeps)
-    return Result(float(t[-1]), kpis, ch, getattr(vehicle, "name", ""), track.name, compat,
-                  {"mesh": mesh, "dt_s": dt})
+        kp["drag_energy_J"] = x[8]
+        kp["rolling_energy_J"] = x[9]
+        kp["grade_energy_J"] = x[10]
+    kp.update(energy_kpis(p, energy_J, x[21], compat))
+    kp["sweeps"] = int(sweeps)
+    return kp
 
 
 #: kg CO2 per kWh of electric energy (FSAE 2024 D.13.4)
@@ -155,26 +295,21 @@ def _energy_params(caps, vehicle):
     return VehicleParams(**base)
 
 
-def energy_kpis(p, energy_J, wheel_J, dt, compat=None) -> dict:
+def energy_kpis(p, energy_J, regen_J, compat=None) -> dict:
     """Energy at the tank or battery, fuel volume and CO2 from the shaft energy ``energy_J`` [J].
 
-    ``wheel_J`` is the work at the wheels of every step [J] (< 0: braking), ``dt`` the step
-    times [s].  Combustion: tank energy = shaft energy / thermal efficiency, fuel mass = tank
-    energy / energy density, CO2 = fuel volume x ``engine.fuel_co2_kgpl``.  Electric: battery
-    energy = shaft energy / motor efficiency - regenerated energy; regeneration recovers
-    ``regen.efficiency`` of the braking work of the driven wheels (their share of the braking is
-    ``drivetrain.driven_weight_fraction``), capped at ``regen.power_limit_W`` at the battery;
-    CO2 = battery energy [kWh] x 0.65 kg/kWh.  With ``compat="optimumlap"`` the shaft energy is
-    OptimumLap's "energy spent" and no energy is regenerated.
+    Combustion: tank energy = shaft energy / thermal efficiency, fuel mass = tank energy /
+    energy density, CO2 = fuel volume x ``engine.fuel_co2_kgpl``.  Electric: battery energy =
+    shaft energy / motor efficiency - the regenerated energy ``regen_J`` [J] (the KPI kernel's:
+    ``regen.efficiency`` of the braking work of the driven wheels, their share of the braking
+    being ``drivetrain.driven_weight_fraction``, capped at ``regen.power_limit_W`` at the
+    battery); CO2 = battery energy [kWh] x 0.65 kg/kWh.  With ``compat="optimumlap"`` the shaft
+    energy is OptimumLap's "energy spent" and no energy is regenerated.
     """
     k = {}
     if p.electric:
         out = energy_J / p.motor_efficiency
-        regen_J = 0.0
-        if compat != "optimumlap" and p.regen_efficiency > 0.0:
-            brake_J = np.maximum(-np.asarray(wheel_J), 0.0)
-            regen = brake_J * p.driven_weight_fraction * p.regen_efficiency
-            regen_J = float(np.sum(np.minimum(regen, p.regen_power_limit_W * dt)))
+        regen_J = regen_J if compat != "optimumlap" else 0.0
         batt = out - regen_J
         k.update(tank_energy_J=0.0, battery_out_energy_J=out, regen_energy_J=regen_J, battery_energy_J=batt,
                  fuel_l=0.0, co2_kg=batt / J_PER_KWH * CO2_KGPKWH)
@@ -189,25 +324,6 @@ def energy_kpis(p, energy_J, wheel_J, dt, compat=None) -> dict:
                  fuel_l=fuel_l, co2_kg=fuel_l * p.fuel_co2_kgpl)
     return k
 
-
-def _accel_many(caps, v, k, g):
-    many = getattr(caps, "accel_many", None)
-    if many is not None:
-        return np.asarray(many(v, k, g), dtype=float)
-    return np.array([caps.accel(caps.p, a, b, c) for a, b, c in zip(v, k, g)])
-
-
-def full_throttle_accel(caps, v, h, kappa_cell, grade):
-    """Per step: the full-throttle acceleration at its start node [m/s^2] where the step was
-    taken at full throttle (the forward pass's midpoint step from v_i reproduces v_i+1), else NaN."""
-    g = grade[:-1]
-    v0 = v[:-1]
-    a1 = _accel_many(caps, v0, kappa_cell, g)
-    u_mid = np.maximum(v0 * v0 + a1 * h, 0.0)
-    a2 = _accel_many(caps, np.sqrt(u_mid), kappa_cell, g)
-    v1 = np.sqrt(np.maximum(v0 * v0 + 2.0 * a2 * h, 0.0))
-    full = (np.abs(v[1:] - v1) <= 1e-12 * np.maximum(v1, 1.0)) & (a1 > 0.0)
-    return np.where(full, a1, np.nan)
 
 
 def optimumlap_ax(v, h, lowered, at_limit, closed):
@@ -231,47 +347,3 @@ def optimumlap_ax(v, h, lowered, at_limit, closed):
     return ax
 
 
-def make_kpis(ch, dt, h, step_node, energy_J, caps, compat=None) -> dict:
-    """OptimumLap's KPIs (MODEL.md "Solver" 7) and the honest ones beside them.
-
-    Time shares count each step's time for the node ``step_node`` names.  With
-    ``compat="optimumlap"`` a step at constant speed below the corner limit (the Euler
-    iteration's traction-limited equilibrium in a tight corner) counts as braking, as it does
-    in OptimumLap, whose round-off leaves it at ax ~ -4e-14 m/s^2 there.
-    """
-    T = float(np.sum(dt))
-    v = ch["v_mps"].to_numpy()
-    ax = ch["ax_mps2"].to_numpy()[step_node]
-    braking = ax < 0.0
-    if compat == "optimumlap":
-        braking |= (ax == 0.0) & (v[step_node] < ch["v_limit_mps"].to_numpy()[step_node])
-
-    def pct(mask):
-        return float(100.0 * np.sum(dt[mask]) / T)
-
-    gear = ch["gear"].to_numpy()
-    dist = float(np.sum(h))
-    kp = {
-        "lap_time_s": T,
-        "distance_m": dist,
-        "v_max_mps": float(v.max()),
-        "v_min_mps": float(v.min()),
-        "v_avg_mps": dist / T,
-        "v_mean_nodes_mps": float(v.mean()),
-        "energy_J": energy_J,
-        "fuel_kg": energy_J / (caps.fuel_energy_density_Jpkg * caps.thermal_efficiency),
-        "gear_shifts": int(np.count_nonzero(gear[1:] != gear[:-1])),
-        "ay_max_mps2": float(np.abs(ch["ay_mps2"]).max()),
-        "ax_max_mps2": float(max(ch["ax_mps2"].max(), 0.0)),
-        "ax_min_mps2": float(min(ch["ax_mps2"].min(), 0.0)),
-        "time_in_corners_pct": pct(ch["curvature_1pm"].to_numpy()[step_node] != 0.0),
-        "time_accelerating_pct": pct(ax > 0.0),
-        "time_braking_pct": pct(braking),
-        "time_constant_speed_pct": pct((ax == 0.0) & ~braking),
-        "time_full_throttle_pct": pct(ch["throttle"].to_numpy()[step_node] >= 1.0 - 1e-9),
-        "time_traction_limited_pct": pct(ch["traction_limited"].to_numpy()[step_node] > 0.5),
-    }
-    kp["ay_max_g"] = kp["ay_max_mps2"] / G_MPS2
-    for g in range(1, caps.n_gears + 1):
-        kp[f"nodes_in_gear_{g}_pct"] = float(100.0 * np.mean(gear == g))
-    return kp

@@ -1,0 +1,356 @@
+"""The per-node arrays and the KPI sums of a solved speed profile, written once, compiled.
+
+One definition serves every caller:
+
+* :func:`kpi_values` reduces the per-node arrays (speeds, accelerations, gears, throttle, step
+  times, the work of each step) to the KPI figures; :mod:`qsslap.results` names them.  It runs
+  for ``simulate()`` (native and FMU backends, default and OptimumLap numerics) and inside the
+  batched solver's parallel loop (:mod:`.batch`), so the batched KPIs are those of ``simulate``.
+* the stages of the default numerics (:func:`kinematics`, :func:`midpoint_speeds`,
+  :func:`full_throttle_demand`, :func:`step_work`) are pure arithmetic on arrays; the physics
+  they need (full-throttle acceleration, operating points, forces) comes from the vehicle:
+  :func:`native_nodes` asks the compiled functions of :mod:`qsslap_vehicle` node by node, the
+  FMU backend answers the same questions with its arrays (``caps.accel_many`` ...,
+  :func:`qsslap.results.node_arrays`), and both hand the answers to the same stages.
+
+Sums are numpy's pairwise summation (:func:`pairwise_sum`, the algorithm of ``np.sum`` on a
+contiguous float64 array), so the compiled KPIs are bit-identical to the numpy expressions
+they replace.  Compiled with numba where it is enabled, plain Python otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from qsslap_vehicle import aero, envelope, tyre
+from qsslap_vehicle._jit import loop_kernel as kernel  # compiled into numba callers, plain Python elsewhere
+from qsslap_vehicle.params import G_MPS2
+
+from .native import ENABLED  # also sets numba's cache directory
+
+#: channel rows of :func:`native_nodes`'s node matrix (besides s, t, v, v_limit, ax, ay, curvature)
+NODE_ROWS = ("gear", "engine_speed_radps", "torque_Nm", "power_W", "fuel_rate_kgps", "throttle", "brake",
+             "traction_limited", "grip_used", "drag_N", "downforce_N", "normal_load_N")
+#: entries of :func:`kpi_values`; ``nodes_in_gear_<g>_pct`` (g = 1 ... n_gears) follow them
+VALUES = ("lap_time_s", "distance_m", "v_max_mps", "v_min_mps", "v_mean_nodes_mps", "wheel_energy_J",
+          "braking_energy_J", "resistance_energy_J", "drag_energy_J", "rolling_energy_J", "grade_energy_J",
+          "gear_shifts", "ay_max_mps2", "ax_max_mps2", "ax_min_mps2", "time_in_corners_pct",
+          "time_accelerating_pct", "time_braking_pct", "time_constant_speed_pct", "time_full_throttle_pct",
+          "time_traction_limited_pct", "regen_energy_J")
+N_VALUES = len(VALUES)
+
+_accel = envelope.accel_available_mps2
+_op = envelope.operating_point
+_resistance = envelope.resistance_N
+_drag = aero.drag_force_N
+_downforce = aero.downforce_N
+_fz = tyre.normal_load_N
+
+
+@kernel
+def _leaf_sum(a, lo, n):
+    """numpy's pairwise summation of at most 128 values ``a[lo:lo + n]``: eight running sums."""
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    r0 = a[lo]
+    r1 = a[lo + 1]
+    r2 = a[lo + 2]
+    r3 = a[lo + 3]
+    r4 = a[lo + 4]
+    r5 = a[lo + 5]
+    r6 = a[lo + 6]
+    r7 = a[lo + 7]
+    m = n - n % 8
+    i = 8
+    while i < m:
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@kernel
+def _pairwise(a, lo, n):
+    """numpy's pairwise summation of ``a[lo:lo + n]`` (``pairwise_sum`` in numpy's loops): above
+    128 values the sum of the halves, split at a multiple of 8.  The recursion runs on an
+    explicit stack (numba's cache does not keep recursive functions)."""
+    if n <= 128:
+        return _leaf_sum(a, lo, n)
+    f_lo = np.empty(130, dtype=np.int64)
+    f_n = np.empty(130, dtype=np.int64)
+    f_stage = np.empty(130, dtype=np.int64)
+    vals = np.empty(130)
+    sp = 1
+    f_lo[0] = lo
+    f_n[0] = n
+    f_stage[0] = 0
+    vp = 0
+    while sp > 0:
+        top = sp - 1
+        b = f_lo[top]
+        c = f_n[top]
+        if c <= 128:
+            vals[vp] = _leaf_sum(a, b, c)
+            vp += 1
+            sp -= 1
+            continue
+        half = c // 2
+        half -= half % 8
+        stage = f_stage[top]
+        if stage == 2:
+            vals[vp - 2] = vals[vp - 2] + vals[vp - 1]
+            vp -= 1
+            sp -= 1
+            continue
+        f_stage[top] = stage + 1
+        f_lo[sp] = b if stage == 0 else b + half
+        f_n[sp] = half if stage == 0 else c - half
+        f_stage[sp] = 0
+        sp += 1
+    return vals[0]
+
+
+@kernel
+def pairwise_sum(a):
+    """``np.sum(a)`` of a 1-D float64 array, the same rounding."""
+    return _pairwise(a, 0, len(a))
+
+
+@kernel
+def masked_time_pct(dt, mask, total):
+    """Share [%] of ``total`` in the steps where ``mask`` holds: 100 sum(dt[mask]) / total."""
+    sel = np.empty(len(dt))
+    k = 0
+    for i in range(len(dt)):
+        if mask[i]:
+            sel[k] = dt[i]
+            k += 1
+    return 100.0 * _pairwise(sel, 0, k) / total
+
+
+# ----------------------------------------------------------------------------- default numerics: stages
+
+@kernel
+def kinematics(s, v, grade, closed):
+    """Per step: length ``h``, mean speed and grade; per node ``ax``: the constant acceleration
+    (v_i+1^2 - v_i^2) / (2 h) of the step that starts there (the last node: that of the first
+    step on a closed track, of the last step on an open one)."""
+    n = len(s)
+    h = np.empty(n - 1)
+    ax = np.empty(n)
+    v_mid = np.empty(n - 1)
+    g_mid = np.empty(n - 1)
+    for i in range(n - 1):
+        h[i] = s[i + 1] - s[i]
+        ax[i] = (v[i + 1] * v[i + 1] - v[i] * v[i]) / (2.0 * h[i])
+        v_mid[i] = 0.5 * (v[i + 1] + v[i])
+        g_mid[i] = 0.5 * (grade[i + 1] + grade[i])
+    ax[n - 1] = ax[0] if closed else ax[n - 2]
+    return h, ax, v_mid, g_mid
+
+
+@kernel
+def midpoint_speeds(v, h, a1):
+    """The forward pass's midpoint speed of each step from v_i with full-throttle acceleration ``a1``."""
+    out = np.empty(len(h))
+    for i in range(len(h)):
+        out[i] = math.sqrt(max(v[i] * v[i] + a1[i] * h[i], 0.0))
+    return out
+
+
+@kernel
+def full_throttle_demand(v, h, a1, a2, ax):
+    """The demanded acceleration at every node and the steps taken at full throttle.
+
+    A step was taken at full throttle where the forward pass's midpoint step from v_i (``a1``
+    at v_i, ``a2`` at the midpoint speed) reproduces v_i+1 and accelerates; there the demand is
+    the full-throttle acceleration at the node (not the step's mean acceleration, a little
+    below it), elsewhere ``ax``.
+    """
+    n = len(v)
+    demand = ax.copy()
+    full = np.zeros(n - 1, dtype=np.bool_)
+    for i in range(n - 1):
+        v0 = v[i]
+        v1 = math.sqrt(max(v0 * v0 + 2.0 * a2[i] * h[i], 0.0))
+        if abs(v[i + 1] - v1) <= 1e-12 * max(v1, 1.0) and a1[i] > 0.0:
+            full[i] = True
+            demand[i] = a1[i]
+    return demand, full
+
+
+@kernel
+def step_work(mass_kg, ax, h, resistance_mid, drag_mid, g_mid):
+    """Work of each step [J]: at the wheels m a h + resistance x h (< 0: braking), of the
+    resistance, of drag and of the grade, with the forces at the step's mean speed and grade."""
+    n = len(h)
+    wheel = np.empty(n)
+    res_work = np.empty(n)
+    drag_work = np.empty(n)
+    grade_work = np.empty(n)
+    for i in range(n):
+        res_work[i] = resistance_mid[i] * h[i]
+        wheel[i] = mass_kg * ax[i] * h[i] + res_work[i]
+        drag_work[i] = drag_mid[i] * h[i]
+        grade_work[i] = mass_kg * G_MPS2 * math.sin(g_mid[i]) * h[i]
+    return wheel, res_work, drag_work, grade_work
+
+
+@kernel
+def native_nodes(p, s, kappa, kappa_cell, grade, v, closed):
+    """The stages above with the compiled physics of :mod:`qsslap_vehicle`, node by node.
+
+    Returns ``(h, ax, nodes, wheel, res_work, drag_work, grade_work)``: ``nodes`` holds the
+    rows :data:`NODE_ROWS` (throttle 1 on the full-throttle steps, also where the tyres limit).
+    """
+    n = len(s)
+    h, ax, v_mid, g_mid = kinematics(s, v, grade, closed)
+    a1 = np.empty(n - 1)
+    for i in range(n - 1):
+        a1[i] = _accel(p, v[i], kappa_cell[i], grade[i])
+    vm = midpoint_speeds(v, h, a1)
+    a2 = np.empty(n - 1)
+    for i in range(n - 1):
+        a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
+    demand, full = full_throttle_demand(v, h, a1, a2, ax)
+    nodes = np.empty((len(NODE_ROWS), n))
+    for j in range(n):
+        gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = _op(p, v[j], kappa[j], grade[j],
+                                                                                  demand[j])
+        nodes[0, j] = gear
+        nodes[1, j] = omega
+        nodes[2, j] = torque
+        nodes[3, j] = power
+        nodes[4, j] = fuel_rate
+        nodes[5, j] = 1.0 if j < n - 1 and full[j] else throttle
+        nodes[6, j] = brake
+        nodes[7, j] = limited
+        nodes[8, j] = grip
+        nodes[9, j] = _drag(p, v[j])
+        nodes[10, j] = _downforce(p, v[j])
+        nodes[11, j] = _fz(p, v[j], grade[j])
+    res_mid = np.empty(n - 1)
+    drag_mid = np.empty(n - 1)
+    for i in range(n - 1):
+        res_mid[i] = _resistance(p, v_mid[i], g_mid[i])
+        drag_mid[i] = _drag(p, v_mid[i])
+    wheel, res_work, drag_work, grade_work = step_work(p.mass_kg, ax, h, res_mid, drag_mid, g_mid)
+    return h, ax, nodes, wheel, res_work, drag_work, grade_work
+
+
+# ----------------------------------------------------------------------------- the KPI sums
+
+@kernel
+def kpi_values(h, dt, v, vlim, ax, kappa, gear, throttle, limited, wheel, res_work, drag_work, grade_work,
+               step_offset, compat, n_gears, regen_weight_fraction, regen_efficiency, regen_power_limit_W):
+    """The KPI figures :data:`VALUES`, then the node share [%] of each gear 1 ... ``n_gears``.
+
+    Each step's time counts for node ``i + step_offset`` (0: its start node, default numerics;
+    1: its end node, OptimumLap's).  ``compat``: a step at constant speed below the corner
+    limit counts as braking (OptimumLap's round-off leaves it at ax ~ -4e-14 m/s^2 there).
+    ``regen_efficiency`` > 0: the regenerated energy, ``regen_efficiency`` of the braking work
+    of the driven wheels (their share ``regen_weight_fraction``) capped at
+    ``regen_power_limit_W`` x dt (0: none).
+    """
+    n = len(v)
+    m = n - 1
+    out = np.zeros(N_VALUES + n_gears)
+    total = pairwise_sum(dt)
+    out[0] = total
+    out[1] = pairwise_sum(h)
+    vmax = v[0]
+    vmin = v[0]
+    aymax = 0.0
+    axmax = ax[0]
+    axmin = ax[0]
+    shifts = 0
+    for j in range(n):
+        vmax = max(vmax, v[j])
+        vmin = min(vmin, v[j])
+        aymax = max(aymax, abs(v[j] * v[j] * kappa[j]))
+        axmax = max(axmax, ax[j])
+        axmin = min(axmin, ax[j])
+        if j > 0 and gear[j] != gear[j - 1]:
+            shifts += 1
+    out[2] = vmax
+    out[3] = vmin
+    out[4] = pairwise_sum(v) / n
+    pos = np.empty(m)
+    neg = np.empty(m)
+    rolling = np.empty(m)
+    regen = np.empty(m)
+    for i in range(m):
+        pos[i] = max(wheel[i], 0.0)
+        neg[i] = max(-wheel[i], 0.0)
+        rolling[i] = res_work[i] - drag_work[i] - grade_work[i]
+        regen[i] = min(neg[i] * regen_weight_fraction * regen_efficiency, regen_power_limit_W * dt[i])
+    out[5] = pairwise_sum(pos)
+    out[6] = pairwise_sum(neg)
+    out[7] = pairwise_sum(res_work)
+    out[8] = pairwise_sum(drag_work)
+    out[9] = pairwise_sum(rolling)
+    out[10] = pairwise_sum(grade_work)
+    out[11] = shifts
+    out[12] = aymax
+    out[13] = max(axmax, 0.0)
+    out[14] = min(axmin, 0.0)
+    corner = np.empty(m, dtype=np.bool_)
+    accel = np.empty(m, dtype=np.bool_)
+    braking = np.empty(m, dtype=np.bool_)
+    steady = np.empty(m, dtype=np.bool_)
+    flat_out = np.empty(m, dtype=np.bool_)
+    limit = np.empty(m, dtype=np.bool_)
+    for i in range(m):
+        k = i + step_offset
+        a = ax[k]
+        corner[i] = kappa[k] != 0.0
+        accel[i] = a > 0.0
+        braking[i] = a < 0.0 or (compat and a == 0.0 and v[k] < vlim[k])
+        steady[i] = a == 0.0 and not braking[i]
+        flat_out[i] = throttle[k] >= 1.0 - 1e-9
+        limit[i] = limited[k] > 0.5
+    out[15] = masked_time_pct(dt, corner, total)
+    out[16] = masked_time_pct(dt, accel, total)
+    out[17] = masked_time_pct(dt, braking, total)
+    out[18] = masked_time_pct(dt, steady, total)
+    out[19] = masked_time_pct(dt, flat_out, total)
+    out[20] = masked_time_pct(dt, limit, total)
+    out[21] = pairwise_sum(regen) if regen_efficiency > 0.0 else 0.0
+    for g in range(1, n_gears + 1):
+        c = 0
+        for j in range(n):
+            if gear[j] == g:
+                c += 1
+        out[N_VALUES + g - 1] = 100.0 * (c / n)
+    return out
+
+
+if ENABLED:
+    import numba
+
+    # entry points for calls from Python (the numba callers compile the kernels into themselves)
+    native_nodes_c = numba.njit(cache=True)(native_nodes)
+    kpi_values_c = numba.njit(cache=True)(kpi_values)
+    kinematics_c = numba.njit(cache=True)(kinematics)
+    midpoint_speeds_c = numba.njit(cache=True)(midpoint_speeds)
+    full_throttle_demand_c = numba.njit(cache=True)(full_throttle_demand)
+    step_work_c = numba.njit(cache=True)(step_work)
+else:  # pragma: no cover - QSSLAP_JIT=0
+    native_nodes_c, kpi_values_c, kinematics_c = native_nodes, kpi_values, kinematics
+    midpoint_speeds_c, full_throttle_demand_c, step_work_c = midpoint_speeds, full_throttle_demand, step_work
