@@ -205,13 +205,6 @@ def make_channels(mesh, v, vlim, dt, nd: Nodes) -> pd.DataFrame:
     })
 
 
-def _regen_args(p, compat):
-    """(driven weight share, regeneration efficiency, power cap) for the kernel; efficiency 0 = none."""
-    on = p.electric and compat != "optimumlap" and p.regen_efficiency > 0.0
-    return (float(p.driven_weight_fraction), float(p.regen_efficiency) if on else 0.0,
-            float(p.regen_power_limit_W))
-
-
 def kpi_values(mesh, v, vlim, dt, nd: Nodes, compat, n_gears, p) -> np.ndarray:
     """The KPI figures of :func:`qsslap.solver.kpis.kpi_values` for one run."""
     from .solver import kpis as K
@@ -221,7 +214,8 @@ def kpi_values(mesh, v, vlim, dt, nd: Nodes, compat, n_gears, p) -> np.ndarray:
     grade_work = nd.grade_work if zeros is None else drag_work
     return K.kpi_values_c(nd.h, dt, v, vlim, nd.ax, mesh.curvature_1pm, nd.nodes[0], nd.nodes[5], nd.nodes[7],
                           nd.wheel, nd.res_work, drag_work, grade_work, 1 if compat == "optimumlap" else 0,
-                          compat == "optimumlap", int(n_gears), *_regen_args(p, compat))
+                          compat == "optimumlap", int(n_gears),
+                          *(float(x) for x in K.regen_args(p, compat == "optimumlap")))
 
 
 def kpis_from_values(vals, caps, p, compat, sweeps) -> dict:

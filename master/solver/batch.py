@@ -6,8 +6,9 @@ go into a numba typed list; one numba entry function, compiled with ``parallel=T
 :mod:`qsslap.solver.passes` with the very same compiled physics as the one-at-a-time native
 backend (:mod:`qsslap.solver.native`).  No physics and no pass is written twice, so every
 setup's lap time is bit-identical (``==``) to ``qsslap.simulate(vehicle.replace(changes), track)``;
-with ``kpis="full"`` the KPIs are built by the same :func:`qsslap.results.build_result` from
-the same profile, so they are identical too.
+with ``kpis="full"`` the per-node arrays and KPI figures come from the very kernels
+``simulate`` uses (:mod:`qsslap.solver.kpis`), inside the parallel loop, and are named by the
+same :func:`qsslap.results.kpis_from_values`, so they are identical too.
 
 Two things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
@@ -32,7 +33,8 @@ from qsslap_vehicle import envelope
 from qsslap_vehicle.errors import InputError
 
 from ..simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
-from . import native, passes
+from . import kpis as kpi_kernels
+from . import passes
 from .native import ENABLED
 
 #: canonical keys that the up-shift speeds (tractive-force crossover) depend on
@@ -48,9 +50,11 @@ _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
 
 
-def _entry(plist, ku, gu, inv, s, kappa_cell, grade, periodic, v_start, v_end, tol,
-           max_sweeps, out_t, out_sweeps, out_ok, keep, out_v, out_vlim):
-    """The setups loop (parallel with numba): corner limits, the passes and the lap time per setup.
+def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_start, v_end, tol,
+           max_sweeps, out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k):
+    """The setups loop (parallel with numba): corner limits, the passes and the lap time per setup;
+    with ``want_kpis`` also the per-node arrays and the KPI figures of :mod:`.kpis` (one row of
+    ``out_k`` per setup, the very kernel ``simulate`` uses).
 
     The compiled physics are globals here, not arguments: a function taking dispatchers as
     arguments is compiled anew in every process (numba cannot find it in its cache).
@@ -83,6 +87,14 @@ def _entry(plist, ku, gu, inv, s, kappa_cell, grade, periodic, v_start, v_end, t
             for j in range(n):
                 out_v[i, j] = v[j]
                 out_vlim[i, j] = vlim[j]
+        if want_kpis and ok:
+            h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes(p, s, kappa, kappa_cell,
+                                                                                            grade, v, closed)
+            dwf, reff, rlim = kpi_kernels.regen_args(p, False)
+            vals = kpi_kernels.kpi_values(h, dt, v, vlim, ax, kappa, nodes[0], nodes[5], nodes[7], wheel, res_work,
+                                          drag_work, grade_work, 0, False, len(p.gear_ratios), dwf, reff, rlim)
+            for j in range(len(vals)):
+                out_k[i, j] = vals[j]
 
 
 if ENABLED:
@@ -111,22 +123,26 @@ def _typed_list(params):
 @dataclass
 class BatchResult:
     """Per setup: ``lap_time_s``, ``sweeps``, ``ok`` (False where the car cannot move) and,
-    with ``keep_profiles``, ``v_mps`` and ``v_limit_mps`` (setups x nodes)."""
+    with ``keep_profiles``, ``v_mps`` and ``v_limit_mps`` (setups x nodes); with ``kpis``,
+    ``kpi_values``: the figures of :func:`.kpis.kpi_values` (setups x (N_VALUES + most gears);
+    a setup with fewer gears leaves its last columns 0)."""
 
     lap_time_s: np.ndarray
     sweeps: np.ndarray
     ok: np.ndarray
     v_mps: np.ndarray | None = None
     v_limit_mps: np.ndarray | None = None
+    kpi_values: np.ndarray | None = None
 
 
 def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep_profiles=False,
-                 threads=None) -> BatchResult:
+                 kpis=False, threads=None) -> BatchResult:
     """Run the setups ``params`` (a sequence of VehicleParams of one shape) on ``mesh``.
 
     ``start_speed_mps``/``end_speed_mps`` as in :func:`qsslap.simulate` (default numerics):
     a closed mesh without a start speed runs the periodic lap, anything else one run from
     ``start_speed_mps`` (default 0) capped at ``end_speed_mps`` at the end.
+    ``kpis``: also the KPI figures of every setup that moves (default numerics).
     ``threads``: numba threads for this call (default: numba's, i.e. all cores).
     """
     params = list(params)
@@ -143,17 +159,25 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     shape = (m, n) if keep_profiles else (0, n)
     out_v = np.empty(shape)
     out_vl = np.empty(shape)
+    width = kpi_kernels.N_VALUES + max((len(p.gear_ratios) for p in params), default=0)
+    out_k = np.zeros((m, width) if kpis else (0, width))
+
+    def result():
+        return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None,
+                           out_vl if keep_profiles else None, out_k if kpis else None)
+
     if m == 0:
-        return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None, out_vl if keep_profiles else None)
+        return result()
     key = np.stack([mesh.curvature_1pm, mesh.grade_rad], axis=1)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
     ku = np.ascontiguousarray(uniq[:, 0])
     gu = np.ascontiguousarray(uniq[:, 1])
     inv = np.ascontiguousarray(inv.ravel(), dtype=np.int64)
     args = (_typed_list(params), ku, gu, inv,
-            np.ascontiguousarray(mesh.s_m, dtype=float), np.ascontiguousarray(mesh.cell_curvature_1pm, dtype=float),
-            np.ascontiguousarray(mesh.grade_rad, dtype=float), periodic, v0, v_end, TOL, MAX_SWEEPS,
-            out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl)
+            *(np.ascontiguousarray(a, dtype=float)
+              for a in (mesh.s_m, mesh.curvature_1pm, mesh.cell_curvature_1pm, mesh.grade_rad)),
+            bool(mesh.closed), periodic, v0, v_end, TOL, MAX_SWEEPS,
+            out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl, bool(kpis), out_k)
     old = None
     if ENABLED and threads is not None:
         old = numba.get_num_threads()
@@ -165,7 +189,7 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     finally:
         if old is not None:
             numba.set_num_threads(old)
-    return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None, out_vl if keep_profiles else None)
+    return result()
 
 
 class ParamsBuilder:
@@ -207,7 +231,7 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
     Returns one dict per setup: ``lap_time_s`` and ``sweeps`` (``kpis="time"``) or all of the
     result's KPIs (``kpis="full"``), plus ``error`` ("" or the message ``simulate`` raises).
     """
-    from ..results import build_result
+    from ..results import kpis_from_values
     from .native import NativeVehicle
 
     if kpis not in ("full", "time"):
@@ -217,23 +241,22 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
     mesh = track.mesh(ds)
     vehicles = [builder.vehicle(c) for c in changes_list]
     params = [builder.params(v) for v in vehicles]
+    full = kpis == "full"
     res = solve_params(params, mesh, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps,
-                       keep_profiles=kpis == "full", threads=threads)
+                       kpis=full, threads=threads)
     out = []
     for i, (veh, p) in enumerate(zip(vehicles, params)):
         if not res.ok[i]:
             err = InputError(veh.source, None, "the car cannot move on this track (speed stays 0)")
             out.append({"lap_time_s": math.nan, "error": str(err)})
             continue
-        if kpis == "time":
+        if not full:
             out.append({"lap_time_s": float(res.lap_time_s[i]), "sweeps": int(res.sweeps[i]), "error": ""})
             continue
-        v = res.v_mps[i].copy()
-        vlim = res.v_limit_mps[i].copy()
-        dt = native.step_times(mesh.s_m, v)
-        r = build_result(NativeVehicle(p), veh, track, mesh, v, vlim, dt, compat=None, sweeps=int(res.sweeps[i]))
-        k = dict(r.kpis)
-        k["lap_time_s"] = r.lap_time
+        # the KPI dict of simulate(): the same figures (same kernel), named by the same function
+        vals = res.kpi_values[i, :kpi_kernels.N_VALUES + len(p.gear_ratios)]
+        k = kpis_from_values(vals, NativeVehicle(p), p, None, int(res.sweeps[i]))
+        k["lap_time_s"] = float(res.lap_time_s[i])
         k["error"] = ""
         out.append(k)
     return out

@@ -257,6 +257,15 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed):
 # ----------------------------------------------------------------------------- the KPI sums
 
 @kernel
+def regen_args(p, compat):
+    """(driven weight share, regeneration efficiency, regeneration power cap [W]) of ``p`` for
+    :func:`kpi_values`: the efficiency is 0 (none) for a combustion car and with OptimumLap's
+    numerics (``compat``)."""
+    on = p.electric != 0.0 and not compat and p.regen_efficiency > 0.0
+    return p.driven_weight_fraction, p.regen_efficiency if on else 0.0, p.regen_power_limit_W
+
+
+@kernel
 def kpi_values(h, dt, v, vlim, ax, kappa, gear, throttle, limited, wheel, res_work, drag_work, grade_work,
                step_offset, compat, n_gears, regen_weight_fraction, regen_efficiency, regen_power_limit_W):
     """The KPI figures :data:`VALUES`, then the node share [%] of each gear 1 ... ``n_gears``.
