@@ -225,9 +225,10 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed):
     for i in range(n - 1):
         a1[i] = _accel(p, v[i], kappa_cell[i], grade[i])
     vm = midpoint_speeds(v, h, a1)
-    a2 = np.empty(n - 1)
+    a2 = np.zeros(n - 1)
     for i in range(n - 1):
-        a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
+        if a1[i] > 0.0:  # else the step is not at full throttle whatever a2 is
+            a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
     demand, full = full_throttle_demand(v, h, a1, a2, ax)
     nodes = np.empty((len(NODE_ROWS), n))
     for j in range(n):
