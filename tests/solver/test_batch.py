@@ -1,4 +1,9 @@
-"""The batched native solver gives exactly (==) what qsslap.simulate gives setup by setup."""
+"""The batched native solver gives exactly (==) what qsslap.simulate gives setup by setup.
+
+With ``kpis="full"`` every KPI is computed in the compiled batch (the KPI kernel of
+qsslap.solver.kpis, inside the parallel loop); the parity tests compare it with
+``simulate(vehicle.replace(c), track).kpis`` for random setups.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,7 @@ import pytest
 
 import qsslap
 from qsslap.solver.batch import ParamsBuilder, simulate_batch, solve_params
-from tests.helpers import ROOT
+from tests.helpers import ROOT, shared_path
 
 
 @pytest.fixture(scope="module")
@@ -80,3 +85,85 @@ def test_empty_batch(rs8):
     track = qsslap.load_track(ROOT / "tracks" / "skidpad.csv")
     res = solve_params([], track.mesh(0.5))
     assert len(res.lap_time_s) == 0
+
+
+def _assert_kpis_match(got, res):
+    """``got`` (a batch row) against ``res`` (a Result): the same keys, == or 1e-12 relative."""
+    want = dict(res.kpis, lap_time_s=res.lap_time, error="")
+    assert list(got) == list(want)
+    for key, w in want.items():
+        g = got[key]
+        assert type(g) is type(w), key
+        if g != w:  # an identical computation gives ==; allow only round-off
+            assert abs(g - w) <= 1e-12 * abs(w), (key, g, w)
+
+
+def _ev_changes(n, seed):
+    rng = np.random.default_rng(seed)
+    cols = {
+        "mass_kg": rng.uniform(250.0, 330.0, n),
+        "tyre.mu_long": rng.uniform(1.3, 1.9, n),
+        "aero.lift_coefficient": rng.choice([0.0, 1.5, 2.6, 3.5], n),
+        "engine.power_limit_W": rng.uniform(50e3, 80e3, n),
+        "regen.efficiency": rng.choice([0.0, 0.3, 0.6], n),
+        "regen.power_limit_W": rng.uniform(10e3, 60e3, n),
+    }
+    return [{k: float(v[i]) for k, v in cols.items()} for i in range(n)]
+
+
+@pytest.mark.parametrize("track_file", ["endurance.csv", "autocross.csv"])
+@pytest.mark.parametrize("downforce", [True, False])
+def test_full_kpis_equal_simulate_random_setups(rs8, track_file, downforce):
+    """Closed (the periodic lap) and open (standing start) track, with and without downforce."""
+    track = qsslap.load_track(ROOT / "tracks" / track_file)
+    changes = _random_changes(12, seed=11 if downforce else 12)
+    if not downforce:
+        for c in changes:
+            c["aero.lift_coefficient"] = 0.0
+    got = simulate_batch(rs8, track, changes, kpis="full")
+    for c, g in zip(changes, got):
+        _assert_kpis_match(g, qsslap.simulate(rs8.replace(c), track))
+    assert len({g["energy_J"] for g in got}) == len(got)  # the setups really differ
+
+
+@pytest.mark.parametrize("track_file", ["endurance.csv", "autocross.csv"])
+def test_full_kpis_equal_simulate_electric(track_file):
+    """The electric car: battery, regeneration (on and off, capped) and the power cap."""
+    ev = qsslap.load_vehicle(ROOT / "vehicles" / "ev_example.toml")
+    track = qsslap.load_track(ROOT / "tracks" / track_file)
+    changes = _ev_changes(12, seed=13)
+    got = simulate_batch(ev, track, changes, kpis="full")
+    for c, g in zip(changes, got):
+        _assert_kpis_match(g, qsslap.simulate(ev.replace(c), track))
+    assert any(g["regen_energy_J"] > 0.0 for g in got) and any(g["regen_energy_J"] == 0.0 for g in got)
+    assert all("battery_used_pct" in g for g in got)
+
+
+def test_full_kpis_equal_simulate_rolling_start(rs8):
+    """A closed track run from a start speed with an end-speed cap (the first lap of endurance)."""
+    track = qsslap.load_track(ROOT / "tracks" / "endurance.csv")
+    changes = _random_changes(6, seed=14)
+    got = simulate_batch(rs8, track, changes, kpis="full", start_speed_mps=0.0, end_speed_mps=15.0)
+    for c, g in zip(changes, got):
+        _assert_kpis_match(g, qsslap.simulate(rs8.replace(c), track, start_speed_mps=0.0, end_speed_mps=15.0))
+
+
+@pytest.mark.requires_shared
+def test_full_kpis_equal_simulate_michigan(rs8):
+    """The benchmark's lap: FSAE Michigan Endurance 2014 at ds 0.25 m."""
+    track = qsslap.load_track(shared_path("reference", "optimumlap", "raw", "FSAE Michigan Endurance 2014.OLTra"))
+    changes = _random_changes(4, seed=15)
+    got = simulate_batch(rs8, track, changes, ds=0.25, kpis="full")
+    for c, g in zip(changes, got):
+        _assert_kpis_match(g, qsslap.simulate(rs8.replace(c), track, ds=0.25))
+
+
+def test_full_kpis_with_a_car_that_cannot_move(rs8):
+    """A setup that cannot move is an error row; its neighbours' KPIs are unaffected."""
+    track = qsslap.load_track(ROOT / "tracks" / "acceleration.csv")
+    changes = [{"mass_kg": 250.0}, {"scaling.power_factor": 1e-9, "tyre.rolling_resistance_coefficient": 0.5},
+               {"mass_kg": 270.0}]
+    got = simulate_batch(rs8, track, changes, kpis="full")
+    assert math.isnan(got[1]["lap_time_s"]) and "cannot move" in got[1]["error"]
+    for i in (0, 2):
+        _assert_kpis_match(got[i], qsslap.simulate(rs8.replace(changes[i]), track))

@@ -1,0 +1,111 @@
+"""The compiled KPI kernel (qsslap.solver.kpis) against the un-compiled code path, and the lazy Result.
+
+References: numpy's own ``np.sum``; the vectorised numpy physics of qsslap_vehicle (the path
+the FMU backend takes, here with the native backend's numpy functions); the kernels run as
+plain Python.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import qsslap
+from qsslap import InputError
+from qsslap.results import CHANNELS, Nodes, node_arrays
+from qsslap.simulate import make_backend
+from qsslap.solver import kpis as K
+from qsslap.solver.native import NativeVehicle
+from tests.helpers import ROOT, synthetic_car
+
+
+class NumpyVehicle(NativeVehicle):
+    """The native capability object, not recognised as native: channels and KPIs take the
+    array path (numpy physics, as for the FMU backend)."""
+
+    backend = "numpy"
+
+
+def test_pairwise_sum_is_numpy_sum():
+    """Bit for bit, below and above numpy's block of 128 and at odd splits, compiled and not."""
+    import numba
+
+    compiled = numba.njit(K.pairwise_sum)
+    rng = np.random.default_rng(1)
+    for n in [*range(0, 140), 255, 256, 257, 1000, 4666, 8193, 100_001]:
+        a = rng.standard_normal(n) * 10.0 ** rng.uniform(-6, 6, n)
+        assert compiled(a) == np.sum(a), n
+        assert K.pairwise_sum(a) == np.sum(a), n
+
+
+def _solved(vehicle_file, track_file, **kw):
+    car = qsslap.load_vehicle(ROOT / "vehicles" / vehicle_file)
+    res = qsslap.simulate(car, qsslap.load_track(ROOT / "tracks" / track_file), **kw)
+    return car, res._solution
+
+
+@pytest.mark.parametrize("vehicle_file", ["rs8.toml", "ev_example.toml"])
+@pytest.mark.parametrize("track_file", ["endurance.csv", "autocross.csv"])
+def test_compiled_node_arrays_equal_numpy_physics(vehicle_file, track_file):
+    _, sol = _solved(vehicle_file, track_file)
+    fast = sol.nodes
+    slow = node_arrays(NumpyVehicle(sol.caps.p), sol.mesh, sol.v, sol.vlim)
+    for name, a, b in zip(Nodes._fields, fast, slow):
+        assert np.array_equal(a, b), name
+    assert np.any(fast.nodes[5] == 1.0) and np.any(fast.nodes[5] < 1.0)  # full and part throttle both occur
+
+
+@pytest.mark.parametrize("vehicle_file", ["rs8.toml", "ev_example.toml"])
+def test_kpi_kernel_compiled_equals_plain_python(vehicle_file):
+    _, sol = _solved(vehicle_file, "endurance.csv")
+    nd, m = sol.nodes, sol.mesh
+    args = (nd.h, sol.dt, sol.v, sol.vlim, nd.ax, m.curvature_1pm, nd.nodes[0], nd.nodes[5], nd.nodes[7], nd.wheel,
+            nd.res_work, nd.drag_work, nd.grade_work, 0, False, sol.caps.n_gears, *K.regen_args(sol.caps.p, False))
+    compiled = K.kpi_values_c(*args)
+    plain = np.asarray(K.kpi_values(*args), dtype=float)
+    assert np.array_equal(compiled, plain)
+
+
+def test_kpis_through_the_array_path_equal_native():
+    """simulate().kpis of a backend answering with arrays (the FMU's way) == the native backend's."""
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "ev_example.toml")
+    track = qsslap.load_track(ROOT / "tracks" / "endurance.csv")
+    native = qsslap.simulate(car, track)
+    other = qsslap.simulate(car, track, caps=NumpyVehicle(make_backend(car).p))
+    assert other.kpis == native.kpis
+    assert other.channels.equals(native.channels)
+
+
+def test_kpi_values_closed_form():
+    """A one-gear constant-torque car on a straight from rest: distance, energy and shares by hand."""
+    car = synthetic_car()
+    track = qsslap.Track("straight", False, (qsslap.Segment(60.0),))
+    res = qsslap.simulate(car, track, ds=0.5)
+    k = res.kpis
+    assert k["distance_m"] == pytest.approx(60.0, rel=1e-12)
+    # no resistance: the wheel work is the kinetic energy at the end (braking to 0 is not asked on an open track)
+    v_end = res.channels["v_mps"].iloc[-1]
+    assert k["wheel_energy_J"] == pytest.approx(0.5 * 250.0 * v_end**2, rel=1e-9)
+    assert k["braking_energy_J"] == 0.0 and k["resistance_energy_J"] == 0.0
+    assert k["time_in_corners_pct"] == 0.0 and k["nodes_in_gear_1_pct"] == 100.0 and k["gear_shifts"] == 0
+    assert k["time_accelerating_pct"] + k["time_braking_pct"] + k["time_constant_speed_pct"] == pytest.approx(100.0)
+
+
+def test_result_is_lazy_and_cached():
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    res = qsslap.simulate(car, qsslap.load_track(ROOT / "tracks" / "endurance.csv"))
+    assert "kpis" not in vars(res) and "channels" not in vars(res)
+    assert res.lap_time > 0.0 and res.lap_time_s == res.lap_time
+    k = res.kpis
+    assert res.kpis is k and "channels" not in vars(res)
+    ch = res.channels
+    assert res.channels is ch and list(ch.columns) == list(CHANNELS)
+    assert ch["t_s"].iloc[-1] == res.lap_time
+    assert res.info["mesh"].n == len(ch)
+
+
+def test_car_that_cannot_move_still_raises_in_simulate():
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml").replace(
+        {"scaling.power_factor": 1e-9, "tyre.rolling_resistance_coefficient": 0.5})
+    with pytest.raises(InputError, match="cannot move"):
+        qsslap.simulate(car, qsslap.load_track(ROOT / "tracks" / "acceleration.csv"))
