@@ -73,6 +73,14 @@ class Result:
     def lap_time_s(self) -> float:
         return self.lap_time
 
+    def __getstate__(self):
+        """Pickled with its KPIs and channels (computed now), not the backend that made them."""
+        state = dict(self.__dict__)
+        if self._solution is not None:
+            state["kpis"], state["channels"] = self.kpis, self.channels
+            state["_solution"] = None
+        return state
+
     def __repr__(self):
         return (f"Result(lap_time={self.lap_time!r}, vehicle_name={self.vehicle_name!r}, "
                 f"track_name={self.track_name!r}, compat={self.compat!r})")

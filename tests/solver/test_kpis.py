@@ -109,3 +109,12 @@ def test_car_that_cannot_move_still_raises_in_simulate():
         {"scaling.power_factor": 1e-9, "tyre.rolling_resistance_coefficient": 0.5})
     with pytest.raises(InputError, match="cannot move"):
         qsslap.simulate(car, qsslap.load_track(ROOT / "tracks" / "acceleration.csv"))
+
+
+def test_result_pickles_with_its_kpis_and_channels():
+    import pickle
+
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    res = qsslap.simulate(car, qsslap.load_track(ROOT / "tracks" / "skidpad.csv"))
+    back = pickle.loads(pickle.dumps(res))
+    assert back.lap_time == res.lap_time and back.kpis == res.kpis and back.channels.equals(res.channels)
