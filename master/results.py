@@ -171,7 +171,7 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
     s, kappa, grade = mesh.s_m, mesh.curvature_1pm, mesh.grade_rad
     if compat is None and getattr(caps, "backend", None) == "native" and K.ENABLED:
         h, ax, nodes, wheel, res_work, drag_work, grade_work = K.native_nodes_c(
-            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, bool(mesh.closed))
+            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, bool(mesh.closed), True)
         return Nodes(h, ax, nodes, wheel, res_work, drag_work, grade_work)
     if compat == "optimumlap":
         h = np.diff(s)

@@ -213,11 +213,13 @@ def step_work(mass_kg, ax, h, resistance_mid, drag_mid, g_mid):
 
 
 @kernel
-def native_nodes(p, s, kappa, kappa_cell, grade, v, closed):
+def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
     """The stages above with the compiled physics of :mod:`qsslap_vehicle`, node by node.
 
     Returns ``(h, ax, nodes, wheel, res_work, drag_work, grade_work)``: ``nodes`` holds the
-    rows :data:`NODE_ROWS` (throttle 1 on the full-throttle steps, also where the tyres limit).
+    rows :data:`NODE_ROWS` (throttle 1 on the full-throttle steps, also where the tyres limit);
+    the force rows (drag, downforce, normal load: channels only, no KPI reads them) are filled
+    where ``forces`` holds, else 0.
     """
     n = len(s)
     h, ax, v_mid, g_mid = kinematics(s, v, grade, closed)
@@ -243,9 +245,14 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed):
         nodes[6, j] = brake
         nodes[7, j] = limited
         nodes[8, j] = grip
-        nodes[9, j] = _drag(p, v[j])
-        nodes[10, j] = _downforce(p, v[j])
-        nodes[11, j] = _fz(p, v[j], grade[j])
+        if forces:
+            nodes[9, j] = _drag(p, v[j])
+            nodes[10, j] = _downforce(p, v[j])
+            nodes[11, j] = _fz(p, v[j], grade[j])
+        else:
+            nodes[9, j] = 0.0
+            nodes[10, j] = 0.0
+            nodes[11, j] = 0.0
     res_mid = np.empty(n - 1)
     drag_mid = np.empty(n - 1)
     for i in range(n - 1):
