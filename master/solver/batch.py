@@ -43,6 +43,8 @@ POWERTRAIN_KEYS = ("drivetrain.gear_ratios", "drivetrain.final_drive_ratio", "ty
                    "engine.torque_Nm", "engine.rev_limit_rpm", "scaling.power_factor", "drivetrain.efficiency",
                    "engine.power_limit_W", "engine.electric", "engine.motor_efficiency")
 SHIFT_KEY = "drivetrain.shift_speeds_mps"
+#: keys whose change needs the crossover computed for the changed vehicle
+_FIXED_POWERTRAIN = frozenset(POWERTRAIN_KEYS + (SHIFT_KEY, "engine.kind"))
 
 
 _corner = envelope.corner_speed_limit_mps
@@ -223,6 +225,36 @@ class ParamsBuilder:
         self.cache[key] = tuple(float(x) for x in p.shift_speeds_mps)
         return p
 
+    def vehicle_params(self, changes):
+        """``(vehicle, params(vehicle))`` of the setup ``changes``, the same record as
+        ``params(vehicle(changes))``.
+
+        Where ``changes`` leave the powertrain keys alone (most sweeps), the changes go onto
+        the base vehicle with its own crossover already set as the shift-speed override: one
+        ``replace`` (validation) per setup instead of two.  The vehicle returned then carries
+        that override; only its ``source`` is used (error messages).
+        """
+        changes = dict(changes)
+        if not self.has_override and _FIXED_POWERTRAIN.isdisjoint(changes):
+            shifted = self._shifted_base()
+            if shifted is not None:
+                vehicle = shifted.replace(changes)
+                return vehicle, vehicle.params()
+        vehicle = self.vehicle(changes)
+        return vehicle, self.params(vehicle)
+
+    def _shifted_base(self):
+        shifted = self.__dict__.get("_shifted", False)
+        if shifted is False:
+            shifts = tuple(float(x) for x in self.base.params().shift_speeds_mps)
+            self.cache[tuple(self.base.values[k] for k in POWERTRAIN_KEYS)] = shifts
+            try:
+                shifted = self.base.replace({SHIFT_KEY: shifts})
+            except InputError:  # a crossover the override's validation refuses: the two-step way
+                shifted = None
+            self._shifted = shifted
+        return shifted
+
 
 def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=None, end_speed_mps=None,
                    kpis="full", threads=None, builder=None):
@@ -239,8 +271,9 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
     builder = builder or ParamsBuilder(vehicle)
     ds = DEFAULT_DS_M if ds is None else ds
     mesh = track.mesh(ds)
-    vehicles = [builder.vehicle(c) for c in changes_list]
-    params = [builder.params(v) for v in vehicles]
+    pairs = [builder.vehicle_params(c) for c in changes_list]
+    vehicles = [v for v, _ in pairs]
+    params = [p for _, p in pairs]
     full = kpis == "full"
     res = solve_params(params, mesh, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps,
                        kpis=full, threads=threads)

@@ -74,6 +74,17 @@ def test_shared_shift_speeds_are_the_computed_ones(rs8):
     assert len(b.cache) == 2
 
 
+def test_vehicle_params_is_the_record_of_the_changed_vehicle(rs8):
+    """The one-replace path (powertrain untouched) and the two-step path give simulate's record."""
+    b = ParamsBuilder(rs8)
+    for c in ({"mass_kg": 260.0, "aero.lift_coefficient": 0.0}, {"tyre.mu_lat": 1.7},
+              {"drivetrain.final_drive_ratio": 8.0}, {"scaling.power_factor": 0.9, "mass_kg": 250.0}):
+        _, p = b.vehicle_params(c)
+        q = rs8.without_overrides().replace(c).params()
+        for name, a, w in zip(q._fields, p, q):
+            assert np.array_equal(a, w), (c, name)
+
+
 def test_car_that_cannot_move_is_an_error_row(rs8):
     track = qsslap.load_track(ROOT / "tracks" / "acceleration.csv")
     got = simulate_batch(rs8, track, [{"scaling.power_factor": 1e-9, "tyre.rolling_resistance_coefficient": 0.5}],
