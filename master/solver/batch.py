@@ -47,6 +47,9 @@ SHIFT_KEY = "drivetrain.shift_speeds_mps"
 _FIXED_POWERTRAIN = frozenset(POWERTRAIN_KEYS + (SHIFT_KEY, "engine.kind"))
 
 
+#: setups per scheduling chunk of the parallel loop
+PARALLEL_CHUNK = 4
+
 _corner = envelope.corner_speed_limit_mps
 _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
@@ -184,6 +187,9 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     if ENABLED and threads is not None:
         old = numba.get_num_threads()
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    # setups handed out a few at a time, not in one block per thread: a thread that the machine's
+    # other work holds up does not leave the others waiting (and spinning) at the end
+    old_chunk = numba.set_parallel_chunksize(PARALLEL_CHUNK) if ENABLED else None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NumbaTypeSafetyWarning)  # prange's unsigned index into the list
@@ -191,6 +197,8 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     finally:
         if old is not None:
             numba.set_num_threads(old)
+        if old_chunk is not None:
+            numba.set_parallel_chunksize(old_chunk)
     return result()
 
 
