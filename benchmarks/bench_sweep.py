@@ -14,7 +14,8 @@ compiled batch).  ``--user``: the sweep
 with its default KPIs (full), chunk and seed, as the command runs it.  Prints wall and CPU time
 (``time.process_time``: all threads of the process) for the whole sweep, per setup, and of the
 batched solver alone (``simulate_batch`` on all setups, no CSV), beside the one-at-a-time rate
-of ``qsslap.simulate``.  Targets (issue 14, 2 cores): ``--kpis time`` <= 6 s, ``--user`` <= 8 s.
+of ``qsslap.simulate(vehicle.replace(changes), track)`` (each replaced vehicle computes its
+shift-speed crossover, as a user's loop would).  Targets (issue 14, 2 cores): ``--kpis time`` <= 6 s, ``--user`` <= 8 s.
 The compile (or cache load) of the numba functions is timed separately by a warm-up; the mesh
 is built inside every timed call (``simulate_batch`` and ``simulate`` mesh the Track).
 """
@@ -110,7 +111,8 @@ def main(argv=None):
           f"{1e3 * wall / m:.3f} ms wall, {1e3 * cpu / m:.3f} ms CPU per setup (target <= {target_s:.1f} s wall)")
     print(f"batched solver alone:      {m} setups in {b_w:6.2f} s wall, {b_c:6.2f} s CPU = "
           f"{1e3 * b_w / m:.3f} ms wall, {1e3 * b_c / m:.3f} ms CPU per setup")
-    print(f"one at a time (simulate{'.kpis' if kpis == 'full' else '.lap_time'}): {1e3 * one_w / n1:.3f} ms wall, "
+    attr = ".kpis" if kpis == "full" else ".lap_time"
+    print(f"one at a time (replace + simulate{attr}): {1e3 * one_w / n1:.3f} ms wall, "
           f"{1e3 * one_c / n1:.3f} ms CPU per setup (sweep speed-up {one_w * m / n1 / wall:.1f}x wall)")
     print(f"checked: batched {'KPIs and ' if kpis == 'full' else ''}lap times == qsslap.simulate for the first "
           f"{n1} setups")
