@@ -23,9 +23,12 @@ setup (:func:`qsslap.sweep.evaluate_setup`).
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -106,8 +109,22 @@ if ENABLED:
     import numba
     from numba.core.errors import NumbaTypeSafetyWarning
 
+    def _compile_parallel(f):
+        """``numba.njit(parallel=True, cache=True)``, cached in a directory keyed by the KPI
+        kernels' source as well: numba checks only this file's time stamp, and the loop compiles
+        in the kernels of :mod:`.kpis` (the physics and the passes already key the cache
+        directory, :func:`.native._cache_dir`), so an edit there cannot leave a stale loop."""
+        digest = hashlib.sha1(Path(kpi_kernels.__file__).read_bytes()).hexdigest()[:16]
+        old = numba.config.CACHE_DIR
+        if old:
+            numba.config.CACHE_DIR = os.path.join(old, f"batch-{digest}")
+        try:
+            return numba.njit(parallel=True, cache=True)(f)
+        finally:
+            numba.config.CACHE_DIR = old
+
     _prange = numba.prange
-    _solve = numba.njit(parallel=True, cache=True)(_entry)
+    _solve = _compile_parallel(_entry)
 else:  # pragma: no cover - QSSLAP_JIT=0: the same loop as plain Python
     _prange = range
     _solve = _entry
