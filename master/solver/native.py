@@ -56,7 +56,7 @@ if ENABLED:
     from numba.core import caching
 
     class _QsslapCacheLocator(caching._SourceFileBackedLocatorMixin, caching._CacheLocator):
-        """Where numba caches qsslap's own compiled functions (this module's, ``qsslap.batch``'s).
+        """Where numba caches qsslap's own compiled functions (this module's, ``qsslap.solver.batch``'s).
 
         It claims functions defined in qsslap's source files only, so every other numba user in
         the process keeps numba's own choice, and it never writes ``numba.config.CACHE_DIR``.

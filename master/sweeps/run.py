@@ -25,8 +25,8 @@ PAUSED = "qsslap: sweep paused"
 
 
 def _batch():
-    """The batched native solver (``qsslap.batch``): the one place the sweeps import it."""
-    from .. import batch
+    """The batched native solver (``qsslap.solver.batch``): the one place the sweeps import it."""
+    from ..solver import batch
 
     return batch
 

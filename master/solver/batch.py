@@ -6,8 +6,9 @@ go into a numba typed list; one numba entry function, compiled with ``parallel=T
 :mod:`qsslap.solver.passes` with the very same compiled physics as the one-at-a-time native
 backend (:mod:`qsslap.solver.native`).  No physics and no pass is written twice, so every
 setup's lap time is bit-identical (``==``) to ``qsslap.simulate(vehicle.replace(changes), track)``;
-with ``kpis="full"`` the KPIs are built by the same :func:`qsslap.results.build_result` from
-the same profile, so they are identical too.
+with ``kpis="full"`` the per-node arrays and KPI figures come from the very kernels
+``simulate`` uses (:mod:`qsslap.solver.kpis`), inside the parallel loop, and are named by the
+same :func:`qsslap.results.kpis_from_values`, so they are identical too.
 
 Two things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
@@ -22,18 +23,22 @@ setup (:func:`qsslap.sweeps.evaluate_setup`).
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from qsslap_vehicle import envelope
 from qsslap_vehicle.errors import ArgumentError, InputError
 
-from .simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
-from .solver import native, passes
-from .solver.native import ENABLED
+from ..simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
+from . import kpis as kpi_kernels
+from . import passes
+from .native import ENABLED
 
 #: canonical keys that the up-shift speeds (tractive-force crossover) depend on
 #: the keys the tractive-force crossover (the shift speeds) depends on
@@ -41,16 +46,23 @@ POWERTRAIN_KEYS = ("drivetrain.gear_ratios", "drivetrain.final_drive_ratio", "ty
                    "engine.torque_Nm", "engine.rev_limit_rpm", "scaling.power_factor", "drivetrain.efficiency",
                    "engine.power_limit_W", "engine.electric", "engine.motor_efficiency")
 SHIFT_KEY = "drivetrain.shift_speeds_mps"
+#: keys whose change needs the crossover computed for the changed vehicle
+_FIXED_POWERTRAIN = frozenset(POWERTRAIN_KEYS + (SHIFT_KEY, "engine.kind"))
 
+
+#: setups per scheduling chunk of the parallel loop
+PARALLEL_CHUNK = 4
 
 _corner = envelope.corner_speed_limit_mps
 _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
 
 
-def _entry(plist, ku, gu, inv, s, kappa_cell, grade, periodic, v_start, v_end, tol,
-           max_sweeps, out_t, out_sweeps, out_ok, keep, out_v, out_vlim):
-    """The setups loop (parallel with numba): corner limits, the passes and the lap time per setup.
+def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_start, v_end, tol,
+           max_sweeps, out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k):
+    """The setups loop (parallel with numba): corner limits, the passes and the lap time per setup;
+    with ``want_kpis`` also the per-node arrays and the KPI figures of :mod:`.kpis` (one row of
+    ``out_k`` per setup, the very kernel ``simulate`` uses).
 
     The compiled physics are globals here, not arguments: a function taking dispatchers as
     arguments is compiled anew in every process (numba cannot find it in its cache).
@@ -83,14 +95,36 @@ def _entry(plist, ku, gu, inv, s, kappa_cell, grade, periodic, v_start, v_end, t
             for j in range(n):
                 out_v[i, j] = v[j]
                 out_vlim[i, j] = vlim[j]
+        if want_kpis and ok:
+            h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_c(p, s, kappa, kappa_cell,
+                                                                                            grade, v, closed, False)
+            dwf, reff, rlim = kpi_kernels.regen_args(p, False)
+            vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, nodes[0], nodes[5], nodes[7], wheel, res_work,
+                                          drag_work, grade_work, 0, False, len(p.gear_ratios), dwf, reff, rlim)
+            for j in range(len(vals)):
+                out_k[i, j] = vals[j]
 
 
 if ENABLED:
     import numba
     from numba.core.errors import NumbaTypeSafetyWarning
 
+    def _compile_parallel(f):
+        """``numba.njit(parallel=True, cache=True)``, cached in a directory keyed by the KPI
+        kernels' source as well: numba checks only this file's time stamp, and the loop compiles
+        in the kernels of :mod:`.kpis` (the physics and the passes already key the cache
+        directory, :func:`.native._cache_dir`), so an edit there cannot leave a stale loop."""
+        digest = hashlib.sha1(Path(kpi_kernels.__file__).read_bytes()).hexdigest()[:16]
+        old = numba.config.CACHE_DIR
+        if old:
+            numba.config.CACHE_DIR = os.path.join(old, f"batch-{digest}")
+        try:
+            return numba.njit(parallel=True, cache=True)(f)
+        finally:
+            numba.config.CACHE_DIR = old
+
     _prange = numba.prange
-    _solve = numba.njit(parallel=True, cache=True)(_entry)
+    _solve = _compile_parallel(_entry)
 else:  # pragma: no cover - QSSLAP_JIT=0: the same loop as plain Python
     _prange = range
     _solve = _entry
@@ -111,22 +145,26 @@ def _typed_list(params):
 @dataclass
 class BatchResult:
     """Per setup: ``lap_time_s``, ``sweeps``, ``ok`` (False where the car cannot move) and,
-    with ``keep_profiles``, ``v_mps`` and ``v_limit_mps`` (setups x nodes)."""
+    with ``keep_profiles``, ``v_mps`` and ``v_limit_mps`` (setups x nodes); with ``kpis``,
+    ``kpi_values``: the figures of :func:`.kpis.kpi_values` (setups x (N_VALUES + most gears);
+    a setup with fewer gears leaves its last columns 0)."""
 
     lap_time_s: np.ndarray
     sweeps: np.ndarray
     ok: np.ndarray
     v_mps: np.ndarray | None = None
     v_limit_mps: np.ndarray | None = None
+    kpi_values: np.ndarray | None = None
 
 
 def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep_profiles=False,
-                 threads=None) -> BatchResult:
+                 kpis=False, threads=None) -> BatchResult:
     """Run the setups ``params`` (a sequence of VehicleParams of one shape) on ``mesh``.
 
     ``start_speed_mps``/``end_speed_mps`` as in :func:`qsslap.simulate` (default numerics):
     a closed mesh without a start speed runs the periodic lap, anything else one run from
     ``start_speed_mps`` (default 0) capped at ``end_speed_mps`` at the end.
+    ``kpis``: also the KPI figures of every setup that moves (default numerics).
     ``threads``: numba threads for this call (default: numba's, i.e. all cores).
     """
     params = list(params)
@@ -143,21 +181,32 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     shape = (m, n) if keep_profiles else (0, n)
     out_v = np.empty(shape)
     out_vl = np.empty(shape)
+    width = kpi_kernels.N_VALUES + max((len(p.gear_ratios) for p in params), default=0)
+    out_k = np.zeros((m, width) if kpis else (0, width))
+
+    def result():
+        return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None,
+                           out_vl if keep_profiles else None, out_k if kpis else None)
+
     if m == 0:
-        return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None, out_vl if keep_profiles else None)
+        return result()
     key = np.stack([mesh.curvature_1pm, mesh.grade_rad], axis=1)
     uniq, inv = np.unique(key, axis=0, return_inverse=True)
     ku = np.ascontiguousarray(uniq[:, 0])
     gu = np.ascontiguousarray(uniq[:, 1])
     inv = np.ascontiguousarray(inv.ravel(), dtype=np.int64)
     args = (_typed_list(params), ku, gu, inv,
-            np.ascontiguousarray(mesh.s_m, dtype=float), np.ascontiguousarray(mesh.cell_curvature_1pm, dtype=float),
-            np.ascontiguousarray(mesh.grade_rad, dtype=float), periodic, v0, v_end, TOL, MAX_SWEEPS,
-            out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl)
+            *(np.ascontiguousarray(a, dtype=float)
+              for a in (mesh.s_m, mesh.curvature_1pm, mesh.cell_curvature_1pm, mesh.grade_rad)),
+            bool(mesh.closed), periodic, v0, v_end, TOL, MAX_SWEEPS,
+            out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl, bool(kpis), out_k)
     old = None
     if ENABLED and threads is not None:
         old = numba.get_num_threads()
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    # setups handed out a few at a time, not in one block per thread: a thread that the machine's
+    # other work holds up does not leave the others waiting (and spinning) at the end
+    old_chunk = numba.set_parallel_chunksize(PARALLEL_CHUNK) if ENABLED else None
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NumbaTypeSafetyWarning)  # prange's unsigned index into the list
@@ -165,7 +214,9 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     finally:
         if old is not None:
             numba.set_num_threads(old)
-    return BatchResult(out_t, out_sw, out_ok, out_v if keep_profiles else None, out_vl if keep_profiles else None)
+        if old_chunk is not None:
+            numba.set_parallel_chunksize(old_chunk)
+    return result()
 
 
 class ParamsBuilder:
@@ -199,6 +250,36 @@ class ParamsBuilder:
         self.cache[key] = tuple(float(x) for x in p.shift_speeds_mps)
         return p
 
+    def vehicle_params(self, changes):
+        """``(vehicle, params(vehicle))`` of the setup ``changes``, the same record as
+        ``params(vehicle(changes))``.
+
+        Where ``changes`` leave the powertrain keys alone (most sweeps), the changes go onto
+        the base vehicle with its own crossover already set as the shift-speed override: one
+        ``replace`` (validation) per setup instead of two.  The vehicle returned then carries
+        that override; only its ``source`` is used (error messages).
+        """
+        changes = dict(changes)
+        if not self.has_override and _FIXED_POWERTRAIN.isdisjoint(changes):
+            shifted = self._shifted_base()
+            if shifted is not None:
+                vehicle = shifted.replace(changes)
+                return vehicle, vehicle.params()
+        vehicle = self.vehicle(changes)
+        return vehicle, self.params(vehicle)
+
+    def _shifted_base(self):
+        shifted = self.__dict__.get("_shifted", False)
+        if shifted is False:
+            shifts = tuple(float(x) for x in self.base.params().shift_speeds_mps)
+            self.cache[tuple(self.base.values[k] for k in POWERTRAIN_KEYS)] = shifts
+            try:
+                shifted = self.base.replace({SHIFT_KEY: shifts})
+            except InputError:  # a crossover the override's validation refuses: the two-step way
+                shifted = None
+            self._shifted = shifted
+        return shifted
+
 
 def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=None, end_speed_mps=None,
                    kpis="full", threads=None, builder=None):
@@ -207,33 +288,33 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
     Returns one dict per setup: ``lap_time_s`` and ``sweeps`` (``kpis="time"``) or all of the
     result's KPIs (``kpis="full"``), plus ``error`` ("" or the message ``simulate`` raises).
     """
-    from .results import build_result
-    from .solver.native import NativeVehicle
+    from ..results import kpis_from_values
+    from .native import NativeVehicle
 
     if kpis not in ("full", "time"):
         raise ArgumentError("kpis", f"must be full or time, got {kpis!r}")
     builder = builder or ParamsBuilder(vehicle)
     ds = DEFAULT_DS_M if ds is None else ds
     mesh = track.mesh(ds)
-    vehicles = [builder.vehicle(c) for c in changes_list]
-    params = [builder.params(v) for v in vehicles]
+    pairs = [builder.vehicle_params(c) for c in changes_list]
+    vehicles = [v for v, _ in pairs]
+    params = [p for _, p in pairs]
+    full = kpis == "full"
     res = solve_params(params, mesh, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps,
-                       keep_profiles=kpis == "full", threads=threads)
+                       kpis=full, threads=threads)
     out = []
     for i, (veh, p) in enumerate(zip(vehicles, params)):
         if not res.ok[i]:
             err = InputError(veh.source, None, "the car cannot move on this track (speed stays 0)")
             out.append({"lap_time_s": math.nan, "error": str(err)})
             continue
-        if kpis == "time":
+        if not full:
             out.append({"lap_time_s": float(res.lap_time_s[i]), "sweeps": int(res.sweeps[i]), "error": ""})
             continue
-        v = res.v_mps[i].copy()
-        vlim = res.v_limit_mps[i].copy()
-        dt = native.step_times(mesh.s_m, v)
-        r = build_result(NativeVehicle(p), veh, track, mesh, v, vlim, dt, compat=None, sweeps=int(res.sweeps[i]))
-        k = dict(r.kpis)
-        k["lap_time_s"] = r.lap_time
+        # the KPI dict of simulate(): the same figures (same kernel), named by the same function
+        vals = res.kpi_values[i, :kpi_kernels.N_VALUES + len(p.gear_ratios)]
+        k = kpis_from_values(vals, NativeVehicle(p), p, None, int(res.sweeps[i]))
+        k["lap_time_s"] = float(res.lap_time_s[i])
         k["error"] = ""
         out.append(k)
     return out
