@@ -178,6 +178,7 @@ class Competition:
     fsg_ef_best: float | None = None  #: FSG: smallest T^2 E of the field [s^2 kWh]
     laps_points: list | None = None  #: points for completing lap 1, 2, ...
     penalties: dict = field(default_factory=dict)  #: e.g. {"acceleration_cones": 1}
+    tracks: dict = field(default_factory=dict)  #: event -> the competition's track: a path or its SHA-1
     source: str = "<defaults>"
 
 
@@ -234,7 +235,19 @@ def load_competition(path) -> Competition:
             raise InputError(path, f"penalties.{k}", f"must be a whole number >= 0, got {val!r}")
         comp.penalties[k] = int(val)
         seen.add(f"penalties.{k}")
-    known_sections = {"fastest", "efficiency", "endurance", "penalties"}
+    trk = doc.get("tracks", {})
+    if not isinstance(trk, dict):
+        raise InputError(path, "tracks", "must be a table")
+    for k, val in trk.items():
+        if k not in ("acceleration", "skidpad", "autocross", "endurance"):
+            raise InputError(path, f"tracks.{k}",
+                             "unknown event (expected acceleration, skidpad, autocross, endurance)")
+        if not isinstance(val, str) or not val:
+            raise InputError(path, f"tracks.{k}", "must be a track file path or its SHA-1 (a string)")
+        is_sha1 = len(val) == 40 and all(c in "0123456789abcdefABCDEF" for c in val)
+        comp.tracks[k] = val.lower() if is_sha1 else str((path.parent / val).resolve())
+        seen.add(f"tracks.{k}")
+    known_sections = {"fastest", "efficiency", "endurance", "penalties", "tracks"}
     for sec, val in doc.items():
         if isinstance(val, dict):
             if sec not in known_sections:
@@ -293,8 +306,8 @@ def field_competition(cars: list, comp: Competition | None = None, rules: str | 
             comp.co2_min_kg, origin["co2"] = float(best["co2_kg"]), "cars"
             comp.co2_min_laps = comp.co2_min_laps or int(best.get("laps", 1))
         if comp.ef_max is None and rules == "fsae":
-            efs = [score_car(c, comp, rules, bool(e))["efficiency"]["ef"]
-                   for c, e in zip(cars, electric or [False] * len(cars)) if "endurance" in c]
+            efs = [score_car(c, comp, rules, None if e is None else bool(e))["efficiency"]["ef"]
+                   for c, e in zip(cars, electric or [None] * len(cars)) if "endurance" in c]
             comp.ef_max, origin["ef_max"] = max(efs), "cars"
         if comp.fsg_ef_best is None and rules == "fsg":
             efs = [score_car(c, comp, rules)["efficiency"]["ef"] for c in cars if "endurance" in c]
@@ -308,8 +321,8 @@ def score_field(cars: list, comp: Competition | None = None, rules: str | None =
     """Points of every car in ``cars`` (``run_all`` results); what ``comp`` leaves out comes from
     these cars (:func:`field_competition`): the default field is the cars scored together."""
     full = field_competition(cars, comp, rules, electric)
-    electric = electric or [False] * len(cars)
-    return [score_car(c, full, rules, bool(e)) for c, e in zip(cars, electric)]
+    electric = electric or [None] * len(cars)
+    return [score_car(c, full, rules, None if e is None else bool(e)) for c, e in zip(cars, electric)]
 
 
 def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str | None = None, *, tracks=None,
@@ -326,12 +339,41 @@ def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str |
     return score_field(results, comp or Competition(), rules, [bool(car["engine.electric"]) for car in vehicles])
 
 
+def battery_laps(ev) -> int | None:
+    """Laps of an endurance EventResult the battery covers, or None where it covers them all
+    (or no capacity is given): the first lap, then flying laps, while the energy lasts."""
+    k = ev.kpis
+    pct = k.get("battery_used_pct")
+    if pct is None or not pct > 100.0:
+        return None
+    laps = int(k.get("laps", 1))
+    capacity = float(k["battery_energy_J"]) * 100.0 / float(pct)
+    runs = ev.runs
+    if "first_lap" in runs and "lap" in runs:
+        first = float(runs["first_lap"].kpis["battery_energy_J"])
+        lap = float(runs["lap"].kpis["battery_energy_J"])
+        if first > capacity:
+            return 0
+        return min(laps - 1, 1 + int((capacity - first) // lap)) if lap > 0 else laps - 1
+    return min(laps - 1, int(laps * 100.0 / float(pct)))
+
+
+def _is_electric(ek):
+    return float(ek.get("battery_out_energy_J", 0.0)) > 0.0 and float(ek.get("tank_energy_J", 0.0)) == 0.0
+
+
 def score_car(events: dict, comp: Competition | None = None, rules: str | None = None,
-              electric: bool = False) -> dict:
+              electric: bool | None = None) -> dict:
     """Points of one car from its ``run_all`` results (event -> EventResult).
 
     Returns ``{event: {"time_s", "fastest_s", "points", "max_points", ...}, "total": points}``;
     ``fastest_from`` says whether the field's time came from the competition file or the car.
+    ``electric`` (None: from the endurance energy: battery, no tank) picks the EV EF_min; the CO2
+    is the endurance's ``co2_kg`` (electric: battery kWh x 0.65 kg/kWh, FSAE D.13).
+
+    An electric car whose endurance needs more than its battery holds (``battery_used_pct`` >
+    100) does not finish: time points 0, laps points for the laps the battery covers
+    (:func:`battery_laps`), efficiency 0, each with a ``reason``.
     """
     comp = comp or Competition()
     rules = rules or comp.rules
@@ -361,10 +403,19 @@ def score_car(events: dict, comp: Competition | None = None, rules: str | None =
         laps_tmin = comp.endurance_laps or laps
         table = comp.laps_points or default_laps_points(laps)
         time_pts = endurance_time_score(t, tmin, rules)
-        lap_pts = laps_score(laps, table) if rules == "fsae" else 0.0
+        covered = battery_laps(events["endurance"])
+        lap_pts = laps_score(laps if covered is None else covered, table) if rules == "fsae" else 0.0
         out["endurance"] = {"time_s": t, "fastest_s": tmin, "fastest_from": src, "laps": laps,
                             "time_points": time_pts, "laps_points": lap_pts, "points": time_pts + lap_pts,
                             "max_points": MAX_POINTS[rules]["endurance"]}
+        if electric is None:
+            electric = _is_electric(ek)
+        if covered is not None:
+            pct = float(ek["battery_used_pct"])
+            out["endurance"].update(
+                time_points=0.0, points=lap_pts, finished=False, laps_completed=covered,
+                reason=f"did not finish: needs {pct:.0f} % of the battery; time points 0, laps points for the "
+                       f"{covered} of {laps} laps the battery covers")
         co2 = float(ek["co2_kg"])
         co2_min = comp.co2_min_kg if comp.co2_min_kg is not None else co2
         laps_co2 = comp.co2_min_laps or laps
@@ -381,6 +432,8 @@ def score_car(events: dict, comp: Competition | None = None, rules: str | None =
             ef = fsg_efficiency_factor(t, e_kwh)
             best = comp.fsg_ef_best if comp.fsg_ef_best is not None else ef
             eff.update(ef=ef, ef_best=best, points=fsg_efficiency_score(ef, best) if eligible else 0.0)
+        if covered is not None:
+            eff.update(points=0.0, eligible=False, reason="did not finish endurance (battery over capacity)")
         out["efficiency"] = eff
     out["total"] = float(sum(v["points"] for v in out.values() if isinstance(v, dict)))
     out["rules"] = rules
