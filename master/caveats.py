@@ -88,7 +88,7 @@ def points_caveats(score: dict) -> list[Caveat]:
             out.append(Caveat("points_at_cap",
                               f"{event}: {s['time_s']:.4g} s beats the competition's fastest {s['fastest_s']:.4g} s: "
                               f"maximum points, no longer sensitive to the car", event))
-        elif s.get("fastest_from") == "own":
+        elif s.get("fastest_from") in ("own", "cars"):
             own.append(event)
     if own:
         out.append(Caveat("own_field", f"no competition data for {', '.join(own)}: scored against the cars given "

@@ -179,6 +179,7 @@ class Competition:
     laps_points: list | None = None  #: points for completing lap 1, 2, ...
     penalties: dict = field(default_factory=dict)  #: e.g. {"acceleration_cones": 1}
     tracks: dict = field(default_factory=dict)  #: event -> the competition's track: a path or its SHA-1
+    from_cars: tuple = ()  #: what :func:`field_competition` took from the cars scored (event names, "co2", ...)
     source: str = "<defaults>"
 
 
@@ -314,6 +315,7 @@ def field_competition(cars: list, comp: Competition | None = None, rules: str | 
             comp.fsg_ef_best, origin["ef_best"] = min(efs), "cars"
     if origin:
         comp.name = f"{comp.name}; from the cars given: {', '.join(origin)}"
+        comp.from_cars = tuple(comp.from_cars) + tuple(origin)
     return comp
 
 
@@ -367,7 +369,8 @@ def score_car(events: dict, comp: Competition | None = None, rules: str | None =
     """Points of one car from its ``run_all`` results (event -> EventResult).
 
     Returns ``{event: {"time_s", "fastest_s", "points", "max_points", ...}, "total": points}``;
-    ``fastest_from`` says whether the field's time came from the competition file or the car.
+    ``fastest_from`` says where the field's time came from: "competition" (the file), "cars" (the
+    cars scored together, :func:`field_competition`) or "own" (the car itself).
     ``electric`` (None: from the endurance energy: battery, no tank) picks the EV EF_min; the CO2
     is the endurance's ``co2_kg`` (electric: battery kWh x 0.65 kg/kWh, FSAE D.13).
 
@@ -383,7 +386,9 @@ def score_car(events: dict, comp: Competition | None = None, rules: str | None =
 
     def fastest(attr, own):
         val = getattr(comp, attr)
-        return (own, "own") if val is None else (float(val), "competition")
+        if val is None:
+            return own, "own"
+        return float(val), "cars" if attr[:-2] in comp.from_cars else "competition"
 
     for event, func, kw in (("acceleration", acceleration_score, {"cones": pen.get("acceleration_cones", 0)}),
                             ("skidpad", skidpad_score, {"cones": pen.get("skidpad_cones", 0)}),

@@ -133,6 +133,16 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
     html_parts += ["<h2>Points</h2>", f"<p>{html.escape(note)}</p>", _html_table(["event", *header[1:]], prow)]
     md += ["## Points", "", note, "", _md_table(["event", *header[1:]], prow), ""]
 
+    # warnings (qsslap.caveats): where a number above stops meaning what it seems
+    from .caveats import car_caveats
+
+    used = {e: tracks.get(e) for e in EVENTS}
+    warn = [(lab, c) for car, lab, res, sc in zip(cars, labels, results, scores)
+            for c in car_caveats(car, res, sc, comp, used)]
+    items = [f"{lab}: {c.message} [{c.code}]" for lab, c in warn] or ["none"]
+    html_parts += ["<h2>Warnings</h2>", "<ul>" + "".join(f"<li>{html.escape(x)}</li>" for x in items) + "</ul>"]
+    md += ["## Warnings", "", *(f"- {x}" for x in items), ""]
+
     # vehicle figures
     plots.plot_engine(cars, figdir / "engine", labels, formats=FIG_FORMATS)
     plots.plot_tractive_force(cars, figdir / "tractive_force", labels, formats=FIG_FORMATS)

@@ -13,17 +13,90 @@ import numpy as np
 from ..display import display
 
 
-def kpi_table(kpis: dict, title: str = "") -> str:
-    """One KPI per line, in display units, under ``title``."""
+def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
+    """One KPI per line, in display units, under ``title`` (keys in ``skip`` left out)."""
     rows, seen = [], set()
     for k, v in kpis.items():
+        if k in skip:
+            continue
         label, text = display(k, v)
+        if text.startswith("-") and text.strip("-0.") == "":
+            text = text[1:]  # never "-0.0000"
         if label not in seen:  # e.g. ay_max_mps2 and ay_max_g both show as "ay_max [g]"
             seen.add(label)
             rows.append((label, text))
     width = max(len(r[0]) for r in rows)
     lines = [title] if title else []
     lines += [f"  {label:<{width}}  {text:>14}" for label, text in rows]
+    return "\n".join(lines)
+
+
+def digits(x, sig=4) -> int:
+    """Decimals that show ``x`` with ``sig`` significant digits (none below the units for |x| >= 10^sig)."""
+    if not isinstance(x, (int, float)) or not math.isfinite(x) or x == 0:
+        return 0
+    return max(0, sig - 1 - math.floor(math.log10(abs(x))))
+
+
+def number(x, sig=4) -> str:
+    """``x`` with ``sig`` significant digits, fixed point, never ``-0``; ``-`` for None / NaN."""
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    d = digits(x, sig)
+    text = f"{x:.{d}f}"
+    if text.startswith("-") and text.strip("-0.") == "":
+        text = text[1:]
+    return text
+
+
+#: the first screen's rows: (label, KPI key, factor to the display unit); ``None`` key: computed
+def _first_screen_rows(electric, with_capacity):
+    from qsslap_vehicle.units import MPS2_TO_G, MPS_TO_KMH
+
+    rows = [("time [s]", "time_s", 1.0), ("laps", "laps", 1.0),
+            ("average speed [km/h]", "v_avg_mps", MPS_TO_KMH), ("top speed [km/h]", "v_max_mps", MPS_TO_KMH),
+            ("max lateral accel. [g]", "ay_max_mps2", MPS2_TO_G),
+            ("max longitudinal accel. [g]", "ax_max_mps2", MPS2_TO_G),
+            ("min longitudinal accel. [g] (braking < 0)", "ax_min_mps2", MPS2_TO_G)]
+    if electric:
+        rows.append(("battery energy [kWh]", "battery_energy_J", 1.0 / 3.6e6))
+        if with_capacity:
+            rows.append(("battery used [%]", "battery_used_pct", 1.0))
+    else:
+        rows.append(("fuel [l]", "fuel_l", 1.0))
+    rows.append(("CO2 [kg]", "co2_kg", 1.0))
+    return rows
+
+
+def event_table(events: dict, electric: bool, score: dict | None = None, title: str = "") -> str:
+    """The first screen of ``qsslap event``: events as columns, a few rows in display units.
+
+    ``events``: event -> KPIs (SI); ``score``: a ``points.score_car`` dict (adds the points rows).
+    Every number has 4 significant digits (:func:`number`); ``--json`` holds the same values in SI.
+    """
+    names = list(events)
+    with_capacity = any("battery_used_pct" in k for k in events.values())
+    rows = []
+    for label, key, factor in _first_screen_rows(electric, with_capacity):
+        if not any(key in k for k in events.values()):
+            continue
+        if key == "laps":
+            cells = [str(int(k[key])) if key in k else "" for k in events.values()]
+        else:
+            cells = [number(k[key] * factor) if key in k else "" for k in events.values()]
+        rows.append((label, cells))
+    if score is not None:
+        cells = [f"{number(score[e]['points'])} / {score[e]['max_points']:g}" if e in score else "" for e in names]
+        rows.append(("points", cells))
+    w0 = max(len(r[0]) for r in rows)
+    widths = [max(len(n), *(len(r[1][i]) for r in rows)) for i, n in enumerate(names)]
+    lines = [title] if title else []
+    lines.append(f"  {'':<{w0}}  " + "  ".join(f"{n:>{w}}" for n, w in zip(names, widths)))
+    lines += [f"  {lab:<{w0}}  " + "  ".join(f"{c:>{w}}" for c, w in zip(cells, widths)) for lab, cells in rows]
+    if score is not None and "efficiency" in score:
+        eff = score["efficiency"]
+        lines.append(f"  efficiency points {number(eff['points'])} / {eff['max_points']:g}; "
+                     f"total {number(score['total'])} points ({score['rules'].upper()}, {score['competition']})")
     return "\n".join(lines)
 
 

@@ -35,15 +35,30 @@ def _competition(args):
 def cmd_points(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..points import score_vehicles
+    from .. import caveats
+    from ..events import EVENTS, run_event
+    from ..points import score_field
 
     comp = _competition(args)
     tracks = options.track_pairs(args)
     starts = options.start_pairs(args)
     cars = [load_vehicle(path) for path in args.vehicles]
-    scores = score_vehicles(cars, comp, args.rules, tracks=tracks, starts=starts, ds=args.ds)
+    results = [{e: run_event(e, car, tracks.get(e), ds=args.ds, start=starts.get(e)) for e in EVENTS} for car in cars]
+    scores = score_field(results, comp, args.rules, [bool(car["engine.electric"]) for car in cars])
+    used = {e: tracks.get(e) for e in EVENTS}
+    warnings = {label: caveats.car_caveats(car, res, score, comp, used)
+                for label, car, res, score in zip(args.vehicles, cars, results, scores)}
     out = dict(zip(args.vehicles, scores))
-    print(to_json(out) if args.json else points_table(out))
+    if args.json:
+        doc = dict(out)
+        doc["warnings"] = [{**c.to_dict(), "vehicle": label} for label, cs in warnings.items() for c in cs]
+        print(to_json(doc))
+        return 0
+    print(points_table(out))
+    for label, cs in warnings.items():
+        block = caveats.format_block(cs, label)
+        if block:
+            print(block)
     return 0
 
 

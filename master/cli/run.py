@@ -6,7 +6,7 @@ from qsslap_vehicle.errors import InputError
 
 from . import options
 from .errors import usage_error
-from .format import kpi_table, to_json
+from .format import event_table, kpi_table, to_json
 
 
 def register(subparsers):
@@ -29,6 +29,8 @@ def register(subparsers):
     options.add_json(ev)
     options.add_plots(ev)
     options.add_event_options(ev)
+    options.add_competition(ev, default="no points")
+    ev.add_argument("--details", action="store_true", help="print every KPI of every event (one table per event)")
     ev.set_defaults(func=cmd_event)
 
 
@@ -60,25 +62,60 @@ def cmd_run(args) -> int:
     return 0
 
 
+#: KPIs the per-event tables leave out: internal, or not about this kind of car
+INTERNAL_KPIS = ("sweeps",)
+BATTERY_KPIS = ("battery_out_energy_J", "regen_energy_J", "battery_energy_J", "battery_used_pct")
+FUEL_KPIS = ("tank_energy_J", "fuel_kg", "fuel_l", "lap_fuel_kg")
+
+
+def detail_skip(kpis: dict, electric: bool) -> set:
+    """Rows of a per-event table that do not apply: internal counts, a lap time equal to the
+    event time, battery rows of a combustion car, fuel rows of an electric one."""
+    skip = set(INTERNAL_KPIS) | set(FUEL_KPIS if electric else BATTERY_KPIS)
+    if kpis.get("lap_time_s") == kpis.get("time_s"):
+        skip.add("lap_time_s")
+    return skip
+
+
 def cmd_event(args) -> int:
     import qsslap
     from qsslap.events import EVENTS, run_event
+
+    from .. import caveats
+    from ..points import load_competition, score_car
 
     vehicle = qsslap.load_vehicle(args.vehicle)
     names = EVENTS if args.event == "all" else (args.event,)
     if args.track and len(names) > 1:
         raise usage_error("--track", "give --track with a single event, not 'all'")
-    out = {}
+    comp = load_competition(args.competition) if args.competition else None
+    results = {}
     for name in names:
         r = run_event(name, vehicle, args.track, ds=args.ds, compat=args.compat, backend=args.backend,
                       fmu=args.fmu, staged_m=args.staged, laps=args.laps, start=args.start)
-        out[name] = r.kpis
+        results[name] = r
         if args.plots:
             _write_plots([r.result], args.plots, vehicle, args.vehicle, prefix=f"{name}_")
+    electric = bool(vehicle["engine.electric"])
+    score = score_car(results, comp, electric=electric) if comp is not None else None
+    warnings = caveats.car_caveats(vehicle, results, score, comp, {e: args.track for e in names})
+    out = {name: r.kpis for name, r in results.items()}
     if args.json:
-        print(to_json(out if args.event == "all" else out[args.event]))
-    else:
+        doc = dict(out if args.event == "all" else out[args.event])
+        if score is not None:
+            doc["points"] = score
+        doc["warnings"] = caveats.as_dicts(warnings)
+        print(to_json(doc))
+        return 0
+    numerics = "OptimumLap" if args.compat else "default"
+    title = f"{vehicle.name} ({'electric' if electric else 'combustion'}; {numerics} numerics)"
+    if args.details:
         for name, kpis in out.items():
-            print(kpi_table(kpis, f"{name}: {vehicle.name}"))
+            print(kpi_table(kpis, f"{name}: {vehicle.name}", skip=detail_skip(kpis, electric)))
             print()
+    else:
+        print(event_table(out, electric, score, title))
+    block = caveats.format_block(warnings)
+    if block:
+        print(block)
     return 0
