@@ -157,5 +157,7 @@ def track_summary(track) -> str:
 
 def sweep_summary(counts) -> str:
     """The line ``qsslap sweep`` ends with (``counts``: :class:`qsslap.sweeps.SweepCounts`)."""
-    return (f"{counts.output}: {counts.total} setups, {counts.skipped} already there, {counts.done} run "
-            f"in {counts.elapsed_s:.2f} s ({counts.setups_per_s:.1f} setups/s)")
+    text = f"{counts.output}: {counts.total} setups, {counts.skipped} already there, {counts.done} run"
+    if not counts.done:
+        return text + " (nothing left to run)"
+    return text + f" in {counts.elapsed_s:.2f} s ({counts.setups_per_s:.1f} setups/s)"

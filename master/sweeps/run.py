@@ -31,6 +31,11 @@ def _batch():
     return batch
 
 
+#: the output table's layout; 2: the ``warnings`` column (issue 11).  An output written by an older
+#: version holds another sweep definition: resuming it is refused (``overwrite`` starts afresh)
+TABLE_VERSION = 2
+
+
 @dataclass
 class Target:
     """What each setup runs: a track (``simulate``) or an FSAE event (``run_event``)."""
@@ -69,7 +74,7 @@ def evaluate_setup(vehicle, target: Target) -> dict:
                           start=target.start)
             k = dict(r.kpis)
             if target.competition:
-                add_points(target, r, k)
+                add_points(target, r, k, bool(vehicle["engine.electric"]))
         else:
             res = simulate(vehicle, target.track, ds=target.ds, compat=target.compat, backend=target.backend,
                            fmu=target.fmu, start_speed_mps=target.start_speed_mps)
@@ -96,13 +101,50 @@ def evaluate_chunk(vehicle, target: Target, keys, indices, rows, threads=None, b
                                   builder=builder)
     else:
         kp = [evaluate_setup(vehicle.replace(c), target) for c in changes]
+    base = _base_caveats(vehicle, target)
     out = []
     for i, r, k in zip(indices, rows, kp):
         row = {"setup": int(i)}
         row.update({key: float(x) for key, x in zip(keys, r)})
         row.update(k)
+        row["warnings"] = setup_warnings(base, keys, r, row)
         out.append(row)
     return out
+
+
+def _base_caveats(vehicle, target):
+    """The baseline's warnings that hold for every setup (qsslap.caveats): vehicle ranges, tracks."""
+    from .. import caveats
+    from ..events import DEFAULT_TRACKS
+
+    found = list(caveats.vehicle_caveats(vehicle))
+    if target.event and target.competition:
+        src = getattr(target.track, "source", None)
+        bundled = src is None or Path(str(src)).resolve() == DEFAULT_TRACKS[target.event].resolve()
+        found += caveats.track_caveats(_competition(str(target.competition)), {target.event: None if bundled else src})
+    return found
+
+
+def setup_warnings(base, keys, values, row) -> str:
+    """A row's ``warnings`` cell: the codes (``;``-separated, empty: none) of :mod:`qsslap.caveats`
+    that hold for this setup: parameters outside the validated ranges (the swept ones checked at
+    their values), a track not the competition's, points at the cap, a battery over capacity."""
+    from qsslap_vehicle.schema import BY_NAME, check_typical
+
+    from .. import caveats
+
+    swept = {k.split("[")[0] for k in keys}
+    found = [c for c in base if not (c.code == "outside_validated" and c.subject in swept)]
+    for key, x in zip(keys, values):
+        name = key.split("[")[0]
+        if name in BY_NAME and check_typical(name, float(x)):
+            found.append(caveats.Caveat("outside_validated", key, key))
+    if row.get("points_at_cap"):
+        found.append(caveats.Caveat("points_at_cap", "", ""))
+    pct = row.get("battery_used_pct")
+    if isinstance(pct, float) and pct > 100.0:
+        found.append(caveats.Caveat("battery_over_capacity", "", ""))
+    return caveats.codes(found)
 
 
 @functools.lru_cache(maxsize=8)
@@ -112,12 +154,17 @@ def _competition(path):
     return points.load_competition(path)
 
 
-def add_points(target: Target, result, kpis: dict):
-    """``points`` (and ``efficiency_points`` for endurance) of an event result, with competition data."""
+def add_points(target: Target, result, kpis: dict, electric=None):
+    """``points`` (and ``efficiency_points`` for endurance) of an event result, with competition data;
+    ``points_at_cap`` (1 or 0): the time is at or below the competition's fastest, so the event's
+    time points sit at their maximum and no longer change with the setup."""
     from .. import points
 
-    score = points.score_car({target.event: result}, _competition(str(target.competition)))
-    kpis["points"] = float(score[target.event]["points"])
+    score = points.score_car({target.event: result}, _competition(str(target.competition)), electric=electric)
+    ev = score[target.event]
+    kpis["points"] = float(ev["points"])
+    kpis["points_at_cap"] = int(ev.get("finished", True) and ev["fastest_from"] == "competition"
+                                and ev["time_s"] <= ev["fastest_s"])
     if "efficiency" in score:
         kpis["efficiency_points"] = float(score["efficiency"]["points"])
 
@@ -207,8 +254,8 @@ def table_columns(vehicle, target, keys) -> list[str]:
     cols = ["setup", *keys, target.time_key]
     if "points" in probe:
         cols.append("points")
-    cols += [c for c in probe if c not in cols and c != "error"]
-    return cols + ["error"]
+    cols += [c for c in probe if c not in cols and c not in ("warnings", "error")]
+    return cols + ["warnings", "error"]
 
 
 def _progress(total, initial, progress):
@@ -326,6 +373,7 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
                "start_speed": start_speed_mps, "staged": staged_m, "laps": laps, "start": start,
                "track": None if track is None else str(track),
                "competition": None if competition is None else str(competition),
+               "table_version": TABLE_VERSION,
                "vehicle_sha1": _sha1(vehicle_path), "track_sha1": _sha1(track or (None if is_event else target))}
     where = target if is_event else str(Path(target).resolve())
     definition = Sweep(str(Path(vehicle_path).resolve()), where, params, samples, method, seed, options)
