@@ -8,8 +8,12 @@ corner that becomes traction-limited - shows up there as a large value).  Where 
 outside the parameter's allowed range a forward difference is used instead.
 
 Reported per parameter and event: d(time)/d(param) per unit of the parameter and per 1 % of
-it (0.01 x0 d(time)/d(param)), and with competition data d(points)/d(param) likewise; ranked
-by the size of the effect of 1 % (the time of all events summed, or the points).
+it (0.01 x0 d(time)/d(param); NaN where x0 = 0, a per-1 % effect is undefined there), and with
+competition data d(points)/d(param) likewise.  Each event is ranked by the size of the effect
+of 1 %: by points with competition data, but by time where the baseline's points sit at their
+cap (the car is faster than the competition's fastest: every points derivative is 0 there),
+which the study says in ``ranked_by`` and ``notes``.  With several events and competition data a
+"total" row sums the points (never the seconds of different events).
 """
 
 from __future__ import annotations
@@ -33,7 +37,7 @@ DEFAULT_KEYS = ("mass_kg", "aero.drag_coefficient", "aero.lift_coefficient", "ae
 
 @dataclass
 class Sensitivity:
-    """One parameter on one event (``event``: "total" for the sum over the events)."""
+    """One parameter on one event (``event``: "total" for the points summed over the events)."""
 
     key: str
     event: str
@@ -55,6 +59,9 @@ class Study:
     step: float
     events: list
     rows: list = field(default_factory=list)  #: Sensitivity, ranked
+    ranked_by: dict = field(default_factory=dict)  #: event -> "time" | "points"
+    notes: list = field(default_factory=list)  #: why a ranking is what it is
+    capped: list = field(default_factory=list)  #: events whose baseline points sit at the cap
 
 
 def _value(vehicle, key):
@@ -111,28 +118,49 @@ def sensitivities(vehicle, targets: dict, keys=None, step=DEFAULT_STEP) -> Study
             rows = evaluate_chunk(vehicle, target, [key], np.arange(len(xs)), np.array(xs)[:, None])
             t = [r.get(time_key, math.nan) for r in rows]
             p = [r.get("points", math.nan) for r in rows]
+            if rows[0].get("points_at_cap") and event not in study.capped:
+                study.capped.append(event)
             bad = [r["error"] for r in rows if r.get("error")]
             if bad:
                 raise InputError(event, key, bad[0])
             d, d_half = _derivs(t, dx, scheme)
-            s = Sensitivity(key, event, x0, dx, scheme, t[0], d, d * 0.01 * x0, _check(d, d_half), unit=_unit(key))
+            s = Sensitivity(key, event, x0, dx, scheme, t[0], d, _pct(d, x0), _check(d, d_half), unit=_unit(key))
             if target.competition:
                 dp, _ = _derivs(p, dx, scheme)
-                s.points, s.dp_dx, s.dp_pct = p[0], dp, dp * 0.01 * x0
+                s.points, s.dp_dx, s.dp_pct = p[0], dp, _pct(dp, x0)
             per_event[(event, key)] = s
             study.rows.append(s)
-    if len(targets) > 1:
+    for event in targets:
+        pts = any(not math.isnan(s.dp_dx) for s in study.rows if s.event == event)
+        study.ranked_by[event] = "points" if pts and event not in study.capped else "time"
+        if event in study.capped:
+            study.notes.append(f"{event}: the baseline is faster than the competition's fastest, so its points sit "
+                               "at the cap and every points derivative is 0: ranked by time")
+    if len(targets) > 1 and all(not math.isnan(s.points) for s in study.rows):
         for key, x0, dx, scheme, _ in plan:
             parts = [per_event[(e, key)] for e in targets]
-            tot = Sensitivity(key, "total", x0, dx, scheme, sum(s.time_s for s in parts), sum(s.dt_dx for s in parts),
-                              sum(s.dt_pct for s in parts), max(s.check for s in parts), unit=_unit(key))
-            if all(not math.isnan(s.points) for s in parts):
-                tot.points = sum(s.points for s in parts)
-                tot.dp_dx = sum(s.dp_dx for s in parts)
-                tot.dp_pct = sum(s.dp_pct for s in parts)
+            tot = Sensitivity(key, "total", x0, dx, scheme, math.nan, math.nan, math.nan,
+                              max(s.check for s in parts), unit=_unit(key))
+            tot.points = sum(s.points for s in parts)
+            tot.dp_dx = sum(s.dp_dx for s in parts)
+            tot.dp_pct = sum(s.dp_pct for s in parts)
             study.rows.append(tot)
-    study.rows.sort(key=lambda s: (s.event, -(abs(s.dp_pct) if not math.isnan(s.dp_pct) else abs(s.dt_pct))))
+        study.ranked_by["total"] = "points"
+        if study.capped:
+            study.notes.append(f"total: points only; {', '.join(study.capped)} add 0 to its derivatives (at the cap)")
+
+    def rank(s):
+        by_time = study.ranked_by.get(s.event) == "time"
+        v = s.dt_pct if by_time else s.dp_pct
+        return (s.event, -abs(v) if not math.isnan(v) else math.inf)
+
+    study.rows.sort(key=rank)
     return study
+
+
+def _pct(d, x0):
+    """The effect of 1 % of x0: undefined (NaN) at x0 = 0."""
+    return d * 0.01 * x0 if x0 != 0.0 else math.nan
 
 
 def _derivs(y, dx, scheme):
@@ -157,20 +185,33 @@ def format_study(study: Study) -> str:
     for event in sorted({s.event for s in study.rows}, key=lambda e: (e == "total", e)):
         rows = [s for s in study.rows if s.event == event]
         lines.append("")
-        lines.append(f"{event}: time {rows[0].time_s:.4f} s" + (f", points {rows[0].points:.3f}" if has_pts else ""))
+        head = f"{event}: " + ("" if math.isnan(rows[0].time_s) else f"time {rows[0].time_s:.4f} s, ")
+        if has_pts:
+            head += f"points {rows[0].points:.3f}, "
+        lines.append(head + f"ranked by {study.ranked_by.get(event, 'time')}"
+                     + (" (points at the cap)" if event in study.capped else ""))
         head = f"  {'rank':>4}  {'parameter':<34} {'x0':>12} {'dt/dx':>14} {'unit':>10} {'dt per 1%':>11}"
         if has_pts:
             head += f" {'dpts/dx':>12} {'dpts per 1%':>12}"
         head += f" {'check':>8}  scheme"
         lines.append(head)
         for i, s in enumerate(rows, 1):
-            line = (f"  {i:>4}  {s.key:<34} {s.x0:>12.6g} {s.dt_dx:>14.6g} {'s/' + s.unit:>10} "
-                    f"{s.dt_pct:>9.5f} s")
+            line = (f"  {i:>4}  {s.key:<34} {s.x0:>12.6g} {_num(s.dt_dx, '.6g'):>14} {'s/' + s.unit:>10} "
+                    f"{_num(s.dt_pct, '.5f'):>9} s")
             if has_pts:
-                line += f" {s.dp_dx:>12.6g} {s.dp_pct:>12.5f}"
+                line += f" {_num(s.dp_dx, '.6g'):>12} {_num(s.dp_pct, '.5f'):>12}"
             line += f" {s.check:>8.1e}  {s.scheme}"
             lines.append(line)
+    if study.notes:
+        lines += ["", "notes:", *(f"  - {n}" for n in study.notes)]
     return "\n".join(lines)
+
+
+def _num(x, spec):
+    if math.isnan(x):
+        return "-"
+    text = format(x, spec)
+    return text[1:] if text.startswith("-") and text.strip("-0.") == "" else text
 
 
 # ----------------------------------------------------------------------------- plots

@@ -62,7 +62,7 @@ def test_two_events_and_plots(tmp_path):
     car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
     targets = study_targets(["acceleration", "skidpad"])
     st = sensitivities(car, targets, ["mass_kg", "aero.lift_coefficient"])
-    assert {s.event for s in st.rows} == {"acceleration", "skidpad", "total"}
+    assert {s.event for s in st.rows} == {"acceleration", "skidpad"}  # no sum of seconds across events
     acc = next(s for s in st.rows if s.event == "acceleration" and s.key == "mass_kg")
     assert acc.dt_dx > 0  # heavier is slower off the line
     files = plot_lines(car, targets, ["mass_kg"], tmp_path, n=5)
@@ -79,3 +79,33 @@ def test_bad_input():
         study_targets(["drag_race"])
     with pytest.raises(InputError):
         sensitivities(car, study_targets(["skidpad"]), ["mass_kg"], step=0.7)
+
+
+def test_capped_points_rank_by_time():
+    """RS8 beats examples/competition.toml's fastest endurance: the points sit at the cap, every
+    points derivative is 0, and the study ranks by time (tyre.mu_lat first, as the time derivatives do)."""
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    targets = study_targets(["endurance"], competition=str(ROOT / "examples" / "competition.toml"))
+    st = sensitivities(car, targets, ["mass_kg", "tyre.mu_lat", "aero.drag_coefficient"])
+    assert st.capped == ["endurance"] and st.ranked_by["endurance"] == "time"
+    assert all(s.dp_dx == 0 for s in st.rows)
+    assert st.rows[0].key == "tyre.mu_lat"
+    assert any("cap" in n for n in st.notes)
+    assert "ranked by time (points at the cap)" in format_study(st)
+
+
+def test_per_percent_at_zero_baseline_is_null_in_json():
+    import json
+
+    from qsslap.cli.format import to_json
+    from qsslap.sensitivity import to_records
+
+    car = synthetic_car()  # aero.lift_coefficient = 0: a per-1 % effect is undefined there
+    st = sensitivities(car, study_targets(["skidpad"]), ["aero.lift_coefficient", "mass_kg"])
+    zero = next(s for s in st.rows if s.key == "aero.lift_coefficient")
+    assert zero.x0 == 0.0 and math.isnan(zero.dt_pct) and math.isfinite(zero.dt_dx)
+    doc = json.loads(to_json({"rows": to_records(st)}), parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    row = next(r for r in doc["rows"] if r["key"] == "aero.lift_coefficient")
+    assert row["dt_pct"] is None and row["dt_dx"] is not None
+    assert st.rows[0].key == "mass_kg"  # the undefined per-1 % effect ranks last
+    assert "-" in format_study(st)

@@ -54,7 +54,7 @@ def register(subparsers):
     se.add_argument("--plot", default=None, metavar="DIR", help="write time-vs-parameter PNGs into DIR")
     se.add_argument("--map", default=None, metavar="KEY1,KEY2", help="2-D map of the first event's time (PNG)")
     se.add_argument("--span", type=float, default=0.1, help="plots: +- this fraction around the baseline")
-    se.add_argument("--points", type=int, default=11, help="plots: values per parameter")
+    se.add_argument("--values", type=int, default=11, metavar="N", help="plots: values per parameter (default 11)")
     options.add_json(se)
     _add_common(se)
     se.set_defaults(func=cmd_sensitivity)
@@ -76,6 +76,7 @@ def cmd_sweep(args) -> int:
 def cmd_sensitivity(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
+    from ..caveats import format_block, vehicle_caveats
     from ..sensitivity import format_study, plot_lines, sensitivities, study_targets, to_records, write_map
     from ..sweeps.run import default_fmu
 
@@ -91,15 +92,22 @@ def cmd_sensitivity(args) -> int:
     keys = args.param or None
     study = sensitivities(vehicle, targets, keys, step=args.step)
     if args.json:
-        print(to_json({"step": study.step, "rows": to_records(study)}))
+        warnings = [c.to_dict() for c in vehicle_caveats(vehicle)]
+        warnings += [{"code": "points_at_cap", "message": n, "subject": e} for e, n in
+                     zip(study.capped, [n for n in study.notes if not n.startswith("total:")])]
+        print(to_json({"step": study.step, "ranked_by": study.ranked_by, "notes": study.notes,
+                       "rows": to_records(study), "warnings": warnings}))
     else:
         print(format_study(study))
+        block = format_block(vehicle_caveats(vehicle))
+        if block:
+            print(block)
     notes = sys.stderr if args.json else sys.stdout
     if args.plot:
         used = sorted({s.key for s in study.rows})
-        files = plot_lines(vehicle, targets, list(keys or used), args.plot, args.span, args.points)
+        files = plot_lines(vehicle, targets, list(keys or used), args.plot, args.span, args.values)
         print(f"plots: {', '.join(str(f) for f in files)}", file=notes)
     if map_keys:
-        path = write_map(vehicle, targets, *map_keys, Path(args.plot or "."), args.span, args.points)
+        path = write_map(vehicle, targets, *map_keys, Path(args.plot or "."), args.span, args.values)
         print(f"map: {path}", file=notes)
     return 0
