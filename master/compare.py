@@ -68,7 +68,7 @@ EVENT_ROWS = (
     ("gear_shifts", "gear shifts", "", 1.0),
     ("ay_max_mps2", "max lateral acceleration", "g", G),
     ("ax_max_mps2", "max longitudinal acceleration", "g", G),
-    ("ax_min_mps2", "max longitudinal deceleration", "g", -G),
+    ("ax_min_mps2", "min longitudinal acceleration (braking < 0)", "g", G),  # signed, as everywhere
     ("gear_engaged", "engaged gear", "", 1.0),
 )
 EVENT_KEYS = tuple(r[0] for r in EVENT_ROWS)

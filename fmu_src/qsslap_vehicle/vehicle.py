@@ -276,6 +276,9 @@ OLVEH_KEYS = {
     "gripfactor": ("scaling.grip_factor", 1.0),
 }
 OLVEH_HEADER_STRINGS = 13
+#: OptimumLap has no electric flag: a "fuel" energy density below this is a battery's (a battery
+#: stores ~0.2-0.7 MJ/kg, OptimumLap's EV files 0.72 MJ/kg; any liquid fuel >= 20 MJ/kg)
+OLVEH_BATTERY_MAX_JPKG = 5.0e6
 
 
 def read_olveh(path) -> Vehicle:
@@ -287,6 +290,12 @@ def read_olveh(path) -> Vehicle:
     :meth:`Vehicle.without_overrides` computes them afresh).  A thermal efficiency or fuel
     energy density of 0 (OptimumLap's "not set") takes the schema default; the keys so
     defaulted are listed in ``stored["defaulted"]``.
+
+    OptimumLap stores no electric flag.  A file whose fuel energy density is below
+    :data:`OLVEH_BATTERY_MAX_JPKG` (5 MJ/kg) describes a battery: the car is read as electric
+    (``engine.electric = 1``), its ``engineefficiency`` as ``engine.motor_efficiency`` (battery to
+    shaft), no fuel keys; OptimumLap stores no battery capacity, so ``battery.energy_kWh`` stays 0
+    (not given).  ``stored["electric_rule"]`` records why the car was read as electric.
     """
     from .dotnet import read_checked, read_records
 
@@ -310,10 +319,22 @@ def read_olveh(path) -> Vehicle:
             continue
         val = rec[ol]
         values[key] = [x * factor for x in val] if isinstance(val, list) else val * factor
+    density = rec.get("fuelenergydensity", 0.0)
+    electric_rule = None
+    if isinstance(density, (int, float)) and 0.0 < density < OLVEH_BATTERY_MAX_JPKG:
+        values["engine.electric"] = 1.0
+        eff = values.pop("engine.thermal_efficiency", None)
+        if eff is not None:
+            values["engine.motor_efficiency"] = eff
+        values.pop("engine.fuel_energy_density_Jpkg", None)
+        electric_rule = (f"fuelenergydensity = {density:g} J/kg < {OLVEH_BATTERY_MAX_JPKG:g} J/kg: a battery; "
+                         "engineefficiency read as engine.motor_efficiency; no battery capacity stored")
     gears = values.get("drivetrain.gear_ratios") or [1.0]
     n_shift = max(len(gears) - 1, 0)
     stored = {k: v for k, v in rec.items() if k not in OLVEH_KEYS}
     stored["defaulted"] = defaulted
+    if electric_rule:
+        stored["electric_rule"] = electric_rule
     shifts = [rec[f"shiftSpeed{i}to{i + 1}"] for i in range(1, n_shift + 1) if f"shiftSpeed{i}to{i + 1}" in rec]
     if len(shifts) != n_shift and "gearshiftpoints" in rec and len(rec["gearshiftpoints"]) >= n_shift:
         fd, r = values["drivetrain.final_drive_ratio"], values["tyre.radius_m"]

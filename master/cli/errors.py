@@ -1,4 +1,5 @@
-"""The command line's one error path: bad input is one line on stderr and status 2, Ctrl-C is 130.
+"""The command line's one error path: bad input is one line on stderr and status 2, Ctrl-C is 130,
+a closed stdout pipe (``qsslap ... | head -1``) ends silently with 141 (128 + SIGPIPE, as a shell reports it).
 
 Library code raises :class:`~qsslap_vehicle.errors.ArgumentError` naming the API parameter
 (``ds``, ``start_speed_mps``, ...); :data:`FLAGS` is the one place that says which flag sets
@@ -14,6 +15,7 @@ from qsslap_vehicle.errors import ArgumentError, InputError
 EXIT_OK = 0
 EXIT_INPUT = 2  #: bad input (a file, a field, an argument)
 EXIT_INTERRUPTED = 130  #: SIGINT (128 + 2, as a shell reports it)
+EXIT_PIPE = 141  #: stdout closed by the reader (128 + SIGPIPE 13)
 PREFIX = "qsslap: error: "
 
 #: API parameter -> the flag that sets it (every command uses the same flag for a parameter)
@@ -75,10 +77,28 @@ def message(exc: InputError) -> str:
 def run_command(func, args) -> int:
     """Run one command's function; its errors become one line on stderr and an exit status."""
     try:
-        return func(args)
+        code = func(args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the error path, not at exit
+        return code
     except InputError as exc:
         print(PREFIX + message(exc), file=sys.stderr)
         return EXIT_INPUT
     except KeyboardInterrupt:
         print("qsslap: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        return closed_pipe()
+
+
+def closed_pipe() -> int:
+    """The reader of stdout went away: no message, no traceback, status 141.  Python would flush
+    stdout again at exit and fail again; stdout is pointed at /dev/null first."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # no real file descriptor (a test's captured stdout)
+        pass
+    return EXIT_PIPE
