@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 from qsslap_vehicle.errors import InputError
 
 from . import options
@@ -72,7 +74,8 @@ def detail_skip(kpis: dict, electric: bool) -> set:
     """Rows of a per-event table that do not apply: internal counts, a lap time equal to the
     event time, battery rows of a combustion car, fuel rows of an electric one."""
     skip = set(INTERNAL_KPIS) | set(FUEL_KPIS if electric else BATTERY_KPIS)
-    if kpis.get("lap_time_s") == kpis.get("time_s"):
+    lap, t = kpis.get("lap_time_s"), kpis.get("time_s")
+    if lap is not None and t is not None and math.isclose(lap, t, rel_tol=1e-9):
         skip.add("lap_time_s")
     return skip
 

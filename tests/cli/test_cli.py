@@ -25,7 +25,8 @@ def run_json(capsys, *argv):
 
 def test_event_all_json(capsys):
     out = run_json(capsys, "event", "all", RS8, "--json")
-    assert set(out) == {"acceleration", "skidpad", "autocross", "endurance"}
+    assert set(out) == {"acceleration", "skidpad", "autocross", "endurance", "warnings"}
+    assert out.pop("warnings") == []
     for event, kpis in out.items():
         for key in REQUIRED + ("time_s",):
             assert key in kpis, (event, key)
@@ -52,9 +53,9 @@ def test_run_json_and_channels(capsys, tmp_path):
 
 
 def test_readable_table(capsys):
-    assert main(["event", "skidpad", RS8]) == 0
+    assert main(["event", "skidpad", RS8, "--details"]) == 0
     text = capsys.readouterr().out
-    assert "lap_time [s]" in text and "v_max [km/h]" in text and "ay_max [g]" in text
+    assert "time [s]" in text and "v_max [km/h]" in text and "ay_max [g]" in text
 
 
 def test_event_with_track_and_compat(capsys):
