@@ -116,3 +116,101 @@ def test_bad_competition_file(tmp_path, text, field):
 def test_missing_competition_file(tmp_path):
     with pytest.raises(InputError):
         P.load_competition(tmp_path / "absent.toml")
+
+
+# ----------------------------------------------------------------------------- issue 11: honest points
+
+def _ev_endurance(battery_kwh, laps=5):
+    import math
+
+    import qsslap
+    from qsslap import Segment, Track
+    from qsslap.events import run_event
+    from tests.helpers import ROOT
+
+    bend = Segment(math.pi * 12.0, 12.0, 1)
+    oval = Track("oval", True, (Segment(120.0), bend, Segment(120.0), bend))
+    ev = qsslap.load_vehicle(ROOT / "vehicles" / "ev_example.toml").replace({"battery.energy_kWh": battery_kwh})
+    return run_event("endurance", ev, oval, laps=laps)
+
+
+def test_over_capacity_ev_does_not_finish():
+    probe = _ev_endurance(7.0)
+    first = probe.runs["first_lap"].kpis["battery_energy_J"]
+    lap = probe.runs["lap"].kpis["battery_energy_J"]
+    capacity = first + 2.5 * lap  # the first lap and two flying laps, not the third
+    end = _ev_endurance(capacity / 3.6e6)
+    k = end.kpis
+    assert k["battery_used_pct"] > 100
+    comp = P.Competition(endurance_s=0.5 * k["time_s"], endurance_laps=5, co2_min_kg=0.5 * k["co2_kg"],
+                         co2_min_laps=5, ef_max=0.9, laps_points=[5.0] * 5, source="test")
+    s = P.score_car({"endurance": end}, comp)
+    covered = 3
+    e = s["endurance"]
+    assert e["finished"] is False and e["laps_completed"] == covered
+    assert e["time_points"] == 0.0 and e["laps_points"] == 5.0 * covered and e["points"] == e["laps_points"]
+    assert "battery" in e["reason"]
+    assert s["efficiency"]["points"] == 0.0 and "battery" in s["efficiency"]["reason"]
+    from qsslap.caveats import points_caveats
+
+    assert "battery_over_capacity" in {c.code for c in points_caveats(s)}
+
+
+def test_ev_within_capacity_finishes_and_uses_the_ev_ef_min():
+    end = _ev_endurance(7.0)
+    s = P.score_car({"endurance": end}, P.Competition())
+    assert "finished" not in s["endurance"] and s["endurance"]["points"] == 275.0
+    k = P.endurance_totals(end)
+    assert s["efficiency"]["co2_kg"] == pytest.approx(k["battery_energy_J"] / 3.6e6 * P.CO2_ELECTRIC_KGPKWH)
+    lap_len = k["distance_m"] / k["laps"]
+    ev_min = P.ef_min(k["time_s"], 5, k["co2_kg"], 5, lap_len, electric=True)
+    assert s["efficiency"]["ef_min"] == pytest.approx(ev_min)  # electric inferred from the energy
+
+
+def test_fastest_from_says_where_the_field_came_from():
+    from qsslap.caveats import points_caveats
+
+    end = _ev_endurance(7.0, laps=2)
+    own = P.score_car({"endurance": end})
+    assert own["endurance"]["fastest_from"] == "own"
+    field = P.score_field([{"endurance": end}])
+    assert field[0]["endurance"]["fastest_from"] == "cars"
+    assert [c.code for c in points_caveats(field[0])] == ["own_field"]
+    comp = P.Competition(endurance_s=1e6, source="x")
+    slow = P.score_car({"endurance": end}, comp)
+    assert slow["endurance"]["fastest_from"] == "competition"
+    assert [c.code for c in points_caveats(slow)] == ["points_at_cap"]
+
+
+def test_competition_tracks_table(tmp_path):
+    from qsslap.caveats import sha1_of, track_caveats
+    from qsslap.events import DEFAULT_TRACKS
+
+    sha = sha1_of(DEFAULT_TRACKS["skidpad"])
+    f = tmp_path / "c.toml"
+    f.write_text(f'[tracks]\nskidpad = "{sha}"\nautocross = "my_autocross.csv"\n')
+    comp = P.load_competition(f)
+    assert comp.tracks == {"skidpad": sha, "autocross": str((tmp_path / "my_autocross.csv").resolve())}
+    found = track_caveats(comp, {"skidpad": None, "autocross": None, "endurance": None})
+    assert [(c.code, c.subject) for c in found] == [("track_not_competition", "endurance"),
+                                                     ("track_not_competition", "autocross")]
+    assert "bundled" in found[0].message and "my_autocross.csv" in found[1].message
+    assert track_caveats(P.Competition(), {"skidpad": None}) == []  # no file: nothing to compare with
+    f.write_text('[tracks]\nskidpad = 3\n')
+    with pytest.raises(InputError, match="tracks.skidpad"):
+        P.load_competition(f)
+    f.write_text('[tracks]\nfigure8 = "x.csv"\n')
+    with pytest.raises(InputError, match="tracks.figure8"):
+        P.load_competition(f)
+
+
+def test_vehicle_outside_validated_ranges():
+    import qsslap
+    from qsslap.caveats import vehicle_caveats
+    from tests.helpers import ROOT, synthetic_car
+
+    assert vehicle_caveats(qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")) == []
+    heavy = synthetic_car(mass_kg=900.0)
+    found = vehicle_caveats(heavy)
+    assert "mass_kg" in [c.subject for c in found] and all("validated range" in c.message for c in found)
+    assert "mass_kg" not in [c.subject for c in vehicle_caveats(synthetic_car())]

@@ -111,3 +111,50 @@ def test_engine_kind_in_files(tmp_path):
     with pytest.raises(InputError) as exc:
         read_toml(frac)
     assert exc.value.field == "regen.efficiency"
+
+
+# ----------------------------------------------------------------------------- issue 11: EV from .OLVeh
+
+@pytest.mark.requires_shared
+def test_optimumlap_ev_file_reads_as_electric():
+    """OptimumLap has no electric flag: its EV file stores a battery's 0.72 MJ/kg as the fuel energy
+    density and 0.97 as the engine efficiency; read as electric, it reports battery energy, no fuel,
+    and the rules' electric CO2 (0.65 kg/kWh)."""
+    from qsslap.events import run_event
+    from qsslap_vehicle.vehicle import OLVEH_BATTERY_MAX_JPKG
+    from tests.helpers import shared_path
+
+    path = shared_path("reference", "optimumlap", "raw", "FSAE No Aero EV - Emrax - 200V.OLVeh")
+    car = qsslap.load_vehicle(path)
+    assert car["engine.electric"] == 1.0
+    assert car["engine.motor_efficiency"] == pytest.approx(0.97)
+    assert car["battery.energy_kWh"] == 0.0  # OptimumLap stores no capacity: not given
+    assert "fuelenergydensity" in car.stored["electric_rule"]
+    k = run_event("skidpad", car).kpis
+    assert k["fuel_kg"] == 0.0 and k["fuel_l"] == 0.0 and k["tank_energy_J"] == 0.0
+    assert k["battery_energy_J"] > 0
+    assert k["co2_kg"] == pytest.approx(k["battery_energy_J"] / 3.6e6 * 0.65)
+    assert "battery_used_pct" not in k
+    # the combustion files stay combustion
+    for name in ("FSAE No Aero.OLVeh", "FSAE Aero.OLVeh", "2013.OLVeh"):
+        ic = qsslap.load_vehicle(shared_path("reference", "optimumlap", "raw", name))
+        assert ic["engine.electric"] == 0.0 and "electric_rule" not in ic.stored
+        assert ic["engine.fuel_energy_density_Jpkg"] >= OLVEH_BATTERY_MAX_JPKG
+
+
+def test_over_capacity_ev_warns_dnf(capsys):
+    """vehicles/ev_example.toml needs ~109 % of its 7 kWh over the ~22 km endurance: the command says
+    the car does not finish, and scores it so."""
+    import json
+
+    from qsslap.cli import main
+
+    comp = str(ROOT / "examples" / "competition.toml")
+    assert main(["event", "endurance", str(EV), "--competition", comp, "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["battery_used_pct"] > 100
+    assert "battery_over_capacity" in {w["code"] for w in doc["warnings"]}
+    end = doc["points"]["endurance"]
+    assert end["finished"] is False and end["time_points"] == 0.0 and 0 < end["laps_points"] < 25
+    assert doc["points"]["efficiency"]["points"] == 0.0
+    assert "points_at_cap" not in {w["code"] for w in doc["warnings"] if w["subject"] == "endurance"}
