@@ -90,7 +90,12 @@ def test_points_command_json(plugins, tracks, capsys):
                      "--competition", str(ROOT / "examples" / "competition.toml")])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
-    assert set(data) == set(CARS)
+    assert set(data) == set(CARS) | {"warnings"}  # issue 11: a warnings list beside the cars
+    warnings = data.pop("warnings")
+    assert {w["vehicle"] for w in warnings} <= set(CARS)
+    # the competition's fastest skid pad (4.95 s) is slower than both cars on the bundled track
+    assert {(w["vehicle"], w["code"], w["subject"]) for w in warnings} >= {
+        (car, "points_at_cap", "skidpad") for car in CARS}
     for s in data.values():
         assert s["rules"] == "fsae"
         assert s["acceleration"]["fastest_s"] == pytest.approx(4.10)
@@ -121,3 +126,11 @@ def test_report_command(plugins, tracks, tmp_path, capsys):
 def test_bad_input_exits_2(plugins, capsys, args):
     assert cli.main(args) == 2
     assert "qsslap: error:" in capsys.readouterr().err
+
+
+def test_report_has_a_warnings_section(report):
+    html_text = Path(report[1]).read_text(encoding="utf-8")
+    md = Path(report[2]).read_text(encoding="utf-8")
+    assert "<h2>Warnings</h2>" in html_text and "## Warnings" in md
+    # no competition file: every car is scored against the cars given
+    assert md.count("[own_field]") == len(CARS)

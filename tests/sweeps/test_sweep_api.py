@@ -99,3 +99,36 @@ def test_param_errors_name_the_key():
         parse_param("tyre.mu_lat=1:x")
     assert e.value.argument == "params" and e.value.field == "tyre.mu_lat"
     assert str(e.value) == "params: tyre.mu_lat: HIGH 'x' is not a number"
+
+
+def test_warnings_column_and_older_outputs_refused(tmp_path, capsys):
+    """Issue 11: every row has a ``warnings`` cell (codes of qsslap.caveats); the column changed the
+    table's layout (``table_version`` 2 in the definition), so resuming an output written before is
+    refused with the sweep-definition message (``--overwrite`` starts afresh)."""
+    import json
+
+    from qsslap.cli import format as fmt
+    from qsslap.sweeps.run import TABLE_VERSION
+    from qsslap.sweeps.store import meta_path
+
+    out = tmp_path / "w.csv"
+    comp = tmp_path / "comp.toml"
+    comp.write_text("[fastest]\nskidpad_s = 9.0\n")  # far slower than RS8: its points sit at the cap
+    counts = qsslap.sweep(RS8, "skidpad", ["mass_kg=255,600"], out, competition=comp)
+    df = read_table(out)
+    assert list(df.columns[-2:]) == ["warnings", "error"]
+    cells = [set(str(c).split(";")) for c in df["warnings"]]
+    assert {"points_at_cap", "track_not_competition"} <= cells[0] and "outside_validated" not in cells[0]
+    assert "outside_validated" in cells[1]  # 600 kg is outside the validated mass range
+    assert (df["points"] == 75.0).all() and (df["points_at_cap"] == 1).all()
+    again = qsslap.sweep(RS8, "skidpad", ["mass_kg=255,600"], out, competition=comp)
+    assert again.done == 0 and "nan" not in fmt.sweep_summary(again) and "nothing left" in fmt.sweep_summary(again)
+    assert counts.done == 2
+    meta = json.loads(meta_path(out).read_text())
+    assert meta["options"]["table_version"] == TABLE_VERSION
+    del meta["options"]["table_version"]  # an output of the version before the warnings column
+    meta_path(out).write_text(json.dumps(meta, indent=1, sort_keys=True))
+    with pytest.raises(qsslap.InputError, match="different sweep") as e:
+        qsslap.sweep(RS8, "skidpad", ["mass_kg=255,600"], out, competition=comp)
+    assert e.value.field == "options"
+    assert qsslap.sweep(RS8, "skidpad", ["mass_kg=255,600"], out, competition=comp, overwrite=True).done == 2
