@@ -92,7 +92,8 @@ def points_caveats(score: dict) -> list[Caveat]:
             own.append(event)
     if own:
         out.append(Caveat("own_field", f"no competition data for {', '.join(own)}: scored against the cars given "
-                                       "(a car alone scores the maximum); give --competition FILE", ", ".join(own)))
+                                       "(a car alone scores the maximum); give competition data for a real field",
+                          ", ".join(own)))
     for event in ("endurance", "efficiency"):
         reason = (score.get(event) or {}).get("reason")
         if reason and not any(c.code == "battery_over_capacity" for c in out):
