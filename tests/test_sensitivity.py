@@ -109,3 +109,20 @@ def test_per_percent_at_zero_baseline_is_null_in_json():
     assert row["dt_pct"] is None and row["dt_dx"] is not None
     assert st.rows[0].key == "mass_kg"  # the undefined per-1 % effect ranks last
     assert "-" in format_study(st)
+
+
+def test_cli_ranks_mu_lat_first_on_capped_endurance(capsys):
+    """Acceptance (issue 11): ``qsslap sensitivity vehicles/rs8.toml endurance --competition
+    examples/competition.toml``, default parameters: ranked by time, tyre.mu_lat first; strict JSON."""
+    import json
+
+    from qsslap.cli import main
+
+    assert main(["sensitivity", str(ROOT / "vehicles" / "rs8.toml"), "endurance", "--competition",
+                 str(ROOT / "examples" / "competition.toml"), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))
+    assert doc["ranked_by"] == {"endurance": "time"}
+    assert doc["rows"][0]["key"] == "tyre.mu_lat"
+    times = [abs(r["dt_pct"]) for r in doc["rows"] if r["dt_pct"] is not None]
+    assert times == sorted(times, reverse=True)
+    assert [w["code"] for w in doc["warnings"]] == ["points_at_cap"]
