@@ -1,7 +1,7 @@
 """Warnings where a number stops meaning what it seems (issue 11): pure functions over results.
 
 Each function returns a list of :class:`Caveat` records (``code``, ``message``, ``subject``);
-the command line prints them under ``warnings:``, ``--json`` writes them as a ``warnings`` list,
+the command line prints them under ``warnings:``, its JSON output holds them as a ``warnings`` list,
 sweeps write their codes in a ``warnings`` column and the report has a warnings section.
 
 =======================  ===================================================================
@@ -147,8 +147,10 @@ def car_caveats(vehicle, events: dict, score: dict | None = None, comp=None, tra
     """All warnings of one car: vehicle ranges, battery, points, tracks (``events``: event -> EventResult)."""
     out = vehicle_caveats(vehicle)
     end = events.get("endurance")
+    reason = ((score or {}).get("endurance") or {}).get("reason")
     if end is not None:
-        out += battery_caveats(end.kpis)
+        out += [Caveat(c.code, f"endurance: {reason}" if reason else c.message, c.subject)
+                for c in battery_caveats(end.kpis)]
     if score is not None:
         out += [c for c in points_caveats(score) if c.code != "battery_over_capacity" or
                 not any(o.code == c.code for o in out)]
