@@ -101,13 +101,16 @@ def event_section(vehicle, events, tracks=None, starts=None, *, compat=None, ds=
         ds_e = ds.get(e) if isinstance(ds, dict) else ds
         r = run_event(e, vehicle, tracks.get(e), ds=ds_e, compat=compat, start=starts.get(e))
         out[e] = {key: r.kpis[key] for key in EVENT_KEYS if key in r.kpis}
+        if "battery_used_pct" in r.kpis:  # for the warnings (a battery over capacity)
+            out[e]["battery_used_pct"] = r.kpis["battery_used_pct"]
         if results is not None:
             results.setdefault(e, []).append(r.result)
     return out
 
 
 def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=None, results=None) -> dict:
-    """Everything the tables show, SI: ``{"events": [...], "vehicles": [{name, source, ...}]}``.
+    """Everything the tables show, SI: ``{"events": [...], "vehicles": [{name, source, ...}], "warnings": [...]}``
+    (``warnings``: :mod:`.caveats` records with the vehicle file they concern).
 
     ``vehicles``: Vehicle objects; ``events``: names (default: those with a track);
     ``tracks``: event -> Track or path; ``starts``: event -> "standing"/"rolling";
@@ -125,13 +128,19 @@ def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=
             raise ArgumentError("events", f"{e}: unknown event (expected one of {', '.join(EVENTS)})")
     if not vehicles:
         raise ArgumentError("vehicles", "give at least one vehicle")
-    cars = []
+    from .caveats import battery_caveats, vehicle_caveats
+
+    cars, warnings = [], []
     for v in vehicles:
         row = {"name": v.name, "source": str(v.source)}
         row.update(vehicle_section(v))
         row["events"] = event_section(v, events, tracks, starts, compat=compat, ds=ds, results=results)
         cars.append(row)
-    return {"events": list(events), "compat": compat, "vehicles": cars}
+        found = vehicle_caveats(v)
+        if "endurance" in row["events"]:
+            found += battery_caveats(row["events"]["endurance"])
+        warnings += [{**c.to_dict(), "vehicle": str(v.source)} for c in found]
+    return {"events": list(events), "compat": compat, "vehicles": cars, "warnings": warnings}
 
 
 # ----------------------------------------------------------------------------- printing

@@ -125,4 +125,4 @@ def test_cli_ranks_mu_lat_first_on_capped_endurance(capsys):
     assert doc["rows"][0]["key"] == "tyre.mu_lat"
     times = [abs(r["dt_pct"]) for r in doc["rows"] if r["dt_pct"] is not None]
     assert times == sorted(times, reverse=True)
-    assert [w["code"] for w in doc["warnings"]] == ["points_at_cap"]
+    assert sorted(w["code"] for w in doc["warnings"]) == ["points_at_cap", "track_not_competition"]

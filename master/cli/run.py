@@ -56,11 +56,18 @@ def cmd_run(args) -> int:
             raise InputError(args.channels, None, f"cannot write channels ({exc.strerror})") from None
     if args.plots:
         _write_plots([res], args.plots, vehicle, args.vehicle)
+    from .. import caveats
+
+    warnings = caveats.vehicle_caveats(vehicle) + caveats.battery_caveats(res.kpis, track.name)
     if args.json:
-        print(to_json(res.kpis))
+        print(to_json({**res.kpis, "warnings": caveats.as_dicts(warnings)}))
     else:
         numerics = "OptimumLap" if args.compat else "default"
-        print(kpi_table(res.kpis, f"{vehicle.name} on {track.name} ({numerics} numerics, {args.backend})"))
+        print(kpi_table(res.kpis, f"{vehicle.name} on {track.name} ({numerics} numerics, {args.backend})",
+                        skip=detail_skip(res.kpis, bool(vehicle["engine.electric"]))))
+        block = caveats.format_block(warnings)
+        if block:
+            print(block)
     return 0
 
 

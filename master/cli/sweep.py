@@ -76,7 +76,7 @@ def cmd_sweep(args) -> int:
 def cmd_sensitivity(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..caveats import format_block, vehicle_caveats
+    from ..caveats import format_block, track_caveats, vehicle_caveats
     from ..sensitivity import format_study, plot_lines, sensitivities, study_targets, to_records, write_map
     from ..sweeps.run import default_fmu
 
@@ -91,15 +91,20 @@ def cmd_sensitivity(args) -> int:
                             staged_m=args.staged, laps=args.laps, start=args.start)
     keys = args.param or None
     study = sensitivities(vehicle, targets, keys, step=args.step)
+    found = vehicle_caveats(vehicle)
+    if args.competition:
+        from ..points import load_competition
+
+        found += track_caveats(load_competition(args.competition), {e: args.track for e in args.events})
     if args.json:
-        warnings = [c.to_dict() for c in vehicle_caveats(vehicle)]
+        warnings = [c.to_dict() for c in found]
         warnings += [{"code": "points_at_cap", "message": n, "subject": e} for e, n in
                      zip(study.capped, [n for n in study.notes if not n.startswith("total:")])]
         print(to_json({"step": study.step, "ranked_by": study.ranked_by, "notes": study.notes,
                        "rows": to_records(study), "warnings": warnings}))
     else:
         print(format_study(study))
-        block = format_block(vehicle_caveats(vehicle))
+        block = format_block(found)
         if block:
             print(block)
     notes = sys.stderr if args.json else sys.stdout

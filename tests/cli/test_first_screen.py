@@ -96,7 +96,7 @@ def test_every_command_json_is_strict_and_decelerations_signed(capsys, tmp_path)
         "points": strict(run(capsys, "points", RS8, "--json")),
         "sensitivity": strict(run(capsys, "sensitivity", RS8, "skidpad", "--param", "mass_kg", "--json")),
     }
-    for name in ("event", "points", "sensitivity"):
+    for name in ("run", "event", "compare", "points", "sensitivity"):
         assert isinstance(docs[name]["warnings"], list), name
     assert {w["code"] for w in docs["points"]["warnings"]} == {"own_field"}
     found = [(name, p, v) for name, d in docs.items() for p, v in signed_decelerations(d)]
