@@ -233,6 +233,7 @@ def read_toml(path) -> Vehicle:
     if not isinstance(name, str):
         raise InputError(path, "name", "must be a string")
     doc.pop("description", None)
+    _optimumlap_table(path, doc)
     flat = {}
 
     def walk(prefix, table):
@@ -245,6 +246,34 @@ def read_toml(path) -> Vehicle:
 
     walk("", doc)
     return Vehicle.from_values(name, flat, path)
+
+
+#: ``[optimumlap]`` key of a TOML file -> (table, override key it sets)
+OPTIMUMLAP_TABLE_KEYS = {"shift_speeds_mps": ("drivetrain", "shift_speeds_mps"),
+                         "top_speed_mps": (None, "top_speed_mps")}
+
+
+def _optimumlap_table(path, doc):
+    """The compat-only ``[optimumlap]`` table (``qsslap vehicle convert`` writes it): the shift
+    speeds and top speed OptimumLap stored become the overrides ``drivetrain.shift_speeds_mps`` and
+    ``top_speed_mps`` (used by compat="optimumlap" only, as for the .OLVeh itself);
+    ``[optimumlap.file]`` (what the .OLVeh held beside the inputs) is for the writer, ignored here."""
+    table = doc.pop("optimumlap", None)
+    if table is None:
+        return
+    if not isinstance(table, dict):
+        raise InputError(path, "optimumlap", "must be a table")
+    for k, val in table.items():
+        if k == "file":
+            continue
+        if k not in OPTIMUMLAP_TABLE_KEYS:
+            raise InputError(path, f"optimumlap.{k}",
+                             f"unknown key (expected {', '.join(OPTIMUMLAP_TABLE_KEYS)}, file)")
+        section, leaf = OPTIMUMLAP_TABLE_KEYS[k]
+        target = doc if section is None else doc.setdefault(section, {})
+        if not isinstance(target, dict) or leaf in target:
+            raise InputError(path, f"optimumlap.{k}", f"given twice (also as {section + '.' if section else ''}{leaf})")
+        target[leaf] = val
 
 
 #: OptimumLap .OLVeh record key -> (canonical key, factor to the canonical unit)

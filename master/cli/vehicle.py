@@ -1,0 +1,82 @@
+"""``qsslap vehicle convert|show``: OptimumLap <-> qsslap vehicle files, and a car's inputs and KPIs.
+
+``convert IN.OLVeh -o OUT.toml`` writes a commented qsslap TOML (OptimumLap's stored shift
+speeds and top speed in the compat-only ``[optimumlap]`` table, what qsslap does not model in
+``[optimumlap.file]``); ``convert IN.toml -o OUT.OLVeh`` writes an OptimumLap file with its SHA-1
+trailer (byte for byte the original where the TOML came from one).  ``show`` prints the inputs
+with their units and the vehicle KPIs (0-100 km/h, shift speeds, top speed, ...).
+"""
+
+from __future__ import annotations
+
+from . import options
+from .format import kpi_table, to_json
+
+
+def register(subparsers):
+    """Add the ``vehicle`` command (``convert``, ``show``) to the ``qsslap`` sub-parsers."""
+    p = subparsers.add_parser("vehicle", help="convert vehicle files (.OLVeh <-> .toml); show a car's inputs and KPIs")
+    sub = p.add_subparsers(dest="vehicle_command", required=True)
+    conv = sub.add_parser("convert", help="OptimumLap .OLVeh -> commented qsslap .toml, or .toml -> .OLVeh",
+                          description="Convert a vehicle file; the output's extension says which way.")
+    conv.add_argument("input", metavar="IN", help="vehicle file (.OLVeh or .toml)")
+    conv.add_argument("-o", "--output", required=True, metavar="OUT",
+                      help="file to write: .toml for an .OLVeh input, .OLVeh for a .toml input")
+    conv.set_defaults(func=cmd_convert)
+    show = sub.add_parser("show", help="print a vehicle's inputs (with units) and its vehicle KPIs")
+    options.add_vehicle(show)
+    options.add_json(show)
+    show.set_defaults(func=cmd_show)
+    return p
+
+
+def cmd_convert(args) -> int:
+    from ..io.vehicle_files import convert
+
+    res = convert(args.input, args.output)
+    print(f"{args.input} -> {res['output']} ({res['vehicle'].name})")
+    if res["not_carried"]:
+        print(f"  note: an .OLVeh has no field for {', '.join(res['not_carried'])} (left out)")
+    return 0
+
+
+def _input_rows(vehicle):
+    from qsslap_vehicle.schema import BY_NAME
+
+    rows = []
+    for key, val in vehicle.values.items():
+        unit = BY_NAME[key].unit
+        if isinstance(val, tuple):
+            text = "[" + ", ".join(f"{x:g}" for x in val) + "]"
+        elif key == "engine.electric":
+            key, text, unit = "engine.kind", "electric" if val else "ic", "1"
+        else:
+            text = f"{val:g}"
+        rows.append((key, text, "" if unit == "1" else unit))
+    return rows
+
+
+def cmd_show(args) -> int:
+    from qsslap_vehicle.units import MPS_TO_KMH
+    from qsslap_vehicle.vehicle import load_vehicle
+
+    from ..vehicle_kpis import vehicle_kpis
+
+    vehicle = load_vehicle(args.vehicle)
+    kpis = vehicle_kpis(vehicle)
+    if args.json:
+        print(to_json({"name": vehicle.name, "file": args.vehicle, "inputs": dict(vehicle.values), "kpis": kpis}))
+        return 0
+    rows = _input_rows(vehicle)
+    width = max(len(r[0]) for r in rows)
+    print(f"{vehicle.name} ({args.vehicle})")
+    print("inputs")
+    for key, text, unit in rows:
+        print(f"  {key:<{width}}  {text} {unit}".rstrip())
+    scalars = {k: v for k, v in kpis.items() if not isinstance(v, (list, tuple)) and v is not None}
+    print(kpi_table(scalars, "vehicle KPIs"))
+    for key in ("shift_speeds_crossover_mps", "shift_speeds_stored_mps"):
+        if kpis.get(key) is not None:
+            label = key[: -len("_mps")]
+            print(f"  {label} [km/h]  " + ", ".join(f"{v * MPS_TO_KMH:.2f}" for v in kpis[key]))
+    return 0

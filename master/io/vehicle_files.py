@@ -1,0 +1,410 @@
+"""Writing vehicle files: commented qsslap TOML (tomlkit) and OptimumLap ``.OLVeh``.
+
+The one comment-preserving TOML writer of qsslap: :func:`vehicle_document` builds a documented
+file (every key with its unit and meaning from :mod:`qsslap_vehicle.schema`),
+:func:`set_values` changes canonical keys in an existing document keeping its comments and
+layout, :func:`update_vehicle_file` does that to a file (``qsslap correlate --write``).
+
+:func:`convert` is ``qsslap vehicle convert``:
+
+* ``.OLVeh`` -> ``.toml``: the inputs qsslap models as canonical keys; OptimumLap's stored shift
+  speeds and top speed in the compat-only ``[optimumlap]`` table (the TOML reader takes them as
+  the overrides ``drivetrain.shift_speeds_mps`` / ``top_speed_mps``, which only
+  ``compat="optimumlap"`` uses, exactly as for the ``.OLVeh``); everything else the file holds
+  (header strings, each record's labels, the records qsslap does not model, raw values that do
+  not convert exactly) in ``[optimumlap.file]``, so that the way back is byte for byte.
+* ``.toml`` -> ``.OLVeh``: the records of ``[optimumlap.file]`` where present (values from the
+  canonical keys), else OptimumLap 1.0.5's layout with its computed outputs (shift points and
+  speeds, top speed, vehicle KPIs) computed by qsslap; the SHA-1 trailer appended.
+
+Outputs are written to a temporary name and renamed; an output that is the input is refused.
+"""
+
+from __future__ import annotations
+
+import os
+import tomllib
+import uuid
+from datetime import UTC, datetime
+from pathlib import Path
+
+import tomlkit
+
+from qsslap_vehicle._version import __version__
+from qsslap_vehicle.errors import ArgumentError, InputError, read_text_file
+from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS
+from qsslap_vehicle.vehicle import ENGINE_KINDS, OLVEH_KEYS, load_vehicle, read_olveh
+
+from . import olveh as ol
+
+#: ``[optimumlap]`` key -> the override key it sets (the TOML reader's mapping)
+COMPAT_KEYS = {"shift_speeds_mps": "drivetrain.shift_speeds_mps", "top_speed_mps": "top_speed_mps"}
+KIND_NAMES = {v: k for k, v in ENGINE_KINDS.items()}
+
+
+# ----------------------------------------------------------------------------- TOML documents
+
+def _comment(key: str) -> str:
+    spec = BY_NAME[key]
+    unit = "" if spec.unit == "1" else f"[{spec.unit}] "
+    return f"{unit}{spec.description}"
+
+
+def _value(val):
+    if isinstance(val, (list, tuple)):
+        arr = tomlkit.array()
+        arr.extend(float(x) for x in val)
+        return arr
+    return float(val)
+
+
+def _split(key: str):
+    section, _, leaf = key.rpartition(".")
+    return section, leaf
+
+
+def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_overrides: bool = False):
+    """A commented TOML document of ``vehicle`` (every canonical key, with its unit and meaning).
+
+    ``compat_overrides``: the shift speeds / top speed overrides go into ``[optimumlap]`` (they
+    came from an OptimumLap file) instead of ``drivetrain`` / the top level.
+    """
+    doc = tomlkit.document()
+    doc.add(tomlkit.comment(f"qsslap vehicle file: {title or vehicle.name}"))
+    doc.add(tomlkit.comment('Format: README, "Vehicle files". Keys are the canonical parameter names; '
+                            'units in the names.'))
+    for line in notes:
+        doc.add(tomlkit.comment(line))
+    doc.add("name", vehicle.name)
+    values = dict(vehicle.values)
+    overrides = {k.key: values.pop(k.key) for k in OVERRIDE_KEYS if k.key in values}
+    keys = [k.key for k in KEYS] + ([] if compat_overrides else list(overrides))
+    values.update({} if compat_overrides else overrides)
+    tables = {}
+    for key in keys:
+        section, leaf = _split(key)
+        if key == "engine.electric":
+            item = tomlkit.item(KIND_NAMES[float(values[key])])
+            item.comment('"ic" (combustion engine) or "electric" (motor)')
+            leaf = "kind"
+        else:
+            item = tomlkit.item(_value(values[key]))
+            item.comment(_comment(key))
+        if not section:
+            doc.add(leaf, item)
+            continue
+        if section not in tables:
+            tables[section] = tomlkit.table()
+        tables[section].add(leaf, item)
+    for section, table in tables.items():
+        doc.add(tomlkit.nl())
+        doc.add(section, table)
+    if compat_overrides and overrides:
+        table = tomlkit.table()
+        table.add(tomlkit.comment("compat-only: what OptimumLap computed and stored; used by --compat optimumlap"))
+        table.add(tomlkit.comment("(the default numerics compute the crossover shift speeds and the top speed)"))
+        for name, key in COMPAT_KEYS.items():
+            if key in overrides:
+                item = tomlkit.item(_value(overrides[key]))
+                item.comment(_comment(key).split(" (default")[0])
+                table.add(name, item)
+        doc.add(tomlkit.nl())
+        doc.add("optimumlap", table)
+    return doc
+
+
+def set_values(doc, changes: dict):
+    """Set canonical keys in a TOML document, keeping its comments; absent tables/keys are added."""
+    for key, val in changes.items():
+        if key not in BY_NAME:
+            raise ArgumentError("changes", f"unknown parameter {key!r}")
+        section, leaf = _split(key)
+        table = doc
+        for part in section.split(".") if section else ():
+            if part not in table:
+                table[part] = tomlkit.table()
+            table = table[part]
+        if leaf in table:
+            old = table[leaf]
+            comment = getattr(getattr(old, "trivia", None), "comment", "")
+            table[leaf] = _value(val)
+            if comment:
+                table[leaf].comment(comment.lstrip("# "))
+        else:
+            table[leaf] = _value(val)
+            table[leaf].comment(_comment(key))
+    return doc
+
+
+def _atomic_write(path: Path, data: bytes):
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise InputError(path, None, f"cannot write file ({exc.strerror})") from None
+
+
+def _check_output(src, out, suffixes, argument="output"):
+    src, out = Path(src), Path(out)
+    if out.suffix.lower() not in suffixes:
+        names = {".olveh": ".OLVeh"}
+        raise ArgumentError(argument, f"{out}: expected a {' or '.join(names.get(x, x) for x in suffixes)} file")
+    if out.exists() and src.exists() and os.path.samefile(src, out):
+        raise ArgumentError(argument, f"{out} is the input file; write to another name")
+    return out
+
+
+def write_document(doc, path, *, check: bool = True) -> Path:
+    """Write a TOML document atomically; ``check``: it must read back as a valid vehicle first."""
+    path = Path(path)
+    text = tomlkit.dumps(doc)
+    if check:
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.check.toml")
+        try:
+            tmp.write_text(text, encoding="utf-8")
+            load_vehicle(tmp)
+        except OSError as exc:
+            raise InputError(path, None, f"cannot write file ({exc.strerror})") from None
+        finally:
+            tmp.unlink(missing_ok=True)
+    _atomic_write(path, text.encode("utf-8"))
+    return path
+
+
+def vehicle_toml_document(path):
+    """A comment-preserving document of any vehicle file (a ``.toml`` as it is; an ``.OLVeh`` converted)."""
+    path = Path(path)
+    if path.suffix.lower() == ".olveh":
+        return olveh_document(path)
+    text = read_text_file(path)
+    try:
+        return tomlkit.parse(text)
+    except Exception as exc:  # tomlkit's parse errors have no common public base
+        raise InputError(path, None, f"not valid TOML ({exc})") from None
+
+
+def update_vehicle_file(src, out, changes: dict) -> Path:
+    """Write ``out`` (``.toml``): the vehicle file ``src`` with canonical keys changed, comments kept."""
+    out = _check_output(src, out, (".toml",))
+    load_vehicle(src)
+    doc = set_values(vehicle_toml_document(src), changes)
+    return write_document(doc, out)
+
+
+# ----------------------------------------------------------------------------- OLVeh -> TOML
+
+def _to_file_units(values, factor):
+    if isinstance(values, (list, tuple)):
+        return [x / factor for x in values]
+    return values / factor
+
+
+def olveh_document(path):
+    """The commented TOML document of an ``.OLVeh`` (see the module doc), for :func:`write_document`."""
+    path = Path(path)
+    vehicle = read_olveh(path)
+    whole = ol.parse(path)
+    doc = vehicle_document(vehicle, compat_overrides=True, notes=(
+        f"Converted from the OptimumLap file {path.name} by `qsslap vehicle convert` (qsslap {__version__}).",
+        "[optimumlap.file] keeps what the .OLVeh holds that qsslap does not model, so that",
+        "`qsslap vehicle convert THIS.toml -o X.OLVeh` writes the file back byte for byte.",
+    ))
+    n_shift = len(vehicle.values.get("drivetrain.shift_speeds_mps", ()))
+    compat = {f"shiftSpeed{i}to{i + 1}" for i in range(1, n_shift + 1)} if n_shift else set()
+    if "top_speed_mps" in vehicle.values:
+        compat.add("topSpeed")
+    carried = tomlkit.table()
+    carried.add(tomlkit.comment("the file's header strings and every record's labels (key, display name, unit kind,"))
+    carried.add(tomlkit.comment("editable, type code), in file order; qsslap ignores this table when it reads the car"))
+    header = tomlkit.array()
+    header.extend(whole.header)
+    header.multiline(True)
+    carried.add("header", header)
+    for i, sec in enumerate(whole.sections):
+        arr = tomlkit.array()
+        for r in sec:
+            arr.append(r.layout())
+        arr.multiline(True)
+        carried.add(f"section_{i + 1}", arr)
+    others = tomlkit.table()
+    others.add(tomlkit.comment("records qsslap does not model (OptimumLap's computed outputs), as stored (SI, rad/s)"))
+    exact = tomlkit.table()
+    exact.add(tomlkit.comment("modelled records whose stored value is not exactly the qsslap value in file units:"))
+    exact.add(tomlkit.comment("raw = as stored, value = what qsslap read it as (raw is written back while the"))
+    exact.add(tomlkit.comment("key keeps that value)"))
+    for r in whole.records():
+        if r.key in OLVEH_KEYS:
+            key, factor = OLVEH_KEYS[r.key]
+            if key not in vehicle.values:
+                continue
+            val = vehicle.values[key]
+            if not _same(r.value, _to_file_units(val, factor)):
+                exact.add(r.key, tomlkit.inline_table())
+                exact[r.key].update({"raw": r.value, "value": _value(val)})
+        elif r.key not in compat:
+            others.add(r.key, r.value)
+    carried.add("values", others)
+    if len(exact) > 0:
+        carried.add("exact", exact)
+    if "optimumlap" not in doc:
+        doc.add(tomlkit.nl())
+        doc.add("optimumlap", tomlkit.table())
+    doc["optimumlap"].add(tomlkit.nl())
+    doc["optimumlap"].add("file", carried)
+    return doc
+
+
+# ----------------------------------------------------------------------------- TOML -> OLVeh
+
+def _olveh_table(path) -> dict:
+    try:
+        doc = tomllib.loads(read_text_file(path))
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(path, None, f"not valid TOML ({exc})") from None
+    table = doc.get("optimumlap", {}).get("file", {})
+    return table if isinstance(table, dict) else {}
+
+
+def computed_outputs(vehicle) -> dict:
+    """OptimumLap's computed records for ``vehicle`` (as qsslap computes them), by record key."""
+    from ..vehicle_kpis import euler_acceleration, euler_braking
+
+    p = vehicle.params()
+    g = list(p.gear_ratios)
+    to_w = [p.final_drive_ratio * gi / p.tyre_radius_m for gi in g]
+    out = {}
+    for i, v in enumerate(p.shift_speeds_mps, start=1):
+        out[f"shiftSpeed{i}to{i + 1}"] = float(v)
+        out[f"shiftPoint{i}to{i + 1}"] = float(v * to_w[i - 1])
+    out["gearshiftpoints"] = [out[f"shiftPoint{i}to{i + 1}"] for i in range(1, len(g))] or [p.rev_limit_radps]
+    out["topSpeed"] = float(p.top_speed_mps)
+    t_v, t_d = euler_acceleration(vehicle)
+    d_b, t_b = euler_braking(vehicle)
+    out.update(accelerationtimetospeed=t_v, accelerationtimefordistance=t_d,
+               decelerationtimeforspeed=t_b, decelerationdistanceforspeed=d_b)
+    cd = vehicle["aero.drag_coefficient"]
+    out["aeroefficiency"] = abs(vehicle["aero.lift_coefficient"]) / cd if cd else 0.0
+    return out
+
+
+def _fresh_header(vehicle, description: str) -> list[str]:
+    now = datetime.now(UTC)
+    stamp = f"{now.month}/{now.day}/{now.year} {now.strftime('%I').lstrip('0')}:{now:%M:%S %p}"
+    guid = str(uuid.uuid5(uuid.NAMESPACE_URL, f"qsslap:{vehicle.name}"))
+    return ["1.0.5", stamp, "1/1/0001 12:00:00 AM", guid, vehicle.name, "-16777216", "FSAE", description,
+            "Sequential Gearbox", "0.03", "100", "100", "100"]
+
+
+def olveh_file(path) -> ol.OLVehFile:
+    """The whole ``.OLVeh`` for the qsslap vehicle file ``path`` (see the module doc)."""
+    path = Path(path)
+    vehicle = load_vehicle(path)
+    table = _olveh_table(path)
+    values = dict(table.get("values", {}))
+    exact = table.get("exact", {})
+    if "header" in table:
+        header = [str(x) for x in table["header"]]
+        if header[4] and header[4] != vehicle.name:
+            header[4] = vehicle.name
+        layout = [[tuple(rec) for rec in table.get(f"section_{i}", [])] for i in (1, 2)]
+    else:
+        doc = tomllib.loads(read_text_file(path))
+        header = _fresh_header(vehicle, str(doc.get("description", "")))
+        layout = default_layout_for(vehicle)
+    computed = None
+    shifts = vehicle.values.get("drivetrain.shift_speeds_mps")
+    sections = []
+    for sec in layout:
+        recs = []
+        for item in sec:
+            if len(item) not in (5, 6):
+                raise InputError(path, "optimumlap.file", f"record layout {list(item)!r} needs 5 or 6 strings")
+            key, display, unit, editable, code = item[:5]
+            key2 = item[5] if len(item) == 6 else None
+            if key in OLVEH_KEYS:
+                canon, factor = OLVEH_KEYS[key]
+                val = vehicle.values[canon]
+                carried = exact.get(key)
+                if carried is not None and _same(carried.get("value"), val):
+                    value = carried["raw"]
+                else:
+                    value = _to_file_units(val, factor)
+            elif key.startswith("shiftSpeed") and shifts is not None and _shift_index(key) <= len(shifts):
+                value = shifts[_shift_index(key) - 1]
+            elif key == "topSpeed" and "top_speed_mps" in vehicle.values:
+                value = vehicle.values["top_speed_mps"]
+            elif key in values:
+                value = values[key]
+            else:
+                computed = computed_outputs(vehicle) if computed is None else computed
+                value = computed.get(key, 0.0)
+            if ol.is_array_key(key) != isinstance(value, (list, tuple)):
+                value = list(value) if ol.is_array_key(key) and isinstance(value, (list, tuple)) else (
+                    [value] if ol.is_array_key(key) else value[0])
+            recs.append(ol.Record(key, display, unit, editable, code, value, key2))
+        sections.append(recs)
+    return ol.OLVehFile(header, sections)
+
+
+def default_layout_for(vehicle):
+    return ol.default_layout(len(vehicle["drivetrain.gear_ratios"]))
+
+
+def _shift_index(key: str) -> int:
+    try:
+        return int(key[len("shiftSpeed"):].split("to")[0])
+    except ValueError:
+        return 10**9
+
+
+def _same(a, b) -> bool:
+    if isinstance(b, (list, tuple)):
+        return isinstance(a, (list, tuple)) and [float(x) for x in a] == [float(x) for x in b]
+    return a is not None and not isinstance(a, (list, tuple)) and float(a) == float(b)
+
+
+def not_in_olveh(vehicle, written) -> list[str]:
+    """Canonical keys of ``vehicle`` that the written ``.OLVeh`` (read back) does not reproduce."""
+    import numpy as np
+
+    def same(a, b):  # rpm keys come back through rad/s: equal to round-off
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        return a.shape == b.shape and bool(np.allclose(a, b, rtol=1e-12, atol=0.0))
+
+    return [k for k in vehicle.values if k not in written.values or not same(written.values[k], vehicle.values[k])]
+
+
+# ----------------------------------------------------------------------------- convert
+
+def convert(src, out) -> dict:
+    """``qsslap vehicle convert``: ``.OLVeh`` -> ``.toml`` or ``.toml`` -> ``.OLVeh`` (by extension).
+
+    Returns ``{"output": Path, "vehicle": Vehicle written (read back), "not_carried": [keys]}``:
+    ``not_carried`` lists the qsslap parameters an ``.OLVeh`` has no record for (left out).
+    """
+    src = Path(src)
+    kind = src.suffix.lower()
+    if kind not in (".olveh", ".toml"):
+        raise ArgumentError("src", f"{src}: expected a .OLVeh or .toml vehicle file")
+    want = ".toml" if kind == ".olveh" else ".olveh"
+    out = _check_output(src, out, (want,))
+    if kind == ".olveh":
+        write_document(olveh_document(src), out)
+        return {"output": out, "vehicle": load_vehicle(out), "not_carried": []}
+    vehicle = load_vehicle(src)
+    data = ol.encode(olveh_file(src))
+    tmp = out.with_name(f".{out.stem}.{os.getpid()}.check.OLVeh")
+    try:
+        tmp.write_bytes(data)
+        back = read_olveh(tmp)
+    except OSError as exc:
+        raise InputError(out, None, f"cannot write file ({exc.strerror})") from None
+    finally:
+        tmp.unlink(missing_ok=True)
+    _atomic_write(out, data)
+    return {"output": out, "vehicle": back, "not_carried": not_in_olveh(vehicle, back)}
