@@ -149,7 +149,8 @@ def _atomic_write(path: Path, data: bytes):
         raise InputError(path, None, f"cannot write file ({exc.strerror})") from None
 
 
-def _check_output(src, out, suffixes, argument="output"):
+def check_output(src, out, suffixes, argument="output"):
+    """``out`` as a Path: its extension one of ``suffixes``, and not the file ``src``."""
     src, out = Path(src), Path(out)
     if out.suffix.lower() not in suffixes:
         names = {".olveh": ".OLVeh"}
@@ -190,7 +191,7 @@ def vehicle_toml_document(path):
 
 def update_vehicle_file(src, out, changes: dict) -> Path:
     """Write ``out`` (``.toml``): the vehicle file ``src`` with canonical keys changed, comments kept."""
-    out = _check_output(src, out, (".toml",))
+    out = check_output(src, out, (".toml",))
     load_vehicle(src)
     doc = set_values(vehicle_toml_document(src), changes)
     return write_document(doc, out)
@@ -392,7 +393,7 @@ def convert(src, out) -> dict:
     if kind not in (".olveh", ".toml"):
         raise ArgumentError("src", f"{src}: expected a .OLVeh or .toml vehicle file")
     want = ".toml" if kind == ".olveh" else ".olveh"
-    out = _check_output(src, out, (want,))
+    out = check_output(src, out, (want,))
     if kind == ".olveh":
         write_document(olveh_document(src), out)
         return {"output": out, "vehicle": load_vehicle(out), "not_carried": []}
