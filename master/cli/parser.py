@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
-from . import compare, correlate, results, run, sweep, track, vehicle
+from . import compare, correlate, results, run, sweep, sweepplot, track, vehicle
 from .errors import run_command
 
 #: the command modules, in the order ``qsslap --help`` lists them
@@ -16,6 +16,7 @@ COMMAND_MODULES = (
     results,  # points, report
     track,  # track import|show
     sweep,  # sweep, sensitivity
+    sweepplot,  # sweep-plot
     vehicle,  # vehicle convert|show
     correlate,  # correlate
     # build-fmu: add its module here (register(subparsers) setting func)

@@ -1,0 +1,270 @@
+"""Pictures of a sweep and its best setup (``qsslap sweep-plot``, ``qsslap sweep --plots``).
+
+* :func:`plot_sweep`: one parameter -> the target against it (a line); two -> a heat map (a full
+  grid) or filled contours of scattered samples, the best setup marked (a star, ``gid="best"``);
+  three or more -> main-effects panels (the target's mean at each level of each parameter, in
+  quantile bins for random samples), the best setup marked in every panel.
+* :func:`best_setup` / :func:`report_best`: the setup with the lowest time (the highest points)
+  and its change against the baseline (the vehicle as its file says).
+
+A table is what :func:`qsslap.sweeps.read_table` returns: ``setup``, the parameters, the time
+column (``time_s`` for an event, ``lap_time_s`` for a track), optionally ``points``, the KPIs,
+``error``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from qsslap_vehicle.errors import ArgumentError, InputError
+
+TIME_COLUMNS = ("time_s", "lap_time_s")
+#: target column -> True where higher is better
+HIGHER_IS_BETTER = {"points": True, "efficiency_points": True}
+
+
+def sweep_layout(table) -> tuple[list[str], str]:
+    """(parameter columns, time column) of a sweep table: the columns between ``setup`` and the time."""
+    cols = list(table.columns)
+    idx = next((i for i, c in enumerate(cols) if c in TIME_COLUMNS), None)
+    if not cols or cols[0] != "setup" or idx is None:
+        raise ArgumentError("table", f"not a sweep table (columns {', '.join(cols[:4])}, ...)")
+    return cols[1:idx], cols[idx]
+
+
+def _valid(table, target_column):
+    if target_column not in table.columns:
+        raise ArgumentError("target_column", f"{target_column!r} is not a column of the table")
+    vals = np.asarray(table[target_column], dtype=float)
+    ok = np.isfinite(vals)
+    if "error" in table.columns:
+        ok &= np.array([not (isinstance(e, str) and e.strip()) for e in table["error"]])
+    return ok, vals
+
+
+def best_setup(table, params, target_column, baseline=None) -> dict:
+    """The best row (lowest time; highest ``points``) and its change against ``baseline``.
+
+    ``baseline``: None, or a dict of parameter values, optionally with ``target_column`` (its
+    value at the baseline).  Returns ``setup``, ``target``, ``value``, ``params`` and, with a
+    baseline, ``baseline``, ``change`` (best - baseline per parameter) and ``value_change``.
+    """
+    ok, vals = _valid(table, target_column)
+    if not ok.any():
+        raise InputError("<sweep>", target_column, "no setup has a valid value")
+    higher = HIGHER_IS_BETTER.get(target_column, False)
+    masked = np.where(ok, vals, -np.inf if higher else np.inf)
+    i = int(np.argmax(masked) if higher else np.argmin(masked))
+    row = table.iloc[i]
+    out = {"setup": int(row["setup"]), "target": target_column, "value": float(vals[i]),
+           "params": {p: float(row[p]) for p in params}, "higher_is_better": higher}
+    if baseline:
+        base = {p: float(baseline[p]) for p in params if p in baseline}
+        out["baseline"] = base
+        out["change"] = {p: out["params"][p] - base[p] for p in base}
+        bv = baseline.get(target_column)
+        if bv is not None and math.isfinite(float(bv)):
+            out["baseline_value"] = float(bv)
+            out["value_change"] = out["value"] - float(bv)
+    return out
+
+
+def format_best(best: dict) -> str:
+    """One line: ``best time_s: 4.3790 (setup 7: mass_kg=230 (-25), ...), -0.1470 vs baseline 4.5260``."""
+    change = best.get("change", {})
+
+    def param(p, v):
+        d = f" ({change[p]:+g})" if p in change else ""
+        return f"{p}={v:g}{d}"
+
+    text = (f"best {best['target']}: {best['value']:.4f} (setup {best['setup']}: "
+            + ", ".join(param(p, v) for p, v in best["params"].items()) + ")")
+    if "value_change" in best:
+        rel = best["value_change"] / best["baseline_value"] * 100 if best["baseline_value"] else math.nan
+        text += f", {best['value_change']:+.4f} ({rel:+.2f} %) against the baseline {best['baseline_value']:.4f}"
+    return text
+
+
+def report_best(table, params=None, target_columns=None, baseline=None) -> str:
+    """The best-setup lines a sweep ends with: one per target (the time, and points where present).
+
+    ``params`` / ``target_columns`` default to the table's (:func:`sweep_layout`); ``baseline``
+    as for :func:`best_setup` (its values per target column where known).
+    """
+    lay_params, time_col = sweep_layout(table)
+    params = lay_params if params is None else list(params)
+    if target_columns is None:
+        target_columns = [time_col] + [c for c in HIGHER_IS_BETTER if c in table.columns]
+    lines = []
+    for col in target_columns:
+        try:
+            lines.append(format_best(best_setup(table, params, col, baseline)))
+        except InputError as exc:
+            lines.append(f"best {col}: none ({exc.problem})")
+    return "\n".join(lines)
+
+
+def sweep_baseline(output) -> dict | None:
+    """The baseline of the sweep written to ``output``: the vehicle's values of the swept
+    parameters and the target's KPIs at them, from ``OUT.sweep.json``; None if that is absent."""
+    from .run import Target, evaluate_setup
+
+    meta_path = Path(str(output) + ".sweep.json")
+    if not meta_path.exists():
+        return None
+    from qsslap_vehicle.vehicle import load_vehicle
+
+    from ..events import EVENTS, default_track
+    from ..io.track_files import load_track
+
+    meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    opts = meta.get("options", {})
+    vehicle = load_vehicle(meta["vehicle"])
+    keys = [p.split("=", 1)[0].strip() for p in meta.get("params", [])]
+    base = {k: vehicle.values[k] for k in keys if k in vehicle.values and not isinstance(vehicle.values[k], tuple)}
+    common = {"ds": opts.get("ds"), "compat": opts.get("compat"), "backend": opts.get("backend") or "native",
+              "fmu": opts.get("fmu")}
+    target = meta["target"]
+    if target in EVENTS:
+        track = load_track(opts["track"]) if opts.get("track") else default_track(target)
+        tgt = Target(track=track, event=target, competition=opts.get("competition"), staged_m=opts.get("staged") or 0.0,
+                     laps=opts.get("laps"), start=opts.get("start"), **common)
+    else:
+        tgt = Target(track=load_track(target), start_speed_mps=opts.get("start_speed"), **common)
+    kpis = evaluate_setup(vehicle, tgt)
+    base.update({k: v for k, v in kpis.items() if isinstance(v, (int, float)) and not isinstance(v, bool)})
+    return base
+
+
+# ----------------------------------------------------------------------------- figures
+
+def _label(col):
+    return {"time_s": "time [s]", "lap_time_s": "lap time [s]"}.get(col, col)
+
+
+def _is_grid(x, y):
+    ux, uy = np.unique(x), np.unique(y)
+    pairs = {(a, b) for a, b in zip(x, y)}
+    return len(ux) * len(uy) == len(pairs) and len(ux) > 1 and len(uy) > 1, ux, uy
+
+
+def _levels(x, n_bins=8):
+    """Levels of a parameter: its unique values (a grid) or quantile bins (samples)."""
+    ux = np.unique(x)
+    if len(ux) <= 12:
+        return [(float(u), x == u) for u in ux]
+    edges = np.quantile(x, np.linspace(0, 1, n_bins + 1))
+    out = []
+    for k in range(n_bins):
+        sel = (x >= edges[k]) & ((x < edges[k + 1]) if k < n_bins - 1 else (x <= edges[k + 1]))
+        if sel.any():
+            out.append((float(np.mean(x[sel])), sel))
+    return out
+
+
+def sweep_figures(table, params, target_column) -> list:
+    """The figures of :func:`plot_sweep` as ``(name, matplotlib Figure)`` pairs (not saved)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    params = list(params)
+    if not params:
+        raise ArgumentError("params", "no parameter to plot")
+    for p in params:
+        if p not in table.columns:
+            raise ArgumentError("params", f"{p!r} is not a column of the table")
+    ok, vals = _valid(table, target_column)
+    if not ok.any():
+        raise InputError("<sweep>", target_column, "no setup has a valid value")
+    best = best_setup(table, params, target_column)
+    data = {p: np.asarray(table[p], dtype=float)[ok] for p in params}
+    z = vals[ok]
+    label = _label(target_column)
+    figs = []
+    if len(params) == 1:
+        p = params[0]
+        order = np.argsort(data[p], kind="stable")
+        fig, ax = plt.subplots(figsize=(6.4, 4.2))
+        ax.plot(data[p][order], z[order], "o-", ms=3, lw=1.2)
+        ax.plot([best["params"][p]], [best["value"]], "*", ms=14, color="tab:red", gid="best",
+                label=f"best: {best['params'][p]:g} ({best['value']:.4f})")
+        ax.set_xlabel(p)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        figs.append((f"{_safe(p)}", fig))
+    elif len(params) == 2:
+        px, py = params
+        x, y = data[px], data[py]
+        grid, ux, uy = _is_grid(x, y)
+        fig, ax = plt.subplots(figsize=(6.8, 5.2))
+        if grid:
+            zz = np.full((len(uy), len(ux)), np.nan)
+            zz[np.searchsorted(uy, y), np.searchsorted(ux, x)] = z
+            mesh = ax.pcolormesh(ux, uy, zz, shading="nearest", cmap="viridis_r" if not best["higher_is_better"]
+                                 else "viridis")
+            if len(ux) > 2 and len(uy) > 2 and np.isfinite(zz).all():
+                cs = ax.contour(ux, uy, zz, colors="w", linewidths=0.7, levels=8)
+                ax.clabel(cs, fontsize=7, fmt="%.3f")
+        else:
+            mesh = ax.tricontourf(x, y, z, levels=14, cmap="viridis_r" if not best["higher_is_better"] else "viridis")
+            ax.plot(x, y, ".", ms=2, color="k", alpha=0.4)
+        fig.colorbar(mesh, ax=ax, label=label)
+        ax.plot([best["params"][px]], [best["params"][py]], "*", ms=16, color="tab:red", mec="w", gid="best",
+                label=f"best: {best['value']:.4f} (setup {best['setup']})")
+        ax.set_xlabel(px)
+        ax.set_ylabel(py)
+        ax.legend(fontsize=8, loc="upper right")
+        fig.tight_layout()
+        figs.append((f"{_safe(px)}__{_safe(py)}", fig))
+    else:
+        n = len(params)
+        cols = min(n, 3)
+        rows = int(math.ceil(n / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), sharey=True, squeeze=False)
+        for ax, p in zip(axes.flat, params):
+            lv = _levels(data[p])
+            ax.plot([a for a, _ in lv], [float(np.mean(z[sel])) for _, sel in lv], "o-", ms=3)
+            ax.plot([best["params"][p]], [best["value"]], "*", ms=12, color="tab:red", gid="best")
+            ax.set_xlabel(p)
+            ax.grid(alpha=0.3)
+        for ax in axes.flat[n:]:
+            ax.set_visible(False)
+        for ax in axes[:, 0]:
+            ax.set_ylabel(f"mean {label}")
+        fig.suptitle(f"main effects on {label} (star: best setup {best['setup']}, {best['value']:.4f})", fontsize=10)
+        fig.tight_layout()
+        figs.append(("main_effects", fig))
+    return figs
+
+
+def _safe(name):
+    return name.replace(".", "-")
+
+
+def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=("png", "svg")) -> list[Path]:
+    """Write the sweep's figures (see the module doc) as ``out_dir/<stem>_<what>.png`` and ``.svg``."""
+    import matplotlib.pyplot as plt
+
+    out_dir = Path(out_dir)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(out_dir, None, f"cannot write plots ({exc.strerror})") from None
+    paths = []
+    for name, fig in sweep_figures(table, params, target_column):
+        for ext in formats:
+            path = out_dir / f"{stem}_{_safe(target_column)}_{name}.{ext}"
+            tmp = path.with_name(f".{path.stem}.tmp.{ext}")
+            fig.savefig(tmp, dpi=110)
+            tmp.replace(path)
+            paths.append(path)
+        plt.close(fig)
+    return paths
