@@ -1,7 +1,7 @@
 """Correlation with data: the model set against a logged lap (``qsslap correlate``).
 
 The logged lap (speed with lateral acceleration or yaw rate) is read and turned into a track by
-the importer of ``qsslap track import --kind log`` (its column names, units and
+the importer of ``qsslap track import`` for logs (its column names, units and
 ``track_from_log``), after a 3-sample running median of the channels (sensor noise would
 otherwise become curvature noise and lower every corner limit); the car is simulated on that track (the periodic flying
 lap of a closed log, a standing start otherwise) and the chosen scaling factors are fitted so

@@ -78,5 +78,6 @@ def cmd_show(args) -> int:
     for key in ("shift_speeds_crossover_mps", "shift_speeds_stored_mps"):
         if kpis.get(key) is not None:
             label = key[: -len("_mps")]
-            print(f"  {label} [km/h]  " + ", ".join(f"{v * MPS_TO_KMH:.2f}" for v in kpis[key]))
+            text = ", ".join(f"{v * MPS_TO_KMH:.2f}" for v in kpis[key]) or "none (one gear)"
+            print(f"  {label} [km/h]  {text}")
     return 0

@@ -3,7 +3,7 @@
 The one comment-preserving TOML writer of qsslap: :func:`vehicle_document` builds a documented
 file (every key with its unit and meaning from :mod:`qsslap_vehicle.schema`),
 :func:`set_values` changes canonical keys in an existing document keeping its comments and
-layout, :func:`update_vehicle_file` does that to a file (``qsslap correlate --write``).
+layout, :func:`update_vehicle_file` does that to a file (the calibrated car of ``qsslap correlate``).
 
 :func:`convert` is ``qsslap vehicle convert``:
 
@@ -101,7 +101,8 @@ def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_over
         doc.add(section, table)
     if compat_overrides and overrides:
         table = tomlkit.table()
-        table.add(tomlkit.comment("compat-only: what OptimumLap computed and stored; used by --compat optimumlap"))
+        table.add(tomlkit.comment("compat-only: what OptimumLap computed and stored; used by the OptimumLap "
+                                  "numerics (compat optimumlap)"))
         table.add(tomlkit.comment("(the default numerics compute the crossover shift speeds and the top speed)"))
         for name, key in COMPAT_KEYS.items():
             if key in overrides:

@@ -1,4 +1,4 @@
-"""Pictures of a sweep and its best setup (``qsslap sweep-plot``, ``qsslap sweep --plots``).
+"""Pictures of a sweep and its best setup (``qsslap sweep-plot``, and the end of ``qsslap sweep``).
 
 * :func:`plot_sweep`: one parameter -> the target against it (a line); two -> a heat map (a full
   grid) or filled contours of scattered samples, the best setup marked (a star, ``gid="best"``);
@@ -268,3 +268,20 @@ def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=(
             paths.append(path)
         plt.close(fig)
     return paths
+
+
+def after_sweep(output, plots=None, *, baseline=True) -> str:
+    """What ``qsslap sweep`` prints at the end (and, given a directory, the figures it writes): the best setup per
+    target against the baseline, and the figures' paths.  One call for the sweep command::
+
+        print(after_sweep(args.output, args.plots))
+    """
+    from .store import read_table
+
+    table = read_table(output)
+    params, time_col = sweep_layout(table)
+    base = sweep_baseline(output) if baseline else None
+    lines = [report_best(table, params, baseline=base)]
+    if plots:
+        lines += [f"  wrote {p}" for p in plot_sweep(table, params, time_col, plots, stem=Path(output).stem)]
+    return "\n".join(lines)

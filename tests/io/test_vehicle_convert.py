@@ -124,9 +124,9 @@ def test_optimumlap_table_is_read_as_the_overrides(tmp_path):
     with pytest.raises(qsslap.InputError, match=r"optimumlap\.shift_speed: unknown key"):
         qsslap.load_vehicle(bad)
     twice = tmp_path / "twice.toml"
-    twice.write_text(text.replace("[engine]", "[engine]\n") + "\n[optimumlap]\ntop_speed_mps = 30.0\n"
-                     .replace("[optimumlap]", "top_speed_mps = 31.0\n[optimumlap]"), encoding="utf-8")
-    with pytest.raises(qsslap.InputError):
+    twice.write_text(text.replace("\nmass_kg =", "\ntop_speed_mps = 31.0\nmass_kg =", 1)
+                     + "\n[optimumlap]\ntop_speed_mps = 30.0\n", encoding="utf-8")
+    with pytest.raises(qsslap.InputError, match=r"optimumlap\.top_speed_mps: given twice"):
         qsslap.load_vehicle(twice)
 
 

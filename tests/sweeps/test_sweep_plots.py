@@ -100,3 +100,12 @@ def test_cli(grid_sweep, tmp_path, capsys):
     assert capsys.readouterr().err.endswith("none.csv: no such file\n")
     assert main(["sweep-plot", str(grid_sweep), "--target", "nope"]) == 2
     assert capsys.readouterr().err.startswith("qsslap: error: --target:")
+
+
+def test_after_sweep_is_what_sweep_prints(grid_sweep, tmp_path):
+    from qsslap.sweeps.plots import after_sweep
+
+    text = after_sweep(grid_sweep, tmp_path / "p")
+    lines = text.splitlines()
+    assert lines[0].startswith("best time_s: ") and "against the baseline" in lines[0]
+    assert sum(line.startswith("  wrote ") for line in lines) == 2
