@@ -135,3 +135,16 @@ def test_cli(car, tmp_path, capsys):
     assert main(["correlate", str(RS8), str(log), "--fit", "grip"]) == 0
     text = capsys.readouterr().out
     assert "grip   x" in text and "lap time: logged" in text
+
+
+def test_yaw_rate_log(car, tmp_path):
+    """A log with the yaw rate instead of the lateral acceleration (r = ay / v), and in km/h."""
+    src = tmp_path / "ay.csv"
+    write_log(src, car, bundled())
+    t, v, ay = np.loadtxt(src, delimiter=",", skiprows=1, unpack=True)
+    log = tmp_path / "yaw.csv"
+    np.savetxt(log, np.column_stack([t, v * 3.6, ay / np.maximum(v, 1e-6)]), delimiter=",",
+               header="t_s,v_kph,yaw_rate_radps", comments="", fmt="%.10g")
+    res = correlate(car, log, fit=["grip", "power"])
+    assert res.multipliers["grip"] == pytest.approx(1.0, abs=0.005)
+    assert res.multipliers["power"] == pytest.approx(1.0, abs=0.005)
