@@ -12,7 +12,9 @@ layout, :func:`update_vehicle_file` does that to a file (the calibrated car of `
   the overrides ``drivetrain.shift_speeds_mps`` / ``top_speed_mps``, which only
   ``compat="optimumlap"`` uses, exactly as for the ``.OLVeh``); everything else the file holds
   (header strings, each record's labels, the records qsslap does not model, raw values that do
-  not convert exactly) in ``[optimumlap.file]``, so that the way back is byte for byte.
+  not convert exactly, a digest of the inputs) in ``[optimumlap.file]``, so that the way back is
+  byte for byte; where the inputs were changed since, OptimumLap's computed records (shift
+  points, vehicle KPIs) are computed afresh instead of carried.
 * ``.toml`` -> ``.OLVeh``: the records of ``[optimumlap.file]`` where present (values from the
   canonical keys), else OptimumLap 1.0.5's layout with its computed outputs (shift points and
   speeds, top speed, vehicle KPIs) computed by qsslap; the SHA-1 trailer appended.
@@ -227,6 +229,9 @@ def olveh_document(path):
     header.extend(whole.header)
     header.multiline(True)
     carried.add("header", header)
+    digest = tomlkit.item(inputs_digest(vehicle))
+    digest.comment("of the inputs: where they change, the computed records below are computed afresh")
+    carried.add("inputs_sha1", digest)
     for i, sec in enumerate(whole.sections):
         arr = tomlkit.array()
         for r in sec:
@@ -308,6 +313,8 @@ def olveh_file(path) -> ol.OLVehFile:
     vehicle = load_vehicle(path)
     table = _olveh_table(path)
     values = dict(table.get("values", {}))
+    if table.get("inputs_sha1") not in (None, inputs_digest(vehicle)):
+        values = {}  # the car was changed since: OptimumLap's stored outputs no longer hold
     exact = table.get("exact", {})
     if "header" in table:
         header = [str(x) for x in table["header"]]
@@ -351,6 +358,15 @@ def olveh_file(path) -> ol.OLVehFile:
             recs.append(ol.Record(key, display, unit, editable, code, value, key2))
         sections.append(recs)
     return ol.OLVehFile(header, sections)
+
+
+def inputs_digest(vehicle) -> str:
+    """SHA-1 of the canonical inputs (the overrides left out): whether a car changed since conversion."""
+    import hashlib
+    import json
+
+    inputs = {k.key: vehicle.values[k.key] for k in KEYS}
+    return hashlib.sha1(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
 
 def default_layout_for(vehicle):

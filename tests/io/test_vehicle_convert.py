@@ -152,3 +152,23 @@ def test_cli_convert_and_show(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "time_0_100kph_euler [s]" in text and "mass_kg" in text and "shift_speeds_crossover [km/h]" in text
     assert main(["vehicle", "show", str(ROOT / "vehicles" / "missing.toml")]) == 2
+
+
+@pytest.mark.requires_shared
+def test_changed_car_gets_its_computed_records_afresh(tmp_path):
+    from qsslap.io import olveh
+
+    src = shared_path(*RAW, "FSAE No Aero.OLVeh")
+    toml_path, changed = tmp_path / "car.toml", tmp_path / "changed.toml"
+    vf.convert(src, toml_path)
+    vf.update_vehicle_file(toml_path, changed, {"scaling.power_factor": 1.1})
+    out = tmp_path / "changed.OLVeh"
+    vf.convert(changed, out)
+    rec = {r.key: r.value for r in olveh.parse(out).records()}
+    raw = {r.key: r.value for r in olveh.parse(src).records()}
+    fresh = vf.computed_outputs(qsslap.load_vehicle(changed))
+    assert rec["powerfactor"] == 1.1
+    assert rec["accelerationtimefordistance"] == fresh["accelerationtimefordistance"]
+    assert rec["accelerationtimefordistance"] != raw["accelerationtimefordistance"]
+    assert rec["shiftSpeed1to2"] == raw["shiftSpeed1to2"]  # the [optimumlap] shift speeds as the TOML says
+    assert rec["rpmdata"] == raw["rpmdata"]  # unchanged inputs still exact
