@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
 
 from qsslap_vehicle import envelope
 from qsslap_vehicle.aero import downforce_N, drag_force_N
@@ -42,6 +41,29 @@ RESISTANCE_CASES = {
     "rolling_aero_no_downforce": (True, True, False),
     "rolling_aero": (True, True, True),
 }
+
+
+def _root(f, a, b):
+    """The root of ``f`` between ``a`` and ``b`` (where it changes sign), by bisection to round-off.
+
+    A root finder of a few lines, so that the vehicle KPIs need no scipy at run time (it stays a
+    test dependency); bracketed, it cannot fail to converge.
+    """
+    fa = f(a)
+    if fa == 0.0:
+        return float(a)
+    for _ in range(200):
+        m = 0.5 * (a + b)
+        if m == a or m == b:  # the bracket is two adjacent floats
+            break
+        fm = f(m)
+        if fm == 0.0:
+            return float(m)
+        if (fm < 0.0) == (fa < 0.0):
+            a, fa = m, fm
+        else:
+            b = m
+    return float(0.5 * (a + b))
 
 
 def _params(vehicle):
@@ -82,7 +104,7 @@ def rev_limited_top_speed_mps(vehicle) -> float:
 
 def top_speed_mps(vehicle, rolling=True, aero=True, downforce=True) -> float:
     """Highest speed reached from rest at full throttle [m/s]: the first speed at which
-    drive force = resistance (found by bracketing on a fine grid, then ``brentq``), capped at
+    drive force = resistance (found by bracketing on a fine grid, then bisection to round-off), capped at
     the rev-limited speed in top gear."""
     p = _params(vehicle)
     v_cap = rev_limited_top_speed_mps(p)
@@ -98,7 +120,7 @@ def top_speed_mps(vehicle, rolling=True, aero=True, downforce=True) -> float:
     j = bad[0]
     if j == 0:
         return 0.0
-    return float(brentq(net, vs[j - 1], vs[j], xtol=1e-12, rtol=1e-14))
+    return _root(net, vs[j - 1], vs[j])
 
 
 def top_speeds_by_resistance_mps(vehicle) -> dict:
@@ -136,7 +158,7 @@ def traction_limit(vehicle) -> tuple[float, float]:
     if len(down) == 0:
         return math.nan, math.nan
     j = down[0]
-    v = float(brentq(lambda x: float(diff(x)), vs[j], vs[j + 1], xtol=1e-12, rtol=1e-14))
+    v = _root(lambda x: float(diff(x)), vs[j], vs[j + 1])
     return v, float(traction_limit_N(p, v, 0.0, 0.0))
 
 

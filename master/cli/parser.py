@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
-from . import compare, cosim, fmu, results, run, sweep, track
+from . import compare, correlate, cosim, fmu, results, run, sweep, sweepplot, track, vehicle
 from .errors import run_command
 
 #: the command modules, in the order ``qsslap --help`` lists them
@@ -16,6 +16,9 @@ COMMAND_MODULES = (
     results,  # points, report
     track,  # track import|show
     sweep,  # sweep, sensitivity
+    sweepplot,  # sweep-plot
+    vehicle,  # vehicle convert|show
+    correlate,  # correlate
     fmu,  # build-fmu
     cosim,  # cosim export|run
 )

@@ -41,6 +41,7 @@ def register(subparsers):
     sw.add_argument("--workers", type=int, default=None, help="run on a local Dask cluster of N worker processes")
     sw.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT", help="run on this Dask scheduler")
     sw.add_argument("--progress", action="store_true", default=None, help="show a progress bar (default: on a tty)")
+    options.add_plots(sw, help="also write the sweep's figures (as sweep-plot does) to this directory")
     _add_common(sw)
     sw.set_defaults(func=cmd_sweep)
 
@@ -70,6 +71,9 @@ def cmd_sweep(args) -> int:
                    chunk=args.chunk, threads=args.threads, workers=args.workers, scheduler=args.scheduler,
                    progress=args.progress)
     print(sweep_summary(counts))
+    from ..sweeps.plots import after_sweep
+
+    print(after_sweep(args.output, args.plots))  # the best setup per target against the baseline (and the figures)
     return 0
 
 
