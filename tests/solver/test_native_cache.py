@@ -16,8 +16,7 @@ from pathlib import Path
 import numba
 import pytest
 
-from qsslap import batch
-from qsslap.solver import native
+from qsslap.solver import batch, native
 
 pytestmark = pytest.mark.skipif(not native.ENABLED, reason="QSSLAP_JIT=0: nothing is compiled")
 
