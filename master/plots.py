@@ -7,7 +7,14 @@ channels), so a test can check the figure shows the result's channels.
 
 Vehicle figures take :class:`~qsslap_vehicle.vehicle.Vehicle` objects, run figures take
 :class:`~qsslap.results.Result` objects; ``labels`` name them in the legends (the CLI passes
-the vehicle file names).  Axes are in display units (rpm, N.m, kW, km/h, m, g).
+:func:`qsslap.labels.vehicle_labels`).  Axes are in display units (rpm, N.m, kW, km/h, m, g).
+Car ``i`` has colour ``C{i}`` in every figure; every multi-car figure shares its axes and its
+colour scale across the cars.
+
+:func:`write_vehicle_plots` writes the vehicle figures (once per set of cars),
+:func:`write_plots` the figures of one event's runs; :func:`event_figures` decides which
+figures an event gets (nothing empty: no lateral plots on a track without corners, no
+ay-vs-radius plot without two corner radii, the delta plots only for two cars or more).
 """
 
 from __future__ import annotations
@@ -23,7 +30,12 @@ import numpy as np  # noqa: E402
 from qsslap_vehicle.units import G_MPS2, MPS2_TO_G, MPS_TO_KMH, RADPS_TO_RPM, W_TO_KW  # noqa: E402
 
 FORMATS = ("png", "svg")
-DPI = 110
+DPI = 120
+#: readable when printed: no text below 8 pt
+STYLE = {"font.size": 10, "axes.titlesize": 11, "axes.labelsize": 10, "legend.fontsize": 9,
+         "xtick.labelsize": 9, "ytick.labelsize": 9, "lines.linewidth": 1.4,
+         "svg.fonttype": "none"}  # SVG text stays text (searchable, editable)
+matplotlib.rcParams.update(STYLE)
 
 
 def _labels(items, labels):
@@ -89,7 +101,7 @@ def plot_engine(vehicles, save_as=None, labels=None, formats=FORMATS):
     ax1.grid(alpha=0.3)
     h1, l1 = ax1.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax1.legend(h1 + h2, l1 + l2, fontsize=8, loc="lower center")
+    ax1.legend(h1 + h2, l1 + l2, loc="lower center")
     ax1.set_title("Full-throttle engine torque and power")
     save(fig, save_as, formats)
     return out
@@ -131,7 +143,7 @@ def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS):
     ax.set_xlabel("speed [km/h]")
     ax.set_ylabel("force at the wheels [N]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    ax.legend(ncol=2, fontsize=8)
     ax.set_title("Tractive force per gear and resistive force")
     save(fig, save_as, formats)
     return out
@@ -161,29 +173,123 @@ def track_xy(s_m, curvature_1pm, step_curvature_1pm=None):
     return x, y
 
 
-def plot_track_map(result, save_as=None, label=None, formats=FORMATS):
-    """Fig. 5: the track map coloured by speed."""
+def result_xy(result):
+    """(x, y) [m] of a result's nodes (the mesh's exact arcs where the result carries its mesh)."""
     ch = result.channels
     mesh = result.info.get("mesh")
     step_k = getattr(mesh, "cell_curvature_1pm", None)
     if step_k is not None and len(step_k) != len(ch) - 1:
         step_k = None
-    x, y = track_xy(ch["s_m"], ch["curvature_1pm"], step_k)
-    v = ch["v_mps"].to_numpy()
-    fig, ax = plt.subplots(figsize=(6.5, 5.5), layout="constrained")
-    sc = ax.scatter(x, y, c=v * MPS_TO_KMH, s=4, cmap="viridis")
+    return track_xy(ch["s_m"], ch["curvature_1pm"], step_k)
+
+
+def has_corners(result) -> bool:
+    """Whether the run's track has any curvature (lateral figures mean something)."""
+    return bool(np.any(result.channels["curvature_1pm"].to_numpy() != 0.0))
+
+
+def corner_radii(result) -> np.ndarray:
+    """The distinct corner radii [m] of a run's track (rounded to mm)."""
+    r, _ = _radius(result.channels)
+    return np.unique(np.round(r, 3))
+
+
+def tracks_match(results, rel=1e-6) -> bool:
+    """Whether every run is on the same track (same name and length), so distances line up."""
+    results = _list(results)
+    s0 = float(results[0].channels["s_m"].iloc[-1])
+    return all(r.track_name == results[0].track_name
+               and abs(float(r.channels["s_m"].iloc[-1]) - s0) <= rel * max(abs(s0), 1.0) for r in results)
+
+
+def _check_same_track(results):
+    from qsslap_vehicle.errors import ArgumentError
+
+    if not tracks_match(results):
+        desc = ", ".join(f"{r.track_name} ({float(r.channels['s_m'].iloc[-1]):.3f} m)" for r in results)
+        raise ArgumentError("results", f"the runs are on different tracks ({desc}); distances cannot be compared")
+
+
+def _speed_scatter(ax, x, y, v_kmh, vmin, vmax, cmap="viridis", norm=None, adjustable="datalim"):
+    kw = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
+    sc = ax.scatter(x, y, c=v_kmh, s=5, cmap=cmap, **kw)
     ax.plot([x[0]], [y[0]], "r>", ms=8, label="start")
-    cb = fig.colorbar(sc, ax=ax)
-    cb.set_label("speed [km/h]")
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable=adjustable)
     ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
+    return sc
+
+
+def plot_track_maps(results, save_as=None, labels=None, formats=FORMATS, clim_kmh=None):
+    """Fig. 5 for every car: track maps coloured by speed, side by side, ONE shared colour scale.
+
+    Returns ``{label: {x_m, y_m, v_mps}}`` and ``"_clim_kmh": (low, high)`` (the scale's limits).
+    """
+    results = _list(results)
+    labs = _labels(results, labels)
+    if clim_kmh is None:
+        vs = np.concatenate([r.channels["v_mps"].to_numpy() for r in results]) * MPS_TO_KMH
+        clim_kmh = (float(np.floor(vs.min())), float(np.ceil(vs.max())))
+    n = len(results)
+    fig, axes = plt.subplots(1, n, figsize=(min(5.0 * n + 1.2, 16), 5.0), layout="constrained", squeeze=False,
+                             sharex=True, sharey=True)
+    out = {}
+    sc = None
+    for ax, res, lab in zip(axes[0], results, labs):
+        x, y = result_xy(res)
+        sc = _speed_scatter(ax, x, y, res.channels["v_mps"].to_numpy() * MPS_TO_KMH, *clim_kmh,
+                            adjustable="box" if n > 1 else "datalim")
+        ax.set_title(lab)
+        off = sc.get_offsets()
+        out[lab] = {"x_m": np.asarray(off[:, 0], dtype=float), "y_m": np.asarray(off[:, 1], dtype=float),
+                    "v_mps": np.asarray(sc.get_array(), dtype=float) / MPS_TO_KMH}
+    axes[0][0].set_ylabel("y [m]")
+    axes[0][0].legend(loc="best")
+    cb = fig.colorbar(sc, ax=list(axes[0]), shrink=0.85)
+    cb.set_label("speed [km/h]")
+    fig.suptitle(f"Speed on the track: {results[0].track_name}")
+    out["_clim_kmh"] = tuple(float(c) for c in sc.get_clim())
+    save(fig, save_as, formats)
+    return out
+
+
+def plot_track_map(result, save_as=None, label=None, formats=FORMATS, clim_kmh=None):
+    """Fig. 5: the track map of one car coloured by speed (``clim_kmh``: a shared colour scale)."""
     lab = label or result.vehicle_name
-    ax.set_title(f"{result.track_name}: speed of {lab}")
-    ax.legend(fontsize=8)
+    out = plot_track_maps([result], save_as, [lab], formats, clim_kmh)
+    return {lab: out[lab]}
+
+
+def speed_difference(base, other):
+    """(s [m], other's speed - base's speed [m/s]) at the base run's nodes (same track)."""
+    _check_same_track([base, other])
+    s0 = base.channels["s_m"].to_numpy()
+    v1 = np.interp(s0, other.channels["s_m"].to_numpy(), other.channels["v_mps"].to_numpy())
+    return s0, v1 - base.channels["v_mps"].to_numpy()
+
+
+def plot_track_map_delta(base, other, save_as=None, labels=None, formats=FORMATS):
+    """The track map coloured by the speed difference of two cars (``other - base``), diverging, symmetric.
+
+    Returns ``{"x_m", "y_m", "dv_mps", "_clim_kmh"}``.
+    """
+    from matplotlib.colors import TwoSlopeNorm
+
+    la, lb = _labels([base, other], labels)
+    _, dv = speed_difference(base, other)
+    x, y = result_xy(base)
+    lim = max(float(np.max(np.abs(dv))) * MPS_TO_KMH, 0.5)
+    fig, ax = plt.subplots(figsize=(6.8, 5.5), layout="constrained")
+    sc = _speed_scatter(ax, x, y, dv * MPS_TO_KMH, None, None, cmap="RdBu_r",
+                        norm=TwoSlopeNorm(0.0, -lim, lim))
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="best")
+    cb = fig.colorbar(sc, ax=ax, shrink=0.85)
+    cb.set_label(f"speed {lb} - {la} [km/h]\n(red: {lb} faster)")
+    ax.set_title(f"Where {lb} is faster than {la}: {base.track_name}")
     off = sc.get_offsets()
-    out = {lab: {"x_m": np.asarray(off[:, 0], dtype=float), "y_m": np.asarray(off[:, 1], dtype=float),
-                 "v_mps": np.asarray(sc.get_array(), dtype=float) / MPS_TO_KMH}}
+    out = {"x_m": np.asarray(off[:, 0], dtype=float), "y_m": np.asarray(off[:, 1], dtype=float),
+           "dv_mps": np.asarray(sc.get_array(), dtype=float) / MPS_TO_KMH,
+           "_clim_kmh": tuple(float(c) for c in sc.get_clim())}
     save(fig, save_as, formats)
     return out
 
@@ -193,16 +299,16 @@ def _overlay(results, labels, save_as, xcol, ycol, xlabel, ylabel, title, fx=1.0
     results = _list(results)
     fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
     out = {}
-    for res, lab in zip(results, _labels(results, labels)):
+    for i, (res, lab) in enumerate(zip(results, _labels(results, labels))):
         ch = res.channels
         x, y = ch[xcol].to_numpy(), ch[ycol].to_numpy()
-        line, = ax.plot(x * fx, y * fy, style, ms=3, label=lab)
+        line, = ax.plot(x * fx, y * fy, style, ms=3, color=f"C{i}", label=lab)
         xd, yd = _xy(line)
         out[lab] = {"x": xd / fx, ycol: yd / fy}
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend()
     ax.set_title(title)
     save(fig, save_as, formats)
     return out
@@ -223,10 +329,116 @@ def plot_lateral(results, save_as=None, labels=None, formats=FORMATS):
     return {k: {"s_m": d["x"], "ay_mps2": d["ay_mps2"]} for k, d in out.items()}
 
 
+def time_difference(base, other):
+    """(s [m], other's time - base's time [s]) on the base run's nodes, times interpolated in distance."""
+    _check_same_track([base, other])
+    s0 = base.channels["s_m"].to_numpy()
+    t1 = np.interp(s0, other.channels["s_m"].to_numpy(), other.channels["t_s"].to_numpy())
+    return s0, t1 - base.channels["t_s"].to_numpy()
+
+
+def plot_delta_time(results, save_as=None, labels=None, formats=FORMATS):
+    """Delta time vs distance of every car against the first (> 0: slower than the first car).
+
+    The cars' times are interpolated on the first car's distance grid; runs on different tracks
+    are refused.  Returns ``{label: {s_m, delta_t_s}}`` for the cars after the first.
+    """
+    results = _list(results)
+    labs = _labels(results, labels)
+    if len(results) < 2:
+        from qsslap_vehicle.errors import ArgumentError
+
+        raise ArgumentError("results", "a delta-time plot needs two runs or more")
+    _check_same_track(results)
+    fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
+    ax.axhline(0.0, color="C0", lw=1.0, label=f"{labs[0]} (reference)")
+    out = {}
+    for i, (res, lab) in enumerate(zip(results[1:], labs[1:]), start=1):
+        s, dt = time_difference(results[0], res)
+        line, = ax.plot(s, dt, color=f"C{i}", label=f"{lab} - {labs[0]}")
+        xd, yd = _xy(line)
+        out[lab] = {"s_m": xd, "delta_t_s": yd}
+    ax.set_xlabel("distance [m]")
+    ax.set_ylabel(f"time behind {labs[0]} [s]")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(f"Where the time goes (> 0: slower than {labs[0]}): {results[0].track_name}")
+    save(fig, save_as, formats)
+    return out
+
+
+#: rows of :func:`plot_traces`: (channel(s), axis label, display factor)
+TRACE_ROWS = (
+    (("v_mps",), "speed\n[km/h]", MPS_TO_KMH),
+    (("gear",), "gear", 1.0),
+    (("engine_speed_radps",), "engine\n[rpm]", RADPS_TO_RPM),
+    (("throttle", "brake"), "throttle (-)\nbrake (--)", 1.0),
+    (("ax_mps2",), "ax [g]", MPS2_TO_G),
+    (("ay_mps2",), "ay [g]", MPS2_TO_G),
+)
+
+
+def plot_traces(results, save_as=None, labels=None, formats=FORMATS, lateral=None):
+    """Stacked traces on one distance axis: speed, gear, engine speed, throttle/brake, ax, ay.
+
+    ``lateral``: draw the ay row (default: where the track has corners).  Returns
+    ``{label: {s_m, v_mps, gear, engine_speed_radps, throttle, brake, ax_mps2[, ay_mps2]}}`` (SI).
+    """
+    results = _list(results)
+    labs = _labels(results, labels)
+    if lateral is None:
+        lateral = any(has_corners(r) for r in results)
+    rows = [r for r in TRACE_ROWS if lateral or r[0] != ("ay_mps2",)]
+    fig, axes = plt.subplots(len(rows), 1, figsize=(8.5, 1.55 * len(rows) + 1.0), sharex=True,
+                             layout="constrained")
+    out = {lab: {} for lab in labs}
+    for ax, (cols, ylabel, f) in zip(axes, rows):
+        for i, (res, lab) in enumerate(zip(results, labs)):
+            ch = res.channels
+            for col, ls in zip(cols, ("-", "--")):
+                drawstyle = "steps-post" if col == "gear" else "default"
+                line, = ax.plot(ch["s_m"].to_numpy(), ch[col].to_numpy() * f, ls=ls, color=f"C{i}",
+                                drawstyle=drawstyle, label=lab if (ax is axes[0] and ls == "-") else None)
+                x, y = _xy(line)
+                out[lab]["s_m"] = x
+                out[lab][col] = y / f
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+    axes[1].yaxis.get_major_locator().set_params(integer=True)
+    axes[0].legend(loc="best", ncol=min(len(labs), 3))
+    axes[-1].set_xlabel("distance [m]")
+    fig.suptitle(f"Traces: {results[0].track_name}")
+    save(fig, save_as, formats)
+    return out
+
+
 def _radius(ch):
     k = ch["curvature_1pm"].to_numpy()
     mask = k != 0.0
     return 1.0 / np.abs(k[mask]), mask
+
+
+def _plain_log_axis(axis):
+    """Log axis with plain tick labels (6, 10, 20, not 6x10^0); minor labels at 2, 3, 5 per decade
+    (every minor tick on an axis spanning less than half a decade)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    def plain(x, _pos=None):
+        return f"{x:g}"
+
+    def minor(x, _pos=None):
+        if x <= 0:
+            return ""
+        lo, hi = sorted(axis.get_view_interval())
+        if lo > 0 and hi / lo < 3.0:  # less than half a decade: label every minor tick
+            return f"{x:g}"
+        m = x / 10 ** np.floor(np.log10(x) + 1e-9)
+        return f"{x:g}" if round(m, 6) in (2.0, 3.0, 5.0) else ""
+
+    axis.set_major_locator(LogLocator(base=10.0))
+    axis.set_major_formatter(FuncFormatter(plain))
+    axis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(2, 10)))
+    axis.set_minor_formatter(FuncFormatter(minor))
 
 
 def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS):
@@ -234,85 +446,189 @@ def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS):
     results = _list(results)
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     out = {}
-    for res, lab in zip(results, _labels(results, labels)):
+    for i, (res, lab) in enumerate(zip(results, _labels(results, labels))):
         ch = res.channels
         r, mask = _radius(ch)
         ay = np.abs(ch["ay_mps2"].to_numpy()[mask])
-        line, = ax.plot(r, ay * MPS2_TO_G, "o", ms=3, alpha=0.6, label=lab)
+        line, = ax.plot(r, ay * MPS2_TO_G, "o", ms=3, alpha=0.6, color=f"C{i}", label=lab)
         x, y = _xy(line)
         out[lab] = {"radius_m": x, "ay_abs_mps2": y * G_MPS2}
     ax.set_xscale("log")
+    _plain_log_axis(ax.xaxis)
     ax.set_xlabel("corner radius [m]")
     ax.set_ylabel("|lateral acceleration| [g]")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
+    ax.legend()
     ax.set_title(f"Lateral acceleration vs corner radius: {results[0].track_name}")
     save(fig, save_as, formats)
     return out
 
 
-def plot_gg(results, save_as=None, labels=None, formats=FORMATS):
-    """The g-g diagram: longitudinal vs lateral acceleration at every node."""
+def gg_envelope(vehicle, v_mps, n=121):
+    """The friction envelope (GGV slice) at speed ``v_mps`` on a flat road: (ay, ax) [m/s^2], closed.
+
+    ay runs over the lateral limit (:func:`~qsslap_vehicle.tyre.lateral_limit_mps2`); at each ay
+    (curvature ay / v^2) ax is the full-throttle acceleration
+    (:func:`~qsslap_vehicle.envelope.accel_available_mps2`) on top and the full-braking
+    deceleration (:func:`~qsslap_vehicle.envelope.decel_available_mps2`) below.
+    """
+    from qsslap_vehicle.envelope import accel_available_mps2, decel_available_mps2
+    from qsslap_vehicle.tyre import lateral_limit_mps2
+
+    p = vehicle.params()
+    v = float(v_mps)
+    ay_max = float(lateral_limit_mps2(p, v, 0.0))
+    ay = ay_max * np.sin(np.linspace(-0.5 * np.pi, 0.5 * np.pi, n))
+    vv = np.full_like(ay, v)
+    k = ay / (v * v)
+    zero = np.zeros_like(ay)
+    up = np.asarray(accel_available_mps2(p, vv, k, zero), dtype=float)
+    down = -np.asarray(decel_available_mps2(p, vv, k, zero), dtype=float)
+    return np.concatenate([ay, ay[::-1], ay[:1]]), np.concatenate([up, down[::-1], up[:1]])
+
+
+def envelope_speeds(results, n=3, step_kmh=10.0):
+    """Up to ``n`` speeds [m/s] for the envelope slices: the 10/50/90 % quantiles of the first run's
+    speeds at cornering nodes (all nodes without corners), rounded to ``step_kmh``, distinct."""
+    ch = _list(results)[0].channels
+    v = ch["v_mps"].to_numpy()
+    corner = ch["curvature_1pm"].to_numpy() != 0.0
+    v = v[corner] if corner.any() else v
+    v = v[v > 1.0]
+    if not v.size:
+        return []
+    qs = np.quantile(v, np.linspace(0.1, 0.9, n)) * MPS_TO_KMH
+    kmh = sorted({max(step_kmh, float(np.round(q / step_kmh) * step_kmh)) for q in qs})
+    return [k / MPS_TO_KMH for k in kmh]
+
+
+def plot_gg(results, save_as=None, labels=None, formats=FORMATS, vehicles=None, speeds_mps=None):
+    """The g-g diagram: longitudinal vs lateral acceleration at every node, over the cars' friction
+    envelopes at a few speeds (``vehicles``, same order as ``results``; :func:`gg_envelope`).
+
+    Returns ``{label: {ay_mps2, ax_mps2, "envelope": {v_mps: {ay_mps2, ax_mps2}}}}``.
+    """
     results = _list(results)
-    fig, ax = plt.subplots(figsize=(5.5, 5.5), layout="constrained")
-    out = {}
-    for res, lab in zip(results, _labels(results, labels)):
+    labs = _labels(results, labels)
+    vehicles = _list(vehicles) if vehicles is not None else []
+    if speeds_mps is None:
+        speeds_mps = envelope_speeds(results) if vehicles else []
+    fig, ax = plt.subplots(figsize=(6.5, 6.0), layout="constrained")
+    out = {lab: {} for lab in labs}
+    styles = ("-", "--", ":", "-.")
+    for i, (veh, lab) in enumerate(zip(vehicles, labs)):
+        env = {}
+        for j, v in enumerate(speeds_mps):
+            ay, axx = gg_envelope(veh, v)
+            line, = ax.plot(ay * MPS2_TO_G, axx * MPS2_TO_G, ls=styles[j % 4], color=f"C{i}", lw=1.1, alpha=0.8,
+                            label=f"{lab} envelope {v * MPS_TO_KMH:.0f} km/h")
+            x, y = _xy(line)
+            env[float(v)] = {"ay_mps2": x * G_MPS2, "ax_mps2": y * G_MPS2}
+        out[lab]["envelope"] = env
+    for i, (res, lab) in enumerate(zip(results, labs)):
         ch = res.channels
-        line, = ax.plot(ch["ay_mps2"] * MPS2_TO_G, ch["ax_mps2"] * MPS2_TO_G, ".", ms=2, label=lab)
+        line, = ax.plot(ch["ay_mps2"] * MPS2_TO_G, ch["ax_mps2"] * MPS2_TO_G, "o", ms=2.5, color=f"C{i}",
+                        alpha=0.5, mec="none", label=f"{lab} lap")
         x, y = _xy(line)
-        out[lab] = {"ay_mps2": x * G_MPS2, "ax_mps2": y * G_MPS2}
+        out[lab].update({"ay_mps2": x * G_MPS2, "ax_mps2": y * G_MPS2})
     ax.axhline(0, color="0.5", lw=0.5)
     ax.axvline(0, color="0.5", lw=0.5)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("lateral acceleration [g]")
     ax.set_ylabel("longitudinal acceleration [g]")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="lower center", ncol=2 if len(labs) > 1 else 1)
     ax.set_title(f"g-g diagram: {results[0].track_name}")
     save(fig, save_as, formats)
     return out
 
 
-RUN_FIGURES = {
-    "speed": plot_speed,
-    "lateral": plot_lateral,
-    "ay_vs_radius": plot_ay_vs_radius,
-    "gg": plot_gg,
-}
+# ----------------------------------------------------------------------------- which figures
+
+VEHICLE_FIGURES = (("engine", "Engine torque and power vs engine speed", plot_engine),
+                   ("tractive_force", "Tractive force per gear and resistive force vs speed", plot_tractive_force))
 
 
-def write_plots(results, directory, *, vehicles=(), labels=None, prefix="") -> list[Path]:
-    """Write every figure for ``results`` (one Result per car, same track) to ``directory``.
+def write_vehicle_plots(vehicles, directory, labels=None, prefix="", formats=FORMATS) -> list[Path]:
+    """The vehicle figures (engine, tractive force) of a set of cars, once.  Returns the stems written."""
+    d = _plots_dir(directory)
+    vehicles = _list(vehicles)
+    stems = []
+    for name, _cap, func in VEHICLE_FIGURES:
+        func(vehicles, d / f"{prefix}{name}", labels, formats=formats)
+        stems.append(d / f"{prefix}{name}")
+    return stems
 
-    ``vehicles`` (the Vehicle objects, same order) adds the engine and tractive-force figures;
-    ``labels`` name the cars in the legends (default: the vehicle names); ``prefix`` starts
-    every file name (e.g. ``"endurance_"``).  Returns the written paths (PNG and SVG).
+
+def event_figures(results, labels, vehicles=()):
+    """The figures one event's runs get: ``[(name, caption, draw(save_as, formats))]``.
+
+    Speed and the stacked traces always; with two cars or more on the same track the delta
+    time and the speed-difference maps against the first car; where the track has corners the
+    g-g diagram (with the envelopes where ``vehicles`` are given) and the shared-scale track
+    maps; the ay-vs-radius plot where the track has two corner radii or more.
     """
+    results = _list(results)
+    labels = _labels(results, labels)
+    vehicles = _list(vehicles) if vehicles else []
+    corners = any(has_corners(r) for r in results)
+    same = len(results) > 1 and tracks_match(results)
+    figs = [("speed", "Speed vs distance",
+             lambda p, f: plot_speed(results, p, labels, formats=f))]
+    if same:
+        figs.append(("delta_time", f"Time behind {labels[0]} vs distance",
+                     lambda p, f: plot_delta_time(results, p, labels, formats=f)))
+    figs.append(("traces", "Speed, gear, engine speed, throttle/brake, ax" + (", ay" if corners else ""),
+                 lambda p, f: plot_traces(results, p, labels, formats=f, lateral=corners)))
+    if corners:
+        figs.append(("gg", "g-g diagram" + (" over the friction envelopes" if vehicles else ""),
+                     lambda p, f: plot_gg(results, p, labels, formats=f,
+                                          vehicles=vehicles if len(vehicles) == len(results) else None)))
+        if len(np.unique(np.concatenate([corner_radii(r) for r in results]))) >= 2:
+            figs.append(("ay_vs_radius", "Lateral acceleration vs corner radius",
+                         lambda p, f: plot_ay_vs_radius(results, p, labels, formats=f)))
+        figs.append(("track_map", "Track map coloured by speed (one scale for all cars)",
+                     lambda p, f: plot_track_maps(results, p, labels, formats=f)))
+        if same:
+            for i in range(1, len(results)):
+                name = "track_map_delta" if len(results) == 2 else f"track_map_delta_{i + 1}"
+                figs.append((name, f"Speed difference {labels[i]} - {labels[0]} on the track",
+                             lambda p, f, i=i: plot_track_map_delta(results[0], results[i], p,
+                                                                    [labels[0], labels[i]], formats=f)))
+    return figs
+
+
+def _plots_dir(directory):
     from qsslap_vehicle.errors import InputError
 
-    results = _list(results)
     d = Path(directory)
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(directory, None, f"cannot create the plots directory ({exc.strerror})") from None
-    labels = _labels(results, labels) if results else (labels or None)
+    return d
+
+
+def write_plots(results, directory, *, vehicles=(), labels=None, prefix="", vehicle_figures=True,
+                formats=FORMATS) -> list[Path]:
+    """Write the figures of one event's runs (one Result per car, same track) to ``directory``.
+
+    ``vehicles`` (the Vehicle objects, same order) give the g-g envelopes and, with
+    ``vehicle_figures``, the engine and tractive-force figures (pass ``vehicle_figures=False``
+    when writing several events of the same cars, and :func:`write_vehicle_plots` once);
+    ``labels`` name the cars (default: the vehicle names); ``prefix`` starts every file name
+    (e.g. ``"endurance_"``).  Returns the written paths.
+    """
+    results = _list(results)
+    d = _plots_dir(directory)
+    vehicles = _list(vehicles) if vehicles else []
+    labels = _labels(results, labels) if results else (list(labels) if labels else None)
     written = []
-
-    def stem(name):
-        return d / f"{prefix}{name}"
-
-    if vehicles:
+    if vehicles and vehicle_figures:
         vl = labels if labels is not None and len(labels) == len(vehicles) else None
-        plot_engine(vehicles, stem("engine"), vl)
-        plot_tractive_force(vehicles, stem("tractive_force"), vl)
-        written += [stem("engine"), stem("tractive_force")]
-    for name, func in RUN_FIGURES.items():
-        if results:
-            func(results, stem(name), labels)
-            written.append(stem(name))
-    for i, (res, lab) in enumerate(zip(results, labels or [])):
-        name = "track_map" if len(results) == 1 else f"track_map_{i + 1}"
-        plot_track_map(res, stem(name), lab)
-        written.append(stem(name))
-    return [w.with_name(w.name + "." + ext) for w in written for ext in FORMATS]
+        written += write_vehicle_plots(vehicles, d, vl, prefix, formats)
+    if results:
+        for name, _cap, draw in event_figures(results, labels, vehicles):
+            draw(d / f"{prefix}{name}", formats)
+            written.append(d / f"{prefix}{name}")
+    return [w.with_name(w.name + "." + ext) for w in written for ext in formats]

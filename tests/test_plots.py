@@ -147,12 +147,115 @@ def test_gg_figure(tmp_path, runs):
         same(data[f]["ay_mps2"], run.channels["ay_mps2"])
 
 
+def test_gg_envelope_is_the_vehicle_physics(tmp_path, runs, cars):
+    from qsslap_vehicle.envelope import accel_available_mps2, decel_available_mps2
+    from qsslap_vehicle.tyre import lateral_limit_mps2
+
+    data = plots.plot_gg(runs, tmp_path / "gg", FILES, vehicles=cars)
+    check_image(tmp_path / "gg")
+    for run, car, f in zip(runs, cars, FILES):
+        same(data[f]["ax_mps2"], run.channels["ax_mps2"])
+        env = data[f]["envelope"]
+        assert 1 <= len(env) <= 4
+        p = car.params()
+        for v, d in env.items():
+            ay, ax = d["ay_mps2"], d["ax_mps2"]
+            n = (len(ay) - 1) // 2
+            assert np.max(np.abs(ay)) == pytest.approx(lateral_limit_mps2(p, v, 0.0), rel=1e-9)
+            k = ay / v**2
+            same(ax[:n], accel_available_mps2(p, np.full(n, v), k[:n], np.zeros(n)))
+            same(ax[n:2 * n], -decel_available_mps2(p, np.full(n, v), k[n:2 * n], np.zeros(n)))
+        # the lap's points lie inside (or on) the envelope at their own speed, to the mesh's accuracy
+        assert np.max(np.abs(run.channels["ay_mps2"])) <= lateral_limit_mps2(p, run.channels["v_mps"], 0.0).max() + 1e-6
+
+
+def test_delta_time_figure(tmp_path, runs):
+    data = plots.plot_delta_time(runs, tmp_path / "dt", FILES)
+    check_image(tmp_path / "dt")
+    assert list(data) == FILES[1:]
+    a, b = runs[0].channels, runs[1].channels
+    same(data[FILES[1]]["s_m"], a["s_m"])
+    same(data[FILES[1]]["delta_t_s"], np.interp(a["s_m"], b["s_m"], b["t_s"]) - a["t_s"])
+    # at the finish line the delta is the difference of the lap times
+    assert data[FILES[1]]["delta_t_s"][-1] == pytest.approx(runs[1].lap_time - runs[0].lap_time, abs=1e-9)
+
+
+def test_delta_time_refuses_different_tracks(runs, cars):
+    other = qsslap.simulate(cars[1], Track("other", True, (Segment(60.0), Segment(math.pi * 9.0, 9.0, 1))), ds=1.0)
+    with pytest.raises(qsslap.ArgumentError, match="different tracks"):
+        plots.plot_delta_time([runs[0], other], None, FILES)
+    with pytest.raises(qsslap.ArgumentError, match="different tracks"):
+        plots.plot_track_map_delta(runs[0], other, None, FILES)
+
+
+def test_traces_figure(tmp_path, runs):
+    data = plots.plot_traces(runs, tmp_path / "traces", FILES)
+    check_image(tmp_path / "traces")
+    for run, f in zip(runs, FILES):
+        ch = run.channels
+        for col in ("s_m", "v_mps", "gear", "engine_speed_radps", "throttle", "brake", "ax_mps2", "ay_mps2"):
+            same(data[f][col], ch[col])
+
+
+def test_track_maps_share_one_colour_scale(tmp_path, runs):
+    data = plots.plot_track_maps(runs, tmp_path / "maps", FILES)
+    check_image(tmp_path / "maps")
+    lo, hi = data["_clim_kmh"]
+    v = np.concatenate([r.channels["v_mps"] for r in runs]) * plots.MPS_TO_KMH
+    assert lo <= v.min() and hi >= v.max() and hi - lo < v.max() - v.min() + 2.0
+    for run, f in zip(runs, FILES):
+        same(data[f]["v_mps"], run.channels["v_mps"])
+        x, y = plots.result_xy(run)
+        same(data[f]["x_m"], x)
+        same(data[f]["y_m"], y)
+
+
+def test_track_map_delta_figure(tmp_path, runs):
+    data = plots.plot_track_map_delta(runs[0], runs[1], tmp_path / "dmap", FILES)
+    check_image(tmp_path / "dmap")
+    a, b = runs[0].channels, runs[1].channels
+    same(data["dv_mps"], np.interp(a["s_m"], b["s_m"], b["v_mps"]) - a["v_mps"])
+    lo, hi = data["_clim_kmh"]
+    assert lo == pytest.approx(-hi)  # symmetric diverging scale
+    assert hi >= np.max(np.abs(data["dv_mps"])) * plots.MPS_TO_KMH - 1e-9
+
+
+def test_log_axis_has_plain_ticks(tmp_path, runs):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([5.5, 13.0], [1, 2])
+    ax.set_xscale("log")
+    plots._plain_log_axis(ax.xaxis)
+    fig.canvas.draw()
+    texts = [t.get_text() for t in ax.xaxis.get_majorticklabels() + ax.xaxis.get_minorticklabels() if t.get_text()]
+    plt.close(fig)
+    assert "10" in texts and "6" in texts
+    assert not any("times" in t or "^" in t or "×" in t for t in texts)
+
+
 def test_write_plots(tmp_path, runs, cars):
     paths = plots.write_plots(runs[:1], tmp_path / "out", vehicles=cars[:1], labels=FILES[:1], prefix="lap_")
     names = {p.name for p in paths}
-    for stem in ("engine", "tractive_force", "speed", "lateral", "ay_vs_radius", "gg", "track_map"):
+    stems = ("engine", "tractive_force", "speed", "traces", "ay_vs_radius", "gg", "track_map")
+    for stem in stems:
         assert f"lap_{stem}.png" in names and f"lap_{stem}.svg" in names
-    assert len(names) == 14
+    assert len(names) == 2 * len(stems)  # one car: no delta figures
     for p in paths:
         if p.suffix == ".png":
             check_image(p.with_suffix(""))
+
+
+def test_write_plots_of_two_cars(tmp_path, runs, cars):
+    paths = plots.write_plots(runs, tmp_path / "out", vehicles=cars, labels=FILES, vehicle_figures=False)
+    stems = {p.stem for p in paths}
+    assert stems == {"speed", "delta_time", "traces", "gg", "ay_vs_radius", "track_map", "track_map_delta"}
+
+
+def test_write_plots_of_a_straight_has_no_lateral_figures(tmp_path, cars):
+    straight = Track("straight", False, (Segment(75.0),))
+    runs = [qsslap.simulate(c, straight, ds=1.0) for c in cars]
+    paths = plots.write_plots(runs, tmp_path / "out", vehicles=cars, labels=FILES, vehicle_figures=False)
+    assert {p.stem for p in paths} == {"speed", "delta_time", "traces"}
+    data = plots.plot_traces(runs, None, FILES)
+    assert "ay_mps2" not in data[FILES[0]]
