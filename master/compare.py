@@ -148,10 +148,12 @@ def _fmt(x, factor=1.0):
 
 
 def _column_names(cars):
-    names = [c["name"] for c in cars]
-    if len(set(names)) < len(names):
-        names = [f"{c['name']} ({Path(c['source']).name})" for c in cars]
-    return names
+    """The cars' column headers: their labels where given, else :func:`~.labels.unique` names."""
+    if all(c.get("label") for c in cars):
+        return [c["label"] for c in cars]
+    from .labels import unique
+
+    return unique([c["name"] for c in cars], [Path(c["source"]) for c in cars])
 
 
 def _table(title, rows, names):

@@ -92,7 +92,8 @@ figure{display:inline-block;margin:0.5em;vertical-align:top}img{max-width:520px}
 figcaption{font-size:85%;color:#555}"""
 
 
-def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, competition=None, rules=None):
+def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, competition=None, rules=None,
+                 labels=None):
     """Run all four events for every vehicle file and write ``report.html`` and ``report.md``.
 
     ``tracks`` / ``starts`` map event -> track path / "standing" | "rolling"; ``competition``
@@ -112,11 +113,13 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
         raise InputError(out_dir, None, f"cannot create the report directory ({exc.strerror})") from None
     tracks, starts = tracks or {}, starts or {}
     comp = competition or Competition()
-    labels = [Path(p).name for p in vehicle_paths]
+    from .labels import vehicle_labels
+
     cars = [load_vehicle(p) for p in vehicle_paths]
+    labels = vehicle_labels(cars, labels)
     results = [{e: run_event(e, car, tracks.get(e), ds=ds, start=starts.get(e)) for e in EVENTS} for car in cars]
     scores = score_field(results, comp, rules, [bool(car["engine.electric"]) for car in cars])
-    header = ["", *[f"{car.name} ({lab})" for car, lab in zip(cars, labels)]]
+    header = ["", *labels]
 
     html_parts = [f"<h1>qsslap report: {html.escape(', '.join(c.name for c in cars))}</h1>",
                   f"<p>Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC from "

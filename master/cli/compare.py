@@ -37,14 +37,19 @@ def cmd_compare(args) -> int:
     events = _events(args.events)
     options.check_length(args.ds, "--ds")  # before any car is loaded
     cars = [load_vehicle(v) for v in args.vehicles]
+    labels = options.labels(args.vehicles, args.label, cars)
     runs = {} if args.plots else None
     data = compare(cars, events, tracks, starts, compat=args.compat, ds=args.ds, results=runs)
+    for car, label in zip(data["vehicles"], labels):
+        car["label"] = label
     if args.plots:
-        from ..plots import write_plots
+        from ..plots import write_plots, write_vehicle_plots
 
-        labels = options.labels(args.vehicles)
+        # the vehicle figures once for the set of cars, each event's overlays once per event
+        write_vehicle_plots(cars, args.plots, labels)
         for event, results in runs.items():
-            write_plots(results, args.plots, vehicles=cars, labels=labels, prefix=f"{event}_")
+            write_plots(results, args.plots, vehicles=cars, labels=labels, prefix=f"{event}_",
+                        vehicle_figures=False)
     if args.json:
         print(to_json(data))
     else:

@@ -22,17 +22,30 @@ TRACK_HELP = "track file (.csv or OptimumLap .OLTra)"
 
 def add_vehicle(p):
     p.add_argument("vehicle", help=VEHICLE_HELP)
+    add_label(p, "the vehicle's name in figures and tables (default: its file's name key)")
 
 
 def add_vehicles(p):
     p.add_argument("vehicles", nargs="+", metavar="VEHICLE", help="vehicle files (.toml or OptimumLap .OLVeh)")
+    add_label(p, "a car's name in figures, tables and the report, once per VEHICLE in order "
+                 "(default: the file's name key; equal names get their folder appended)")
 
 
-def labels(paths) -> list[str]:
-    """The legend labels of vehicle files in figures: their file names."""
-    from pathlib import Path
+def add_label(p, help):
+    p.add_argument("--label", action="append", default=[], metavar="TEXT", help=help)
 
-    return [Path(p).name for p in paths]
+
+def labels(paths, given=None, vehicles=None) -> list[str]:
+    """The display names of vehicle files (:func:`qsslap.labels.vehicle_labels`), ``--label`` first.
+
+    ``vehicles``: the loaded Vehicle objects of ``paths`` (same order), to avoid loading twice.
+    """
+    from ..labels import vehicle_labels
+
+    paths = list(paths)
+    if given and len(given) != len(paths):
+        raise usage_error("--label", f"give one --label per vehicle ({len(given)} for {len(paths)})")
+    return vehicle_labels(vehicles if vehicles is not None else paths, list(given or []) or None)
 
 
 def add_ds(p):

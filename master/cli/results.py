@@ -42,8 +42,10 @@ def cmd_points(args) -> int:
     starts = options.start_pairs(args)
     cars = [load_vehicle(path) for path in args.vehicles]
     scores = score_vehicles(cars, comp, args.rules, tracks=tracks, starts=starts, ds=args.ds)
-    out = dict(zip(args.vehicles, scores))
-    print(to_json(out) if args.json else points_table(out))
+    if args.json:  # keyed by the vehicle files, as given
+        print(to_json(dict(zip(args.vehicles, scores))))
+    else:
+        print(points_table(dict(zip(options.labels(args.vehicles, args.label, cars), scores))))
     return 0
 
 
@@ -52,6 +54,7 @@ def cmd_report(args) -> int:
 
     html_path, md_path, _ = build_report(args.vehicles, args.output, tracks=options.track_pairs(args),
                                          starts=options.start_pairs(args), ds=args.ds,
-                                         competition=_competition(args), rules=args.rules)
+                                         competition=_competition(args), rules=args.rules,
+                                         labels=options.labels(args.vehicles, args.label))
     print(f"wrote {html_path} and {md_path}")
     return 0

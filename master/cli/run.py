@@ -32,10 +32,12 @@ def register(subparsers):
     ev.set_defaults(func=cmd_event)
 
 
-def _write_plots(results, directory, vehicle, path, prefix=""):
+def _write_plots(results, directory, vehicle, args, prefix="", vehicle_figures=True):
     from ..plots import write_plots
 
-    write_plots(results, directory, vehicles=[vehicle], labels=options.labels([path]), prefix=prefix)
+    labels = options.labels([args.vehicle], args.label, [vehicle])
+    write_plots(results, directory, vehicles=[vehicle], labels=labels, prefix=prefix,
+                vehicle_figures=vehicle_figures)
 
 
 def cmd_run(args) -> int:
@@ -51,7 +53,7 @@ def cmd_run(args) -> int:
         except OSError as exc:
             raise InputError(args.channels, None, f"cannot write channels ({exc.strerror})") from None
     if args.plots:
-        _write_plots([res], args.plots, vehicle, args.vehicle)
+        _write_plots([res], args.plots, vehicle, args)
     if args.json:
         print(to_json(res.kpis))
     else:
@@ -74,7 +76,8 @@ def cmd_event(args) -> int:
                       fmu=args.fmu, staged_m=args.staged, laps=args.laps, start=args.start)
         out[name] = r.kpis
         if args.plots:
-            _write_plots([r.result], args.plots, vehicle, args.vehicle, prefix=f"{name}_")
+            # the vehicle figures once, not once per event
+            _write_plots([r.result], args.plots, vehicle, args, prefix=f"{name}_", vehicle_figures=name == names[0])
     if args.json:
         print(to_json(out if args.event == "all" else out[args.event]))
     else:
