@@ -1,7 +1,11 @@
-"""``qsslap report VEHICLE... -o DIR``: one self-contained HTML page and its Markdown twin.
+"""``qsslap report VEHICLE... -o DIR``: a design-review document, one self-contained HTML page and its Markdown twin.
 
-The page holds, for all four FSAE events and every car, the KPI tables (display units), the
-points (:mod:`.points`), the energy and the figures of :mod:`.plots`.  Images are inlined as
+In order: a summary (each event's times, the deltas to the first car, the points where a
+competition is given, the warnings), the cars' inputs side by side with the differences
+marked, the vehicle KPIs (0-100 km/h, braking, top speed, shift speeds), the points, the
+vehicle figures, then per event the overlay figures of :func:`.plots.event_figures` and a short
+KPI table (the full table and the energy behind a ``<details>`` fold); headers are the
+questions each part answers.  Images are inlined as
 base64 PNG, so ``report.html`` reads offline on its own; ``report.md`` links the PNG files
 written beside it in ``DIR/figures/``.
 """
@@ -10,10 +14,12 @@ from __future__ import annotations
 
 import base64
 import html
+import math
 from datetime import UTC, datetime
 from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.units import MPS_TO_KMH, W_TO_KW
 
 from . import plots
 from .display import display
@@ -85,25 +91,214 @@ def _img_html(png, alt):
            f"<figcaption>{html.escape(alt)}</figcaption></figure>"
 
 
-CSS = """body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+CSS = """body{font-family:sans-serif;max-width:1150px;margin:2em auto;padding:0 1em;color:#222}
 table{border-collapse:collapse;margin:0.5em 0 1.5em}td,th{border:1px solid #bbb;padding:3px 8px;font-size:90%}
 td:not(:first-child){text-align:right;font-family:monospace}th{background:#eee}
-figure{display:inline-block;margin:0.5em;vertical-align:top}img{max-width:520px}
-figcaption{font-size:85%;color:#555}"""
+tr.diff td{background:#fff4d6}tr.diff td:first-child::before{content:"\\2260  ";color:#b60}
+td.faster{font-weight:bold}
+figure{display:inline-block;margin:0.5em;vertical-align:top}img{max-width:100%}
+figure.half img{max-width:540px}
+figcaption{font-size:85%;color:#555}details{margin:0.5em 0 1.5em}summary{cursor:pointer;color:#336}
+ul.warnings li{color:#8a4b00}
+@media print{details{display:block}figure{page-break-inside:avoid}}"""
+
+#: the inputs side by side: (canonical key or callable name, label, display unit, factor)
+INPUT_ROWS = (
+    ("mass_kg", "mass (with driver)", "kg", 1.0),
+    ("aero.lift_coefficient", "downforce coefficient CL", "", 1.0),
+    ("aero.drag_coefficient", "drag coefficient CD", "", 1.0),
+    ("aero.frontal_area_m2", "frontal area", "m2", 1.0),
+    ("tyre.mu_long", "friction coefficient, longitudinal", "", 1.0),
+    ("tyre.mu_lat", "friction coefficient, lateral", "", 1.0),
+    ("tyre.radius_m", "tyre radius", "m", 1.0),
+    ("drivetrain.driven_weight_fraction", "share of weight on driven wheels", "", 1.0),
+    ("drivetrain.gear_ratios", "gear ratios", "", 1.0),
+    ("drivetrain.final_drive_ratio", "final drive", "", 1.0),
+    ("drivetrain.efficiency", "drivetrain efficiency", "", 1.0),
+    ("engine.rev_limit_rpm", "rev limit", "rpm", 1.0),
+    ("peak_power_W", "peak power (engine shaft)", "kW", W_TO_KW),
+    ("peak_torque_Nm", "peak torque", "N.m", 1.0),
+    ("engine.power_limit_W", "power cap (0 = none)", "kW", W_TO_KW),
+    ("engine.electric", "electric (1) or combustion (0)", "", 1.0),
+)
+
+#: the vehicle KPIs: (key in compare.vehicle_section()["vehicle_kpis"], label, unit, factor)
+VEHICLE_KPI_ROWS = (
+    ("time_0_100kph_exact_s", "time 0-100 km/h", "s", 1.0),
+    ("time_0_100m_exact_s", "time 0-100 m", "s", 1.0),
+    ("braking_distance_100_0kph_exact_m", "braking distance 100-0 km/h", "m", 1.0),
+    ("top_speed_mps", "top speed (drag-limited)", "km/h", MPS_TO_KMH),
+    ("top_speed_rev_limit_mps", "top speed at the rev limit (top gear)", "km/h", MPS_TO_KMH),
+    ("downforce_100kph_N", "downforce at 100 km/h", "N", 1.0),
+    ("drag_100kph_N", "drag at 100 km/h", "N", 1.0),
+)
+
+#: the short per-event table (at most 10 rows); the full one is behind a details fold
+SHORT_KEYS = ("time_s", "lap_time_s", "v_avg_mps", "v_max_mps", "v_min_mps", "ay_max_mps2", "ax_max_mps2",
+              "ax_min_mps2", "gear_shifts", "energy_J")
+
+#: the question each part of the report answers
+QUESTIONS = {
+    "summary": "Which car is faster, by how much, in which event?",
+    "warnings": "What should we be careful with?",
+    "inputs": "How do the cars differ?",
+    "vehicle": "How do they accelerate, shift and top out?",
+    "points": "How many points does each car score?",
+    "vehicle_figures": "What do the engine and gearing deliver?",
+    "acceleration": "Acceleration: where is time won off the line?",
+    "skidpad": "Skid pad: how much lateral grip does each car have?",
+    "autocross": "Autocross: where on the lap is time won or lost?",
+    "endurance": "Endurance: where on the lap is time won or lost, and what does it cost in energy?",
+}
+
+
+def _num(x, factor=1.0, digits=None):
+    """Display text: ``digits`` decimals, or (None) up to 6 significant digits."""
+    if x is None:
+        return "-"
+    if isinstance(x, (tuple, list)):
+        return ", ".join(_num(v, factor, digits) for v in x)
+    x = float(x) * factor
+    if not math.isfinite(x):
+        return "n/a" if math.isnan(x) else "never"
+    return f"{x:.6g}" if digits is None else f"{x:.{digits}f}"
+
+
+def _value(car, key):
+    if key in ("peak_power_W", "peak_torque_Nm"):
+        _, tq, pw = plots.engine_curve(car)
+        return float(pw.max() if key == "peak_power_W" else tq.max())
+    v = car[key]
+    return tuple(v) if isinstance(v, (tuple, list)) else float(v)
+
+
+def input_rows(cars):
+    """Rows (label, [text per car], differs) of the cars' inputs, in display units."""
+    rows = []
+    for key, label, unit, f in INPUT_ROWS:
+        vals = [_value(c, key) for c in cars]
+        texts = [_num(v, f) for v in vals]
+        rows.append((f"{label} [{unit}]" if unit else label, texts, len(set(texts)) > 1))
+    return rows
+
+
+def vehicle_kpi_rows(cars):
+    """Rows (label, [text per car], differs): 0-100 km/h, braking, top speeds and the shift speeds."""
+    from .compare import vehicle_section
+
+    secs = [vehicle_section(c) for c in cars]
+    rows = []
+    for key, label, unit, f in VEHICLE_KPI_ROWS:
+        texts = [_num(s["vehicle_kpis"][key], f, 3) for s in secs]
+        rows.append((f"{label} [{unit}]", texts, len(set(texts)) > 1))
+    n = max(len(s["shift_speeds_mps"]["crossover"]) for s in secs)
+    for i in range(n):
+        texts = [_num(s["shift_speeds_mps"]["crossover"][i] if i < len(s["shift_speeds_mps"]["crossover"]) else None,
+                      MPS_TO_KMH, 1) for s in secs]
+        rows.append((f"shift speed gear {i + 1}-{i + 2} [km/h]", texts, len(set(texts)) > 1))
+    return rows
+
+
+def summary_rows(results, scores, labels, with_points):
+    """Rows of the summary: per event each car's time [s], its delta to the first car [s] and its points.
+
+    Times are ``kpis["time_s"]`` (what ``qsslap event --json`` prints), 3 decimals.
+    Returns ``(header, rows)``; each row is ``(event, [cells])``.
+    """
+    header = ["event"]
+    for i, lab in enumerate(labels):
+        header.append(f"{lab} time [s]")
+        if i:
+            header.append(f"{lab} - {labels[0]} [s]")
+        if with_points:
+            header.append(f"{lab} points")
+    rows = []
+    for e in EVENTS:
+        if not all(e in r for r in results):
+            continue
+        times = [float(r[e].kpis["time_s"]) for r in results]
+        cells = []
+        for i, t in enumerate(times):
+            cells.append(f"{t:.3f}")
+            if i:
+                cells.append(f"{t - times[0]:+.3f}")
+            if with_points:
+                cells.append(f"{scores[i][e]['points']:.2f}" if e in scores[i] else "-")
+        rows.append((e, cells))
+    if with_points:
+        cells = []
+        for i, s in enumerate(scores):
+            cells += ["", *([""] if i else []), f"{s['total']:.2f}"]
+        rows.append(("total (incl. efficiency)", cells))
+    return header, rows
+
+
+def collect_warnings(scores, results=()):
+    """The warnings the scores and the runs carry (``"warnings"`` lists), labelled, without repeats."""
+    out = []
+    for s in scores:
+        for w in s.get("warnings", ()) or ():
+            if str(w) not in out:
+                out.append(str(w))
+    for r in results:
+        for run in getattr(r, "values", lambda: ())():
+            for w in (getattr(run, "kpis", {}) or {}).get("warnings", ()) or ():
+                if str(w) not in out:
+                    out.append(str(w))
+    return out
+
+
+def render_warnings(warnings):
+    """(html, markdown) of the warnings list: where the numbers need care (empty list: "none")."""
+    if not warnings:
+        return "<p>None.</p>", "None."
+    return ('<ul class="warnings">' + "".join(f"<li>{html.escape(w)}</li>" for w in warnings) + "</ul>",
+            "\n".join(f"- {w}" for w in warnings))
+
+
+def _html_diff_table(header, rows):
+    h = "".join(f"<th>{html.escape(str(x))}</th>" for x in header)
+    diff_attr = ' class="diff"'
+    body = "".join(f"<tr{diff_attr if diff else ''}><td>{html.escape(lab)}</td>"
+                   + "".join(f"<td>{html.escape(t)}</td>" for t in texts) + "</tr>" for lab, texts, diff in rows)
+    return f"<table><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _md_diff_table(header, rows):
+    return _md_table(header, [[f"**≠ {lab}**" if diff else lab, *texts] for lab, texts, diff in rows])
+
+
+def _summary_html(header, rows):
+    h = "".join(f"<th>{html.escape(str(x))}</th>" for x in header)
+    body = "".join(f'<tr data-event="{html.escape(e)}"><td>{html.escape(e)}</td>'
+                   + "".join(f'<td data-col="{j}">{html.escape(c)}</td>' for j, c in enumerate(cells)) + "</tr>"
+                   for e, cells in rows)
+    return f'<table id="summary"><thead><tr>{h}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def _details(summary, inner):
+    return f"<details><summary>{html.escape(summary)}</summary>{inner}</details>"
 
 
 def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, competition=None, rules=None,
                  labels=None):
     """Run all four events for every vehicle file and write ``report.html`` and ``report.md``.
 
+    The page is a design-review document: the summary (event times, deltas to the first car,
+    points where a ``competition`` is given, the warnings), the inputs side by side with the
+    differences marked, the vehicle KPIs, the points, then per event the overlay figures of
+    :func:`.plots.event_figures` and a short KPI table (the full table behind a fold).
+
     ``tracks`` / ``starts`` map event -> track path / "standing" | "rolling"; ``competition``
-    is a :class:`~.points.Competition` (what it leaves out: the best of these cars, :func:`~.points.score_field`).
+    is a :class:`~.points.Competition` (what it leaves out: the best of these cars, :func:`~.points.score_field`);
+    ``labels``: the cars' names (default :func:`~.labels.vehicle_labels`).
     Returns ``(html_path, md_path, scores)`` (scores: one :func:`~.points.score_car` dict per car).
     """
     from qsslap_vehicle.vehicle import load_vehicle
 
     from .events import run_event
-    from .points import Competition, score_field
+    from .labels import vehicle_labels
+    from .points import Competition, endurance_totals, score_field
 
     out = Path(out_dir)
     figdir = out / "figures"
@@ -113,69 +308,92 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
         raise InputError(out_dir, None, f"cannot create the report directory ({exc.strerror})") from None
     tracks, starts = tracks or {}, starts or {}
     comp = competition or Competition()
-    from .labels import vehicle_labels
-
     cars = [load_vehicle(p) for p in vehicle_paths]
     labels = vehicle_labels(cars, labels)
     results = [{e: run_event(e, car, tracks.get(e), ds=ds, start=starts.get(e)) for e in EVENTS} for car in cars]
     scores = score_field(results, comp, rules, [bool(car["engine.electric"]) for car in cars])
     header = ["", *labels]
+    H, M = [], []  # html parts, markdown lines
 
-    html_parts = [f"<h1>qsslap report: {html.escape(', '.join(c.name for c in cars))}</h1>",
-                  f"<p>Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC from "
-                  f"{html.escape(', '.join(map(str, vehicle_paths)))}. Default numerics"
-                  f"{'' if ds is None else f', ds = {ds:g} m'}.</p>"]
-    md = [f"# qsslap report: {', '.join(c.name for c in cars)}", "",
-          f"Vehicle files: {', '.join(map(str, vehicle_paths))}.", ""]
+    def section(key, level=2):
+        H.append(f"<h{level}>{html.escape(QUESTIONS[key])}</h{level}>")
+        M.extend([f"{'#' * level} {QUESTIONS[key]}", ""])
+
+    def figure(stem, caption, half=True):
+        H.append(_img_html(figdir / f"{stem}.png", caption).replace("<figure>", '<figure class="half">' if half
+                                                                     else "<figure>", 1))
+        M.extend([f"![{caption}](figures/{stem}.png)", ""])
+
+    H += [f"<h1>Design review: {html.escape(' vs '.join(labels))}</h1>",
+          f"<p>Generated {datetime.now(UTC):%Y-%m-%d %H:%M} UTC by qsslap from "
+          f"{html.escape(', '.join(map(str, vehicle_paths)))}. Default numerics"
+          f"{'' if ds is None else f', ds = {ds:g} m'}; deltas are against {html.escape(labels[0])}.</p>"]
+    M += [f"# Design review: {' vs '.join(labels)}", "",
+          f"Vehicle files: {', '.join(map(str, vehicle_paths))}; deltas are against {labels[0]}.", ""]
+
+    # 1. summary and warnings
+    section("summary")
+    sh, srows = summary_rows(results, scores, labels, competition is not None)
+    H.append(_summary_html(sh, srows))
+    M += [_md_table(sh, [[e, *c] for e, c in srows]), ""]
+    section("warnings", 3)
+    wh, wm = render_warnings(collect_warnings(scores, results))
+    H.append(wh)
+    M += [wm, ""]
+
+    # 2. inputs, 3. vehicle KPIs
+    section("inputs")
+    rows = input_rows(cars)
+    H.append(_html_diff_table(["input", *labels], rows))
+    M += [_md_diff_table(["input", *labels], rows), ""]
+    section("vehicle")
+    rows = vehicle_kpi_rows(cars)
+    H.append(_html_diff_table(["vehicle KPI", *labels], rows))
+    M += [_md_diff_table(["vehicle KPI", *labels], rows), ""]
 
     # points
+    section("points")
     prow = points_rows(scores)
     note = (f"Rules: {scores[0]['rules'].upper()}; competition data: {scores[0]['competition']} ({comp.source}). "
             "Where the competition data gives no fastest time, CO2 or EF_max, the best of the cars in this "
             "report stands in.")
-    html_parts += ["<h2>Points</h2>", f"<p>{html.escape(note)}</p>", _html_table(["event", *header[1:]], prow)]
-    md += ["## Points", "", note, "", _md_table(["event", *header[1:]], prow), ""]
+    H += [f"<p>{html.escape(note)}</p>", _html_table(["event", *labels], prow)]
+    M += [note, "", _md_table(["event", *labels], prow), ""]
 
-    # vehicle figures
-    plots.plot_engine(cars, figdir / "engine", labels, formats=FIG_FORMATS)
-    plots.plot_tractive_force(cars, figdir / "tractive_force", labels, formats=FIG_FORMATS)
-    html_parts.append("<h2>Vehicles</h2>")
-    md += ["## Vehicles", ""]
-    for stem, cap in (("engine", "Engine torque and power vs engine speed"),
-                      ("tractive_force", "Tractive force per gear and resistive force vs speed")):
-        html_parts.append(_img_html(figdir / f"{stem}.png", cap))
-        md += [f"![{cap}](figures/{stem}.png)", ""]
+    # vehicle figures, once
+    section("vehicle_figures")
+    plots.write_vehicle_plots(cars, figdir, labels, formats=FIG_FORMATS)
+    for stem, cap, _f in plots.VEHICLE_FIGURES:
+        figure(stem, cap)
 
+    # per event
     for e in EVENTS:
         runs = [r[e].result for r in results]
-        title = f"{EVENT_TITLES[e]} ({runs[0].track_name})"
-        rows = kpi_rows([r[e].kpis for r in results])
-        html_parts += [f"<h2>{html.escape(title)}</h2>", _html_table(header, rows)]
-        md += [f"## {title}", "", _md_table(header, rows), ""]
+        section(e)
+        H.append(f"<p>Track: {html.escape(runs[0].track_name)}.</p>")
+        M += [f"Track: {runs[0].track_name}.", ""]
+        for name, cap, draw in plots.event_figures(runs, labels, cars):
+            stem = f"{e}_{name}"
+            draw(figdir / stem, FIG_FORMATS)
+            figure(stem, f"{EVENT_TITLES[e]}: {cap}", half=name not in ("traces", "track_map"))
+        kd = [r[e].kpis for r in results]
+        short = kpi_rows(kd, SHORT_KEYS)[:10]
+        H.append(_html_table(header, short))
+        M += [_md_table(header, short), ""]
+        full = kpi_rows(kd)
+        inner = _html_table(header, full)
+        M += ["<details><summary>All KPIs</summary>", "", _md_table(header, full), ""]
         if e == "endurance":
-            from .points import endurance_totals
-
             erows = kpi_rows([endurance_totals(r[e]) for r in results], ENERGY_KEYS)
-            html_parts += ["<h3>Energy (whole event)</h3>", _html_table(header, erows)]
-            md += ["### Energy (whole event)", "", _md_table(header, erows), ""]
-        figs = [(f"{e}_speed", plots.plot_speed, "Speed vs distance"),
-                (f"{e}_lateral", plots.plot_lateral, "Lateral acceleration vs distance"),
-                (f"{e}_ay_vs_radius", plots.plot_ay_vs_radius, "Lateral acceleration vs corner radius"),
-                (f"{e}_gg", plots.plot_gg, "g-g diagram")]
-        for stem, func, _cap in figs:
-            func(runs, figdir / stem, labels, formats=FIG_FORMATS)
-        for i, (run, lab) in enumerate(zip(runs, labels)):
-            stem = f"{e}_track_map_{i + 1}"
-            plots.plot_track_map(run, figdir / stem, lab, formats=FIG_FORMATS)
-            figs.append((stem, None, f"Track map coloured by speed ({lab})"))
-        for stem, _f, cap in figs:
-            html_parts.append(_img_html(figdir / f"{stem}.png", f"{EVENT_TITLES[e]}: {cap}"))
-            md += [f"![{EVENT_TITLES[e]}: {cap}](figures/{stem}.png)", ""]
+            inner += "<h4>Energy (whole event)</h4>" + _html_table(header, erows)
+            M += ["#### Energy (whole event)", "", _md_table(header, erows), ""]
+        M += ["</details>", ""]
+        H.append(_details("All KPIs", inner))
 
-    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>qsslap report</title>"
-            f"<style>{CSS}</style></head><body>" + "\n".join(html_parts) + "</body></html>\n")
+    page = ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>qsslap design review</title>"
+            f"<style>{CSS}</style></head><body>" + "\n".join(H) + "</body></html>\n")
     html_path, md_path = out / "report.html", out / "report.md"
-    for path, text in ((html_path, page), (md_path, "\n".join(md) + "\n")):
+    for path, text in ((html_path, page), (md_path, "\n".join(M) + "\n")):
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(text, encoding="utf-8")
         tmp.replace(path)

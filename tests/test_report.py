@@ -57,20 +57,23 @@ def test_html_is_self_contained(report):
     out, html_path, _, _ = report
     page = html_path.read_text(encoding="utf-8")
     srcs = re.findall(r'src="([^"]*)"', page)
-    assert len(srcs) >= 2 + 4 * 6  # vehicle figures + per event: 4 overlays and 2 track maps
+    # vehicle figures once + acceleration 3 (no lateral figures) + skid pad 6 (one radius) + 7 + 7
+    assert len(srcs) == 2 + 3 + 6 + 7 + 7
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "href=" not in page and "<link" not in page and "<script" not in page
-    for title in ("Acceleration", "Skid pad", "Autocross", "Endurance", "Points", "Energy (whole event)"):
+    for title in ("Acceleration:", "Skid pad:", "Autocross:", "Endurance:", "How many points",
+                  "Energy (whole event)", "How do the cars differ?"):
         assert f">{title}" in page
-    for label in ("rs8.toml", "ev_example.toml", "lap_time [s]", "co2 [kg]", "total"):
+    for label in ("RS8", "EV example", "lap_time [s]", "co2 [kg]", "total"):
         assert label in page
+    assert "Table " not in page  # headers are the team's questions, not the paper's tables
 
 
 def test_markdown_twin(report):
     out, _, md_path, scores = report
     text = md_path.read_text(encoding="utf-8")
     links = re.findall(r"\]\((figures/[^)]+)\)", text)
-    assert len(links) >= 26
+    assert len(links) == 25
     assert all((out / link).stat().st_size > 5000 for link in links)
     assert text.count("## ") >= 6
     # the points table shows the scores the report computed
@@ -121,3 +124,53 @@ def test_report_command(plugins, tracks, tmp_path, capsys):
 def test_bad_input_exits_2(plugins, capsys, args):
     assert cli.main(args) == 2
     assert "qsslap: error:" in capsys.readouterr().err
+
+
+def test_report_structure(report):
+    _, html_path, _, _ = report
+    page = html_path.read_text(encoding="utf-8")
+    order = [page.index(x) for x in ('id="summary"', "What should we be careful with?", "How do the cars differ?",
+                                     "How do they accelerate", "Acceleration:", "Endurance:")]
+    assert order == sorted(order)  # the summary first, then inputs, vehicle KPIs, the events
+    assert page.count("<details>") == 4  # the full KPI table of every event behind a fold
+    body = page.split("<h2>Acceleration:")[1].split("<details>")[0]
+    short = body.split("<table>")[1]
+    assert short.count("<tr>") - 1 <= 10  # the short table: at most 10 rows
+    assert 'class="diff"><td>mass (with driver) [kg]' in page  # RS8 and the EV differ in mass
+
+
+def test_summary_equals_the_event_kpis(report):
+    _, html_path, _, scores = report
+    page = html_path.read_text(encoding="utf-8")
+    table = page.split('id="summary"')[1].split("</table>")[0]
+    rows = dict(re.findall(r'<tr data-event="(\w+)">(.*?)</tr>', table))
+    assert list(rows) == ["acceleration", "skidpad", "autocross", "endurance"]
+    for row in rows.values():
+        cells = re.findall(r'<td data-col="\d+">([^<]*)</td>', row)
+        t0, t1, delta = (float(c) for c in cells)
+        assert delta == pytest.approx(t1 - t0, abs=1.5e-3)
+
+
+def test_warnings_are_rendered():
+    from qsslap.report import collect_warnings, render_warnings
+
+    ws = collect_warnings([{"warnings": ["acceleration: points at the cap"]}, {"warnings": []}])
+    h, m = render_warnings(ws)
+    assert "points at the cap" in h and m == "- acceleration: points at the cap"
+    assert render_warnings([])[0] == "<p>None.</p>"
+
+
+def test_twin_files_get_distinct_labels_in_the_report(tmp_path, tracks):
+    import shutil
+
+    from qsslap.report import build_report
+
+    paths = []
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        paths.append(tmp_path / d / "car.toml")
+        shutil.copy(CARS[0], paths[-1])
+    html_path, md_path, _ = build_report(paths, tmp_path / "r", tracks=tracks, ds=2.0)
+    for text in (html_path.read_text(encoding="utf-8"), md_path.read_text(encoding="utf-8")):
+        assert "RS8 (a)" in text and "RS8 (b)" in text
+        assert "<th>RS8</th>" not in text and "| RS8 |" not in text
