@@ -6,9 +6,11 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from qsslap import cli
+from tests.browser import chromium  # noqa: F401  (the shared browser fixture)
 
 ROOT = Path(__file__).resolve().parents[1]
 CARS = [str(ROOT / "vehicles" / "rs8.toml"), str(ROOT / "vehicles" / "ev_example.toml")]
@@ -174,3 +176,42 @@ def test_twin_files_get_distinct_labels_in_the_report(tmp_path, tracks):
     for text in (html_path.read_text(encoding="utf-8"), md_path.read_text(encoding="utf-8")):
         assert "RS8 (a)" in text and "RS8 (b)" in text
         assert "<th>RS8</th>" not in text and "| RS8 |" not in text
+
+
+def _summary_cells(dom):
+    """{event: [cell texts]} of the summary table in a DOM dump."""
+    table = dom.split('id="summary"')[1].split("</table>")[0]
+    return {e: re.findall(r'<td data-col="\d+">([^<]*)</td>', row)
+            for e, row in re.findall(r'<tr data-event="(\w+)">(.*?)</tr>', table, re.S)}
+
+
+@pytest.mark.integration
+def test_report_renders_in_chromium(report, tracks, chromium, tmp_path, capsys):  # noqa: F811
+    from PIL import Image
+
+    out, html_path, _, _ = report
+    dom = chromium.dump_dom(html_path)
+    assert "<h1>Design review:" in dom and dom.count("<img") == 25
+    # no broken image: the browser decoded every one to its real size
+    images = chromium.probe_images(html_path, tmp_path)
+    assert len(images) == 25
+    for im in images:
+        assert im["complete"] and im["w"] >= 300 and im["h"] >= 200, im
+    shot = chromium.screenshot(html_path, tmp_path / "page.png")
+    with Image.open(shot) as im:
+        a = np.asarray(im.convert("L"), dtype=float)
+    assert a.std() > 5.0 and np.mean(a < 200) > 0.005  # the page has ink
+    # the summary, as rendered, shows what `qsslap event EVENT VEHICLE --json` prints, to the printed digits
+    cells = _summary_cells(dom)
+    assert list(cells) == ["acceleration", "skidpad", "autocross", "endurance"]
+    for event, row in cells.items():
+        times = []
+        for car in CARS:
+            argv = ["event", event, car, "--ds", "1.0", "--json"]
+            if event in tracks:
+                argv += ["--track", tracks[event]]
+            assert cli.main(argv) == 0
+            times.append(json.loads(capsys.readouterr().out)["time_s"])
+        assert row[0] == f"{times[0]:.3f}"
+        assert row[1] == f"{times[1]:.3f}"
+        assert row[2] == f"{times[1] - times[0]:+.3f}"
