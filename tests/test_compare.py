@@ -105,3 +105,14 @@ def test_final_drive_moves_engine_rows_not_aero_rows():
     for k in ("downforce_100kph_N", "drag_100kph_N", "drag_rolling_100kph_N", "braking_distance_100_0kph_exact_m",
               "braking_distance_100_0kph_euler_m"):
         assert k not in changed
+
+
+def test_cli_plots_once_per_car_set_and_per_event(tmp_path, capsys):
+    out = tmp_path / "plots"
+    assert cli.main(["compare", str(RS8), str(RS9), "--events", "acceleration,skidpad", "--plots", str(out)]) == 0
+    stems = sorted({p.stem for p in out.iterdir()})
+    assert len(list(out.iterdir())) == 2 * len(stems)  # PNG and SVG of each
+    assert stems == sorted(["engine", "tractive_force",  # the vehicle figures once, not per event
+                            "acceleration_speed", "acceleration_delta_time", "acceleration_traces",  # no ay plots
+                            "skidpad_speed", "skidpad_delta_time", "skidpad_traces", "skidpad_gg",
+                            "skidpad_track_map", "skidpad_track_map_delta"])
