@@ -420,7 +420,7 @@ def _radius(ch):
 
 def _plain_log_axis(axis):
     """Log axis with plain tick labels (6, 10, 20, not 6x10^0); minor labels at 2, 3, 5 per decade
-    (every minor tick on an axis spanning less than half a decade)."""
+    (every minor tick on an axis spanning less than a decade)."""
     from matplotlib.ticker import FuncFormatter, LogLocator
 
     def plain(x, _pos=None):
@@ -430,14 +430,14 @@ def _plain_log_axis(axis):
         if x <= 0:
             return ""
         lo, hi = sorted(axis.get_view_interval())
-        if lo > 0 and hi / lo < 3.0:  # less than half a decade: label every minor tick
+        if lo > 0 and hi / lo < 10.0:  # less than a decade: label every minor tick
             return f"{x:g}"
         m = x / 10 ** np.floor(np.log10(x) + 1e-9)
         return f"{x:g}" if round(m, 6) in (2.0, 3.0, 5.0) else ""
 
     axis.set_major_locator(LogLocator(base=10.0))
     axis.set_major_formatter(FuncFormatter(plain))
-    axis.set_minor_locator(LogLocator(base=10.0, subs=np.arange(2, 10)))
+    axis.set_minor_locator(LogLocator(base=10.0, subs=(1.5, 2, 3, 4, 5, 6, 7, 8, 9)))
     axis.set_minor_formatter(FuncFormatter(minor))
 
 
@@ -527,7 +527,7 @@ def plot_gg(results, save_as=None, labels=None, formats=FORMATS, vehicles=None, 
         out[lab]["envelope"] = env
     for i, (res, lab) in enumerate(zip(results, labs)):
         ch = res.channels
-        line, = ax.plot(ch["ay_mps2"] * MPS2_TO_G, ch["ax_mps2"] * MPS2_TO_G, "o", ms=2.5, color=f"C{i}",
+        line, = ax.plot(ch["ay_mps2"] * MPS2_TO_G, ch["ax_mps2"] * MPS2_TO_G, "o", ms=3, color=f"C{i}",
                         alpha=0.5, mec="none", label=f"{lab} lap")
         x, y = _xy(line)
         out[lab].update({"ay_mps2": x * G_MPS2, "ax_mps2": y * G_MPS2})
