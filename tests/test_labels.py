@@ -67,3 +67,23 @@ def test_label_count_must_match(twins, capsys):
     assert cli.main(["compare", *map(str, twins), "--events", "none", "--label", "one"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "--label" in err and "Traceback" not in err
+
+
+def test_run_label_names_the_car_in_the_figures(tmp_path, capsys):
+    out = tmp_path / "p"
+    code = cli.main(["run", str(RS8), str(ROOT / "tracks" / "skidpad.csv"), "--ds", "1.0", "--label", "RS8 baseline",
+                     "--plots", str(out)])
+    assert code == 0
+    svgs = sorted(out.glob("*.svg"))
+    assert {p.stem for p in svgs} >= {"engine", "speed", "traces", "gg", "track_map"}
+    for svg in svgs:
+        assert "RS8 baseline" in svg.read_text(encoding="utf-8"), svg.name
+
+
+def test_event_all_writes_the_vehicle_figures_once(tmp_path, capsys, monkeypatch):
+    from qsslap import plots
+
+    calls = []
+    monkeypatch.setattr(plots, "write_plots", lambda results, d, **kw: calls.append(kw["vehicle_figures"]) or [])
+    assert cli.main(["event", "all", str(RS8), "--ds", "2.0", "--laps", "1", "--plots", str(tmp_path / "p")]) == 0
+    assert calls == [True, False, False, False]
