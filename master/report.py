@@ -202,7 +202,7 @@ def vehicle_kpi_rows(cars):
 def summary_rows(results, scores, labels, with_points):
     """Rows of the summary: per event each car's time [s], its delta to the first car [s] and its points.
 
-    Times are ``kpis["time_s"]`` (what ``qsslap event --json`` prints), 3 decimals.
+    Times are ``kpis["time_s"]`` (what the event command prints as JSON), 3 decimals.
     Returns ``(header, rows)``; each row is ``(event, [cells])``.
     """
     header = ["event"]
