@@ -212,7 +212,7 @@ def _check_same_track(results):
 
 def _speed_scatter(ax, x, y, v_kmh, vmin, vmax, cmap="viridis", norm=None, adjustable="datalim"):
     kw = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
-    sc = ax.scatter(x, y, c=v_kmh, s=5, cmap=cmap, **kw)
+    sc = ax.scatter(x, y, c=v_kmh, s=5, cmap=cmap, rasterized=True, **kw)  # SVG: the dots as one image
     ax.plot([x[0]], [y[0]], "r>", ms=8, label="start")
     ax.set_aspect("equal", adjustable=adjustable)
     ax.set_xlabel("x [m]")
@@ -389,8 +389,10 @@ def plot_traces(results, save_as=None, labels=None, formats=FORMATS, lateral=Non
     if lateral is None:
         lateral = any(has_corners(r) for r in results)
     rows = [r for r in TRACE_ROWS if lateral or r[0] != ("ay_mps2",)]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(8.5, 1.55 * len(rows) + 1.0), sharex=True,
-                             layout="constrained")
+    h = 1.55 * len(rows) + 1.0
+    fig, axes = plt.subplots(len(rows), 1, figsize=(8.5, h), sharex=True)
+    # a fixed layout (constrained layout costs most of this figure's time with six axes)
+    fig.subplots_adjust(left=0.11, right=0.98, top=1 - 0.45 / h, bottom=0.5 / h, hspace=0.12)
     out = {lab: {} for lab in labs}
     for ax, (cols, ylabel, f) in zip(axes, rows):
         for i, (res, lab) in enumerate(zip(results, labs)):
