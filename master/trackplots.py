@@ -49,8 +49,7 @@ def figure_track_map(track: Track):
     from matplotlib.figure import Figure
 
     s, k, x, y = track_line(track)
-    fig = Figure(figsize=(7.5, 6.0), dpi=120)
-    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.09, top=0.93)
+    fig = Figure(figsize=(7.5, 6.0), dpi=120, layout="constrained")  # long titles are not clipped
     ax = fig.add_subplot()
     pts = np.column_stack([x, y])
     segs = np.stack([pts[:-1], pts[1:]], axis=1)
@@ -84,8 +83,7 @@ def figure_curvature(track: Track):
     from matplotlib.figure import Figure
 
     s, k, _, _ = track_line(track)
-    fig = Figure(figsize=(9.0, 4.0), dpi=120)
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.13, top=0.9)
+    fig = Figure(figsize=(9.0, 4.0), dpi=120, layout="constrained")
     ax = fig.add_subplot()
     raw_s, raw_k = track.meta.get("raw_s_m"), track.meta.get("raw_curvature_1pm")
     if raw_s is not None and raw_k is not None:

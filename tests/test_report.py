@@ -215,3 +215,21 @@ def test_report_renders_in_chromium(report, tracks, chromium, tmp_path, capsys):
         assert row[0] == f"{times[0]:.3f}"
         assert row[1] == f"{times[1]:.3f}"
         assert row[2] == f"{times[1] - times[0]:+.3f}"
+
+
+def test_summary_rows_with_points():
+    from types import SimpleNamespace
+
+    from qsslap.report import summary_rows
+
+    results = [{"skidpad": SimpleNamespace(kpis={"time_s": 4.9}), "autocross": SimpleNamespace(kpis={"time_s": 50.0})},
+               {"skidpad": SimpleNamespace(kpis={"time_s": 5.0}), "autocross": SimpleNamespace(kpis={"time_s": 49.5})}]
+    scores = [{"skidpad": {"points": 75.0}, "autocross": {"points": 120.0}, "total": 195.0},
+              {"skidpad": {"points": 70.0}, "autocross": {"points": 125.0}, "total": 195.5}]
+    header, rows = summary_rows(results, scores, ["A", "B"], with_points=True)
+    assert header == ["event", "A time [s]", "A points", "B time [s]", "B - A [s]", "B points"]
+    assert rows[0] == ("skidpad", ["4.900", "75.00", "5.000", "+0.100", "70.00"])
+    assert rows[1] == ("autocross", ["50.000", "120.00", "49.500", "-0.500", "125.00"])
+    assert rows[-1][0].startswith("total") and rows[-1][1][1] == "195.00" and rows[-1][1][-1] == "195.50"
+    header, rows = summary_rows(results, scores, ["A", "B"], with_points=False)
+    assert header == ["event", "A time [s]", "B time [s]", "B - A [s]"]
