@@ -377,7 +377,10 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
             draw(figdir / stem, FIG_FORMATS)
             figure(stem, f"{EVENT_TITLES[e]}: {cap}", half=name not in ("traces", "track_map"))
         kd = [r[e].kpis for r in results]
-        short = kpi_rows(kd, SHORT_KEYS)[:10]
+        keys = [k for k in SHORT_KEYS
+                if not (k == "lap_time_s" and e != "endurance")  # the event time is the lap time
+                and not (k == "ay_max_mps2" and not any(plots.has_corners(r) for r in runs))]  # a straight
+        short = kpi_rows(kd, keys)[:10]
         H.append(_html_table(header, short))
         M += [_md_table(header, short), ""]
         full = kpi_rows(kd)

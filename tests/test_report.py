@@ -233,3 +233,11 @@ def test_summary_rows_with_points():
     assert rows[-1][0].startswith("total") and rows[-1][1][1] == "195.00" and rows[-1][1][-1] == "195.50"
     header, rows = summary_rows(results, scores, ["A", "B"], with_points=False)
     assert header == ["event", "A time [s]", "B time [s]", "B - A [s]"]
+
+
+def test_short_tables_leave_out_what_means_nothing(report):
+    page = report[1].read_text(encoding="utf-8")
+    acc = page.split("<h2>Acceleration:")[1].split("<details>")[0]
+    assert "time [s]" in acc and "ay_max" not in acc and "lap_time" not in acc
+    endu = page.split("<h2>Endurance:")[1].split("<details>")[0]
+    assert "lap_time [s]" in endu and "ay_max [g]" in endu
