@@ -212,7 +212,8 @@ def _check_same_track(results):
 
 def _speed_scatter(ax, x, y, v_kmh, vmin, vmax, cmap="viridis", norm=None, adjustable="datalim"):
     kw = {"norm": norm} if norm is not None else {"vmin": vmin, "vmax": vmax}
-    sc = ax.scatter(x, y, c=v_kmh, s=5, cmap=cmap, rasterized=True, **kw)  # SVG: the dots as one image
+    ax.plot(x, y, color="0.85", lw=4, zorder=0, solid_capstyle="round")  # the line under the nodes
+    sc = ax.scatter(x, y, c=v_kmh, s=7, cmap=cmap, rasterized=True, zorder=2, **kw)  # SVG: dots as one image
     ax.plot([x[0]], [y[0]], "r>", ms=8, label="start")
     ax.set_aspect("equal", adjustable=adjustable)
     ax.set_xlabel("x [m]")
@@ -567,13 +568,16 @@ def event_figures(results, labels, vehicles=()):
 
     Speed and the stacked traces always; with two cars or more on the same track the delta
     time and the speed-difference maps against the first car; where the track has corners the
-    g-g diagram (with the envelopes where ``vehicles`` are given) and the shared-scale track
-    maps; the ay-vs-radius plot where the track has two corner radii or more.
+    g-g diagram (with the envelopes where ``vehicles`` are given); the shared-scale track maps
+    where the track has corners and the speed varies along it (not on the skid pad); the
+    ay-vs-radius plot where the track has two corner radii or more.
     """
     results = _list(results)
     labels = _labels(results, labels)
     vehicles = _list(vehicles) if vehicles else []
     corners = any(has_corners(r) for r in results)
+    # a map of one colour says nothing: maps only where a car's speed varies along the lap (not the skid pad)
+    varies = any(np.ptp(r.channels["v_mps"].to_numpy()) * MPS_TO_KMH > 1.0 for r in results)
     same = len(results) > 1 and tracks_match(results)
     figs = [("speed", "Speed vs distance",
              lambda p, f: plot_speed(results, p, labels, formats=f))]
@@ -589,6 +593,7 @@ def event_figures(results, labels, vehicles=()):
         if len(np.unique(np.concatenate([corner_radii(r) for r in results]))) >= 2:
             figs.append(("ay_vs_radius", "Lateral acceleration vs corner radius",
                          lambda p, f: plot_ay_vs_radius(results, p, labels, formats=f)))
+    if corners and varies:
         figs.append(("track_map", "Track map coloured by speed (one scale for all cars)",
                      lambda p, f: plot_track_maps(results, p, labels, formats=f)))
         if same:

@@ -114,5 +114,5 @@ def test_cli_plots_once_per_car_set_and_per_event(tmp_path, capsys):
     assert len(list(out.iterdir())) == 2 * len(stems)  # PNG and SVG of each
     assert stems == sorted(["engine", "tractive_force",  # the vehicle figures once, not per event
                             "acceleration_speed", "acceleration_delta_time", "acceleration_traces",  # no ay plots
-                            "skidpad_speed", "skidpad_delta_time", "skidpad_traces", "skidpad_gg",
-                            "skidpad_track_map", "skidpad_track_map_delta"])
+                            # the skid pad: no maps of one colour (constant speed), one radius
+                            "skidpad_speed", "skidpad_delta_time", "skidpad_traces", "skidpad_gg"])

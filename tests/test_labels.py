@@ -75,7 +75,7 @@ def test_run_label_names_the_car_in_the_figures(tmp_path, capsys):
                      "--plots", str(out)])
     assert code == 0
     svgs = sorted(out.glob("*.svg"))
-    assert {p.stem for p in svgs} >= {"engine", "speed", "traces", "gg", "track_map"}
+    assert {p.stem for p in svgs} == {"engine", "tractive_force", "speed", "traces", "gg"}
     for svg in svgs:
         assert "RS8 baseline" in svg.read_text(encoding="utf-8"), svg.name
 

@@ -59,8 +59,8 @@ def test_html_is_self_contained(report):
     out, html_path, _, _ = report
     page = html_path.read_text(encoding="utf-8")
     srcs = re.findall(r'src="([^"]*)"', page)
-    # vehicle figures once + acceleration 3 (no lateral figures) + skid pad 6 (one radius) + 7 + 7
-    assert len(srcs) == 2 + 3 + 6 + 7 + 7
+    # vehicle figures once + acceleration 3 (no lateral figures) + skid pad 4 (one radius, constant speed) + 7 + 7
+    assert len(srcs) == 2 + 3 + 4 + 7 + 7
     assert all(s.startswith("data:image/png;base64,") for s in srcs)
     assert "href=" not in page and "<link" not in page and "<script" not in page
     for title in ("Acceleration:", "Skid pad:", "Autocross:", "Endurance:", "How many points",
@@ -75,7 +75,7 @@ def test_markdown_twin(report):
     out, _, md_path, scores = report
     text = md_path.read_text(encoding="utf-8")
     links = re.findall(r"\]\((figures/[^)]+)\)", text)
-    assert len(links) == 25
+    assert len(links) == 23
     assert all((out / link).stat().st_size > 5000 for link in links)
     assert text.count("## ") >= 6
     # the points table shows the scores the report computed
@@ -191,10 +191,10 @@ def test_report_renders_in_chromium(report, tracks, chromium, tmp_path, capsys):
 
     out, html_path, _, _ = report
     dom = chromium.dump_dom(html_path)
-    assert "<h1>Design review:" in dom and dom.count("<img") == 25
+    assert "<h1>Design review:" in dom and dom.count("<img") == 23
     # no broken image: the browser decoded every one to its real size
     images = chromium.probe_images(html_path, tmp_path)
-    assert len(images) == 25
+    assert len(images) == 23
     for im in images:
         assert im["complete"] and im["w"] >= 300 and im["h"] >= 200, im
     shot = chromium.screenshot(html_path, tmp_path / "page.png")
