@@ -54,7 +54,7 @@ def cmd_points(args) -> int:
         doc["warnings"] = [{**c.to_dict(), "vehicle": label} for label, cs in warnings.items() for c in cs]
         print(to_json(doc))
         return 0
-    print(points_table(out))
+    print(points_table(dict(zip(options.labels(args.vehicles, args.label, cars), scores))))
     for label, cs in warnings.items():
         block = caveats.format_block(cs, label)
         if block:
@@ -67,6 +67,7 @@ def cmd_report(args) -> int:
 
     html_path, md_path, _ = build_report(args.vehicles, args.output, tracks=options.track_pairs(args),
                                          starts=options.start_pairs(args), ds=args.ds,
-                                         competition=_competition(args), rules=args.rules)
+                                         competition=_competition(args), rules=args.rules,
+                                         labels=options.labels(args.vehicles, args.label))
     print(f"wrote {html_path} and {md_path}")
     return 0
