@@ -21,14 +21,19 @@ class Key(NamedTuple):
     description: str
     high: float | None = None  #: largest allowed value (inclusive): a hard limit, like low
     typical: tuple[float, float] | None = None  #: validated range: values outside it are allowed, with a warning
+    #: smallest magnitude the numerics take (a hard limit above ``low``: a value > low below it is refused,
+    #: with ``reason``); the FMU's ``min`` stays ``low``
+    floor: float | None = None
+    reason: str = ""  #: why ``floor`` (and ``high`` where it is tighter than physics needs) is where it is
 
 
-def _k(key, unit, default, low, strict, description, kind="scalar", high=None, typical=None):
-    return Key(key, unit, kind, default, low, strict, description, high, typical)
+def _k(key, unit, default, low, strict, description, kind="scalar", high=None, typical=None, floor=None, reason=""):
+    return Key(key, unit, kind, default, low, strict, description, high, typical, floor, reason)
 
 
 KEYS: tuple[Key, ...] = (
-    _k("mass_kg", "kg", None, 0.0, True, "vehicle mass with driver and fuel", high=10000.0, typical=(150.0, 450.0)),
+    _k("mass_kg", "kg", None, 0.0, True, "vehicle mass with driver and fuel", high=10000.0, typical=(150.0, 450.0),
+       floor=1.0, reason="the accelerations are F / m: 1e-300 kg covered 1.5e292 m in 6 s"),
     _k("aero.drag_coefficient", "1", None, 0.0, False, "drag coefficient CD (on aero.frontal_area_m2)",
        high=10.0, typical=(0.3, 2.5)),
     _k("aero.lift_coefficient", "1", 0.0, -20.0, False,
@@ -38,14 +43,17 @@ KEYS: tuple[Key, ...] = (
        high=20.0, typical=(0.5, 2.0)),
     _k("aero.air_density_kgpm3", "kg/m3", 1.225, 0.0, True, "air density rho", high=5.0, typical=(0.9, 1.4)),
     _k("tyre.radius_m", "m", None, 0.0, True, "tyre rolling (dynamic) radius of the driven wheels",
-       high=5.0, typical=(0.15, 0.35)),
+       high=5.0, typical=(0.15, 0.35),
+       floor=0.01, reason="the engine speed is v G / r"),
     _k("tyre.rolling_resistance_coefficient", "1", 0.0, 0.0, False,
        "rolling resistance coefficient Crr; Frr = Crr * normal load (downforce included)",
        high=1.0, typical=(0.0, 0.05)),
     _k("tyre.mu_long", "1", None, 0.0, True, "longitudinal friction coefficient at the reference mass",
-       high=10.0, typical=(0.8, 2.5)),
+       high=10.0, typical=(0.8, 2.5),
+       floor=0.01, reason="without grip the car neither drives nor brakes"),
     _k("tyre.mu_lat", "1", None, 0.0, True, "lateral friction coefficient at the reference mass",
-       high=10.0, typical=(0.8, 2.5)),
+       high=10.0, typical=(0.8, 2.5),
+       floor=0.01, reason="the corner speeds sqrt(mu g / kappa) tend to 0"),
     _k("tyre.load_sensitivity_long_per_kgf", "1/kgf", 0.0, -1.0, False,
        "drop of mu_long per kgf of load per wheel above the reference (0 = off)", high=1.0, typical=(0.0, 0.02)),
     _k("tyre.load_sensitivity_lat_per_kgf", "1/kgf", 0.0, -1.0, False,
@@ -61,7 +69,8 @@ KEYS: tuple[Key, ...] = (
        high=1.0, typical=(0.3, 1.0)),
     _k("drivetrain.efficiency", "1", None, 0.0, True, "drivetrain efficiency, engine to wheels",
        high=1.0, typical=(0.7, 1.0)),
-    _k("drivetrain.final_drive_ratio", "1", None, 0.0, True, "final drive ratio", high=100.0, typical=(1.0, 15.0)),
+    _k("drivetrain.final_drive_ratio", "1", None, 0.0, True, "final drive ratio", high=100.0, typical=(1.0, 15.0),
+       floor=0.01, reason="the top speed is rev limit x r / (gear x final drive)"),
     _k("drivetrain.gear_ratios", "1", None, 0.0, True, "gear ratios, first gear first", kind="array",
        high=100.0, typical=(0.5, 5.0)),
     _k("engine.speed_rpm", "rpm", None, 0.0, False,
@@ -69,13 +78,17 @@ KEYS: tuple[Key, ...] = (
     _k("engine.torque_Nm", "N.m", None, 0.0, False,
        "full-throttle engine torque at engine.speed_rpm (linear in between, held outside)", kind="array",
        high=100000.0, typical=(0.0, 500.0)),
-    _k("engine.rev_limit_rpm", "rpm", None, 0.0, True, "rev limit", high=100000.0, typical=(3000.0, 25000.0)),
+    _k("engine.rev_limit_rpm", "rpm", None, 0.0, True, "rev limit", high=100000.0, typical=(3000.0, 25000.0),
+       floor=500.0, reason="at 1 rpm the top speed is mm/s and the acceleration run takes hours"),
     _k("engine.thermal_efficiency", "1", 0.3, 0.0, True, "engine thermal efficiency (fuel energy to work)",
-       high=1.0, typical=(0.15, 0.5)),
+       high=1.0, typical=(0.15, 0.5),
+       floor=0.01, reason="the fuel is the energy / efficiency"),
     _k("engine.fuel_energy_density_Jpkg", "J/kg", 47.2e6, 0.0, True, "fuel lower heating value",
-       high=200000000.0, typical=(20000000.0, 50000000.0)),
+       high=200000000.0, typical=(20000000.0, 50000000.0),
+       floor=1000.0, reason="the fuel is the energy / heating value"),
     _k("engine.fuel_density_kgpl", "kg/l", 0.745, 0.0, True,
-       "fuel density (gasoline 0.745; ethanol E100 0.789), for the fuel volume and CO2", high=2.0, typical=(0.6, 0.9)),
+       "fuel density (gasoline 0.745; ethanol E100 0.789), for the fuel volume and CO2", high=2.0, typical=(0.6, 0.9),
+       floor=0.1, reason="the litres are kg / density"),
     _k("engine.fuel_co2_kgpl", "kg/l", 2.31, 0.0, False,
        "CO2 per litre of fuel (FSAE D.13: gasoline 2.31, E85 1.65; E100 1.51)", high=10.0, typical=(1.0, 3.5)),
     _k("engine.electric", "1", 0.0, 0.0, False,
@@ -84,7 +97,8 @@ KEYS: tuple[Key, ...] = (
        "power cap at every node (0 = none): electric: power drawn from the battery (FSAE EV 80 kW); "
        "ic: engine shaft power", high=10000000.0, typical=(0.0, 200000.0)),
     _k("engine.motor_efficiency", "1", 0.9, 0.0, True,
-       "electric: motor and inverter efficiency, battery to motor shaft (unused for ic)", high=1.0, typical=(0.7, 1.0)),
+       "electric: motor and inverter efficiency, battery to motor shaft (unused for ic)", high=1.0, typical=(0.7, 1.0),
+       floor=0.01, reason="the battery energy is the shaft energy / efficiency"),
     _k("battery.energy_kWh", "kWh", 0.0, 0.0, False, "electric: usable battery energy (0 = not given)",
        high=10000.0, typical=(0.0, 20.0)),
     _k("regen.efficiency", "1", 0.0, 0.0, False,
@@ -126,6 +140,8 @@ def check_value(key: str, value: float) -> str | None:
             return f"must be > {spec.low:g}, got {value:g}"
         if not spec.strict and value < spec.low:
             return f"must be >= {spec.low:g}, got {value:g}"
+    if spec.floor is not None and value < spec.floor:
+        return f"must be >= {spec.floor:g} ({spec.reason}), got {value:g}"
     if spec.high is not None and value > spec.high:
         return f"must be <= {spec.high:g}, got {value:g}"
     return None

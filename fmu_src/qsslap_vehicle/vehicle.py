@@ -17,7 +17,7 @@ from types import MappingProxyType
 import numpy as np
 
 from .errors import InputError, read_text_file
-from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
+from .schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_value
 from .units import KWH_TO_J, RPM_TO_RADPS
 
 #: ``engine.kind`` in a file -> the canonical ``engine.electric``
@@ -166,31 +166,46 @@ _MISSING = object()
 def _check(source, key, val):
     spec = BY_NAME[key]
     if spec.kind == "array":
-        if isinstance(val, (str, bytes)) or not hasattr(val, "__len__"):
-            raise InputError(source, key, f"must be a list of numbers, got {val!r}")
+        if isinstance(val, (str, bytes, dict)) or not hasattr(val, "__len__"):
+            raise InputError(source, key, f"must be a list of numbers, got {_short(val)}")
         if len(val) == 0 and key != "drivetrain.shift_speeds_mps":  # one gear: no shifts
             raise InputError(source, key, "is empty")
         return tuple(_number(source, f"{key}[{i + 1}]", x, spec) for i, x in enumerate(val))
     val = _number(source, key, val, spec)
     if key == "engine.electric" and val not in (0.0, 1.0):
         raise InputError(source, key, f"must be 0 (ic) or 1 (electric), got {val:g}")
+    if key == "battery.energy_kWh" and 0.0 < val < MIN_BATTERY_KWH:
+        # the share of the battery used is energy / battery: a vanishing battery makes it overflow
+        raise InputError(source, key, f"must be 0 (not given) or >= {MIN_BATTERY_KWH:g} kWh, got {val:g}")
     return val
+
+
+#: smallest battery that is not "not given" [kWh] (1 Wh)
+MIN_BATTERY_KWH = 1e-3
 
 
 def _number(source, key, val, spec):
+    """``val`` as a float within the hard limits of ``spec`` (:func:`.schema.check_value`), else an
+    :class:`InputError` naming ``key``."""
     if isinstance(val, bool) or not isinstance(val, (int, float, np.floating, np.integer)):
-        raise InputError(source, key, f"must be a number, got {val!r}")
-    val = float(val)
-    if not math.isfinite(val):
-        raise InputError(source, key, f"must be a finite number, got {val}")
-    if spec.low is not None:
-        if spec.strict and val <= spec.low:
-            raise InputError(source, key, f"must be > {spec.low:g}, got {val:g}")
-        if not spec.strict and val < spec.low:
-            raise InputError(source, key, f"must be >= {spec.low:g}, got {val:g}")
+        raise InputError(source, key, f"must be a number, got {_short(val)}")
+    try:
+        val = float(val)
+    except OverflowError:  # an integer beyond the float range (TOML: mass_kg = 10**400 written out)
+        raise InputError(source, key, f"must be a finite number, got an integer of {len(str(abs(val)))} digits") \
+            from None
     if key.endswith(("efficiency", "driven_weight_fraction")) and val > 1.0:
         raise InputError(source, key, f"is a fraction and must be <= 1, got {val:g}")
+    problem = check_value(spec.key, val)
+    if problem:
+        raise InputError(source, key, problem)
     return val
+
+
+def _short(val, limit=60):
+    """``repr(val)`` cut to one short line (a file may hold a huge string or table)."""
+    text = repr(val).replace("\n", " ")
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def _check_tables(source, v):
@@ -202,10 +217,19 @@ def _check_tables(source, v):
         if rpm[i] <= rpm[i - 1]:
             raise InputError(source, f"engine.speed_rpm[{i + 1}]",
                              f"rpm table must be strictly increasing ({rpm[i]:g} after {rpm[i - 1]:g})")
+    gears = v["drivetrain.gear_ratios"]
+    for i in range(1, len(gears)):
+        if gears[i] >= gears[i - 1]:  # the shift logic and the top speed take the last gear as the tallest
+            raise InputError(source, f"drivetrain.gear_ratios[{i + 1}]",
+                             f"gear ratios must decrease from first gear ({gears[i]:g} after {gears[i - 1]:g})")
     shifts = v.get("drivetrain.shift_speeds_mps")
-    if shifts is not None and len(shifts) != len(v["drivetrain.gear_ratios"]) - 1:
+    if shifts is not None and len(shifts) != len(gears) - 1:
         raise InputError(source, "drivetrain.shift_speeds_mps",
-                         f"needs {len(v['drivetrain.gear_ratios']) - 1} values (one per up-shift), got {len(shifts)}")
+                         f"needs {len(gears) - 1} values (one per up-shift), got {len(shifts)}")
+    for i in range(1, len(shifts or ())):
+        if shifts[i] <= shifts[i - 1]:
+            raise InputError(source, f"drivetrain.shift_speeds_mps[{i + 1}]",
+                             f"up-shift speeds must increase ({shifts[i]:g} after {shifts[i - 1]:g})")
 
 
 # ----------------------------------------------------------------------------- readers
