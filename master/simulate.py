@@ -6,9 +6,12 @@ The orchestration is thin: the physics is in :mod:`qsslap_vehicle`, the passes i
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from qsslap_vehicle.errors import ArgumentError, InputError
+from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
+from qsslap_vehicle.vehicle import Vehicle
 
 from .results import Result, build_result
 from .solver.contract import NATIVE, Backend, check_backend
@@ -49,8 +52,16 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
     brakes into the flying laps).  ``caps``: a backend made already (:func:`make_backend`, or
     any object implementing :class:`~.solver.contract.Backend`), used instead of ``backend``/``fmu``.
     """
+    if not isinstance(vehicle, Vehicle):
+        raise ArgumentTypeError("vehicle", f"must be a Vehicle (qsslap.load_vehicle(path)), got {_what(vehicle)}")
+    if not isinstance(track, Track):
+        raise ArgumentTypeError("track", f"must be a Track (qsslap.load_track(path)), got {_what(track)}")
+    if compat is not None and not isinstance(compat, str):
+        raise ArgumentTypeError("compat", f"must be None or 'optimumlap', got {_what(compat)}")
     if compat not in (None, "optimumlap"):
         raise ArgumentError("compat", f"unknown numerics {compat!r} (expected optimumlap)")
+    start_speed_mps = check_speed(start_speed_mps, "start_speed_mps")
+    end_speed_mps = check_speed(end_speed_mps, "end_speed_mps")
     if caps is None:
         caps = make_backend(vehicle, backend, fmu, compat)
     else:
@@ -64,6 +75,44 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
     ds = DEFAULT_DS_M if ds is None else ds
     mesh = track.mesh(ds)
     return _run_default(caps, vehicle, track, mesh, start_speed_mps, end_speed_mps)
+
+
+def _what(x) -> str:
+    """A short description of an argument of the wrong type: its type and, for a string, the value."""
+    if isinstance(x, (str, bytes)):
+        text = repr(x)
+        return f"{type(x).__name__} {text if len(text) <= 60 else text[:57] + '...'}"
+    return "None" if x is None else type(x).__name__
+
+
+def check_speed(value, argument) -> float | None:
+    """``value`` [m/s] as a float (None stays None) if it is a finite number >= 0, else an
+    :class:`ArgumentError` (:class:`ArgumentTypeError` for a non-number) naming ``argument``."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ArgumentTypeError(argument, f"must be a speed in m/s (a number), got {_what(value)}")
+    try:
+        value = float(value)
+    except OverflowError:
+        value = math.inf
+    if not math.isfinite(value) or value < 0.0:
+        raise ArgumentError(argument, f"must be a finite speed >= 0 m/s, got {value:g}")
+    return value
+
+
+def _check_profile(vehicle, track, mesh: Mesh, v, dt):
+    """The solved profile, or an :class:`InputError` naming the cause: no NaN/inf/negative speed or
+    time reaches the result (the passes' arithmetic met values it cannot take)."""
+    if np.any(np.diff(mesh.s_m) <= 0.0):
+        raise InputError(track.source, None, "the mesh has a step of zero length (a segment shorter than round-off)")
+    if np.all(v > 0.0) and np.all(np.isfinite(v)) and np.all(np.isfinite(dt)) and np.all(dt >= 0.0):
+        return
+    if not np.all(np.isfinite(v)) and not np.any(v <= 0.0):
+        raise InputError(vehicle.source, None, "the speed profile is not finite on this track (the vehicle's values "
+                                               "overflow the numerics)")
+    raise InputError(vehicle.source, None, "the car cannot move on this track (its speed falls to 0: "
+                                           "the resistance exceeds the drive force)")
 
 
 def _solver(caps: Backend):
@@ -87,14 +136,14 @@ def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps, end_speed_mp
     else:
         v0 = 0.0 if start_speed_mps is None else float(start_speed_mps)
         v_end = np.inf if end_speed_mps is None else float(end_speed_mps)
-        if not (v0 >= 0.0 and v_end >= 0.0):
-            raise ArgumentError("start_speed_mps", "speeds must be >= 0 m/s")
         v = s.profile_open(caps.p, mesh.s_m, mesh.cell_curvature_1pm,
                            mesh.grade_rad, vlim, v0, v_end)
         sweeps = 1
     dt = s.step_times(mesh.s_m, v)
     if not np.all(np.isfinite(dt)):
         raise InputError(vehicle.source, None, "the car cannot move on this track (speed stays 0)")
+    if not (np.all(np.isfinite(v)) and np.all(np.diff(mesh.s_m) > 0.0)):
+        _check_profile(vehicle, track, mesh, np.where(v > 0.0, v, 1.0), dt)  # 0 m/s at a standing start is fine
     return build_result(caps, vehicle, track, mesh, v, vlim, dt, compat=None, sweeps=sweeps)
 
 
@@ -104,10 +153,17 @@ def _run_optimumlap(caps, vehicle, track, mesh: Mesh, start_speed_mps):
     v0 = OPTIMUMLAP_START_MPS if start_speed_mps is None else float(start_speed_mps)
     if v0 <= 0:
         raise ArgumentError("start_speed_mps", "OptimumLap's numerics cannot start from 0 m/s")
+    top = vehicle.params().top_speed_mps  # compat uses the stored top speed where the file has one
+    if top < v0:
+        raise InputError(vehicle.source, "top_speed_mps",
+                         f"the top speed {top:.6g} m/s is below the start speed of OptimumLap's numerics ({v0:g} m/s)")
     v, lowered, sweeps = s.profile_optimumlap(caps.p, mesh.s_m, mesh.curvature_1pm,
                                               mesh.straight, mesh.grade_rad, vlim, mesh.closed, v0,
                                               TOL, MAX_SWEEPS)
+    # Euler in time divides by the speed: a car that cannot move shows as speeds falling through 0
+    # (negative times and speeds), not as an infinite time as in the default numerics
     dt = optimumlap_step_times(mesh.s_m, v, lowered)
+    _check_profile(vehicle, track, mesh, v, dt)
     return build_result(caps, vehicle, track, mesh, v, vlim, dt, compat="optimumlap", sweeps=sweeps,
                         lowered=lowered)
 
