@@ -16,6 +16,7 @@ Two meshes exist, one per numerics:
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -24,6 +25,16 @@ import numpy as np
 from qsslap_vehicle.errors import ArgumentError, InputError
 
 KINDS = {"straight": 0, "left": 1, "right": -1}
+
+#: segments shorter than this [m] are merged by the default mesh into the boundary between their
+#: neighbours (their curvature still limits the speed at that node): a sliver's own step would be
+#: as short as round-off at the track's distances (a 1e-15 m segment at s = 75 m is a step of 0 m,
+#: a 0/0 acceleration and NaN energy).  No real track has one (the shortest segment of the bundled
+#: and OptimumLap tracks is 0.43 m), so the meshes of normal tracks are unchanged.
+MIN_SEGMENT_M = 1e-6
+#: most steps the mesh arithmetic takes: a spacing that would cut the track into more is refused
+#: (``ceil(L / ds)`` overflowed int64 for ds = 1e-300 and fell back to one step per segment)
+MAX_MESH_STEPS = 10**9
 
 
 @dataclass(frozen=True)
@@ -124,10 +135,10 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
     linearly into the next (node and step curvatures follow the blended radius).
     """
     ds = check_ds(ds)
-    segs = track.segments
+    segs, slivers = _merge_slivers(track)
     lengths = np.array([g.length_m for g in segs])
     kap = np.array([g.curvature_1pm for g in segs])
-    counts = np.maximum(1, np.ceil(lengths / ds - 1e-9).astype(np.int64))
+    counts = np.maximum(1, _step_counts(lengths, ds))
     starts = np.concatenate(([0.0], np.cumsum(lengths)))
     bounds = np.concatenate(([0], np.cumsum(counts)))
     seg_of_cell = np.repeat(np.arange(len(segs)), counts)
@@ -159,7 +170,51 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
     if not track.closed:
         left[0], right[-1] = right[0], left[-1]
     node_k[bounds] = np.where(np.abs(left) >= np.abs(right), left, right)
+    for b, k_sliver in slivers.items():  # a merged sliver: its curvature where it was, if tighter
+        at = (0, len(s) - 1) if track.closed and b in (0, len(segs)) else (bounds[b],)
+        for i in at:
+            if abs(k_sliver) > abs(node_k[i]):
+                node_k[i] = k_sliver
     return Mesh(s, node_k, node_k == 0.0, np.zeros(len(s)), track.closed, cell_k)
+
+
+def _merge_slivers(track: Track):
+    """(segments, {boundary index: curvature}): the segments with those shorter than
+    :data:`MIN_SEGMENT_M` merged into the one before (the first kept one, at the start), and the
+    tightest curvature of the slivers merged at each boundary (index into the kept segments'
+    boundaries).  The segments themselves where there is none (the usual case)."""
+    segs = track.segments
+    if all(g.length_m >= MIN_SEGMENT_M for g in segs):
+        return segs, {}
+    kept, slivers, carry = [], {}, 0.0
+    for g in segs:
+        if g.length_m >= MIN_SEGMENT_M:
+            kept.append(dataclasses.replace(g, length_m=g.length_m + carry) if carry else g)
+            carry = 0.0
+            continue
+        if kept:
+            kept[-1] = dataclasses.replace(kept[-1], length_m=kept[-1].length_m + g.length_m)
+        else:
+            carry += g.length_m
+        b = len(kept)
+        if abs(g.curvature_1pm) > abs(slivers.get(b, 0.0)):
+            slivers[b] = g.curvature_1pm
+        else:
+            slivers.setdefault(b, 0.0)
+    if not kept:
+        raise InputError(track.source, "segments", f"the track is shorter than {MIN_SEGMENT_M:g} m")
+    return tuple(kept), slivers
+
+
+def _step_counts(lengths, ds):
+    """ceil(L / ds) steps for each length (int64), or an :class:`ArgumentError` naming ``ds`` where
+    the mesh would have more than :data:`MAX_MESH_STEPS` (or the count is not even finite)."""
+    n = np.ceil(np.asarray(lengths, dtype=float) / ds - 1e-9)
+    total = float(np.sum(n))
+    if not total <= MAX_MESH_STEPS:
+        raise ArgumentError("ds", f"mesh spacing {ds:g} m would cut the track into {total:.3g} steps "
+                                  f"(at most {MAX_MESH_STEPS:.0e})")
+    return n.astype(np.int64)
 
 
 def mesh_stations(track: Track, ds: float) -> Mesh:
@@ -168,7 +223,7 @@ def mesh_stations(track: Track, ds: float) -> Mesh:
     s0 = np.asarray(track.station_s_m, dtype=float)
     k0 = np.asarray(track.station_curvature_1pm, dtype=float)
     length = s0[-1] - s0[0]
-    n = max(1, math.ceil(length / ds - 1e-9))
+    n = max(1, int(_step_counts([length], ds)[0]))
     s = np.linspace(0.0, length, n + 1)
     k = np.interp(s, s0 - s0[0], k0)
     return Mesh(s, k, k == 0.0, np.zeros(n + 1), track.closed, 0.5 * (k[1:] + k[:-1]))
@@ -188,6 +243,7 @@ def mesh_optimumlap(track: Track, ds: float) -> Mesh:
     if not track.segments:
         raise InputError(track.source, "segments", "compat='optimumlap' needs a track of segments")
     segs = track.segments
+    _step_counts([track.length], ds)  # the node loop below is Python: refuse an absurd count before it
     c = 0.0
     radii, dirs = [], []
     for k, seg in enumerate(segs):
@@ -203,6 +259,9 @@ def mesh_optimumlap(track: Track, ds: float) -> Mesh:
     n = len(radii)
     s = np.arange(1, n + 1) * ds
     total = track.length
+    if n == 0 or (n == 1 and total - s[-1] <= 1e-9 * max(total, 1.0)):
+        raise ArgumentError("ds", f"mesh spacing {ds:g} m is not shorter than the track ({total:g} m): "
+                                  "OptimumLap's mesh would have no step")
     if total - s[-1] > 1e-9 * max(total, 1.0):
         s = np.append(s, total)
         radii.append(segs[-1].radius_m)
