@@ -192,8 +192,33 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 #: output group -> indices of the query inputs (curvature, speed, grade, acceleration) it depends on
+#: hard limits of the inputs (query.*, the time domain's inputs, batch.*), by the input's base name; a value
+#: outside them (or not finite) is refused by its setter and nothing changes:
+#: |curvature| <= 10 1/m (a 0.1 m radius: no car turns tighter; the corner limit is sqrt(mu g / kappa)),
+#: |grade| <= 1 rad (57 deg, beyond any road: the normal load is m g cos(grade), 0 at pi/2),
+#: 0 <= speed <= 1000 m/s (the car does not reverse; the drag is v^2), |ax| <= 1000 m/s2 (about 100 g)
+INPUT_LIMITS = {"curvature_1pm": (-10.0, 10.0), "grade_rad": (-1.0, 1.0), "v_mps": (0.0, 1000.0),
+                "ax_mps2": (-1000.0, 1000.0)}
+#: most Runge-Kutta sub-steps one doStep takes (a few seconds of CPU): a step that would need more
+#: (step size / max_substep_s) is refused, naming both, instead of hanging the host
+MAX_SUBSTEPS_PER_STEP = 100_000
+
 QUERY_KEYS = {"corner": (0, 2), "accel": (0, 1, 2), "decel": (0, 1, 2), "op": (0, 1, 2, 3), "forces": (1, 2)}
 _KEY_OF = {name: itemgetter(*idx) for name, idx in QUERY_KEYS.items()}
+
+
+def _real_or_none(x):
+    """``x`` as a float, or None where it is not a real number (FMI passes doubles; a Python host anything)."""
+    if isinstance(x, bool):
+        return None
+    try:
+        return float(x)
+    except (TypeError, ValueError, OverflowError):
+        return None
+
+
+_BATCH_LOW = np.array([INPUT_LIMITS.get(row, (-math.inf, math.inf))[0] for row in interface.BATCH_INPUTS])
+_BATCH_HIGH = np.array([INPUT_LIMITS.get(row, (-math.inf, math.inf))[1] for row in interface.BATCH_INPUTS])
 
 
 class RefusedCall(ValueError):
@@ -296,17 +321,19 @@ class QSSVehicle(Fmi2Slave):
         if group == "query":
             i = interface.QUERY_INPUTS.index(name)
             q = self._query
+            check = self._input_check(name)
 
             def put(x):
-                q[i] = float(x)
+                q[i] = check(x)
 
             return (lambda: q[i]), put
         if group == "drive":
             i = interface.DRIVE_INPUTS.index(name)
             d = self._drive
+            check = self._input_check(name)
 
             def put_drive(x):
-                d[i] = float(x)
+                d[i] = check(x)
 
             return (lambda: d[i]), put_drive
         if group in QUERY_KEYS:
@@ -333,10 +360,10 @@ class QSSVehicle(Fmi2Slave):
             if row in interface.BATCH_INPUTS:
                 r = interface.BATCH_INPUTS.index(row)
                 x = self._batch_in
+                check = self._input_check(name, row)
 
                 def put_batch(value):
-                    self._check_finite(name, value)
-                    x[r, index] = value
+                    x[r, index] = check(value)
                     self._batch_version += 1
 
                 return (lambda: float(x[r, index])), put_batch
@@ -385,10 +412,29 @@ class QSSVehicle(Fmi2Slave):
         if not math.isfinite(x):
             self._refuse(name, f"must be a finite number, got {x}")
 
-    def _refuse(self, name, problem):
+    def _input_check(self, name, base=None):
+        """The check of input ``name`` (limits of :data:`INPUT_LIMITS` under its ``base`` name): a function
+        returning the value as a float or refusing it."""
+        base = base or name.split(".", 1)[-1]
+        lo, hi = INPUT_LIMITS.get(base, (-math.inf, math.inf))
+
+        def check(x):
+            try:
+                x = float(x)
+            except (TypeError, ValueError, OverflowError):
+                self._refuse(name, f"must be a number, got {x!r}", "input")
+            if not lo <= x <= hi:  # also NaN
+                if not math.isfinite(x):
+                    self._refuse(name, f"must be a finite number, got {x}", "input")
+                self._refuse(name, f"must be in {lo:g} .. {hi:g}, got {x:g}", "input")
+            return x
+
+        return check
+
+    def _refuse(self, name, problem, what="parameter"):
         """Log and raise the refusal of a call about variable ``name``."""
         message = f"{name}: {problem}"
-        self.log(f"invalid parameter {message}", Fmi2Status.error)
+        self.log(f"invalid {what} {message}", Fmi2Status.error)
         raise RefusedCall(message)
 
     # ----------------------------------------------------------------------- FMI calls
@@ -416,15 +462,23 @@ class QSSVehicle(Fmi2Slave):
             lo, hi = self._batch_in_vrs
             if lo <= min(vrs) and max(vrs) < hi:  # a block of batch inputs, vectorised
                 x = np.asarray(values, dtype=float)
-                if not np.all(np.isfinite(x)):
-                    bad = int(np.nonzero(~np.isfinite(x))[0][0])
-                    self._check_finite(self.vars[vrs[bad]].name, float(x[bad]))
-                self._batch_in.flat[np.asarray(vrs) - lo] = x
+                at = np.asarray(vrs) - lo
+                low, high = _BATCH_LOW[at // BATCH], _BATCH_HIGH[at // BATCH]
+                ok = (x >= low) & (x <= high)  # False for NaN
+                if not np.all(ok):
+                    bad = int(np.nonzero(~ok)[0][0])
+                    put[vrs[bad]](float(x[bad]))  # refuses it, naming the variable
+                self._batch_in.flat[at] = x
                 self._batch_version += 1
                 return
-            if self._input_vrs.issuperset(vrs):  # inputs only (a query): nothing to refuse
-                for vr, x in zip(vrs, values):
-                    put[vr](x)
+            if self._input_vrs.issuperset(vrs):  # inputs only (a query): all set or, one refused, none
+                saved = list(self._query), list(self._drive)
+                try:
+                    for vr, x in zip(vrs, values):
+                        put[vr](x)
+                except RefusedCall:
+                    self._query[:], self._drive[:] = saved
+                    raise
                 return
         except KeyError as exc:
             self._not_settable(exc.args[0])
@@ -477,13 +531,27 @@ class QSSVehicle(Fmi2Slave):
         raise RefusedCall(message) from None
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._state["t"] = float(start_time)
+        start = _real_or_none(start_time)
+        if start is None or not math.isfinite(start):
+            self._fail(f"fmi2SetupExperiment: startTime must be a finite number, got {start_time!r}")
+        stop = _real_or_none(stop_time)
+        if stop_time is not None and (stop is None or not math.isfinite(stop) or stop < start):
+            self._fail(f"fmi2SetupExperiment: stopTime must be a finite number >= startTime ({start:g}), "
+                       f"got {stop_time!r}")
+        tol = _real_or_none(tolerance)
+        if tolerance is not None and (tol is None or not math.isfinite(tol) or tol < 0.0):
+            self._fail(f"fmi2SetupExperiment: tolerance must be a finite number >= 0, got {tolerance!r}")
+        self._state["t"] = start
 
     def enter_initialization_mode(self):
         self._mode = INITIALISATION
 
     def exit_initialization_mode(self):
-        self._configured()
+        _, p, _, _ = self._configured()
+        if self._par["time_domain"] and self._par["v_start_mps"] > p.top_speed_mps:
+            # the time domain holds v <= top speed, as the quasi-steady model caps every node at it
+            self._refuse("v_start_mps", f"is above the top speed {p.top_speed_mps:.6g} m/s "
+                                        f"(effective.top_speed_mps), got {self._par['v_start_mps']:g}")
         st = self._state
         st["v"], st["s"] = self._par["v_start_mps"], 0.0
         self._cache.clear()
@@ -492,11 +560,14 @@ class QSSVehicle(Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self._mode != STEP:
             self._fail(f"fmi2DoStep: not in step mode (mode {self._mode})")
-        if not step_size > 0.0:
-            self._fail(f"fmi2DoStep: the step size must be > 0, got {step_size!r}")
+        h, t = _real_or_none(step_size), _real_or_none(current_time)
+        if h is None or not (math.isfinite(h) and h > 0.0):
+            self._fail(f"fmi2DoStep: the step size must be a finite number > 0, got {step_size!r}")
+        if t is None or not math.isfinite(t) or not math.isfinite(t + h):
+            self._fail(f"fmi2DoStep: currentCommunicationPoint must be a finite number, got {current_time!r}")
         if self._par["time_domain"]:
-            self._integrate(step_size)
-        self._state["t"] = current_time + step_size
+            self._integrate(h)
+        self._state["t"] = t + h
         return True
 
     def terminate(self):
@@ -652,10 +723,17 @@ class QSSVehicle(Fmi2Slave):
 
     def _integrate(self, step_size):
         """Classical Runge-Kutta in sub-steps of at most max_substep_s, the inputs held over the step."""
-        n = max(1, math.ceil(step_size / self._par["max_substep_s"] - 1e-9))
+        n = step_size / self._par["max_substep_s"] - 1e-9
+        if not n <= MAX_SUBSTEPS_PER_STEP:
+            self._fail(f"fmi2DoStep: a step of {step_size:g} s needs {math.ceil(n):.3g} sub-steps of max_substep_s = "
+                       f"{self._par['max_substep_s']:g} s (at most {MAX_SUBSTEPS_PER_STEP} per doStep): take shorter "
+                       "communication steps or a longer max_substep_s")
+        n = max(1, math.ceil(n))
         st, d = self._state, self._drive
-        st["v"], st["s"] = timedomain.rk4_step(self._params(), st["v"], st["s"], step_size / n, n,
-                                               d[2], d[3], d[0], d[1])
+        v, s = timedomain.rk4_step(self._params(), st["v"], st["s"], step_size / n, n, d[2], d[3], d[0], d[1])
+        if not (math.isfinite(v) and math.isfinite(s)):  # the state stays as it was
+            self._fail(f"fmi2DoStep: the time-domain state is not finite after the step (v_mps = {v}, s_m = {s})")
+        st["v"], st["s"] = v, s
 
     # ----------------------------------------------------------------------- batch
 
