@@ -209,7 +209,7 @@ _KEY_OF = {name: itemgetter(*idx) for name, idx in QUERY_KEYS.items()}
 
 def _real_or_none(x):
     """``x`` as a float, or None where it is not a real number (FMI passes doubles; a Python host anything)."""
-    if isinstance(x, bool):
+    if isinstance(x, (bool, str, bytes)):
         return None
     try:
         return float(x)
@@ -423,7 +423,7 @@ class QSSVehicle(Fmi2Slave):
                 x = float(x)
             except (TypeError, ValueError, OverflowError):
                 self._refuse(name, f"must be a number, got {x!r}", "input")
-            if not lo <= x <= hi:  # also NaN
+            if not lo <= x <= hi or not math.isfinite(x):  # also NaN
                 if not math.isfinite(x):
                     self._refuse(name, f"must be a finite number, got {x}", "input")
                 self._refuse(name, f"must be in {lo:g} .. {hi:g}, got {x:g}", "input")
@@ -464,7 +464,7 @@ class QSSVehicle(Fmi2Slave):
                 x = np.asarray(values, dtype=float)
                 at = np.asarray(vrs) - lo
                 low, high = _BATCH_LOW[at // BATCH], _BATCH_HIGH[at // BATCH]
-                ok = (x >= low) & (x <= high)  # False for NaN
+                ok = (x >= low) & (x <= high) & np.isfinite(x)  # False for NaN
                 if not np.all(ok):
                     bad = int(np.nonzero(~ok)[0][0])
                     put[vrs[bad]](float(x[bad]))  # refuses it, naming the variable

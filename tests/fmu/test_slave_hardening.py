@@ -1,0 +1,222 @@
+"""Issue 15, the FMU's inputs: every non-finite or out-of-range input, step and experiment refused
+with one line naming the variable (the slave's RefusedCall, fmi2Error through the native layer),
+nothing changed; the time domain never passes the top speed the FMU reports and its standing-start
+75 m time is the acceleration event's."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from tests.fmu.slave_helpers import get_value, make_resources, new_slave, set_value, slave_module
+from tests.helpers import ROOT, shared_path
+
+pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
+
+NAN, INF = math.nan, math.inf
+
+
+@pytest.fixture(scope="module")
+def resources(tmp_path_factory):
+    return make_resources(tmp_path_factory.mktemp("resources"))
+
+
+@pytest.fixture
+def make(resources):
+    def new(initialise=True, **start):
+        return new_slave(resources, initialise, **start)
+
+    return new
+
+
+def _refused(call, name, *words):
+    with pytest.raises(slave_module().RefusedCall) as info:
+        call()
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith(name), msg
+    for w in words:
+        assert w in msg, msg
+    return msg
+
+
+def _outputs(s, names):
+    return {n: get_value(s, n) for n in names}
+
+
+QUERY_OUT = ("corner_speed_limit_mps", "accel_available_mps2", "decel_available_mps2", "op.torque_Nm")
+TD_OUT = ("v_mps", "s_m", "ax_mps2", "td.drive_force_N", "td.corner_speed_limit_mps")
+
+
+@pytest.mark.parametrize(("name", "value", "words"), [
+    ("throttle", NAN, ("finite",)),
+    ("throttle", INF, ("finite",)),
+    ("brake", NAN, ("finite",)),
+    ("brake", -INF, ("finite",)),
+    ("curvature_1pm", NAN, ("finite",)),  # dropped the traction limit (faster than on a straight)
+    ("curvature_1pm", 1e300, ("-10 .. 10",)),
+    ("curvature_1pm", -11.0, ("-10 .. 10",)),
+    ("grade_rad", NAN, ("finite",)),
+    ("grade_rad", -3.0, ("-1 .. 1",)),
+    ("query.v_mps", NAN, ("finite",)),
+    ("query.v_mps", -1.0, ("0 .. 1000",)),
+    ("query.v_mps", 1e300, ("0 .. 1000",)),
+    ("query.grade_rad", -3.0, ("-1 .. 1",)),
+    ("query.grade_rad", INF, ("finite",)),
+    ("query.curvature_1pm", 1e300, ("-10 .. 10",)),
+    ("query.curvature_1pm", NAN, ("finite",)),
+    ("query.ax_mps2", NAN, ("finite",)),
+    ("query.ax_mps2", 1e6, ("-1000 .. 1000",)),
+    ("batch.v_mps[3]", NAN, ("finite",)),
+    ("batch.v_mps[3]", -2.0, ("0 .. 1000",)),
+    ("batch.grade_rad[1]", 3.0, ("-1 .. 1",)),
+    ("batch.curvature_1pm[32]", -1e300, ("-10 .. 10",)),
+])
+def test_bad_inputs_are_refused_and_change_nothing(make, name, value, words):
+    s = make()
+    set_value(s, "query.v_mps", 12.0)
+    set_value(s, "query.curvature_1pm", 0.05)
+    for i in range(5):
+        s.do_step(i * 0.1, 0.1)
+    before = _outputs(s, QUERY_OUT + TD_OUT + (name,))
+    _refused(lambda: set_value(s, name, value), name, *words)
+    assert _outputs(s, QUERY_OUT + TD_OUT + (name,)) == before
+    s.do_step(0.5, 0.1)  # the time domain goes on, finite
+    assert all(math.isfinite(x) for x in _outputs(s, TD_OUT).values())
+
+
+def test_a_refused_set_of_several_inputs_changes_none(make):
+    s = make()
+    vrs = [s.vr["query.v_mps"], s.vr["query.curvature_1pm"]]
+    _refused(lambda: s.set_real(vrs, [20.0, NAN]), "query.curvature_1pm", "finite")
+    assert get_value(s, "query.v_mps") == 0.0
+    vrs = [s.vr["throttle"], s.vr["grade_rad"]]
+    _refused(lambda: s.set_real(vrs, [0.5, -3.0]), "grade_rad")
+    assert get_value(s, "throttle") == 1.0
+
+
+def test_a_refused_batch_block_changes_none(make):
+    s = make()
+    lo = s.vr["batch.curvature_1pm[1]"]
+    vrs = list(range(lo, lo + 4 * 32))
+    values = [0.0] * len(vrs)
+    values[32 + 5] = NAN  # batch.v_mps[6]
+    _refused(lambda: s.set_real(vrs, values), "batch.v_mps[6]", "finite")
+    values[32 + 5] = -1.0
+    _refused(lambda: s.set_real(vrs, values), "batch.v_mps[6]", "0 .. 1000")
+    values[32 + 5] = 10.0
+    s.set_real(vrs, values)
+    assert get_value(s, "batch.v_mps[6]") == 10.0
+
+
+@pytest.mark.parametrize("h", [NAN, INF, -INF, 0.0, -0.01, "0.1", None, True])
+def test_do_step_refuses_a_bad_step(make, h):
+    s = make()
+    s.do_step(0.0, 0.1)
+    v, x = get_value(s, "v_mps"), get_value(s, "s_m")
+    _refused(lambda: s.do_step(0.1, h), "fmi2DoStep", "step size")
+    assert (get_value(s, "v_mps"), get_value(s, "s_m")) == (v, x)
+
+
+@pytest.mark.parametrize("t", [NAN, INF, None])
+def test_do_step_refuses_a_bad_time(make, t):
+    _refused(lambda: make().do_step(t, 0.1), "fmi2DoStep", "currentCommunicationPoint")
+
+
+def test_do_step_caps_the_sub_steps(make):
+    """max_substep_s = 1e-9 hung the host: a doStep needing more than 1e5 sub-steps is refused."""
+    mod = slave_module()
+    s = make(max_substep_s=1e-9)
+    msg = _refused(lambda: s.do_step(0.0, 1.0), "fmi2DoStep", "max_substep_s", str(mod.MAX_SUBSTEPS_PER_STEP))
+    assert "1e+09" in msg
+    s.do_step(0.0, mod.MAX_SUBSTEPS_PER_STEP * 1e-9 / 1000)  # within the cap: fine
+    _refused(lambda: make(max_substep_s=1e-3).do_step(0.0, 1e300), "fmi2DoStep", "sub-steps")
+
+
+@pytest.mark.parametrize(("start", "stop", "tol", "words"), [
+    (0.0, NAN, None, ("stopTime",)),  # hung the host
+    (0.0, INF, None, ("stopTime",)),
+    (5.0, 1.0, None, ("stopTime", ">= startTime")),
+    (NAN, 10.0, None, ("startTime",)),
+    (0.0, 10.0, NAN, ("tolerance",)),
+    (0.0, 10.0, -1.0, ("tolerance",)),
+])
+def test_setup_experiment_refuses_non_finite_times(resources, start, stop, tol, words):
+    s = slave_module().QSSVehicle(instance_name="x", resources=str(resources))
+    _refused(lambda: s.setup_experiment(start, stop, tol), "fmi2SetupExperiment", *words)
+
+
+def test_setup_experiment_accepts_an_undefined_stop_time(resources):
+    s = slave_module().QSSVehicle(instance_name="x", resources=str(resources))
+    s.setup_experiment(0.0, None, None)
+    s.setup_experiment(0.0, 10.0, 1e-6)
+
+
+@pytest.mark.parametrize(("name", "value", "words"), [
+    ("mass_kg", 1e-300, (">= 1",)),  # covered 1.5e292 m in 6 s
+    ("mass_kg", 1e30, ("<= 10000",)),
+    ("tyre.mu_long", 1e300, ("<= 10",)),
+    ("tyre.radius_m", 1e6, ("<= 5",)),
+    ("engine.rev_limit_rpm", 1.0, (">= 500",)),
+    ("max_substep_s", NAN, ("finite",)),
+    ("v_start_mps", -1.0, ("0 .. 200",)),
+])
+def test_parameter_magnitudes_are_refused(make, name, value, words):
+    s = make(initialise=False)
+    _refused(lambda: set_value(s, name, value), name, *words)
+
+
+def test_reversed_gear_ratios_are_refused_at_initialisation(make):
+    s = make(initialise=False, **{"drivetrain.gear_ratios[1]": 0.9})
+    _refused(s.exit_initialization_mode, "drivetrain.gear_ratios[2]", "decrease")
+
+
+def test_a_start_speed_above_the_top_speed_is_refused(make):
+    s = make(initialise=False, v_start_mps=60.0)
+    _refused(s.exit_initialization_mode, "v_start_mps", "top speed")
+
+
+# ----------------------------------------------------------------------------- rev limiter
+
+def _full_throttle(s, seconds, h=0.05):
+    """(highest speed, standing-start time to 75 m) of a full-throttle run of ``seconds``."""
+    v_max, t75, s_prev = 0.0, None, 0.0
+    for i in range(round(seconds / h)):
+        s.do_step(i * h, h)
+        v, x = get_value(s, "v_mps"), get_value(s, "s_m")
+        assert math.isfinite(v) and math.isfinite(x)
+        v_max = max(v_max, v)
+        if t75 is None and x >= 75.0:
+            t75 = (i + 1) * h - h * (x - 75.0) / (x - s_prev)
+        s_prev = x
+    return v_max, t75
+
+
+VEHICLES = [
+    # the RS8's drag holds it below its rev-limited top speed; FSAE No Aero reaches its top speed
+    pytest.param(ROOT / "vehicles" / "rs8.toml", False, False, id="RS8"),
+    pytest.param("FSAE No Aero.OLVeh", False, True, id="FSAE No Aero, computed top speed",
+                 marks=pytest.mark.requires_shared),
+    pytest.param("FSAE No Aero.OLVeh", True, True, id="FSAE No Aero, stored top speed",
+                 marks=pytest.mark.requires_shared),
+]
+
+
+@pytest.mark.parametrize(("path", "stored", "reaches"), VEHICLES)
+def test_full_throttle_for_90_s_never_passes_the_top_speed(make, path, stored, reaches):
+    """90 s at full throttle (RK4 sub-steps of 0.01 s): never above effective.top_speed_mps (1e-9
+    relative), and the standing-start 75 m time within 1 % of the acceleration event's."""
+    import qsslap
+
+    if not str(path).endswith(".toml"):
+        path = shared_path("reference", "optimumlap", "raw", path)
+    s = make(vehicle_file=str(path), use_stored_shift_speeds=stored, max_substep_s=0.01)
+    top = get_value(s, "effective.top_speed_mps")
+    car = qsslap.load_vehicle(path)
+    assert top == (car if stored else car.without_overrides()).params().top_speed_mps
+    v_max, t75 = _full_throttle(s, 90.0)
+    assert v_max <= top * (1.0 + 1e-9), (v_max, top)
+    if reaches:  # it gets there: the limiter, not the drag, holds it
+        assert v_max >= top * (1.0 - 1e-9), (v_max, top)
+    event = qsslap.run_event("acceleration", car).kpis["time_s"]
+    assert t75 == pytest.approx(event, rel=0.01)
