@@ -209,7 +209,8 @@ def _merge_slivers(track: Track):
 def _step_counts(lengths, ds):
     """ceil(L / ds) steps for each length (int64), or an :class:`ArgumentError` naming ``ds`` where
     the mesh would have more than :data:`MAX_MESH_STEPS` (or the count is not even finite)."""
-    n = np.ceil(np.asarray(lengths, dtype=float) / ds - 1e-9)
+    with np.errstate(over="ignore"):  # inf: refused below
+        n = np.ceil(np.asarray(lengths, dtype=float) / ds - 1e-9)
     total = float(np.sum(n))
     if not total <= MAX_MESH_STEPS:
         raise ArgumentError("ds", f"mesh spacing {ds:g} m would cut the track into {total:.3g} steps "

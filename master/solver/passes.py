@@ -194,7 +194,7 @@ def profile_optimumlap(p, accel, decel, s, kappa, straight, grade, vlim, closed,
         sweeps += 1
         v = forward_pass_optimumlap(p, accel, s, kappa, straight, grade, vlim, v0)
         v, lowered = backward_pass_optimumlap(p, decel, s, kappa, straight, grade, v)
-        if not closed:
+        if not closed or not np.all(v > 0.0):  # a speed through 0 (or NaN): the car cannot move, no sweep helps
             break
         if abs(v[n - 1] - v0) <= tol * max(v0, 1.0) and abs(v[0] - v0) <= tol * max(v0, 1.0):
             break
