@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -67,6 +68,11 @@ class Vehicle:
 
     def replace(self, changes: dict | None = None, **kw) -> Vehicle:
         """A copy with some canonical parameters changed (validated again)."""
+        if changes is not None and not isinstance(changes, Mapping):
+            from .errors import ArgumentTypeError
+
+            raise ArgumentTypeError("changes", f"must be a mapping of canonical keys to values, got "
+                                               f"{type(changes).__name__}")
         new = dict(self.values)
         new.update(changes or {})
         new.update(kw)
@@ -263,6 +269,9 @@ def read_toml(path) -> Vehicle:
         for k, val in table.items():
             key = f"{prefix}{k}"
             if isinstance(val, dict):
+                if key in BY_NAME:  # [mass_kg] as a table
+                    what = "list of numbers" if BY_NAME[key].kind == "array" else "number"
+                    raise InputError(path, key, f"must be a {what}, got a table")
                 walk(key + ".", val)
             else:
                 flat[key] = val
