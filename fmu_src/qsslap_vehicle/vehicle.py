@@ -56,7 +56,8 @@ class Vehicle:
                 full[k.key] = values[k.key]
         unknown = sorted(set(values) - set(BY_NAME))
         if unknown:
-            raise InputError(source, unknown[0], "unknown parameter (see README, 'Vehicle files')")
+            key = unknown[0] if unknown[0].isprintable() and len(unknown[0]) <= 60 else _short(unknown[0])
+            raise InputError(source, key, "unknown parameter (see README, 'Vehicle files')")
         checked = _checked or {}
         clean = {key: (val if checked.get(key, _MISSING) is val else _check(source, key, val))
                  for key, val in full.items()}
