@@ -221,6 +221,13 @@ _BATCH_LOW = np.array([INPUT_LIMITS.get(row, (-math.inf, math.inf))[0] for row i
 _BATCH_HIGH = np.array([INPUT_LIMITS.get(row, (-math.inf, math.inf))[1] for row in interface.BATCH_INPUTS])
 
 
+#: the outputs of each query group, in the order _compute returns them; of the time domain, DriveState's
+_GROUP_OUTPUTS = {"corner": (interface.CORNER,), "accel": (interface.ACCEL,), "decel": (interface.DECEL,),
+                  "op": (interface.OP_GEAR,) + interface.OP_OUTPUTS, "forces": interface.FORCE_OUTPUTS}
+_TD_OUTPUTS = tuple("ax_mps2" if f == "accel_mps2" else f if f in ("gear", "engine_speed_radps") else f"td.{f}"
+                    for f in timedomain.DriveState._fields)
+
+
 class RefusedCall(ValueError):
     """An FMI call the FMU refuses (fmi2Error): the message names the variable and the reason."""
 
@@ -691,8 +698,15 @@ class QSSVehicle(Fmi2Slave):
         if hit is not None and hit[0] == key:
             return hit[1]
         out = self._compute(name, self._params(), *q)
+        if not math.isfinite(sum(out)):  # NaN/inf never reaches an output: fmi2Error, naming it
+            self._not_finite(_GROUP_OUTPUTS[name], out, interface.QUERY_INPUTS, q)
         self._cache[name] = (key, out)
         return out
+
+    def _not_finite(self, names, values, inputs, at):
+        bad = next(n for n, x in zip(names, values) if not math.isfinite(x))
+        where = ", ".join(f"{n} = {x:g}" for n, x in zip(inputs, at))
+        self._fail(f"{bad}: the physics gives a non-finite value ({values[names.index(bad)]}) at {where}")
 
     @staticmethod
     def _compute(name, p, k, v, g, a):
@@ -718,6 +732,8 @@ class QSSVehicle(Fmi2Slave):
         if hit is not None and hit[0] == key:
             return hit[1]
         out = timedomain.drive_state(self._params(), key[0], d[2], d[3], d[0], d[1])
+        if not math.isfinite(sum(out)):
+            self._not_finite(_TD_OUTPUTS, out, ("v_mps",) + interface.DRIVE_INPUTS, key)
         self._cache["td"] = (key, out)
         return out
 
@@ -767,7 +783,13 @@ class QSSVehicle(Fmi2Slave):
         else:
             rows = (envelope.corner_speed_limit_mps(p, k, g),)
         for r, values in enumerate(rows, start=interface.BATCH_GROUPS[group][0]):
-            flat[r * BATCH:r * BATCH + n] = np.broadcast_to(values, (n,)).tolist()
+            values = np.broadcast_to(values, (n,))
+            if not np.all(np.isfinite(values)):
+                i = int(np.nonzero(~np.isfinite(values))[0][0])
+                done.discard(group)
+                self._not_finite((f"batch.{interface.BATCH_OUTPUTS[r]}[{i + 1}]",), (float(values[i]),),
+                                 [f"batch.{b}[{i + 1}]" for b in interface.BATCH_INPUTS], self._batch_in[:, i])
+            flat[r * BATCH:r * BATCH + n] = values.tolist()
         return hit[1]
 
     # ----------------------------------------------------------------------- FMU state

@@ -220,3 +220,13 @@ def test_full_throttle_for_90_s_never_passes_the_top_speed(make, path, stored, r
         assert v_max >= top * (1.0 - 1e-9), (v_max, top)
     event = qsslap.run_event("acceleration", car).kpis["time_s"]
     assert t75 == pytest.approx(event, rel=0.01)
+
+
+def test_a_non_finite_output_is_refused_naming_it(make):
+    """A car whose lift pulls its tyres off the road (CL A = -400 m2, 1 kg) at a query far beyond its
+    grip: the physics' combined friction use is inf; the get is refused, naming the output and the inputs."""
+    s = make(**{"aero.lift_coefficient": -20.0, "aero.frontal_area_m2": 20.0, "mass_kg": 1.0})
+    for name, value in (("query.curvature_1pm", 10.0), ("query.v_mps", 10.0), ("query.ax_mps2", 1000.0)):
+        set_value(s, name, value)
+    assert math.isfinite(get_value(s, "corner_speed_limit_mps"))
+    _refused(lambda: get_value(s, "op.torque_Nm"), "op.grip_used", "non-finite", "query.v_mps = 10")
