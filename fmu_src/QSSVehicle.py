@@ -199,9 +199,10 @@ _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 #: 0 <= speed <= 1000 m/s (the car does not reverse; the drag is v^2), |ax| <= 1000 m/s2 (about 100 g)
 INPUT_LIMITS = {"curvature_1pm": (-10.0, 10.0), "grade_rad": (-1.0, 1.0), "v_mps": (0.0, 1000.0),
                 "ax_mps2": (-1000.0, 1000.0)}
-#: most Runge-Kutta sub-steps one doStep takes (a few seconds of CPU): a step that would need more
-#: (step size / max_substep_s) is refused, naming both, instead of hanging the host
-MAX_SUBSTEPS_PER_STEP = 100_000
+#: most Runge-Kutta sub-steps one doStep takes (about 2 s of CPU in plain Python; a 10 s step at the default
+#: max_substep_s = 1 ms): a step that would need more (step size / max_substep_s) is refused, naming both,
+#: instead of hanging the host (max_substep_s = 1e-9 did)
+MAX_SUBSTEPS_PER_STEP = 10_000
 
 QUERY_KEYS = {"corner": (0, 2), "accel": (0, 1, 2), "decel": (0, 1, 2), "op": (0, 1, 2, 3), "forces": (1, 2)}
 _KEY_OF = {name: itemgetter(*idx) for name, idx in QUERY_KEYS.items()}
@@ -741,7 +742,7 @@ class QSSVehicle(Fmi2Slave):
         """Classical Runge-Kutta in sub-steps of at most max_substep_s, the inputs held over the step."""
         n = step_size / self._par["max_substep_s"] - 1e-9
         if not n <= MAX_SUBSTEPS_PER_STEP:
-            self._fail(f"fmi2DoStep: a step of {step_size:g} s needs {math.ceil(n):.3g} sub-steps of max_substep_s = "
+            self._fail(f"fmi2DoStep: a step of {step_size:g} s needs {n:.3g} sub-steps of max_substep_s = "
                        f"{self._par['max_substep_s']:g} s (at most {MAX_SUBSTEPS_PER_STEP} per doStep): take shorter "
                        "communication steps or a longer max_substep_s")
         n = max(1, math.ceil(n))

@@ -129,8 +129,9 @@ def test_do_step_caps_the_sub_steps(make):
     s = make(max_substep_s=1e-9)
     msg = _refused(lambda: s.do_step(0.0, 1.0), "fmi2DoStep", "max_substep_s", str(mod.MAX_SUBSTEPS_PER_STEP))
     assert "1e+09" in msg
-    s.do_step(0.0, mod.MAX_SUBSTEPS_PER_STEP * 1e-9 / 1000)  # within the cap: fine
-    _refused(lambda: make(max_substep_s=1e-3).do_step(0.0, 1e300), "fmi2DoStep", "sub-steps")
+    s.do_step(0.0, mod.MAX_SUBSTEPS_PER_STEP * 1e-9 / 10)  # within the cap: fine
+    for h in (1e300, 1.797693134862316e+305):  # h / max_substep_s overflows to inf
+        _refused(lambda h=h: make(max_substep_s=1e-3).do_step(0.0, h), "fmi2DoStep", "sub-steps")
 
 
 @pytest.mark.parametrize(("start", "stop", "tol", "words"), [
