@@ -159,10 +159,13 @@ def _engine_kind(source, values):
         return values
     values = dict(values)
     kind = values.pop("engine.kind")
-    if kind not in ENGINE_KINDS:
-        raise InputError(source, "engine.kind", f"must be one of {', '.join(map(repr, ENGINE_KINDS))}, got {kind!r}")
-    if "engine.electric" in values and float(values["engine.electric"]) != ENGINE_KINDS[kind]:
-        raise InputError(source, "engine.kind", "contradicts engine.electric")
+    if not isinstance(kind, str) or kind not in ENGINE_KINDS:
+        raise InputError(source, "engine.kind", f"must be one of {', '.join(map(repr, ENGINE_KINDS))}, "
+                                                f"got {_short(kind)}")
+    if "engine.electric" in values:
+        electric = _check(source, "engine.electric", values["engine.electric"])
+        if electric != ENGINE_KINDS[kind]:
+            raise InputError(source, "engine.kind", "contradicts engine.electric")
     values["engine.electric"] = ENGINE_KINDS[kind]
     return values
 

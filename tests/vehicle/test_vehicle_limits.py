@@ -84,6 +84,17 @@ def test_replace_enforces_the_hard_limits(changes, field, words):
     assert msg.startswith(str(car.source))
 
 
+@pytest.mark.parametrize(("changes", "field"), [
+    ({"engine.kind": []}, "engine.kind"),  # was TypeError (unhashable)
+    ({"engine.kind": 10**300}, "engine.kind"),  # a 300-digit message
+    ({"engine.kind": "ic", "engine.electric": "abc"}, "engine.electric"),  # was ValueError
+    ({"engine.kind": "ic", "engine.electric": 1.0}, "engine.kind"),
+])
+def test_engine_kind_found_by_the_fuzzer(changes, field):
+    msg = _refused(lambda: synthetic_car(**changes), f"{field}: ")
+    assert len(msg) < 150
+
+
 def test_replace_wants_a_mapping():
     car = synthetic_car()
     with pytest.raises(ArgumentTypeError) as info:
