@@ -143,7 +143,7 @@ def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps, end_speed_mp
     if not np.all(np.isfinite(dt)):
         raise InputError(vehicle.source, None, "the car cannot move on this track (speed stays 0)")
     if not (np.all(np.isfinite(v)) and np.all(np.diff(mesh.s_m) > 0.0)):
-        _check_profile(vehicle, track, mesh, np.where(v > 0.0, v, 1.0), dt)  # 0 m/s at a standing start is fine
+        _check_profile(vehicle, track, mesh, np.where(v == 0.0, 1.0, v), dt)  # 0 m/s at a standing start is fine
     return build_result(caps, vehicle, track, mesh, v, vlim, dt, compat=None, sweeps=sweeps)
 
 

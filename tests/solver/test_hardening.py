@@ -239,3 +239,25 @@ def test_olveh_with_mu_1e300_is_refused_when_read(tmp_path):
 @pytest.mark.parametrize("track", [ACCELERATION, SKIDPAD, ENDURANCE], ids=lambda t: t.name)
 def test_normal_runs_are_finite(compat, track):
     _assert_finite(qsslap.simulate(CAR, track, compat=compat))
+
+
+def test_a_non_finite_profile_never_reaches_a_result():
+    """The backstop after the passes: NaN/inf speeds or times, speeds through 0, zero-length steps."""
+    from qsslap.simulate import _check_profile
+
+    mesh = ACCELERATION.mesh(25.0)
+    ok = np.array([1.0, 2.0, 3.0, 4.0])
+    _check_profile(CAR, ACCELERATION, mesh, ok, np.ones(3))
+    for v, dt, words in ((np.array([1.0, np.nan, 3.0, 4.0]), np.ones(3), "not finite"),
+                         (np.array([1.0, np.inf, 3.0, 4.0]), np.ones(3), "not finite"),
+                         (np.array([1.0, -2.0, 3.0, 4.0]), np.ones(3), "cannot move"),
+                         (ok, np.array([1.0, np.nan, 1.0]), "cannot move")):
+        with pytest.raises(InputError) as info:
+            _check_profile(CAR, ACCELERATION, mesh, v, dt)
+        _one_line(info, str(CAR.source), words)
+    flat = Track("z", False, (Segment(1.0),))
+    zero = flat.mesh(0.5)
+    zero = type(zero)(np.array([0.0, 0.5, 0.5]), zero.curvature_1pm, zero.straight, zero.grade_rad, False,
+                      zero.cell_curvature_1pm)
+    with pytest.raises(InputError, match="zero length"):
+        _check_profile(CAR, flat, zero, np.ones(3), np.ones(2))
