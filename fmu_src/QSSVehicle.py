@@ -393,7 +393,10 @@ class QSSVehicle(Fmi2Slave):
             if fixed and self._mode in (STEP, TERMINATED):
                 self._refuse(name, "is a fixed parameter: it can only be set before the end of initialisation "
                                    "(fmi2ExitInitializationMode); nothing changed")
-            x = convert(x)
+            try:
+                x = convert(x)
+            except (TypeError, ValueError, OverflowError):
+                self._refuse(name, f"must be a {var.type}, got {x!r}")
             if var.type in ("Real", "Integer"):
                 self._check_finite(name, x)
                 if var.group == "vehicle" and not (index >= 0 and x == 0.0):  # 0: an entry not in use

@@ -231,3 +231,10 @@ def test_a_non_finite_output_is_refused_naming_it(make):
         set_value(s, name, value)
     assert math.isfinite(get_value(s, "corner_speed_limit_mps"))
     _refused(lambda: get_value(s, "op.torque_Nm"), "op.grip_used", "non-finite", "query.v_mps = 10")
+
+
+@pytest.mark.parametrize(("name", "value"), [("mass_kg", "heavy"), ("mass_kg", None), ("drivetrain.n_gears", INF),
+                                             ("batch.n", NAN), ("throttle", "full"), ("query.v_mps", None)])
+def test_a_value_of_the_wrong_type_is_refused(make, name, value):
+    s = make(initialise=False)
+    _refused(lambda: s._set[s.vr[name]](value), name, "must be")
