@@ -17,7 +17,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .errors import InputError, read_text_file
+from .errors import InputError, input_path, read_text_file
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_value
 from .units import KWH_TO_J, RPM_TO_RADPS
 
@@ -246,7 +246,7 @@ def _check_tables(source, v):
 
 def load_vehicle(path) -> Vehicle:
     """Read a vehicle file: qsslap TOML (``.toml``) or OptimumLap (``.OLVeh``), by extension."""
-    path = Path(path)
+    path = input_path(path)
     ext = path.suffix.lower()
     if ext == ".toml":
         return read_toml(path)

@@ -106,10 +106,7 @@ def test_directory_is_refused(tmp_path, name):
     (lambda: im.import_track(None), "path"),
     (lambda: im.import_gps(3.0), "path"),
     (lambda: read_table(None), "path"),
-    pytest.param(lambda: qsslap.load_vehicle(None), "path", marks=pytest.mark.xfail(
-        strict=True, raises=AssertionError,
-        reason="vehicle.load_vehicle calls Path(path) before read_text_file: needs qsslap_vehicle.errors."
-               "input_path there (vehicle.py is not this branch's file)")),
+    (lambda: qsslap.load_vehicle(None), "path"),
 ])
 def test_a_non_path_names_the_argument(call, argument):
     with deadline():
