@@ -183,9 +183,15 @@ def check_vehicle(vehicle_path: Path) -> None:
         raise BuildError(f"default vehicle: {exc}") from None
 
 
-def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1]) -> None:
+def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
+                   model_identifier: str = MODEL_IDENTIFIER, prefix: str | None = None) -> None:
     """Compile the native layer for this build (GUID and module prefix compiled in) into ``out``
-    (``min_minor``: the oldest CPython 3.x it accepts; other values only for tests)."""
+    (``min_minor``: the oldest CPython 3.x it accepts; other values only for tests).
+
+    ``model_identifier`` (the slave class and the library's name) and ``prefix`` (the bundled modules'
+    prefix, default ``qssfmu_<digest[:12]>_``; the layer imports ``<prefix>slave``) serve other FMUs on
+    the same layer (the co-simulation's driver FMU)."""
+    prefix = prefix if prefix is not None else f"qssfmu_{digest[:12]}_"
     gcc = shutil.which(os.environ.get("CC") or "gcc") or shutil.which("gcc")
     if gcc is None:
         raise BuildError("gcc not found: the FMU's native layer (fmu_src/native) is compiled with gcc "
@@ -195,14 +201,14 @@ def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1]) ->
     with tempfile.TemporaryDirectory(prefix="qssfmu_cc_") as tmp:
         work = Path(tmp) / "src"
         shutil.copytree(native, work)
-        defines = [f'-DQSS_GUID="{guid_of(digest)}"', f'-DQSS_MODEL_IDENTIFIER="{MODEL_IDENTIFIER}"',
-                   f'-DQSS_PREFIX="qssfmu_{digest[:12]}_"', f"-DQSS_MIN_MINOR={int(min_minor)}"]
-        cmd = [gcc, *CFLAGS, *defines, "-o", "QSSVehicle.so", "qssfmu.c", *LIBS]
+        defines = [f'-DQSS_GUID="{guid_of(digest)}"', f'-DQSS_MODEL_IDENTIFIER="{model_identifier}"',
+                   f'-DQSS_PREFIX="{prefix}"', f"-DQSS_MIN_MINOR={int(min_minor)}"]
+        cmd = [gcc, *CFLAGS, *defines, "-o", f"{model_identifier}.so", "qssfmu.c", *LIBS]
         proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True,
                               env={**os.environ, "LC_ALL": "C", "SOURCE_DATE_EPOCH": "0"})
         if proc.returncode != 0:
             raise BuildError(f"compiling the native layer failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
-        shutil.copyfile(work / "QSSVehicle.so", out)
+        shutil.copyfile(work / f"{model_identifier}.so", out)
 
 
 def python_hint() -> str:
@@ -217,9 +223,10 @@ def python_hint() -> str:
     return f"{lib}\n{sys.base_prefix}\n{os.pathsep.join(site.getsitepackages())}\n"
 
 
-def requirements_txt() -> str:
-    return (f"# QSSVehicle FMU: runs in CPython >= {MIN_PYTHON[0]}.{MIN_PYTHON[1]} (3.11 and later) with numpy\n"
-            f"# (pythonfmu deploy QSSVehicle.fmu installs these into the Python that runs it)\n"
+def requirements_txt(model_identifier: str = MODEL_IDENTIFIER) -> str:
+    return (f"# {model_identifier} FMU: runs in CPython >= {MIN_PYTHON[0]}.{MIN_PYTHON[1]} (3.11 and later) "
+            "with numpy\n"
+            f"# (pythonfmu deploy {model_identifier}.fmu installs these into the Python that runs it)\n"
             f"{NUMPY_REQUIREMENT}\n")
 
 
@@ -282,8 +289,7 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True)
     check_vehicle(vehicle_path)
     digest = build_digest(vehicle_path)
     short = digest[:12]
-    package_name, slave_name, pfmu_name = (f"qssfmu_{short}_vehicle", f"qssfmu_{short}_slave",
-                                           f"qssfmu_{short}_pythonfmu")
+    package_name, slave_name = f"qssfmu_{short}_vehicle", f"qssfmu_{short}_slave"
     output.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="qssfmu_build_") as tmp:
         stage = Path(tmp) / "stage"
@@ -307,26 +313,7 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True)
                 del sys.modules[name]
             while str(stage) in sys.path:
                 sys.path.remove(str(stage))
-        with zipfile.ZipFile(raw) as z:
-            raw_entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
-        entries: dict[str, bytes] = {}
-        for name, data in raw_entries.items():
-            if name.startswith("resources/pythonfmu/"):
-                name = f"resources/{pfmu_name}/" + name[len("resources/pythonfmu/"):]
-            elif name == f"resources/{slave_name}.py":
-                data = bundle_imports(data.decode("utf-8"), pfmu_name).encode("utf-8")
-            elif name == "modelDescription.xml":
-                data = _fix_model_description(data, digest, native)
-            entries[name] = data
-        if native:
-            so = Path(tmp) / "QSSVehicle.so"
-            compile_native(so, digest)
-            entries[f"binaries/linux64/{MODEL_IDENTIFIER}.so"] = so.read_bytes()
-        entries["resources/requirements.txt"] = requirements_txt().encode()
-        entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
-        partial = output.with_name(f".{output.name}.{os.getpid()}.partial")
-        _write_zip(partial, entries)
-        os.replace(partial, output)
+        repackage(raw, output, digest=digest, prefix=f"qssfmu_{short}_", native=native)
     checker = validate_fmu if validate is True else (validate or None)
     if checker is not None:
         problems = checker(output)
@@ -335,6 +322,40 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True)
             shutil.move(output, bad)
             raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
     return output
+
+
+def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool = True,
+              model_identifier: str = MODEL_IDENTIFIER, state_flags: bool | None = None) -> None:
+    """Turn pythonfmu's FMU ``raw`` (slave ``<prefix>slave``) into the reproducible FMU ``output``.
+
+    pythonfmu's Python side moves to ``resources/<prefix>pythonfmu/`` and the slave imports it from there;
+    the modelDescription gets the GUID of ``digest`` (no date, the requirements); with ``native`` the
+    native layer, compiled for ``model_identifier`` and ``prefix``, replaces the Linux library; then the
+    requirements and libpython hint resources, and sorted entries with fixed timestamps.  Shared by the
+    vehicle FMU (:func:`build`) and the co-simulation's driver FMU (``qsslap.cosim.build``).
+    ``state_flags``: canGetAndSetFMUstate/canSerializeFMUstate (default: ``native``)."""
+    slave_name, pfmu_name = f"{prefix}slave", f"{prefix}pythonfmu"
+    with zipfile.ZipFile(raw) as z:
+        raw_entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
+    entries: dict[str, bytes] = {}
+    for name, data in raw_entries.items():
+        if name.startswith("resources/pythonfmu/"):
+            name = f"resources/{pfmu_name}/" + name[len("resources/pythonfmu/"):]
+        elif name == f"resources/{slave_name}.py":
+            data = bundle_imports(data.decode("utf-8"), pfmu_name).encode("utf-8")
+        elif name == "modelDescription.xml":
+            data = _fix_model_description(data, digest, native if state_flags is None else state_flags)
+        entries[name] = data
+    if native:
+        with tempfile.TemporaryDirectory(prefix="qssfmu_so_") as tmp:
+            so = Path(tmp) / f"{model_identifier}.so"
+            compile_native(so, digest, model_identifier=model_identifier, prefix=prefix)
+            entries[f"binaries/linux64/{model_identifier}.so"] = so.read_bytes()
+    entries["resources/requirements.txt"] = requirements_txt(model_identifier).encode()
+    entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
+    partial = output.with_name(f".{output.name}.{os.getpid()}.partial")
+    _write_zip(partial, entries)
+    os.replace(partial, output)
 
 
 def validate_fmu(path: Path) -> list[str]:

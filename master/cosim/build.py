@@ -1,10 +1,14 @@
 """Build the FMUs of a closed-loop lap: the driver FMU (with the QSS profile in its resources)
-and the vehicle FMU (through the repository's vehicle builder).
+and the vehicle FMU (through ``qsslap.fmu_build``).
 
-The driver FMU bundles ``fmu_src/qsslap_driver`` as ``qssdrv_<digest>_driver`` and the slave
-``qssdrv_<digest>_slave`` generated from ``fmu_src/QSSDriver.py``; the digest hashes the
-controller sources, the template and the profile, so two driver FMUs (other tracks, other
-cars) in one process never share a module.
+The driver FMU bundles ``qsslap_driver`` as ``qssdrv_<digest>_driver``, pythonfmu's Python side
+as ``qssdrv_<digest>_pythonfmu`` and the slave ``qssdrv_<digest>_slave`` generated from the
+template ``QSSDriver.py``; the digest hashes the controller sources, the template, the profile,
+pythonfmu and the native layer, so two driver FMUs (other tracks, other cars) in one process never
+share a module.  Its Linux binary is the vehicle FMU's native layer (``fmu_src/native``, compiled
+for ``QSSDriver`` and the driver's prefix by ``qsslap.fmu_build.repackage``): C hosts (libcosim,
+ecos) run it without LD_PRELOAD or Python paths.  The template and the controller are found in a
+checkout and in an installed qsslap (package data, as for the vehicle).
 """
 
 from __future__ import annotations
@@ -18,10 +22,9 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[2]
-SRC = ROOT / "fmu_src"
-DRIVER_PACKAGE = SRC / "qsslap_driver"
-DRIVER_TEMPLATE = SRC / "QSSDriver.py"
+from .. import fmu_build
+from . import names
+
 PROFILE_RESOURCE = "profile.csv"
 #: the DefaultExperiment covers the QSS lap time times this, plus STOP_MARGIN_S
 STOP_FACTOR, STOP_MARGIN_S = 1.05, 2.0
@@ -50,25 +53,54 @@ def stop_time_s(lap_time_s: float) -> float:
     return float(math.ceil(STOP_FACTOR * lap_time_s + STOP_MARGIN_S))
 
 
+def driver_template() -> Path:
+    """The slave template ``QSSDriver.py`` (checkout: fmu_src/; installed: qsslap/_fmu_src/)."""
+    try:
+        path = fmu_build._fmu_src() / "QSSDriver.py"
+    except fmu_build.BuildError as exc:
+        raise BuildError(str(exc)) from None
+    if not path.is_file():
+        raise BuildError(f"the driver FMU's template {path.name} is not installed with qsslap")
+    return path
+
+
+def driver_package_dir() -> Path:
+    """The controller package ``qsslap_driver`` (the checkout's fmu_src/ or the installed package)."""
+    spec = importlib.util.find_spec("qsslap_driver")
+    if spec is None or spec.origin is None:
+        raise BuildError("qsslap_driver (the driver's controller) is not importable")
+    return Path(spec.origin).parent
+
+
 def _sources() -> list[Path]:
-    return sorted(DRIVER_PACKAGE.glob("*.py"))
+    return sorted(driver_package_dir().glob("*.py"))
 
 
-def driver_digest(profile_bytes: bytes) -> str:
+def driver_digest(profile_bytes: bytes, *, native: bool = True) -> str:
+    """sha256 (hex) over the driver's build inputs: template, controller, profile (and experiment),
+    pythonfmu, the native layer's sources and flags."""
     h = hashlib.sha256()
-    for f in [DRIVER_TEMPLATE, *_sources()]:
+    for f in [driver_template(), *_sources()]:
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     h.update(profile_bytes)
-    return h.hexdigest()[:12]
+    for f in fmu_build.pythonfmu_sources():
+        h.update(b"pythonfmu\0" + f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    if native:
+        root = fmu_build._fmu_src() / "native"
+        for f in fmu_build.native_sources():
+            h.update(b"native\0" + f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
+        h.update(" ".join(fmu_build.CFLAGS + fmu_build.LIBS).encode())
+    return h.hexdigest()
 
 
 def render_driver(package: str, build_id: str, stop_s: float, step_s: float) -> str:
-    text = DRIVER_TEMPLATE.read_text(encoding="utf-8")
+    template = driver_template()
+    text = template.read_text(encoding="utf-8")
     for const, value in (("DRIVER_PACKAGE", package), ("PROFILE_FILE", PROFILE_RESOURCE), ("BUILD_ID", build_id),
                          ("STOP_TIME_S", float(stop_s)), ("STEP_S", float(step_s))):
         text, n = re.subn(rf"^{const} = .*$", f"{const} = {value!r}", text, count=1, flags=re.M)
         if n != 1:
-            raise BuildError(f"{DRIVER_TEMPLATE}: constant {const} not found")
+            raise BuildError(f"{template}: constant {const} not found")
     return text
 
 
@@ -83,60 +115,52 @@ def validate(path: Path) -> None:
         raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
 
 
-def build_driver(profile_csv, output, *, stop_s: float, step_s: float = DEFAULT_STEP_S, validate_fmu=True) -> Path:
-    """The driver FMU at ``output`` with the profile CSV ``profile_csv`` in its resources."""
+def build_driver(profile_csv, output, *, stop_s: float, step_s: float = DEFAULT_STEP_S, validate_fmu=True,
+                 native: bool = True) -> Path:
+    """The driver FMU at ``output`` with the profile CSV ``profile_csv`` in its resources (Linux binary:
+    the native layer; ``native=False`` keeps pythonfmu's, which C hosts load only with libpython preloaded)."""
     from pythonfmu import FmuBuilder
 
     profile_csv, output = Path(profile_csv), Path(output).resolve()
     data = profile_csv.read_bytes()
-    digest = driver_digest(data + repr((stop_s, step_s)).encode())
-    package, slave = f"qssdrv_{digest}_driver", f"qssdrv_{digest}_slave"
+    digest = driver_digest(data + repr((stop_s, step_s)).encode(), native=native)
+    short = digest[:12]
+    prefix = f"qssdrv_{short}_"
+    package, slave = f"{prefix}driver", f"{prefix}slave"
     output.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="qssdrv_build_") as tmp:
-        stage = Path(tmp)
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
         pkg = stage / package
         pkg.mkdir()
         for f in _sources():
-            shutil.copy2(f, pkg / f.name)
+            shutil.copyfile(f, pkg / f.name)
         prof = stage / PROFILE_RESOURCE
         prof.write_bytes(data)
         script = stage / f"{slave}.py"
-        script.write_text(render_driver(package, digest, stop_s, step_s), encoding="utf-8")
+        script.write_text(render_driver(package, short, stop_s, step_s), encoding="utf-8")
+        raw = Path(tmp) / "pythonfmu.fmu"
         try:
-            built = Path(FmuBuilder.build_FMU(script, dest=output, project_files=[pkg, prof]))
+            built = Path(FmuBuilder.build_FMU(script, dest=raw, project_files=[pkg, prof]))
         finally:
             for name in [m for m in sys.modules if m == slave or m.split(".")[0] == package]:
                 del sys.modules[name]
             while str(stage) in sys.path:
                 sys.path.remove(str(stage))
-    if built != output:
-        shutil.move(built, output)
+        try:
+            # the driver's Python state (integral, latched inputs) is not in pythonfmu's FMU state: no flags
+            fmu_build.repackage(built, output, digest=digest, prefix=prefix, native=native,
+                                model_identifier=names.DRIVER_MODEL, state_flags=False)
+        except fmu_build.BuildError as exc:
+            raise BuildError(str(exc)) from None
     if validate_fmu:
         validate(output)
     return output
 
 
-def _vehicle_builder():
-    """The vehicle FMU's builder: ``qsslap.fmu_build.build`` once it exists, else ``build_fmu.py``'s."""
-    try:
-        from qsslap.fmu_build import build  # noqa: PLC0415 (after the native-layer merge)
-
-        return build
-    except ImportError:
-        pass
-    spec = importlib.util.spec_from_file_location("qsslap_build_fmu_script", ROOT / "build_fmu.py")
-    if spec is None or not (ROOT / "build_fmu.py").is_file():
-        raise BuildError("no vehicle FMU builder (neither qsslap.fmu_build nor build_fmu.py)")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module.build
-
-
 def build_vehicle(vehicle_path, output) -> Path:
     """The vehicle FMU with default vehicle ``vehicle_path`` at ``output`` (validated)."""
     try:
-        return Path(_vehicle_builder()(vehicle_path=vehicle_path, output=output, validate=True))
-    except Exception as exc:  # the builder's own BuildError class lives in its module
-        if type(exc).__name__ == "BuildError":
-            raise BuildError(str(exc)) from None
-        raise
+        return Path(fmu_build.build(vehicle_path=vehicle_path, output=output, validate=True))
+    except fmu_build.BuildError as exc:
+        raise BuildError(str(exc)) from None

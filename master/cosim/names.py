@@ -21,8 +21,8 @@ CAR_S, CAR_V = "s_m", "v_mps"
 CAR_GEAR = "gear"
 CAR_V_START = "v_start_mps"
 CAR_TIME_DOMAIN = "time_domain"
-#: the time-domain grip use output, when the vehicle FMU has it (else computed from the channels)
-CAR_GRIP_USED_CANDIDATES = ("td.grip_used",)
+#: the time-domain grip use output: sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2) at the car's speed with its inputs as set
+CAR_GRIP_USED = "td.grip_used"
 
 #: driver FMU variables
 DRV_S, DRV_V = "s_m", "v_mps"
@@ -48,4 +48,5 @@ LOGGED = (
     (DRIVER, DRV_BRAKE, "brake"),
     (DRIVER, DRV_CURVATURE, "curvature_1pm"),
     (DRIVER, DRV_TARGET, "v_target_mps"),
+    (CAR, CAR_GRIP_USED, "grip_used"),
 )

@@ -14,8 +14,6 @@ import os
 import shutil
 import stat
 import subprocess
-import sys
-import sysconfig
 import tempfile
 import time
 import zipfile
@@ -41,7 +39,7 @@ class CosimResult:
     engine: str
     lap_time_s: float  #: time at which s_m crosses the lap length (interpolated) [s]
     qss_lap_time_s: float  #: the QSS flying lap the profile comes from [s]
-    channels: pd.DataFrame  #: t_s, s_m, v_mps, throttle, brake, curvature_1pm, v_qss_mps, error_mps, grip_used
+    channels: pd.DataFrame  #: t_s, s_m, v_mps, throttle, brake, curvature_1pm, grip_used, v_qss_mps, error_mps
     step_s: float
     wall_time_s: float
     stats: dict = field(default_factory=dict)
@@ -205,19 +203,6 @@ def ecos_binary() -> Path:
     return dest / "ecos"
 
 
-def native_host_env() -> dict:
-    """Environment for a C host running pythonfmu FMUs: LD_PRELOAD of libpython and the Python paths.
-
-    Until the vehicle FMU's native layer lands (then C hosts need none of this)."""
-    env = dict(os.environ)
-    libdir = sysconfig.get_config_var("LIBDIR")
-    ldlib = sysconfig.get_config_var("LDLIBRARY") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so"
-    env["LD_PRELOAD"] = str(Path(libdir) / ldlib)
-    env["PYTHONHOME"] = sys.base_prefix
-    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p and "site-packages" in p)
-    return env
-
-
 #: ecos applies an SSP parameter set only when it is named on its command line
 ECOS_PARAMETER_SET = "vehicle"
 
@@ -251,8 +236,7 @@ def read_ecos_csv(folder) -> pd.DataFrame:
 
 def _run_ecos(ssp_path, stop_s: float, step_s: float) -> pd.DataFrame:
     with tempfile.TemporaryDirectory(prefix="qsslap_ecos_run_") as tmp:
-        proc = subprocess.run(ecos_command(ssp_path, step_s, stop_s), cwd=tmp, env=native_host_env(),
-                              capture_output=True, text=True)
+        proc = subprocess.run(ecos_command(ssp_path, step_s, stop_s), cwd=tmp, capture_output=True, text=True)
         try:
             return read_ecos_csv(tmp)
         except RuntimeError as exc:
@@ -273,29 +257,6 @@ def crossing_time_s(t, s, distance_m) -> float:
     return float(t[i - 1] + (t[i] - t[i - 1]) * (distance_m - s[i - 1]) / (s[i] - s[i - 1]))
 
 
-def grip_use(vehicle, v, throttle, brake, curvature) -> np.ndarray:
-    """Combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2) of the time-domain car at each row, from
-    the logged channels and the physics functions (flat road, as the time domain integrates).
-
-    Stand-in until the vehicle FMU outputs ``td.grip_used`` (names.CAR_GRIP_USED_CANDIDATES)."""
-    from qsslap_vehicle import powertrain, tyre
-
-    p = vehicle.params()
-    out = np.empty(len(v))
-    for i, (vi, th, br, k) in enumerate(zip(v, throttle, brake, curvature)):
-        fz = float(tyre.normal_load_N(p, vi, 0.0))
-        mu = max(float(tyre.mu_long(p, fz)), 0.0)
-        th, br = min(max(th, 0.0), 1.0), min(max(br, 0.0), 1.0)
-        drive = min(th * float(powertrain.engine_force_N(p, vi)), float(tyre.traction_limit_N(p, vi, k, 0.0)))
-        fx = drive - br * float(tyre.braking_limit_N(p, vi, k, 0.0))
-        fx_max = mu * fz * (p.driven_weight_fraction if fx > 0.0 else 1.0)
-        ay_max = float(tyre.lateral_limit_mps2(p, vi, 0.0))
-        ax_r = abs(fx) / max(fx_max, 1e-300)
-        ay_r = vi * vi * abs(k) / max(ay_max, 1e-300)
-        out[i] = math.hypot(ax_r, ay_r)
-    return out
-
-
 def analyse(engine, ch: pd.DataFrame, ar: Archive, wall_s: float) -> CosimResult:
     from qsslap_driver import load_profile
 
@@ -305,9 +266,7 @@ def analyse(engine, ch: pd.DataFrame, ar: Archive, wall_s: float) -> CosimResult
     ch = ch[np.isfinite(ch["s_m"])].reset_index(drop=True)
     ch["v_qss_mps"] = [profile.at(s)["v_mps"] for s in ch["s_m"]]
     ch["error_mps"] = ch["v_mps"] - ch["v_qss_mps"]
-    # grip use with the curvature the car was given over the step (the driver's output at that instant)
-    ch["grip_used"] = grip_use(archive_vehicle(ar.car_values), ch["v_mps"].to_numpy(), ch["throttle"].to_numpy(),
-                               ch["brake"].to_numpy(), ch["curvature_1pm"].to_numpy())
+    # grip_used: the car's own td.grip_used (its speed with the inputs as set for the next step)
     lap = ch[ch["s_m"] <= profile.length_m]
     ds = np.diff(lap["s_m"].to_numpy(), append=lap["s_m"].iloc[-1])
     dt = np.diff(lap["t_s"].to_numpy(), append=lap["t_s"].iloc[-1])

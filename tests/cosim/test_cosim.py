@@ -7,6 +7,7 @@ FMUs are built and archives exported once per session; each engine runs each lap
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import tempfile
 import zipfile
@@ -167,14 +168,15 @@ def _ecos_straight_lap(info):
     """The lap of the archive run by the ecos executable itself (no qsslap in the loop), from its CSV."""
     pytest.importorskip("ecospy")
     import qsslap
-    from qsslap.cosim.run import crossing_time_s, ecos_command, native_host_env, read_ecos_csv
+    from qsslap.cosim.run import crossing_time_s, ecos_command, read_ecos_csv
 
     key = (str(info.path), "ecos-binary")
     if key not in _RUNS:
         with tempfile.TemporaryDirectory() as tmp:
-            # LD_PRELOAD of libpython (native_host_env): until the vehicle FMU's native layer lands
+            # both FMUs on the native layer: no LD_PRELOAD, PYTHONHOME or PYTHONPATH (removed if set)
+            env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
             cmd = ecos_command(info.path, STEP, info.stop_time_s)
-            subprocess.run(cmd, cwd=tmp, env=native_host_env(), capture_output=True, timeout=600)
+            subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, timeout=600)
             ch = read_ecos_csv(tmp)
         _RUNS[key] = crossing_time_s(ch["t_s"], ch["s_m"], qsslap.load_track(ENDURANCE).length_m)
     return _RUNS[key]
