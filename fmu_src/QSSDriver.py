@@ -14,7 +14,8 @@ Interface:
   the car's position), ``s_lap_m`` and ``speed_error_mps``;
 * parameters: ``profile_file`` (the target profile CSV, default the one in the resources),
   the gains ``kp_per_mps`` [1/(m/s)], ``ki_per_m`` [1/m], ``integral_limit`` [1], the
-  preview ``lookahead_s`` [s] and ``delay_steps`` [communication steps].
+  preview ``lookahead_s`` [s], ``delay_steps`` [communication steps] and the braking reserve
+  ``brake_lookahead_s`` [s].
 
 The outputs are computed in doStep from the inputs latched at its start (no direct
 feedthrough) and at initialisation from the inputs then set.
@@ -51,6 +52,8 @@ PARAMETERS = (
     ("lookahead_s", "s", "preview time beyond the communication delay at which the profile is read"),
     ("delay_steps", None, "communication steps between the state a command is computed from and the "
                           "interval it acts on (Jacobi, no feedthrough: 1.5)"),
+    ("brake_lookahead_s", "s", "braking reserve: the target speed is the profile's lowest over the next "
+                               "v * brake_lookahead_s metres (lifts and brakes that much earlier)"),
 )
 
 
@@ -124,7 +127,7 @@ class QSSDriver(Fmi2Slave):
         g, p = self.gains, self.profile
         s, v = inputs["s_m"], inputs["v_mps"]
         ahead = s + controller.preview_distance_m(v, step_s, g["delay_steps"], g["lookahead_s"])
-        target = p.at(ahead)
+        target = controller.reference(p, ahead, v, **g)
         throttle, brake, error = controller.command(target, v, self.state, dt_s, **g)
         self.out.update(throttle=throttle, brake=brake, curvature_1pm=target["curvature_1pm"],
                         grade_rad=target["grade_rad"], v_target_mps=p.at(s)["v_mps"], s_lap_m=p.lap_distance_m(s),

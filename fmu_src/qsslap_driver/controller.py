@@ -12,10 +12,14 @@ The command is one signed pedal value ``u`` in [-1, 1] (``throttle = max(u, 0)``
   co-simulation applies a command computed from the state at t_k over [t_k+1, t_k+2], so
   the driver looks ``delay_steps = 1.5`` communication steps ``h`` ahead (the middle of the
   interval its command will act on), plus an optional ``lookahead_s``;
-* the integral is clamped to ``integral_limit`` (in pedal units) against wind-up.
+* the integral is clamped to ``integral_limit`` (in pedal units) against wind-up;
+* braking reserve: ``v_ref(s_p)`` is the lowest target speed over ``[s_p, s_p + v * brake_lookahead_s]``,
+  so the speed feedback lifts and brakes ``brake_lookahead_s`` earlier into each braking zone (0.01 s:
+  the sampled car no longer enters the corners above the QSS speed; grip use <= 1.02).
 
 Units: ``kp_per_mps`` pedal per m/s of speed error [s/m]; ``ki_per_m`` pedal per metre of
-accumulated speed error [1/m]; ``lookahead_s`` [s]; ``delay_steps`` [communication steps].
+accumulated speed error [1/m]; ``lookahead_s`` [s]; ``delay_steps`` [communication steps];
+``brake_lookahead_s`` [s].
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ DEFAULTS = {
     "integral_limit": 0.2,  # [1] largest pedal share of the integral term
     "lookahead_s": 0.0,  # [s] preview beyond the communication delay
     "delay_steps": 1.5,  # [1] communication steps between the state a command is computed from and its action
+    "brake_lookahead_s": 0.01,  # [s] braking reserve: the reference is the lowest target speed this far ahead
 }
 
 
@@ -42,6 +47,16 @@ class ControllerState:
 def preview_distance_m(v_mps: float, step_s: float, delay_steps: float, lookahead_s: float) -> float:
     """Distance ahead of the car [m] at which the profile is read: v * (delay_steps * h + lookahead_s)."""
     return max(v_mps, 0.0) * (delay_steps * step_s + lookahead_s)
+
+
+def reference(profile, s_p_m: float, v_mps: float, *, brake_lookahead_s: float = 0.0, **_) -> dict:
+    """The profile at the preview point ``s_p_m`` with, as the target speed, the lowest target speed over
+    the next ``v * brake_lookahead_s`` metres (a braking reserve: the speed feedback lifts and brakes that
+    much earlier into a braking zone; 0 is the profile itself)."""
+    target = profile.at(s_p_m)
+    if brake_lookahead_s > 0.0:
+        target["v_mps"] = profile.min_speed_mps(s_p_m, s_p_m + max(v_mps, 0.0) * brake_lookahead_s)
+    return target
 
 
 def pedal(u: float) -> tuple[float, float]:

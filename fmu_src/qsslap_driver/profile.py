@@ -52,6 +52,20 @@ class Profile:
                 "brake": self.brake[j]}
 
 
+    def min_speed_mps(self, s0_m: float, s1_m: float) -> float:
+        """The lowest target speed over [s0_m, s1_m] [m] (the interpolated ends and the nodes between)."""
+        lo = min(self.at(s0_m)["v_mps"], self.at(s1_m)["v_mps"])
+        if s1_m <= s0_m:
+            return lo
+        s, n = self.s_m, len(self.s_m)
+        a, b = self.lap_distance_m(s0_m), self.lap_distance_m(s1_m)
+        spans = [(a, b)] if (b >= a and s1_m - s0_m < self.length_m) else [(a, self.length_m), (0.0, b)]
+        for x0, x1 in spans:
+            for i in range(bisect.bisect_left(s, x0), min(bisect.bisect_right(s, x1), n)):
+                lo = min(lo, self.v_mps[i])
+        return lo
+
+
 def read_profile_text(text: str, source: str = "profile") -> Profile:
     """A :class:`Profile` from the CSV text (``source`` names it in errors)."""
     meta, rows, header = {}, [], None

@@ -95,17 +95,29 @@ def test_engines_agree_within_one_step(request, which):
     assert spread <= max(STEP, 1e-4 * laps["fmpy"]), laps
 
 
-def test_grip_use_is_reported_and_near_one(endurance_ssp):
-    res = _run(endurance_ssp, "fmpy")
-    assert "time_grip_above_1_s" in res.stats and res.stats["time_grip_above_1_s"] >= 0.0
-    # measured 1.025 (the corner entries, see docs/cosim.md); the bound is 1.02
-    assert res.stats["grip_used_max"] <= 1.03, res.kpis
+#: the issue's bound on the time-domain grip use over the lap
+GRIP_BOUND = 1.02
 
 
-@pytest.mark.xfail(reason="the closed loop reaches grip use 1.025 at two corner entries; the target is 1.02",
-                   strict=False)
-def test_grip_use_stays_below_1_02(endurance_ssp):
-    assert _run(endurance_ssp, "fmpy").stats["grip_used_max"] <= 1.02
+def _check_grip(info, engine):
+    res = _run(info, engine)
+    assert 0.0 <= res.stats["time_grip_above_1_s"] < 1.0, res.kpis
+    assert res.stats["grip_used_max"] <= GRIP_BOUND, res.kpis
+    # from the car's own td.grip_used output, logged every step
+    assert res.channels["grip_used"].notna().all() and res.channels["grip_used"].max() > 0.9
+    print(f"{info.path.name} {engine}: grip use max {res.stats['grip_used_max']:.4f}, "
+          f"{res.stats['time_grip_above_1_s']:.2f} s above 1, lap {res.lap_time_s:.4f} s")
+    return res
+
+
+@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+def test_grip_use_stays_within_the_bound_on_the_bundled_lap(endurance_ssp, engine):
+    _check_grip(endurance_ssp, engine)
+
+
+@pytest.mark.requires_shared
+def test_grip_use_stays_within_the_bound_on_michigan(michigan_ssp):
+    _check_grip(michigan_ssp, "fmpy")
 
 
 def test_archive_contents_and_schema(endurance_ssp, tmp_path):

@@ -55,3 +55,17 @@ def test_integral_is_clamped():
 def test_preview_covers_the_communication_delay():
     assert preview_distance_m(20.0, 0.01, 1.5, 0.0) == pytest.approx(0.3)
     assert preview_distance_m(-1.0, 0.01, 1.5, 0.1) == 0.0
+
+
+def test_braking_reserve_takes_the_lowest_speed_ahead(profile):
+    from qsslap_driver.controller import reference
+
+    # nodes 0, 1 m at 10 and 12 m/s (see the fixture); min over a span, wrapping on the closed track
+    assert profile.min_speed_mps(0.2, 0.2) == pytest.approx(profile.at(0.2)["v_mps"])
+    assert profile.min_speed_mps(0.5, 1.9) == pytest.approx(min(profile.at(0.5)["v_mps"], *profile.v_mps[1:]))
+    assert profile.min_speed_mps(1.5, 2.5) == pytest.approx(min(profile.at(1.5)["v_mps"], profile.v_mps[0]))
+    plain = reference(profile, 0.5, 11.0, brake_lookahead_s=0.0)
+    assert plain == profile.at(0.5)
+    ahead = reference(profile, 0.5, 11.0, brake_lookahead_s=0.1)  # 1.1 m ahead
+    assert ahead["v_mps"] == pytest.approx(profile.min_speed_mps(0.5, 1.6))
+    assert ahead["curvature_1pm"] == plain["curvature_1pm"] and DEFAULTS["brake_lookahead_s"] == 0.01
