@@ -50,13 +50,15 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         info = export_ssp(args.vehicle, track, Path(tmp) / "lap.ssp", step_s=args.step)
         print(f"export (both FMUs built): {time.perf_counter() - t0:.1f} s")
-        print(f"{'engine':<9} {'lap [s]':>12} {'vs QSS':>8} {'<=2 %':>7} {'grip max':>8} {'wall [s]':>9} {'x QSS':>7}")
+        print(f"{'engine':<9} {'lap [s]':>12} {'vs QSS':>8} {'<=2 %':>7} {'grip max':>8} {'>1 [s]':>7} {'wall [s]':>9} "
+              f"{'x QSS':>7}")
         for engine in args.engines.split(","):
             res = run_ssp(info.path, engine)
             results.append(res)
             k = res.kpis
             print(f"{engine:<9} {res.lap_time_s:>12.6f} {k['lap_time_delta_pct']:>7.3f}% "
-                  f"{k['distance_within_2pct_pct']:>6.1f}% {k['grip_used_max']:>8.4f} {res.wall_time_s:>9.2f} "
+                  f"{k['distance_within_2pct_pct']:>6.1f}% {k['grip_used_max']:>8.4f} {k['time_grip_above_1_s']:>7.2f} "
+                  f"{res.wall_time_s:>9.2f} "
                   f"{res.wall_time_s / qss_wall:>7.0f}", flush=True)
     if args.plots:
         from qsslap.cosim.plots import speed_figure
