@@ -199,3 +199,40 @@ def test_ecos_binary_straight_gives_the_same_lap(endurance_ssp):
     assert math.isfinite(lap)
     assert abs(lap / endurance_ssp.qss_lap_time_s - 1.0) < 0.01
     assert lap == pytest.approx(_run(endurance_ssp, "fmpy").lap_time_s, abs=STEP)
+
+
+def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
+    from fmpy import read_model_description
+
+    from qsslap import fmu_build
+    from qsslap.cosim import names
+    from qsslap.cosim.ssp import DRIVER_FMU
+
+    with zipfile.ZipFile(endurance_ssp.path) as z:
+        (tmp_path / "driver.fmu").write_bytes(z.read(DRIVER_FMU))
+    md = read_model_description(str(tmp_path / "driver.fmu"))
+    with zipfile.ZipFile(tmp_path / "driver.fmu") as z:
+        so = z.read(f"binaries/linux64/{names.DRIVER_MODEL}.so")
+        listing = z.namelist()
+        hint = z.read(f"resources/{fmu_build.PYTHON_HINT}")
+    # the GUID and the bundled modules' prefix are compiled into the native layer
+    assert md.guid.encode() in so and b"qssdrv_" in so and b"QSSDriver" in so
+    prefix = next(n.split("/")[1][: -len("slave.py")] for n in listing if n.endswith("_slave.py"))
+    assert f"resources/{prefix}pythonfmu/fmi2slave.py" in listing and "resources/pythonfmu/fmi2slave.py" not in listing
+    assert hint.strip() and md.coSimulation.canGetAndSetFMUstate is False
+
+
+def test_driver_sources_found_where_the_vehicle_sources_are(tmp_path, monkeypatch):
+    from qsslap import fmu_build
+    from qsslap.cosim import build
+
+    assert build.driver_template() == fmu_build._fmu_src() / "QSSDriver.py"
+    assert (build.driver_package_dir() / "controller.py").is_file()
+    installed = tmp_path / "_fmu_src"  # as an installed qsslap has them (qsslap/_fmu_src)
+    installed.mkdir()
+    (installed / "QSSDriver.py").write_text(build.driver_template().read_text())
+    monkeypatch.setattr(fmu_build, "_fmu_src", lambda: installed)
+    assert build.driver_template() == installed / "QSSDriver.py"
+    (installed / "QSSDriver.py").unlink()
+    with pytest.raises(build.BuildError, match="not installed"):
+        build.driver_template()
