@@ -7,6 +7,7 @@ FMUs are built and archives exported once per session; each engine runs each lap
 from __future__ import annotations
 
 import math
+import os
 import subprocess
 import tempfile
 import zipfile
@@ -94,17 +95,29 @@ def test_engines_agree_within_one_step(request, which):
     assert spread <= max(STEP, 1e-4 * laps["fmpy"]), laps
 
 
-def test_grip_use_is_reported_and_near_one(endurance_ssp):
-    res = _run(endurance_ssp, "fmpy")
-    assert "time_grip_above_1_s" in res.stats and res.stats["time_grip_above_1_s"] >= 0.0
-    # measured 1.025 (the corner entries, see docs/cosim.md); the issue's bound is 1.02
-    assert res.stats["grip_used_max"] <= 1.03, res.kpis
+#: the issue's bound on the time-domain grip use over the lap
+GRIP_BOUND = 1.02
 
 
-@pytest.mark.xfail(reason="the closed loop reaches grip use 1.025 at two corner entries; the target is 1.02",
-                   strict=False)
-def test_grip_use_stays_below_1_02(endurance_ssp):
-    assert _run(endurance_ssp, "fmpy").stats["grip_used_max"] <= 1.02
+def _check_grip(info, engine):
+    res = _run(info, engine)
+    assert 0.0 <= res.stats["time_grip_above_1_s"] < 1.0, res.kpis
+    assert res.stats["grip_used_max"] <= GRIP_BOUND, res.kpis
+    # from the car's own td.grip_used output, logged every step
+    assert res.channels["grip_used"].notna().all() and res.channels["grip_used"].max() > 0.9
+    print(f"{info.path.name} {engine}: grip use max {res.stats['grip_used_max']:.4f}, "
+          f"{res.stats['time_grip_above_1_s']:.2f} s above 1, lap {res.lap_time_s:.4f} s")
+    return res
+
+
+@pytest.mark.parametrize("engine", ["fmpy", "libcosim"])
+def test_grip_use_stays_within_the_bound_on_the_bundled_lap(endurance_ssp, engine):
+    _check_grip(endurance_ssp, engine)
+
+
+@pytest.mark.requires_shared
+def test_grip_use_stays_within_the_bound_on_michigan(michigan_ssp):
+    _check_grip(michigan_ssp, "fmpy")
 
 
 def test_archive_contents_and_schema(endurance_ssp, tmp_path):
@@ -167,14 +180,15 @@ def _ecos_straight_lap(info):
     """The lap of the archive run by the ecos executable itself (no qsslap in the loop), from its CSV."""
     pytest.importorskip("ecospy")
     import qsslap
-    from qsslap.cosim.run import crossing_time_s, ecos_command, native_host_env, read_ecos_csv
+    from qsslap.cosim.run import crossing_time_s, ecos_command, read_ecos_csv
 
     key = (str(info.path), "ecos-binary")
     if key not in _RUNS:
         with tempfile.TemporaryDirectory() as tmp:
-            # LD_PRELOAD of libpython (native_host_env): until the vehicle FMU's native layer lands
+            # both FMUs on the native layer: no LD_PRELOAD, PYTHONHOME or PYTHONPATH (removed if set)
+            env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
             cmd = ecos_command(info.path, STEP, info.stop_time_s)
-            subprocess.run(cmd, cwd=tmp, env=native_host_env(), capture_output=True, timeout=600)
+            subprocess.run(cmd, cwd=tmp, env=env, capture_output=True, timeout=600)
             ch = read_ecos_csv(tmp)
         _RUNS[key] = crossing_time_s(ch["t_s"], ch["s_m"], qsslap.load_track(ENDURANCE).length_m)
     return _RUNS[key]
@@ -185,3 +199,40 @@ def test_ecos_binary_straight_gives_the_same_lap(endurance_ssp):
     assert math.isfinite(lap)
     assert abs(lap / endurance_ssp.qss_lap_time_s - 1.0) < 0.01
     assert lap == pytest.approx(_run(endurance_ssp, "fmpy").lap_time_s, abs=STEP)
+
+
+def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
+    from fmpy import read_model_description
+
+    from qsslap import fmu_build
+    from qsslap.cosim import names
+    from qsslap.cosim.ssp import DRIVER_FMU
+
+    with zipfile.ZipFile(endurance_ssp.path) as z:
+        (tmp_path / "driver.fmu").write_bytes(z.read(DRIVER_FMU))
+    md = read_model_description(str(tmp_path / "driver.fmu"))
+    with zipfile.ZipFile(tmp_path / "driver.fmu") as z:
+        so = z.read(f"binaries/linux64/{names.DRIVER_MODEL}.so")
+        listing = z.namelist()
+        hint = z.read(f"resources/{fmu_build.PYTHON_HINT}")
+    # the GUID and the bundled modules' prefix are compiled into the native layer
+    assert md.guid.encode() in so and b"qssdrv_" in so and b"QSSDriver" in so
+    prefix = next(n.split("/")[1][: -len("slave.py")] for n in listing if n.endswith("_slave.py"))
+    assert f"resources/{prefix}pythonfmu/fmi2slave.py" in listing and "resources/pythonfmu/fmi2slave.py" not in listing
+    assert hint.strip() and md.coSimulation.canGetAndSetFMUstate is False
+
+
+def test_driver_sources_found_where_the_vehicle_sources_are(tmp_path, monkeypatch):
+    from qsslap import fmu_build
+    from qsslap.cosim import build
+
+    assert build.driver_template() == fmu_build._fmu_src() / "QSSDriver.py"
+    assert (build.driver_package_dir() / "controller.py").is_file()
+    installed = tmp_path / "_fmu_src"  # as an installed qsslap has them (qsslap/_fmu_src)
+    installed.mkdir()
+    (installed / "QSSDriver.py").write_text(build.driver_template().read_text())
+    monkeypatch.setattr(fmu_build, "_fmu_src", lambda: installed)
+    assert build.driver_template() == installed / "QSSDriver.py"
+    (installed / "QSSDriver.py").unlink()
+    with pytest.raises(build.BuildError, match="not installed"):
+        build.driver_template()
