@@ -86,13 +86,11 @@ class Result:
                 f"track_name={self.track_name!r}, compat={self.compat!r})")
 
     def to_csv(self, path) -> None:
-        """Write the channels as CSV (atomically: a temporary file, then renamed)."""
-        from pathlib import Path
+        """Write the channels as CSV (atomically: :func:`qsslap.outputs.atomic_write`; a FIFO or device refused)."""
+        from .outputs import atomic_write
 
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        self.channels.to_csv(tmp, index=False, float_format="%.10g")
-        tmp.replace(path)
+        channels = self.channels
+        atomic_write(path, lambda tmp: channels.to_csv(tmp, index=False, float_format="%.10g"), what="channels")
 
 
 class Nodes(NamedTuple):

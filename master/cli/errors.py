@@ -8,11 +8,13 @@ which parameter, so the message names the flag the user typed (``--ds: ...``).
 
 from __future__ import annotations
 
+import errno
 import sys
 
 from qsslap_vehicle.errors import ArgumentError, InputError
 
 EXIT_OK = 0
+EXIT_INTERNAL = 1  #: a bug: one line with a hint to report it
 EXIT_INPUT = 2  #: bad input (a file, a field, an argument)
 EXIT_INTERRUPTED = 130  #: SIGINT (128 + 2, as a shell reports it)
 EXIT_PIPE = 141  #: stdout closed by the reader (128 + SIGPIPE 13)
@@ -78,8 +80,6 @@ def run_command(func, args) -> int:
     """Run one command's function; its errors become one line on stderr and an exit status."""
     try:
         code = func(args)
-        sys.stdout.flush()  # a closed pipe shows here, inside the error path, not at exit
-        return code
     except InputError as exc:
         print(PREFIX + message(exc), file=sys.stderr)
         return EXIT_INPUT
@@ -88,17 +88,62 @@ def run_command(func, args) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return closed_pipe()
+    except OSError as exc:  # the environment, not the input: a full disk, a file that went away
+        if exc.filename is not None:
+            print(PREFIX + f"{exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+            return EXIT_INPUT
+        if exc.errno in _DEVICE_ERRNOS:  # writing stdout onto a full device
+            return stdout_error(exc)
+        return internal_error(exc)
+    except Exception as exc:  # noqa: BLE001 - the one place a bug becomes one line, not a traceback
+        return internal_error(exc)
+    return flush_stdout(code)
+
+
+def flush_stdout(code: int) -> int:
+    """Flush stdout inside the error path (a closed pipe or a full device shows here, not at exit)."""
+    try:
+        sys.stdout.flush()
+    except BrokenPipeError:
+        return closed_pipe()
+    except OSError as exc:
+        return stdout_error(exc)
+    return code
+
+
+#: errors of a write to a device (full disk, I/O error, quota, file too large)
+_DEVICE_ERRNOS = (errno.ENOSPC, errno.EIO, errno.EDQUOT, errno.EFBIG)
+
+
+def stdout_error(exc: OSError) -> int:
+    """stdout cannot be written (a full device): one line on stderr, status 2; stdout is then
+    pointed at /dev/null so the exit-time flush does not fail again."""
+    print(PREFIX + f"<stdout>: cannot write ({exc.strerror or exc})", file=sys.stderr)
+    _stdout_to_devnull()
+    return EXIT_INPUT
+
+
+def internal_error(exc: BaseException) -> int:
+    """Any other exception is a bug: one line naming it and a hint to report it, status 1."""
+    text = " ".join(str(exc).splitlines())
+    print(f"qsslap: internal error: {type(exc).__name__}: {text} (please report it with the command line)",
+          file=sys.stderr)
+    return EXIT_INTERNAL
 
 
 def closed_pipe() -> int:
     """The reader of stdout went away: no message, no traceback, status 141.  Python would flush
     stdout again at exit and fail again; stdout is pointed at /dev/null first."""
+    _stdout_to_devnull()
+    return EXIT_PIPE
+
+
+def _stdout_to_devnull():
     import os
 
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         os.close(devnull)
-    except (OSError, ValueError):  # no real file descriptor (a test's captured stdout)
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (a test's captured stdout)
         pass
-    return EXIT_PIPE

@@ -63,8 +63,11 @@ def cmd_points(args) -> int:
 
 
 def cmd_report(args) -> int:
+    from ..outputs import check_destination
     from ..report import build_report
 
+    inputs = [*args.vehicles, args.competition, *(p for p in options.track_pairs(args).values())]
+    check_destination(args.output, inputs, kind="dir")
     html_path, md_path, _ = build_report(args.vehicles, args.output, tracks=options.track_pairs(args),
                                          starts=options.start_pairs(args), ds=args.ds,
                                          competition=_competition(args), rules=args.rules)

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import math
 
-from qsslap_vehicle.errors import InputError
-
+from ..outputs import check_destination
 from . import options
 from .errors import usage_error
 from .format import event_table, kpi_table, to_json
@@ -45,17 +44,19 @@ def _write_plots(results, directory, vehicle, path, prefix=""):
 def cmd_run(args) -> int:
     import qsslap
 
+    inputs = (args.vehicle, args.track, args.fmu)
+    if args.channels:
+        check_destination(args.channels, inputs)
+    if args.plots:
+        check_destination(args.plots, inputs, kind="dir")
     vehicle = qsslap.load_vehicle(args.vehicle)
     track = qsslap.load_track(args.track)
     res = qsslap.simulate(vehicle, track, ds=args.ds, compat=args.compat, backend=args.backend, fmu=args.fmu,
                           start_speed_mps=args.start_speed)
-    if args.channels:
-        try:
-            res.to_csv(args.channels)
-        except OSError as exc:
-            raise InputError(args.channels, None, f"cannot write channels ({exc.strerror})") from None
-    if args.plots:
+    if args.plots:  # the files last, after every check and the run (channels last of all)
         _write_plots([res], args.plots, vehicle, args.vehicle)
+    if args.channels:
+        res.to_csv(args.channels)
     from .. import caveats
 
     warnings = caveats.vehicle_caveats(vehicle) + caveats.battery_caveats(res.kpis, track.name)
@@ -94,6 +95,8 @@ def cmd_event(args) -> int:
     from .. import caveats
     from ..points import load_competition, score_car
 
+    if args.plots:
+        check_destination(args.plots, (args.vehicle, args.track, args.fmu, args.competition), kind="dir")
     vehicle = qsslap.load_vehicle(args.vehicle)
     names = EVENTS if args.event == "all" else (args.event,)
     if args.track and len(names) > 1:
@@ -104,10 +107,11 @@ def cmd_event(args) -> int:
         r = run_event(name, vehicle, args.track, ds=args.ds, compat=args.compat, backend=args.backend,
                       fmu=args.fmu, staged_m=args.staged, laps=args.laps, start=args.start)
         results[name] = r
-        if args.plots:
-            _write_plots([r.result], args.plots, vehicle, args.vehicle, prefix=f"{name}_")
     electric = bool(vehicle["engine.electric"])
     score = score_car(results, comp, electric=electric) if comp is not None else None
+    if args.plots:  # after every event ran and was scored
+        for name, r in results.items():
+            _write_plots([r.result], args.plots, vehicle, args.vehicle, prefix=f"{name}_")
     warnings = caveats.car_caveats(vehicle, results, score, comp, {e: args.track for e in names})
     out = {name: r.kpis for name, r in results.items()}
     if args.json:

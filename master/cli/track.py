@@ -14,6 +14,7 @@ from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
 
+from ..outputs import atomic_write, check_destination
 from . import options
 from .format import track_summary
 
@@ -72,17 +73,17 @@ def cmd_import(args) -> int:
     options.check_length(args.ds, "--ds")
     options.check_length(args.smooth, "--smooth", allow_zero=True)
     options.check_length(args.v_min, "--v-min", allow_zero=True)
+    check_destination(args.output, (args.file,))
+    if args.plots:
+        check_destination(args.plots, (args.file, args.output), kind="dir")
     track = import_track(args.file, args.kind, **import_options(args))
     comment = f"imported by 'qsslap track import' from {args.file} ({track.meta.get('kind')} data, " \
               f"filter {track.meta.get('smooth_m', 0):g} m)"
-    try:
-        write_track_csv(track, args.output, comment=comment)
-    except OSError as exc:
-        raise InputError(args.output, None, f"cannot write track ({exc.strerror})") from None
-    print(track_summary(track))
-    print(f"  wrote {args.output}")
     if args.plots:
         _plots(track, args.plots, Path(args.output).stem)
+    atomic_write(args.output, lambda tmp: write_track_csv(track, tmp, comment=comment), what="track")
+    print(track_summary(track))
+    print(f"  wrote {args.output}")
     return 0
 
 
@@ -99,6 +100,8 @@ def _plots(track, directory, stem):
 def cmd_show(args) -> int:
     from ..io.track_files import load_track
 
+    if args.plots:
+        check_destination(args.plots, (args.track,), kind="dir")
     track = load_track(args.track)
     print(track_summary(track))
     if args.plots:

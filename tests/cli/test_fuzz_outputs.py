@@ -1,0 +1,176 @@
+"""Outputs of the command line: a destination equal to an input, a FIFO, a missing or unwritable
+folder, a full disk, a bug -- one line, status 2 (1 for a bug), no traceback, nothing changed."""
+
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import time
+
+import pytest
+
+from qsslap import outputs
+from qsslap.cli import main
+from tests.helpers import ROOT
+
+RS8 = str(ROOT / "vehicles" / "rs8.toml")
+SKIDPAD = str(ROOT / "tracks" / "skidpad.csv")
+
+
+def one_line(capsys, start="qsslap: error: "):
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(start), err
+    return err.strip()
+
+
+@pytest.fixture
+def copies(tmp_path):
+    """Copies of a vehicle and a track (the bundled ones are never an output, even by mistake)."""
+    car, track = tmp_path / "car.toml", tmp_path / "track.csv"
+    shutil.copy(RS8, car)
+    shutil.copy(SKIDPAD, track)
+    return car, track
+
+
+def snapshot(folder):
+    return {p: p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_channels_naming_an_input_is_refused(tmp_path, copies, capsys, which):
+    before = snapshot(tmp_path)
+    t0 = time.perf_counter()
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(copies[which])]) == 2
+    assert "is also an input" in one_line(capsys)
+    assert snapshot(tmp_path) == before
+    assert time.perf_counter() - t0 < 5
+
+
+def test_channels_through_another_path_to_an_input_is_refused(tmp_path, copies, capsys):
+    link = tmp_path / "link.csv"
+    os.link(copies[1], link)  # a hard link: another name, the same file
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(link)]) == 2
+    assert "is also an input" in one_line(capsys)
+
+
+def test_track_import_onto_its_input_is_refused(tmp_path, capsys):
+    data = tmp_path / "line.csv"
+    data.write_text("x,y\n0,0\n10,0\n20,5\n")
+    before = data.read_bytes()
+    assert main(["track", "import", str(data), "-o", str(data)]) == 2
+    assert "is also an input" in one_line(capsys)
+    assert data.read_bytes() == before
+
+
+def test_channels_onto_a_fifo_is_refused_not_replaced(tmp_path, copies, capsys):
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(fifo)]) == 2
+    assert "FIFO" in one_line(capsys)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_channels_kept_when_plots_cannot_be_made(tmp_path, copies, capsys):
+    out = tmp_path / "old.csv"
+    out.write_text("keep me\n")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(out), "--plots", str(blocker / "d")]) == 2
+    one_line(capsys)
+    assert out.read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("where", ["missing/dir/out.csv", "ro/out.csv"])
+def test_channels_in_a_missing_or_unwritable_folder(tmp_path, copies, capsys, where):
+    if os.geteuid() == 0 and where.startswith("ro"):
+        pytest.skip("root writes anywhere")
+    (tmp_path / "ro").mkdir()
+    (tmp_path / "ro").chmod(0o500)
+    try:
+        assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(tmp_path / where)]) == 2
+        one_line(capsys)
+    finally:
+        (tmp_path / "ro").chmod(0o700)
+
+
+def test_channels_written_atomically_and_no_temporary_left(tmp_path, copies, capsys):
+    out = tmp_path / "ch.csv"
+    stale = outputs.tmp_name(out).with_name(f".ch.csv{outputs.TMP_MARK}999999999")
+    stale.write_text("stale")
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(out)]) == 0
+    assert out.read_text().startswith("s_m") or out.stat().st_size > 100
+    assert not [p for p in tmp_path.iterdir() if outputs.TMP_MARK in p.name]
+
+
+def test_full_disk_while_writing_channels(tmp_path, copies, capsys, monkeypatch):
+    import pandas as pd
+
+    out = tmp_path / "ch.csv"
+    out.write_text("old\n")
+
+    def full(self, path, *a, **k):
+        with open(path, "w") as f:
+            f.write("half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", full)
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(out)]) == 2
+    assert "No space left" in one_line(capsys)
+    assert out.read_text() == "old\n"
+    assert not [p for p in tmp_path.iterdir() if outputs.TMP_MARK in p.name]
+
+
+def test_internal_error_is_one_line_status_1(copies, capsys, monkeypatch):
+    import qsslap
+
+    def bug(*a, **k):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(qsslap, "simulate", bug)
+    assert main(["run", str(copies[0]), str(copies[1])]) == 1
+    line = one_line(capsys, "qsslap: internal error: ZeroDivisionError: boom")
+    assert "please report" in line
+
+
+def test_report_folder_that_is_a_file(tmp_path, copies, capsys):
+    target = tmp_path / "rep"
+    target.write_text("x")
+    assert main(["report", str(copies[0]), "-o", str(target)]) == 2
+    assert "not a folder" in one_line(capsys)
+    assert target.read_text() == "x"
+
+
+class FullStdout:
+    """stdout on a full device: a flush of pending text fails with ENOSPC (then it is discarded,
+    as after the error path points stdout at /dev/null)."""
+
+    pending = ""
+
+    def write(self, text):
+        self.pending += text
+
+    def flush(self):
+        if self.pending:
+            self.pending = ""
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def test_stdout_on_a_full_device(capsys, monkeypatch):
+    monkeypatch.setattr(sys, "stdout", FullStdout())
+    assert main(["track", "show", SKIDPAD]) == 2
+    assert "<stdout>: cannot write (No space left on device)" in one_line(capsys)
+
+
+@pytest.mark.integration
+def test_closed_pipe_is_silent_141():
+    p = subprocess.Popen([sys.executable, "-m", "qsslap.cli", "track", "show", SKIDPAD], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, cwd=ROOT)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141, err
+    assert err == ""
