@@ -97,7 +97,9 @@ def resolve_fmu_path(fmu_path=None) -> Path:
     if fmu_path is not None:
         path = Path(fmu_path)
         if not path.is_file():
-            raise _input_error(path, None, "FMU file not found")
+            raise _input_error(path, None, "FMU file not found" if not path.exists() else
+                               "is not a regular file (an FMU is a .fmu zip file)")
+        check_fmu_file(path)
         return path
     from .. import fmu_build
 
@@ -109,6 +111,71 @@ def resolve_fmu_path(fmu_path=None) -> Path:
         raise _input_error("QSSVehicle.fmu", None, f"cannot build the default FMU ({exc}); "
                            "pass --fmu PATH (python build_fmu.py -o PATH builds one)") from None
     return path
+
+
+# ----------------------------------------------------------------------------- the file itself
+
+MAX_MODEL_DESCRIPTION_BYTES = 64 * 2**20  #: a larger modelDescription.xml is refused unread
+_checked: dict[tuple, str] = {}  # (path, mtime, size) -> model identifier
+
+
+def check_fmu_file(path) -> str:
+    """Check that ``path`` is an FMI 2.0 co-simulation FMU with a binary for this platform, before
+    anything is extracted or instantiated; its model identifier, or InputError naming the file and
+    what is wrong (not a zip, no or a broken ``modelDescription.xml``, another FMI version or no
+    co-simulation, no binary for this platform)."""
+    import stat
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise _input_error(path, None, f"cannot read the FMU ({exc.strerror})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise _input_error(path, None, "is not a regular file (an FMU is a .fmu zip file)")
+    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    if key in _checked:
+        return _checked[key]
+    try:
+        with zipfile.ZipFile(path) as z:
+            try:
+                info = z.getinfo("modelDescription.xml")
+            except KeyError:
+                raise _input_error(path, None, "not an FMU: the zip has no modelDescription.xml") from None
+            if info.file_size > MAX_MODEL_DESCRIPTION_BYTES:
+                raise _input_error(path, "modelDescription.xml", f"is {info.file_size:,} bytes, more than "
+                                   f"{MAX_MODEL_DESCRIPTION_BYTES:,}")
+            text = z.read(info)
+            names = set(z.namelist())
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, NotImplementedError, RuntimeError) as exc:
+        raise _input_error(path, None, f"not an FMU: not a readable zip file ({exc})") from None
+    except OSError as exc:
+        raise _input_error(path, None, f"cannot read the FMU ({exc.strerror or exc})") from None
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise _input_error(path, "modelDescription.xml", f"is not valid XML ({exc})") from None
+    if root.tag != "fmiModelDescription":
+        raise _input_error(path, "modelDescription.xml", f"root element is <{root.tag}>, not <fmiModelDescription>")
+    version = root.get("fmiVersion")
+    cs = root.find("CoSimulation")
+    if version != "2.0" or cs is None:
+        what = f"FMI {version}" if version != "2.0" else "FMI 2.0 without co-simulation"
+        raise _input_error(path, None, f"not an FMI 2.0 co-simulation FMU ({what})")
+    ident = cs.get("modelIdentifier")
+    if not ident:
+        raise _input_error(path, "modelDescription.xml", "CoSimulation has no modelIdentifier")
+    from fmpy import platform, sharedLibraryExtension
+
+    binary = f"binaries/{platform}/{ident}{sharedLibraryExtension}"
+    if binary not in names:
+        have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+        raise _input_error(path, None, f"has no binary for this platform ({binary}; it has "
+                           f"{', '.join(have) if have else 'no binaries'})")
+    _checked[key] = ident
+    return ident
 
 
 # ----------------------------------------------------------------------------- extraction cache
@@ -171,6 +238,7 @@ def _load(path: Path):
     """(unzip directory, model description) of ``path``, looked up once per process and file version."""
     from fmpy import read_model_description
 
+    check_fmu_file(path)
     st = path.stat()
     key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
     with _lock:

@@ -15,8 +15,8 @@ import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
 
-from .spec import check_key, check_ranges, parse_param, setup_table
-from .store import Sweep, check_meta, store_for
+from .spec import check_key, check_ranges, check_size, count_setups, parse_param, setup_table
+from .store import ENVIRONMENT, OutputLock, Sweep, check_meta, store_for
 
 #: tests and debugging: after this many rows are written (and fsync'd) by this run, print
 #: :data:`PAUSED` and block until a signal arrives (a test synchronises on it, then signals)
@@ -83,9 +83,18 @@ def evaluate_setup(vehicle, target: Target) -> dict:
             if target.kpis == "time":
                 k = {"lap_time_s": res.lap_time, "sweeps": k["sweeps"]}
     except InputError as exc:
-        return {target.time_key: math.nan, "error": str(exc).replace("\n", " ")}
+        text = str(exc).replace("\n", " ")
+        if _environment(exc, target):  # not the setup's fault: run again on resume
+            text = ENVIRONMENT + text
+        return {target.time_key: math.nan, "error": text}
     k["error"] = ""
     return k
+
+
+def _environment(exc, target) -> bool:
+    """An error of the environment (the competition or FMU file missing or unreadable), not of the setup."""
+    files = {str(f) for f in (target.competition, target.fmu) if f is not None}
+    return exc.source in files
 
 
 def evaluate_chunk(vehicle, target: Target, keys, indices, rows, threads=None, builder=None) -> list[dict]:
@@ -198,11 +207,12 @@ def _check_chunk(chunk):
 
 
 def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress=None, runner=None,
-              threads=None, on_chunk=None) -> dict:
+              threads=None, on_chunk=None, announce=False) -> dict:
     """Evaluate the setups of ``table`` not yet in ``out`` and append their rows.
 
     ``runner``: None (this process) or a :class:`qsslap.sweeps.DaskRunner`.
     ``on_chunk(rows)`` is called after each chunk is written (tests use it).
+    ``announce``: print the count and an estimated run time on stderr before the first chunk.
     Returns counts: ``total``, ``skipped`` (already there), ``done`` (this run).
     """
     out = Path(out)
@@ -214,8 +224,16 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
     pending = np.array([i for i in range(n) if i not in done], dtype=np.int64)
     _check_chunk(chunk)
     size = chunk or (256 if target.batched else 16)
+    t0 = time.perf_counter()
+    columns = table_columns(vehicle, target, keys) if store.columns is None or announce else None
+    per_setup = time.perf_counter() - t0
     if store.columns is None:
-        store.columns = table_columns(vehicle, target, keys)
+        store.columns = columns
+    if announce:
+        workers = getattr(runner, "n_workers", 1) if runner is not None else 1
+        print(f"qsslap: sweep: {n:,} setups, {len(done):,} already in {out.name}, {len(pending):,} to run "
+              f"(about {_duration(len(pending) * per_setup / max(workers, 1))}, from one setup's time)",
+              file=sys.stderr, flush=True)
     bar = _progress(n, len(done), progress)
     pause_after = _pause_after()
     count = 0
@@ -246,6 +264,14 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
     finally:
         bar.close()
     return {"total": n, "skipped": len(done), "done": count}
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def table_columns(vehicle, target, keys) -> list[str]:
@@ -299,6 +325,19 @@ def default_fmu(backend, fmu):
     return fmu or str(Path("dist") / "QSSVehicle.fmu")
 
 
+_SCHEDULER = r"^(?:(?:tcp|tls|inproc|ucx|ws|wss)://)?\[?[\w.\-:]+\]?:\d{1,5}$"
+
+
+def _check_scheduler(scheduler):
+    """A Dask scheduler address (``tcp://HOST:PORT``), checked before anything runs."""
+    import re
+
+    if scheduler is None:
+        return
+    if not isinstance(scheduler, str) or not re.match(_SCHEDULER, scheduler):
+        raise ArgumentError("scheduler", f"expected a scheduler address tcp://HOST:PORT, got {scheduler!r}")
+
+
 def _path_arg(name, value, optional=False):
     if value is None and optional:
         return None
@@ -347,8 +386,15 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
     _check_chunk(chunk)
     if workers is not None and scheduler:
         raise ArgumentError("workers", "a local cluster cannot be combined with a scheduler (give one of the two)")
+    _check_scheduler(scheduler)
     car = load_vehicle(vehicle_path)
     fmu = default_fmu(backend, fmu)
+    if competition is not None and target in EVENTS:
+        _competition(str(competition))  # a missing or bad competition file: refused before any setup
+    if backend == "fmu" and fmu is not None:
+        from ..solver.fmu import check_fmu_file
+
+        check_fmu_file(fmu)
     is_event = target in EVENTS
     if is_event:
         if start_speed_mps is not None:
@@ -366,6 +412,7 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
     specs = [parse_param(p) for p in params]
     for s in specs:
         check_key(s.key, car)
+    check_size(count_setups(specs, samples), len(specs), "samples" if samples else "params")
     keys, table = setup_table(specs, samples, method, seed)
     check_ranges(car, keys, table)
     out = Path(output)
@@ -377,17 +424,20 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
                "vehicle_sha1": _sha1(vehicle_path), "track_sha1": _sha1(track or (None if is_event else target))}
     where = target if is_event else str(Path(target).resolve())
     definition = Sweep(str(Path(vehicle_path).resolve()), where, params, samples, method, seed, options)
-    check_meta(out, definition, overwrite=overwrite)
-    runner = None
-    if workers is not None or scheduler:
-        from .dask import DaskRunner
+    if out.exists() and not out.is_file():
+        raise InputError(out, None, "is not a regular file (a sweep output is a .csv or .parquet file)")
+    with OutputLock(out):  # one sweep per output: a second one is refused naming the holder
+        check_meta(out, definition, overwrite=overwrite)
+        runner = None
+        if workers is not None or scheduler:
+            from .dask import DaskRunner
 
-        runner = DaskRunner(workers=workers, scheduler=scheduler)
-    t0 = time.perf_counter()
-    try:
-        counts = run_sweep(car, tgt, keys, table, out, chunk=chunk, progress=progress, runner=runner,
-                           threads=threads)
-    finally:
-        if runner is not None:
-            runner.close()
+            runner = DaskRunner(workers=workers, scheduler=scheduler)
+        t0 = time.perf_counter()
+        try:
+            counts = run_sweep(car, tgt, keys, table, out, chunk=chunk, progress=progress, runner=runner,
+                               threads=threads, announce=True)
+        finally:
+            if runner is not None:
+                runner.close()
     return SweepCounts(out, counts["total"], counts["skipped"], counts["done"], time.perf_counter() - t0)

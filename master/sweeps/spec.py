@@ -27,8 +27,9 @@ from qsslap_vehicle.errors import ArgumentError, InputError
 from qsslap_vehicle.schema import BY_NAME
 
 _ELEMENT = re.compile(r"^(?P<key>[A-Za-z_][\w.]*)\[(?P<i>\d+)\]$")
-MAX_GRID_VALUES = 10_000_000  #: values of one grid spec
-MAX_SETUPS = 100_000_000  #: setups of one sweep
+MAX_GRID_VALUES = 1_000_000  #: values of one grid spec
+MAX_SETUPS = 10_000_000  #: setups of one sweep (its table: setups x params float64, in memory)
+MAX_CELLS = 50_000_000  #: setups x params of one sweep's table (400 MB of float64)
 
 
 class ParamError(ArgumentError):
@@ -105,7 +106,7 @@ def parse_param(text: str) -> ParamSpec:
             raise ParamError(key, f"STEP {step:g} does not lead from {start:g} to {stop:g}")
         n = int(round((stop - start) / step)) + 1
         if n > MAX_GRID_VALUES:
-            raise ParamError(key, f"grid of {n} values is too large")
+            raise ParamError(key, f"grid of {n:,} values is too large (at most {MAX_GRID_VALUES:,} values)")
         return ParamSpec(key, "grid", tuple(float(start + i * step) for i in range(n)))
     vals = tuple(_float(x.strip(), key, "value") for x in rhs.split(","))
     return ParamSpec(key, "list", vals)
@@ -141,6 +142,7 @@ def setup_table(specs, samples=None, method="random", seed=0) -> tuple[list[str]
                                        f"number of samples)")
     if method not in ("random", "lhs"):
         raise ArgumentError("method", f"must be random or lhs, got {method!r}")
+    check_size(n_fixed * (samples or 1), len(specs), "samples" if ranged else "params")
     if ranged:
         rng = np.random.default_rng(seed)
         d = len(ranged)
@@ -157,8 +159,6 @@ def setup_table(specs, samples=None, method="random", seed=0) -> tuple[list[str]
         samples = 1
         sampled = np.empty((1, 0))
     total = n_fixed * samples
-    if total > MAX_SETUPS:
-        raise ParamError(None, f"{total} setups is too many for one sweep")
     grid = np.array(list(itertools.product(*[s.values for s in fixed])), dtype=float).reshape(n_fixed, len(fixed))
     fixed_part = np.repeat(grid, samples, axis=0)
     sampled_part = np.tile(sampled, (n_fixed, 1))
@@ -169,6 +169,22 @@ def setup_table(specs, samples=None, method="random", seed=0) -> tuple[list[str]
         else:
             table[:, j] = fixed_part[:, fixed.index(s)]
     return keys, table
+
+
+def check_size(total: int, n_params: int, argument="params"):
+    """Refuse a sweep too large to hold, before its setup table exists (the count from the specs)."""
+    if total > MAX_SETUPS:
+        raise ArgumentError(argument, f"{total:,} setups is too many for one sweep (at most {MAX_SETUPS:,}; "
+                                      f"split it into several outputs)")
+    if total * max(n_params, 1) > MAX_CELLS:
+        raise ArgumentError(argument, f"{total:,} setups x {n_params} parameters is too large a table (at most "
+                                      f"{MAX_CELLS:,} values; sweep fewer parameters or setups)")
+
+
+def count_setups(specs, samples=None) -> int:
+    """The number of setups :func:`setup_table` would make (without making it)."""
+    n_fixed = math.prod(len(s.values) for s in specs if s.kind != "range")
+    return n_fixed * (samples or 1) if any(s.kind == "range" for s in specs) else n_fixed
 
 
 def changes_for(vehicle, keys, row) -> dict:

@@ -13,6 +13,7 @@ import csv
 import io
 import json
 import os
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -33,14 +34,36 @@ def _fsync_dir(path: Path):
 
 
 def atomic_write_text(path: Path, text: str):
-    """Write ``text`` to a temporary name, fsync, rename over ``path`` (nothing half-written)."""
+    """Write ``text`` to a temporary name, fsync, rename over ``path`` (nothing half-written; the
+    temporary file removed on any error, which names ``path``)."""
     tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    try:
+        with open(tmp, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException as exc:
+        _unlink(tmp)
+        if isinstance(exc, OSError):
+            raise InputError(path, None, f"cannot write ({exc.strerror or exc})") from None
+        raise
     _fsync_dir(path.parent)
+
+
+def _unlink(path):
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+class StoppedError(InputError):
+    """Rows could not be written (a full disk): every complete row is kept; resuming continues."""
+
+
+def _broken(path, problem):
+    return SweepOutputError(path, None, f"{problem}; not a sweep table this sweep can resume")
 
 
 def _cell(x):
@@ -58,6 +81,7 @@ class CSVStore:
         self.path = path
         self.columns = None
         self.created = False
+        self.retry = set()  #: setups whose row holds an environment error: run again
 
     def done(self) -> set[int]:
         if not self.path.exists():
@@ -70,17 +94,38 @@ class CSVStore:
                 f.flush()
                 os.fsync(f.fileno())
             data = data[:cut]
-        lines = data.decode("utf-8").splitlines()
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            line = data[:exc.start].count(b"\n") + 1
+            raise _broken(self.path, f"line {line} is not UTF-8 text (byte {exc.start})") from None
+        lines = text.split("\n")[:-1] if text else []
         if not lines:
             self.path.unlink()
             return set()
-        self.columns = next(csv.reader([lines[0]]))
+        header = next(csv.reader([lines[0]]))
+        if not header or header[0] != "setup" or len(set(header)) != len(header):
+            raise _broken(self.path, "line 1 is not the header of a sweep table (setup,...)")
+        self.columns = header
         self.created = True
         done = set()
-        for line in lines[1:]:
-            head = line.split(",", 1)[0]
-            done.add(int(head))
-        return done
+        for n, row in enumerate(csv.reader(lines[1:]), start=2):
+            if not row:
+                raise _broken(self.path, f"line {n} is blank")
+            if len(row) != len(header):
+                raise _broken(self.path, f"line {n} has {len(row)} fields, the header {len(header)}")
+            try:
+                i = int(row[0])
+            except ValueError:
+                raise _broken(self.path, f"line {n}: setup {row[0]!r} is not a whole number") from None
+            _add(done, self.retry, i, self.retry_row(header, row), self.path, f"line {n}: ")
+        return done - self.retry
+
+    def retry_row(self, header, row) -> bool:
+        """A row whose error is an environment error (:data:`ENVIRONMENT`): run again on resume."""
+        if "error" not in header:
+            return False
+        return row[header.index("error")].startswith(ENVIRONMENT)
 
     def write(self, rows: list[dict]):
         if self.columns is None:
@@ -94,10 +139,20 @@ class CSVStore:
         w = csv.writer(buf, lineterminator="\n")
         for r in rows:
             w.writerow([_cell(r.get(c, "")) for c in self.columns])
-        with open(self.path, "a", encoding="utf-8") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
+        size = self.path.stat().st_size
+        try:
+            with open(self.path, "ab") as f:
+                _write(f, buf.getvalue().encode("utf-8"))
+                f.flush()
+                os.fsync(f.fileno())
+        except OSError as exc:  # a full disk: cut back to the last complete row, say where it stopped
+            try:
+                os.truncate(self.path, size)
+            except OSError:  # a partial last row is dropped on resume all the same
+                pass
+            raise StoppedError(self.path, None, f"cannot write rows ({exc.strerror or exc}); every complete row "
+                                                f"is kept, stopped before setup {rows[0].get('setup')} (run the "
+                                                f"same sweep again to resume)") from None
 
     def finish(self):
         pass
@@ -110,22 +165,41 @@ class ParquetStore:
         self.path = path
         self.parts = path.with_name(path.name + ".parts")
         self.columns = None
+        self.retry = set()  #: setups whose row holds an environment error: run again
 
     def done(self) -> set[int]:
-        import pyarrow.parquet as pq
-
         if not self.parts.exists():
             if self.path.exists():
-                return set(int(x) for x in pq.read_table(self.path, columns=["setup"]).column("setup").to_pylist())
-            return set()
-        done = set()
-        for f in sorted(self.parts.glob("part-*.parquet")):
-            t = pq.read_table(f)
-            if self.columns is None:
+                t = _read_parquet(self.path)
                 self.columns = t.column_names
-            done.update(int(x) for x in t.column("setup").to_pylist())
+                return self._setups(self.path, t) - self.retry
+            return set()
+        if not self.parts.is_dir():
+            raise _broken(self.parts, "is not a folder of part files")
         for f in self.parts.glob("*.tmp"):
             f.unlink()
+        done = set()
+        for f in sorted(self.parts.iterdir()):
+            if not (f.name.startswith("part-") and f.name.endswith(".parquet")):
+                raise _broken(f, "is not a part file of a sweep (part-*.parquet)")
+            t = _read_parquet(f)
+            if self.columns is None:
+                self.columns = t.column_names
+            elif t.column_names != self.columns:
+                raise _broken(f, "columns differ from the other part files'")
+            self._setups(f, t, done)
+        return done - self.retry
+
+    def _setups(self, f, t, done=None) -> set:
+        done = set() if done is None else done
+        if "setup" not in t.column_names:
+            raise _broken(f, "has no setup column")
+        setups = t.column("setup").to_pylist()
+        if any(not isinstance(x, int) for x in setups):
+            raise _broken(f, "setup column is not whole numbers")
+        errors = t.column("error").to_pylist() if "error" in t.column_names else [None] * len(setups)
+        for i, e in zip(setups, errors):
+            _add(done, self.retry, i, isinstance(e, str) and e.startswith(ENVIRONMENT), f, "")
         return done
 
     def write(self, rows: list[dict]):
@@ -137,11 +211,19 @@ class ParquetStore:
         df = pd.DataFrame([{c: r.get(c) for c in self.columns} for r in rows], columns=self.columns)
         df = _typed(df)
         name = f"part-{int(df['setup'].min()):010d}-{len(df)}.parquet"
+        if self.retry & set(df["setup"].tolist()):  # retried setups: a part file of another name
+            name = f"part-{int(df['setup'].min()):010d}-{len(df)}.r{time.time_ns()}.parquet"
         tmp = self.parts / (name + ".tmp")
-        df.to_parquet(tmp, index=False)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, self.parts / name)
+        try:
+            df.to_parquet(tmp, index=False)
+            with open(tmp, "rb") as f:
+                os.fsync(f.fileno())
+            os.replace(tmp, self.parts / name)
+        except OSError as exc:
+            _unlink(tmp)
+            raise StoppedError(self.parts, None, f"cannot write rows ({exc.strerror or exc}); every complete "
+                                                 f"part is kept, stopped before setup {rows[0].get('setup')} (run "
+                                                 f"the same sweep again to resume)") from None
         _fsync_dir(self.parts)
 
     def finish(self):
@@ -152,14 +234,65 @@ class ParquetStore:
         files = sorted(self.parts.glob("part-*.parquet"))
         df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else pd.DataFrame()
         if len(df):
-            df = df.sort_values("setup", kind="stable").reset_index(drop=True)
+            df = _latest(df)
         tmp = self.path.with_name(self.path.name + ".tmp")
-        df.to_parquet(tmp, index=False)
-        os.replace(tmp, self.path)
+        try:
+            df.to_parquet(tmp, index=False)
+            os.replace(tmp, self.path)
+        except OSError as exc:
+            _unlink(tmp)
+            raise StoppedError(self.path, None, f"cannot merge the part files ({exc.strerror or exc}); they are "
+                                                f"kept in {self.parts} (run the same sweep again)") from None
         _fsync_dir(self.path.parent)
         for f in self.parts.iterdir():
             f.unlink()
         self.parts.rmdir()
+
+
+def _read_parquet(path):
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path)
+    except Exception as exc:  # noqa: BLE001 - ArrowInvalid, OSError, ...: the file is not Parquet
+        raise _broken(path, f"is not a readable Parquet file ({' '.join(str(exc).split())[:120]})") from None
+
+
+def _add(done: set, retry: set, i: int, env: bool, path, where: str):
+    """Count a row of setup ``i``: done; ``retry`` holds the setups with only environment-error rows;
+    two rows of a setup that are not environment errors are refused (naming ``path``, ``where``)."""
+    if env:
+        if i not in done:
+            retry.add(i)
+            done.add(i)
+        return
+    if i in done and i not in retry:
+        raise _broken(path, f"{where}setup {i} is there twice (were two sweeps writing it?)")
+    retry.discard(i)
+    done.add(i)
+
+
+def _latest(df):
+    """Rows in setup order, one per setup: a retried setup's row that is not an environment error."""
+    if "setup" not in df.columns:
+        return df
+    df = df.reset_index(drop=True)
+    if "error" in df.columns:
+        env = df["error"].astype(str).str.startswith(ENVIRONMENT)
+        df = df.assign(_ok=~env).sort_values(["setup", "_ok"], kind="stable").drop(columns="_ok")
+    df = df[~df["setup"].duplicated(keep="last")]
+    return df.sort_values("setup", kind="stable").reset_index(drop=True)
+
+
+def _write(f, data: bytes):
+    """Write all of ``data`` to the binary file ``f`` (the one place chunks reach the disk; tests
+    inject a full disk here)."""
+    f.write(data)
+
+
+#: the start of a row's ``error`` text when the failure is of the environment (a missing
+#: competition or FMU file), not of the setup: such rows are run again on resume
+ENVIRONMENT = "environment: "
 
 
 def _typed(df):
@@ -212,7 +345,7 @@ def read_table(path):
     else:
         df = pd.read_parquet(path)
     df = _typed(df)
-    return df.sort_values("setup", kind="stable").reset_index(drop=True)
+    return _latest(df)
 
 
 @dataclass
@@ -261,7 +394,7 @@ def check_meta(out: Path, sweep: Sweep, overwrite=False):
                 f.unlink()
             store.parts.rmdir()
     if meta.exists():
-        old = json.loads(meta.read_text(encoding="utf-8"))
+        old = read_meta(meta)
         new = json.loads(sweep.to_json())
         if old != new:
             diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))
@@ -271,5 +404,92 @@ def check_meta(out: Path, sweep: Sweep, overwrite=False):
         has_rows = out.exists() or (isinstance(store, ParquetStore) and store.parts.exists())
         if has_rows:
             raise SweepOutputError(out, None, "exists and is not the output of a sweep")
-        out.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            out.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(out, None, f"cannot make the folder ({exc.strerror})") from None
         atomic_write_text(meta, sweep.to_json())
+
+
+def read_meta(meta: Path) -> dict:
+    """The sweep definition of ``OUT.sweep.json``, or :class:`SweepOutputError` naming what is wrong."""
+    import stat
+
+    try:
+        if not stat.S_ISREG(os.stat(meta).st_mode):
+            raise SweepOutputError(meta, None, "is not a regular file")
+        data = meta.read_bytes()
+    except OSError as exc:
+        raise InputError(meta, None, f"cannot read ({exc.strerror})") from None
+    if not data.strip():
+        raise SweepOutputError(meta, None, "is empty (not a sweep definition)")
+    try:
+        doc = json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise SweepOutputError(meta, None, "is not UTF-8 text (not a sweep definition)") from None
+    except json.JSONDecodeError as exc:
+        raise SweepOutputError(meta, None, f"is not valid JSON (line {exc.lineno}: {exc.msg})") from None
+    if not isinstance(doc, dict):
+        raise SweepOutputError(meta, None, f"holds a JSON {type(doc).__name__}, not a sweep definition (an object)")
+    return doc
+
+
+# ----------------------------------------------------------------------------- the lock
+
+def lock_path(out) -> Path:
+    """``OUT.lock``: held (``fcntl.flock``) by the one sweep writing ``OUT``."""
+    out = Path(out)
+    return out.with_name(out.name + ".lock")
+
+
+class OutputLock:
+    """An exclusive ``fcntl.flock`` on ``OUT.lock`` for the whole sweep; a second sweep on the same
+    output is refused naming the holder (its pid and host are written inside).  The kernel
+    drops the lock when its process ends, kill -9 included, so no stale lock can block a resume;
+    the file is removed on a normal end."""
+
+    def __init__(self, out):
+        self.out = Path(out)
+        self.path = lock_path(out)
+        self.fd = None
+
+    def __enter__(self):
+        import fcntl
+        import socket
+
+        for _ in range(10):  # the file may be removed by its holder between open and flock
+            try:
+                self.out.parent.mkdir(parents=True, exist_ok=True)
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            except OSError as exc:
+                raise InputError(self.path, None, f"cannot make the lock file ({exc.strerror})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.read(fd, 200).decode("utf-8", "replace").strip() or "another process"
+                os.close(fd)
+                raise InputError(self.out, None, f"another sweep is writing this output ({holder}; lock "
+                                                 f"{self.path.name}); wait for it or give another output") from None
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            os.close(fd)
+        else:  # pragma: no cover
+            raise InputError(self.path, None, "cannot take the lock (it keeps being replaced)")
+        self.fd = fd
+        os.ftruncate(fd, 0)
+        os.write(fd, f"pid {os.getpid()} on {socket.gethostname()}\n".encode())
+        return self
+
+    def __exit__(self, *exc):
+        if self.fd is not None:
+            try:
+                os.unlink(self.path)
+            except OSError:
+                pass
+            os.close(self.fd)  # releases the flock
+            self.fd = None
+        return False
