@@ -61,10 +61,7 @@ def run_event(event, vehicle, track=None, *, ds=None, compat=None, backend="nati
     ``start`` ("standing" or "rolling") overrides the event's start: a rolling start runs a
     closed track as its periodic flying lap.
     """
-    if event not in EVENTS:
-        raise InputError("event", "event", f"unknown event {event!r} (expected one of {', '.join(EVENTS)})")
-    if start not in (None, "standing", "rolling"):
-        raise ArgumentError("start", f"must be standing or rolling, got {start!r}")
+    _check_arguments(event, vehicle, track, staged_m, laps, start)
     if track is None:
         track = default_track(event)
     elif not isinstance(track, Track):
@@ -78,6 +75,37 @@ def run_event(event, vehicle, track=None, *, ds=None, compat=None, backend="nati
     if event == "autocross":
         return _single(event, vehicle, track, kw, start)
     return _endurance(vehicle, track, kw, laps, start)
+
+
+def _number(value) -> bool:
+    import numbers
+
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _check_arguments(event, vehicle, track, staged_m, laps, start):
+    """The arguments of :func:`run_event`, checked where the call enters: a wrong type or value is
+    an ArgumentError naming the argument, not a TypeError from deep inside."""
+    import os
+
+    from qsslap_vehicle.errors import ArgumentTypeError
+    from qsslap_vehicle.vehicle import Vehicle
+
+    if not isinstance(event, str) or event not in EVENTS:
+        raise ArgumentError("event", f"unknown event {event!r} (expected one of {', '.join(EVENTS)})")
+    if not isinstance(vehicle, Vehicle):
+        raise ArgumentTypeError("vehicle", f"must be a Vehicle (qsslap.load_vehicle), got {type(vehicle).__name__}")
+    if track is not None and not isinstance(track, (Track, str, os.PathLike)):
+        raise ArgumentTypeError("track", f"must be a Track, a track file path or None, got {type(track).__name__}")
+    if not _number(staged_m):
+        raise ArgumentTypeError("staged_m", f"must be a number of metres, got {type(staged_m).__name__} "
+                                            f"{staged_m!r}")
+    if laps is not None and not _number(laps):
+        raise ArgumentTypeError("laps", f"must be a whole number >= 1, got {type(laps).__name__} {laps!r}")
+    if laps is not None and not (math.isfinite(laps) and int(laps) == laps and laps >= 1):
+        raise ArgumentError("laps", f"must be a whole number >= 1, got {laps!r}")
+    if not (start is None or (isinstance(start, str) and start in ("standing", "rolling"))):
+        raise ArgumentError("start", f"must be standing or rolling, got {start!r}")
 
 
 def _start_speed(track, start):
