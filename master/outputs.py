@@ -114,7 +114,7 @@ def remove_stale(path: Path) -> None:
     for name in names:
         if not name.startswith(prefix):
             continue
-        pid = name[len(prefix):]
+        pid = name[len(prefix):].split(".", 1)[0]
         if pid.isdigit() and int(pid) != os.getpid() and _alive(int(pid)):
             continue
         try:
@@ -133,6 +133,15 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def _remove_tmp(tmp: Path):
+    """Remove ``tmp`` and any temporary file a writer made beside it (``tmp.tmp``)."""
+    for p in (tmp, tmp.with_name(tmp.name + ".tmp")):
+        try:
+            os.unlink(p)
+        except OSError:
+            pass
+
+
 def atomic_write(path, write_fn, what="output") -> Path:
     """Call ``write_fn(tmp_path)`` to write a temporary file beside ``path``, fsync it and rename it
     over ``path``.  On any error (or KeyboardInterrupt) the temporary file is removed; an OSError
@@ -146,10 +155,7 @@ def atomic_write(path, write_fn, what="output") -> Path:
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException as exc:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        _remove_tmp(tmp)
         if isinstance(exc, OSError):
             raise InputError(path, None, f"cannot write {what} ({exc.strerror or exc})") from None
         raise

@@ -85,6 +85,10 @@ def cmd_sensitivity(args) -> int:
         map_keys = [k.strip() for k in args.map.split(",")]
         if len(map_keys) != 2:
             raise usage_error("--map", f"expected KEY1,KEY2, got {args.map!r}")
+    from ..outputs import check_destination
+
+    for folder in {args.plot, "." if map_keys and not args.plot else None} - {None}:
+        check_destination(folder, (args.vehicle, args.track, args.competition), kind="dir")
     vehicle = load_vehicle(args.vehicle)
     targets = study_targets(args.events, track=args.track, competition=args.competition, ds=args.ds,
                             compat=args.compat, backend=args.backend, fmu=default_fmu(args.backend, args.fmu),

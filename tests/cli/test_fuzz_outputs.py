@@ -258,3 +258,31 @@ def test_run_event_needs_a_vehicle():
 
     with pytest.raises(ArgumentTypeError, match="^vehicle: must be a Vehicle"):
         run_event("skidpad", RS8)
+
+
+def test_track_import_full_disk_leaves_no_temporary(tmp_path, capsys, monkeypatch):
+    from qsslap.io import track_files
+
+    data = tmp_path / "line.csv"
+    data.write_text("x,y\n" + "".join(f"{i},{(i % 7) * 0.1}\n" for i in range(60)))
+    out = tmp_path / "t.csv"
+    out.write_text("old\n")
+
+    def full(self, text, *a, **k):
+        open(self, "w").write(text[:10])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(track_files.Path, "write_text", full)
+    code = main(["track", "import", str(data), "-o", str(out), "--open"])
+    monkeypatch.undo()
+    assert code == 2
+    assert "No space left" in one_line(capsys)
+    assert out.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["line.csv", "t.csv"]
+
+
+def test_sensitivity_plot_folder_that_is_a_file(tmp_path, copies, capsys):
+    blocker = tmp_path / "f"
+    blocker.write_text("x")
+    assert main(["sensitivity", str(copies[0]), "skidpad", "--plot", str(blocker)]) == 2
+    assert "not a folder" in one_line(capsys)
