@@ -27,7 +27,11 @@ def _what(mode) -> str:
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
 
 
-def _same(a: Path, b) -> bool:
+def same_file(a, b) -> bool:
+    """Whether the paths ``a`` and ``b`` name one file (resolved paths, or ``os.path.samefile``)."""
+    if a is None or b is None:
+        return False
+    a = Path(a)
     try:
         b = Path(b)
     except TypeError:
@@ -51,7 +55,7 @@ def check_destination(path, inputs=(), kind="file") -> Path:
     """
     path = Path(path)
     for src in inputs:
-        if src is not None and _same(path, src):
+        if src is not None and same_file(path, src):
             raise InputError(path, None, "is also an input of this command (give another output)")
     try:
         st = os.stat(path)

@@ -424,6 +424,10 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
                "vehicle_sha1": _sha1(vehicle_path), "track_sha1": _sha1(track or (None if is_event else target))}
     where = target if is_event else str(Path(target).resolve())
     definition = Sweep(str(Path(vehicle_path).resolve()), where, params, samples, method, seed, options)
+    from ..outputs import same_file
+
+    if any(same_file(out, f) for f in (vehicle_path, track, None if is_event else target, competition, fmu)):
+        raise InputError(out, None, "is also an input of this sweep (give another output)")
     if out.exists() and not out.is_file():
         raise InputError(out, None, "is not a regular file (a sweep output is a .csv or .parquet file)")
     with OutputLock(out):  # one sweep per output: a second one is refused naming the holder

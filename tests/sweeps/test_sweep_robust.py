@@ -236,3 +236,21 @@ def test_count_and_estimate_printed_up_front(tmp_path, capsys):
     assert main(cmd(tmp_path / "s.csv")) == 0
     err = capsys.readouterr().err
     assert "qsslap: sweep: 5 setups, 0 already in s.csv, 5 to run (about" in err
+
+
+def test_output_equal_to_an_input_is_refused(tmp_path, capsys):
+    import shutil
+
+    track = tmp_path / "t.csv"
+    shutil.copy(SKIDPAD, track)
+    before = track.read_bytes()
+    assert main(["sweep", str(RS8), str(track), *PARAMS, "-o", str(track)]) == 2
+    assert "is also an input" in one_line(capsys)
+    assert track.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == ["t.csv"]
+
+
+def test_output_that_is_a_fifo_is_refused(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    os.mkfifo(out)
+    assert main(cmd(out)) == 2
+    assert "not a regular file" in one_line(capsys)
