@@ -93,8 +93,8 @@ def evaluate_setup(vehicle, target: Target) -> dict:
 
 def _environment(exc, target) -> bool:
     """An error of the environment (the competition or FMU file missing or unreadable), not of the setup."""
-    files = {str(f) for f in (target.competition, target.fmu) if f is not None}
-    return exc.source in files
+    files = {str(Path(f)) for f in (target.competition, target.fmu) if f is not None}
+    return exc.source in files or str(Path(exc.source)) in files
 
 
 def evaluate_chunk(vehicle, target: Target, keys, indices, rows, threads=None, builder=None) -> list[dict]:

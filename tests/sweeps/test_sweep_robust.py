@@ -254,3 +254,13 @@ def test_output_that_is_a_fifo_is_refused(tmp_path, capsys):
     os.mkfifo(out)
     assert main(cmd(out)) == 2
     assert "not a regular file" in one_line(capsys)
+
+
+def test_a_competition_file_gone_mid_sweep_is_an_environment_error(tmp_path):
+    from qsslap.sweeps.run import Target, _competition, evaluate_setup
+    from qsslap_vehicle.vehicle import load_vehicle
+
+    gone = tmp_path / "comp.toml"
+    _competition.cache_clear()
+    row = evaluate_setup(load_vehicle(RS8), Target(event="skidpad", competition=str(gone)))
+    assert row["error"].startswith(store.ENVIRONMENT) and str(gone) in row["error"]
