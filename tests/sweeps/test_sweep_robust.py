@@ -264,3 +264,28 @@ def test_a_competition_file_gone_mid_sweep_is_an_environment_error(tmp_path):
     _competition.cache_clear()
     row = evaluate_setup(load_vehicle(RS8), Target(event="skidpad", competition=str(gone)))
     assert row["error"].startswith(store.ENVIRONMENT) and str(gone) in row["error"]
+
+
+def test_full_disk_on_parquet_keeps_every_part_then_resumes(tmp_path, capsys, monkeypatch):
+    import pandas as pd
+
+    out = tmp_path / "s.parquet"
+    real = pd.DataFrame.to_parquet
+    calls = {"n": 0}
+
+    def full(self, path, *a, **k):
+        calls["n"] += 1
+        if calls["n"] > 1:
+            open(path, "wb").write(b"PAR1 half")
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, path, *a, **k)
+
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", full)
+    assert main(cmd(out, "--chunk", "2")) == 2
+    line = one_line(capsys)
+    assert "No space left on device" in line and "stopped before setup 2" in line
+    parts = store.ParquetStore(out).parts
+    assert sorted(p.name for p in parts.iterdir()) == ["part-0000000000-2.parquet"]  # no temporary left
+    monkeypatch.undo()
+    assert main(cmd(out, "--chunk", "2")) == 0
+    assert read_table(out)["setup"].tolist() == [0, 1, 2, 3, 4]
