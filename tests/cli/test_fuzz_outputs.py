@@ -1,0 +1,288 @@
+"""Outputs of the command line: a destination equal to an input, a FIFO, a missing or unwritable
+folder, a full disk, a bug -- one line, status 2 (1 for a bug), no traceback, nothing changed."""
+
+from __future__ import annotations
+
+import errno
+import os
+import shutil
+import stat
+import subprocess
+import sys
+import time
+
+import pytest
+
+from qsslap import outputs
+from qsslap.cli import main
+from tests.helpers import ROOT
+
+RS8 = str(ROOT / "vehicles" / "rs8.toml")
+SKIDPAD = str(ROOT / "tracks" / "skidpad.csv")
+
+
+def one_line(capsys, start="qsslap: error: "):
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(start), err
+    return err.strip()
+
+
+@pytest.fixture
+def copies(tmp_path):
+    """Copies of a vehicle and a track (the bundled ones are never an output, even by mistake)."""
+    car, track = tmp_path / "car.toml", tmp_path / "track.csv"
+    shutil.copy(RS8, car)
+    shutil.copy(SKIDPAD, track)
+    return car, track
+
+
+def snapshot(folder):
+    return {p: p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_channels_naming_an_input_is_refused(tmp_path, copies, capsys, which):
+    before = snapshot(tmp_path)
+    t0 = time.perf_counter()
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(copies[which])]) == 2
+    assert "is also an input" in one_line(capsys)
+    assert snapshot(tmp_path) == before
+    assert time.perf_counter() - t0 < 5
+
+
+def test_channels_through_another_path_to_an_input_is_refused(tmp_path, copies, capsys):
+    link = tmp_path / "link.csv"
+    os.link(copies[1], link)  # a hard link: another name, the same file
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(link)]) == 2
+    assert "is also an input" in one_line(capsys)
+
+
+def test_track_import_onto_its_input_is_refused(tmp_path, capsys):
+    data = tmp_path / "line.csv"
+    data.write_text("x,y\n0,0\n10,0\n20,5\n")
+    before = data.read_bytes()
+    assert main(["track", "import", str(data), "-o", str(data)]) == 2
+    assert "is also an input" in one_line(capsys)
+    assert data.read_bytes() == before
+
+
+def test_channels_onto_a_fifo_is_refused_not_replaced(tmp_path, copies, capsys):
+    fifo = tmp_path / "pipe.csv"
+    os.mkfifo(fifo)
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(fifo)]) == 2
+    assert "FIFO" in one_line(capsys)
+    assert stat.S_ISFIFO(os.stat(fifo).st_mode)
+
+
+def test_channels_kept_when_plots_cannot_be_made(tmp_path, copies, capsys):
+    out = tmp_path / "old.csv"
+    out.write_text("keep me\n")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(out), "--plots", str(blocker / "d")]) == 2
+    one_line(capsys)
+    assert out.read_text() == "keep me\n"
+
+
+@pytest.mark.parametrize("where", ["missing/dir/out.csv", "ro/out.csv"])
+def test_channels_in_a_missing_or_unwritable_folder(tmp_path, copies, capsys, where):
+    if os.geteuid() == 0 and where.startswith("ro"):
+        pytest.skip("root writes anywhere")
+    (tmp_path / "ro").mkdir()
+    (tmp_path / "ro").chmod(0o500)
+    try:
+        assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(tmp_path / where)]) == 2
+        one_line(capsys)
+    finally:
+        (tmp_path / "ro").chmod(0o700)
+
+
+def test_channels_written_atomically_and_no_temporary_left(tmp_path, copies, capsys):
+    out = tmp_path / "ch.csv"
+    stale = outputs.tmp_name(out).with_name(f".ch.csv{outputs.TMP_MARK}999999999")
+    stale.write_text("stale")
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(out)]) == 0
+    assert out.read_text().startswith("s_m") or out.stat().st_size > 100
+    assert not [p for p in tmp_path.iterdir() if outputs.TMP_MARK in p.name]
+
+
+def test_full_disk_while_writing_channels(tmp_path, copies, capsys, monkeypatch):
+    import pandas as pd
+
+    out = tmp_path / "ch.csv"
+    out.write_text("old\n")
+
+    def full(self, path, *a, **k):
+        with open(path, "w") as f:
+            f.write("half")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", full)
+    assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(out)]) == 2
+    assert "No space left" in one_line(capsys)
+    assert out.read_text() == "old\n"
+    assert not [p for p in tmp_path.iterdir() if outputs.TMP_MARK in p.name]
+
+
+def test_internal_error_is_one_line_status_1(copies, capsys, monkeypatch):
+    import qsslap
+
+    def bug(*a, **k):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(qsslap, "simulate", bug)
+    assert main(["run", str(copies[0]), str(copies[1])]) == 1
+    line = one_line(capsys, "qsslap: internal error: ZeroDivisionError: boom")
+    assert "please report" in line
+
+
+def test_report_folder_that_is_a_file(tmp_path, copies, capsys):
+    target = tmp_path / "rep"
+    target.write_text("x")
+    assert main(["report", str(copies[0]), "-o", str(target)]) == 2
+    assert "not a folder" in one_line(capsys)
+    assert target.read_text() == "x"
+
+
+class FullStdout:
+    """stdout on a full device: a flush of pending text fails with ENOSPC (then it is discarded,
+    as after the error path points stdout at /dev/null)."""
+
+    pending = ""
+
+    def write(self, text):
+        self.pending += text
+
+    def flush(self):
+        if self.pending:
+            self.pending = ""
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def test_stdout_on_a_full_device(capsys, monkeypatch):
+    monkeypatch.setattr(sys, "stdout", FullStdout())
+    assert main(["track", "show", SKIDPAD]) == 2
+    assert "<stdout>: cannot write (No space left on device)" in one_line(capsys)
+
+
+@pytest.mark.integration
+def test_closed_pipe_is_silent_141():
+    p = subprocess.Popen([sys.executable, "-m", "qsslap.cli", "track", "show", SKIDPAD], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, cwd=ROOT)
+    p.stdout.close()
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141, err
+    assert err == ""
+
+
+# ----------------------------------------------------------------------------- FMU files
+
+def _zip(path, entries):
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in entries.items():
+            z.writestr(name, data)
+    return path
+
+
+MD = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="{v}" modelName="m" guid="g">{cs}'
+      '<ModelVariables/></fmiModelDescription>')
+CS = '<CoSimulation modelIdentifier="m"/>'
+
+
+def _fmu_cases(tmp_path):
+    from fmpy import platform, sharedLibraryExtension
+
+    binary = f"binaries/{platform}/m{sharedLibraryExtension}"
+    text = tmp_path / "text.fmu"
+    text.write_text("not a zip")
+    fifo = tmp_path / "fifo.fmu"
+    os.mkfifo(fifo)
+    return [
+        (text, "not a readable zip file"),
+        (fifo, "not a regular file"),
+        (tmp_path / "missing.fmu", "FMU file not found"),
+        (_zip(tmp_path / "nomd.fmu", {"x.txt": "x"}), "no modelDescription.xml"),
+        (_zip(tmp_path / "trunc.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)[:60]}), "not valid XML"),
+        (_zip(tmp_path / "fmi1.fmu", {"modelDescription.xml": MD.format(v="1.0", cs=CS), binary: "x"}), "FMI 1.0"),
+        (_zip(tmp_path / "me.fmu", {"modelDescription.xml": MD.format(v="2.0", cs="")}), "without co-simulation"),
+        (_zip(tmp_path / "nobin.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)}), "no binary for this"),
+    ]
+
+
+def test_fmu_files_that_are_not_fmus(tmp_path, copies, capsys):
+    for path, problem in _fmu_cases(tmp_path):
+        t0 = time.perf_counter()
+        assert main(["run", str(copies[0]), str(copies[1]), "--backend", "fmu", "--fmu", str(path)]) == 2, path
+        line = one_line(capsys)
+        assert problem in line and str(path) in line, (path, line)
+        assert time.perf_counter() - t0 < 5
+
+
+def test_sweep_refuses_a_bad_fmu_before_it_starts(tmp_path, copies, capsys):
+    bad = _zip(tmp_path / "nomd.fmu", {"x.txt": "x"})
+    out = tmp_path / "s.csv"
+    assert main(["sweep", str(copies[0]), str(copies[1]), "-p", "mass_kg=240,250", "--backend", "fmu",
+                 "--fmu", str(bad), "-o", str(out)]) == 2
+    assert "no modelDescription.xml" in one_line(capsys)
+    assert not out.exists()
+
+
+# ----------------------------------------------------------------------------- API argument types
+
+@pytest.mark.parametrize("kwargs, argument", [
+    ({"staged_m": "0.3"}, "staged_m"),
+    ({"laps": "2"}, "laps"),
+    ({"laps": float("nan")}, "laps"),
+    ({"start": "flying"}, "start"),
+    ({"start": ["standing"]}, "start"),
+    ({"track": 3}, "track"),
+])
+def test_run_event_names_the_bad_argument(kwargs, argument):
+    import qsslap
+    from qsslap.events import run_event
+    from qsslap_vehicle.errors import ArgumentError
+
+    car = qsslap.load_vehicle(RS8)
+    event = "endurance" if "laps" in kwargs else "acceleration"
+    with pytest.raises(ArgumentError) as e:
+        run_event(event, car, **kwargs)
+    assert e.value.argument == argument and str(e.value).startswith(f"{argument}: ")
+
+
+def test_run_event_needs_a_vehicle():
+    from qsslap.events import run_event
+    from qsslap_vehicle.errors import ArgumentTypeError
+
+    with pytest.raises(ArgumentTypeError, match="^vehicle: must be a Vehicle"):
+        run_event("skidpad", RS8)
+
+
+def test_track_import_full_disk_leaves_no_temporary(tmp_path, capsys, monkeypatch):
+    from qsslap.io import track_files
+
+    data = tmp_path / "line.csv"
+    data.write_text("x,y\n" + "".join(f"{i},{(i % 7) * 0.1}\n" for i in range(60)))
+    out = tmp_path / "t.csv"
+    out.write_text("old\n")
+
+    def full(self, text, *a, **k):
+        open(self, "w").write(text[:10])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(track_files.Path, "write_text", full)
+    code = main(["track", "import", str(data), "-o", str(out), "--open"])
+    monkeypatch.undo()
+    assert code == 2
+    assert "No space left" in one_line(capsys)
+    assert out.read_text() == "old\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["line.csv", "t.csv"]
+
+
+def test_sensitivity_plot_folder_that_is_a_file(tmp_path, copies, capsys):
+    blocker = tmp_path / "f"
+    blocker.write_text("x")
+    assert main(["sensitivity", str(copies[0]), "skidpad", "--plot", str(blocker)]) == 2
+    assert "not a folder" in one_line(capsys)
