@@ -86,10 +86,17 @@ class Result:
                 f"track_name={self.track_name!r}, compat={self.compat!r})")
 
     def to_csv(self, path) -> None:
-        """Write the channels as CSV (atomically: :func:`qsslap.outputs.atomic_write`; a FIFO or device refused)."""
+        """Write the channels as CSV (atomically: :func:`qsslap.outputs.atomic_write`; a FIFO or device refused),
+        with ``engine_speed_rpm`` beside ``engine_speed_radps``."""
         from .outputs import atomic_write
 
         channels = self.channels
+        if "engine_speed_radps" in channels:  # the display unit beside the SI column, for a spreadsheet
+            from qsslap_vehicle.units import RADPS_TO_RPM
+
+            channels = channels.copy()
+            channels.insert(channels.columns.get_loc("engine_speed_radps") + 1, "engine_speed_rpm",
+                            channels["engine_speed_radps"] * RADPS_TO_RPM)
         atomic_write(path, lambda tmp: channels.to_csv(tmp, index=False, float_format="%.10g"), what="channels")
 
 

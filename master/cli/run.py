@@ -32,6 +32,9 @@ def register(subparsers):
     options.add_event_options(ev)
     options.add_competition(ev, default="no points")
     ev.add_argument("--details", action="store_true", help="print every KPI of every event (one table per event)")
+    ev.add_argument("--channels", metavar="CSV|DIR", default=None,
+                    help="write the channels at every node of the timed run: one event: this CSV file; "
+                         "all: this folder, one <event>.csv per event")
     ev.set_defaults(func=cmd_event)
 
 
@@ -90,6 +93,24 @@ def detail_skip(kpis: dict, electric: bool) -> set:
     return skip
 
 
+def _channel_files(target, names, inputs) -> dict:
+    """event -> channels CSV path of ``--channels`` (a file for one event, a folder for all), checked first."""
+    from pathlib import Path
+
+    if target is None:
+        return {}
+    if len(names) == 1:
+        check_destination(target, inputs)
+        return {names[0]: Path(target)}
+    check_destination(target, inputs, kind="dir")
+    folder = Path(target)
+    folder.mkdir(parents=True, exist_ok=True)
+    files = {name: folder / f"{name}.csv" for name in names}
+    for path in files.values():
+        check_destination(path, inputs)
+    return files
+
+
 def cmd_event(args) -> int:
     import qsslap
     from qsslap.events import EVENTS, run_event
@@ -97,10 +118,12 @@ def cmd_event(args) -> int:
     from .. import caveats
     from ..points import load_competition, score_car
 
+    inputs = (args.vehicle, args.track, args.fmu, args.competition)
     if args.plots:
-        check_destination(args.plots, (args.vehicle, args.track, args.fmu, args.competition), kind="dir")
-    vehicle = qsslap.load_vehicle(args.vehicle)
+        check_destination(args.plots, inputs, kind="dir")
     names = EVENTS if args.event == "all" else (args.event,)
+    channels = _channel_files(args.channels, names, inputs)
+    vehicle = qsslap.load_vehicle(args.vehicle)
     if args.track and len(names) > 1:
         raise usage_error("--track", "give --track with a single event, not 'all'")
     comp = load_competition(args.competition) if args.competition else None
@@ -111,6 +134,8 @@ def cmd_event(args) -> int:
         results[name] = r
     electric = bool(vehicle["engine.electric"])
     score = score_car(results, comp, electric=electric) if comp is not None else None
+    for name, path in channels.items():  # after every event ran and was scored
+        results[name].result.to_csv(path)
     if args.plots:  # after every event ran and was scored; the vehicle figures once, not once per event
         for i, (name, r) in enumerate(results.items()):
             _write_plots([r.result], args.plots, vehicle, args, prefix=f"{name}_", vehicle_figures=i == 0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import subprocess
 
@@ -46,7 +47,11 @@ def test_run_json_and_channels(capsys, tmp_path):
     kpis = run_json(capsys, "run", RS8, str(ROOT / "tracks" / "endurance.csv"), "--json", "--channels", str(csv),
                     "--ds", "1.0")
     ch = pd.read_csv(csv)
-    assert list(ch.columns) == list(CHANNELS)
+    names = list(CHANNELS)
+    names.insert(names.index("engine_speed_radps") + 1, "engine_speed_rpm")  # the display unit beside the SI one
+    assert list(ch.columns) == names
+    assert ch["engine_speed_rpm"].to_numpy() == pytest.approx(ch["engine_speed_radps"].to_numpy() * 30 / math.pi,
+                                                               rel=1e-9)
     assert ch["t_s"].iloc[-1] == pytest.approx(kpis["lap_time_s"], rel=1e-9)
     assert ch["s_m"].iloc[-1] == pytest.approx(kpis["distance_m"])
     assert not (tmp_path / "ch.csv.tmp").exists()
@@ -89,3 +94,24 @@ def test_readme_vehicle_keys_are_current():
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "update_readme.py"), "--check"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
+
+
+def test_event_channels_one_file_or_a_folder(capsys, tmp_path):
+    """``event --channels``: one event writes the file, ``all`` a folder with one CSV per event, each equal to
+    the timed run's channels (the standing-start acceleration run too)."""
+    import qsslap
+    from qsslap.events import run_event
+
+    one = tmp_path / "acc.csv"
+    assert main(["event", "acceleration", RS8, "--channels", str(one), "--json"]) == 0
+    ch = pd.read_csv(one)
+    ref = run_event("acceleration", qsslap.load_vehicle(RS8)).result.channels
+    assert ch["v_mps"].to_numpy() == pytest.approx(ref["v_mps"].to_numpy(), rel=1e-9, abs=1e-12)
+    assert ch["v_mps"].iloc[0] == 0.0  # the standing start
+    folder = tmp_path / "all"
+    assert main(["event", "all", RS8, "--channels", str(folder), "--json"]) == 0
+    assert sorted(p.name for p in folder.iterdir()) == ["acceleration.csv", "autocross.csv", "endurance.csv",
+                                                        "skidpad.csv"]
+    capsys.readouterr()
+    assert main(["event", "skidpad", RS8, "--channels", RS8]) == 2  # an output that is an input
+    assert "input" in capsys.readouterr().err
