@@ -257,44 +257,79 @@ def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11):
     return files
 
 
-def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11):
-    """A 2-D map of the event time over two parameters (x0 (1 +- span) each), as a PNG."""
+def map_grid(vehicle, target, key_x, key_y, span=0.1, n=11):
+    """(xs, ys, rows) of an n x n grid of the two parameters over x0 (1 +- span) each: the rows of
+    :func:`~qsslap.sweeps.evaluate_chunk`, y varying slowest."""
+    xs = _span_values(vehicle, key_x, span, n)
+    ys = _span_values(vehicle, key_y, span, n)
+    grid = np.array([(x, y) for y in ys for x in xs])
+    return xs, ys, evaluate_chunk(vehicle, target, [key_x, key_y], np.arange(len(grid)), grid)
+
+
+def _draw_map(vehicle, event, key_x, key_y, xs, ys, z, label, path, fmt):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    xs = _span_values(vehicle, key_x, span, n)
-    ys = _span_values(vehicle, key_y, span, n)
-    grid = np.array([(x, y) for y in ys for x in xs])
-    rows = evaluate_chunk(vehicle, target, [key_x, key_y], np.arange(len(grid)), grid)
-    t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
-    fig, ax = plt.subplots(figsize=(6, 4.8))
-    mesh = ax.pcolormesh(xs, ys, t, shading="nearest", cmap="viridis")
-    cs = ax.contour(xs, ys, t, colors="w", linewidths=0.6)
-    ax.clabel(cs, fontsize=7, fmt="%.3f")
+    fig, ax = plt.subplots(figsize=(6, 4.8), layout="constrained")
+    mesh = ax.pcolormesh(xs, ys, z, shading="nearest", cmap="viridis")
+    if np.nanmax(z) > np.nanmin(z):
+        cs = ax.contour(xs, ys, z, colors="w", linewidths=0.6)
+        ax.clabel(cs, fontsize=7, fmt=fmt)
     ax.plot([_value(vehicle, key_x)], [_value(vehicle, key_y)], "r+", ms=10)
-    fig.colorbar(mesh, ax=ax, label=f"{event} time [s]")
+    fig.colorbar(mesh, ax=ax, label=label)
     ax.set_xlabel(f"{key_x} [{_unit(key_x)}]")
     ax.set_ylabel(f"{key_y} [{_unit(key_y)}]")
     ax.set_title(f"{vehicle.name}: {event}")
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
-def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11):
-    """:func:`plot_map` of the first event of ``targets`` into ``out_dir``, named after the event and keys."""
+def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11):
+    """A 2-D map of the event time over two parameters (x0 (1 +- span) each), as a PNG."""
+    xs, ys, rows = map_grid(vehicle, target, key_x, key_y, span, n)
+    t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
+    return _draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} time [s]", path, "%.3f")
+
+
+def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11):
+    """Maps over ``key_x`` x ``key_y`` for every event of ``targets``: the time, and where the target has
+    competition data the points too, unless every setup of the grid scores the same (the points sit at
+    their cap, or at 0): then a note says why there is no points map.  Returns (paths, notes)."""
     from pathlib import Path
 
     for k in (key_x, key_y):
         check_key(k, vehicle)
-    event = next(iter(targets))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    name = f"map_{event}_{key_x}_{key_y}".replace(".", "_").replace("[", "_").replace("]", "") + ".png"
-    return plot_map(vehicle, event, targets[event], key_x, key_y, out_dir / name, span, n)
+    paths, notes = [], []
+    for event, target in targets.items():
+        xs, ys, rows = map_grid(vehicle, target, key_x, key_y, span, n)
+        stem = f"map_{event}_{key_x}_{key_y}".replace(".", "_").replace("[", "_").replace("]", "")
+        t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
+        paths.append(_draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} time [s]",
+                               out_dir / f"{stem}.png", "%.3f"))
+        if not target.competition:
+            continue
+        pts = np.array([r.get("points", math.nan) for r in rows], dtype=float).reshape(len(ys), len(xs))
+        if not np.all(np.isfinite(pts)) or np.nanmax(pts) == np.nanmin(pts):
+            value = np.nanmax(pts) if np.any(np.isfinite(pts)) else math.nan
+            notes.append(f"{event}: no points map: every setup of the grid scores {value:g} points "
+                         "(at the cap or at zero), so only the time map says which way to go")
+            continue
+        paths.append(_draw_map(vehicle, event, key_x, key_y, xs, ys, pts, f"{event} points",
+                               out_dir / f"{stem}_points.png", "%.1f"))
+    return paths, notes
+
+
+def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11):
+    """The time map of the first event of ``targets`` (:func:`write_maps` draws every event)."""
+    from dataclasses import replace
+
+    event, target = next(iter(targets.items()))
+    return write_maps(vehicle, {event: replace(target, competition=None)}, key_x, key_y, out_dir, span, n)[0][0]
 
 
 def study_targets(events, *, track=None, competition=None, **kw) -> dict:

@@ -126,3 +126,21 @@ def test_cli_ranks_mu_lat_first_on_capped_endurance(capsys):
     times = [abs(r["dt_pct"]) for r in doc["rows"] if r["dt_pct"] is not None]
     assert times == sorted(times, reverse=True)
     assert sorted(w["code"] for w in doc["warnings"]) == ["points_at_cap", "track_not_competition"]
+
+
+def test_maps_for_every_event_in_time_and_points(tmp_path):
+    """``write_maps``: a time map per event; a points map where the points vary over the grid, a note
+    where every setup scores the same (here: the skid pad's fastest time is far above the car's, so it
+    scores the cap everywhere; the acceleration's fastest time is a little below the car's, so its points vary)."""
+    from qsslap.sensitivity import write_maps
+
+    comp = tmp_path / "comp.toml"
+    comp.write_text("[fastest]\nskidpad_s = 9.0\nacceleration_s = 4.2\n")
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    targets = study_targets(["skidpad", "acceleration"], competition=str(comp))
+    paths, notes = write_maps(car, targets, "mass_kg", "tyre.mu_lat", tmp_path / "maps", span=0.05, n=3)
+    names = sorted(p.name for p in paths)
+    assert names == ["map_acceleration_mass_kg_tyre_mu_lat.png", "map_acceleration_mass_kg_tyre_mu_lat_points.png",
+                     "map_skidpad_mass_kg_tyre_mu_lat.png"]
+    assert len(notes) == 1 and notes[0].startswith("skidpad: no points map")
+    assert all(p.stat().st_size > 1000 for p in paths)

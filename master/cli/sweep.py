@@ -81,7 +81,7 @@ def cmd_sensitivity(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
     from ..caveats import format_block, track_caveats, vehicle_caveats
-    from ..sensitivity import format_study, plot_lines, sensitivities, study_targets, to_records, write_map
+    from ..sensitivity import format_study, plot_lines, sensitivities, study_targets, to_records, write_maps
     from ..sweeps.run import default_fmu
 
     map_keys = None
@@ -120,7 +120,10 @@ def cmd_sensitivity(args) -> int:
         used = sorted({s.key for s in study.rows})
         files = plot_lines(vehicle, targets, list(keys or used), args.plot, args.span, args.values)
         print(f"plots: {', '.join(str(f) for f in files)}", file=notes)
-    if map_keys:
-        path = write_map(vehicle, targets, *map_keys, Path(args.plot or "."), args.span, args.values)
-        print(f"map: {path}", file=notes)
+    if map_keys:  # every event asked for: its time, and its points where they are not all at the cap
+        paths, map_notes = write_maps(vehicle, targets, *map_keys, Path(args.plot or "."), args.span, args.values)
+        for path in paths:
+            print(f"map: {path}", file=notes)
+        for note in map_notes:
+            print(f"note: {note}", file=notes)
     return 0
