@@ -36,6 +36,10 @@ def cmd_compare(args) -> int:
     starts = options.start_pairs(args)
     events = _events(args.events)
     options.check_length(args.ds, "--ds")  # before any car is loaded
+    if args.plots:
+        from ..outputs import check_destination
+
+        check_destination(args.plots, (*args.vehicles, *tracks.values()), kind="dir")
     cars = [load_vehicle(v) for v in args.vehicles]
     labels = options.labels(args.vehicles, args.label, cars)
     runs = {} if args.plots else None

@@ -45,6 +45,9 @@ def cmd_export(args) -> int:
         raise usage_error("--step", f"must be > 0 s, got {args.step!r}")
     if not args.output.endswith(".ssp"):
         raise usage_error("--output", f"must end in .ssp, got {args.output!r}")
+    from ..outputs import check_destination
+
+    check_destination(args.output, (args.vehicle, args.track))
     try:
         info = export_ssp(args.vehicle, args.track, args.output, ds=args.ds, step_s=args.step)
     except BuildError as exc:
@@ -58,6 +61,7 @@ def cmd_run(args) -> int:
     from pathlib import Path
 
     from ..cosim import run_ssp
+    from ..outputs import atomic_write, check_destination
 
     # this loads pythonfmu FMUs into the process: with qsslap.solver.fmu imported, console_main ends
     # through its safe_exit (pythonfmu's native library can abort in its exit-time destructors)
@@ -65,12 +69,14 @@ def cmd_run(args) -> int:
 
     if not Path(args.ssp).is_file():
         raise InputError(args.ssp, None, "no such SSP archive")
+    if args.channels:
+        check_destination(args.channels, (args.ssp,))
+    if args.plots:
+        check_destination(args.plots, (args.ssp,), kind="dir")
     res = run_ssp(args.ssp, args.engine)
     if args.channels:
-        try:
-            res.channels.to_csv(args.channels, index=False)
-        except OSError as exc:
-            raise InputError(args.channels, None, f"cannot write channels ({exc.strerror})") from None
+        channels = res.channels
+        atomic_write(args.channels, lambda tmp: channels.to_csv(tmp, index=False), what="channels")
     if args.plots:
         from ..cosim.plots import speed_figure
 

@@ -3,6 +3,8 @@ installed package (:func:`qsslap.fmu_build.build`)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from qsslap_vehicle.errors import InputError
 
 
@@ -18,7 +20,14 @@ def register(subparsers):
 
 def cmd_build_fmu(args) -> int:
     from .. import fmu_build
+    from ..outputs import check_destination
 
+    if args.output is not None:
+        if not args.output.endswith(".fmu"):
+            raise InputError(args.output, None, "an FMU file name must end in .fmu")
+        folder = check_destination(Path(args.output).parent, (), kind="dir")  # made if missing, as the builder does
+        folder.mkdir(parents=True, exist_ok=True)
+        check_destination(args.output, (args.vehicle,))
     try:
         path = fmu_build.build(args.vehicle, args.output)
     except fmu_build.BuildError as exc:

@@ -286,3 +286,19 @@ def test_sensitivity_plot_folder_that_is_a_file(tmp_path, copies, capsys):
     blocker.write_text("x")
     assert main(["sensitivity", str(copies[0]), "skidpad", "--plot", str(blocker)]) == 2
     assert "not a folder" in one_line(capsys)
+
+
+@pytest.mark.parametrize("argv", [
+    ["build-fmu", "-o", "vehicles/rs8.toml"],
+    ["build-fmu", "--vehicle", "vehicles/rs8.toml", "-o", "vehicles/rs8.toml.fmu/../rs8.toml"],
+    ["compare", "vehicles/rs8.toml", "--events", "none", "--plots", "vehicles/rs8.toml"],
+    ["cosim", "export", "vehicles/rs8.toml", "tracks/skidpad.csv", "-o", "tracks/skidpad.csv"],
+])
+def test_other_commands_refuse_an_input_as_output(argv, capsys, monkeypatch):
+    """``build-fmu -o``, ``compare --plots``, ``cosim export -o`` check their destinations first."""
+    monkeypatch.chdir(ROOT)
+    before = {p: p.read_bytes() for p in (ROOT / "vehicles" / "rs8.toml", ROOT / "tracks" / "skidpad.csv")}
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("qsslap: error:") and "Traceback" not in err[0]
+    assert before == {p: p.read_bytes() for p in before}
