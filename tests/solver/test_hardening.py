@@ -153,9 +153,21 @@ def test_ds_100_on_the_acceleration_track():
 @pytest.mark.parametrize("compat", [None, "optimumlap"])
 @pytest.mark.parametrize("ds", [1e-300, 5e-324, 1e-12])
 def test_a_spacing_too_small_for_the_arithmetic_is_refused(compat, ds):
-    """ds = 1e-300 overflowed ceil(L/ds) and silently fell back to one step per segment."""
+    """ds = 1e-300 overflowed ceil(L/ds) and silently fell back to one step per segment: now the limits
+    (qsslap.limits: the smallest spacing) refuse it before any mesh is built, and the mesh arithmetic's
+    own step-count check stays as a backstop (below)."""
     with pytest.raises(ArgumentError) as info:
         qsslap.simulate(CAR, SKIDPAD, ds=ds, compat=compat)
+    assert info.value.argument == "ds"
+    _one_line(info, "smallest allowed")
+
+
+@pytest.mark.parametrize("ds", [1e-300, 5e-324, 1e-12])
+def test_the_step_count_backstop_of_the_mesh_arithmetic(ds):
+    from qsslap.track import _step_counts
+
+    with pytest.raises(ArgumentError) as info:
+        _step_counts(np.array([57.3, 20.0]), ds)
     assert info.value.argument == "ds"
     _one_line(info, "steps", f"{MAX_MESH_STEPS:.0e}")
 
