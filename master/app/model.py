@@ -44,7 +44,8 @@ def bundled_vehicle_files() -> list[Path]:
         root = BUNDLED_VEHICLES
     if not root.is_dir():
         root = BUNDLED_VEHICLES
-    return sorted(p for p in root.iterdir() if p.suffix.lower() in (".toml", ".olveh"))
+    files_ = [p for p in root.iterdir() if p.suffix.lower() in (".toml", ".olveh")]
+    return sorted(files_, key=lambda p: (p.name != "rs8.toml", p.name))  # the RS8 of the paper first
 
 
 # ----------------------------------------------------------------------------- the editor's fields

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
-from . import compare, cosim, fmu, results, run, sweep, track
+from . import app, compare, cosim, fmu, results, run, sweep, track
 from .errors import run_command
 
 #: the command modules, in the order ``qsslap --help`` lists them
@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     sweep,  # sweep, sensitivity
     fmu,  # build-fmu
     cosim,  # cosim export|run
+    app,  # app
 )
 
 
