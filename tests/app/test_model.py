@@ -81,3 +81,50 @@ def test_report_names_the_changed_parameter(session):
     page = model.report_html(session)
     assert "<code>mass_kg</code>" in page and "endurance" in page
     session.reset()
+
+
+@pytest.mark.requires_shared
+def test_olveh_baseline_behaves_as_the_command_line(tmp_path):
+    from tests.helpers import shared_path
+
+    path = shared_path("reference", "optimumlap", "raw", "FSAE Aero.OLVeh")
+    car, text = model.load_car(path)
+    assert text is None
+    s = model.Session({path.name: car})
+    rows = {r["event"]: r for r in s.comparison()["events"]}
+    for e in EVENTS:  # the car as loaded, its stored shift speeds and top speed kept, as `qsslap event`
+        assert rows[e]["baseline_s"] == qsslap.events.run_event(e, qsslap.load_vehicle(path)).kpis["time_s"]
+    assert s.edit({"mass_kg": car["mass_kg"] + 10})["ok"]
+    out = tmp_path / "aero.toml"
+    out.write_text(s.toml())
+    assert dict(qsslap.load_vehicle(out).values) == dict(s.working.values)
+
+
+def test_points_warnings_and_track_choice():
+    from qsslap.points import load_competition
+
+    car, text = model.load_car(RS8)
+    s = model.Session({"RS8": car}, texts={"RS8": text}, competition=load_competition(REPO / "examples" /
+                                                                                       "competition.toml"))
+    comp = s.comparison()
+    assert comp["points"]["baseline"] == comp["points"]["working"] > 0
+    assert {"points_at_cap", "track_not_competition"} <= {w["code"] for w in comp["warnings"]}
+    assert all("working_points" in r for r in comp["events"])
+    track = qsslap.load_track(REPO / "tracks" / "endurance.csv")
+    s.set_track("endurance", track)
+    rows = {r["event"]: r for r in s.comparison()["events"]}
+    assert rows["endurance"]["baseline_s"] == qsslap.events.run_event("endurance", car, track).kpis["time_s"]
+    with pytest.raises(qsslap.InputError):
+        s.set_track("drag race", track)
+    assert s.edit({"mass_kg": 600.0})["ok"]
+    assert "mass_kg" in s.comparison()["typical"]  # outside the validated range: a warning beside the field
+
+
+def test_overrides_as_an_olveh_has_them_are_kept_and_saved(tmp_path):
+    car = qsslap.load_vehicle(RS8).replace({"top_speed_mps": 30.0, "drivetrain.shift_speeds_mps": (12, 17, 22, 27)})
+    s = model.Session({"ol": car})
+    rows = {r["event"]: r for r in s.comparison()["events"]}
+    assert rows["endurance"]["baseline_s"] == qsslap.events.run_event("endurance", car).kpis["time_s"]
+    out = tmp_path / "ol.toml"
+    out.write_text(s.toml())
+    assert dict(qsslap.load_vehicle(out).values) == dict(car.values)
