@@ -159,7 +159,7 @@ def create_app(cars: dict, texts: dict | None = None, tracks: dict | None = None
     routes = [Route("/", page), Route("/api/session", _json(new_session), methods=["POST"]),
               Route("/api/edit", _json(edit), methods=["POST"]), Route("/api/choose", _json(choose), methods=["POST"]),
               Route("/api/upload", upload, methods=["POST"]), Route("/api/save", save),
-              Route("/api/report", report)]
+              Route("/api/report", report), Route("/favicon.ico", lambda request: Response(status_code=204))]
     app = Starlette(routes=routes)
     app.state.tabs = tabs
     app.state.upload_dir = upload_dir

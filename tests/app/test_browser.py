@@ -84,6 +84,9 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
     _wait(driver, lambda: driver.find_element("id", "time-endurance-working").text == expected,
           what=f"endurance time {expected} (was {before})")
     assert driver.find_element("id", "time-endurance-baseline").text == before
+    typed = chromium_network_requests(driver)
+    edits = [u for u in typed if u.endswith("/api/edit")]
+    assert 1 <= len(edits) < len(f"{mass:g}"), f"re-runs not debounced while typing: {edits}"
 
     # -5 kg: the message beside the field; the results stay
     _type(driver, "in-mass_kg", "-5")
@@ -114,7 +117,7 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
     assert "# Table 1" in saved.read_text()
 
     # no request from the page left 127.0.0.1
-    urls = chromium_network_requests(driver)
+    urls = typed + chromium_network_requests(driver)
     hosts = {urlparse(u).hostname for u in urls if not u.startswith(("data:", "blob:"))}
     print(f"page requests: {len(urls)}, hosts: {sorted(h for h in hosts if h)}")
     (artifacts_path() / "app_requests.txt").write_text("\n".join(urls) + "\n")
