@@ -10,6 +10,11 @@ background networking, component updates and sync off, in a throw-away profile.
 * :meth:`Browser.screenshot` - a PNG of the rendered page;
 * :meth:`Browser.probe_images` - every ``<img>``'s natural size and completeness, measured by
   the browser (a copy of the page with a small probe script; the page itself stays script-free).
+
+Selenium-driven Chromium (the app's tests): the fixture ``chromium_driver`` (a selenium WebDriver
+of headless Chromium with chromedriver; the performance log of ``Network.*`` events on, so a
+test can count the requests the page itself initiated); screenshots go to ``$QSSLAP_ARTIFACTS``
+(default ``tests/artifacts/``, git-ignored).
 """
 
 from __future__ import annotations
@@ -19,9 +24,12 @@ import os
 import re
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 import pytest
+
+from tests.conftest import require
 
 CANDIDATES = ("/usr/bin/chromium", "/usr/bin/chromium-browser")
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -85,8 +93,64 @@ class Browser:
 @pytest.fixture
 def chromium(tmp_path_factory):
     """A :class:`Browser` on Debian's chromium, or skip (fail under CI) where none is installed."""
-    from tests.conftest import require
 
     exe = find_chromium()
     require(exe is not None, "no chromium installed (apt-get install chromium; .ci/run installs it)")
     return Browser(exe, tmp_path_factory.mktemp("chromium-profile"))
+
+
+# ----------------------------------------------------------------------------- selenium (the app)
+
+CHROMIUM_ARGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run", "--disable-dev-shm-usage",
+                 "--window-size=1500,1000")
+
+
+def _find(*names):
+    return next((p for p in map(shutil.which, names) if p), None)
+
+
+def artifacts_path() -> Path:
+    """The folder for screenshots and other test artifacts (created)."""
+    path = Path(os.environ.get("QSSLAP_ARTIFACTS") or Path(__file__).with_name("artifacts"))
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+@pytest.fixture(scope="session")
+def chromium_driver():
+    """A selenium WebDriver of headless Chromium, shared by the session's browser tests."""
+    try:
+        from selenium import webdriver
+        from selenium.webdriver.chrome.service import Service
+    except ImportError:
+        require(False, "selenium is not installed (pip install -e '.[test]')")
+    browser = _find("chromium", "chromium-browser", "google-chrome")
+    driver_path = _find("chromedriver")
+    require(browser is not None and driver_path is not None,
+            "no chromium and chromedriver on PATH (apt-get install chromium chromium-driver)")
+    profile = tempfile.mkdtemp(prefix="qsslap-chromium-")
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = browser
+    for arg in CHROMIUM_ARGS:
+        opts.add_argument(arg)
+    opts.add_argument(f"--user-data-dir={profile}")
+    opts.set_capability("goog:loggingPrefs", {"performance": "ALL"})
+    driver = webdriver.Chrome(service=Service(driver_path), options=opts)  # no selenium-manager: paths given
+    try:
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def chromium_network_requests(driver) -> list[str]:
+    """URLs of the requests the page target sent since the last call (its Network.requestWillBeSent events)."""
+    import json
+
+    urls = []
+    for entry in driver.get_log("performance"):
+        msg = json.loads(entry["message"])["message"]
+        if msg.get("method") == "Network.requestWillBeSent":
+            urls.append(msg["params"]["request"]["url"])
+    return urls

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
-from . import compare, correlate, cosim, fmu, results, run, sweep, sweepplot, track, vehicle
+from . import app, compare, correlate, cosim, fmu, results, run, sweep, sweepplot, track, vehicle
 from .errors import run_command
 
 #: the command modules, in the order ``qsslap --help`` lists them
@@ -21,6 +21,7 @@ COMMAND_MODULES = (
     correlate,  # correlate
     fmu,  # build-fmu
     cosim,  # cosim export|run
+    app,  # app
 )
 
 
