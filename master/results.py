@@ -21,7 +21,7 @@ CHANNELS = {
     "t_s": "elapsed time",
     "v_mps": "speed",
     "v_limit_mps": "corner speed limit at the node",
-    "ax_mps2": "longitudinal acceleration (of the step that starts at the node)",
+    "ax_mps2": "longitudinal acceleration (v_i+1^2 - v_i^2) / (2 ds) of the step that starts at the node",
     "ay_mps2": "lateral acceleration v^2 * curvature (left positive)",
     "curvature_1pm": "signed curvature (left positive)",
     "gear": "engaged gear (1 = first)",
@@ -31,10 +31,10 @@ CHANNELS = {
     "drag_N": "aerodynamic drag",
     "downforce_N": "aerodynamic downforce",
     "normal_load_N": "total normal load on the tyres",
-    "grip_used": "combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2)",
-    "throttle": "throttle, delivered over full-throttle torque [0..1]",
-    "brake": "brake, braking force over the braking limit [0..1]",
-    "traction_limited": "1 where the tyres, not the engine, limit full throttle",
+    "grip_used": "combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2) of the step that starts at the node",
+    "throttle": "throttle, delivered over full-throttle torque [0..1], of the step that starts at the node",
+    "brake": "brake, braking force over the braking limit [0..1], of the step that starts at the node",
+    "traction_limited": "1 where the tyres, not the engine, limit the step that starts at the node",
     "fuel_rate_kgps": "fuel mass flow",
 }
 
@@ -181,8 +181,13 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
         h, ax, v_mid, g_mid = K.kinematics_c(s, v, grade, bool(mesh.closed))
         kc, g0 = mesh.cell_curvature_1pm, grade[:-1]
         a1 = _accel_many(caps, v[:-1], kc, g0)
-        a2 = _accel_many(caps, K.midpoint_speeds_c(v, h, a1), kc, g0)
+        vm = K.midpoint_speeds_c(v, h, a1)
+        a2 = _accel_many(caps, vm, kc, g0)
         demand, full = K.full_throttle_demand_c(v, h, a1, a2, ax)
+        d1 = np.asarray(caps.decel_many(v[1:], kc, g0), dtype=float)
+        vb = K.midpoint_speeds_c(v[1:], h, d1)
+        braked = K.full_braking_steps_c(v, h, np.asarray(caps.decel_many(vb, kc, g0), dtype=float))
+        vs = K.step_speeds_c(v, full, vm, braked, vb)
     op = caps.operating_points(v, kappa, grade, demand)
     drag, downforce, fz = caps.forces(v, grade)
     nodes = np.empty((len(K.NODE_ROWS), len(s)))
@@ -191,9 +196,11 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
     throttle = nodes[5]
     if compat == "optimumlap":
         throttle[mesh.straight & (lowered == 0) & (v < vlim)] = 1.0
+        nodes[12] = np.where(throttle >= 1.0 - 1e-9, 1.0, 0.0)
         wheel = np.where(ax[1:] > 0.0, caps.mass_kg * ax[1:] + drag[1:], 0.0) * h
         return Nodes(h, ax, nodes, wheel, np.zeros(len(h)), None, None)
-    throttle[:-1][full] = 1.0  # the driver is flat out on full-throttle steps, also where the tyres limit
+    st = caps.operating_points(vs, kc, g0, ax[:-1])
+    K.step_rows_c(nodes, np.array([np.asarray(st[r], dtype=float) for r in (5, 6, 7, 8)]), full, bool(mesh.closed))
     res_mid = np.asarray(caps.resistance(v_mid, g_mid), dtype=float)
     drag_mid = np.asarray(caps.forces(v_mid, g_mid)[0], dtype=float)
     wheel, res_work, drag_work, grade_work = K.step_work_c(caps.mass_kg, ax, h, res_mid, drag_mid, g_mid)
@@ -220,7 +227,10 @@ def kpi_values(mesh, v, vlim, dt, nd: Nodes, compat, n_gears, p) -> np.ndarray:
     zeros = nd.res_work if nd.drag_work is None else None
     drag_work = nd.drag_work if zeros is None else np.zeros(len(nd.h))
     grade_work = nd.grade_work if zeros is None else drag_work
-    return K.kpi_values_c(nd.h, dt, v, vlim, nd.ax, mesh.curvature_1pm, nd.nodes[0], nd.nodes[5], nd.nodes[7],
+    ol = compat == "optimumlap"
+    kappa_step = mesh.curvature_1pm[1:] if ol else mesh.cell_curvature_1pm
+    r = nd.nodes
+    return K.kpi_values_c(nd.h, dt, v, vlim, nd.ax, mesh.curvature_1pm, kappa_step, r[0], r[5], r[6], r[7], r[12],
                           nd.wheel, nd.res_work, drag_work, grade_work, 1 if compat == "optimumlap" else 0,
                           compat == "optimumlap", int(n_gears),
                           *(float(x) for x in K.regen_args(p, compat == "optimumlap")))
@@ -257,7 +267,14 @@ def kpis_from_values(vals, caps, p, compat, sweeps) -> dict:
         "time_constant_speed_pct": x[18],
         "time_full_throttle_pct": x[19],
         "time_traction_limited_pct": x[20],
+        "time_part_throttle_pct": x[22],
+        "time_coasting_pct": x[23],
+        "time_decelerating_pct": x[24],
     }
+    if compat == "optimumlap":  # OptimumLap's own definitions, those of its export
+        for j, name in enumerate(("time_in_corners_pct", "time_accelerating_pct", "time_braking_pct",
+                                  "time_constant_speed_pct", "time_full_throttle_pct")):
+            kp["optimumlap_" + name] = x[25 + j]
     kp["ay_max_g"] = kp["ay_max_mps2"] / G_MPS2
     for g in range(1, len(x) - N_VALUES + 1):
         kp[f"nodes_in_gear_{g}_pct"] = x[N_VALUES + g - 1]

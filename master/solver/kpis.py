@@ -31,17 +31,25 @@ from qsslap_vehicle.params import G_MPS2
 from .native import ENABLED  # also sets numba's cache directory
 
 #: channel rows of :func:`native_nodes`'s node matrix (besides s, t, v, v_limit, ax, ay, curvature)
+#: (throttle, brake, traction_limited, grip_used and full_throttle are step values: those of the step
+#: that starts at the node, see :func:`step_states`; the others are node values)
 NODE_ROWS = ("gear", "engine_speed_radps", "torque_Nm", "power_W", "fuel_rate_kgps", "throttle", "brake",
-             "traction_limited", "grip_used", "drag_N", "downforce_N", "normal_load_N")
+             "traction_limited", "grip_used", "drag_N", "downforce_N", "normal_load_N", "full_throttle")
 #: entries of :func:`kpi_values`; ``nodes_in_gear_<g>_pct`` (g = 1 ... n_gears) follow them
 VALUES = ("lap_time_s", "distance_m", "v_max_mps", "v_min_mps", "v_mean_nodes_mps", "wheel_energy_J",
           "braking_energy_J", "resistance_energy_J", "drag_energy_J", "rolling_energy_J", "grade_energy_J",
           "gear_shifts", "ay_max_mps2", "ax_max_mps2", "ax_min_mps2", "time_in_corners_pct",
           "time_accelerating_pct", "time_braking_pct", "time_constant_speed_pct", "time_full_throttle_pct",
-          "time_traction_limited_pct", "regen_energy_J")
+          "time_traction_limited_pct", "regen_energy_J", "time_part_throttle_pct", "time_coasting_pct",
+          "time_decelerating_pct", "optimumlap_time_in_corners_pct", "optimumlap_time_accelerating_pct",
+          "optimumlap_time_braking_pct", "optimumlap_time_constant_speed_pct",
+          "optimumlap_time_full_throttle_pct")
+#: a step is in a corner where its curvature exceeds this [1/m] (radius below 500 m)
+CORNER_CURVATURE_1PM = 1.0 / 500.0
 N_VALUES = len(VALUES)
 
 _accel = envelope.accel_available_mps2
+_decel = envelope.decel_available_mps2
 _op = envelope.operating_point
 _resistance = envelope.resistance_N
 _drag = aero.drag_force_N
@@ -196,6 +204,37 @@ def full_throttle_demand(v, h, a1, a2, ax):
 
 
 @kernel
+def full_braking_steps(v, h, d2):
+    """The steps the braking pass took at full braking: its midpoint step back from v_i+1
+    (``d2`` at its midpoint speed) reproduces v_i."""
+    n = len(v)
+    out = np.zeros(n - 1, dtype=np.bool_)
+    for i in range(n - 1):
+        v1 = v[i + 1]
+        v0 = math.sqrt(max(v1 * v1 + 2.0 * d2[i] * h[i], 0.0))
+        out[i] = abs(v[i] - v0) <= 1e-12 * max(v0, 1.0) and v[i] > v1
+    return out
+
+
+@kernel
+def step_speeds(v, full, vm_fwd, braked, vm_bwd):
+    """The speed at which each step's operating point is taken: the pass's own midpoint speed
+    on the steps a pass took at full throttle (``vm_fwd``) or full braking (``vm_bwd``; where
+    the step's acceleration is the capability there), else the speed at the middle of the
+    constant-acceleration step, sqrt((v_i^2 + v_i+1^2) / 2)."""
+    m = len(v) - 1
+    out = np.empty(m)
+    for i in range(m):
+        if full[i]:
+            out[i] = vm_fwd[i]
+        elif braked[i]:
+            out[i] = vm_bwd[i]
+        else:
+            out[i] = math.sqrt(0.5 * (v[i] * v[i] + v[i + 1] * v[i + 1]))
+    return out
+
+
+@kernel
 def step_work(mass_kg, ax, h, resistance_mid, drag_mid, g_mid):
     """Work of each step [J]: at the wheels m a h + resistance x h (< 0: braking), of the
     resistance, of drag and of the grade, with the forces at the step's mean speed and grade."""
@@ -213,11 +252,26 @@ def step_work(mass_kg, ax, h, resistance_mid, drag_mid, g_mid):
 
 
 @kernel
+def step_rows(nodes, st, full, closed):
+    """Write the step values (rows throttle, brake, traction_limited, grip_used of ``st``, the
+    full-throttle flags ``full``) into ``nodes`` at each step's start node; the last node
+    carries the first step's on a closed track, the last step's on an open one."""
+    n = nodes.shape[1]
+    for j in range(n):
+        i = j if j < n - 1 else (0 if closed else n - 2)
+        nodes[5, j] = st[0, i]
+        nodes[6, j] = st[1, i]
+        nodes[7, j] = st[2, i]
+        nodes[8, j] = st[3, i]
+        nodes[12, j] = 1.0 if full[i] else 0.0
+
+
+@kernel
 def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
     """The stages above with the compiled physics of :mod:`qsslap_vehicle`, node by node.
 
     Returns ``(h, ax, nodes, wheel, res_work, drag_work, grade_work)``: ``nodes`` holds the
-    rows :data:`NODE_ROWS` (throttle 1 on the full-throttle steps, also where the tyres limit);
+    rows :data:`NODE_ROWS` (the step rows from :func:`step_speeds`' operating points);
     the force rows (drag, downforce, normal load: channels only, no KPI reads them) are filled
     where ``forces`` holds, else 0.
     """
@@ -232,6 +286,15 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
         if a1[i] > 0.0:  # else the step is not at full throttle whatever a2 is
             a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
     demand, full = full_throttle_demand(v, h, a1, a2, ax)
+    d1 = np.empty(n - 1)
+    for i in range(n - 1):
+        d1[i] = _decel(p, v[i + 1], kappa_cell[i], grade[i])
+    vb = midpoint_speeds(v[1:], h, d1)
+    d2 = np.empty(n - 1)
+    for i in range(n - 1):
+        d2[i] = _decel(p, vb[i], kappa_cell[i], grade[i])
+    braked = full_braking_steps(v, h, d2)
+    vs = step_speeds(v, full, vm, braked, vb)
     nodes = np.empty((len(NODE_ROWS), n))
     for j in range(n):
         gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = _op(p, v[j], kappa[j], grade[j],
@@ -241,10 +304,6 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
         nodes[2, j] = torque
         nodes[3, j] = power
         nodes[4, j] = fuel_rate
-        nodes[5, j] = 1.0 if j < n - 1 and full[j] else throttle
-        nodes[6, j] = brake
-        nodes[7, j] = limited
-        nodes[8, j] = grip
         if forces:
             nodes[9, j] = _drag(p, v[j])
             nodes[10, j] = _downforce(p, v[j])
@@ -253,6 +312,14 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
             nodes[9, j] = 0.0
             nodes[10, j] = 0.0
             nodes[11, j] = 0.0
+    st = np.empty((4, n - 1))
+    for i in range(n - 1):
+        op = _op(p, vs[i], kappa_cell[i], grade[i], ax[i])
+        st[0, i] = op[5]
+        st[1, i] = op[6]
+        st[2, i] = op[7]
+        st[3, i] = op[8]
+    step_rows(nodes, st, full, closed)
     res_mid = np.empty(n - 1)
     drag_mid = np.empty(n - 1)
     for i in range(n - 1):
@@ -274,13 +341,21 @@ def regen_args(p, compat):
 
 
 @kernel
-def kpi_values(h, dt, v, vlim, ax, kappa, gear, throttle, limited, wheel, res_work, drag_work, grade_work,
-               step_offset, compat, n_gears, regen_weight_fraction, regen_efficiency, regen_power_limit_W):
+def kpi_values(h, dt, v, vlim, ax, kappa, kappa_step, gear, throttle, brake, limited, flat, wheel, res_work,
+               drag_work, grade_work, step_offset, compat, n_gears, regen_weight_fraction, regen_efficiency,
+               regen_power_limit_W):
     """The KPI figures :data:`VALUES`, then the node share [%] of each gear 1 ... ``n_gears``.
 
     Each step's time counts for node ``i + step_offset`` (0: its start node, default numerics;
-    1: its end node, OptimumLap's).  ``compat``: a step at constant speed below the corner
-    limit counts as braking (OptimumLap's round-off leaves it at ax ~ -4e-14 m/s^2 there).
+    1: its end node, OptimumLap's); ``kappa_step`` is each step's curvature.  The time shares
+    (docs/results.md): braking (brake > 0), full throttle (``flat`` > 0.5: the driver flat out,
+    engine- or traction-limited), part throttle (throttle > 0) and coasting (neither), taken in
+    that order so that they are exclusive and add up to 100; traction-limited (a part of full
+    throttle); accelerating / constant speed / decelerating by the sign of ``ax``; in corners
+    where |``kappa_step``| > :data:`CORNER_CURVATURE_1PM`.  With ``compat`` also OptimumLap's
+    own shares (its export's): corners where the node curvature is not 0, braking ax < 0 or a
+    step at constant speed below the corner limit (OptimumLap's round-off leaves it at
+    ax ~ -4e-14 m/s^2 there), full throttle where throttle >= 1 - 1e-9.
     ``regen_efficiency`` > 0: the regenerated energy, ``regen_efficiency`` of the braking work
     of the driven wheels (their share ``regen_weight_fraction``) capped at
     ``regen_power_limit_W`` x dt (0: none).
@@ -327,27 +402,45 @@ def kpi_values(h, dt, v, vlim, ax, kappa, gear, throttle, limited, wheel, res_wo
     out[12] = aymax
     out[13] = max(axmax, 0.0)
     out[14] = min(axmin, 0.0)
-    corner = np.empty(m, dtype=np.bool_)
-    accel = np.empty(m, dtype=np.bool_)
-    braking = np.empty(m, dtype=np.bool_)
-    steady = np.empty(m, dtype=np.bool_)
-    flat_out = np.empty(m, dtype=np.bool_)
-    limit = np.empty(m, dtype=np.bool_)
+    sel = np.empty((11, m), dtype=np.bool_)
     for i in range(m):
         k = i + step_offset
         a = ax[k]
-        corner[i] = kappa[k] != 0.0
-        accel[i] = a > 0.0
-        braking[i] = a < 0.0 or (compat and a == 0.0 and v[k] < vlim[k])
-        steady[i] = a == 0.0 and not braking[i]
-        flat_out[i] = throttle[k] >= 1.0 - 1e-9
-        limit[i] = limited[k] > 0.5
-    out[15] = masked_time_pct(dt, corner, total)
-    out[16] = masked_time_pct(dt, accel, total)
-    out[17] = masked_time_pct(dt, braking, total)
-    out[18] = masked_time_pct(dt, steady, total)
-    out[19] = masked_time_pct(dt, flat_out, total)
-    out[20] = masked_time_pct(dt, limit, total)
+        ol_braking = a < 0.0 or (compat and a == 0.0 and v[k] < vlim[k])
+        sel[0, i] = abs(kappa_step[i]) > CORNER_CURVATURE_1PM
+        sel[1, i] = a > 0.0
+        full_i = flat[k] > 0.5
+        braking_i = brake[k] > 0.0 and not full_i
+        sel[3, i] = a == 0.0
+        sel[4, i] = full_i
+        sel[2, i] = braking_i
+        sel[5, i] = limited[k] > 0.5
+        sel[6, i] = throttle[k] > 0.0 and not full_i and not braking_i
+        sel[7, i] = not full_i and not braking_i and not sel[6, i]
+        sel[8, i] = a < 0.0
+        sel[9, i] = kappa[k] != 0.0
+        sel[10, i] = ol_braking
+    out[15] = masked_time_pct(dt, sel[0], total)
+    out[16] = masked_time_pct(dt, sel[1], total)
+    out[17] = masked_time_pct(dt, sel[2], total)
+    out[18] = masked_time_pct(dt, sel[3], total)
+    out[19] = masked_time_pct(dt, sel[4], total)
+    out[20] = masked_time_pct(dt, sel[5], total)
+    out[22] = masked_time_pct(dt, sel[6], total)
+    out[23] = masked_time_pct(dt, sel[7], total)
+    out[24] = masked_time_pct(dt, sel[8], total)
+    if compat:
+        ol_steady = np.empty(m, dtype=np.bool_)
+        ol_flat = np.empty(m, dtype=np.bool_)
+        for i in range(m):
+            k = i + step_offset
+            ol_steady[i] = ax[k] == 0.0 and not sel[10, i]
+            ol_flat[i] = throttle[k] >= 1.0 - 1e-9
+        out[25] = masked_time_pct(dt, sel[9], total)
+        out[26] = out[16]
+        out[27] = masked_time_pct(dt, sel[10], total)
+        out[28] = masked_time_pct(dt, ol_steady, total)
+        out[29] = masked_time_pct(dt, ol_flat, total)
     out[21] = pairwise_sum(regen) if regen_efficiency > 0.0 else 0.0
     for g in range(1, n_gears + 1):
         c = 0
@@ -368,6 +461,10 @@ if ENABLED:
     midpoint_speeds_c = numba.njit(cache=True)(midpoint_speeds)
     full_throttle_demand_c = numba.njit(cache=True)(full_throttle_demand)
     step_work_c = numba.njit(cache=True)(step_work)
+    full_braking_steps_c = numba.njit(cache=True)(full_braking_steps)
+    step_speeds_c = numba.njit(cache=True)(step_speeds)
+    step_rows_c = numba.njit(cache=True)(step_rows)
 else:  # pragma: no cover - QSSLAP_JIT=0
     native_nodes_c, kpi_values_c, kinematics_c = native_nodes, kpi_values, kinematics
     midpoint_speeds_c, full_throttle_demand_c, step_work_c = midpoint_speeds, full_throttle_demand, step_work
+    full_braking_steps_c, step_speeds_c, step_rows_c = full_braking_steps, step_speeds, step_rows

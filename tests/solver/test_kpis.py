@@ -59,8 +59,10 @@ def test_compiled_node_arrays_equal_numpy_physics(vehicle_file, track_file):
 def test_kpi_kernel_compiled_equals_plain_python(vehicle_file):
     _, sol = _solved(vehicle_file, "endurance.csv")
     nd, m = sol.nodes, sol.mesh
-    args = (nd.h, sol.dt, sol.v, sol.vlim, nd.ax, m.curvature_1pm, nd.nodes[0], nd.nodes[5], nd.nodes[7], nd.wheel,
-            nd.res_work, nd.drag_work, nd.grade_work, 0, False, sol.caps.n_gears, *K.regen_args(sol.caps.p, False))
+    r = nd.nodes
+    args = (nd.h, sol.dt, sol.v, sol.vlim, nd.ax, m.curvature_1pm, m.cell_curvature_1pm, r[0], r[5], r[6], r[7],
+            r[12], nd.wheel, nd.res_work, nd.drag_work, nd.grade_work, 0, False, sol.caps.n_gears,
+            *K.regen_args(sol.caps.p, False))
     compiled = K.kpi_values_c(*args)
     plain = np.asarray(K.kpi_values(*args), dtype=float)
     assert np.array_equal(compiled, plain)

@@ -65,10 +65,10 @@ def test_mesh_radii(compat_run):
 #: export KPI -> (our key, factor from SI to the export's unit)
 KPI_MAP = {
     "Lap time [s]": ("lap_time_s", 1.0),
-    "Percent in Corners [%]": ("time_in_corners_pct", 1.0),
-    "Percent Accelerating [%]": ("time_accelerating_pct", 1.0),
-    "Percent Braking [%]": ("time_braking_pct", 1.0),
-    "Percent 100% Throttle [%]": ("time_full_throttle_pct", 1.0),
+    "Percent in Corners [%]": ("optimumlap_time_in_corners_pct", 1.0),
+    "Percent Accelerating [%]": ("optimumlap_time_accelerating_pct", 1.0),
+    "Percent Braking [%]": ("optimumlap_time_braking_pct", 1.0),
+    "Percent 100% Throttle [%]": ("optimumlap_time_full_throttle_pct", 1.0),
     "Lowest Speed [km/h]": ("v_min_mps", 3.6),
     "Highest Speed [km/h]": ("v_max_mps", 3.6),
     "Average Speed [km/h]": ("v_mean_nodes_mps", 3.6),  # OptimumLap's mean of node speeds
