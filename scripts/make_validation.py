@@ -83,9 +83,11 @@ PAPER = [
     ("7", "max lateral acceleration", "g", "vehicle", False, {"RS8": 1.91, "RS9": 1.86}, "ev:skidpad:ay_max_mps2"),
     ("7", "engaged gear", "", "engine", False, {"RS8": 2, "RS9": 2}, "ev:skidpad:gear_engaged"),
     ("8", "lap time", "s", "event", False, {"RS8": 57.01, "RS9": 56.74}, "ev:autocross:time_s"),
-    ("8", "% accelerating", "%", "event", False, {"RS8": 72.21, "RS9": 69.12}, "ev:autocross:time_accelerating_pct"),
-    ("8", "% braking", "%", "event", False, {"RS8": 27.37, "RS9": 30.23}, "ev:autocross:time_decelerating_pct"),
-    ("8", "% coasting", "%", "event", False, {"RS8": 4.36, "RS9": 3.94}, "ev:autocross:time_constant_speed_pct"),
+    ("8", "% accelerating", "%", "event", False, {"RS8": 72.21, "RS9": 69.12},
+     "ev:autocross:optimumlap_time_accelerating_pct"),
+    ("8", "% braking", "%", "event", False, {"RS8": 27.37, "RS9": 30.23}, "ev:autocross:optimumlap_time_braking_pct"),
+    ("8", "% coasting", "%", "event", False, {"RS8": 4.36, "RS9": 3.94},
+     "ev:autocross:optimumlap_time_constant_speed_pct"),
     ("8", "average speed (mean of nodes)", "km/h", "event", False, {"RS8": 72.29, "RS9": 73.63},
      "ev:autocross:v_mean_nodes_mps"),
     ("8", "highest speed", "km/h", "event", False, {"RS8": 100.50, "RS9": 112.73}, "ev:autocross:v_max_mps"),
@@ -268,7 +270,8 @@ def sentences(data, rs) -> list[str]:
                    "version may stop one node earlier.")
     if "autocross" in data["events_run"]:
         s8 = sum(_paper(f"ev:autocross:{k}")["RS8"]
-                 for k in ("time_accelerating_pct", "time_decelerating_pct", "time_constant_speed_pct"))
+                 for k in ("optimumlap_time_accelerating_pct", "optimumlap_time_braking_pct",
+                           "optimumlap_time_constant_speed_pct"))
         out.append(f"- Table 8's % accelerating, braking and coasting sum to {s8:.2f} % for RS8 in the paper, so "
                    "its shares are not a partition of the lap time (ours are, by construction); compare them "
                    "loosely.")
