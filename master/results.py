@@ -187,7 +187,7 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
         d1 = np.asarray(caps.decel_many(v[1:], kc, g0), dtype=float)
         vb = K.midpoint_speeds_c(v[1:], h, d1)
         braked = K.full_braking_steps_c(v, h, np.asarray(caps.decel_many(vb, kc, g0), dtype=float))
-        vs = K.step_speeds_c(v, full, vm, braked, vb)
+        vs = K.step_speeds_c(v, K.forward_steps_c(v, h, a2), vm, braked, vb)
     op = caps.operating_points(v, kappa, grade, demand)
     drag, downforce, fz = caps.forces(v, grade)
     nodes = np.empty((len(K.NODE_ROWS), len(s)))
@@ -200,7 +200,8 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
         wheel = np.where(ax[1:] > 0.0, caps.mass_kg * ax[1:] + drag[1:], 0.0) * h
         return Nodes(h, ax, nodes, wheel, np.zeros(len(h)), None, None)
     st = caps.operating_points(vs, kc, g0, ax[:-1])
-    K.step_rows_c(nodes, np.array([np.asarray(st[r], dtype=float) for r in (5, 6, 7, 8)]), full, bool(mesh.closed))
+    K.step_rows_c(nodes, np.array([np.asarray(st[r], dtype=float) for r in (5, 6, 7, 8)]), full, v,
+                  bool(mesh.closed))
     res_mid = np.asarray(caps.resistance(v_mid, g_mid), dtype=float)
     drag_mid = np.asarray(caps.forces(v_mid, g_mid)[0], dtype=float)
     wheel, res_work, drag_work, grade_work = K.step_work_c(caps.mass_kg, ax, h, res_mid, drag_mid, g_mid)

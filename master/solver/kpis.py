@@ -204,6 +204,20 @@ def full_throttle_demand(v, h, a1, a2, ax):
 
 
 @kernel
+def forward_steps(v, h, a2):
+    """The steps the forward pass took uncapped: its midpoint step from v_i (``a2`` at its
+    midpoint speed) reproduces v_i+1, whether it gains speed or (the tyres saturated by the
+    corner) loses it."""
+    n = len(v)
+    out = np.zeros(n - 1, dtype=np.bool_)
+    for i in range(n - 1):
+        v0 = v[i]
+        v1 = math.sqrt(max(v0 * v0 + 2.0 * a2[i] * h[i], 0.0))
+        out[i] = abs(v[i + 1] - v1) <= 1e-12 * max(v1, 1.0)
+    return out
+
+
+@kernel
 def full_braking_steps(v, h, d2):
     """The steps the braking pass took at full braking: its midpoint step back from v_i+1
     (``d2`` at its midpoint speed) reproduces v_i."""
@@ -217,15 +231,16 @@ def full_braking_steps(v, h, d2):
 
 
 @kernel
-def step_speeds(v, full, vm_fwd, braked, vm_bwd):
+def step_speeds(v, fwd, vm_fwd, braked, vm_bwd):
     """The speed at which each step's operating point is taken: the pass's own midpoint speed
-    on the steps a pass took at full throttle (``vm_fwd``) or full braking (``vm_bwd``; where
-    the step's acceleration is the capability there), else the speed at the middle of the
-    constant-acceleration step, sqrt((v_i^2 + v_i+1^2) / 2)."""
+    on the steps the forward pass took uncapped (``fwd``, at ``vm_fwd``) or the braking pass
+    at full braking (``braked``, at ``vm_bwd``), where the step's acceleration is the
+    capability at that speed; else (steps capped by a corner limit) the speed at the middle of
+    the constant-acceleration step, sqrt((v_i^2 + v_i+1^2) / 2)."""
     m = len(v) - 1
     out = np.empty(m)
     for i in range(m):
-        if full[i]:
+        if fwd[i]:
             out[i] = vm_fwd[i]
         elif braked[i]:
             out[i] = vm_bwd[i]
@@ -252,10 +267,13 @@ def step_work(mass_kg, ax, h, resistance_mid, drag_mid, g_mid):
 
 
 @kernel
-def step_rows(nodes, st, full, closed):
-    """Write the step values (rows throttle, brake, traction_limited, grip_used of ``st``, the
-    full-throttle flags ``full``) into ``nodes`` at each step's start node; the last node
-    carries the first step's on a closed track, the last step's on an open one."""
+def step_rows(nodes, st, full, v, closed):
+    """Write the step values (rows throttle, brake, traction_limited, grip_used of ``st``; the
+    full-throttle flag: a full-throttle step, ``full``, that gains speed, by more than 1e-10
+    relative, so that a steady corner at the tyres' limit, where round-off leaves ~1e-15, is
+    part throttle)
+    into ``nodes`` at each step's start node; the last node carries the first step's on a
+    closed track, the last step's on an open one."""
     n = nodes.shape[1]
     for j in range(n):
         i = j if j < n - 1 else (0 if closed else n - 2)
@@ -263,7 +281,7 @@ def step_rows(nodes, st, full, closed):
         nodes[6, j] = st[1, i]
         nodes[7, j] = st[2, i]
         nodes[8, j] = st[3, i]
-        nodes[12, j] = 1.0 if full[i] else 0.0
+        nodes[12, j] = 1.0 if full[i] and v[i + 1] - v[i] > 1e-10 * v[i] else 0.0
 
 
 @kernel
@@ -281,10 +299,9 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
     for i in range(n - 1):
         a1[i] = _accel(p, v[i], kappa_cell[i], grade[i])
     vm = midpoint_speeds(v, h, a1)
-    a2 = np.zeros(n - 1)
+    a2 = np.empty(n - 1)
     for i in range(n - 1):
-        if a1[i] > 0.0:  # else the step is not at full throttle whatever a2 is
-            a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
+        a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
     demand, full = full_throttle_demand(v, h, a1, a2, ax)
     d1 = np.empty(n - 1)
     for i in range(n - 1):
@@ -294,7 +311,7 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
     for i in range(n - 1):
         d2[i] = _decel(p, vb[i], kappa_cell[i], grade[i])
     braked = full_braking_steps(v, h, d2)
-    vs = step_speeds(v, full, vm, braked, vb)
+    vs = step_speeds(v, forward_steps(v, h, a2), vm, braked, vb)
     nodes = np.empty((len(NODE_ROWS), n))
     for j in range(n):
         gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = _op(p, v[j], kappa[j], grade[j],
@@ -319,7 +336,7 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
         st[1, i] = op[6]
         st[2, i] = op[7]
         st[3, i] = op[8]
-    step_rows(nodes, st, full, closed)
+    step_rows(nodes, st, full, v, closed)
     res_mid = np.empty(n - 1)
     drag_mid = np.empty(n - 1)
     for i in range(n - 1):
@@ -462,9 +479,11 @@ if ENABLED:
     full_throttle_demand_c = numba.njit(cache=True)(full_throttle_demand)
     step_work_c = numba.njit(cache=True)(step_work)
     full_braking_steps_c = numba.njit(cache=True)(full_braking_steps)
+    forward_steps_c = numba.njit(cache=True)(forward_steps)
     step_speeds_c = numba.njit(cache=True)(step_speeds)
     step_rows_c = numba.njit(cache=True)(step_rows)
 else:  # pragma: no cover - QSSLAP_JIT=0
     native_nodes_c, kpi_values_c, kinematics_c = native_nodes, kpi_values, kinematics
     midpoint_speeds_c, full_throttle_demand_c, step_work_c = midpoint_speeds, full_throttle_demand, step_work
     full_braking_steps_c, step_speeds_c, step_rows_c = full_braking_steps, step_speeds, step_rows
+    forward_steps_c = forward_steps
