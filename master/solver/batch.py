@@ -117,8 +117,9 @@ if ENABLED:
         directory, :func:`.native._cache_dir`), so an edit there cannot leave a stale loop."""
         digest = hashlib.sha1(Path(kpi_kernels.__file__).read_bytes()).hexdigest()[:16]
         old = numba.config.CACHE_DIR
-        if old:
-            numba.config.CACHE_DIR = os.path.join(old, f"batch-{digest}")
+        # also without NUMBA_CACHE_DIR (the default): else the loop's cache ignores the kernels
+        base = old or str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qsslap")
+        numba.config.CACHE_DIR = os.path.join(base, f"batch-{digest}")
         try:
             return numba.njit(parallel=True, cache=True)(f)
         finally:
