@@ -171,7 +171,7 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
     s, kappa, grade = mesh.s_m, mesh.curvature_1pm, mesh.grade_rad
     if compat is None and getattr(caps, "backend", None) == "native" and K.ENABLED:
         h, ax, nodes, wheel, res_work, drag_work, grade_work = K.native_nodes_c(
-            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, bool(mesh.closed), True)
+            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, vlim, bool(mesh.closed), True)
         return Nodes(h, ax, nodes, wheel, res_work, drag_work, grade_work)
     if compat == "optimumlap":
         h = np.diff(s)
@@ -187,7 +187,7 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
         d1 = np.asarray(caps.decel_many(v[1:], kc, g0), dtype=float)
         vb = K.midpoint_speeds_c(v[1:], h, d1)
         braked = K.full_braking_steps_c(v, h, np.asarray(caps.decel_many(vb, kc, g0), dtype=float))
-        vs = K.step_speeds_c(v, K.forward_steps_c(v, h, a2), vm, braked, vb)
+        vs = K.step_speeds_c(v, vlim, ax, K.forward_steps_c(v, h, a2), vm, braked, vb)
     op = caps.operating_points(v, kappa, grade, demand)
     drag, downforce, fz = caps.forces(v, grade)
     nodes = np.empty((len(K.NODE_ROWS), len(s)))

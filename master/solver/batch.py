@@ -97,7 +97,8 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
                 out_vlim[i, j] = vlim[j]
         if want_kpis and ok:
             h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_c(p, s, kappa, kappa_cell,
-                                                                                            grade, v, closed, False)
+                                                                                            grade, v, vlim, closed,
+                                                                                            False)
             dwf, reff, rlim = kpi_kernels.regen_args(p, False)
             vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, kappa_cell, nodes[0], nodes[5], nodes[6],
                                           nodes[7], nodes[12], wheel, res_work, drag_work, grade_work, 0, False,

@@ -205,15 +205,19 @@ def full_throttle_demand(v, h, a1, a2, ax):
 
 @kernel
 def forward_steps(v, h, a2):
-    """The steps the forward pass took uncapped: its midpoint step from v_i (``a2`` at its
-    midpoint speed) reproduces v_i+1, whether it gains speed or (the tyres saturated by the
-    corner) loses it."""
+    """Where each step stands against the forward pass's midpoint step from v_i (``a2`` at its
+    midpoint speed): 2 where it reproduces v_i+1 (the step is the forward pass's, gaining
+    speed or, the tyres saturated by the corner, losing it), 1 where v_i+1 is below its reach
+    (capped by a corner limit, or lowered by the braking pass), 0 above it."""
     n = len(v)
-    out = np.zeros(n - 1, dtype=np.bool_)
+    out = np.zeros(n - 1, dtype=np.int8)
     for i in range(n - 1):
         v0 = v[i]
         v1 = math.sqrt(max(v0 * v0 + 2.0 * a2[i] * h[i], 0.0))
-        out[i] = abs(v[i + 1] - v1) <= 1e-12 * max(v1, 1.0)
+        if abs(v[i + 1] - v1) <= 1e-12 * max(v1, 1.0):
+            out[i] = 2
+        elif v[i + 1] < v1:
+            out[i] = 1
     return out
 
 
@@ -231,19 +235,24 @@ def full_braking_steps(v, h, d2):
 
 
 @kernel
-def step_speeds(v, fwd, vm_fwd, braked, vm_bwd):
-    """The speed at which each step's operating point is taken: the pass's own midpoint speed
-    on the steps the forward pass took uncapped (``fwd``, at ``vm_fwd``) or the braking pass
-    at full braking (``braked``, at ``vm_bwd``), where the step's acceleration is the
-    capability at that speed; else (steps capped by a corner limit) the speed at the middle of
-    the constant-acceleration step, sqrt((v_i^2 + v_i+1^2) / 2)."""
+def step_speeds(v, vlim, ax, fwd, vm_fwd, braked, vm_bwd):
+    """The speed at which each step's operating point is taken: the state of the pass that made
+    the step, where the step asks at most the capability at that speed.
+
+    The braking pass's midpoint speed ``vm_bwd`` on its full-braking steps (``braked``); the
+    forward pass's midpoint speed ``vm_fwd`` on its own steps (``fwd`` 2) and on those below
+    its reach that end at the corner limit ``vlim`` or do not decelerate (capped by the corner
+    limit); else (a step between the passes: v_i the forward pass's, v_i+1 lowered by the
+    braking pass, less than full braking; or one above the forward pass's reach) the speed at
+    the middle of the constant-acceleration step, sqrt((v_i^2 + v_i+1^2) / 2).
+    """
     m = len(v) - 1
     out = np.empty(m)
     for i in range(m):
-        if fwd[i]:
-            out[i] = vm_fwd[i]
-        elif braked[i]:
+        if braked[i]:
             out[i] = vm_bwd[i]
+        elif fwd[i] == 2 or (fwd[i] == 1 and (ax[i] >= 0.0 or v[i + 1] >= vlim[i + 1])):
+            out[i] = vm_fwd[i]
         else:
             out[i] = math.sqrt(0.5 * (v[i] * v[i] + v[i + 1] * v[i + 1]))
     return out
@@ -285,7 +294,7 @@ def step_rows(nodes, st, full, v, closed):
 
 
 @kernel
-def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
+def native_nodes(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces):
     """The stages above with the compiled physics of :mod:`qsslap_vehicle`, node by node.
 
     Returns ``(h, ax, nodes, wheel, res_work, drag_work, grade_work)``: ``nodes`` holds the
@@ -311,7 +320,7 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, closed, forces):
     for i in range(n - 1):
         d2[i] = _decel(p, vb[i], kappa_cell[i], grade[i])
     braked = full_braking_steps(v, h, d2)
-    vs = step_speeds(v, forward_steps(v, h, a2), vm, braked, vb)
+    vs = step_speeds(v, vlim, ax, forward_steps(v, h, a2), vm, braked, vb)
     nodes = np.empty((len(NODE_ROWS), n))
     for j in range(n):
         gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = _op(p, v[j], kappa[j], grade[j],
