@@ -97,10 +97,12 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
                 out_vlim[i, j] = vlim[j]
         if want_kpis and ok:
             h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_c(p, s, kappa, kappa_cell,
-                                                                                            grade, v, closed, False)
+                                                                                            grade, v, vlim, closed,
+                                                                                            False)
             dwf, reff, rlim = kpi_kernels.regen_args(p, False)
-            vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, nodes[0], nodes[5], nodes[7], wheel, res_work,
-                                          drag_work, grade_work, 0, False, len(p.gear_ratios), dwf, reff, rlim)
+            vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, kappa_cell, nodes[0], nodes[5], nodes[6],
+                                          nodes[7], nodes[12], wheel, res_work, drag_work, grade_work, 0, False,
+                                          len(p.gear_ratios), dwf, reff, rlim)
             for j in range(len(vals)):
                 out_k[i, j] = vals[j]
 
@@ -116,8 +118,9 @@ if ENABLED:
         directory, :func:`.native._cache_dir`), so an edit there cannot leave a stale loop."""
         digest = hashlib.sha1(Path(kpi_kernels.__file__).read_bytes()).hexdigest()[:16]
         old = numba.config.CACHE_DIR
-        if old:
-            numba.config.CACHE_DIR = os.path.join(old, f"batch-{digest}")
+        # also without NUMBA_CACHE_DIR (the default): else the loop's cache ignores the kernels
+        base = old or str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qsslap")
+        numba.config.CACHE_DIR = os.path.join(base, f"batch-{digest}")
         try:
             return numba.njit(parallel=True, cache=True)(f)
         finally:
