@@ -22,6 +22,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from .. import fmu_build
 from . import names
 
@@ -42,10 +44,30 @@ def qss_profile(vehicle, track, ds=None):
     res = qsslap.simulate(vehicle, track, ds=ds)
     ch = res.channels
     grade = ch["grade_rad"].to_numpy() if "grade_rad" in ch else [0.0] * len(ch)
+    pedal, brake = feed_forward(vehicle, ch)
     columns = {"s_m": ch["s_m"].to_numpy(), "v_mps": ch["v_mps"].to_numpy(),
                "curvature_1pm": ch["curvature_1pm"].to_numpy(), "grade_rad": grade,
-               "throttle": ch["throttle"].to_numpy(), "brake": ch["brake"].to_numpy()}
+               "throttle": pedal, "brake": brake}
     return res, columns
+
+
+def feed_forward(vehicle, ch):
+    """(throttle, brake) pedals at every node of the QSS profile ``ch``: what the time-domain car needs at
+    the node (its speed and curvature) to take the profile's acceleration there (``ax_mps2``, the step
+    that starts at the node) - the operating point of the same physics, evaluated at the node, as the
+    time-domain car will be there.  Where the step is at full throttle (engine- or tyre-limited) the pedal
+    is 1: the car's own traction limit then caps the drive.  (The result channels ``throttle``/``brake``
+    are step values at the step's own state: a pedal read from them falls short of the profile as soon as
+    the car's state differs a little from the QSS one.)"""
+    from qsslap_vehicle import envelope
+
+    p = vehicle.without_overrides().params()
+    v = ch["v_mps"].to_numpy()
+    op = envelope.operating_point(p, v, ch["curvature_1pm"].to_numpy(), np.zeros(len(v)), ch["ax_mps2"].to_numpy())
+    full = (ch["traction_limited"].to_numpy() > 0.5) | (ch["throttle"].to_numpy() >= 1.0 - 1e-9)
+    throttle = np.where(full, 1.0, np.clip(np.asarray(op.throttle, dtype=float), 0.0, 1.0))
+    brake = np.clip(np.asarray(op.brake, dtype=float), 0.0, 1.0)
+    return throttle, brake
 
 
 def stop_time_s(lap_time_s: float) -> float:
