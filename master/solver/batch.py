@@ -23,12 +23,9 @@ setup (:func:`qsslap.sweeps.evaluate_setup`).
 
 from __future__ import annotations
 
-import hashlib
 import math
-import os
 import warnings
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -112,19 +109,10 @@ if ENABLED:
     from numba.core.errors import NumbaTypeSafetyWarning
 
     def _compile_parallel(f):
-        """``numba.njit(parallel=True, cache=True)``, cached in a directory keyed by the KPI
-        kernels' source as well: numba checks only this file's time stamp, and the loop compiles
-        in the kernels of :mod:`.kpis` (the physics and the passes already key the cache
-        directory, :func:`.native._cache_dir`), so an edit there cannot leave a stale loop."""
-        digest = hashlib.sha1(Path(kpi_kernels.__file__).read_bytes()).hexdigest()[:16]
-        old = numba.config.CACHE_DIR
-        # also without NUMBA_CACHE_DIR (the default): else the loop's cache ignores the kernels
-        base = old or str(Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qsslap")
-        numba.config.CACHE_DIR = os.path.join(base, f"batch-{digest}")
-        try:
-            return numba.njit(parallel=True, cache=True)(f)
-        finally:
-            numba.config.CACHE_DIR = old
+        """``numba.njit(parallel=True, cache=True)``: cached, like every compiled function of qsslap, in
+        the directory keyed by the source it is made of (:func:`.native._cache_dir`: the physics, the
+        passes, the KPI kernels and this module), so an edit there cannot leave a stale loop."""
+        return numba.njit(parallel=True, cache=True)(f)
 
     _prange = numba.prange
     _solve = _compile_parallel(_entry)

@@ -18,13 +18,17 @@ from . import passes
 
 @functools.cache
 def _source_digest():
-    """Digest of numba's version, the physics package and the passes (what the compiled code is made of)."""
+    """Digest of numba's version, the physics package, the passes and the KPI kernels (what the
+    compiled code is made of: numba checks only the file of a compiled function, not those of the
+    functions compiled into it)."""
     import numba
 
     import qsslap_vehicle
 
+    here = Path(__file__).resolve().parent
     h = hashlib.sha1(numba.__version__.encode())
-    for f in sorted(Path(qsslap_vehicle.__file__).parent.glob("*.py")) + [Path(passes.__file__)]:
+    for f in sorted(Path(qsslap_vehicle.__file__).parent.glob("*.py")) + [Path(passes.__file__), here / "kpis.py",
+                                                                           here / "batch.py"]:
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
 
