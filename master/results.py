@@ -338,8 +338,7 @@ def energy_kpis(p, energy_J, regen_J, compat=None) -> dict:
         batt = out - regen_J
         k.update(tank_energy_J=0.0, battery_out_energy_J=out, regen_energy_J=regen_J, battery_energy_J=batt,
                  fuel_l=0.0, co2_kg=batt / J_PER_KWH * CO2_KGPKWH)
-        if compat != "optimumlap":
-            k["fuel_kg"] = 0.0
+        k["fuel_kg"] = 0.0  # an electric car burns no fuel, in either numerics
         if p.battery_energy_J > 0.0:
             k["battery_used_pct"] = 100.0 * batt / p.battery_energy_J
     else:

@@ -158,3 +158,10 @@ def test_over_capacity_ev_warns_dnf(capsys):
     assert end["finished"] is False and end["time_points"] == 0.0 and 0 < end["laps_points"] < 25
     assert doc["points"]["efficiency"]["points"] == 0.0
     assert "points_at_cap" not in {w["code"] for w in doc["warnings"] if w["subject"] == "endurance"}
+
+
+def test_an_electric_car_burns_no_fuel_in_either_numerics(ev):
+    """Electric cars are reported in battery energy, never as fuel: also with OptimumLap's numerics."""
+    for compat in (None, "optimumlap"):
+        k = qsslap.simulate(ev, oval(), compat=compat).kpis
+        assert k["fuel_kg"] == 0.0 and k["fuel_l"] == 0.0 and k["battery_energy_J"] > 0.0, compat
