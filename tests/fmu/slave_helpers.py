@@ -16,7 +16,7 @@ RS8 = ROOT / "vehicles" / "rs8.toml"
 @lru_cache(maxsize=1)
 def slave_module():
     """The slave template, imported once per test session under a name of its own."""
-    spec = importlib.util.spec_from_file_location("qssvehicle_template_hardening", TEMPLATE)
+    spec = importlib.util.spec_from_file_location("qssvehicle_template_under_test", TEMPLATE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -31,7 +31,7 @@ def make_resources(folder):
 
 def new_slave(resources, initialise=True, **start):
     """An instance (setup, in initialisation mode, ``start`` values set; ``initialise``: also initialised)."""
-    s = slave_module().QSSVehicle(instance_name="hardening", resources=str(resources))
+    s = slave_module().QSSVehicle(instance_name="test", resources=str(resources))
     s.vr = {v.name: vr for vr, v in s.vars.items()}
     s.setup_experiment(0.0)
     s.enter_initialization_mode()

@@ -8,67 +8,41 @@ variable; the native layer turns it into fmi2Error.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import shutil
 
 import numpy as np
 import pytest
 
 from qsslap_vehicle import aero, envelope, interface, timedomain, tyre
 from qsslap_vehicle.vehicle import load_vehicle
+from tests.fmu import slave_helpers as helpers
+from tests.fmu.slave_helpers import get_value, make_resources, new_slave, set_value
 from tests.helpers import ROOT
 
 pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
 
-TEMPLATE = ROOT / "fmu_src" / "QSSVehicle.py"
 RS8 = ROOT / "vehicles" / "rs8.toml"
+_set, _get = set_value, get_value
 
 
 @pytest.fixture(scope="module")
 def slave_module():
-    spec = importlib.util.spec_from_file_location("qssvehicle_template_under_test", TEMPLATE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return helpers.slave_module()
 
 
 @pytest.fixture(scope="module")
 def resources(tmp_path_factory):
     """A staging folder as the FMU's resources: the default vehicle under its resource name."""
-    stage = tmp_path_factory.mktemp("resources")
-    (stage / "vehicles").mkdir()
-    shutil.copy2(RS8, stage / "vehicles" / "default.toml")
-    return stage
+    return make_resources(tmp_path_factory.mktemp("resources"))
 
 
 @pytest.fixture
-def make(slave_module, resources):
+def make(resources):
     """A factory of slave instances (instantiated; ``initialise=True``: also initialised)."""
     def new(initialise=True, **start):
-        s = slave_module.QSSVehicle(instance_name="test", resources=str(resources))
-        s.vr = {v.name: vr for vr, v in s.vars.items()}
-        s.setup_experiment(0.0)
-        s.enter_initialization_mode()
-        for name, value in start.items():
-            _set(s, name, value)
-        if initialise:
-            s.exit_initialization_mode()
-        return s
+        return new_slave(resources, initialise, **start)
 
     return new
-
-
-def _set(s, name, value):
-    vr = [s.vr[name]]
-    kind = type(s.vars[vr[0]]).__name__
-    getattr(s, f"set_{kind.lower()}")(vr, [value])
-
-
-def _get(s, name):
-    vr = [s.vr[name]]
-    kind = type(s.vars[vr[0]]).__name__
-    return getattr(s, f"get_{kind.lower()}")(vr)[0]
 
 
 @pytest.fixture(scope="module")
