@@ -89,11 +89,17 @@ def native_sources() -> list[Path]:
     return sorted([*native.glob("*.c"), *native.glob("*.h"), *(native / "fmi2").glob("*.h")])
 
 
-def physics_dir() -> Path:
-    spec = importlib.util.find_spec("qsslap_vehicle")
+def package_dir(name: str, what: str) -> Path:
+    """The folder of the importable package ``name`` (checkout or installed), or a :class:`BuildError`
+    saying that ``what`` it holds is missing."""
+    spec = importlib.util.find_spec(name)
     if spec is None or spec.origin is None:
-        raise BuildError("qsslap_vehicle (the physics) is not importable")
+        raise BuildError(f"{name} ({what}) is not importable")
     return Path(spec.origin).parent
+
+
+def physics_dir() -> Path:
+    return package_dir("qsslap_vehicle", "the physics")
 
 
 def package_sources() -> list[Path]:

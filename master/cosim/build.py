@@ -14,7 +14,6 @@ checkout and in an installed qsslap (package data, as for the vehicle).
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import math
 import re
 import shutil
@@ -88,10 +87,10 @@ def driver_template() -> Path:
 
 def driver_package_dir() -> Path:
     """The controller package ``qsslap_driver`` (the checkout's fmu_src/ or the installed package)."""
-    spec = importlib.util.find_spec("qsslap_driver")
-    if spec is None or spec.origin is None:
-        raise BuildError("qsslap_driver (the driver's controller) is not importable")
-    return Path(spec.origin).parent
+    try:
+        return fmu_build.package_dir("qsslap_driver", "the driver's controller")
+    except fmu_build.BuildError as exc:
+        raise BuildError(str(exc)) from None
 
 
 def _sources() -> list[Path]:
