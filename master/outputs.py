@@ -163,12 +163,17 @@ def atomic_write(path, write_fn, what="output") -> Path:
         if isinstance(exc, OSError):
             raise InputError(path, None, f"cannot write {what} ({exc.strerror or exc})") from None
         raise
-    try:
-        fd = os.open(path.parent if str(path.parent) else ".", os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    except OSError:  # pragma: no cover
-        pass
+    fsync_dir(path.parent)
     return path
+
+
+def fsync_dir(folder) -> None:
+    """fsync a folder, so that a rename in it is durable (a no-op where folders cannot be opened)."""
+    try:
+        fd = os.open(folder if str(folder) else ".", os.O_RDONLY)
+    except OSError:  # pragma: no cover - e.g. Windows
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

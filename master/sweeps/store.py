@@ -21,34 +21,13 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-
-def _fsync_dir(path: Path):
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:  # pragma: no cover - e.g. Windows
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+from ..outputs import atomic_write, fsync_dir
 
 
-def atomic_write_text(path: Path, text: str):
-    """Write ``text`` to a temporary name, fsync, rename over ``path`` (nothing half-written; the
-    temporary file removed on any error, which names ``path``)."""
-    tmp = path.with_name(path.name + ".tmp")
-    try:
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException as exc:
-        _unlink(tmp)
-        if isinstance(exc, OSError):
-            raise InputError(path, None, f"cannot write ({exc.strerror or exc})") from None
-        raise
-    _fsync_dir(path.parent)
+def atomic_write_text(path: Path, text: str, what: str = "the sweep output"):
+    """``text`` written to ``path`` through :func:`qsslap.outputs.atomic_write` (a temporary name,
+    fsync, rename; nothing half-written, the temporary removed on any error, which names ``path``)."""
+    atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"), what=what)
 
 
 def _unlink(path):
@@ -133,7 +112,7 @@ class CSVStore:
         if not self.created:
             buf = io.StringIO()
             csv.writer(buf, lineterminator="\n").writerow(self.columns)
-            atomic_write_text(self.path, buf.getvalue())
+            atomic_write_text(self.path, buf.getvalue(), "the sweep table's header")
             self.created = True
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
@@ -224,7 +203,7 @@ class ParquetStore:
             raise StoppedError(self.parts, None, f"cannot write rows ({exc.strerror or exc}); every complete "
                                                  f"part is kept, stopped before setup {rows[0].get('setup')} (run "
                                                  f"the same sweep again to resume)") from None
-        _fsync_dir(self.parts)
+        fsync_dir(self.parts)
 
     def finish(self):
         import pandas as pd
@@ -243,7 +222,7 @@ class ParquetStore:
             _unlink(tmp)
             raise StoppedError(self.path, None, f"cannot merge the part files ({exc.strerror or exc}); they are "
                                                 f"kept in {self.parts} (run the same sweep again)") from None
-        _fsync_dir(self.path.parent)
+        fsync_dir(self.path.parent)
         for f in self.parts.iterdir():
             f.unlink()
         self.parts.rmdir()
@@ -408,7 +387,7 @@ def check_meta(out: Path, sweep: Sweep, overwrite=False):
             out.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise InputError(out, None, f"cannot make the folder ({exc.strerror})") from None
-        atomic_write_text(meta, sweep.to_json())
+        atomic_write_text(meta, sweep.to_json(), "the sweep definition")
 
 
 def read_meta(meta: Path) -> dict:
