@@ -606,14 +606,9 @@ def event_figures(results, labels, vehicles=()):
 
 
 def _plots_dir(directory):
-    from qsslap_vehicle.errors import InputError
+    from .outputs import make_dir
 
-    d = Path(directory)
-    try:
-        d.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(directory, None, f"cannot create the plots directory ({exc.strerror})") from None
-    return d
+    return make_dir(directory)
 
 
 def write_plots(results, directory, *, vehicles=(), labels=None, prefix="", vehicle_figures=True,

@@ -20,13 +20,12 @@ def register(subparsers):
 
 def cmd_build_fmu(args) -> int:
     from .. import fmu_build
-    from ..outputs import check_destination
+    from ..outputs import check_destination, make_dir
 
     if args.output is not None:
         if not args.output.endswith(".fmu"):
             raise InputError(args.output, None, "an FMU file name must end in .fmu")
-        folder = check_destination(Path(args.output).parent, (), kind="dir")  # made if missing, as the builder does
-        folder.mkdir(parents=True, exist_ok=True)
+        make_dir(check_destination(Path(args.output).parent, (), kind="dir"))  # made if missing, as the builder does
         check_destination(args.output, (args.vehicle,))
     try:
         path = fmu_build.build(args.vehicle, args.output)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ..outputs import check_destination
+from ..outputs import check_destination, make_dir
 from . import options
 from .errors import usage_error
 from .format import event_table, kpi_table, to_json
@@ -103,8 +103,7 @@ def _channel_files(target, names, inputs) -> dict:
         check_destination(target, inputs)
         return {names[0]: Path(target)}
     check_destination(target, inputs, kind="dir")
-    folder = Path(target)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = make_dir(target)
     files = {name: folder / f"{name}.csv" for name in names}
     for path in files.values():
         check_destination(path, inputs)

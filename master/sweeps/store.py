@@ -21,7 +21,7 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from ..outputs import atomic_write, fsync_dir
+from ..outputs import atomic_write, fsync_dir, make_dir
 
 
 def atomic_write_text(path: Path, text: str, what: str = "the sweep output"):
@@ -383,10 +383,7 @@ def check_meta(out: Path, sweep: Sweep, overwrite=False):
         has_rows = out.exists() or (isinstance(store, ParquetStore) and store.parts.exists())
         if has_rows:
             raise SweepOutputError(out, None, "exists and is not the output of a sweep")
-        try:
-            out.parent.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(out, None, f"cannot make the folder ({exc.strerror})") from None
+        make_dir(out.parent)
         atomic_write_text(meta, sweep.to_json(), "the sweep definition")
 
 
