@@ -126,9 +126,7 @@ class QSSDriver(Fmi2Slave):
         """Outputs for the car state ``inputs``, the command acting one delay later."""
         g, p = self.gains, self.profile
         s, v = inputs["s_m"], inputs["v_mps"]
-        ahead = s + controller.preview_distance_m(v, step_s, g["delay_steps"], g["lookahead_s"])
-        target = controller.reference(p, ahead, v, **g)
-        throttle, brake, error = controller.command(target, v, self.state, dt_s, **g)
+        throttle, brake, error, target = controller.drive(p, s, v, self.state, step_s, dt_s, **g)
         self.out.update(throttle=throttle, brake=brake, curvature_1pm=target["curvature_1pm"],
                         grade_rad=target["grade_rad"], v_target_mps=p.at(s)["v_mps"], s_lap_m=p.lap_distance_m(s),
                         speed_error_mps=error)

@@ -5,8 +5,8 @@ needs nothing from its host): :mod:`.profile` reads and looks up the target prof
 distance, :mod:`.controller` turns it into throttle, brake and curvature.
 """
 
-from .controller import DEFAULTS, ControllerState, command, preview_distance_m
+from .controller import DEFAULTS, ControllerState, command, drive, preview_distance_m
 from .profile import Profile, load_profile, read_profile_text, write_profile
 
-__all__ = ["DEFAULTS", "ControllerState", "Profile", "command", "load_profile", "preview_distance_m",
+__all__ = ["DEFAULTS", "ControllerState", "Profile", "command", "drive", "load_profile", "preview_distance_m",
            "read_profile_text", "write_profile"]

@@ -7,7 +7,10 @@ The command is one signed pedal value ``u`` in [-1, 1] (``throttle = max(u, 0)``
 
 * ``u_ff = throttle - brake`` of the QSS operating point at ``s_p``: the same physics gives
   the same acceleration where the car is on the profile (full throttle on the straights, full
-  braking into the corners, the part throttle that holds the corner speed);
+  braking into the corners, the part throttle that holds the corner speed); with ``window_m``
+  (the distance ``v * h`` the command acts over) the QSS pedal's distance-weighted mean over
+  ``[s_p - window_m / 2, s_p + window_m / 2]``, so a braking point (or a corner exit) inside that
+  interval gets the share of the step that lies beyond it rather than a whole step early or late;
 * ``s_p = s + v * (delay_steps * h + lookahead_s)`` is the preview point: a Jacobi
   co-simulation applies a command computed from the state at t_k over [t_k+1, t_k+2], so
   the driver looks ``delay_steps = 1.5`` communication steps ``h`` ahead (the middle of the
@@ -49,11 +52,16 @@ def preview_distance_m(v_mps: float, step_s: float, delay_steps: float, lookahea
     return max(v_mps, 0.0) * (delay_steps * step_s + lookahead_s)
 
 
-def reference(profile, s_p_m: float, v_mps: float, *, brake_lookahead_s: float = 0.0, **_) -> dict:
+def reference(profile, s_p_m: float, v_mps: float, *, brake_lookahead_s: float = 0.0, window_m: float = 0.0,
+              **_) -> dict:
     """The profile at the preview point ``s_p_m`` with, as the target speed, the lowest target speed over
     the next ``v * brake_lookahead_s`` metres (a braking reserve: the speed feedback lifts and brakes that
-    much earlier into a braking zone; 0 is the profile itself)."""
+    much earlier into a braking zone; 0 is the profile itself) and, when ``window_m`` [m] > 0, as the
+    feed-forward pedal the QSS pedal's mean over the ``window_m`` centred on ``s_p_m``."""
     target = profile.at(s_p_m)
+    if window_m > 0.0:
+        u = profile.mean_pedal(s_p_m - 0.5 * window_m, s_p_m + 0.5 * window_m)
+        target["throttle"], target["brake"] = max(u, 0.0), max(-u, 0.0)
     if brake_lookahead_s > 0.0:
         target["v_mps"] = profile.min_speed_mps(s_p_m, s_p_m + max(v_mps, 0.0) * brake_lookahead_s)
     return target
@@ -76,3 +84,15 @@ def command(target: dict, v_mps: float, state: ControllerState, dt_s: float, *, 
     u = target["throttle"] - target["brake"] + kp_per_mps * error + ki_per_m * state.integral_m
     throttle, brake = pedal(u)
     return throttle, brake, error
+
+
+def drive(profile, s_m: float, v_mps: float, state: ControllerState, step_s: float, dt_s: float,
+          **gains) -> tuple[float, float, float, dict]:
+    """One command of the driver for the car at ``s_m`` [m], ``v_mps`` [m/s] with communication step
+    ``step_s`` [s]: (throttle, brake, speed error [m/s], the profile values at the preview point).
+    The preview point is ``s + v * (delay_steps * h + lookahead_s)``, the feed-forward pedal the QSS
+    pedal's mean over the ``v * h`` metres the command acts on; advances ``state`` by ``dt_s`` [s]."""
+    ahead = s_m + preview_distance_m(v_mps, step_s, gains["delay_steps"], gains["lookahead_s"])
+    target = reference(profile, ahead, v_mps, window_m=max(v_mps, 0.0) * step_s, **gains)
+    throttle, brake, error = command(target, v_mps, state, dt_s, **gains)
+    return throttle, brake, error, target

@@ -52,6 +52,31 @@ class Profile:
                 "brake": self.brake[j]}
 
 
+    def mean_pedal(self, s0_m: float, s1_m: float) -> float:
+        """Distance-weighted mean of the QSS pedal ``throttle - brake`` over [s0_m, s1_m] [m] (wrapped on a
+        closed track, clipped on an open one), each node's pedal held to the next node as in :meth:`at`;
+        the pedal at ``s0_m`` when the interval is empty."""
+        s, n, length = self.s_m, len(self.s_m), self.length_m
+        if self.closed and s1_m > s0_m:
+            a = self.lap_distance_m(s0_m)
+            b = a + min(s1_m - s0_m, length)
+            spans = [(a, min(b, length))] + ([(0.0, b - length)] if b > length else [])
+        else:
+            spans = [(self.lap_distance_m(s0_m), self.lap_distance_m(s1_m))]
+        width = sum(x1 - x0 for x0, x1 in spans)
+        if not width > 0.0:
+            here = self.at(s0_m)
+            return here["throttle"] - here["brake"]
+        total = 0.0
+        for x0, x1 in spans:
+            i = max(bisect.bisect_right(s, x0) - 1, 0)
+            x = x0
+            while x < x1:
+                end = min(s[i + 1], x1) if i + 1 < n else x1
+                total += (self.throttle[i] - self.brake[i]) * (end - x)
+                x, i = end, i + 1
+        return total / width
+
     def min_speed_mps(self, s0_m: float, s1_m: float) -> float:
         """The lowest target speed over [s0_m, s1_m] [m] (the interpolated ends and the nodes between)."""
         lo = min(self.at(s0_m)["v_mps"], self.at(s1_m)["v_mps"])

@@ -211,11 +211,8 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
 
 def _initial_driver_outputs(profile, step_s):
     """The driver's outputs at initialisation (car at s = 0 at the profile's speed): throttle, brake, curvature."""
-    from qsslap_driver import ControllerState, command, preview_distance_m
-    from qsslap_driver.controller import DEFAULTS, reference
+    from qsslap_driver import ControllerState
+    from qsslap_driver.controller import DEFAULTS, drive
 
-    v0 = profile.v_mps[0]
-    target = reference(profile, preview_distance_m(v0, step_s, DEFAULTS["delay_steps"], DEFAULTS["lookahead_s"]), v0,
-                       **DEFAULTS)
-    throttle, brake, _ = command(target, v0, ControllerState(), 0.0, **DEFAULTS)
+    throttle, brake, _, target = drive(profile, 0.0, profile.v_mps[0], ControllerState(), step_s, 0.0, **DEFAULTS)
     return throttle, brake, target["curvature_1pm"]

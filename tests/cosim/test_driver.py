@@ -69,3 +69,35 @@ def test_braking_reserve_takes_the_lowest_speed_ahead(profile):
     ahead = reference(profile, 0.5, 11.0, brake_lookahead_s=0.1)  # 1.1 m ahead
     assert ahead["v_mps"] == pytest.approx(profile.min_speed_mps(0.5, 1.6))
     assert ahead["curvature_1pm"] == plain["curvature_1pm"] and DEFAULTS["brake_lookahead_s"] == 0.01
+
+
+def test_feed_forward_is_the_mean_pedal_over_the_interval_the_command_acts_on(profile, tmp_path):
+    from qsslap_driver.controller import reference
+
+    # pedal (throttle - brake) held per node: +1 on [0, 1), +0.5 on [1, 2); closed at 2 m back to +1
+    assert profile.mean_pedal(0.2, 0.8) == pytest.approx(1.0)
+    assert profile.mean_pedal(0.8, 1.2) == pytest.approx((0.2 * 1.0 + 0.2 * 0.5) / 0.4)
+    assert profile.mean_pedal(1.5, 2.5) == pytest.approx((0.5 * 0.5 + 0.5 * 1.0) / 1.0)  # wraps past the line
+    assert profile.mean_pedal(0.3, 0.3) == 1.0  # empty interval: the pedal at its start
+    brake_after = {**COLS, "throttle": [1.0, 0.0, 0.0], "brake": [0.0, 1.0, 1.0]}
+    path = tmp_path / "open.csv"
+    write_profile(path, brake_after, 2.0, False)
+    open_profile = load_profile(path)
+    assert open_profile.mean_pedal(0.9, 1.3) == pytest.approx((0.1 * 1.0 - 0.3 * 1.0) / 0.4)
+    assert open_profile.mean_pedal(1.8, 2.6) == pytest.approx(-1.0)  # clipped at the end of an open track
+    # a braking point 0.1 m into the 0.4 m the command acts on: a quarter of full throttle, three quarters braking
+    target = reference(open_profile, 1.1, 20.0, window_m=0.4)
+    assert (target["throttle"], target["brake"]) == (0.0, pytest.approx(0.5))
+    assert reference(open_profile, 0.5, 20.0, window_m=0.4)["throttle"] == 1.0
+
+
+def test_drive_previews_and_commands(profile):
+    from qsslap_driver import ControllerState, drive
+
+    gains = {**DEFAULTS, "kp_per_mps": 0.0, "ki_per_m": 0.0, "brake_lookahead_s": 0.0}
+    # at 20 m/s, h = 0.01 s: preview 1.5 steps = 0.3 m ahead, window 0.2 m: [0.75, 0.95] from s = 0.55
+    throttle, brake, error, target = drive(profile, 0.55, 20.0, ControllerState(), 0.01, 0.0, **gains)
+    assert target["s_m"] == pytest.approx(0.85) and (throttle, brake) == (1.0, 0.0)
+    throttle, brake, _, _ = drive(profile, 0.65, 20.0, ControllerState(), 0.01, 0.0, **gains)  # [0.85, 1.05]
+    assert throttle == pytest.approx((0.15 * 1.0 + 0.05 * 0.5) / 0.2) and brake == 0.0
+    assert error == pytest.approx(profile.at(0.85)["v_mps"] - 20.0)
