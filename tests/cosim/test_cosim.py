@@ -156,6 +156,9 @@ def test_ten_kilograms_more(endurance_ssp, car_fmu, tmp_path):
     closed_delta = res.lap_time_s - base.lap_time_s
     assert qss_delta > 0
     assert abs(closed_delta / qss_delta - 1.0) < 0.10, (closed_delta, qss_delta)
+    # the heavier car on its own profile stays within its grip too (the feed-forward pedal is the mean over
+    # the step, so where the braking points fall against the communication points does not matter)
+    assert res.stats["grip_used_max"] <= 1.02, res.stats
 
 
 def test_mass_changed_in_the_ssv_alone(endurance_ssp, tmp_path):
