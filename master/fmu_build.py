@@ -83,6 +83,11 @@ def template_path() -> Path:
     return _fmu_src() / "QSSVehicle.py"
 
 
+def template3_path() -> Path:
+    """The FMI 3.0 slave template (an FMI 3.0 face on the FMI 2.0 slave of :func:`template_path`)."""
+    return _fmu_src() / "QSSVehicle3.py"
+
+
 def native_sources() -> list[Path]:
     """The native layer's sources (C file and the FMI headers), in a fixed order."""
     native = _fmu_src() / "native"
@@ -113,15 +118,25 @@ def pythonfmu_sources() -> list[Path]:
     return sorted(Path(pythonfmu.__file__).parent.glob("*.py"))
 
 
+def pythonfmu3_sources() -> list[Path]:
+    try:
+        import pythonfmu3
+    except ImportError:
+        raise BuildError("the FMI 3.0 build needs pythonfmu3 (pip install -e \".[fmu3]\", or "
+                         "pip install pythonfmu3==0.3.4)") from None
+    return sorted(Path(pythonfmu3.__file__).parent.glob("*.py"))
+
+
 def default_vehicle_path() -> Path:
     return data_dir("vehicles") / "rs8.toml"
 
 
 # ----------------------------------------------------------------------------- the digest and GUID
 
-def build_digest(vehicle_path=None) -> str:
+def build_digest(vehicle_path=None, fmi: int = 2) -> str:
     """sha256 (hex) over every build input: template, physics, default vehicle, pythonfmu (version and
-    sources), the native layer's sources and flags.  Same inputs, same digest, same GUID."""
+    sources), the native layer's sources and flags (``fmi=3``: also the FMI 3.0 template and pythonfmu3).
+    Same inputs, same digest, same GUID."""
     from importlib.metadata import version
 
     vehicle_path = Path(vehicle_path) if vehicle_path is not None else default_vehicle_path()
@@ -141,6 +156,11 @@ def build_digest(vehicle_path=None) -> str:
     for f in native_sources():
         add("native", f.relative_to(native).as_posix(), f.read_bytes())
     add("native", "flags", " ".join(CFLAGS + LIBS).encode())
+    if fmi == 3:
+        add("fmi3", "QSSVehicle3.py", template3_path().read_bytes())
+        add("pythonfmu3", "version", version("pythonfmu3").encode())
+        for f in pythonfmu3_sources():
+            add("pythonfmu3", f.name, f.read_bytes())
     return h.hexdigest()
 
 
@@ -153,9 +173,12 @@ def _cache_root() -> Path:
     return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "qsslap" / "fmu"
 
 
-def default_fmu_path() -> Path:
+def default_fmu_path(fmi: int = 2) -> Path:
     """Where the default FMU lives: ``$XDG_CACHE_HOME/qsslap/fmu/QSSVehicle-<digest>.fmu`` (built on first use
-    by :func:`qsslap.solver.fmu.resolve_fmu_path`; the digest changes with the sources)."""
+    by :func:`qsslap.solver.fmu.resolve_fmu_path`; the digest changes with the sources); ``fmi=3``:
+    ``QSSVehicle3-<digest>.fmu``."""
+    if fmi == 3:
+        return _cache_root() / f"{MODEL_IDENTIFIER}3-{build_digest(fmi=3)[:12]}.fmu"
     return _cache_root() / f"{MODEL_IDENTIFIER}-{build_digest()[:12]}.fmu"
 
 
@@ -276,23 +299,23 @@ def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
 
 # ----------------------------------------------------------------------------- the build
 
-def build(vehicle_path=None, output=None, validate=True, *, native: bool = True) -> Path:
+def build(vehicle_path=None, output=None, validate=True, *, native: bool = True, fmi: int = 2) -> Path:
     """Build the FMU at ``output`` (default: :func:`default_fmu_path`) with default vehicle ``vehicle_path``
     (default: the bundled ``vehicles/rs8.toml``); returns the path.
+
+    ``fmi``: 2 (FMI 2.0, pythonfmu and the native layer) or 3 (FMI 3.0 with pythonfmu3: :func:`build3`).
 
     ``validate``: run fmpy's validation (True), skip it (False), or a callable ``path -> list of problems``;
     a problem raises :class:`BuildError` and keeps the file as ``<output>.invalid``.  ``native=False``
     keeps pythonfmu's prebuilt Linux library (no gcc needed; docs/fmu.md lists what is lost).
     """
+    if fmi not in (2, 3):
+        raise BuildError(f"fmi must be 2 or 3, got {fmi!r}")
+    if fmi == 3:
+        return build3(vehicle_path, output, validate)
     from pythonfmu import FmuBuilder
 
-    vehicle_path = Path(vehicle_path).resolve() if vehicle_path is not None else default_vehicle_path()
-    if not vehicle_path.is_file():
-        raise BuildError(f"default vehicle file {vehicle_path} not found (pass a vehicle file)")
-    output = Path(output).resolve() if output is not None else default_fmu_path()
-    if output.suffix != ".fmu":
-        raise BuildError(f"output {output} must end in .fmu")
-    check_vehicle(vehicle_path)
+    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 2)
     digest = build_digest(vehicle_path)
     short = digest[:12]
     package_name, slave_name = f"qssfmu_{short}_vehicle", f"qssfmu_{short}_slave"
@@ -320,6 +343,23 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True)
             while str(stage) in sys.path:
                 sys.path.remove(str(stage))
         repackage(raw, output, digest=digest, prefix=f"qssfmu_{short}_", native=native)
+    _check(output, validate)
+    return output
+
+
+def _vehicle_and_output(vehicle_path, output, fmi):
+    """The default vehicle (checked) and the output path of a build."""
+    vehicle_path = Path(vehicle_path).resolve() if vehicle_path is not None else default_vehicle_path()
+    if not vehicle_path.is_file():
+        raise BuildError(f"default vehicle file {vehicle_path} not found (pass a vehicle file)")
+    output = Path(output).resolve() if output is not None else default_fmu_path(fmi)
+    if output.suffix != ".fmu":
+        raise BuildError(f"output {output} must end in .fmu")
+    check_vehicle(vehicle_path)
+    return vehicle_path, output
+
+
+def _check(output: Path, validate) -> None:
     checker = validate_fmu if validate is True else (validate or None)
     if checker is not None:
         problems = checker(output)
@@ -327,7 +367,83 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True)
             bad = output.with_name(output.name + ".invalid")
             shutil.move(output, bad)
             raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
+
+
+def build3(vehicle_path=None, output=None, validate=True) -> Path:
+    """The FMI 3.0 build (pythonfmu3): the same physics, interface table and slave logic as :func:`build`.
+
+    The FMU's resources hold the physics as ``qssfmu3_<digest>_vehicle`` (plain Python), pythonfmu's
+    Python side as ``qssfmu3_<digest>_pythonfmu``, the FMI 2.0 slave rendered from its template as
+    ``qssfmu3_<digest>_core`` and the FMI 3.0 slave ``qssfmu3_<digest>_slave`` (template
+    ``fmu_src/QSSVehicle3.py``), which answers every call through the core; pythonfmu3's own Python side
+    (``pythonfmu3/``) and binaries run it.  Arrays are FMI 3.0 arrays (``<Dimension start>``); the
+    instantiationToken is the digest's GUID, no generation date, sorted entries with fixed timestamps."""
+    pythonfmu3_sources()  # a clear error where pythonfmu3 is missing
+    from pythonfmu3 import FmuBuilder
+
+    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 3)
+    digest = build_digest(vehicle_path, fmi=3)
+    prefix = f"qssfmu3_{digest[:12]}_"
+    package_name, core_name, slave_name, pfmu_name = (prefix + n for n in ("vehicle", "core", "slave", "pythonfmu"))
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="qssfmu3_build_") as tmp:
+        stage = Path(tmp) / "stage"
+        stage.mkdir()
+        pkg = stage / package_name
+        pkg.mkdir()
+        for f in package_sources():
+            shutil.copyfile(f, pkg / f.name)
+        (pkg / "_bundled.py").write_text(MARKER, encoding="utf-8")
+        pfmu = stage / pfmu_name
+        pfmu.mkdir()
+        for f in pythonfmu_sources():
+            shutil.copyfile(f, pfmu / f.name)
+        vehicles = stage / "vehicles"
+        vehicles.mkdir()
+        shutil.copyfile(vehicle_path, vehicles / vehicle_path.name)
+        core = stage / f"{core_name}.py"
+        core.write_text(bundle_imports(render_slave(package_name, f"vehicles/{vehicle_path.name}", digest[:12]),
+                                       pfmu_name), encoding="utf-8")
+        text = template3_path().read_text(encoding="utf-8")
+        text, n = re.subn(r'^CORE_MODULE = "[^"\n]*"$', f"CORE_MODULE = {core_name!r}", text, count=1, flags=re.M)
+        if n != 1:
+            raise BuildError(f"{template3_path()}: constant CORE_MODULE not found (the template and the builder "
+                             "disagree)")
+        script = stage / f"{slave_name}.py"
+        script.write_text(text, encoding="utf-8")
+        dest = Path(tmp) / "out"
+        try:
+            raw = FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg, pfmu, core, vehicles])
+        finally:
+            for name in [m for m in sys.modules if m in (slave_name, core_name) or m.split(".")[0] in (
+                    package_name, pfmu_name)]:
+                del sys.modules[name]
+        with zipfile.ZipFile(raw) as z:
+            entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
+        entries["modelDescription.xml"] = _fix_model_description3(entries["modelDescription.xml"], digest)
+        entries = {n: d for n, d in entries.items() if "/__pycache__/" not in n}
+        entries["resources/requirements.txt"] = requirements_txt().encode()
+        partial = output.with_name(f".{output.name}.{os.getpid()}.partial")
+        _write_zip(partial, entries)
+        os.replace(partial, output)
+    _check(output, validate)
     return output
+
+
+def _fix_model_description3(data: bytes, digest: str) -> bytes:
+    root = ElementTree.fromstring(data)
+    for el in root.iter():
+        if el.text is not None and not el.text.strip():
+            el.text = None
+        if el.tail is not None and not el.tail.strip():
+            el.tail = None
+    root.set("instantiationToken", guid_of(digest))
+    root.attrib.pop("generationDateAndTime", None)
+    desc = root.get("description") or ""
+    root.set("description", (desc.rstrip(". ") + ". " if desc else "") + "Requires CPython >= "
+             f"{MIN_PYTHON[0]}.{MIN_PYTHON[1]} with {NUMPY_REQUIREMENT} where the FMU runs (pythonfmu3's binary "
+             "runs in the host's Python).")
+    return parseString(ElementTree.tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
 
 
 def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool = True,
