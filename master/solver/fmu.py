@@ -1,4 +1,4 @@
-"""The FMU backend: the vehicle's capabilities queried from an FMI 2.0 co-simulation FMU through fmpy.
+"""The FMU backend: the vehicle's capabilities queried from an FMI 2.0 or 3.0 co-simulation FMU through fmpy.
 
 :class:`FMUVehicle` loads an FMU that implements qsslap's vehicle interface (docs/fmu.md; the
 project's own ``dist/QSSVehicle.fmu`` from ``python build_fmu.py``, or any other FMU with the
@@ -23,6 +23,11 @@ cost more than the query).  Corner limits are cached per (curvature, grade), ful
 and full-braking answers per (speed, curvature, grade).  Where the FMU has the optional
 ``batch.*`` block, the array methods (``operating_points``, ``forces``, ``resistance``,
 ``corner_many``, ``accel_many``, ``decel_many``) ask up to 32 points per set -> get.
+
+An FMI 3.0 FMU (``python build_fmu.py --fmi 3``, or another FMU with the same variables, arrays
+with ``<Dimension>`` for ``key[1..n]``) is detected from its modelDescription's ``fmiVersion`` and
+run through fmpy's ``FMU3Slave`` and ``fmi3GetFloat64``/``fmi3SetFloat64`` (:class:`_Element`
+maps the FMI 2.0 names ``key[i]`` to an array's value reference and index).
 
 At process exit a pythonfmu FMU's native library can abort after all work is done (see
 docs/fmu.md); a command line that used this backend ends with :func:`safe_exit`.
@@ -109,7 +114,7 @@ def resolve_fmu_path(fmu_path=None) -> Path:
             fmu_build.build(output=path)
     except (fmu_build.BuildError, ImportError, OSError) as exc:
         raise _input_error("QSSVehicle.fmu", None, f"cannot build the default FMU ({exc}); "
-                           "pass --fmu PATH (python build_fmu.py -o PATH builds one)") from None
+                           "pass fmu_path=... (python build_fmu.py -o PATH builds one)") from None
     return path
 
 
@@ -120,7 +125,7 @@ _checked: dict[tuple, str] = {}  # (path, mtime, size) -> model identifier
 
 
 def check_fmu_file(path) -> str:
-    """Check that ``path`` is an FMI 2.0 co-simulation FMU with a binary for this platform, before
+    """Check that ``path`` is an FMI 2.0 or 3.0 co-simulation FMU with a binary for this platform, before
     anything is extracted or instantiated; its model identifier, or InputError naming the file and
     what is wrong (not a zip, no or a broken ``modelDescription.xml``, another FMI version or no
     co-simulation, no binary for this platform)."""
@@ -159,17 +164,19 @@ def check_fmu_file(path) -> str:
         raise _input_error(path, "modelDescription.xml", f"is not valid XML ({exc})") from None
     if root.tag != "fmiModelDescription":
         raise _input_error(path, "modelDescription.xml", f"root element is <{root.tag}>, not <fmiModelDescription>")
-    version = root.get("fmiVersion")
+    version = root.get("fmiVersion") or ""
+    fmi3 = version.startswith("3.")
     cs = root.find("CoSimulation")
-    if version != "2.0" or cs is None:
-        what = f"FMI {version}" if version != "2.0" else "FMI 2.0 without co-simulation"
-        raise _input_error(path, None, f"not an FMI 2.0 co-simulation FMU ({what})")
+    if (version != "2.0" and not fmi3) or cs is None:
+        what = f"FMI {version}" if version == "2.0" or fmi3 else f"FMI {version or '(no fmiVersion)'}"
+        raise _input_error(path, None, f"not an FMI 2.0 or 3.0 co-simulation FMU ({what}"
+                           f"{' without co-simulation' if cs is None and (version == '2.0' or fmi3) else ''})")
     ident = cs.get("modelIdentifier")
     if not ident:
         raise _input_error(path, "modelDescription.xml", "CoSimulation has no modelIdentifier")
-    from fmpy import platform, sharedLibraryExtension
+    from fmpy import platform, platform_tuple, sharedLibraryExtension
 
-    binary = f"binaries/{platform}/{ident}{sharedLibraryExtension}"
+    binary = f"binaries/{platform_tuple if fmi3 else platform}/{ident}{sharedLibraryExtension}"
     if binary not in names:
         have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
         raise _input_error(path, None, f"has no binary for this platform ({binary}; it has "
@@ -340,6 +347,37 @@ class _BatchPlan:
             self.gear_ptr = self.gears.ctypes.data_as(ctypes.POINTER(ctypes.c_int))
 
 
+class _Element:
+    """One FMI 2.0-style scalar name of an FMI 3.0 FMU: an array entry ``key[i]`` (value reference of the
+    array, 0-based ``index``, ``size`` entries) or a scalar (index -1, size 1), with the FMI 2.0 type name."""
+
+    __slots__ = ("name", "valueReference", "type", "index", "size")
+    TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "String": "String"}
+
+    def __init__(self, name, vr, type_, index=-1, size=1):
+        self.name, self.valueReference, self.type, self.index, self.size = name, vr, type_, index, size
+
+
+def _fmi3_elements(md) -> dict:
+    """name -> :class:`_Element` of an FMI 3.0 model description (arrays of fixed ``<Dimension start>``,
+    or sized by a structural parameter's start value, expand to ``key[1]`` ... ``key[n]``)."""
+    by_vr = {v.valueReference: v for v in md.modelVariables}
+    out = {}
+    for v in md.modelVariables:
+        kind = _Element.TYPES.get(v.type, v.type)
+        dims = getattr(v, "dimensions", None) or []
+        if not dims:
+            out[v.name] = _Element(v.name, v.valueReference, kind)
+            continue
+        size = 1
+        for d in dims:
+            n = d.start if d.start is not None else by_vr[d.valueReference].start
+            size *= int(n)
+        for i in range(size):
+            out[f"{v.name}[{i + 1}]"] = _Element(v.name, v.valueReference, kind, i, size)
+    return out
+
+
 class FMUVehicle:
     """The capability interface answered by an FMU instance.
 
@@ -358,8 +396,6 @@ class FMUVehicle:
     backend = "fmu"
 
     def __init__(self, fmu_path=None, vehicle=None, compat=None, *, instance_name="qsslap"):
-        from fmpy.fmi2 import FMU2Slave
-
         try:
             from fmpy.fmi1 import FMICallException  # fmpy >= 0.3.20
         except ImportError:  # pragma: no cover - older fmpy raises plain exceptions
@@ -367,26 +403,47 @@ class FMUVehicle:
 
         self.path = resolve_fmu_path(fmu_path)
         unzip, md = _load(self.path)
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
-            raise _input_error(self.path, None, "not an FMI 2.0 co-simulation FMU")
+        self.fmi_version = 3 if md.fmiVersion.startswith("3.") else 2  #: the FMU's FMI major version
+        if (md.fmiVersion != "2.0" and self.fmi_version != 3) or md.coSimulation is None:
+            raise _input_error(self.path, None, "not an FMI 2.0 or 3.0 co-simulation FMU")
         self._md = md
-        self._vars = {v.name: v for v in md.modelVariables}
+        self._fmi3 = self.fmi_version == 3
+        self._vars = _fmi3_elements(md) if self._fmi3 else {v.name: v for v in md.modelVariables}
         self._check_interface()
         self.ignored_parameters: tuple[str, ...] = ()
         self.log = deque(maxlen=200)  #: (status, message) the FMU logged
-        self._log_key, self._callbacks = _make_callbacks(self.log)
-        self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
-                              instanceName=instance_name)
-        self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        self._log_key = None
+        if self._fmi3:
+            from fmpy.fmi3 import FMU3Slave
+
+            log = self.log
+
+            def on_message(env, status, category, message):
+                log.append((int(status), message.decode("utf-8", "replace") if message else ""))
+
+            self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzip,
+                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+            self._fmu.instantiate(loggingOn=True, logMessage=on_message)
+        else:
+            from fmpy.fmi2 import FMU2Slave
+
+            self._log_key, self._callbacks = _make_callbacks(self.log)
+            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         self._closed = False
         self._initialised = False
         self._fatal = False
         _live.add(self)
         try:
-            self._fmu.setupExperiment(startTime=0.0)
-            self._fmu.enterInitializationMode()
+            if self._fmi3:
+                self._fmu.enterInitializationMode(startTime=0.0)
+            else:
+                self._fmu.setupExperiment(startTime=0.0)
+                self._fmu.enterInitializationMode()
             self._set_vehicle(vehicle, compat)
-            _claim_logger()
+            if not self._fmi3:
+                _claim_logger()
             self._fmu.exitInitializationMode()
             self._initialised = True
         except FMICallException as exc:
@@ -456,9 +513,31 @@ class FMUVehicle:
         else:
             self._parameter_values(dict(vehicle.values), stored, reals, ints, bools)
         for kind, table in (("Real", reals), ("Integer", ints), ("Boolean", bools), ("String", strings)):
-            if table:
+            if not table:
+                continue
+            if self._fmi3:
+                self._set_fmi3(kind, table)
+            else:
                 vrs = [self._vr(n) for n in table]
                 getattr(self._fmu, f"set{kind}")(vrs, list(table.values()))
+
+    _FMI3_NAMES = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+
+    def _set_fmi3(self, kind, table):
+        """Set ``table`` (FMI 2.0-style names -> values) of one type in one FMI 3.0 call: an array whole, the
+        entries not in ``table`` as the FMU has them."""
+        fmi3 = self._FMI3_NAMES[kind]
+        arrays: dict = {}
+        for name, x in table.items():
+            e = self._vars[name]
+            if e.index < 0:
+                arrays[e.valueReference] = [x]
+                continue
+            if e.valueReference not in arrays:
+                arrays[e.valueReference] = list(getattr(self._fmu, f"get{fmi3}")([e.valueReference], nValues=e.size))
+            arrays[e.valueReference][e.index] = x
+        values = [x for vals in arrays.values() for x in vals]
+        getattr(self._fmu, f"set{fmi3}")(list(arrays), values)
 
     def _parameter_values(self, values, stored, reals, ints, bools):
         """Fill ``reals``/``ints``/``bools`` with the FMU parameters of ``values`` (canonical key -> value)."""
@@ -521,12 +600,15 @@ class FMUVehicle:
         """The C functions and buffers of the hot path."""
         dll = self._fmu.dll
         self._c = ctypes.c_void_p(self._fmu.component)  # converted once, not at every call
-        self._c_set = _c_function(dll, "fmi2SetReal", [ctypes.POINTER(ctypes.c_double)])
-        self._c_get = _c_function(dll, "fmi2GetReal", [ctypes.POINTER(ctypes.c_double)])
-        self._c_get_int = _c_function(dll, "fmi2GetInteger", [ctypes.POINTER(ctypes.c_int)])
-        self._c_step = dll["fmi2DoStep"]
-        self._c_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
-        self._c_step.restype = ctypes.c_int
+        if self._fmi3:
+            self._bind_fmi3(dll)
+        else:
+            self._c_set = _c_function(dll, "fmi2SetReal", [ctypes.POINTER(ctypes.c_double)])
+            self._c_get = _c_function(dll, "fmi2GetReal", [ctypes.POINTER(ctypes.c_double)])
+            self._c_get_int = _c_function(dll, "fmi2GetInteger", [ctypes.POINTER(ctypes.c_int)])
+            self._c_step = dll["fmi2DoStep"]
+            self._c_step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
+            self._c_step.restype = ctypes.c_int
         self._t = 0.0
         self._vr_all = (ctypes.c_uint * 4)(*(self._vr(n) for n in QUERY_INPUTS))
         self._vr_corner = (ctypes.c_uint * 1)(self._vr("corner_speed_limit_mps"))
@@ -550,6 +632,30 @@ class FMUVehicle:
         self._batch_plans: dict = {}
         self._feedthrough = self._declares_feedthrough()
         self.fmi_calls_per_query = 2 if self._feedthrough else 3  #: set, [doStep,] get
+
+    def _bind_fmi3(self, dll):
+        """fmi3Get/SetFloat64, fmi3GetInt32, fmi3DoStep behind the FMI 2.0 signatures of the hot path (scalars:
+        nValues = nValueReferences)."""
+        def c_function(name, value_type):
+            f = dll[name]
+            f.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t, value_type, ctypes.c_size_t]
+            f.restype = ctypes.c_int
+            return f
+
+        set64 = self._c_set64 = c_function("fmi3SetFloat64", ctypes.POINTER(ctypes.c_double))
+        get64 = self._c_get64 = c_function("fmi3GetFloat64", ctypes.POINTER(ctypes.c_double))
+        get32 = self._c_get32 = c_function("fmi3GetInt32", ctypes.POINTER(ctypes.c_int32))
+        self._c_set = lambda c, vrs, n, buf: set64(c, vrs, n, buf, n)
+        self._c_get = lambda c, vrs, n, buf: get64(c, vrs, n, buf, n)
+        self._c_get_int = lambda c, vrs, n, buf: get32(c, vrs, n, buf, n)
+        step = dll["fmi3DoStep"]
+        flag = ctypes.POINTER(ctypes.c_bool)
+        step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_bool, flag, flag, flag,
+                         ctypes.POINTER(ctypes.c_double)]
+        step.restype = ctypes.c_int
+        event, terminate, early, last = ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double()
+        refs = (ctypes.byref(event), ctypes.byref(terminate), ctypes.byref(early), ctypes.byref(last))
+        self._c_step = lambda c, t, h, no_set_state: step(c, t, h, bool(no_set_state), *refs)
 
     def _declares_feedthrough(self) -> bool:
         """True where the FMU declares every query output dependent on the query inputs it is computed
@@ -654,6 +760,8 @@ class FMUVehicle:
         """Answer len(v) queries ``batch.n`` at a time: set the given input columns (None = leave),
         doStep (unless feedthrough), read the Real ``outputs`` (names after ``batch.``) and, with ``gears``,
         the gears."""
+        if self._fmi3:
+            return self._batched_fmi3(inputs, outputs, gears)
         size, vr = self._batch_size, self._vr
         n = next(len(x) for x in inputs if x is not None)
         names = [f"batch.{BATCH_INPUTS[j]}" for j, x in enumerate(inputs) if x is not None]
@@ -687,6 +795,48 @@ class FMUVehicle:
                 if status > FMI_OK_OR_WARNING:
                     self._call_failed("fmi2GetInteger", status)
                 gear[lo:lo + m] = plan.gears
+        return gear, out
+
+    def _batched_fmi3(self, inputs, outputs, gears=False):
+        """:meth:`_batched` on an FMI 3.0 FMU: each batch input and answer is one array of ``batch_size``
+        entries (one value reference), set and read whole (entries past ``batch.n`` unused)."""
+        size, vr = self._batch_size, self._vr
+        n = next(len(x) for x in inputs if x is not None)
+        names = [f"batch.{BATCH_INPUTS[j]}[1]" for j, x in enumerate(inputs) if x is not None]
+        columns = [np.asarray(x, dtype=float) for x in inputs if x is not None]
+        out = np.empty((len(outputs), n))
+        gear = np.empty(n, dtype=np.int64) if gears else None
+        key = ("fmi3", tuple(names), outputs, gears)
+        plan = self._batch_plans.get(key)
+        if plan is None:
+            plan = self._batch_plans[key] = _BatchPlan(
+                size, [vr(name) for name in names for _ in range(size)],
+                [vr(f"batch.{name}[1]") for name in outputs for _ in range(size)],
+                [vr("batch.gear[1]")] * size if gears else None)
+            plan.in_vr = (ctypes.c_uint * len(names))(*(vr(name) for name in names))
+            plan.out_vr = (ctypes.c_uint * len(outputs))(*(vr(f"batch.{name}[1]") for name in outputs))
+            plan.gear_vr = (ctypes.c_uint * 1)(vr("batch.gear[1]"))
+        for lo in range(0, n, size):
+            m = min(size, n - lo)
+            if m != self._batch_n:
+                self._fmu.setInt32([vr("batch.n")], [m])
+                self._batch_n = m
+            for j, col in enumerate(columns):
+                plan.inputs[j * size:j * size + m] = col[lo:lo + m]
+            status = self._c_set64(self._c, plan.in_vr, len(names), plan.in_ptr, plan.n_in)
+            if status > FMI_OK_OR_WARNING:
+                self._call_failed("fmi3SetFloat64", status)
+            if not self._feedthrough:
+                self._step()
+            status = self._c_get64(self._c, plan.out_vr, len(outputs), plan.out_ptr, plan.n_out)
+            if status > FMI_OK_OR_WARNING:
+                self._call_failed("fmi3GetFloat64", status)
+            out[:, lo:lo + m] = plan.outputs.reshape(len(outputs), size)[:, :m]
+            if gears:
+                status = self._c_get32(self._c, plan.gear_vr, 1, plan.gear_ptr, size)
+                if status > FMI_OK_OR_WARNING:
+                    self._call_failed("fmi3GetInt32", status)
+                gear[lo:lo + m] = plan.gears[:m]
         return gear, out
 
     def corner_many(self, kappa, grade):
@@ -749,10 +899,17 @@ class FMUVehicle:
     # ----------------------------------------------------------------------- variables, life cycle
 
     def get_real(self, name) -> float:
-        """A Real variable of the FMU by name (parameters read back as set; the values in effect: effective.*)."""
+        """A Real variable of the FMU by name (parameters read back as set; the values in effect: effective.*;
+        FMI 3.0 array entries as ``key[i]``)."""
+        if self._fmi3:
+            e = self._vars[name]
+            return float(self._fmu.getFloat64([e.valueReference], nValues=e.size)[max(e.index, 0)])
         return float(self._fmu.getReal([self._vr(name)])[0])
 
     def get_integer(self, name) -> int:
+        if self._fmi3:
+            e = self._vars[name]
+            return int(self._fmu.getInt32([e.valueReference], nValues=e.size)[max(e.index, 0)])
         return int(self._fmu.getInteger([self._vr(name)])[0])
 
     def close(self):
@@ -767,6 +924,11 @@ class FMUVehicle:
         self._closed = True
         _live.discard(self)
         if self._fatal:
+            return
+        if self._fmi3:
+            if self._initialised:
+                self._fmu.terminate()
+            self._fmu.fmi3FreeInstance(self._fmu.component)
             return
         _claim_logger()
         if self._initialised:
