@@ -438,6 +438,9 @@ def _fix_model_description3(data: bytes, digest: str) -> bytes:
         if el.tail is not None and not el.tail.strip():
             el.tail = None
     root.set("instantiationToken", guid_of(digest))
+    cs = root.find("CoSimulation")
+    # pythonfmu3 0.3.4 writes the last common option's value here (false); the slave takes any step size
+    cs.set("canHandleVariableCommunicationStepSize", "true")
     root.attrib.pop("generationDateAndTime", None)
     desc = root.get("description") or ""
     root.set("description", (desc.rstrip(". ") + ". " if desc else "") + "Requires CPython >= "

@@ -26,6 +26,7 @@ FLAGS = {
     "compat": "--compat",
     "backend": "--backend",
     "fmu": "--fmu",
+    "fmu_path": "--fmu",
     "start_speed_mps": "--start-speed",
     "staged_m": "--staged",
     "laps": "--laps",

@@ -113,8 +113,12 @@ def resolve_fmu_path(fmu_path=None) -> Path:
         if not path.is_file():
             fmu_build.build(output=path)
     except (fmu_build.BuildError, ImportError, OSError) as exc:
-        raise _input_error("QSSVehicle.fmu", None, f"cannot build the default FMU ({exc}); "
-                           "pass fmu_path=... (python build_fmu.py -o PATH builds one)") from None
+        problem = f"cannot build the default FMU ({exc}); name an FMU file (python build_fmu.py -o PATH builds one)"
+        try:
+            from qsslap_vehicle.errors import ArgumentError
+        except ImportError:
+            raise _input_error("fmu_path", None, problem) from None
+        raise ArgumentError("fmu_path", problem) from None  # the command line shows it under its flag
     return path
 
 

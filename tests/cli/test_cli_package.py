@@ -146,8 +146,8 @@ def test_no_import_cycle():
     assert "qsslap.sweeps.spec" in graph["qsslap.sweeps"] or "qsslap.sweeps.run" in graph["qsslap.sweeps"]
 
 
-#: flags other engineers' modules still name (their owners replace them); nothing may be added
-KNOWN_FLAGS_OUTSIDE_CLI = {("solver/fmu.py", "--fmu"), ("solver/fmu.py", "--vehicle")}
+#: flags library modules name (none: library code names the API parameter, master/cli/errors.py FLAGS maps it)
+KNOWN_FLAGS_OUTSIDE_CLI: set = set()
 
 
 def test_no_argparse_or_flag_outside_the_cli():
