@@ -45,6 +45,9 @@ CORE_MODULE = "QSSVehicle"
 core = importlib.import_module(CORE_MODULE)
 interface = core.interface
 
+#: the FMI 2.0 calls the core's messages name -> the FMI 3.0 call that reaches them here
+_CALLS = {"fmi2DoStep": "fmi3DoStep", "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
+          "fmi2SetupExperiment": "fmi3EnterInitializationMode"}
 _TYPES = {"Real": Float64, "Integer": Int32, "Boolean": Boolean, "String": String}
 #: FMI 3.0 type -> the FMI 2.0 slave's get/set method suffix
 _CORE_TYPE = {"Real": "real", "Integer": "integer", "Boolean": "boolean", "String": "string"}
@@ -91,6 +94,9 @@ class QSSVehicle(Fmi3Slave):
     # ----------------------------------------------------------------------- logging
 
     def _forward_log(self, msg, status=Fmi3Status.ok, category=None, debug=False):
+        """The core's log messages, with the FMI 3.0 names of the calls they name."""
+        for old, new in _CALLS.items():
+            msg = msg.replace(old, new)
         self.log(msg, Fmi3Status(int(status)), None, debug)
 
     # ----------------------------------------------------------------------- values

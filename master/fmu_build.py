@@ -484,10 +484,51 @@ def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool
 
 
 def validate_fmu(path: Path) -> list[str]:
-    """fmpy's validation of ``path`` (an empty list when it has nothing to say)."""
+    """fmpy's validation of ``path`` (an empty list when it has nothing to say); for FMI 3.0 also
+    :func:`array_problems` (fmpy 0.3 does not compare an array's start values with its Dimension)."""
     from fmpy.validation import validate_fmu as fmpy_validate
 
-    return [str(p) for p in fmpy_validate(str(path))]
+    problems = [str(p) for p in fmpy_validate(str(path))]
+    if not problems:
+        with zipfile.ZipFile(path) as z:
+            problems = array_problems(z.read("modelDescription.xml"))
+    return problems
+
+
+def array_problems(model_description: bytes) -> list[str]:
+    """FMI 3.0 arrays whose ``<Dimension>`` is not a positive ``start`` or a structural parameter's value
+    reference, or whose ``start`` does not have one value per entry."""
+    root = ElementTree.fromstring(model_description)
+    if not (root.get("fmiVersion") or "").startswith("3."):
+        return []
+    variables = list(root.find("ModelVariables"))
+    by_vr = {el.get("valueReference"): el for el in variables}
+    problems = []
+    for el in variables:
+        dims = el.findall("Dimension")
+        if not dims:
+            continue
+        size = 1
+        for d in dims:
+            if d.get("start") is not None:
+                n = d.get("start")
+            else:
+                ref = by_vr.get(d.get("valueReference"))
+                if ref is None or (ref.get("causality") != "structuralParameter"
+                                   and ref.get("variability") != "constant"):
+                    problems.append(f'{el.get("name")}: Dimension valueReference {d.get("valueReference")} is not '
+                                    "a structural parameter or constant")
+                    break
+                n = ref.get("start")
+            if not (n or "").isdigit() or int(n) < 1:
+                problems.append(f'{el.get("name")}: Dimension size {n!r} is not a positive integer')
+                break
+            size *= int(n)
+        else:
+            start = el.get("start")
+            if start is not None and len(start.split()) != size:
+                problems.append(f'{el.get("name")}: start has {len(start.split())} values for {size} entries')
+    return problems
 
 
 def interface_table(path: Path) -> str:

@@ -1,6 +1,7 @@
 """Fixtures of the native-layer tests (test_build.py, test_hosts.py): one QSSVehicle FMU built with
 the native layer per session, unzipped once, fmpy's default experiment as the reference, and the
-C hosts (``c_host.c`` compiled with gcc, ecospy's ``ecos`` command line made executable)."""
+C hosts (``c_host.c`` compiled with gcc, ecospy's ``ecos`` command line made executable); the FMI 3.0
+build of the same vehicle (test_fmi3.py), once per session through ``build_fmu.py --fmi 3``."""
 
 from __future__ import annotations
 
@@ -27,6 +28,30 @@ def native_fmu(tmp_path_factory) -> Path:
     from qsslap.fmu_build import build
 
     return build(ROOT / "vehicles" / "rs8.toml", tmp_path_factory.mktemp("native") / "QSSVehicle.fmu")
+
+
+@pytest.fixture(scope="session")
+def fmi3_build(tmp_path_factory) -> tuple[Path, float, str]:
+    """(QSSVehicle3.fmu, build wall time [s], the script's stdout): ``build_fmu.py --fmi 3`` with the default
+    vehicle vehicles/rs8.toml, in a subprocess."""
+    import importlib.util
+    import time
+
+    require(importlib.util.find_spec("pythonfmu3") is not None,
+            "pythonfmu3 is not installed (pip install -e .[fmu3]): the FMI 3.0 build")
+    out = tmp_path_factory.mktemp("fmi3") / "QSSVehicle3.fmu"
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--fmi", "3", "--vehicle",
+                           str(ROOT / "vehicles" / "rs8.toml"), "-o", str(out)], capture_output=True, text=True,
+                          cwd=ROOT, timeout=600)
+    seconds = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out, seconds, proc.stdout
+
+
+@pytest.fixture(scope="session")
+def fmi3_fmu(fmi3_build) -> Path:
+    return fmi3_build[0]
 
 
 @pytest.fixture(scope="session")

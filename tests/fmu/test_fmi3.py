@@ -1,0 +1,355 @@
+"""The FMI 3.0 build of the vehicle FMU (issue 10, item 4): ``build_fmu.py --fmi 3`` / ``qsslap build-fmu --fmi 3``
+with pythonfmu3.
+
+Built once per session (``fmi3_build`` in conftest.py, through ``build_fmu.py --fmi 3``).  Checked: fmpy
+validate reports nothing; the modelDescription is the interface table's (one FMI 3.0 variable per table
+row, arrays with ``<Dimension start>``, units and display units, Output dependencies); fmpy simulates it
+to the FMI 2.0 FMU's default experiment; the master's walk on it equals the walk on the FMI 2.0 FMU to
+1e-12 relative (lap time and speed channel) on the backend-agreement cases of test_fmu.py, and the
+native backend to the same tolerance as the FMI 2.0 FMU; bad parameters give an error status and the
+reason in the log; the command lines build and walk it.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+
+import qsslap
+from qsslap.solver.fmu import FMUVehicle
+from tests.helpers import ROOT
+
+pytest.importorskip("fmpy", reason="fmpy is not installed (pip install -e .[fmu])")
+pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
+
+from fmpy import read_model_description  # noqa: E402
+
+from qsslap_vehicle import interface  # noqa: E402
+
+pytestmark = pytest.mark.integration
+
+S = qsslap.Segment
+RS8 = ROOT / "vehicles" / "rs8.toml"
+BUNDLED_TRACKS = sorted((ROOT / "tracks").glob("*.csv"))
+NUMERICS = (None, "optimumlap")
+REL_FMI = 1e-12  #: FMI 3.0 walk against the FMI 2.0 walk, relative (lap time, every speed)
+REL_NATIVE = 1e-9  #: FMI 3.0 walk against the native backend (test_fmu.py's tolerance for FMI 2.0)
+SYNTHETIC_TRACKS = {
+    "open straight 75 m": qsslap.Track("open straight", False, (S(75.0),)),
+    "closed circle R 30 m": qsslap.Track("closed circle", True, (S(2 * math.pi * 30.0, 30.0, 1),)),
+    "mixed closed": qsslap.Track("mixed", True, (
+        S(80.0), S(40.0, 20.0, 1), S(60.0), S(30.0, 12.0, -1), S(120.0), S(math.pi * 25.0, 25.0, 1), S(50.0),
+        S(25.0, 9.0, -1), S(35.0, 18.0, 1), S(40.0))),
+}
+
+
+@pytest.fixture(scope="module")
+def md3(fmi3_fmu):
+    return read_model_description(str(fmi3_fmu))
+
+
+@pytest.fixture(scope="module")
+def xml3(fmi3_fmu):
+    with zipfile.ZipFile(fmi3_fmu) as z:
+        return ET.fromstring(z.read("modelDescription.xml"))
+
+
+@pytest.fixture(scope="module")
+def rs8():
+    return qsslap.load_vehicle(RS8)
+
+
+# ----------------------------------------------------------------------------- build, validation, XML
+
+def test_build_script_reports_fmi3_and_no_problems(fmi3_build):
+    _, seconds, stdout = fmi3_build
+    assert "FMI 3.0" in stdout and "no problems" in stdout, stdout
+    assert seconds < 300
+
+
+def test_fmpy_validate_reports_no_problems(fmi3_fmu):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(fmi3_fmu)) == []
+
+
+def test_a_broken_description_is_caught_by_the_validation(fmi3_fmu, tmp_path):
+    """The build's validation sees FMI 3.0 problems (an undefined unit: fmpy; an array whose start has 10
+    values under a Dimension of 3: fmu_build.array_problems, which fmpy 0.3 does not check), so a clean
+    report means something."""
+    import re
+
+    from qsslap.fmu_build import validate_fmu
+
+    def broken(edit):
+        out_path = tmp_path / "broken.fmu"
+        with zipfile.ZipFile(fmi3_fmu) as z, zipfile.ZipFile(out_path, "w") as out:
+            for info in z.infolist():
+                data = z.read(info)
+                out.writestr(info, edit(data) if info.filename == "modelDescription.xml" else data)
+        return validate_fmu(out_path)
+
+    assert any('unit "rpm"' in p for p in broken(lambda d: re.sub(rb'<Unit name="rpm">.*?</Unit>', b"", d, flags=re.S)))
+    assert broken(lambda d: d.replace(b'<Dimension start="10"/>', b'<Dimension start="3"/>', 1)) == [
+        "drivetrain.gear_ratios: start has 10 values for 3 entries"]
+
+
+def test_one_variable_per_table_row_in_value_reference_order(md3):
+    assert md3.fmiVersion == "3.0" and md3.coSimulation is not None
+    names = [v.name for v in md3.modelVariables]
+    assert names == [v.name for v in interface.VARIABLES] + ["time"]
+    assert [v.valueReference for v in md3.modelVariables] == list(range(len(names)))
+    kinds = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
+    for var, v in zip(interface.VARIABLES, md3.modelVariables):
+        assert v.type == kinds[var.type], var.name
+        assert v.causality == var.causality and v.variability == var.variability, var.name
+    time = md3.modelVariables[-1]
+    assert time.causality == "independent" and time.type == "Float64"
+
+
+def test_arrays_have_dimensions_and_counts(xml3):
+    by_name = {el.get("name"): el for el in xml3.find("ModelVariables")}
+    expected = {"drivetrain.gear_ratios": interface.GEARS, "engine.speed_rpm": interface.POINTS,
+                "engine.torque_Nm": interface.POINTS, "drivetrain.shift_speeds_mps": interface.GEARS - 1}
+    expected.update({v.name: interface.BATCH for v in interface.VARIABLES if v.group == "batch" and v.size})
+    expected.update({interface.EFFECTIVE + k: n for k, n in list(expected.items()) if not k.startswith("batch.")})
+    arrays = {name: el for name, el in by_name.items() if el.find("Dimension") is not None}
+    assert set(arrays) == set(expected)
+    for name, n in expected.items():
+        dims = arrays[name].findall("Dimension")
+        assert [d.attrib for d in dims] == [{"start": str(n)}], name
+    gears = by_name["drivetrain.gear_ratios"]
+    rs8 = qsslap.load_vehicle(RS8)
+    start = [float(x) for x in gears.get("start").split()]
+    n = len(rs8["drivetrain.gear_ratios"])
+    assert start == list(rs8["drivetrain.gear_ratios"]) + [0.0] * (interface.GEARS - n)
+    assert by_name["drivetrain.n_gears"].tag == "Int32" and by_name["drivetrain.n_gears"].get("start") == str(n)
+    assert by_name["engine.n_points"].get("start") == str(len(rs8["engine.speed_rpm"]))
+    assert by_name["batch.n"].get("max") == str(interface.BATCH)
+
+
+def test_units_and_display_units(xml3):
+    units = {u.get("name"): u for u in xml3.find("UnitDefinitions")}
+    assert set(units) == set(interface.UNITS)
+    assert units["m/s"].find("DisplayUnit").attrib == {"name": "km/h", "factor": "3.6"}
+    by_name = {el.get("name"): el for el in xml3.find("ModelVariables")}
+    for var in interface.VARIABLES:
+        el = by_name[var.name]
+        assert el.get("unit") == var.unit, var.name
+    assert by_name["engine.speed_rpm"].get("unit") == "rpm"
+    assert by_name["corner_speed_limit_mps"].get("displayUnit") == "km/h"
+    assert by_name["op.power_W"].get("displayUnit") == "kW"
+    assert by_name["mass_kg"].get("min") is not None
+
+
+def test_output_dependencies_are_the_tables(xml3):
+    vr = {v.name: i for i, v in enumerate(interface.VARIABLES)}
+    outputs = {int(o.get("valueReference")): o.get("dependencies") for o in xml3.find("ModelStructure")
+               if o.tag == "Output"}
+    declared = {v.name for v in interface.VARIABLES if v.causality == "output"}
+    assert {interface.VARIABLES[i].name for i in outputs} == declared
+    for i, deps in outputs.items():
+        assert sorted(map(int, deps.split())) == sorted(vr[d] for d in interface.VARIABLES[i].depends)
+
+
+def test_same_physics_sources_in_the_resources(fmi3_fmu):
+    with zipfile.ZipFile(fmi3_fmu) as z:
+        names = z.namelist()
+        bundled = sorted(n for n in names if "_vehicle/" in n and n.endswith(".py") and "_bundled" not in n)
+        assert bundled, names
+        for n in bundled:
+            src = ROOT / "fmu_src" / "qsslap_vehicle" / n.rsplit("/", 1)[1]
+            assert z.read(n) == src.read_bytes(), n
+
+
+def test_the_cli_builds_the_same_bytes(fmi3_fmu, tmp_path):
+    """``qsslap build-fmu --fmi 3 -o X``: a valid FMI 3.0 FMU, byte-identical to build_fmu.py's (reproducible)."""
+    out = tmp_path / "X3.fmu"
+    proc = subprocess.run([sys.executable, "-m", "qsslap.cli", "build-fmu", "--fmi", "3", "-o", str(out)],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "FMI 3.0" in proc.stdout and "no problems" in proc.stdout
+    assert out.read_bytes() == fmi3_fmu.read_bytes()
+
+
+# ----------------------------------------------------------------------------- fmpy simulates it
+
+def test_fmpy_simulates_the_default_experiment_as_the_fmi2_fmu(fmi3_fmu, reference, tmp_path):
+    out = tmp_path / "ref3.npy"
+    code = ("import sys, numpy as np; from fmpy import simulate_fmu; "
+            "r = simulate_fmu(sys.argv[1], output_interval=0.01, output=['v_mps', 's_m']); "
+            "np.save(sys.argv[2], np.array([r['time'], r['v_mps'], r['s_m']]).T)")
+    proc = subprocess.run([sys.executable, "-c", code, str(fmi3_fmu), str(out)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    rows = np.load(out)[1:]
+    assert rows.shape == reference.shape and rows[-1, 2] > 70.0
+    assert np.allclose(rows, reference, rtol=REL_FMI, atol=0.0)
+
+
+# ----------------------------------------------------------------------------- the master walks it
+
+def _assert_same_lap(fmi2, fmi3, native):
+    assert fmi3.lap_time == pytest.approx(fmi2.lap_time, rel=REL_FMI, abs=0.0)
+    v2, v3 = fmi2.channels["v_mps"].to_numpy(float), fmi3.channels["v_mps"].to_numpy(float)
+    assert v2.shape == v3.shape
+    assert np.all(np.abs(v3 - v2) <= REL_FMI * np.abs(v2)), np.max(np.abs(v3 - v2))
+    assert np.array_equal(fmi2.channels["gear"].to_numpy(), fmi3.channels["gear"].to_numpy())
+    assert abs(fmi3.lap_time / native.lap_time - 1.0) <= REL_NATIVE
+    assert np.max(np.abs(native.channels["v_mps"].to_numpy(float) - v3)) <= REL_NATIVE
+
+
+def _walks(vehicle, track, compat, native_fmu, fmi3_fmu):
+    return (qsslap.simulate(vehicle, track, compat=compat, backend="fmu", fmu=native_fmu),
+            qsslap.simulate(vehicle, track, compat=compat, backend="fmu", fmu=fmi3_fmu),
+            qsslap.simulate(vehicle, track, compat=compat))
+
+
+def test_the_backend_runs_fmi3(fmi3_fmu, rs8):
+    caps = FMUVehicle(fmi3_fmu, rs8)
+    try:
+        assert caps.fmi_version == 3 and caps.fmi_calls_per_query == 2 and caps._batch_size == interface.BATCH
+        assert caps.n_gears == len(rs8["drivetrain.gear_ratios"]) and caps.mass_kg == rs8["mass_kg"]
+        assert caps.get_real("effective.engine.torque_Nm[2]") == rs8["engine.torque_Nm"][1]
+    finally:
+        caps.close()
+
+
+@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
+def test_nebraska_agrees(native_fmu, fmi3_fmu, nebraska, compat):
+    vehicle, track = nebraska
+    _assert_same_lap(*_walks(vehicle, track, compat, native_fmu, fmi3_fmu))
+
+
+@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
+@pytest.mark.parametrize("track_file", BUNDLED_TRACKS, ids=[p.stem for p in BUNDLED_TRACKS])
+def test_bundled_tracks_agree(native_fmu, fmi3_fmu, rs8, track_file, compat):
+    track = qsslap.load_track(track_file)
+    if compat == "optimumlap" and not track.segments:
+        pytest.skip("OptimumLap's numerics need a track of segments")
+    _assert_same_lap(*_walks(rs8, track, compat, native_fmu, fmi3_fmu))
+
+
+@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
+@pytest.mark.parametrize("name", list(SYNTHETIC_TRACKS))
+def test_synthetic_tracks_agree(native_fmu, fmi3_fmu, rs8, name, compat):
+    _assert_same_lap(*_walks(rs8, SYNTHETIC_TRACKS[name], compat, native_fmu, fmi3_fmu))
+
+
+def test_channels_and_kpis_agree(native_fmu, fmi3_fmu, rs8):
+    fmi2, fmi3, _ = _walks(rs8, SYNTHETIC_TRACKS["mixed closed"], None, native_fmu, fmi3_fmu)
+    for col in fmi2.channels.columns:
+        x, y = fmi2.channels[col].to_numpy(float), fmi3.channels[col].to_numpy(float)
+        assert np.allclose(y, x, rtol=REL_FMI, atol=0.0), col
+    for key, val in fmi2.kpis.items():
+        assert fmi3.kpis[key] == pytest.approx(val, rel=REL_FMI, abs=1e-300), key
+
+
+def test_a_changed_vehicle_reaches_the_arrays(native_fmu, fmi3_fmu, rs8):
+    """Parameters set array by array (the entries past the count as the FMU has them): a vehicle with fewer
+    torque points and another final drive walks as on the FMI 2.0 FMU."""
+    n = len(rs8["engine.speed_rpm"]) - 3
+    other = rs8.replace({"engine.speed_rpm": rs8["engine.speed_rpm"][:n],
+                         "engine.torque_Nm": rs8["engine.torque_Nm"][:n],
+                         "drivetrain.final_drive_ratio": rs8["drivetrain.final_drive_ratio"] * 1.1})
+    caps = FMUVehicle(fmi3_fmu, other)
+    try:
+        assert caps.get_integer("effective.engine.n_points") == n
+    finally:
+        caps.close()
+    _assert_same_lap(*_walks(other, SYNTHETIC_TRACKS["mixed closed"], None, native_fmu, fmi3_fmu))
+
+
+# ----------------------------------------------------------------------------- errors
+
+def _instance(fmi3_fmu, unzip_dir, name="t"):
+    """(an instantiated FMU3Slave of ``fmi3_fmu``, value references by name, its log as (status, text))."""
+    from fmpy import extract
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(fmi3_fmu))
+    logs = []
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(fmi3_fmu), unzipdir=str(unzip_dir)),
+                    modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+    fmu.instantiate(loggingOn=True, logMessage=lambda env, status, category, msg: logs.append((status, msg.decode())))
+    return fmu, {v.name: v.valueReference for v in md.modelVariables}, logs
+
+
+def test_a_bad_parameter_is_refused_with_its_reason_logged(fmi3_fmu, tmp_path):
+    from fmpy.fmi1 import FMICallException
+
+    fmu, vr, logs = _instance(fmi3_fmu, tmp_path)
+    fmu.enterInitializationMode()
+    with pytest.raises(FMICallException) as exc:
+        fmu.setFloat64([vr["mass_kg"]], [-5.0])
+    assert exc.value.status == 4  # pythonfmu3: a Python exception is fmi3Fatal (docs/fmu.md)
+    assert (3, "invalid parameter mass_kg: must be > 0, got -5") in logs, logs
+    assert any(status == 4 for status, _ in logs)
+    # a fatal instance is left alone (no further FMI call, not freed), as the master does
+
+
+def test_a_bad_step_is_fmi3_error_and_the_instance_lives_on(fmi3_fmu, tmp_path):
+    from fmpy.fmi1 import FMICallException
+
+    fmu, vr, logs = _instance(fmi3_fmu, tmp_path)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    with pytest.raises(FMICallException) as exc:
+        fmu.doStep(0.0, -1.0)
+    assert exc.value.status == 3
+    assert any(status == 3 and msg.startswith("fmi3DoStep: the step size must be a finite number > 0")
+               for status, msg in logs), logs
+    fmu.doStep(0.0, 0.1)
+    assert fmu.getFloat64([vr["v_mps"]])[0] > 0.0
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_the_master_reports_the_fmus_reason(fmi3_fmu, tmp_path):
+    """A vehicle file with a torque table that is not increasing: refused at fmi3ExitInitializationMode, the
+    master raises InputError with the FMU's logged reason."""
+    values = qsslap.load_vehicle(RS8)["engine.speed_rpm"]
+    bad = tmp_path / "bad.toml"
+    rpm = [values[0], values[1], values[1]] + list(values[3:])
+    bad.write_text(_with_rpm(RS8.read_text(encoding="utf-8"), rpm), encoding="utf-8")
+    with pytest.raises(qsslap.InputError, match="vehicle_file.*strictly increasing") as exc:
+        FMUVehicle(fmi3_fmu, bad)
+    assert str(fmi3_fmu) in str(exc.value)
+
+
+def _with_rpm(text, rpm):
+    """``text`` (a vehicle TOML) with its ``speed_rpm`` table replaced by ``rpm``."""
+    lines = text.splitlines()
+    out, skipping = [], False
+    for line in lines:
+        if line.strip().startswith("speed_rpm"):
+            out.append("speed_rpm = [" + ", ".join(repr(float(x)) for x in rpm) + "]")
+            skipping = "]" not in line
+            continue
+        if skipping:
+            skipping = "]" not in line
+            continue
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+# ----------------------------------------------------------------------------- the command line walks it
+
+def test_qsslap_run_on_the_fmi3_fmu_prints_the_fmi2_lap(native_fmu, fmi3_fmu, tmp_path):
+    def run(fmu):
+        track = ROOT / "tracks" / "autocross.csv"
+        proc = subprocess.run([sys.executable, "-m", "qsslap.cli", "run", str(RS8), str(track), "--backend", "fmu",
+                               "--fmu", str(fmu)], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        return proc.stdout.replace(str(fmu), "<FMU>")
+
+    out3 = run(fmi3_fmu)
+    assert "lap" in out3.lower()
+    assert out3 == run(native_fmu)
+
