@@ -24,7 +24,7 @@ and full-braking answers per (speed, curvature, grade).  Where the FMU has the o
 ``batch.*`` block, the array methods (``operating_points``, ``forces``, ``resistance``,
 ``corner_many``, ``accel_many``, ``decel_many``) ask up to 32 points per set -> get.
 
-An FMI 3.0 FMU (``python build_fmu.py --fmi 3``, or another FMU with the same variables, arrays
+An FMI 3.0 FMU (``qsslap.fmu_build.build(..., fmi=3)``, or another FMU with the same variables, arrays
 with ``<Dimension>`` for ``key[1..n]``) is detected from its modelDescription's ``fmiVersion`` and
 run through fmpy's ``FMU3Slave`` and ``fmi3GetFloat64``/``fmi3SetFloat64`` (:class:`_Element`
 maps the FMI 2.0 names ``key[i]`` to an array's value reference and index).
