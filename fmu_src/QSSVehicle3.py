@@ -174,17 +174,36 @@ class QSSVehicle(Fmi3Slave):
     def reset(self):
         self._core.reset()
 
+    # ----------------------------------------------------------------------- FMU state (the core's)
+
+    def _get_fmu_state(self):
+        return self._core._get_fmu_state()
+
+    def _set_fmu_state(self, state):
+        self._core._set_fmu_state(state)
+
+    @staticmethod
+    def _fmu_state_to_bytes(state):
+        return core.QSSVehicle._fmu_state_to_bytes(state)
+
+    @staticmethod
+    def _fmu_state_from_bytes(data):
+        return core.QSSVehicle._fmu_state_from_bytes(data)
+
     # ----------------------------------------------------------------------- model description
 
     def to_xml(self, model_options=None):
         """pythonfmu3's description with what it does not write: units and display units, min/max, exact
         start values (arrays: one value per entry), Outputs with the interface table's dependencies,
-        InitialUnknowns and a DefaultExperiment (called once, at build time)."""
+        InitialUnknowns, a DefaultExperiment and the FMU-state capabilities (the core's state; called once,
+        at build time)."""
         c = self._core
         t75 = c.time_to_distance_s()
         stop = 60.0 if t75 is None else float(max(1, math.ceil(1.25 * t75)))
         self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=stop, step_size=0.01)
-        root = super().to_xml(dict(model_options or {}))
+        options = dict(model_options or {})
+        options.update(canGetAndSetFMUState=True, canSerializeFMUState=True)
+        root = super().to_xml(options)
         root.insert(list(root).index(root.find("CoSimulation")) + 1, c._unit_definitions())
         for el in root.find("ModelVariables"):
             vr = int(el.get("valueReference"))

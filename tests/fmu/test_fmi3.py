@@ -266,6 +266,41 @@ def test_a_changed_vehicle_reaches_the_arrays(native_fmu, fmi3_fmu, rs8):
     _assert_same_lap(*_walks(other, SYNTHETIC_TRACKS["mixed closed"], None, native_fmu, fmi3_fmu))
 
 
+# ----------------------------------------------------------------------------- FMU state
+
+def test_a_restored_state_steps_to_the_same_results_also_in_a_second_instance(fmi3_fmu, tmp_path):
+    """canGetAndSetFMUState / canSerializeFMUState (the core's state): after fmi3SetFMUState, and in a second
+    instance after fmi3DeserializeFMUState, the time domain steps to bit-identical results."""
+    md = read_model_description(str(fmi3_fmu))
+    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
+    a, vr, _ = _instance(fmi3_fmu, tmp_path / "a", "a")
+    b, _, _ = _instance(fmi3_fmu, tmp_path / "b", "b")
+    for fmu in (a, b):
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+    for i in range(5):
+        a.doStep(0.1 * i, 0.1)
+    state = a.getFMUState()
+
+    def run(fmu):
+        out = []
+        for i in range(5, 15):
+            fmu.doStep(0.1 * i, 0.1)
+            out.append(fmu.getFloat64([vr["v_mps"], vr["s_m"]]))
+        return out
+
+    first = run(a)
+    a.setFMUState(state)
+    assert run(a) == first
+    copy = b.deserializeFMUState(a.serializeFMUState(state))
+    b.setFMUState(copy)
+    assert run(b) == first and first[-1][0] > first[0][0] > 0.0
+    for fmu, st in ((a, state), (b, copy)):
+        fmu.freeFMUState(st)
+        fmu.terminate()
+        fmu.freeInstance()
+
+
 # ----------------------------------------------------------------------------- errors
 
 def _instance(fmi3_fmu, unzip_dir, name="t"):
