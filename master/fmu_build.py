@@ -352,7 +352,9 @@ def _vehicle_and_output(vehicle_path, output, fmi):
     vehicle_path = Path(vehicle_path).resolve() if vehicle_path is not None else default_vehicle_path()
     if not vehicle_path.is_file():
         raise BuildError(f"default vehicle file {vehicle_path} not found (pass a vehicle file)")
-    output = Path(output).resolve() if output is not None else default_fmu_path(fmi)
+    if output is None:
+        output = default_fmu_path(fmi=3) if fmi == 3 else default_fmu_path()
+    output = Path(output).resolve()
     if output.suffix != ".fmu":
         raise BuildError(f"output {output} must end in .fmu")
     check_vehicle(vehicle_path)
@@ -549,7 +551,9 @@ def interface_table(path: Path) -> str:
             desc = re.sub(r" \((entry|up-shift) 1( to 2)?\)$", "", v.description or "")
             rows.append([f"`{base}[1]`", v.type, v.causality, unit, desc])
             continue
-        rows.append([f"`{v.name}`", v.type, v.causality, unit, v.description or ""])
+        dims = getattr(v, "dimensions", None) or []  # an FMI 3.0 array: key[1..n], as the FMI 2.0 rows
+        name = f"{v.name}[1..{dims[0].start}]" if len(dims) == 1 and dims[0].start is not None else v.name
+        rows.append([f"`{name}`", v.type, v.causality, unit, v.description or ""])
     lines = ["| name | type | causality | unit (display) | meaning |", "|---|---|---|---|---|"]
     lines += ["| " + " | ".join(r) + " |" for r in rows]
     return "\n".join(lines)

@@ -165,3 +165,21 @@ def test_no_argparse_or_flag_outside_the_cli():
                     if flag in flags | {"--vehicle"}:
                         found.add((rel, flag))
     assert found <= KNOWN_FLAGS_OUTSIDE_CLI, sorted(found - KNOWN_FLAGS_OUTSIDE_CLI)
+
+
+def test_the_fmu_backends_build_error_names_the_parameter_and_the_cli_its_flag(monkeypatch, tmp_path):
+    """Library code names the API parameter (``fmu_path``), the command line shows it as ``--fmu`` (FLAGS)."""
+    pytest.importorskip("fmpy", reason="fmpy is not installed (pip install -e .[fmu])")
+    from qsslap import fmu_build
+    from qsslap.cli.errors import message
+    from qsslap.solver.fmu import resolve_fmu_path
+
+    def no_compiler(*args, **kwargs):
+        raise fmu_build.BuildError("gcc not found")
+
+    monkeypatch.setattr(fmu_build, "default_fmu_path", lambda: tmp_path / "QSSVehicle-x.fmu")
+    monkeypatch.setattr(fmu_build, "build", no_compiler)
+    with pytest.raises(qsslap.InputError) as exc:
+        resolve_fmu_path(None)
+    assert str(exc.value).startswith("fmu_path: cannot build the default FMU (gcc not found); name an FMU file")
+    assert message(exc.value).startswith("--fmu: cannot build the default FMU (gcc not found); name an FMU file")
