@@ -77,6 +77,9 @@ def test_fmpy_validate_reports_no_problems(fmi3_fmu):
     from fmpy.validation import validate_fmu
 
     assert validate_fmu(str(fmi3_fmu)) == []
+    proc = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(fmi3_fmu)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0 and "No problems found" in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_a_broken_description_is_caught_by_the_validation(fmi3_fmu, tmp_path):
