@@ -1,4 +1,8 @@
-"""The same sweep on a real local Dask cluster (two worker processes) gives the local table."""
+"""The same sweep on a real local Dask cluster (two worker processes) gives the local table.
+
+``integration``: the cluster starts worker processes (each imports numpy, numba and qsslap) and one
+test builds the FMU in a subprocess; ~15 s, so the fast loop (``-m "not integration"``) leaves them out.
+"""
 
 from __future__ import annotations
 
@@ -11,13 +15,14 @@ import qsslap
 from qsslap.sweeps import Target, parse_param, read_table, run_sweep, setup_table
 from tests.helpers import ROOT
 
-pytest.importorskip("dask.distributed")
+pytestmark = pytest.mark.integration
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
 
 
 @pytest.fixture(scope="module")
 def runner():
+    pytest.importorskip("dask.distributed")  # here, not at import: collecting the fast loop need not import dask
     from qsslap.sweeps import DaskRunner
 
     r = DaskRunner(workers=2)
