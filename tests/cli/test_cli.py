@@ -81,6 +81,7 @@ def test_bad_arguments_exit_non_zero(capsys):
     assert main(["run", RS8, str(ROOT / "tracks" / "skidpad.csv"), "--ds", "-1"]) == 2
 
 
+@pytest.mark.integration
 @pytest.mark.skipif(shutil.which("qsslap") is None, reason="qsslap entry point not installed")
 def test_entry_point():
     proc = subprocess.run(["qsslap", "event", "skidpad", RS8, "--json"], capture_output=True, text=True, cwd=ROOT)
@@ -89,6 +90,20 @@ def test_entry_point():
 
 
 def test_readme_vehicle_keys_are_current():
+    """README's vehicle-keys table is the schema's (in process: scripts/update_readme.py's own table)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("update_readme", ROOT / "scripts" / "update_readme.py")
+    update_readme = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(update_readme)
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    new = update_readme._replace(text, update_readme.START, update_readme.END, update_readme.keys_table())
+    assert new == text, "README.md is out of date: run python scripts/update_readme.py"
+
+
+@pytest.mark.integration
+def test_readme_tables_are_current():
+    """``scripts/update_readme.py --check`` as CI runs it: both tables (the FMU's interface needs an FMU build)."""
     import sys
 
     proc = subprocess.run([sys.executable, str(ROOT / "scripts" / "update_readme.py"), "--check"],
