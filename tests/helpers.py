@@ -42,3 +42,23 @@ def synthetic_car(**changes):
     }
     values.update(changes)
     return Vehicle.from_values("synthetic", values, "<synthetic>")
+
+
+def run_cli(capsys, *argv):
+    """``qsslap ARGV`` in this process: (exit status, stdout, stderr).
+
+    The status is :func:`qsslap.cli.main`'s return value or, where argparse exits, its ``SystemExit``
+    code; an exception that escapes ``main`` fails the test (the executable would print a traceback).
+    A subprocess costs a fresh interpreter's imports (numpy, numba, qsslap: ~1 s); the tests about
+    the process itself (exit codes of the executable, no traceback, signals) stay subprocesses,
+    marked ``integration``.
+    """
+    from qsslap.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err

@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from tests.helpers import ROOT
+from tests.helpers import ROOT, run_cli
 
 QSSLAP = [sys.executable, "-m", "qsslap.cli"]
 
@@ -32,9 +32,18 @@ def test_export_and_run(tmp_path):
     assert (tmp_path / "ch.csv").is_file() and (tmp_path / "plots" / "cosim_speed.png").is_file()
 
 
-def test_bad_arguments_exit_2(tmp_path):
+def test_bad_arguments_exit_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run_cli(capsys, "cosim", "run", "missing.ssp")
+    assert code == 2 and "missing.ssp" in err
+    code, _, err = run_cli(capsys, "cosim", "export", ROOT / "vehicles" / "rs8.toml",
+                           ROOT / "tracks" / "acceleration.csv", "-o", "x.ssp", "--step", "0")
+    assert code == 2 and "--step" in err
+    assert not (tmp_path / "x.ssp").exists()
+
+
+@pytest.mark.integration
+def test_bad_arguments_exit_2_from_the_executable(tmp_path):
+    """The process: ``python -m qsslap.cli`` exits 2 with the message and no traceback."""
     out = _qsslap("cosim", "run", "missing.ssp", cwd=tmp_path)
-    assert out.returncode == 2 and "missing.ssp" in out.stderr
-    out = _qsslap("cosim", "export", ROOT / "vehicles" / "rs8.toml", ROOT / "tracks" / "acceleration.csv",
-                  "-o", "x.ssp", "--step", "0", cwd=tmp_path)
-    assert out.returncode == 2 and "--step" in out.stderr
+    assert out.returncode == 2 and "missing.ssp" in out.stderr and "Traceback" not in out.stderr

@@ -16,7 +16,7 @@ import pytest
 
 import qsslap
 from qsslap import InputError
-from tests.helpers import ROOT, shared_path
+from tests.helpers import ROOT, run_cli, shared_path
 
 RAW = ("reference", "optimumlap", "raw")
 
@@ -228,7 +228,18 @@ def test_missing_file(tmp_path):
     expect(tmp_path / "nope.toml", "cannot read", loader=qsslap.load_vehicle)
 
 
+def test_bad_vehicle_at_the_command_line_is_one_line_and_status_2(tmp_path, capsys):
+    bad = write(tmp_path, "bad.toml", GOOD_TOML.replace("mass_kg = 255.0", "mass_kg = -1.0").encode())
+    code, out, err = run_cli(capsys, "event", "acceleration", bad)
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and str(bad) in lines[0] and "mass_kg" in lines[0]
+    assert out == ""
+
+
+@pytest.mark.integration
 def test_command_line_prints_one_line_and_exits_non_zero(tmp_path):
+    """The executable (a subprocess): status 2, one line, no traceback."""
     bad = write(tmp_path, "bad.toml", GOOD_TOML.replace("mass_kg = 255.0", "mass_kg = -1.0").encode())
     proc = subprocess.run([sys.executable, "-m", "qsslap.cli", "event", "acceleration", str(bad)],
                           capture_output=True, text=True, cwd=ROOT)
@@ -239,14 +250,13 @@ def test_command_line_prints_one_line_and_exits_non_zero(tmp_path):
     assert proc.stdout == ""
 
 
-def test_command_line_bad_track_leaves_existing_output(tmp_path):
+def test_command_line_bad_track_leaves_existing_output(tmp_path, capsys):
     out = tmp_path / "channels.csv"
     out.write_text("precious\n")
     bad = write(tmp_path, "t.csv", (TRACK_HEAD + "left,10,0\n").encode())
     car = write(tmp_path, "car.toml", GOOD_TOML.encode())
-    proc = subprocess.run([sys.executable, "-m", "qsslap.cli", "run", str(car), str(bad),
-                           "--channels", str(out)], capture_output=True, text=True, cwd=ROOT)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    code, _, err = run_cli(capsys, "run", car, bad, "--channels", out)
+    assert code == 2 and len(err.strip().splitlines()) == 1
     assert out.read_text() == "precious\n"
 
 
