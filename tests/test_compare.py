@@ -107,7 +107,27 @@ def test_final_drive_moves_engine_rows_not_aero_rows():
         assert k not in changed
 
 
+def test_cli_plots_the_vehicle_figures_once_and_each_event_once(tmp_path, capsys, monkeypatch):
+    """What ``compare --plots`` asks :mod:`qsslap.plots` for, without drawing (the files: below, integration)."""
+    from qsslap import plots
+
+    calls = []
+    monkeypatch.setattr(plots, "write_vehicle_plots",
+                        lambda cars, d, labels: calls.append(("vehicle", len(cars), labels)) or [])
+    monkeypatch.setattr(plots, "write_plots", lambda results, d, **kw: calls.append(
+        (kw["prefix"], kw["vehicle_figures"], [n for n, _, _ in plots.event_figures(results, kw["labels"],
+                                                                                    kw["vehicles"])])) or [])
+    out = tmp_path / "plots"
+    assert cli.main(["compare", str(RS8), str(RS9), "--events", "acceleration,skidpad", "--plots", str(out)]) == 0
+    assert calls == [("vehicle", 2, ["RS8", "RS9"]),  # the vehicle figures once, not per event
+                     ("acceleration_", False, ["speed", "delta_time", "traces"]),  # no ay plots
+                     # the skid pad: no maps of one colour (constant speed), one radius
+                     ("skidpad_", False, ["speed", "delta_time", "traces", "gg"])]
+
+
+@pytest.mark.integration
 def test_cli_plots_once_per_car_set_and_per_event(tmp_path, capsys):
+    """The files themselves (~3 s of figures)."""
     out = tmp_path / "plots"
     assert cli.main(["compare", str(RS8), str(RS9), "--events", "acceleration,skidpad", "--plots", str(out)]) == 0
     stems = sorted({p.stem for p in out.iterdir()})

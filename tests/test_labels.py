@@ -43,7 +43,15 @@ def test_given_labels_win_and_are_made_unique(twins):
         vehicle_labels(twins, ["only one"])
 
 
+def test_compare_headers_are_distinct(twins, capsys):
+    assert cli.main(["compare", *map(str, twins), "--events", "none"]) == 0
+    header = capsys.readouterr().out.splitlines()[0]
+    assert "RS8 (a)" in header and "RS8 (b)" in header
+
+
+@pytest.mark.integration
 def test_compare_headers_and_legends_are_distinct(twins, tmp_path, capsys):
+    """The legends too: every figure of a skid-pad compare (~2.5 s of figures)."""
     code = cli.main(["compare", *map(str, twins), "--events", "skidpad", "--plots", str(tmp_path / "p")])
     assert code == 0
     out = capsys.readouterr().out

@@ -246,12 +246,27 @@ def test_write_plots(tmp_path, runs, cars):
             check_image(p.with_suffix(""))
 
 
+def test_event_figures_of_two_cars_and_of_a_straight(runs, cars):
+    """Which figures an event gets (what write_plots writes, below in the full suite), without drawing them."""
+    names = [name for name, _, _ in plots.event_figures(runs, FILES, cars)]
+    assert set(names) == {"speed", "delta_time", "traces", "gg", "ay_vs_radius", "track_map", "track_map_delta"}
+    assert len(names) == len(set(names))
+    straight = Track("straight", False, (Segment(75.0),))
+    on_straight = [qsslap.simulate(c, straight, ds=1.0) for c in cars]
+    assert [name for name, _, _ in plots.event_figures(on_straight, FILES, cars)] == ["speed", "delta_time", "traces"]
+    assert "ay_mps2" not in plots.plot_traces(on_straight, None, FILES)[FILES[0]]
+    assert [name for name, _, _ in plots.event_figures(runs[:1], FILES[:1], cars[:1])] == [
+        "speed", "traces", "gg", "ay_vs_radius", "track_map"]
+
+
+@pytest.mark.integration
 def test_write_plots_of_two_cars(tmp_path, runs, cars):
     paths = plots.write_plots(runs, tmp_path / "out", vehicles=cars, labels=FILES, vehicle_figures=False)
     stems = {p.stem for p in paths}
     assert stems == {"speed", "delta_time", "traces", "gg", "ay_vs_radius", "track_map", "track_map_delta"}
 
 
+@pytest.mark.integration
 def test_write_plots_of_a_straight_has_no_lateral_figures(tmp_path, cars):
     straight = Track("straight", False, (Segment(75.0),))
     runs = [qsslap.simulate(c, straight, ds=1.0) for c in cars]

@@ -115,11 +115,37 @@ def test_points_command_table_fsg(plugins, tracks, capsys):
     assert "FSG" in out and "total" in out
 
 
+@pytest.mark.integration
 def test_report_command(plugins, tracks, tmp_path, capsys):
+    """The whole command (~5 s: four events' figures drawn twice); ``report`` above is the page's content."""
     code = cli.main(["report", CARS[1], *track_args(tracks), "-o", str(tmp_path / "r")])
     assert code == 0
     assert (tmp_path / "r" / "report.html").stat().st_size > 50_000
     assert (tmp_path / "r" / "report.md").exists()
+
+
+def test_report_command_passes_its_options_to_build_report(tracks, tmp_path, capsys, monkeypatch):
+    """``qsslap report``'s options reach :func:`qsslap.report.build_report` (whose output is tested above)."""
+    import qsslap.report
+
+    calls = []
+
+    def fake(paths, out, **kw):
+        calls.append((paths, out, kw))
+        return Path(out) / "report.html", Path(out) / "report.md", []
+
+    monkeypatch.setattr(qsslap.report, "build_report", fake)
+    out = tmp_path / "r"
+    code = cli.main(["report", *CARS, *track_args(tracks), "--start", "autocross=rolling", "--rules", "fsg",
+                     "--label", "base", "--label", "ev", "--competition", str(ROOT / "examples" / "competition.toml"),
+                     "-o", str(out)])
+    assert code == 0
+    (paths, out_dir, kw), = calls
+    assert paths == CARS and Path(out_dir) == out
+    assert kw["tracks"] == tracks and kw["starts"] == {"autocross": "rolling"} and kw["ds"] == 1.0
+    assert kw["rules"] == "fsg" and kw["labels"] == ["base", "ev"]
+    assert str(kw["competition"].source).endswith("competition.toml")
+    assert capsys.readouterr().out.strip() == f"wrote {out / 'report.html'} and {out / 'report.md'}"
 
 
 @pytest.mark.parametrize("args", [
@@ -175,7 +201,9 @@ def test_warnings_are_rendered():
     assert render_warnings([])[0] == "<p>None.</p>"
 
 
+@pytest.mark.integration
 def test_twin_files_get_distinct_labels_in_the_report(tmp_path, tracks):
+    """A second whole report (~4 s); the labels themselves: tests/test_labels.py."""
     import shutil
 
     from qsslap.report import build_report
