@@ -234,7 +234,28 @@ def test_log_axis_has_plain_ticks(tmp_path, runs):
     assert not any("times" in t or "^" in t or "×" in t for t in texts)
 
 
+def test_write_plots_saves_what_it_returns(tmp_path, runs, cars, monkeypatch):
+    """write_plots' files, named with the prefix, without rendering them (each figure's own test above
+    renders it; the rendered set: test_write_plots, integration)."""
+    import matplotlib.pyplot as plt
+
+    saved = []
+
+    def fake_save(fig, save_as, formats=plots.FORMATS):
+        plt.close(fig)
+        saved.extend(Path(save_as).with_name(Path(save_as).name + "." + ext) for ext in formats)
+        return saved[-len(formats):]
+
+    monkeypatch.setattr(plots, "save", fake_save)
+    paths = plots.write_plots(runs[:1], tmp_path / "out", vehicles=cars[:1], labels=FILES[:1], prefix="lap_")
+    stems = ("engine", "tractive_force", "speed", "traces", "ay_vs_radius", "gg", "track_map")
+    assert sorted(paths) == sorted(saved) == sorted(tmp_path / "out" / f"lap_{s}.{e}" for s in stems
+                                                    for e in ("png", "svg"))
+
+
+@pytest.mark.integration
 def test_write_plots(tmp_path, runs, cars):
+    """The figures rendered (~2.5 s)."""
     paths = plots.write_plots(runs[:1], tmp_path / "out", vehicles=cars[:1], labels=FILES[:1], prefix="lap_")
     names = {p.name for p in paths}
     stems = ("engine", "tractive_force", "speed", "traces", "ay_vs_radius", "gg", "track_map")
