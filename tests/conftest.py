@@ -13,7 +13,8 @@ there, so a skip would hide a broken install.  Skips for ../shared stay skips.
 
 Hypothesis: the ``ci`` profile (derandomized, a fixed number of examples) is loaded where
 ``CI`` is set, the ``dev`` profile (random, its own database) elsewhere;
-``HYPOTHESIS_PROFILE`` chooses explicitly.
+``HYPOTHESIS_PROFILE`` chooses explicitly.  The fuzz tests' example counts are
+:func:`tests.helpers.examples`: the full count in the full suite, a fifth in the fast loop.
 """
 
 from __future__ import annotations
@@ -54,6 +55,13 @@ def nebraska():
     veh = qsslap.load_vehicle(shared_path("reference", "optimumlap", "raw", "FSAE No Aero.OLVeh"))
     track = qsslap.load_track(shared_path("reference", "optimumlap", "raw", "FSAE Endurance Nebraska 2012.OLTra"))
     return veh, track
+
+
+def pytest_configure(config):
+    """The fast loop (``-m "not integration"``) draws fewer fuzz examples (:func:`tests.helpers.examples`)."""
+    from tests import helpers
+
+    helpers.FAST_LOOP = "not integration" in (config.getoption("markexpr", "") or "")
 
 
 def pytest_collection_modifyitems(config, items):

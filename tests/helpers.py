@@ -62,3 +62,16 @@ def run_cli(capsys, *argv):
         code = exc.code
     out, err = capsys.readouterr()
     return code, out, err
+
+
+#: True in the fast loop (``pytest -m "not integration"``); set by tests/conftest.py before collection.
+FAST_LOOP = False
+
+
+def examples(n: int) -> int:
+    """A fuzz test's hypothesis ``max_examples``: ``n`` in the full suite (what CI runs), a fifth in the fast loop.
+
+    The fuzz tests of the readers, the vehicle file and the FMU slave draw hundreds of inputs (~5 s);
+    the fast loop draws a sample of them, the full suite (``pytest -q``) every one.
+    """
+    return max(10, n // 5) if FAST_LOOP else n

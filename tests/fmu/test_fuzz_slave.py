@@ -17,6 +17,7 @@ from hypothesis import strategies as st  # noqa: E402
 
 from qsslap_vehicle import interface  # noqa: E402
 from tests.fmu.slave_helpers import make_resources, new_slave, slave_module  # noqa: E402
+from tests.helpers import examples  # noqa: E402
 
 INPUTS = list(interface.QUERY_INPUTS + interface.DRIVE_INPUTS) + ["batch.v_mps[1]", "batch.curvature_1pm[2]",
                                                                   "batch.grade_rad[1]", "batch.ax_mps2[3]"]
@@ -77,7 +78,7 @@ def _outputs_finite(s, refused):
         assert math.isfinite(x), (name, x)
 
 
-@settings(max_examples=int(os.environ.get("QSSLAP_FUZZ_EXAMPLES", 60)), deadline=5000)
+@settings(max_examples=int(os.environ.get("QSSLAP_FUZZ_EXAMPLES", examples(60))), deadline=5000)
 @given(ops=st.lists(operations, max_size=10))
 def test_random_calls_are_accepted_with_finite_outputs_or_refused_in_one_line(resources, ops):
     refused = slave_module().RefusedCall

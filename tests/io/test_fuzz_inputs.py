@@ -30,7 +30,7 @@ from qsslap.io.tables import read_table
 from qsslap.track import Segment, Track, mesh_optimumlap
 from qsslap_vehicle.dotnet import BinaryStream
 from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
-from tests.helpers import shared_path
+from tests.helpers import examples, shared_path
 
 SECONDS = 5  #: a refusal must come within this
 
@@ -428,7 +428,8 @@ def _read_or_refuse(path):
         assert np.max(np.abs(mesh.curvature_1pm)) <= limits.MAX_CURVATURE_1PM
 
 
-SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+SETTINGS = settings(max_examples=examples(150), deadline=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 @SETTINGS

@@ -18,7 +18,7 @@ from hypothesis import strategies as st  # noqa: E402
 import qsslap  # noqa: E402
 from qsslap import InputError  # noqa: E402
 from qsslap_vehicle import schema  # noqa: E402
-from tests.helpers import ROOT  # noqa: E402
+from tests.helpers import ROOT, examples  # noqa: E402
 
 BASE = tomllib.loads((ROOT / "vehicles" / "rs8.toml").read_text())
 KEYS = [k.key for k in schema.KEYS + schema.OVERRIDE_KEYS] + ["engine.kind", "name", "description"]
@@ -110,7 +110,7 @@ def _check(path):
     assert all(math.isfinite(x) for x in p.shift_speeds_mps)
 
 
-@settings(max_examples=300, deadline=2000)
+@settings(max_examples=examples(300), deadline=2000)
 @given(text=vehicle_files())
 def test_random_vehicle_files_are_a_vehicle_or_one_clean_refusal(folder, text):
     path = folder / "car.toml"
@@ -118,7 +118,7 @@ def test_random_vehicle_files_are_a_vehicle_or_one_clean_refusal(folder, text):
     _check(path)
 
 
-@settings(max_examples=200, deadline=2000)
+@settings(max_examples=examples(200), deadline=2000)
 @given(key=st.sampled_from([k.key for k in schema.KEYS if k.kind == "scalar"]), value=numbers)
 def test_random_magnitudes_of_each_key(folder, key, value):
     doc = json.loads(json.dumps(BASE))
