@@ -36,13 +36,15 @@ def _random_changes(n, seed):
     return [{k: float(v[i]) for k, v in cols.items()} for i in range(n)]
 
 
-def test_500_random_setups_bit_identical_closed(rs8):
+@pytest.mark.parametrize("n", [pytest.param(500, marks=pytest.mark.integration), 100])
+def test_500_random_setups_bit_identical_closed(rs8, n):
+    """500 setups in the full suite (~3 s: the reference is 500 simulate calls), the first 100 in the fast loop."""
     track = qsslap.load_track(ROOT / "tracks" / "skidpad.csv")
-    changes = _random_changes(500, seed=6)
+    changes = _random_changes(500, seed=6)[:n]
     got = simulate_batch(rs8, track, changes, kpis="time")
     ref = [qsslap.simulate(rs8.replace(c), track).lap_time for c in changes]
     assert [g["lap_time_s"] for g in got] == ref  # exact, not approximate
-    assert len({round(t, 9) for t in ref}) > 400  # the setups really differ
+    assert len({round(t, 9) for t in ref}) > 0.8 * n  # the setups really differ
 
 
 def test_open_track_full_kpis_identical(rs8):
