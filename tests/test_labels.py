@@ -77,7 +77,24 @@ def test_label_count_must_match(twins, capsys):
     assert err.count("\n") == 1 and "--label" in err and "Traceback" not in err
 
 
+def test_run_label_reaches_the_figures(tmp_path, capsys, monkeypatch):
+    """``run --label``: write_plots gets the label (and the figures it draws are keyed by it), without drawing."""
+    from qsslap import plots
+
+    calls = []
+    monkeypatch.setattr(plots, "write_plots", lambda results, d, **kw: calls.append((results, kw)) or [])
+    code = cli.main(["run", str(RS8), str(ROOT / "tracks" / "skidpad.csv"), "--ds", "1.0", "--label", "RS8 baseline",
+                     "--plots", str(tmp_path / "p")])
+    assert code == 0
+    ((results, kw),) = calls
+    assert kw["labels"] == ["RS8 baseline"] and kw["vehicle_figures"]
+    assert [n for n, _, _ in plots.event_figures(results, kw["labels"], kw["vehicles"])] == ["speed", "traces", "gg"]
+    assert list(plots.plot_speed(results, None, kw["labels"])) == ["RS8 baseline"]
+
+
+@pytest.mark.integration
 def test_run_label_names_the_car_in_the_figures(tmp_path, capsys):
+    """Every figure's SVG names the car (~2 s of figures)."""
     out = tmp_path / "p"
     code = cli.main(["run", str(RS8), str(ROOT / "tracks" / "skidpad.csv"), "--ds", "1.0", "--label", "RS8 baseline",
                      "--plots", str(out)])
