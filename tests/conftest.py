@@ -2,8 +2,9 @@
 
 Markers (registered in pyproject.toml):
 
-* ``integration``: builds an FMU or starts a subprocess; ``pytest -m "not integration"`` is the
-  fast local loop.
+* ``integration``: builds an FMU, starts a subprocess, a browser or Dask worker processes, or
+  draws a whole command's figures again (each figure has its own fast test); ``pytest -m "not
+  integration"`` is the fast local loop, the full suite (what CI runs) runs everything.
 * ``requires_shared``: reads ../shared (tests skip, saying why, where it is absent).
 * ``requires_fmu``: needs fmpy and pythonfmu (the ``fmu`` extra).
 
