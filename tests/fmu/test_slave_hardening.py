@@ -203,7 +203,8 @@ VEHICLES = [
 ]
 
 
-@pytest.mark.parametrize(("path", "stored", "reaches"), VEHICLES)
+@pytest.mark.integration  # 9000 RK4 sub-steps of the pure-Python slave per car (~1 s each); the fast loop has
+@pytest.mark.parametrize(("path", "stored", "reaches"), VEHICLES)  # test_slave's rev-limited top speed
 def test_full_throttle_for_90_s_never_passes_the_top_speed(make, path, stored, reaches):
     """90 s at full throttle (RK4 sub-steps of 0.01 s): never above effective.top_speed_mps (1e-9
     relative), and the standing-start 75 m time within 1 % of the acceleration event's."""
