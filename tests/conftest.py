@@ -2,8 +2,9 @@
 
 Markers (registered in pyproject.toml):
 
-* ``integration``: builds an FMU or starts a subprocess; ``pytest -m "not integration"`` is the
-  fast local loop.
+* ``integration``: builds an FMU, starts a subprocess, a browser or Dask worker processes, or
+  draws a whole command's figures again (each figure has its own fast test); ``pytest -m "not
+  integration"`` is the fast local loop, the full suite (what CI runs) runs everything.
 * ``requires_shared``: reads ../shared (tests skip, saying why, where it is absent).
 * ``requires_fmu``: needs fmpy and pythonfmu (the ``fmu`` extra).
 
@@ -13,7 +14,8 @@ there, so a skip would hide a broken install.  Skips for ../shared stay skips.
 
 Hypothesis: the ``ci`` profile (derandomized, a fixed number of examples) is loaded where
 ``CI`` is set, the ``dev`` profile (random, its own database) elsewhere;
-``HYPOTHESIS_PROFILE`` chooses explicitly.
+``HYPOTHESIS_PROFILE`` chooses explicitly.  The fuzz tests' example counts are
+:func:`tests.helpers.examples`: the full count in the full suite, a fifth in the fast loop.
 """
 
 from __future__ import annotations
@@ -54,6 +56,13 @@ def nebraska():
     veh = qsslap.load_vehicle(shared_path("reference", "optimumlap", "raw", "FSAE No Aero.OLVeh"))
     track = qsslap.load_track(shared_path("reference", "optimumlap", "raw", "FSAE Endurance Nebraska 2012.OLTra"))
     return veh, track
+
+
+def pytest_configure(config):
+    """The fast loop (``-m "not integration"``) draws fewer fuzz examples (:func:`tests.helpers.examples`)."""
+    from tests import helpers
+
+    helpers.FAST_LOOP = "not integration" in (config.getoption("markexpr", "") or "")
 
 
 def pytest_collection_modifyitems(config, items):

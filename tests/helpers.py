@@ -42,3 +42,36 @@ def synthetic_car(**changes):
     }
     values.update(changes)
     return Vehicle.from_values("synthetic", values, "<synthetic>")
+
+
+def run_cli(capsys, *argv):
+    """``qsslap ARGV`` in this process: (exit status, stdout, stderr).
+
+    The status is :func:`qsslap.cli.main`'s return value or, where argparse exits, its ``SystemExit``
+    code; an exception that escapes ``main`` fails the test (the executable would print a traceback).
+    A subprocess costs a fresh interpreter's imports (numpy, numba, qsslap: ~1 s); the tests about
+    the process itself (exit codes of the executable, no traceback, signals) stay subprocesses,
+    marked ``integration``.
+    """
+    from qsslap.cli import main
+
+    capsys.readouterr()
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:
+        code = exc.code
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+#: True in the fast loop (``pytest -m "not integration"``); set by tests/conftest.py before collection.
+FAST_LOOP = False
+
+
+def examples(n: int) -> int:
+    """A fuzz test's hypothesis ``max_examples``: ``n`` in the full suite (what CI runs), a fifth in the fast loop.
+
+    The fuzz tests of the readers, the vehicle file and the FMU slave draw hundreds of inputs (~5 s);
+    the fast loop draws a sample of them, the full suite (``pytest -q``) every one.
+    """
+    return max(10, n // 5) if FAST_LOOP else n

@@ -234,7 +234,28 @@ def test_log_axis_has_plain_ticks(tmp_path, runs):
     assert not any("times" in t or "^" in t or "×" in t for t in texts)
 
 
+def test_write_plots_saves_what_it_returns(tmp_path, runs, cars, monkeypatch):
+    """write_plots' files, named with the prefix, without rendering them (each figure's own test above
+    renders it; the rendered set: test_write_plots, integration)."""
+    import matplotlib.pyplot as plt
+
+    saved = []
+
+    def fake_save(fig, save_as, formats=plots.FORMATS):
+        plt.close(fig)
+        saved.extend(Path(save_as).with_name(Path(save_as).name + "." + ext) for ext in formats)
+        return saved[-len(formats):]
+
+    monkeypatch.setattr(plots, "save", fake_save)
+    paths = plots.write_plots(runs[:1], tmp_path / "out", vehicles=cars[:1], labels=FILES[:1], prefix="lap_")
+    stems = ("engine", "tractive_force", "speed", "traces", "ay_vs_radius", "gg", "track_map")
+    assert sorted(paths) == sorted(saved) == sorted(tmp_path / "out" / f"lap_{s}.{e}" for s in stems
+                                                    for e in ("png", "svg"))
+
+
+@pytest.mark.integration
 def test_write_plots(tmp_path, runs, cars):
+    """The figures rendered (~2.5 s)."""
     paths = plots.write_plots(runs[:1], tmp_path / "out", vehicles=cars[:1], labels=FILES[:1], prefix="lap_")
     names = {p.name for p in paths}
     stems = ("engine", "tractive_force", "speed", "traces", "ay_vs_radius", "gg", "track_map")
@@ -246,12 +267,27 @@ def test_write_plots(tmp_path, runs, cars):
             check_image(p.with_suffix(""))
 
 
+def test_event_figures_of_two_cars_and_of_a_straight(runs, cars):
+    """Which figures an event gets (what write_plots writes, below in the full suite), without drawing them."""
+    names = [name for name, _, _ in plots.event_figures(runs, FILES, cars)]
+    assert set(names) == {"speed", "delta_time", "traces", "gg", "ay_vs_radius", "track_map", "track_map_delta"}
+    assert len(names) == len(set(names))
+    straight = Track("straight", False, (Segment(75.0),))
+    on_straight = [qsslap.simulate(c, straight, ds=1.0) for c in cars]
+    assert [name for name, _, _ in plots.event_figures(on_straight, FILES, cars)] == ["speed", "delta_time", "traces"]
+    assert "ay_mps2" not in plots.plot_traces(on_straight, None, FILES)[FILES[0]]
+    assert [name for name, _, _ in plots.event_figures(runs[:1], FILES[:1], cars[:1])] == [
+        "speed", "traces", "gg", "ay_vs_radius", "track_map"]
+
+
+@pytest.mark.integration
 def test_write_plots_of_two_cars(tmp_path, runs, cars):
     paths = plots.write_plots(runs, tmp_path / "out", vehicles=cars, labels=FILES, vehicle_figures=False)
     stems = {p.stem for p in paths}
     assert stems == {"speed", "delta_time", "traces", "gg", "ay_vs_radius", "track_map", "track_map_delta"}
 
 
+@pytest.mark.integration
 def test_write_plots_of_a_straight_has_no_lateral_figures(tmp_path, cars):
     straight = Track("straight", False, (Segment(75.0),))
     runs = [qsslap.simulate(c, straight, ds=1.0) for c in cars]
