@@ -81,9 +81,10 @@ def main(argv=None):
     def plain_kpis():
         m, v, vlim, dt, sweeps = plain_lap()
         h, ax, nodes, wheel, res_work, drag_work, grade_work = kpis.native_nodes(
-            p, m.s_m, m.curvature_1pm, m.cell_curvature_1pm, m.grade_rad, v, bool(m.closed), True)
-        vals = kpis.kpi_values(h, dt, v, vlim, ax, m.curvature_1pm, nodes[0], nodes[5], nodes[7], wheel, res_work,
-                               drag_work, grade_work, 0, False, len(p.gear_ratios), *kpis.regen_args(p, False))
+            p, m.s_m, m.curvature_1pm, m.cell_curvature_1pm, m.grade_rad, v, vlim, bool(m.closed), True)
+        vals = kpis.kpi_values(h, dt, v, vlim, ax, m.curvature_1pm, m.cell_curvature_1pm, nodes[0], nodes[5],
+                               nodes[6], nodes[7], nodes[12], wheel, res_work, drag_work, grade_work, 0, False,
+                               len(p.gear_ratios), *kpis.regen_args(p, False))
         return kpis_from_values(np.asarray(vals, dtype=float), caps, p, None, sweeps)
 
     def passes_only():
