@@ -72,11 +72,16 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
         vlim = np.empty(n)
         for j in range(n):
             vlim[j] = vu[inv[j]]
+        width = n - 1 if want_kpis else 0  # the passes' queries, for the KPI stages to reuse
+        rec_fwd = np.empty((4, width))
+        rec_bwd = np.empty((4, width))
         if periodic:
             start = np.argmin(vlim[:-1])
-            v, sweeps = passes.profile_closed(p, _accel, _decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps)
+            v, sweeps = passes.profile_closed_rec(p, _accel, _decel, s, kappa_cell, grade, vlim, start, tol,
+                                                  max_sweeps, rec_fwd, rec_bwd)
         else:
-            v = passes.profile_open(p, _accel, _decel, s, kappa_cell, grade, vlim, v_start, v_end)
+            v = passes.profile_open_rec(p, _accel, _decel, s, kappa_cell, grade, vlim, v_start, v_end, rec_fwd,
+                                        rec_bwd)
             sweeps = 1
         dt = passes.step_times(s, v)
         t = 0.0  # sequential, as np.cumsum in build_result
@@ -93,9 +98,8 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
                 out_v[i, j] = v[j]
                 out_vlim[i, j] = vlim[j]
         if want_kpis and ok:
-            h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_c(p, s, kappa, kappa_cell,
-                                                                                            grade, v, vlim, closed,
-                                                                                            False)
+            h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_rec_c(
+                p, s, kappa, kappa_cell, grade, v, vlim, closed, False, rec_fwd, rec_bwd)
             dwf, reff, rlim = kpi_kernels.regen_args(p, False)
             vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, kappa_cell, nodes[0], nodes[5], nodes[6],
                                           nodes[7], nodes[12], wheel, res_work, drag_work, grade_work, 0, False,

@@ -302,23 +302,52 @@ def native_nodes(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces):
     the force rows (drag, downforce, normal load: channels only, no KPI reads them) are filled
     where ``forces`` holds, else 0.
     """
+    return native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, np.empty((4, 0)),
+                            np.empty((4, 0)))
+
+
+@kernel
+def same_float(a, b):
+    """``a`` and ``b`` are the same float (equal and of the same sign: 0.0 is not -0.0; NaN never)."""
+    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+
+
+@kernel
+def native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, rec_fwd, rec_bwd):
+    """:func:`native_nodes`, taking the full-throttle and full-braking capabilities of each step
+    from the passes' own queries (``rec_fwd``, ``rec_bwd`` of :func:`.passes.profile_closed_rec`,
+    4 x steps; 4 x 0: none) where they were asked at the very same speed (the same function of
+    the same arguments: the same value), asking the physics only elsewhere (the braking zones)."""
     n = len(s)
     h, ax, v_mid, g_mid = kinematics(s, v, grade, closed)
+    keep = rec_fwd.shape[1] > 0
     a1 = np.empty(n - 1)
     for i in range(n - 1):
-        a1[i] = _accel(p, v[i], kappa_cell[i], grade[i])
+        if keep and same_float(rec_fwd[0, i], v[i]):
+            a1[i] = rec_fwd[1, i]
+        else:
+            a1[i] = _accel(p, v[i], kappa_cell[i], grade[i])
     vm = midpoint_speeds(v, h, a1)
     a2 = np.empty(n - 1)
     for i in range(n - 1):
-        a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
+        if keep and same_float(rec_fwd[2, i], vm[i]):
+            a2[i] = rec_fwd[3, i]
+        else:
+            a2[i] = _accel(p, vm[i], kappa_cell[i], grade[i])
     demand, full = full_throttle_demand(v, h, a1, a2, ax)
     d1 = np.empty(n - 1)
     for i in range(n - 1):
-        d1[i] = _decel(p, v[i + 1], kappa_cell[i], grade[i])
+        if keep and same_float(rec_bwd[0, i], v[i + 1]):
+            d1[i] = rec_bwd[1, i]
+        else:
+            d1[i] = _decel(p, v[i + 1], kappa_cell[i], grade[i])
     vb = midpoint_speeds(v[1:], h, d1)
     d2 = np.empty(n - 1)
     for i in range(n - 1):
-        d2[i] = _decel(p, vb[i], kappa_cell[i], grade[i])
+        if keep and same_float(rec_bwd[2, i], vb[i]):
+            d2[i] = rec_bwd[3, i]
+        else:
+            d2[i] = _decel(p, vb[i], kappa_cell[i], grade[i])
     braked = full_braking_steps(v, h, d2)
     vs = step_speeds(v, vlim, ax, forward_steps(v, h, a2), vm, braked, vb)
     nodes = np.empty((len(NODE_ROWS), n))
@@ -482,6 +511,7 @@ if ENABLED:
 
     # entry points for calls from Python (the numba callers compile the kernels into themselves)
     native_nodes_c = numba.njit(cache=True)(native_nodes)
+    native_nodes_rec_c = numba.njit(cache=True)(native_nodes_rec)
     kpi_values_c = numba.njit(cache=True)(kpi_values)
     kinematics_c = numba.njit(cache=True)(kinematics)
     midpoint_speeds_c = numba.njit(cache=True)(midpoint_speeds)
@@ -493,6 +523,7 @@ if ENABLED:
     step_rows_c = numba.njit(cache=True)(step_rows)
 else:  # pragma: no cover - QSSLAP_JIT=0
     native_nodes_c, kpi_values_c, kinematics_c = native_nodes, kpi_values, kinematics
+    native_nodes_rec_c = native_nodes_rec
     midpoint_speeds_c, full_throttle_demand_c, step_work_c = midpoint_speeds, full_throttle_demand, step_work
     full_braking_steps_c, step_speeds_c, step_rows_c = full_braking_steps, step_speeds, step_rows
     forward_steps_c = forward_steps

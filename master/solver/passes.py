@@ -41,7 +41,16 @@ def corner_limits(p, corner, kappa, grade):
 @kernel
 def forward_pass(p, accel, s, kappa_cell, grade, vlim, v0):
     """Full throttle from ``v0`` at node 0, never above ``vlim`` (midpoint step in v^2)."""
+    return forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v0, np.empty((4, 0)))
+
+
+@kernel
+def forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v0, rec):
+    """:func:`forward_pass`, and where ``rec`` (4 x steps, or 4 x 0: nothing kept) has columns,
+    each step's capability queries: (v_i, a1 = accel at v_i, the midpoint speed, a2 = accel there),
+    for the KPI stages to take instead of asking again at the same speed (:func:`.kpis.native_nodes_rec`)."""
     n = len(s)
+    keep = rec.shape[1] > 0
     v = np.empty(n)
     v[0] = min(v0, vlim[0])
     for i in range(n - 1):
@@ -51,7 +60,13 @@ def forward_pass(p, accel, s, kappa_cell, grade, vlim, v0):
         u0 = v[i] * v[i]
         a1 = accel(p, v[i], k, g)
         u_mid = max(u0 + a1 * h, 0.0)
-        a2 = accel(p, math.sqrt(u_mid), k, g)
+        vm = math.sqrt(u_mid)
+        a2 = accel(p, vm, k, g)
+        if keep:
+            rec[0, i] = v[i]
+            rec[1, i] = a1
+            rec[2, i] = vm
+            rec[3, i] = a2
         u1 = max(u0 + 2.0 * a2 * h, 0.0)
         v[i + 1] = min(math.sqrt(u1), vlim[i + 1])
     return v
@@ -60,7 +75,15 @@ def forward_pass(p, accel, s, kappa_cell, grade, vlim, v0):
 @kernel
 def backward_pass(p, decel, s, kappa_cell, grade, v, v_end):
     """Full braking backwards from ``v_end`` at the last node; lowers ``v`` in place where needed."""
+    return backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, np.empty((4, 0)))
+
+
+@kernel
+def backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, rec):
+    """:func:`backward_pass`, keeping each step's queries in ``rec`` as :func:`forward_pass_rec`:
+    (v_i+1, d1 = decel at v_i+1, the midpoint speed, d2 = decel there)."""
     n = len(s)
+    keep = rec.shape[1] > 0
     v[n - 1] = min(v[n - 1], v_end)
     for i in range(n - 2, -1, -1):
         h = s[i + 1] - s[i]
@@ -69,7 +92,13 @@ def backward_pass(p, decel, s, kappa_cell, grade, v, v_end):
         u0 = v[i + 1] * v[i + 1]
         d1 = decel(p, v[i + 1], k, g)
         u_mid = max(u0 + d1 * h, 0.0)
-        d2 = decel(p, math.sqrt(u_mid), k, g)
+        vm = math.sqrt(u_mid)
+        d2 = decel(p, vm, k, g)
+        if keep:
+            rec[0, i] = v[i + 1]
+            rec[1, i] = d1
+            rec[2, i] = vm
+            rec[3, i] = d2
         vb = math.sqrt(max(u0 + 2.0 * d2 * h, 0.0))
         if vb < v[i]:
             v[i] = vb
@@ -80,8 +109,15 @@ def backward_pass(p, decel, s, kappa_cell, grade, v, v_end):
 def profile_open(p, accel, decel, s, kappa_cell, grade, vlim, v_start, v_end):
     """Speed at every node of an open track entered at ``v_start`` [m/s] (0 = standing start)
     and left at no more than ``v_end`` [m/s] (``inf``: free)."""
-    v = forward_pass(p, accel, s, kappa_cell, grade, vlim, v_start)
-    return backward_pass(p, decel, s, kappa_cell, grade, v, v_end)
+    return profile_open_rec(p, accel, decel, s, kappa_cell, grade, vlim, v_start, v_end, np.empty((4, 0)),
+                            np.empty((4, 0)))
+
+
+@kernel
+def profile_open_rec(p, accel, decel, s, kappa_cell, grade, vlim, v_start, v_end, rec_fwd, rec_bwd):
+    """:func:`profile_open`, keeping the passes' queries (:func:`forward_pass_rec`, :func:`backward_pass_rec`)."""
+    v = forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v_start, rec_fwd)
+    return backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, rec_bwd)
 
 
 @kernel
@@ -93,7 +129,17 @@ def profile_closed(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_
     lowered until it no longer changes, so braking that begins before the line is included.
     Returns the profile in the original node order and the number of sweeps.
     """
+    return profile_closed_rec(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps,
+                              np.empty((4, 0)), np.empty((4, 0)))
+
+
+@kernel
+def profile_closed_rec(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps, rec_fwd, rec_bwd):
+    """:func:`profile_closed`, keeping the last sweep's queries of the passes
+    (:func:`forward_pass_rec`, :func:`backward_pass_rec`) in ``rec_fwd``/``rec_bwd`` (4 x steps,
+    in the original step order; 4 x 0: nothing kept)."""
     n = len(s)
+    keep = rec_fwd.shape[1] > 0
     m = n - 1  # distinct nodes
     idx = np.empty(n, dtype=np.int64)
     for j in range(n):
@@ -113,10 +159,13 @@ def profile_closed(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_
     v0 = vl_r[0]
     sweeps = 0
     v = vl_r.copy()
+    width = n - 1 if keep else 0
+    rf = np.empty((4, width))
+    rb = np.empty((4, width))
     for _ in range(max_sweeps):
         sweeps += 1
-        v = forward_pass(p, accel, s_r, k_r, g_r, vl_r, v0)
-        v = backward_pass(p, decel, s_r, k_r, g_r, v, v0)
+        v = forward_pass_rec(p, accel, s_r, k_r, g_r, vl_r, v0, rf)
+        v = backward_pass_rec(p, decel, s_r, k_r, g_r, v, v0, rb)
         new_v0 = min(v[0], v[n - 1])
         if abs(new_v0 - v0) <= tol * max(v0, 1.0):
             v0 = new_v0
@@ -128,6 +177,10 @@ def profile_closed(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_
     for j in range(n - 1):
         out[idx[j]] = v[j]
     out[n - 1] = out[0]
+    for j in range(width):  # rotated step j is step idx[j] of the original order
+        for r in range(4):
+            rec_fwd[r, idx[j]] = rf[r, j]
+            rec_bwd[r, idx[j]] = rb[r, j]
     return out, sweeps
 
 
