@@ -122,17 +122,43 @@ def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     torque [0..1]; brake is the braking force over the braking limit [0..1];
     traction_limited is 1.0 where the tyres, not the engine, cap full throttle and the demand
     reaches that cap; grip_used is the combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2).
+    The powertrain half is :func:`powertrain_state`, the driver's and the tyres' half
+    :func:`control_state` (callers that need only one half ask only it).
     """
-    g = gear_index(p, v_mps)
-    omega = engine_speed_radps(p, v_mps, g)
+    gear, omega, torque, power, fuel_rate = powertrain_state(p, v_mps, grade_rad, ax_mps2)
+    throttle, brake, limited, grip = control_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+    return OperatingPoint(gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip)
+
+
+@kernel
+def wheel_forces_N(p, v_mps, grade_rad, ax_mps2):
+    """``(f_wheel, f_drive)`` [N] for a demanded acceleration: the force the tyres put down
+    (m a + resistance) and the part the engine delivers (>= 0, within the power cap)."""
     f_wheel = p.mass_kg * ax_mps2 + resistance_N(p, v_mps, grade_rad)  # force the tyres put down
     # the power cap holds at the node (inf for a car without one)
     f_drive = np.minimum(np.maximum(f_wheel, 0.0), power_limited_force_N(p, v_mps))
-    f_brake = np.maximum(-f_wheel, 0.0)
+    return f_wheel, f_drive
+
+
+@kernel
+def powertrain_state(p, v_mps, grade_rad, ax_mps2):
+    """``(gear, engine_speed_radps, torque_Nm, power_W, fuel_rate_kgps)`` of :func:`operating_point`
+    (no curvature: the powertrain does not see it)."""
+    g = gear_index(p, v_mps)
+    omega = engine_speed_radps(p, v_mps, g)
+    f_wheel, f_drive = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
     ratio = overall_ratio(p, g)
     torque = f_drive * p.tyre_radius_m / (ratio * p.drivetrain_efficiency)
     power = f_drive * v_mps / p.drivetrain_efficiency
     fuel_rate = power / (p.fuel_energy_density_Jpkg * p.thermal_efficiency) * (1.0 - p.electric)
+    return g + 1, omega, torque, power, fuel_rate
+
+
+@kernel
+def control_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``(throttle, brake, traction_limited, grip_used)`` of :func:`operating_point`."""
+    f_wheel, f_drive = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
+    f_brake = np.maximum(-f_wheel, 0.0)
     full = engine_force_N(p, v_mps)
     throttle = np.minimum(f_drive / np.maximum(full, 1e-300), 1.0)
     fz = normal_load_N(p, v_mps, grade_rad)
@@ -146,4 +172,4 @@ def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     fx_ratio = np.abs(f_wheel) / np.maximum(fx_max, 1e-300)
     ay_ratio = ay / np.maximum(ay_max, 1e-300)
     grip = np.sqrt(fx_ratio * fx_ratio + ay_ratio * ay_ratio)
-    return OperatingPoint(g + 1, omega, torque, power, fuel_rate, throttle, brake, limited, grip)
+    return throttle, brake, limited, grip

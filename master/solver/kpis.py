@@ -50,7 +50,8 @@ N_VALUES = len(VALUES)
 
 _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
-_op = envelope.operating_point
+_powertrain = envelope.powertrain_state  # the halves of envelope.operating_point
+_control = envelope.control_state
 _resistance = envelope.resistance_N
 _drag = aero.drag_force_N
 _downforce = aero.downforce_N
@@ -352,8 +353,7 @@ def native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, re
     vs = step_speeds(v, vlim, ax, forward_steps(v, h, a2), vm, braked, vb)
     nodes = np.empty((len(NODE_ROWS), n))
     for j in range(n):
-        gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip = _op(p, v[j], kappa[j], grade[j],
-                                                                                  demand[j])
+        gear, omega, torque, power, fuel_rate = _powertrain(p, v[j], grade[j], demand[j])
         nodes[0, j] = gear
         nodes[1, j] = omega
         nodes[2, j] = torque
@@ -369,11 +369,7 @@ def native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, re
             nodes[11, j] = 0.0
     st = np.empty((4, n - 1))
     for i in range(n - 1):
-        op = _op(p, vs[i], kappa_cell[i], grade[i], ax[i])
-        st[0, i] = op[5]
-        st[1, i] = op[6]
-        st[2, i] = op[7]
-        st[3, i] = op[8]
+        st[0, i], st[1, i], st[2, i], st[3, i] = _control(p, vs[i], kappa_cell[i], grade[i], ax[i])
     step_rows(nodes, st, full, v, closed)
     res_mid = np.empty(n - 1)
     drag_mid = np.empty(n - 1)
