@@ -152,8 +152,20 @@ class BatchResult:
     kpi_values: np.ndarray | None = None
 
 
+def mesh_arrays(mesh):
+    """What the setups loop takes of ``mesh``, the same for every setup: the distinct
+    (curvature, grade) pairs ``ku``, ``gu`` and each node's pair ``inv``, then the node arrays
+    (s, curvature, step curvature, grade) as contiguous float arrays."""
+    key = np.stack([mesh.curvature_1pm, mesh.grade_rad], axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    return (np.ascontiguousarray(uniq[:, 0]), np.ascontiguousarray(uniq[:, 1]),
+            np.ascontiguousarray(inv.ravel(), dtype=np.int64),
+            *(np.ascontiguousarray(a, dtype=float)
+              for a in (mesh.s_m, mesh.curvature_1pm, mesh.cell_curvature_1pm, mesh.grade_rad)))
+
+
 def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep_profiles=False,
-                 kpis=False, threads=None) -> BatchResult:
+                 kpis=False, threads=None, arrays=None) -> BatchResult:
     """Run the setups ``params`` (a sequence of VehicleParams of one shape) on ``mesh``.
 
     ``start_speed_mps``/``end_speed_mps`` as in :func:`qsslap.simulate` (default numerics):
@@ -161,6 +173,7 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     ``start_speed_mps`` (default 0) capped at ``end_speed_mps`` at the end.
     ``kpis``: also the KPI figures of every setup that moves (default numerics).
     ``threads``: numba threads for this call (default: numba's, i.e. all cores).
+    ``arrays``: :func:`mesh_arrays` of ``mesh`` where the caller has them already.
     """
     params = list(params)
     m = len(params)
@@ -185,15 +198,8 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
 
     if m == 0:
         return result()
-    key = np.stack([mesh.curvature_1pm, mesh.grade_rad], axis=1)
-    uniq, inv = np.unique(key, axis=0, return_inverse=True)
-    ku = np.ascontiguousarray(uniq[:, 0])
-    gu = np.ascontiguousarray(uniq[:, 1])
-    inv = np.ascontiguousarray(inv.ravel(), dtype=np.int64)
-    args = (_typed_list(params), ku, gu, inv,
-            *(np.ascontiguousarray(a, dtype=float)
-              for a in (mesh.s_m, mesh.curvature_1pm, mesh.cell_curvature_1pm, mesh.grade_rad)),
-            bool(mesh.closed), periodic, v0, v_end, TOL, MAX_SWEEPS,
+    arrays = mesh_arrays(mesh) if arrays is None else arrays
+    args = (_typed_list(params), *arrays, bool(mesh.closed), periodic, v0, v_end, TOL, MAX_SWEEPS,
             out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl, bool(kpis), out_k)
     old = None
     if ENABLED and threads is not None:
@@ -227,6 +233,15 @@ class ParamsBuilder:
         self.base = vehicle if compat == "optimumlap" else vehicle.without_overrides()
         self.has_override = self.base.values.get(SHIFT_KEY) is not None
         self.cache = {}
+        self._mesh = None
+
+    def mesh(self, track, ds):
+        """``(track.mesh(ds), mesh_arrays(mesh))``, made once for the chunks of a sweep (a Track is
+        immutable: the last one asked is kept, by identity)."""
+        if self._mesh is None or self._mesh[0] is not track or self._mesh[1] != ds:
+            mesh = track.mesh(ds)
+            self._mesh = (track, ds, mesh, mesh_arrays(mesh))
+        return self._mesh[2], self._mesh[3]
 
     def vehicle(self, changes):
         return self.base.replace(dict(changes))
@@ -290,13 +305,13 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
         raise ArgumentError("kpis", f"must be full or time, got {kpis!r}")
     builder = builder or ParamsBuilder(vehicle)
     ds = DEFAULT_DS_M if ds is None else ds
-    mesh = track.mesh(ds)
+    mesh, arrays = builder.mesh(track, ds)
     pairs = [builder.vehicle_params(c) for c in changes_list]
     vehicles = [v for v, _ in pairs]
     params = [p for _, p in pairs]
     full = kpis == "full"
     res = solve_params(params, mesh, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps,
-                       kpis=full, threads=threads)
+                       kpis=full, threads=threads, arrays=arrays)
     out = []
     for i, (veh, p) in enumerate(zip(vehicles, params)):
         if not res.ok[i]:
