@@ -96,6 +96,24 @@ def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
                                     resistance_N(p, v_mps, grade_rad))
 
 
+@kernel
+def decel_nonnegative(p, curvature_1pm, grade_rad):
+    """True where :func:`decel_available_mps2` is sure to be finite and >= 0 (or -0.0) at every
+    speed in [0, 1e40] m/s on this curvature and grade: a positive mass, non-negative drag,
+    downforce (CL >= 0: the normal load stays >= 0) and rolling resistance, a grade in
+    [0, 1.5] rad (uphill or flat: cos >= 0, sin >= 0), and every value the braking force and the
+    resistance use below 1e6 in magnitude (the mass above 1e-6), so that nothing overflows.
+    Then the braking limit (max(mu, 0) Fz f, f in [0, 1]) and the resistance are both >= 0.
+    False says nothing.  The backward pass skips the steps this makes sure it does not lower."""
+    big = 1e6
+    return (1e-6 < p.mass_kg < big and 0.0 <= p.drag_coefficient < big and 0.0 <= p.lift_coefficient < big
+            and 0.0 <= p.frontal_area_m2 < big and 0.0 <= p.air_density_kgpm3 < big
+            and 0.0 <= p.rolling_resistance_coefficient < big and abs(p.mu_long) < big and abs(p.mu_lat) < big
+            and abs(p.load_sensitivity_long_per_kgf) < big and abs(p.load_sensitivity_lat_per_kgf) < big
+            and abs(p.reference_mass_long_kg) < big and abs(p.reference_mass_lat_kg) < big
+            and abs(curvature_1pm) < big and 0.0 <= grade_rad <= 1.5)
+
+
 class OperatingPoint(NamedTuple):
     """What :func:`operating_point` returns (a tuple: positional unpacking works too)."""
 

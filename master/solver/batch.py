@@ -53,6 +53,7 @@ PARALLEL_CHUNK = 4
 _corner = envelope.corner_speed_limit_mps
 _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
+_sure = envelope.decel_nonnegative  # the braking pass skips the steps it cannot lower
 
 
 def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_start, v_end, tol,
@@ -77,11 +78,11 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
         rec_bwd = np.empty((4, width))
         if periodic:
             start = np.argmin(vlim[:-1])
-            v, sweeps = passes.profile_closed_rec(p, _accel, _decel, s, kappa_cell, grade, vlim, start, tol,
+            v, sweeps = passes.profile_closed_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, start, tol,
                                                   max_sweeps, rec_fwd, rec_bwd)
         else:
-            v = passes.profile_open_rec(p, _accel, _decel, s, kappa_cell, grade, vlim, v_start, v_end, rec_fwd,
-                                        rec_bwd)
+            v = passes.profile_open_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, v_start, v_end,
+                                        rec_fwd, rec_bwd)
             sweeps = 1
         dt = passes.step_times(s, v)
         t = 0.0  # sequential, as np.cumsum in build_result

@@ -102,6 +102,7 @@ else:  # pragma: no cover - QSSLAP_JIT=0
 _corner = envelope.corner_speed_limit_mps
 _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
+_sure = envelope.decel_nonnegative  # the braking pass skips the steps it cannot lower
 
 
 # The entry points bind the physics as globals: numba keys its cache on the argument types, and
@@ -111,11 +112,13 @@ def _corner_limits(p, kappa, grade):
 
 
 def _profile_open(p, s, kappa_cell, grade, vlim, v_start, v_end):
-    return passes.profile_open(p, _accel, _decel, s, kappa_cell, grade, vlim, v_start, v_end)
+    return passes.profile_open_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, v_start, v_end,
+                                   np.empty((4, 0)), np.empty((4, 0)))
 
 
 def _profile_closed(p, s, kappa_cell, grade, vlim, start, tol, max_sweeps):
-    return passes.profile_closed(p, _accel, _decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps)
+    return passes.profile_closed_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, start, tol, max_sweeps,
+                                     np.empty((4, 0)), np.empty((4, 0)))
 
 
 def _profile_optimumlap(p, s, kappa, straight, grade, vlim, closed, v_start, tol, max_sweeps):

@@ -73,15 +73,28 @@ def forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v0, rec):
 
 
 @kernel
-def backward_pass(p, decel, s, kappa_cell, grade, v, v_end):
-    """Full braking backwards from ``v_end`` at the last node; lowers ``v`` in place where needed."""
-    return backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, np.empty((4, 0)))
+def never(p, curvature_1pm, grade_rad):
+    """The ``sure`` of :func:`backward_pass_rec` that knows nothing (every step is computed)."""
+    return False
 
 
 @kernel
-def backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, rec):
+def backward_pass(p, decel, s, kappa_cell, grade, v, v_end):
+    """Full braking backwards from ``v_end`` at the last node; lowers ``v`` in place where needed."""
+    return backward_pass_rec(p, decel, never, s, kappa_cell, grade, v, v_end, np.empty((4, 0)))
+
+
+@kernel
+def backward_pass_rec(p, decel, sure, s, kappa_cell, grade, v, v_end, rec):
     """:func:`backward_pass`, keeping each step's queries in ``rec`` as :func:`forward_pass_rec`:
-    (v_i+1, d1 = decel at v_i+1, the midpoint speed, d2 = decel there)."""
+    (v_i+1, d1 = decel at v_i+1, the midpoint speed, d2 = decel there; NaN speeds: not asked).
+
+    ``sure(p, curvature, grade)``: True where ``decel`` is finite and >= 0 at every speed up to
+    1e40 m/s (e.g. :func:`qsslap_vehicle.envelope.decel_nonnegative`).  There a step into a
+    faster node (v_i below v_i+1 by more than round-off; v_i+1 below 1e4 m/s, the step below
+    1e4 m: no overflow) cannot be lowered: braking back from v_i+1 ends at
+    sqrt(v_i+1^2 + 2 d h) >= v_i+1 (1 - 2^-52) > v_i.  Such steps are not computed: the same profile.
+    """
     n = len(s)
     keep = rec.shape[1] > 0
     v[n - 1] = min(v[n - 1], v_end)
@@ -89,6 +102,12 @@ def backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, rec):
         h = s[i + 1] - s[i]
         k = kappa_cell[i]
         g = grade[i]
+        w = v[i + 1]
+        if v[i] < w * (1.0 - 1e-12) and 1e-100 < w < 1e4 and 0.0 < h < 1e4 and sure(p, k, g):
+            if keep:
+                rec[0, i] = np.nan
+                rec[2, i] = np.nan
+            continue
         u0 = v[i + 1] * v[i + 1]
         d1 = decel(p, v[i + 1], k, g)
         u_mid = max(u0 + d1 * h, 0.0)
@@ -109,15 +128,16 @@ def backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, rec):
 def profile_open(p, accel, decel, s, kappa_cell, grade, vlim, v_start, v_end):
     """Speed at every node of an open track entered at ``v_start`` [m/s] (0 = standing start)
     and left at no more than ``v_end`` [m/s] (``inf``: free)."""
-    return profile_open_rec(p, accel, decel, s, kappa_cell, grade, vlim, v_start, v_end, np.empty((4, 0)),
+    return profile_open_rec(p, accel, decel, never, s, kappa_cell, grade, vlim, v_start, v_end, np.empty((4, 0)),
                             np.empty((4, 0)))
 
 
 @kernel
-def profile_open_rec(p, accel, decel, s, kappa_cell, grade, vlim, v_start, v_end, rec_fwd, rec_bwd):
-    """:func:`profile_open`, keeping the passes' queries (:func:`forward_pass_rec`, :func:`backward_pass_rec`)."""
+def profile_open_rec(p, accel, decel, sure, s, kappa_cell, grade, vlim, v_start, v_end, rec_fwd, rec_bwd):
+    """:func:`profile_open`, keeping the passes' queries (:func:`forward_pass_rec`, :func:`backward_pass_rec`;
+    ``sure``: as there)."""
     v = forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v_start, rec_fwd)
-    return backward_pass_rec(p, decel, s, kappa_cell, grade, v, v_end, rec_bwd)
+    return backward_pass_rec(p, decel, sure, s, kappa_cell, grade, v, v_end, rec_bwd)
 
 
 @kernel
@@ -129,15 +149,16 @@ def profile_closed(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_
     lowered until it no longer changes, so braking that begins before the line is included.
     Returns the profile in the original node order and the number of sweeps.
     """
-    return profile_closed_rec(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps,
+    return profile_closed_rec(p, accel, decel, never, s, kappa_cell, grade, vlim, start, tol, max_sweeps,
                               np.empty((4, 0)), np.empty((4, 0)))
 
 
 @kernel
-def profile_closed_rec(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps, rec_fwd, rec_bwd):
+def profile_closed_rec(p, accel, decel, sure, s, kappa_cell, grade, vlim, start, tol, max_sweeps, rec_fwd,
+                       rec_bwd):
     """:func:`profile_closed`, keeping the last sweep's queries of the passes
-    (:func:`forward_pass_rec`, :func:`backward_pass_rec`) in ``rec_fwd``/``rec_bwd`` (4 x steps,
-    in the original step order; 4 x 0: nothing kept)."""
+    (:func:`forward_pass_rec`, :func:`backward_pass_rec`; ``sure``: as there) in
+    ``rec_fwd``/``rec_bwd`` (4 x steps, in the original step order; 4 x 0: nothing kept)."""
     n = len(s)
     keep = rec_fwd.shape[1] > 0
     m = n - 1  # distinct nodes
@@ -165,7 +186,7 @@ def profile_closed_rec(p, accel, decel, s, kappa_cell, grade, vlim, start, tol, 
     for _ in range(max_sweeps):
         sweeps += 1
         v = forward_pass_rec(p, accel, s_r, k_r, g_r, vl_r, v0, rf)
-        v = backward_pass_rec(p, decel, s_r, k_r, g_r, v, v0, rb)
+        v = backward_pass_rec(p, decel, sure, s_r, k_r, g_r, v, v0, rb)
         new_v0 = min(v[0], v[n - 1])
         if abs(new_v0 - v0) <= tol * max(v0, 1.0):
             v0 = new_v0
