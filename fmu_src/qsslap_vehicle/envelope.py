@@ -174,20 +174,34 @@ def powertrain_state(p, v_mps, grade_rad, ax_mps2):
 
 @kernel
 def control_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
-    """``(throttle, brake, traction_limited, grip_used)`` of :func:`operating_point`."""
+    """``(throttle, brake, traction_limited, grip_used)`` of :func:`operating_point`:
+    :func:`pedal_state` and :func:`grip_used`."""
+    throttle, brake, limited = pedal_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+    return throttle, brake, limited, grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+
+
+@kernel
+def pedal_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``(throttle, brake, traction_limited)`` of :func:`operating_point`."""
     f_wheel, f_drive = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
     f_brake = np.maximum(-f_wheel, 0.0)
     full = engine_force_N(p, v_mps)
     throttle = np.minimum(f_drive / np.maximum(full, 1e-300), 1.0)
-    fz = normal_load_N(p, v_mps, grade_rad)
     fx_trac = traction_limit_N(p, v_mps, curvature_1pm, grade_rad)
     fx_brake = braking_limit_N(p, v_mps, curvature_1pm, grade_rad)
     brake = np.minimum(f_brake / np.maximum(fx_brake, 1e-300), 1.0)
     limited = select((fx_trac < full) & (f_drive >= fx_trac * (1.0 - 1e-9)) & (f_drive > 0.0), 1.0, 0.0)
+    return throttle, brake, limited
+
+
+@kernel
+def grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``grip_used`` of :func:`operating_point`: the combined friction use."""
+    f_wheel, _ = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
+    fz = normal_load_N(p, v_mps, grade_rad)
     fx_max = np.maximum(mu_long(p, fz), 0.0) * fz * select(f_wheel > 0.0, p.driven_weight_fraction, 1.0)
     ay = v_mps * v_mps * np.abs(curvature_1pm)
     ay_max = lateral_limit_mps2(p, v_mps, grade_rad)
     fx_ratio = np.abs(f_wheel) / np.maximum(fx_max, 1e-300)
     ay_ratio = ay / np.maximum(ay_max, 1e-300)
-    grip = np.sqrt(fx_ratio * fx_ratio + ay_ratio * ay_ratio)
-    return throttle, brake, limited, grip
+    return np.sqrt(fx_ratio * fx_ratio + ay_ratio * ay_ratio)

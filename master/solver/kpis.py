@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from qsslap_vehicle import aero, envelope, tyre
+from qsslap_vehicle import aero, envelope, powertrain, tyre
 from qsslap_vehicle._jit import loop_kernel as kernel  # compiled into numba callers, plain Python elsewhere
 from qsslap_vehicle.params import G_MPS2
 
@@ -52,6 +52,8 @@ _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
 _powertrain = envelope.powertrain_state  # the halves of envelope.operating_point
 _control = envelope.control_state
+_pedals = envelope.pedal_state  # control_state without the grip used (a channel only)
+_gear_index = powertrain.gear_index
 _resistance = envelope.resistance_N
 _drag = aero.drag_force_N
 _downforce = aero.downforce_N
@@ -295,15 +297,15 @@ def step_rows(nodes, st, full, v, closed):
 
 
 @kernel
-def native_nodes(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces):
+def native_nodes(p, s, kappa, kappa_cell, grade, v, vlim, closed, channels):
     """The stages above with the compiled physics of :mod:`qsslap_vehicle`, node by node.
 
     Returns ``(h, ax, nodes, wheel, res_work, drag_work, grade_work)``: ``nodes`` holds the
     rows :data:`NODE_ROWS` (the step rows from :func:`step_speeds`' operating points);
-    the force rows (drag, downforce, normal load: channels only, no KPI reads them) are filled
-    where ``forces`` holds, else 0.
+    the rows no KPI reads (engine speed, torque, power, fuel rate, grip used, drag, downforce,
+    normal load: channels only) are filled where ``channels`` holds, else 0.
     """
-    return native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, np.empty((4, 0)),
+    return native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, channels, np.empty((4, 0)),
                             np.empty((4, 0)))
 
 
@@ -314,11 +316,13 @@ def same_float(a, b):
 
 
 @kernel
-def native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, rec_fwd, rec_bwd):
+def native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, channels, rec_fwd, rec_bwd):
     """:func:`native_nodes`, taking the full-throttle and full-braking capabilities of each step
     from the passes' own queries (``rec_fwd``, ``rec_bwd`` of :func:`.passes.profile_closed_rec`,
     4 x steps; 4 x 0: none) where they were asked at the very same speed (the same function of
-    the same arguments: the same value), asking the physics only elsewhere (the braking zones)."""
+    the same arguments: the same value), asking the physics only elsewhere (the braking zones).
+    The full-braking capability is not asked at all on a step that gains speed (it cannot have
+    been a full-braking step: :func:`full_braking_steps` and :func:`step_speeds` do not read it)."""
     n = len(s)
     h, ax, v_mid, g_mid = kinematics(s, v, grade, closed)
     keep = rec_fwd.shape[1] > 0
@@ -338,14 +342,18 @@ def native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, re
     demand, full = full_throttle_demand(v, h, a1, a2, ax)
     d1 = np.empty(n - 1)
     for i in range(n - 1):
-        if keep and same_float(rec_bwd[0, i], v[i + 1]):
+        if v[i] < v[i + 1]:
+            d1[i] = math.nan  # not read
+        elif keep and same_float(rec_bwd[0, i], v[i + 1]):
             d1[i] = rec_bwd[1, i]
         else:
             d1[i] = _decel(p, v[i + 1], kappa_cell[i], grade[i])
     vb = midpoint_speeds(v[1:], h, d1)
     d2 = np.empty(n - 1)
     for i in range(n - 1):
-        if keep and same_float(rec_bwd[2, i], vb[i]):
+        if v[i] < v[i + 1]:
+            d2[i] = math.nan  # not read
+        elif keep and same_float(rec_bwd[2, i], vb[i]):
             d2[i] = rec_bwd[3, i]
         else:
             d2[i] = _decel(p, vb[i], kappa_cell[i], grade[i])
@@ -353,23 +361,27 @@ def native_nodes_rec(p, s, kappa, kappa_cell, grade, v, vlim, closed, forces, re
     vs = step_speeds(v, vlim, ax, forward_steps(v, h, a2), vm, braked, vb)
     nodes = np.empty((len(NODE_ROWS), n))
     for j in range(n):
-        gear, omega, torque, power, fuel_rate = _powertrain(p, v[j], grade[j], demand[j])
-        nodes[0, j] = gear
-        nodes[1, j] = omega
-        nodes[2, j] = torque
-        nodes[3, j] = power
-        nodes[4, j] = fuel_rate
-        if forces:
+        if channels:
+            gear, omega, torque, power, fuel_rate = _powertrain(p, v[j], grade[j], demand[j])
+            nodes[0, j] = gear
+            nodes[1, j] = omega
+            nodes[2, j] = torque
+            nodes[3, j] = power
+            nodes[4, j] = fuel_rate
             nodes[9, j] = _drag(p, v[j])
             nodes[10, j] = _downforce(p, v[j])
             nodes[11, j] = _fz(p, v[j], grade[j])
         else:
-            nodes[9, j] = 0.0
-            nodes[10, j] = 0.0
-            nodes[11, j] = 0.0
+            nodes[0, j] = _gear_index(p, v[j]) + 1  # the gear of _powertrain
+            for r in (1, 2, 3, 4, 9, 10, 11):
+                nodes[r, j] = 0.0
     st = np.empty((4, n - 1))
     for i in range(n - 1):
-        st[0, i], st[1, i], st[2, i], st[3, i] = _control(p, vs[i], kappa_cell[i], grade[i], ax[i])
+        if channels:
+            st[0, i], st[1, i], st[2, i], st[3, i] = _control(p, vs[i], kappa_cell[i], grade[i], ax[i])
+        else:
+            st[0, i], st[1, i], st[2, i] = _pedals(p, vs[i], kappa_cell[i], grade[i], ax[i])
+            st[3, i] = 0.0
     step_rows(nodes, st, full, v, closed)
     res_mid = np.empty(n - 1)
     drag_mid = np.empty(n - 1)
