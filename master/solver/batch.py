@@ -10,12 +10,16 @@ with ``kpis="full"`` the per-node arrays and KPI figures come from the very kern
 ``simulate`` uses (:mod:`qsslap.solver.kpis`), inside the parallel loop, and are named by the
 same :func:`qsslap.results.kpis_from_values`, so they are identical too.
 
-Two things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
+These things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
 * the corner speed limit is a pure function of (curvature, grade), so it is evaluated once per
-  distinct (curvature, grade) pair of the mesh and scattered to the nodes;
+  distinct (curvature, grade) pair of the mesh and scattered to the nodes (the pairs are found
+  once per sweep: :meth:`ParamsBuilder.mesh`);
 * the up-shift speeds (the tractive-force crossover, computed in Python by ``Vehicle.params``)
-  depend only on the powertrain keys, so setups that share them share one computation.
+  depend only on the powertrain keys, so setups that share them share one computation;
+* with ``kpis``, the passes keep each step's capability queries (``passes.profile_*_rec``) and
+  the KPI stages take them where they ask at the very same speed
+  (:func:`.kpis.native_nodes_rec`), and compute only the node rows a KPI reads (no channels).
 
 Only the default numerics run batched; ``compat="optimumlap"`` and the FMU backend run setup by
 setup (:func:`qsslap.sweeps.evaluate_setup`).
