@@ -96,6 +96,24 @@ def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
                                     resistance_N(p, v_mps, grade_rad))
 
 
+@kernel
+def decel_nonnegative(p, curvature_1pm, grade_rad):
+    """True where :func:`decel_available_mps2` is sure to be finite and >= 0 (or -0.0) at every
+    speed in [0, 1e40] m/s on this curvature and grade: a positive mass, non-negative drag,
+    downforce (CL >= 0: the normal load stays >= 0) and rolling resistance, a grade in
+    [0, 1.5] rad (uphill or flat: cos >= 0, sin >= 0), and every value the braking force and the
+    resistance use below 1e6 in magnitude (the mass above 1e-6), so that nothing overflows.
+    Then the braking limit (max(mu, 0) Fz f, f in [0, 1]) and the resistance are both >= 0.
+    False says nothing.  The backward pass skips the steps this makes sure it does not lower."""
+    big = 1e6
+    return (1e-6 < p.mass_kg < big and 0.0 <= p.drag_coefficient < big and 0.0 <= p.lift_coefficient < big
+            and 0.0 <= p.frontal_area_m2 < big and 0.0 <= p.air_density_kgpm3 < big
+            and 0.0 <= p.rolling_resistance_coefficient < big and abs(p.mu_long) < big and abs(p.mu_lat) < big
+            and abs(p.load_sensitivity_long_per_kgf) < big and abs(p.load_sensitivity_lat_per_kgf) < big
+            and abs(p.reference_mass_long_kg) < big and abs(p.reference_mass_lat_kg) < big
+            and abs(curvature_1pm) < big and 0.0 <= grade_rad <= 1.5)
+
+
 class OperatingPoint(NamedTuple):
     """What :func:`operating_point` returns (a tuple: positional unpacking works too)."""
 
@@ -122,28 +140,68 @@ def operating_point(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     torque [0..1]; brake is the braking force over the braking limit [0..1];
     traction_limited is 1.0 where the tyres, not the engine, cap full throttle and the demand
     reaches that cap; grip_used is the combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2).
+    The powertrain half is :func:`powertrain_state`, the driver's and the tyres' half
+    :func:`control_state` (callers that need only one half ask only it).
     """
-    g = gear_index(p, v_mps)
-    omega = engine_speed_radps(p, v_mps, g)
+    gear, omega, torque, power, fuel_rate = powertrain_state(p, v_mps, grade_rad, ax_mps2)
+    throttle, brake, limited, grip = control_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+    return OperatingPoint(gear, omega, torque, power, fuel_rate, throttle, brake, limited, grip)
+
+
+@kernel
+def wheel_forces_N(p, v_mps, grade_rad, ax_mps2):
+    """``(f_wheel, f_drive)`` [N] for a demanded acceleration: the force the tyres put down
+    (m a + resistance) and the part the engine delivers (>= 0, within the power cap)."""
     f_wheel = p.mass_kg * ax_mps2 + resistance_N(p, v_mps, grade_rad)  # force the tyres put down
     # the power cap holds at the node (inf for a car without one)
     f_drive = np.minimum(np.maximum(f_wheel, 0.0), power_limited_force_N(p, v_mps))
-    f_brake = np.maximum(-f_wheel, 0.0)
+    return f_wheel, f_drive
+
+
+@kernel
+def powertrain_state(p, v_mps, grade_rad, ax_mps2):
+    """``(gear, engine_speed_radps, torque_Nm, power_W, fuel_rate_kgps)`` of :func:`operating_point`
+    (no curvature: the powertrain does not see it)."""
+    g = gear_index(p, v_mps)
+    omega = engine_speed_radps(p, v_mps, g)
+    f_wheel, f_drive = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
     ratio = overall_ratio(p, g)
     torque = f_drive * p.tyre_radius_m / (ratio * p.drivetrain_efficiency)
     power = f_drive * v_mps / p.drivetrain_efficiency
     fuel_rate = power / (p.fuel_energy_density_Jpkg * p.thermal_efficiency) * (1.0 - p.electric)
+    return g + 1, omega, torque, power, fuel_rate
+
+
+@kernel
+def control_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``(throttle, brake, traction_limited, grip_used)`` of :func:`operating_point`:
+    :func:`pedal_state` and :func:`grip_used`."""
+    throttle, brake, limited = pedal_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+    return throttle, brake, limited, grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+
+
+@kernel
+def pedal_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``(throttle, brake, traction_limited)`` of :func:`operating_point`."""
+    f_wheel, f_drive = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
+    f_brake = np.maximum(-f_wheel, 0.0)
     full = engine_force_N(p, v_mps)
     throttle = np.minimum(f_drive / np.maximum(full, 1e-300), 1.0)
-    fz = normal_load_N(p, v_mps, grade_rad)
     fx_trac = traction_limit_N(p, v_mps, curvature_1pm, grade_rad)
     fx_brake = braking_limit_N(p, v_mps, curvature_1pm, grade_rad)
     brake = np.minimum(f_brake / np.maximum(fx_brake, 1e-300), 1.0)
     limited = select((fx_trac < full) & (f_drive >= fx_trac * (1.0 - 1e-9)) & (f_drive > 0.0), 1.0, 0.0)
+    return throttle, brake, limited
+
+
+@kernel
+def grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``grip_used`` of :func:`operating_point`: the combined friction use."""
+    f_wheel, _ = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
+    fz = normal_load_N(p, v_mps, grade_rad)
     fx_max = np.maximum(mu_long(p, fz), 0.0) * fz * select(f_wheel > 0.0, p.driven_weight_fraction, 1.0)
     ay = v_mps * v_mps * np.abs(curvature_1pm)
     ay_max = lateral_limit_mps2(p, v_mps, grade_rad)
     fx_ratio = np.abs(f_wheel) / np.maximum(fx_max, 1e-300)
     ay_ratio = ay / np.maximum(ay_max, 1e-300)
-    grip = np.sqrt(fx_ratio * fx_ratio + ay_ratio * ay_ratio)
-    return OperatingPoint(g + 1, omega, torque, power, fuel_rate, throttle, brake, limited, grip)
+    return np.sqrt(fx_ratio * fx_ratio + ay_ratio * ay_ratio)

@@ -10,12 +10,16 @@ with ``kpis="full"`` the per-node arrays and KPI figures come from the very kern
 ``simulate`` uses (:mod:`qsslap.solver.kpis`), inside the parallel loop, and are named by the
 same :func:`qsslap.results.kpis_from_values`, so they are identical too.
 
-Two things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
+These things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
 * the corner speed limit is a pure function of (curvature, grade), so it is evaluated once per
-  distinct (curvature, grade) pair of the mesh and scattered to the nodes;
+  distinct (curvature, grade) pair of the mesh and scattered to the nodes (the pairs are found
+  once per sweep: :meth:`ParamsBuilder.mesh`);
 * the up-shift speeds (the tractive-force crossover, computed in Python by ``Vehicle.params``)
-  depend only on the powertrain keys, so setups that share them share one computation.
+  depend only on the powertrain keys, so setups that share them share one computation;
+* with ``kpis``, the passes keep each step's capability queries (``passes.profile_*_rec``) and
+  the KPI stages take them where they ask at the very same speed
+  (:func:`.kpis.native_nodes_rec`), and compute only the node rows a KPI reads (no channels).
 
 Only the default numerics run batched; ``compat="optimumlap"`` and the FMU backend run setup by
 setup (:func:`qsslap.sweeps.evaluate_setup`).
@@ -53,6 +57,7 @@ PARALLEL_CHUNK = 4
 _corner = envelope.corner_speed_limit_mps
 _accel = envelope.accel_available_mps2
 _decel = envelope.decel_available_mps2
+_sure = envelope.decel_nonnegative  # the braking pass skips the steps it cannot lower
 
 
 def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_start, v_end, tol,
@@ -72,11 +77,16 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
         vlim = np.empty(n)
         for j in range(n):
             vlim[j] = vu[inv[j]]
+        width = n - 1 if want_kpis else 0  # the passes' queries, for the KPI stages to reuse
+        rec_fwd = np.empty((4, width))
+        rec_bwd = np.empty((4, width))
         if periodic:
             start = np.argmin(vlim[:-1])
-            v, sweeps = passes.profile_closed(p, _accel, _decel, s, kappa_cell, grade, vlim, start, tol, max_sweeps)
+            v, sweeps = passes.profile_closed_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, start, tol,
+                                                  max_sweeps, rec_fwd, rec_bwd)
         else:
-            v = passes.profile_open(p, _accel, _decel, s, kappa_cell, grade, vlim, v_start, v_end)
+            v = passes.profile_open_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, v_start, v_end,
+                                        rec_fwd, rec_bwd)
             sweeps = 1
         dt = passes.step_times(s, v)
         t = 0.0  # sequential, as np.cumsum in build_result
@@ -93,9 +103,8 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
                 out_v[i, j] = v[j]
                 out_vlim[i, j] = vlim[j]
         if want_kpis and ok:
-            h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_c(p, s, kappa, kappa_cell,
-                                                                                            grade, v, vlim, closed,
-                                                                                            False)
+            h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_rec_c(
+                p, s, kappa, kappa_cell, grade, v, vlim, closed, False, rec_fwd, rec_bwd)
             dwf, reff, rlim = kpi_kernels.regen_args(p, False)
             vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, kappa_cell, nodes[0], nodes[5], nodes[6],
                                           nodes[7], nodes[12], wheel, res_work, drag_work, grade_work, 0, False,
@@ -148,8 +157,20 @@ class BatchResult:
     kpi_values: np.ndarray | None = None
 
 
+def mesh_arrays(mesh):
+    """What the setups loop takes of ``mesh``, the same for every setup: the distinct
+    (curvature, grade) pairs ``ku``, ``gu`` and each node's pair ``inv``, then the node arrays
+    (s, curvature, step curvature, grade) as contiguous float arrays."""
+    key = np.stack([mesh.curvature_1pm, mesh.grade_rad], axis=1)
+    uniq, inv = np.unique(key, axis=0, return_inverse=True)
+    return (np.ascontiguousarray(uniq[:, 0]), np.ascontiguousarray(uniq[:, 1]),
+            np.ascontiguousarray(inv.ravel(), dtype=np.int64),
+            *(np.ascontiguousarray(a, dtype=float)
+              for a in (mesh.s_m, mesh.curvature_1pm, mesh.cell_curvature_1pm, mesh.grade_rad)))
+
+
 def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep_profiles=False,
-                 kpis=False, threads=None) -> BatchResult:
+                 kpis=False, threads=None, arrays=None) -> BatchResult:
     """Run the setups ``params`` (a sequence of VehicleParams of one shape) on ``mesh``.
 
     ``start_speed_mps``/``end_speed_mps`` as in :func:`qsslap.simulate` (default numerics):
@@ -157,6 +178,7 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     ``start_speed_mps`` (default 0) capped at ``end_speed_mps`` at the end.
     ``kpis``: also the KPI figures of every setup that moves (default numerics).
     ``threads``: numba threads for this call (default: numba's, i.e. all cores).
+    ``arrays``: :func:`mesh_arrays` of ``mesh`` where the caller has them already.
     """
     params = list(params)
     m = len(params)
@@ -181,15 +203,8 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
 
     if m == 0:
         return result()
-    key = np.stack([mesh.curvature_1pm, mesh.grade_rad], axis=1)
-    uniq, inv = np.unique(key, axis=0, return_inverse=True)
-    ku = np.ascontiguousarray(uniq[:, 0])
-    gu = np.ascontiguousarray(uniq[:, 1])
-    inv = np.ascontiguousarray(inv.ravel(), dtype=np.int64)
-    args = (_typed_list(params), ku, gu, inv,
-            *(np.ascontiguousarray(a, dtype=float)
-              for a in (mesh.s_m, mesh.curvature_1pm, mesh.cell_curvature_1pm, mesh.grade_rad)),
-            bool(mesh.closed), periodic, v0, v_end, TOL, MAX_SWEEPS,
+    arrays = mesh_arrays(mesh) if arrays is None else arrays
+    args = (_typed_list(params), *arrays, bool(mesh.closed), periodic, v0, v_end, TOL, MAX_SWEEPS,
             out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl, bool(kpis), out_k)
     old = None
     if ENABLED and threads is not None:
@@ -223,6 +238,15 @@ class ParamsBuilder:
         self.base = vehicle if compat == "optimumlap" else vehicle.without_overrides()
         self.has_override = self.base.values.get(SHIFT_KEY) is not None
         self.cache = {}
+        self._mesh = None
+
+    def mesh(self, track, ds):
+        """``(track.mesh(ds), mesh_arrays(mesh))``, made once for the chunks of a sweep (a Track is
+        immutable: the last one asked is kept, by identity)."""
+        if self._mesh is None or self._mesh[0] is not track or self._mesh[1] != ds:
+            mesh = track.mesh(ds)
+            self._mesh = (track, ds, mesh, mesh_arrays(mesh))
+        return self._mesh[2], self._mesh[3]
 
     def vehicle(self, changes):
         return self.base.replace(dict(changes))
@@ -286,13 +310,13 @@ def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=Non
         raise ArgumentError("kpis", f"must be full or time, got {kpis!r}")
     builder = builder or ParamsBuilder(vehicle)
     ds = DEFAULT_DS_M if ds is None else ds
-    mesh = track.mesh(ds)
+    mesh, arrays = builder.mesh(track, ds)
     pairs = [builder.vehicle_params(c) for c in changes_list]
     vehicles = [v for v, _ in pairs]
     params = [p for _, p in pairs]
     full = kpis == "full"
     res = solve_params(params, mesh, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps,
-                       kpis=full, threads=threads)
+                       kpis=full, threads=threads, arrays=arrays)
     out = []
     for i, (veh, p) in enumerate(zip(vehicles, params)):
         if not res.ok[i]:
