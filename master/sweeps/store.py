@@ -46,11 +46,10 @@ def _broken(path, problem):
 
 
 def _cell(x):
-    if isinstance(x, float):
-        return repr(x)  # round-trips exactly
+    # the csv writer writes a float as str(x), which is repr(x) (round-trips exactly), and anything else as str(x)
     if isinstance(x, (bool, np.bool_)):
-        return str(int(x))
-    return str(x)
+        return int(x)
+    return "None" if x is None else x
 
 
 class CSVStore:
