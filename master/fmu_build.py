@@ -14,7 +14,8 @@ What goes into the FMU (docs/fmu.md, "Building" and "The native layer"):
   ``qssfmu_<digest>_slave.py`` generated from the template imports those two, so neither a host's
   own ``qsslap_vehicle``/``pythonfmu`` nor another QSSVehicle FMU can shadow them;
 * ``binaries/linux64/QSSVehicle.so``: the native layer ``fmu_src/native/qssfmu.c``, compiled with
-  gcc (GUID check, state machine, statuses, errors always logged, libpython found and loaded);
+  gcc (GUID check, state machine, statuses, errors always logged, libpython found and loaded by
+  ``qsspython.h``, which the FMI 3.0 layer ``qssfmu3.c`` shares);
   ``binaries/win64/QSSVehicle.dll`` stays pythonfmu's;
 * ``resources/requirements.txt`` (for ``pythonfmu deploy``), the requirements in the
   modelDescription ``description``, the build-time libpython hint ``resources/qssfmu_python.txt``;
@@ -91,7 +92,8 @@ def template3_path() -> Path:
 def native_sources() -> list[Path]:
     """The native layer's sources (C file and the FMI headers), in a fixed order."""
     native = _fmu_src() / "native"
-    return sorted([*native.glob("*.c"), *native.glob("*.h"), *(native / "fmi2").glob("*.h")])
+    return sorted([*native.glob("*.c"), *native.glob("*.h"), *(native / "fmi2").glob("*.h"),
+                   *(native / "fmi3").glob("*.h")])
 
 
 def package_dir(name: str, what: str) -> Path:
@@ -213,9 +215,10 @@ def check_vehicle(vehicle_path: Path) -> None:
 
 
 def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
-                   model_identifier: str = MODEL_IDENTIFIER, prefix: str | None = None) -> None:
+                   model_identifier: str = MODEL_IDENTIFIER, prefix: str | None = None, fmi: int = 2) -> None:
     """Compile the native layer for this build (GUID and module prefix compiled in) into ``out``
-    (``min_minor``: the oldest CPython 3.x it accepts; other values only for tests).
+    (``min_minor``: the oldest CPython 3.x it accepts; other values only for tests; ``fmi``: 2 for
+    ``qssfmu.c``, 3 for the FMI 3.0 layer ``qssfmu3.c``; both include ``qsspython.h``).
 
     ``model_identifier`` (the slave class and the library's name) and ``prefix`` (the bundled modules'
     prefix, default ``qssfmu_<digest[:12]>_``; the layer imports ``<prefix>slave``) serve other FMUs on
@@ -232,7 +235,8 @@ def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
         shutil.copytree(native, work)
         defines = [f'-DQSS_GUID="{guid_of(digest)}"', f'-DQSS_MODEL_IDENTIFIER="{model_identifier}"',
                    f'-DQSS_PREFIX="{prefix}"', f"-DQSS_MIN_MINOR={int(min_minor)}"]
-        cmd = [gcc, *CFLAGS, *defines, "-o", f"{model_identifier}.so", "qssfmu.c", *LIBS]
+        source = "qssfmu3.c" if fmi == 3 else "qssfmu.c"
+        cmd = [gcc, *CFLAGS, *defines, "-o", f"{model_identifier}.so", source, *LIBS]
         proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True,
                               env={**os.environ, "LC_ALL": "C", "SOURCE_DATE_EPOCH": "0"})
         if proc.returncode != 0:
@@ -378,8 +382,11 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     Python side as ``qssfmu3_<digest>_pythonfmu``, the FMI 2.0 slave rendered from its template as
     ``qssfmu3_<digest>_core`` and the FMI 3.0 slave ``qssfmu3_<digest>_slave`` (template
     ``fmu_src/QSSVehicle3.py``), which answers every call through the core; pythonfmu3's own Python side
-    (``pythonfmu3/``) and binaries run it.  Arrays are FMI 3.0 arrays (``<Dimension start>``); the
-    instantiationToken is the digest's GUID, no generation date, sorted entries with fixed timestamps."""
+    (``pythonfmu3/``) is its base class.  ``binaries/x86_64-linux/QSSVehicle.so`` is the FMI 3.0 native
+    layer ``fmu_src/native/qssfmu3.c`` (compiled with gcc: it finds and loads a libpython itself, a Python
+    exception is fmi3Error with its reason logged; docs/fmu.md, "FMI 3.0 build"), the Windows library stays
+    pythonfmu3's; the libpython hint ``resources/qssfmu_python.txt`` as in the FMI 2.0 build.  Arrays are
+    FMI 3.0 arrays (``<Dimension start>``); the instantiationToken is the digest's GUID, no generation date, sorted entries with fixed timestamps."""
     pythonfmu3_sources()  # a clear error where pythonfmu3 is missing
     from pythonfmu3 import FmuBuilder
 
@@ -424,7 +431,13 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
             entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
         entries["modelDescription.xml"] = _fix_model_description3(entries["modelDescription.xml"], digest)
         entries = {n: d for n, d in entries.items() if "/__pycache__/" not in n}
+        # the native layer (qssfmu3.c) replaces pythonfmu3's Linux library, which needs a Python host;
+        # the Windows library stays pythonfmu3's (as the FMI 2.0 build keeps pythonfmu's)
+        so = Path(tmp) / f"{MODEL_IDENTIFIER}.so"
+        compile_native(so, digest, prefix=prefix, fmi=3)
+        entries[f"binaries/x86_64-linux/{MODEL_IDENTIFIER}.so"] = so.read_bytes()
         entries["resources/requirements.txt"] = requirements_txt().encode()
+        entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
         partial = output.with_name(f".{output.name}.{os.getpid()}.partial")
         _write_zip(partial, entries)
         os.replace(partial, output)
@@ -445,9 +458,7 @@ def _fix_model_description3(data: bytes, digest: str) -> bytes:
     cs.set("canHandleVariableCommunicationStepSize", "true")
     root.attrib.pop("generationDateAndTime", None)
     desc = root.get("description") or ""
-    root.set("description", (desc.rstrip(". ") + ". " if desc else "") + "Requires CPython >= "
-             f"{MIN_PYTHON[0]}.{MIN_PYTHON[1]} with {NUMPY_REQUIREMENT} where the FMU runs (pythonfmu3's binary "
-             "runs in the host's Python).")
+    root.set("description", (desc.rstrip(". ") + ". " if desc else "") + "Requires " + REQUIREMENTS_TEXT + ".")
     return parseString(ElementTree.tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
 
 
