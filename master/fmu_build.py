@@ -386,7 +386,8 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     layer ``fmu_src/native/qssfmu3.c`` (compiled with gcc: it finds and loads a libpython itself, a Python
     exception is fmi3Error with its reason logged; docs/fmu.md, "FMI 3.0 build"), the Windows library stays
     pythonfmu3's; the libpython hint ``resources/qssfmu_python.txt`` as in the FMI 2.0 build.  Arrays are
-    FMI 3.0 arrays (``<Dimension start>``); the instantiationToken is the digest's GUID, no generation date, sorted entries with fixed timestamps."""
+    FMI 3.0 arrays (``<Dimension start>``); the instantiationToken is the digest's GUID, no generation date,
+    sorted entries with fixed timestamps."""
     pythonfmu3_sources()  # a clear error where pythonfmu3 is missing
     from pythonfmu3 import FmuBuilder
 
