@@ -6,8 +6,13 @@ validate reports nothing; the modelDescription is the interface table's (one FMI
 row, arrays with ``<Dimension start>``, units and display units, Output dependencies); fmpy simulates it
 to the FMI 2.0 FMU's default experiment; the master's walk on it equals the walk on the FMI 2.0 FMU to
 1e-12 relative (lap time and speed channel) on the backend-agreement cases of test_fmu.py, and the
-native backend to the same tolerance as the FMI 2.0 FMU; bad parameters give an error status and the
+native backend to the same tolerance as the FMI 2.0 FMU; bad parameters give fmi3Error (not fatal) and the
 reason in the log; the command lines build and walk it.
+
+The FMU's Linux binary is the FMI 3.0 native layer (fmu_src/native/qssfmu3.c): C hosts run it with no
+LD_PRELOAD, PYTHONHOME or PYTHONPATH -- the ``ecos`` command line (its CSV against fmpy's FMI 2.0 numbers)
+and ``other/c_host3.c`` (the FMI 2.0 numbers to 1e-12; a bad then a good parameter; the functions it does not
+provide; no Python found).
 """
 
 from __future__ import annotations
@@ -319,17 +324,26 @@ def _instance(fmi3_fmu, unzip_dir, name="t"):
     return fmu, {v.name: v.valueReference for v in md.modelVariables}, logs
 
 
-def test_a_bad_parameter_is_refused_with_its_reason_logged(fmi3_fmu, tmp_path):
+def test_a_bad_parameter_is_fmi3_error_with_its_reason_logged_and_a_good_one_follows(fmi3_fmu, tmp_path):
+    """The native layer (qssfmu3.c): a Python exception is fmi3Error, not fmi3Fatal (as the FMI 2.0 FMU's
+    fmi2Error); the reason reaches the logger; the instance takes a good value and runs."""
     from fmpy.fmi1 import FMICallException
 
     fmu, vr, logs = _instance(fmi3_fmu, tmp_path)
     fmu.enterInitializationMode()
     with pytest.raises(FMICallException) as exc:
         fmu.setFloat64([vr["mass_kg"]], [-5.0])
-    assert exc.value.status == 4  # pythonfmu3: a Python exception is fmi3Fatal (docs/fmu.md)
+    assert exc.value.status == 3
     assert (3, "invalid parameter mass_kg: must be > 0, got -5") in logs, logs
-    assert any(status == 4 for status, _ in logs)
-    # a fatal instance is left alone (no further FMI call, not freed), as the master does
+    assert (3, "fmi3SetFloat64: RefusedCall: mass_kg: must be > 0, got -5") in logs, logs
+    assert not any(status == 4 for status, _ in logs)
+    fmu.setFloat64([vr["mass_kg"]], [300.0])
+    assert fmu.getFloat64([vr["mass_kg"]]) == [300.0]
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.1)
+    assert fmu.getFloat64([vr["v_mps"]])[0] > 0.0
+    fmu.terminate()
+    fmu.freeInstance()
 
 
 def test_a_bad_step_is_fmi3_error_and_the_instance_lives_on(fmi3_fmu, tmp_path):
@@ -391,3 +405,126 @@ def test_qsslap_run_on_the_fmi3_fmu_prints_the_fmi2_lap(native_fmu, fmi3_fmu, tm
     assert "lap" in out3.lower()
     assert out3 == run(native_fmu)
 
+
+
+# ----------------------------------------------------------------------------- C hosts (the native layer)
+
+def _clean_env(**extra):
+    """A C host's environment: no LD_PRELOAD, PYTHONHOME, PYTHONPATH (nor QSSFMU_PYTHON unless given)."""
+    import os
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH", "QSSFMU_PYTHON")}
+    env.update(extra)
+    return env
+
+
+@pytest.fixture(scope="module")
+def unzipped3(fmi3_fmu, tmp_path_factory):
+    out = tmp_path_factory.mktemp("unzipped3")
+    with zipfile.ZipFile(fmi3_fmu) as z:
+        z.extractall(out)
+    return out
+
+
+@pytest.fixture(scope="module")
+def c_host3(tmp_path_factory):
+    import shutil
+
+    from tests.conftest import require
+
+    gcc = shutil.which("gcc")
+    require(gcc is not None, "gcc is absent (apt-get install gcc): c_host3.c is compiled")
+    exe = tmp_path_factory.mktemp("c_host3") / "c_host3"
+    proc = subprocess.run([gcc, "-O1", "-o", str(exe), str(ROOT / "tests" / "fmu" / "other" / "c_host3.c"), "-ldl"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    return exe
+
+
+def _c_host3(c_host3, unzipped3, md3, stop, *params, env=None):
+    vr = {v.name: v.valueReference for v in md3.modelVariables}
+    cmd = [str(c_host3), str(unzipped3), md3.coSimulation.modelIdentifier, md3.instantiationToken, repr(stop),
+           "0.01", *params, str(vr["v_mps"]), str(vr["s_m"])]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env or _clean_env())
+
+
+def _c_rows(stdout):
+    return np.array([[float(x) for x in line.split(",")] for line in stdout.splitlines() if line[:1].isdigit()])
+
+
+def test_the_linux_binary_is_the_native_layer(unzipped3):
+    """qssfmu3.c, not pythonfmu3's library: exports every FMI 3.0 function, no C++ runtime, no libpython."""
+    so = unzipped3 / "binaries" / "x86_64-linux" / "QSSVehicle.so"
+    header = (ROOT / "fmu_src" / "native" / "fmi3" / "fmi3FunctionTypes.h").read_text(encoding="utf-8")
+    import re
+
+    wanted = sorted(set(re.findall(r"\b(fmi3\w+)TYPE\b", header)))
+    proc = subprocess.run(["nm", "-D", "--defined-only", str(so)], capture_output=True, text=True)
+    if proc.returncode == 0:
+        exported = sorted({line.split()[-1] for line in proc.stdout.splitlines() if " fmi3" in line})
+        assert exported == wanted
+    ldd = subprocess.run(["ldd", str(so)], capture_output=True, text=True)
+    assert "libpython" not in ldd.stdout and "libstdc++" not in ldd.stdout, ldd.stdout
+    assert (unzipped3 / "resources" / "qssfmu_python.txt").is_file()
+
+
+def test_ecos_simulates_the_fmi3_fmu_without_ld_preload(fmi3_fmu, ecos_cli, reference, tmp_path):
+    """pythonfmu3's binary crashed ecos (no libpython in the process: rc 139); the native layer finds one."""
+    import time
+
+    import pandas as pd
+
+    t0 = time.perf_counter()
+    proc = subprocess.run([str(ecos_cli), "simulate", "--path", str(fmi3_fmu), "--stepSize", "0.01", "--stopTime",
+                           "1", "--noParallel"], capture_output=True, text=True, timeout=300, cwd=tmp_path,
+                          env=_clean_env())
+    seconds = time.perf_counter() - t0
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert seconds < 60
+    df = pd.read_csv(next(tmp_path.glob("*.csv")), skipinitialspace=True)
+    df.columns = [c.strip() for c in df.columns]
+    logged = df[df["time"] > 0]
+    assert len(logged) == 99  # ecos writes a row before each of its 100 steps: t = 0, 0.01, ..., 0.99
+    ref = {round(t, 9): (v, s) for t, v, s in reference}  # fmpy on the FMI 2.0 FMU
+    for t, v, s in zip(logged["time"], logged["instance::v_mps[REAL]"], logged["instance::s_m[REAL]"]):
+        rv, rs = ref[round(float(t), 9)]
+        assert abs(v - rv) <= 5.1e-7 and abs(s - rs) <= 5.1e-7, (t, v, rv, s, rs)
+    assert float(logged["instance::v_mps[REAL]"].iloc[-1]) > 5.0
+
+
+def test_c_host3_runs_the_default_experiment_to_the_fmi2_numbers(c_host3, unzipped3, md3, reference):
+    proc = _c_host3(c_host3, unzipped3, md3, float(reference[-1, 0]))
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    rows = _c_rows(proc.stdout)
+    assert rows.shape == reference.shape
+    assert np.allclose(rows[:, 0], reference[:, 0], rtol=1e-12, atol=1e-12)
+    assert np.allclose(rows[:, 1:], reference[:, 1:], rtol=1e-12, atol=1e-300)
+
+
+def test_c_host3_meets_a_bad_parameter_with_fmi3_error_then_a_good_one_runs(c_host3, unzipped3, md3):
+    proc = _c_host3(c_host3, unzipped3, md3, 0.5, "mass_kg=-5", "mass_kg=300")
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    assert "SET mass_kg -5 3\n" in proc.stdout  # fmi3Error, not fmi3Fatal (4)
+    assert "SET mass_kg 300 0\n" in proc.stdout
+    assert "[3 logStatusError] invalid parameter mass_kg: must be > 0, got -5" in proc.stderr
+    assert "[3 logStatusError] fmi3SetFloat64: RefusedCall: mass_kg: must be > 0, got -5" in proc.stderr
+    rows = _c_rows(proc.stdout)
+    assert len(rows) == 50 and rows[-1, 1] > 0.0
+
+
+def test_c_host3_functions_the_fmu_does_not_provide_are_fmi3_error(c_host3, unzipped3, md3):
+    proc = _c_host3(c_host3, unzipped3, md3, 0.02)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "PROBE fmi3GetFloat32 3\n" in proc.stdout and "PROBE fmi3EnterEventMode 3\n" in proc.stdout
+    assert "[3 logStatusError] fmi3GetFloat32: not supported by QSSVehicle (no variables of type Float32)" \
+        in proc.stderr
+    assert "[3 logStatusError] fmi3EnterEventMode: not supported by QSSVehicle (no event mode)" in proc.stderr
+
+
+def test_c_host3_without_a_python_gets_no_instance_and_the_reason(c_host3, unzipped3, md3):
+    proc = _c_host3(c_host3, unzipped3, md3, 0.02, env=_clean_env(QSSFMU_PYTHON="/nonexistent/python3"))
+    assert proc.returncode == 4, proc.stdout + proc.stderr  # fmi3InstantiateCoSimulation returned NULL
+    assert "[3 logStatusError] QSSVehicle QSSFMU_PYTHON= /nonexistent/python3: not found or did not run" \
+        in proc.stderr, proc.stderr
+    assert "c_host3: fmi3InstantiateCoSimulation failed" in proc.stderr
