@@ -13,10 +13,11 @@ One definition of the interface: the variables are those of
 Every FMI call is answered by an instance of the FMI 2.0 slave class (:attr:`QSSVehicle._core`):
 same physics, same checks, same messages, same results (bit for bit).
 
-Errors: the FMI 2.0 slave raises ``RefusedCall`` with a one-line reason.  ``do_step`` turns it
-into ``fmi3Error`` (the reason logged at status error); in every other call pythonfmu3's binary
-turns the exception into ``fmi3Fatal`` and logs ``Fatal py exception encountered: [<call>] ...
-RefusedCall('<variable>: <reason>')`` (docs/fmu.md, "FMI 3.0 build").
+Errors: the FMI 2.0 slave raises ``RefusedCall`` with a one-line reason (logged at status error).
+``do_step`` turns it into a step result with status error (``fmi3Error``, the instance steps on); in
+every other call the exception reaches the FMU's native layer (``fmu_src/native/qssfmu3.c``), which
+returns ``fmi3Error`` and logs ``<fmi3 call>: RefusedCall: <variable>: <reason>`` (docs/fmu.md,
+"FMI 3.0 build").
 """
 
 from __future__ import annotations
