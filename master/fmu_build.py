@@ -431,9 +431,10 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
         with zipfile.ZipFile(raw) as z:
             entries = {i.filename: z.read(i) for i in z.infolist() if not i.is_dir()}
         entries["modelDescription.xml"] = _fix_model_description3(entries["modelDescription.xml"], digest)
-        entries = {n: d for n, d in entries.items() if "/__pycache__/" not in n}
         # the native layer (qssfmu3.c) replaces pythonfmu3's Linux library, which needs a Python host;
-        # the Windows library stays pythonfmu3's (as the FMI 2.0 build keeps pythonfmu's)
+        # the Windows library stays pythonfmu3's (as the FMI 2.0 build keeps pythonfmu's); pythonfmu3's
+        # C++ sources (sources/) no longer describe the Linux binary: left out, as the FMI 2.0 FMU has none
+        entries = {n: d for n, d in entries.items() if "/__pycache__/" not in n and not n.startswith("sources/")}
         so = Path(tmp) / f"{MODEL_IDENTIFIER}.so"
         compile_native(so, digest, prefix=prefix, fmi=3)
         entries[f"binaries/x86_64-linux/{MODEL_IDENTIFIER}.so"] = so.read_bytes()

@@ -346,6 +346,32 @@ def test_a_bad_parameter_is_fmi3_error_with_its_reason_logged_and_a_good_one_fol
     fmu.freeInstance()
 
 
+def test_a_refused_initialisation_is_fmi3_error_and_reset_makes_the_instance_usable(fmi3_fmu, tmp_path):
+    """As FMI 2.0: an exception at fmi3ExitInitializationMode is fmi3Error with the reason logged and the
+    error state (fmi3DoStep refused with a message, not a crash); fmi3Reset brings the instance back."""
+    from fmpy.fmi1 import FMICallException
+
+    fmu, vr, logs = _instance(fmi3_fmu, tmp_path)
+    fmu.enterInitializationMode()
+    fmu.setString([vr["vehicle_file"]], ["/nonexistent.toml"])
+    with pytest.raises(FMICallException) as exc:
+        fmu.exitInitializationMode()
+    assert exc.value.status == 3
+    assert any(s == 3 and m.startswith("fmi3ExitInitializationMode: RefusedCall: vehicle_file: /nonexistent.toml")
+               for s, m in logs), logs
+    with pytest.raises(FMICallException) as exc:
+        fmu.doStep(0.0, 0.1)
+    assert exc.value.status == 3 and (3, "fmi3DoStep: not allowed in state error") in logs
+    fmu.reset()
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.1)
+    assert fmu.getFloat64([vr["v_mps"]])[0] > 0.0
+    assert not any(s == 4 for s, _ in logs)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
 def test_a_bad_step_is_fmi3_error_and_the_instance_lives_on(fmi3_fmu, tmp_path):
     from fmpy.fmi1 import FMICallException
 
@@ -467,6 +493,7 @@ def test_the_linux_binary_is_the_native_layer(unzipped3):
     ldd = subprocess.run(["ldd", str(so)], capture_output=True, text=True)
     assert "libpython" not in ldd.stdout and "libstdc++" not in ldd.stdout, ldd.stdout
     assert (unzipped3 / "resources" / "qssfmu_python.txt").is_file()
+    assert not (unzipped3 / "sources").exists()  # pythonfmu3's C++ sources describe its binary, not this one
 
 
 def test_ecos_simulates_the_fmi3_fmu_without_ld_preload(fmi3_fmu, ecos_cli, reference, tmp_path):
