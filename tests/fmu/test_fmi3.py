@@ -555,3 +555,16 @@ def test_c_host3_without_a_python_gets_no_instance_and_the_reason(c_host3, unzip
     assert "[3 logStatusError] QSSVehicle QSSFMU_PYTHON= /nonexistent/python3: not found or did not run" \
         in proc.stderr, proc.stderr
     assert "c_host3: fmi3InstantiateCoSimulation failed" in proc.stderr
+
+
+def test_c_hosts_exit_cleanly_every_time(fmi3_fmu, ecos_cli, c_host3, unzipped3, md3, tmp_path):
+    """10 runs each of ecos and c_host3 (one with a bad parameter first): exit status 0 every time (the layer
+    leaves nothing for exit-time destructors; the interpreter it started is never finalized)."""
+    for k in range(10):
+        proc = subprocess.run([str(ecos_cli), "simulate", "--path", str(fmi3_fmu), "--stepSize", "0.01",
+                               "--stopTime", "0.2", "--noCsv", "--noParallel"], capture_output=True, text=True,
+                              timeout=300, cwd=tmp_path, env=_clean_env())
+        assert proc.returncode == 0, f"ecos run {k + 1}: rc {proc.returncode}\n{proc.stderr[-2000:]}"
+        params = ("mass_kg=-5", "mass_kg=300") if k % 2 else ()
+        proc = _c_host3(c_host3, unzipped3, md3, 0.2, *params)
+        assert proc.returncode == 0, f"c_host3 run {k + 1}: rc {proc.returncode}\n{proc.stderr[-2000:]}"
