@@ -44,7 +44,9 @@ class Result:
     """One simulated run.  ``lap_time`` [s], ``kpis`` (dict), ``channels`` (DataFrame).
 
     ``lap_time`` is known when the passes are done; ``kpis`` and ``channels`` are computed
-    on first access (from the same per-node arrays, computed once) and kept.
+    on first access and kept (the native backend's KPIs asked first take only the node rows a
+    KPI reads, with the passes' own capability queries; the same figures as from the channels'
+    per-node arrays).
     """
 
     def __init__(self, lap_time: float, kpis: dict | None = None, channels: pd.DataFrame | None = None,
@@ -115,10 +117,11 @@ class Nodes(NamedTuple):
 class Solution:
     """A solved profile and what its channels and KPIs need: the backend, mesh, speeds, step times."""
 
-    def __init__(self, caps, vehicle, mesh, v, vlim, dt, compat, sweeps, lowered=None):
+    def __init__(self, caps, vehicle, mesh, v, vlim, dt, compat, sweeps, lowered=None, queries=None):
         self.caps, self.vehicle, self.mesh = caps, vehicle, mesh
         self.v, self.vlim, self.dt = v, vlim, dt
         self.compat, self.sweeps, self.lowered = compat, sweeps, lowered
+        self.queries = queries  #: the native passes' kept capability queries (rec_fwd, rec_bwd), or None
         self._nodes = None
 
     @property
@@ -130,14 +133,26 @@ class Solution:
     def channels(self) -> pd.DataFrame:
         return make_channels(self.mesh, self.v, self.vlim, self.dt, self.nodes)
 
+    def kpi_nodes(self) -> Nodes:
+        """The per-node arrays the KPIs read: :attr:`nodes` where they are built already; else, for the
+        native backend, only the rows a KPI reads, from the passes' kept queries
+        (:func:`qsslap.solver.kpis.native_nodes_rec`, as the batched solver: the same figures)."""
+        from .solver import kpis as K
+
+        if self._nodes is not None or self.queries is None or not K.ENABLED:
+            return self.nodes
+        m = self.mesh
+        return Nodes(*K.native_nodes_rec_c(self.caps.p, m.s_m, m.curvature_1pm, m.cell_curvature_1pm, m.grade_rad,
+                                           self.v, self.vlim, bool(m.closed), False, *self.queries))
+
     def kpis(self) -> dict:
-        nd = self.nodes
+        nd = self.kpi_nodes()
         p = _energy_params(self.caps, self.vehicle)
         vals = kpi_values(self.mesh, self.v, self.vlim, self.dt, nd, self.compat, self.caps.n_gears, p)
         return kpis_from_values(vals, self.caps, p, self.compat, self.sweeps)
 
 
-def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, lowered=None) -> Result:
+def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, lowered=None, queries=None) -> Result:
     """The result of a solved profile ``v`` with step times ``dt``: the lap time now, the
     channels and KPIs when first asked for (:class:`Solution`).
 
@@ -145,7 +160,7 @@ def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, low
     closed later) answer their queries here.
     """
     t_end = float(np.cumsum(dt)[-1]) if len(dt) else 0.0  # as the t_s channel
-    sol = Solution(caps, vehicle, mesh, v, vlim, dt, compat, sweeps, lowered)
+    sol = Solution(caps, vehicle, mesh, v, vlim, dt, compat, sweeps, lowered, queries)
     if getattr(caps, "backend", None) != "native":
         sol.nodes  # noqa: B018 - ask the backend now
     return Result(t_end, vehicle_name=getattr(vehicle, "name", ""), track_name=track.name, compat=compat,

@@ -129,22 +129,24 @@ def _solver(caps: Backend):
 def _run_default(caps, vehicle, track, mesh: Mesh, start_speed_mps, end_speed_mps=None):
     s = _solver(caps)
     vlim = s.corner_limits(caps.p, mesh.curvature_1pm, mesh.grade_rad)
+    # the native passes keep their capability queries, which the KPI stage takes where it asks the same
+    kept = (np.empty((4, mesh.n - 1)), np.empty((4, mesh.n - 1))) if caps.backend == NATIVE else None
     if mesh.closed and start_speed_mps is None:
         start = int(np.argmin(vlim[:-1]))
-        v, sweeps = s.profile_closed(caps.p, mesh.s_m, mesh.cell_curvature_1pm,
-                                     mesh.grade_rad, vlim, start, TOL, MAX_SWEEPS)
+        args = (caps.p, mesh.s_m, mesh.cell_curvature_1pm, mesh.grade_rad, vlim, start, TOL, MAX_SWEEPS)
+        v, sweeps = s.profile_closed_kept(*args, *kept) if kept else s.profile_closed(*args)
     else:
         v0 = 0.0 if start_speed_mps is None else float(start_speed_mps)
         v_end = np.inf if end_speed_mps is None else float(end_speed_mps)
-        v = s.profile_open(caps.p, mesh.s_m, mesh.cell_curvature_1pm,
-                           mesh.grade_rad, vlim, v0, v_end)
+        args = (caps.p, mesh.s_m, mesh.cell_curvature_1pm, mesh.grade_rad, vlim, v0, v_end)
+        v = s.profile_open_kept(*args, *kept) if kept else s.profile_open(*args)
         sweeps = 1
     dt = s.step_times(mesh.s_m, v)
     if not np.all(np.isfinite(dt)):
         raise InputError(vehicle.source, None, "the car cannot move on this track (speed stays 0)")
     if not (np.all(np.isfinite(v)) and np.all(np.diff(mesh.s_m) > 0.0)):
         _check_profile(vehicle, track, mesh, np.where(v == 0.0, 1.0, v), dt)  # 0 m/s at a standing start is fine
-    return build_result(caps, vehicle, track, mesh, v, vlim, dt, compat=None, sweeps=sweeps)
+    return build_result(caps, vehicle, track, mesh, v, vlim, dt, compat=None, sweeps=sweeps, queries=kept)
 
 
 def _run_optimumlap(caps, vehicle, track, mesh: Mesh, start_speed_mps):

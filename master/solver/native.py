@@ -121,6 +121,16 @@ def _profile_closed(p, s, kappa_cell, grade, vlim, start, tol, max_sweeps):
                                      np.empty((4, 0)), np.empty((4, 0)))
 
 
+def _profile_open_kept(p, s, kappa_cell, grade, vlim, v_start, v_end, rec_fwd, rec_bwd):
+    return passes.profile_open_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, v_start, v_end,
+                                   rec_fwd, rec_bwd)
+
+
+def _profile_closed_kept(p, s, kappa_cell, grade, vlim, start, tol, max_sweeps, rec_fwd, rec_bwd):
+    return passes.profile_closed_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, start, tol, max_sweeps,
+                                     rec_fwd, rec_bwd)
+
+
 def _profile_optimumlap(p, s, kappa, straight, grade, vlim, closed, v_start, tol, max_sweeps):
     return passes.profile_optimumlap(p, _accel, _decel, s, kappa, straight, grade, vlim, closed, v_start, tol,
                                      max_sweeps)
@@ -129,6 +139,9 @@ def _profile_optimumlap(p, s, kappa, straight, grade, vlim, closed, v_start, tol
 corner_limits = _compile(_corner_limits)
 profile_open = _compile(_profile_open)
 profile_closed = _compile(_profile_closed)
+#: the same passes keeping their capability queries (4 x steps each) for the KPI stage (Result.kpis)
+profile_open_kept = _compile(_profile_open_kept)
+profile_closed_kept = _compile(_profile_closed_kept)
 profile_optimumlap = _compile(_profile_optimumlap)
 step_times = _compile(passes.step_times)
 

@@ -106,6 +106,35 @@ def test_result_is_lazy_and_cached():
     assert res.info["mesh"].n == len(ch)
 
 
+def _same(a, b):
+    """Equal KPI dicts, NaN equal to NaN (bit for bit otherwise)."""
+    assert a.keys() == b.keys()
+    for key in a:
+        x, y = a[key], b[key]
+        assert x == y or (isinstance(x, float) and np.isnan(x) and np.isnan(y)), (key, x, y)
+
+
+@pytest.mark.parametrize("track_file", ["endurance.csv", "autocross.csv", "acceleration.csv", "skidpad.csv"])
+def test_kpis_asked_first_equal_kpis_after_the_channels(track_file):
+    """Result.kpis asked before the channels takes only the rows a KPI reads, with the passes' kept
+    queries; asked after them, the channels' full per-node arrays: the same figures, for random setups
+    (grade and lift included), closed and open runs."""
+    rng = np.random.default_rng(14)
+    base = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    track = qsslap.load_track(ROOT / "tracks" / track_file)
+    for _ in range(6):
+        car = base.replace({"mass_kg": float(rng.uniform(200, 320)), "tyre.mu_lat": float(rng.uniform(1.2, 2.0)),
+                            "aero.lift_coefficient": float(rng.uniform(-0.5, 4.0)),
+                            "scaling.power_factor": float(rng.uniform(0.5, 1.5))})
+        for start in (None, 5.0):
+            first = qsslap.simulate(car, track, start_speed_mps=start)
+            k_first = first.kpis
+            assert first._solution._nodes is None  # the channels' arrays were not built for the KPIs
+            after = qsslap.simulate(car, track, start_speed_mps=start)
+            after.channels  # noqa: B018
+            _same(k_first, after.kpis)
+
+
 def test_car_that_cannot_move_still_raises_in_simulate():
     car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml").replace(
         {"scaling.power_factor": 1e-9, "tyre.rolling_resistance_coefficient": 0.5})
