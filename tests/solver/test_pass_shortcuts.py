@@ -14,7 +14,7 @@ import pytest
 
 import qsslap
 from qsslap.solver import kpis as K
-from qsslap.solver import passes
+from qsslap.solver import native, passes
 from qsslap_vehicle import envelope
 from tests.helpers import ROOT
 
@@ -31,13 +31,15 @@ def _backward(p, s, kc, g, v, v_end, skip):
     return passes.backward_pass_rec(p, _decel, _never, s, kc, g, v.copy(), v_end, np.empty((4, 0)))
 
 
-@numba.njit(cache=False)
 def _closed(p, s, kc, g, vlim, start, keep):
+    """The periodic profile through the native backend's compiled (and cached) entries: keeping the
+    passes' queries (``profile_closed_kept``) or not (``profile_closed``)."""
+    if not keep:
+        v, sw = native.profile_closed(p, s, kc, g, vlim, start, 1e-12, 200)
+        return v, sw, None, None
     n = len(s)
-    w = n - 1 if keep else 0
-    rf = np.empty((4, w))
-    rb = np.empty((4, w))
-    v, sw = passes.profile_closed_rec(p, _accel, _decel, _sure, s, kc, g, vlim, start, 1e-12, 200, rf, rb)
+    rf, rb = np.empty((4, n - 1)), np.empty((4, n - 1))
+    v, sw = native.profile_closed_kept(p, s, kc, g, vlim, start, 1e-12, 200, rf, rb)
     return v, sw, rf, rb
 
 
