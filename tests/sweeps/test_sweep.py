@@ -125,6 +125,10 @@ def _cmd(out, extra=()):
             "-p", "tyre.mu_lat=1.6,1.7", "-o", str(out), "--chunk", "1", *extra]
 
 
+SIGINT_AS_FROM_A_TERMINAL = ("import runpy, signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                             "runpy.run_module('qsslap.cli', run_name='__main__', alter_sys=True)")
+
+
 def _rows(path):
     try:
         return max(0, len(path.read_bytes().splitlines()) - 1)
@@ -168,7 +172,11 @@ def test_killed_half_way_and_restarted(tmp_path, uninterrupted, sig):
     out = tmp_path / "s.csv"
     n = len(uninterrupted)
     env = dict(os.environ, **{PAUSE_ENV: str(n // 3)})  # --chunk 1: paused with exactly n // 3 rows written
-    proc = subprocess.Popen(_cmd(out), env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # `python -m qsslap.cli ...` with SIGINT at Python's default (KeyboardInterrupt), as from a terminal, even
+    # where this test process was started with SIGINT ignored (a background job of a script, nohup), which
+    # a child inherits and Python keeps
+    cmd = [sys.executable, "-c", SIGINT_AS_FROM_A_TERMINAL, *_cmd(out)[3:]]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = _wait_for_pause(proc, timeout=240)
         assert f"after {n // 3} rows" in line
