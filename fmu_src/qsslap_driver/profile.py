@@ -52,17 +52,24 @@ class Profile:
                 "brake": self.brake[j]}
 
 
+    def spans(self, s0_m: float, s1_m: float) -> list:
+        """[s0_m, s1_m] [m] as intervals of lap distance: wrapped past the line on a closed track (at most
+        one lap), clipped to the track on an open one; none when ``s1_m <= s0_m``."""
+        if not s1_m > s0_m:
+            return []
+        a = self.lap_distance_m(s0_m)
+        if not self.closed:
+            return [(a, self.lap_distance_m(s1_m))]
+        length = self.length_m
+        b = a + min(s1_m - s0_m, length)
+        return [(a, min(b, length))] + ([(0.0, b - length)] if b > length else [])
+
     def mean_pedal(self, s0_m: float, s1_m: float) -> float:
-        """Distance-weighted mean of the QSS pedal ``throttle - brake`` over [s0_m, s1_m] [m] (wrapped on a
-        closed track, clipped on an open one), each node's pedal held to the next node as in :meth:`at`;
-        the pedal at ``s0_m`` when the interval is empty."""
-        s, n, length = self.s_m, len(self.s_m), self.length_m
-        if self.closed and s1_m > s0_m:
-            a = self.lap_distance_m(s0_m)
-            b = a + min(s1_m - s0_m, length)
-            spans = [(a, min(b, length))] + ([(0.0, b - length)] if b > length else [])
-        else:
-            spans = [(self.lap_distance_m(s0_m), self.lap_distance_m(s1_m))]
+        """Distance-weighted mean of the QSS pedal ``throttle - brake`` over [s0_m, s1_m] [m] (:meth:`spans`),
+        each node's pedal held to the next node as in :meth:`at`; the pedal at ``s0_m`` when the interval
+        is empty."""
+        s, n = self.s_m, len(self.s_m)
+        spans = self.spans(s0_m, s1_m)
         width = sum(x1 - x0 for x0, x1 in spans)
         if not width > 0.0:
             here = self.at(s0_m)
@@ -78,14 +85,11 @@ class Profile:
         return total / width
 
     def min_speed_mps(self, s0_m: float, s1_m: float) -> float:
-        """The lowest target speed over [s0_m, s1_m] [m] (the interpolated ends and the nodes between)."""
+        """The lowest target speed over [s0_m, s1_m] [m] (:meth:`spans`: the interpolated ends and the nodes
+        between)."""
         lo = min(self.at(s0_m)["v_mps"], self.at(s1_m)["v_mps"])
-        if s1_m <= s0_m:
-            return lo
         s, n = self.s_m, len(self.s_m)
-        a, b = self.lap_distance_m(s0_m), self.lap_distance_m(s1_m)
-        spans = [(a, b)] if (b >= a and s1_m - s0_m < self.length_m) else [(a, self.length_m), (0.0, b)]
-        for x0, x1 in spans:
+        for x0, x1 in self.spans(s0_m, s1_m):
             for i in range(bisect.bisect_left(s, x0), min(bisect.bisect_right(s, x1), n)):
                 lo = min(lo, self.v_mps[i])
         return lo
