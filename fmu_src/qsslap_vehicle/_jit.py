@@ -99,3 +99,30 @@ if ENABLED:
         if isinstance(condition, types.Boolean):
             return lambda condition, a, b: a if condition else b
         return lambda condition, a, b: np.where(condition, a, b)
+
+
+def cos(x):
+    """``np.cos(x)``; compiled for scalars with ``cos(0) = 1`` taken without the call (a flat
+    track's grade is 0 at every node: the same value, exactly, for a fraction of the cost)."""
+    return np.cos(x)
+
+
+def sin(x):
+    """``np.sin(x)``; compiled for scalars with ``sin(+-0) = +-0`` taken without the call."""
+    return np.sin(x)
+
+
+if ENABLED:
+    import math
+
+    @overload(cos)
+    def _cos_compiled(x):
+        if isinstance(x, types.Float):
+            return lambda x: 1.0 if x == 0.0 else math.cos(x)
+        return lambda x: np.cos(x)
+
+    @overload(sin)
+    def _sin_compiled(x):
+        if isinstance(x, types.Float):
+            return lambda x: x if x == 0.0 else math.sin(x)
+        return lambda x: np.sin(x)

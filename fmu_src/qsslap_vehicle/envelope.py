@@ -24,7 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ._jit import kernel, select
+from ._jit import cos, kernel, select, sin
 from .aero import downforce_per_speed2_kgpm, drag_force_N
 from .params import G_MPS2
 from .powertrain import engine_force_N, engine_speed_radps, gear_index, overall_ratio, power_limited_force_N
@@ -42,7 +42,7 @@ def corner_speed_limit_mps(p, curvature_1pm, grade_rad):
     """
     kappa = np.abs(curvature_1pm)
     ka = downforce_per_speed2_kgpm(p)
-    f0 = p.mass_kg * G_MPS2 * np.cos(grade_rad)
+    f0 = p.mass_kg * G_MPS2 * cos(grade_rad)
     b = p.load_sensitivity_lat_per_kgf / (4.0 * G_MPS2)
     a = p.mu_lat + 0.25 * p.load_sensitivity_lat_per_kgf * p.reference_mass_lat_kg
     # (a - b Fz) Fz - m kappa u = 0 with Fz = f0 + ka u  ->  c2 u^2 + c1 u + c0 = 0
@@ -61,7 +61,7 @@ def resistance_N(p, v_mps, grade_rad):
     """Drag + rolling resistance + grade force [N] at speed ``v_mps``."""
     fz = normal_load_N(p, v_mps, grade_rad)
     return (drag_force_N(p, v_mps) + rolling_resistance_N(p, fz)
-            + p.mass_kg * G_MPS2 * np.sin(grade_rad))
+            + p.mass_kg * G_MPS2 * sin(grade_rad))
 
 
 @kernel

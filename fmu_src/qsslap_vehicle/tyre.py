@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import kernel
+from ._jit import cos, kernel
 from .aero import downforce_N
 from .params import G_MPS2
 
@@ -17,7 +17,7 @@ from .params import G_MPS2
 @kernel
 def normal_load_N(p, v_mps, grade_rad):
     """Total normal load Fz = m g cos(grade) + downforce [N] on the four tyres."""
-    return p.mass_kg * G_MPS2 * np.cos(grade_rad) + downforce_N(p, v_mps)
+    return p.mass_kg * G_MPS2 * cos(grade_rad) + downforce_N(p, v_mps)
 
 
 @kernel

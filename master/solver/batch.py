@@ -118,10 +118,12 @@ if ENABLED:
     from numba.core.errors import NumbaTypeSafetyWarning
 
     def _compile_parallel(f):
-        """``numba.njit(parallel=True, cache=True)``: cached, like every compiled function of qsslap, in
-        the directory keyed by the source it is made of (:func:`.native._cache_dir`: the physics, the
-        passes, the KPI kernels and this module), so an edit there cannot leave a stale loop."""
-        return numba.njit(parallel=True, cache=True)(f)
+        """``numba.njit(parallel=True, cache=True, nogil=True)``: cached, like every compiled function
+        of qsslap, in the directory keyed by the source it is made of (:func:`.native._cache_dir`: the
+        physics, the passes, the KPI kernels and this module), so an edit there cannot leave a stale
+        loop; without the GIL, so that a sweep writes one chunk's rows while the next is solved
+        (:class:`BatchJob`)."""
+        return numba.njit(parallel=True, cache=True, nogil=True)(f)
 
     _prange = numba.prange
     _solve = _compile_parallel(_entry)
@@ -296,40 +298,69 @@ class ParamsBuilder:
         return shifted
 
 
+class BatchJob:
+    """One batch in three steps, so that a caller can overlap them across batches:
+    :meth:`prepare` (this thread, Python: the setups' vehicles and parameter records),
+    :meth:`solve` (the compiled loop; it releases the GIL, so it may run in another thread) and
+    :meth:`results` (Python: one dict per setup).  :func:`simulate_batch` runs the three in a row.
+    """
+
+    def __init__(self, vehicles, params, mesh, arrays, solve_kw, full):
+        self.vehicles, self.params, self.mesh, self.arrays = vehicles, params, mesh, arrays
+        self.solve_kw, self.full = solve_kw, full
+        self.res = None
+
+    @classmethod
+    def prepare(cls, vehicle, track, changes_list, *, ds=None, start_speed_mps=None, end_speed_mps=None,
+                kpis="full", threads=None, builder=None):
+        """The arguments of :func:`simulate_batch`; checks them and builds the setups' records."""
+        if kpis not in ("full", "time"):
+            raise ArgumentError("kpis", f"must be full or time, got {kpis!r}")
+        builder = builder or ParamsBuilder(vehicle)
+        ds = DEFAULT_DS_M if ds is None else ds
+        mesh, arrays = builder.mesh(track, ds)
+        pairs = [builder.vehicle_params(c) for c in changes_list]
+        full = kpis == "full"
+        kw = dict(start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps, kpis=full, threads=threads)
+        return cls([v for v, _ in pairs], [p for _, p in pairs], mesh, arrays, kw, full)
+
+    def solve(self):
+        """Run the compiled loop over the setups (:func:`solve_params`); returns ``self``."""
+        self.res = solve_params(self.params, self.mesh, arrays=self.arrays, **self.solve_kw)
+        return self
+
+    def results(self):
+        """One dict per setup, as :func:`simulate_batch` returns them (after :meth:`solve`)."""
+        from ..results import kpis_from_values
+        from .native import NativeVehicle
+
+        res = self.res
+        out = []
+        for i, (veh, p) in enumerate(zip(self.vehicles, self.params)):
+            if not res.ok[i]:
+                err = InputError(veh.source, None, "the car cannot move on this track (speed stays 0)")
+                out.append({"lap_time_s": math.nan, "error": str(err)})
+                continue
+            if not self.full:
+                out.append({"lap_time_s": float(res.lap_time_s[i]), "sweeps": int(res.sweeps[i]), "error": ""})
+                continue
+            # the KPI dict of simulate(): the same figures (same kernel), named by the same function
+            vals = res.kpi_values[i, :kpi_kernels.N_VALUES + len(p.gear_ratios)]
+            k = kpis_from_values(vals, NativeVehicle(p), p, None, int(res.sweeps[i]))
+            k["lap_time_s"] = float(res.lap_time_s[i])
+            k["error"] = ""
+            out.append(k)
+        return out
+
+
 def simulate_batch(vehicle, track, changes_list, *, ds=None, start_speed_mps=None, end_speed_mps=None,
                    kpis="full", threads=None, builder=None):
     """``[qsslap.simulate(vehicle.replace(c), track, ds=ds, ...) for c in changes_list]``, batched.
 
     Returns one dict per setup: ``lap_time_s`` and ``sweeps`` (``kpis="time"``) or all of the
     result's KPIs (``kpis="full"``), plus ``error`` ("" or the message ``simulate`` raises).
+    (:class:`BatchJob`'s three steps in a row.)
     """
-    from ..results import kpis_from_values
-    from .native import NativeVehicle
-
-    if kpis not in ("full", "time"):
-        raise ArgumentError("kpis", f"must be full or time, got {kpis!r}")
-    builder = builder or ParamsBuilder(vehicle)
-    ds = DEFAULT_DS_M if ds is None else ds
-    mesh, arrays = builder.mesh(track, ds)
-    pairs = [builder.vehicle_params(c) for c in changes_list]
-    vehicles = [v for v, _ in pairs]
-    params = [p for _, p in pairs]
-    full = kpis == "full"
-    res = solve_params(params, mesh, start_speed_mps=start_speed_mps, end_speed_mps=end_speed_mps,
-                       kpis=full, threads=threads, arrays=arrays)
-    out = []
-    for i, (veh, p) in enumerate(zip(vehicles, params)):
-        if not res.ok[i]:
-            err = InputError(veh.source, None, "the car cannot move on this track (speed stays 0)")
-            out.append({"lap_time_s": math.nan, "error": str(err)})
-            continue
-        if not full:
-            out.append({"lap_time_s": float(res.lap_time_s[i]), "sweeps": int(res.sweeps[i]), "error": ""})
-            continue
-        # the KPI dict of simulate(): the same figures (same kernel), named by the same function
-        vals = res.kpi_values[i, :kpi_kernels.N_VALUES + len(p.gear_ratios)]
-        k = kpis_from_values(vals, NativeVehicle(p), p, None, int(res.sweeps[i]))
-        k["lap_time_s"] = float(res.lap_time_s[i])
-        k["error"] = ""
-        out.append(k)
-    return out
+    return BatchJob.prepare(vehicle, track, changes_list, ds=ds, start_speed_mps=start_speed_mps,
+                            end_speed_mps=end_speed_mps, kpis=kpis, threads=threads,
+                            builder=builder).solve().results()

@@ -26,6 +26,7 @@ import numpy as np
 
 from qsslap_vehicle import aero, envelope, powertrain, tyre
 from qsslap_vehicle._jit import loop_kernel as kernel  # compiled into numba callers, plain Python elsewhere
+from qsslap_vehicle._jit import sin
 from qsslap_vehicle.params import G_MPS2
 
 from .native import ENABLED  # also sets numba's cache directory
@@ -274,7 +275,7 @@ def step_work(mass_kg, ax, h, resistance_mid, drag_mid, g_mid):
         res_work[i] = resistance_mid[i] * h[i]
         wheel[i] = mass_kg * ax[i] * h[i] + res_work[i]
         drag_work[i] = drag_mid[i] * h[i]
-        grade_work[i] = mass_kg * G_MPS2 * math.sin(g_mid[i]) * h[i]
+        grade_work[i] = mass_kg * G_MPS2 * sin(g_mid[i]) * h[i]
     return wheel, res_work, drag_work, grade_work
 
 

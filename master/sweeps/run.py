@@ -101,15 +101,26 @@ def evaluate_chunk(vehicle, target: Target, keys, indices, rows, threads=None, b
     """Rows (dicts) of the setups ``indices`` with parameter values ``rows``."""
     from .spec import changes_for
 
-    changes = [changes_for(vehicle, keys, r) for r in rows]
     if target.batched:
-        batch = _batch()
-        builder = builder or batch.ParamsBuilder(vehicle)
-        kp = batch.simulate_batch(vehicle, target.track, changes, ds=target.ds,
+        return chunk_rows(vehicle, target, keys, indices, rows,
+                          _batch_job(vehicle, target, keys, rows, threads, builder).solve().results())
+    kp = [evaluate_setup(vehicle.replace(changes_for(vehicle, keys, r)), target) for r in rows]
+    return chunk_rows(vehicle, target, keys, indices, rows, kp)
+
+
+def _batch_job(vehicle, target, keys, rows, threads, builder):
+    """The chunk's :class:`qsslap.solver.batch.BatchJob`, prepared (not yet solved)."""
+    from .spec import changes_for
+
+    batch = _batch()
+    builder = builder or batch.ParamsBuilder(vehicle)
+    return batch.BatchJob.prepare(vehicle, target.track, [changes_for(vehicle, keys, r) for r in rows], ds=target.ds,
                                   start_speed_mps=target.start_speed_mps, kpis=target.kpis, threads=threads,
                                   builder=builder)
-    else:
-        kp = [evaluate_setup(vehicle.replace(c), target) for c in changes]
+
+
+def chunk_rows(vehicle, target: Target, keys, indices, rows, kp) -> list[dict]:
+    """The table rows of the setups ``indices`` (parameter values ``rows``) from their KPI dicts ``kp``."""
     base = _base_caveats(vehicle, target)
     out = []
     for i, r, k in zip(indices, rows, kp):
@@ -250,9 +261,11 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
 
     try:
         if runner is None:
-            builder = _batch().ParamsBuilder(vehicle) if target.batched else None
-            for idx in chunks(pending, size):
-                written(evaluate_chunk(vehicle, target, keys, idx, table[idx], threads=threads, builder=builder))
+            if target.batched:
+                _run_batched(vehicle, target, keys, table, chunks(pending, size), threads, written)
+            else:
+                for idx in chunks(pending, size):
+                    written(evaluate_chunk(vehicle, target, keys, idx, table[idx], threads=threads))
         else:
             gen = runner.map_chunks(vehicle, target, keys, table, list(chunks(pending, size)))
             try:
@@ -264,6 +277,37 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
     finally:
         bar.close()
     return {"total": n, "skipped": len(done), "done": count}
+
+
+def _run_batched(vehicle, target, keys, table, parts, threads, written):
+    """The chunks ``parts`` (arrays of setup indices) on the batched solver, in order, each handed to
+    ``written`` as its rows.  Each chunk is solved in a worker thread (the compiled loop runs without
+    the GIL) while this thread writes the rows of the chunk before it and prepares the one after:
+    the Python work of a chunk (records, KPI dicts, the CSV) no longer leaves a core idle.  At most
+    one chunk is solved ahead of the rows written; on an error or an interrupt here the chunk being
+    solved is finished (a fraction of a second) and its rows are not written."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    builder = _batch().ParamsBuilder(vehicle)
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="qsslap-sweep")
+    ahead = None  # (indices, job, future) of the chunk being solved
+
+    def finish(item):
+        idx, job, future = item
+        written(chunk_rows(vehicle, target, keys, idx, table[idx], future.result().results()))
+
+    try:
+        for idx in parts:
+            job = _batch_job(vehicle, target, keys, table[idx], threads, builder)
+            future = pool.submit(job.solve)
+            if ahead is not None:
+                finish(ahead)
+            ahead = (idx, job, future)
+        if ahead is not None:
+            item, ahead = ahead, None
+            finish(item)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _duration(seconds: float) -> str:
