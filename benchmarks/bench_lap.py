@@ -7,11 +7,13 @@ Prints the CPU time (``time.process_time``, min and median of repeated runs) of
 * ``qsslap.simulate(...).kpis`` - the lap and its KPIs (compiled per-node arrays and KPI kernel);
 * ``qsslap.simulate(...).channels`` - the lap and its channels (the pandas DataFrame);
 
-each from a Track, so the mesh is built inside every timed call; beside the plain-Python
-per-node loops of the same algorithm (the very same pass and KPI functions and physics, not
-compiled: ``qsslap.solver.passes``, ``qsslap.solver.kpis``), measured in the same run, with
-the mesh also built inside, and their ratio.  Targets (issue 14): lap_time <= 1.5 ms,
-kpis <= 2 ms.
+each from a fresh copy of the Track (``dataclasses.replace``), so the mesh is built inside
+every timed call; beside the plain-Python per-node loops of the same algorithm (the very same
+pass and KPI functions and physics, not compiled: ``qsslap.solver.passes``,
+``qsslap.solver.kpis``), measured in the same run, with the mesh also built inside, and their
+ratio.  Targets (issue 14): lap_time <= 1.5 ms, kpis <= 2 ms, with the mesh built inside.
+Then the same calls on one Track, which keeps its mesh (``Track.mesh``): a loop over setups on
+one track meshes it once.
 
     python benchmarks/bench_lap.py [--vehicle vehicles/rs8.toml] [--track PATH] [--repeat 200]
 """
@@ -52,6 +54,8 @@ def main(argv=None):
     if not Path(args.track).exists():
         print(f"skipped: {args.track} is absent (../shared holds the reference tracks; give --track)")
         return 0
+    import dataclasses
+
     import qsslap
     from qsslap.results import kpis_from_values
     from qsslap.simulate import MAX_SWEEPS, TOL, make_backend
@@ -101,16 +105,22 @@ def main(argv=None):
     bad = [k for k in ref_kpis if not abs(k_plain[k] - ref_kpis[k]) <= 1e-12 * abs(ref_kpis[k])]
     assert not bad, f"plain-Python KPIs differ: {bad}"
 
+    def fresh():  # a copy of the track: it keeps no mesh yet
+        return dataclasses.replace(track)
+
     rows = [
-        ("simulate(...).lap_time", lambda: qsslap.simulate(car, track, ds=ds).lap_time, plain_lap, 1.5),
-        ("simulate(...).kpis", lambda: qsslap.simulate(car, track, ds=ds).kpis, plain_kpis, 2.0),
-        ("simulate(...).channels", lambda: qsslap.simulate(car, track, ds=ds).channels, None, None),
+        ("simulate(...).lap_time", lambda: qsslap.simulate(car, fresh(), ds=ds).lap_time, plain_lap, 1.5),
+        ("simulate(...).kpis", lambda: qsslap.simulate(car, fresh(), ds=ds).kpis, plain_kpis, 2.0),
+        ("simulate(...).channels", lambda: qsslap.simulate(car, fresh(), ds=ds).channels, None, None),
+        ("  .lap_time, the mesh kept", lambda: qsslap.simulate(car, track, ds=ds).lap_time, None, None),
+        ("  .kpis, the mesh kept", lambda: qsslap.simulate(car, track, ds=ds).kpis, None, None),
+        ("  .channels, the mesh kept", lambda: qsslap.simulate(car, track, ds=ds).channels, None, None),
     ]
     print(f"track {track.name}: {track.length:.2f} m, ds {ds} m, {mesh.n} nodes; vehicle {car.name}; "
           f"lap time {res.lap_time:.4f} s")
     print(f"first call (compile or load cache): {first * 1e3:.1f} ms wall")
     print(f"CPU time per call (process_time), {args.repeat} runs in turn (plain Python: {max(3, args.repeat // 20)}); "
-          "the mesh is built inside every timed call")
+          "the mesh is built inside every timed call (a fresh Track), except where it is kept")
     print(f"{'':34s} {'compiled min':>12s} {'median':>8s}   {'plain Python min':>16s} {'median':>8s}   "
           f"{'ratio':>6s}  target")
     plain_repeat = max(3, args.repeat // 20)

@@ -17,6 +17,7 @@ Two meshes exist, one per numerics:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -88,10 +89,32 @@ class Track:
     length_m = length
 
     def mesh(self, ds: float = 0.5) -> Mesh:
-        """The default-numerics mesh at spacing ``ds`` [m]."""
-        if self.segments:
-            return mesh_segments(self, ds)
-        return mesh_stations(self, ds)
+        """The default-numerics mesh at spacing ``ds`` [m].
+
+        A track of segments (immutable) keeps the meshes of the last :data:`MESHES_KEPT` spacings
+        asked, their arrays read-only, so that runs of many setups on one track mesh it once; a
+        track of stations (arrays its caller may still change) is meshed on every call.
+        """
+        if not self.segments:
+            return mesh_stations(self, ds)
+        ds = check_ds(ds)
+        kept = self._meshes
+        mesh = kept.pop(ds, None)
+        if mesh is None:
+            mesh = _read_only(mesh_segments(self, ds))
+            while len(kept) >= MESHES_KEPT:
+                kept.pop(next(iter(kept)))
+        kept[ds] = mesh  # the most recently asked last
+        return mesh
+
+    @functools.cached_property
+    def _meshes(self) -> dict:
+        return {}
+
+    def __getstate__(self):  # a pickled track (a Dask task's) travels without the meshes it keeps
+        state = dict(self.__dict__)
+        state.pop("_meshes", None)
+        return state
 
 
 @dataclass(frozen=True)
@@ -120,6 +143,19 @@ class Mesh:
     def ds_m(self) -> np.ndarray:
         """Step lengths [m] between consecutive nodes (n - 1 values)."""
         return np.diff(self.s_m)
+
+
+#: meshes (spacings) a track of segments keeps (:meth:`Track.mesh`)
+MESHES_KEPT = 4
+
+
+def _read_only(mesh: Mesh) -> Mesh:
+    """``mesh`` with its arrays made read-only (a mesh kept and shared by :meth:`Track.mesh`)."""
+    for f in dataclasses.fields(mesh):
+        a = getattr(mesh, f.name)
+        if isinstance(a, np.ndarray):
+            a.setflags(write=False)
+    return mesh
 
 
 def _argument_error(source, field, problem):

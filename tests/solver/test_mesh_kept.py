@@ -1,0 +1,86 @@
+"""Track.mesh keeps the meshes of a track of segments (read-only), not those of a track of stations."""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+
+import numpy as np
+import pytest
+
+import qsslap
+from qsslap.track import MESHES_KEPT, Segment, Track, mesh_segments
+from qsslap_vehicle.errors import ArgumentError
+
+ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]
+
+
+def _track():
+    return Track("kept", True, (Segment(40.0), Segment(25.0, 12.0, 1), Segment(30.0), Segment(25.0, 12.0, 1),
+                                Segment(10.0), Segment(30.0, 9.0, -1), Segment(20.0), Segment(20.0, 9.0, 1)))
+
+
+def _same(a, b):
+    return all(np.array_equal(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a))
+
+
+def test_a_track_of_segments_meshes_once_per_spacing_and_the_mesh_is_the_computed_one():
+    tr = _track()
+    m1 = tr.mesh(0.5)
+    assert tr.mesh(0.5) is m1 and tr.mesh(np.float64(0.5)) is m1
+    assert _same(m1, mesh_segments(tr, 0.5))  # what the mesh function computes afresh
+    m2 = tr.mesh(0.25)
+    assert m2 is not m1 and m2.n > m1.n and tr.mesh(0.5) is m1
+
+
+def test_kept_meshes_are_read_only():
+    m = _track().mesh(0.5)
+    for name in ("s_m", "curvature_1pm", "straight", "grade_rad", "cell_curvature_1pm"):
+        with pytest.raises(ValueError, match="read-only"):
+            getattr(m, name)[0] = 1.0
+
+
+def test_only_the_last_spacings_are_kept():
+    tr = _track()
+    first = tr.mesh(1.0)
+    for k in range(MESHES_KEPT):
+        tr.mesh(0.5 + 0.01 * k)
+    assert tr.mesh(1.0) is not first  # evicted, meshed again (the same values)
+    assert _same(tr.mesh(1.0), first)
+    assert len(tr._meshes) == MESHES_KEPT
+
+
+def test_a_bad_spacing_is_refused_every_time():
+    tr = _track()
+    for _ in range(2):
+        with pytest.raises(ArgumentError, match="mesh spacing"):
+            tr.mesh(0.0)
+
+
+def test_a_track_of_stations_is_meshed_on_every_call():
+    s = np.linspace(0.0, 100.0, 51)
+    tr = Track("stations", False, station_s_m=s, station_curvature_1pm=np.zeros_like(s))
+    assert tr.mesh(0.5) is not tr.mesh(0.5)
+    tr.station_curvature_1pm[10:20] = 0.05  # the caller changes its arrays: the next mesh sees it
+    assert tr.mesh(0.5).curvature_1pm.max() > 0.0
+
+
+def test_a_pickled_track_travels_without_its_meshes_and_a_copy_keeps_none():
+    tr = _track()
+    tr.mesh(0.5)
+    back = pickle.loads(pickle.dumps(tr))
+    assert back == tr and "_meshes" not in back.__dict__
+    assert "_meshes" not in dataclasses.replace(tr).__dict__
+
+
+def test_results_are_the_same_from_a_kept_mesh_and_their_channels_are_the_callers():
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    tr = qsslap.load_track(ROOT / "tracks" / "autocross.csv")
+    a = qsslap.simulate(car, dataclasses.replace(tr), ds=0.5)
+    tr.mesh(0.5)
+    b = qsslap.simulate(car, tr, ds=0.5)
+    assert a.lap_time == b.lap_time and a.kpis == b.kpis
+    ch = b.channels
+    ch.loc[0, "s_m"] = 99.0  # the caller's copy: writable, and the kept mesh is not changed
+    assert tr.mesh(0.5).s_m[0] == 0.0
+    assert qsslap.simulate(car, tr, ds=0.5).lap_time == a.lap_time
