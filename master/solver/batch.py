@@ -2,16 +2,21 @@
 
 The setups' parameter records (:class:`~qsslap_vehicle.params.VehicleParams`, one per setup)
 go into a numba typed list; one numba entry function, compiled with ``parallel=True``, runs a
-``prange`` loop over the setups that calls the very same pass functions of
+``prange`` loop over the setups, two at a time, that calls the pass functions of
 :mod:`qsslap.solver.passes` with the very same compiled physics as the one-at-a-time native
-backend (:mod:`qsslap.solver.native`).  No physics and no pass is written twice, so every
-setup's lap time is bit-identical (``==``) to ``qsslap.simulate(vehicle.replace(changes), track)``;
+backend (:mod:`qsslap.solver.native`): the forward passes of the two setups run side by side in
+one loop (:func:`~qsslap.solver.passes.forward_pass_pair`, each step made of the same step
+functions as one setup's), the rest as for one setup.  No physics is written twice and every
+setup's profile is that of one setup alone, so every setup's lap time is bit-identical (``==``)
+to ``qsslap.simulate(vehicle.replace(changes), track)`` (tests/solver/test_pass_pairs.py);
 with ``kpis="full"`` the per-node arrays and KPI figures come from the very kernels
 ``simulate`` uses (:mod:`qsslap.solver.kpis`), inside the parallel loop, and are named by the
 same :func:`qsslap.results.kpis_from_values`, so they are identical too.
 
 These things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
+* two setups' forward passes side by side: each is one chain of dependent operations that keeps
+  the processor waiting; two chains fill each other's waits (about 1.5 times the speed);
 * the corner speed limit is a pure function of (curvature, grade), so it is evaluated once per
   distinct (curvature, grade) pair of the mesh and scattered to the nodes (the pairs are found
   once per sweep: :meth:`ParamsBuilder.mesh`);
@@ -34,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from qsslap_vehicle import envelope
+from qsslap_vehicle._jit import loop_kernel
 from qsslap_vehicle.errors import ArgumentError, InputError
 
 from ..simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
@@ -62,8 +68,10 @@ _sure = envelope.decel_nonnegative  # the braking pass skips the steps it cannot
 
 def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_start, v_end, tol,
            max_sweeps, out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k):
-    """The setups loop (parallel with numba): corner limits, the passes and the lap time per setup;
-    with ``want_kpis`` also the per-node arrays and the KPI figures of :mod:`.kpis` (one row of
+    """The setups loop (parallel with numba), two setups at a time: corner limits, the passes
+    (:func:`.passes.profile_closed_pair` / :func:`.passes.profile_open_pair`: their forward
+    passes side by side, the same profiles as one at a time) and the lap time per setup; with
+    ``want_kpis`` also the per-node arrays and the KPI figures of :mod:`.kpis` (one row of
     ``out_k`` per setup, the very kernel ``simulate`` uses).
 
     The compiled physics are globals here, not arguments: a function taking dispatchers as
@@ -71,46 +79,80 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
     """
     n_setups = len(plist)
     n = len(inv)
-    for i in _prange(n_setups):
+    width = n - 1 if want_kpis else 0  # the passes' queries, for the KPI stages to reuse
+    for j in _prange((n_setups + 1) // 2):
+        i = 2 * j
         p = plist[i]
-        vu = passes.corner_limits(p, _corner, ku, gu)
-        vlim = np.empty(n)
-        for j in range(n):
-            vlim[j] = vu[inv[j]]
-        width = n - 1 if want_kpis else 0  # the passes' queries, for the KPI stages to reuse
+        vlim = _node_limits(p, ku, gu, inv)
         rec_fwd = np.empty((4, width))
         rec_bwd = np.empty((4, width))
-        if periodic:
-            start = np.argmin(vlim[:-1])
-            v, sweeps = passes.profile_closed_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, start, tol,
-                                                  max_sweeps, rec_fwd, rec_bwd)
+        if i + 1 < n_setups:
+            q = plist[i + 1]
+            vlim_q = _node_limits(q, ku, gu, inv)
+            rec_fwd_q = np.empty((4, width))
+            rec_bwd_q = np.empty((4, width))
+            if periodic:
+                v, sweeps, v_q, sweeps_q = passes.profile_closed_pair(
+                    p, q, _accel, _decel, _sure, s, kappa_cell, grade, vlim, vlim_q, np.argmin(vlim[:-1]),
+                    np.argmin(vlim_q[:-1]), tol, max_sweeps, rec_fwd, rec_bwd, rec_fwd_q, rec_bwd_q)
+            else:
+                v, v_q = passes.profile_open_pair(p, q, _accel, _decel, _sure, s, kappa_cell, grade, vlim, vlim_q,
+                                                  v_start, v_end, rec_fwd, rec_bwd, rec_fwd_q, rec_bwd_q)
+                sweeps = 1
+                sweeps_q = 1
+            _finish(i + 1, q, s, kappa, kappa_cell, grade, closed, v_q, vlim_q, sweeps_q, rec_fwd_q, rec_bwd_q,
+                    out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k)
+        elif periodic:
+            v, sweeps = passes.profile_closed_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim,
+                                                  np.argmin(vlim[:-1]), tol, max_sweeps, rec_fwd, rec_bwd)
         else:
             v = passes.profile_open_rec(p, _accel, _decel, _sure, s, kappa_cell, grade, vlim, v_start, v_end,
                                         rec_fwd, rec_bwd)
             sweeps = 1
-        dt = passes.step_times(s, v)
-        t = 0.0  # sequential, as np.cumsum in build_result
-        ok = True
-        for j in range(n - 1):
-            t += dt[j]
-            if not math.isfinite(dt[j]):
-                ok = False
-        out_t[i] = t
-        out_sweeps[i] = sweeps
-        out_ok[i] = ok
-        if keep:
-            for j in range(n):
-                out_v[i, j] = v[j]
-                out_vlim[i, j] = vlim[j]
-        if want_kpis and ok:
-            h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_rec_c(
-                p, s, kappa, kappa_cell, grade, v, vlim, closed, False, rec_fwd, rec_bwd)
-            dwf, reff, rlim = kpi_kernels.regen_args(p, False)
-            vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, kappa_cell, nodes[0], nodes[5], nodes[6],
-                                          nodes[7], nodes[12], wheel, res_work, drag_work, grade_work, 0, False,
-                                          len(p.gear_ratios), dwf, reff, rlim)
-            for j in range(len(vals)):
-                out_k[i, j] = vals[j]
+        _finish(i, p, s, kappa, kappa_cell, grade, closed, v, vlim, sweeps, rec_fwd, rec_bwd, out_t, out_sweeps,
+                out_ok, keep, out_v, out_vlim, want_kpis, out_k)
+
+
+@loop_kernel
+def _node_limits(p, ku, gu, inv):
+    """The corner speed limit at every node: computed once per distinct (curvature, grade) pair."""
+    vu = passes.corner_limits(p, _corner, ku, gu)
+    n = len(inv)
+    vlim = np.empty(n)
+    for j in range(n):
+        vlim[j] = vu[inv[j]]
+    return vlim
+
+
+@loop_kernel
+def _finish(i, p, s, kappa, kappa_cell, grade, closed, v, vlim, sweeps, rec_fwd, rec_bwd, out_t, out_sweeps, out_ok,
+            keep, out_v, out_vlim, want_kpis, out_k):
+    """Setup ``i``'s row of the outputs from its profile ``v``: the lap time, the sweeps, whether it
+    moves, the profiles (``keep``) and the KPI figures (``want_kpis``)."""
+    n = len(s)
+    dt = passes.step_times(s, v)
+    t = 0.0  # sequential, as np.cumsum in build_result
+    ok = True
+    for j in range(n - 1):
+        t += dt[j]
+        if not math.isfinite(dt[j]):
+            ok = False
+    out_t[i] = t
+    out_sweeps[i] = sweeps
+    out_ok[i] = ok
+    if keep:
+        for j in range(n):
+            out_v[i, j] = v[j]
+            out_vlim[i, j] = vlim[j]
+    if want_kpis and ok:
+        h, ax, nodes, wheel, res_work, drag_work, grade_work = kpi_kernels.native_nodes_rec_c(
+            p, s, kappa, kappa_cell, grade, v, vlim, closed, False, rec_fwd, rec_bwd)
+        dwf, reff, rlim = kpi_kernels.regen_args(p, False)
+        vals = kpi_kernels.kpi_values_c(h, dt, v, vlim, ax, kappa, kappa_cell, nodes[0], nodes[5], nodes[6],
+                                        nodes[7], nodes[12], wheel, res_work, drag_work, grade_work, 0, False,
+                                        len(p.gear_ratios), dwf, reff, rlim)
+        for j in range(len(vals)):
+            out_k[i, j] = vals[j]
 
 
 if ENABLED:
