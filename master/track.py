@@ -92,8 +92,9 @@ class Track:
         """The default-numerics mesh at spacing ``ds`` [m].
 
         A track of segments (immutable) keeps the meshes of the last :data:`MESHES_KEPT` spacings
-        asked, their arrays read-only, so that runs of many setups on one track mesh it once; a
-        track of stations (arrays its caller may still change) is meshed on every call.
+        asked (at most :data:`MESH_NODES_KEPT` nodes in all: ~33 bytes a node), their arrays
+        read-only, so that runs of many setups on one track mesh it once; a track of stations
+        (arrays its caller may still change) is meshed on every call.
         """
         if not self.segments:
             return mesh_stations(self, ds)
@@ -102,9 +103,10 @@ class Track:
         mesh = kept.pop(ds, None)
         if mesh is None:
             mesh = _read_only(mesh_segments(self, ds))
-            while len(kept) >= MESHES_KEPT:
-                kept.pop(next(iter(kept)))
-        kept[ds] = mesh  # the most recently asked last
+        if mesh.n <= MESH_NODES_KEPT:
+            while kept and (len(kept) >= MESHES_KEPT or sum(m.n for m in kept.values()) + mesh.n > MESH_NODES_KEPT):
+                kept.pop(next(iter(kept)))  # the least recently asked first
+            kept[ds] = mesh  # the most recently asked last
         return mesh
 
     @functools.cached_property
@@ -145,8 +147,9 @@ class Mesh:
         return np.diff(self.s_m)
 
 
-#: meshes (spacings) a track of segments keeps (:meth:`Track.mesh`)
+#: meshes (spacings) a track of segments keeps (:meth:`Track.mesh`), and their nodes in all (~70 MB)
 MESHES_KEPT = 4
+MESH_NODES_KEPT = 2_000_000
 
 
 def _read_only(mesh: Mesh) -> Mesh:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import qsslap
+from qsslap import track as track_module
 from qsslap.track import MESHES_KEPT, Segment, Track, mesh_segments
 from qsslap_vehicle.errors import ArgumentError
 
@@ -48,6 +49,16 @@ def test_only_the_last_spacings_are_kept():
     assert tr.mesh(1.0) is not first  # evicted, meshed again (the same values)
     assert _same(tr.mesh(1.0), first)
     assert len(tr._meshes) == MESHES_KEPT
+
+
+def test_the_meshes_kept_hold_at_most_the_node_budget(monkeypatch):
+    tr = _track()
+    n_half = tr.mesh(0.5).n  # 1 of 4 kept
+    monkeypatch.setattr(track_module, "MESH_NODES_KEPT", n_half + 10)
+    fine = tr.mesh(0.05)  # more nodes than the budget: meshed, not kept
+    assert fine.n > n_half + 10 and tr.mesh(0.05) is not fine and list(tr._meshes) == [0.5]
+    coarse = tr.mesh(1.0)  # 0.5 and 1.0 together exceed the budget: the older one goes
+    assert list(tr._meshes) == [1.0] and tr.mesh(1.0) is coarse
 
 
 def test_a_bad_spacing_is_refused_every_time():
