@@ -284,8 +284,9 @@ def _run_batched(vehicle, target, keys, table, parts, threads, written):
     ``written`` as its rows.  Each chunk is solved in a worker thread (the compiled loop runs without
     the GIL) while this thread writes the rows of the chunk before it and prepares the one after:
     the Python work of a chunk (records, KPI dicts, the CSV) no longer leaves a core idle.  At most
-    one chunk is solved ahead of the rows written; on an error or an interrupt here the chunk being
-    solved is finished (a fraction of a second) and its rows are not written."""
+    one chunk is solved ahead of the rows written.  Where preparing a chunk fails (a setup the
+    vehicle's checks refuse, an interrupt), the chunk solved before it is written first; where
+    writing fails, the chunk being solved is finished (a fraction of a second) and dropped."""
     from concurrent.futures import ThreadPoolExecutor
 
     builder = _batch().ParamsBuilder(vehicle)
@@ -298,7 +299,13 @@ def _run_batched(vehicle, target, keys, table, parts, threads, written):
 
     try:
         for idx in parts:
-            job = _batch_job(vehicle, target, keys, table[idx], threads, builder)
+            try:
+                job = _batch_job(vehicle, target, keys, table[idx], threads, builder)
+            except BaseException:  # the chunk solved already is written before the error goes up
+                if ahead is not None:
+                    item, ahead = ahead, None
+                    finish(item)
+                raise
             future = pool.submit(job.solve)
             if ahead is not None:
                 finish(ahead)

@@ -289,3 +289,18 @@ def test_full_disk_on_parquet_keeps_every_part_then_resumes(tmp_path, capsys, mo
     monkeypatch.undo()
     assert main(cmd(out, "--chunk", "2")) == 0
     assert read_table(out)["setup"].tolist() == [0, 1, 2, 3, 4]
+
+
+def test_a_setup_the_vehicle_checks_refuse_stops_the_sweep_after_the_rows_before_it(tmp_path, capsys):
+    """Each parameter's extremes pass the checks, one combination does not (2nd gear above 1st):
+    the batched sweep stops there with the field named, and the setup solved before it is written
+    (the chunk pipeline writes the chunk solved ahead before the error goes up)."""
+    out = tmp_path / "g.csv"
+    assert main(["sweep", str(RS8), str(SKIDPAD), "-p", "drivetrain.gear_ratios[1]=2.0,2.6284",
+                 "-p", "drivetrain.gear_ratios[2]=1.88738,2.3", "--kpis", "time", "--chunk", "1",
+                 "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "drivetrain.gear_ratios[2]: gear ratios must decrease" in err and "Traceback" not in err
+    df = read_table(out)
+    assert df["setup"].tolist() == [0] and df["drivetrain.gear_ratios[1]"].tolist() == [2.0]
+    assert df["lap_time_s"].iloc[0] > 0.0
