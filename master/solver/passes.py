@@ -68,7 +68,8 @@ def forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v0, rec):
 
 @kernel
 def midpoint_speed(v_mps, a_mps2, h_m):
-    """The forward step's midpoint speed [m/s]: sqrt(max(v^2 + a h, 0)) (half the step in v^2)."""
+    """A step's midpoint speed [m/s]: sqrt(max(v^2 + a h, 0)), half the step in v^2 from ``v_mps``
+    at ``a_mps2`` (the forward pass; the braking pass steps back with the deceleration)."""
     return math.sqrt(max(v_mps * v_mps + a_mps2 * h_m, 0.0))
 
 
