@@ -33,6 +33,7 @@ setup (:func:`qsslap.sweeps.evaluate_setup`).
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from dataclasses import dataclass
 
@@ -59,6 +60,11 @@ _FIXED_POWERTRAIN = frozenset(POWERTRAIN_KEYS + (SHIFT_KEY, "engine.kind"))
 
 #: setups per scheduling chunk of the parallel loop
 PARALLEL_CHUNK = 4
+
+#: one parallel loop at a time in the process: the loop runs without the GIL, and numba's
+#: ``workqueue`` threading layer (the one left where neither TBB nor OpenMP is installed) aborts
+#: the process when two threads launch parallel loops at once; the others queue here
+_ONE_AT_A_TIME = threading.Lock()
 
 _corner = envelope.corner_speed_limit_mps
 _accel = envelope.accel_available_mps2
@@ -250,23 +256,25 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     arrays = mesh_arrays(mesh) if arrays is None else arrays
     args = (_typed_list(params), *arrays, bool(mesh.closed), periodic, v0, v_end, TOL, MAX_SWEEPS,
             out_t, out_sw, out_ok, bool(keep_profiles), out_v, out_vl, bool(kpis), out_k)
-    old = None
-    if ENABLED and threads is not None:
-        old = numba.get_num_threads()
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-    # setups handed out a few at a time, not in one block per thread: a thread that the machine's
-    # other work holds up does not leave the others waiting (and spinning) at the end
-    old_chunk = numba.set_parallel_chunksize(PARALLEL_CHUNK) if ENABLED else None
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NumbaTypeSafetyWarning)  # prange's unsigned index into the list
-            _solve(*args)
-    finally:
-        if old is not None:
-            numba.set_num_threads(old)
-        if old_chunk is not None:
-            numba.set_parallel_chunksize(old_chunk)
+    with _ONE_AT_A_TIME:
+        old = None
+        if ENABLED and threads is not None:
+            old = numba.get_num_threads()
+            numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        # setups handed out a few at a time, not in one block per thread: a thread that the machine's
+        # other work holds up does not leave the others waiting (and spinning) at the end
+        old_chunk = numba.set_parallel_chunksize(PARALLEL_CHUNK) if ENABLED else None
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", NumbaTypeSafetyWarning)  # prange's unsigned index into the list
+                _solve(*args)
+        finally:
+            if old is not None:
+                numba.set_num_threads(old)
+            if old_chunk is not None:
+                numba.set_parallel_chunksize(old_chunk)
     return result()
+
 
 
 class ParamsBuilder:

@@ -180,3 +180,42 @@ def test_full_kpis_with_a_car_that_cannot_move(rs8):
     assert math.isnan(got[1]["lap_time_s"]) and "cannot move" in got[1]["error"]
     for i in (0, 2):
         _assert_kpis_match(got[i], qsslap.simulate(rs8.replace(changes[i]), track))
+
+
+CONCURRENT = """
+import sys, threading
+import numba, qsslap
+from qsslap.solver.batch import simulate_batch
+car = qsslap.load_vehicle(sys.argv[1] + "/vehicles/rs8.toml")
+track = qsslap.load_track(sys.argv[1] + "/tracks/skidpad.csv")
+changes = [{"mass_kg": 230.0 + i} for i in range(64)]
+ref = simulate_batch(car, track, changes, kpis="time")
+assert numba.threading_layer() == "workqueue", numba.threading_layer()
+bad = []
+def run():
+    for _ in range(8):
+        if simulate_batch(car, track, changes, kpis="time") != ref:
+            bad.append(1)
+threads = [threading.Thread(target=run) for _ in range(3)]
+for t in threads:
+    t.start()
+for t in threads:
+    t.join()
+print("differ" if bad else "same")
+"""
+
+
+@pytest.mark.integration
+def test_batches_from_several_threads_at_once_on_the_workqueue_layer(tmp_path):
+    """The compiled loop releases the GIL (a sweep overlaps its Python work with it); numba's
+    workqueue threading layer aborts the process (status 134) when two threads launch parallel
+    loops at once, so the batches of several threads queue for one lock: each gets its results."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_THREADING_LAYER="workqueue")
+    r = subprocess.run([sys.executable, "-c", CONCURRENT, str(ROOT)], capture_output=True, text=True, env=env,
+                       timeout=600, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip() == "same"
