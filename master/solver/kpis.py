@@ -29,6 +29,7 @@ from qsslap_vehicle._jit import loop_kernel as kernel  # compiled into numba cal
 from qsslap_vehicle._jit import sin
 from qsslap_vehicle.params import G_MPS2
 
+from . import passes  # the passes' own steps: midpoint_speed, end_speed
 from .native import ENABLED  # also sets numba's cache directory
 
 #: channel rows of :func:`native_nodes`'s node matrix (besides s, t, v, v_limit, ax, ay, curvature)
@@ -182,7 +183,7 @@ def midpoint_speeds(v, h, a1):
     """The forward pass's midpoint speed of each step from v_i with full-throttle acceleration ``a1``."""
     out = np.empty(len(h))
     for i in range(len(h)):
-        out[i] = math.sqrt(max(v[i] * v[i] + a1[i] * h[i], 0.0))
+        out[i] = passes.midpoint_speed(v[i], a1[i], h[i])
     return out
 
 
@@ -200,7 +201,7 @@ def full_throttle_demand(v, h, a1, a2, ax):
     full = np.zeros(n - 1, dtype=np.bool_)
     for i in range(n - 1):
         v0 = v[i]
-        v1 = math.sqrt(max(v0 * v0 + 2.0 * a2[i] * h[i], 0.0))
+        v1 = passes.end_speed(v0, a2[i], h[i])
         if abs(v[i + 1] - v1) <= 1e-12 * max(v1, 1.0) and a1[i] > 0.0:
             full[i] = True
             demand[i] = a1[i]
@@ -217,7 +218,7 @@ def forward_steps(v, h, a2):
     out = np.zeros(n - 1, dtype=np.int8)
     for i in range(n - 1):
         v0 = v[i]
-        v1 = math.sqrt(max(v0 * v0 + 2.0 * a2[i] * h[i], 0.0))
+        v1 = passes.end_speed(v0, a2[i], h[i])
         if abs(v[i + 1] - v1) <= 1e-12 * max(v1, 1.0):
             out[i] = 2
         elif v[i + 1] < v1:
@@ -233,7 +234,7 @@ def full_braking_steps(v, h, d2):
     out = np.zeros(n - 1, dtype=np.bool_)
     for i in range(n - 1):
         v1 = v[i + 1]
-        v0 = math.sqrt(max(v1 * v1 + 2.0 * d2[i] * h[i], 0.0))
+        v0 = passes.end_speed(v1, d2[i], h[i])
         out[i] = abs(v[i] - v0) <= 1e-12 * max(v0, 1.0) and v[i] > v1
     return out
 

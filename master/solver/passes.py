@@ -39,16 +39,11 @@ def corner_limits(p, corner, kappa, grade):
 # ----------------------------------------------------------------------------- default numerics
 
 @kernel
-def forward_pass(p, accel, s, kappa_cell, grade, vlim, v0):
-    """Full throttle from ``v0`` at node 0, never above ``vlim`` (midpoint step in v^2)."""
-    return forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v0, np.empty((4, 0)))
-
-
-@kernel
 def forward_pass_rec(p, accel, s, kappa_cell, grade, vlim, v0, rec):
-    """:func:`forward_pass`, and where ``rec`` (4 x steps, or 4 x 0: nothing kept) has columns,
-    each step's capability queries: (v_i, a1 = accel at v_i, the midpoint speed, a2 = accel there),
-    for the KPI stages to take instead of asking again at the same speed (:func:`.kpis.native_nodes_rec`)."""
+    """Full throttle from ``v0`` at node 0, never above ``vlim`` (midpoint step in v^2); where
+    ``rec`` (4 x steps, or 4 x 0: nothing kept) has columns, also each step's capability queries:
+    (v_i, a1 = accel at v_i, the midpoint speed, a2 = accel there), for the KPI stages to take
+    instead of asking again at the same speed (:func:`.kpis.native_nodes_rec`)."""
     n = len(s)
     keep = rec.shape[1] > 0
     v = np.empty(n)
@@ -131,14 +126,9 @@ def never(p, curvature_1pm, grade_rad):
 
 
 @kernel
-def backward_pass(p, decel, s, kappa_cell, grade, v, v_end):
-    """Full braking backwards from ``v_end`` at the last node; lowers ``v`` in place where needed."""
-    return backward_pass_rec(p, decel, never, s, kappa_cell, grade, v, v_end, np.empty((4, 0)))
-
-
-@kernel
 def backward_pass_rec(p, decel, sure, s, kappa_cell, grade, v, v_end, rec):
-    """:func:`backward_pass`, keeping each step's queries in ``rec`` as :func:`forward_pass_rec`:
+    """Full braking backwards from ``v_end`` at the last node, lowering ``v`` in place where needed;
+    keeping each step's queries in ``rec`` as :func:`forward_pass_rec`:
     (v_i+1, d1 = decel at v_i+1, the midpoint speed, d2 = decel there; NaN speeds: not asked).
 
     ``sure(p, curvature, grade)``: True where ``decel`` is finite and >= 0 at every speed up to
