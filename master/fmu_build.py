@@ -263,23 +263,33 @@ def requirements_txt(model_identifier: str = MODEL_IDENTIFIER) -> str:
             f"{NUMPY_REQUIREMENT}\n")
 
 
-def _fix_model_description(data: bytes, digest: str, native: bool) -> bytes:
+def _reproducible_model_description(data: bytes, token_attribute: str, digest: str, edit) -> bytes:
+    """The builder's modelDescription of either FMI version, the same for the same inputs: the GUID of
+    ``digest`` in ``token_attribute`` (``guid``, FMI 3.0 ``instantiationToken``), no generation date,
+    the requirements in the description, ``edit(root)`` for the rest, pretty-printed afresh."""
     root = ElementTree.fromstring(data)
     for el in root.iter():  # pretty-printed again below: drop the old indentation
         if el.text is not None and not el.text.strip():
             el.text = None
         if el.tail is not None and not el.tail.strip():
             el.tail = None
-    root.set("guid", guid_of(digest))
+    root.set(token_attribute, guid_of(digest))
     root.attrib.pop("generationDateAndTime", None)
     desc = root.get("description") or ""
     root.set("description", (desc.rstrip(". ") + ". " if desc else "") + "Requires " + REQUIREMENTS_TEXT + ".")
-    cs = root.find("CoSimulation")
-    if cs is not None:
-        flag = "true" if native else "false"
-        cs.set("canGetAndSetFMUstate", flag)
-        cs.set("canSerializeFMUstate", flag)
+    edit(root)
     return parseString(ElementTree.tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
+
+
+def _fix_model_description(data: bytes, digest: str, native: bool) -> bytes:
+    def edit(root):
+        cs = root.find("CoSimulation")
+        if cs is not None:
+            flag = "true" if native else "false"
+            cs.set("canGetAndSetFMUstate", flag)
+            cs.set("canSerializeFMUstate", flag)
+
+    return _reproducible_model_description(data, "guid", digest, edit)
 
 
 def _zip_time() -> tuple:
@@ -291,14 +301,18 @@ def _zip_time() -> tuple:
 
 
 def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
+    """``entries`` (sorted, fixed timestamps and modes) as the zip ``path``, written under a temporary
+    name beside it and renamed into place."""
     stamp = _zip_time()
-    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
+    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
         for name in sorted(entries):
             info = zipfile.ZipInfo(name, stamp)
             info.compress_type = zipfile.ZIP_DEFLATED
             info.external_attr = (0o755 if name.endswith((".so", ".dll")) else 0o644) << 16
             info.create_system = 3
             z.writestr(info, entries[name])
+    os.replace(partial, path)
 
 
 # ----------------------------------------------------------------------------- the build
@@ -327,14 +341,7 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
     with tempfile.TemporaryDirectory(prefix="qssfmu_build_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
-        pkg = stage / package_name
-        pkg.mkdir()
-        for f in package_sources():
-            shutil.copyfile(f, pkg / f.name)
-        (pkg / "_bundled.py").write_text(MARKER, encoding="utf-8")
-        vehicles = stage / "vehicles"
-        vehicles.mkdir()
-        shutil.copyfile(vehicle_path, vehicles / vehicle_path.name)
+        pkg, vehicles = _stage_physics(stage, package_name, vehicle_path)
         script = stage / f"{slave_name}.py"
         script.write_text(render_slave(package_name, f"vehicles/{vehicle_path.name}", short), encoding="utf-8")
         raw = Path(tmp) / "pythonfmu.fmu"
@@ -351,13 +358,27 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
     return output
 
 
+def _stage_physics(stage: Path, package_name: str, vehicle_path: Path) -> tuple[Path, Path]:
+    """The bundled physics package ``stage/package_name`` (marked as bundled: never compiled) and the
+    default vehicle in ``stage/vehicles``: ``(package dir, vehicles dir)``, the same in both builds."""
+    pkg = stage / package_name
+    pkg.mkdir()
+    for f in package_sources():
+        shutil.copyfile(f, pkg / f.name)
+    (pkg / "_bundled.py").write_text(MARKER, encoding="utf-8")
+    vehicles = stage / "vehicles"
+    vehicles.mkdir()
+    shutil.copyfile(vehicle_path, vehicles / vehicle_path.name)
+    return pkg, vehicles
+
+
 def _vehicle_and_output(vehicle_path, output, fmi):
     """The default vehicle (checked) and the output path of a build."""
     vehicle_path = Path(vehicle_path).resolve() if vehicle_path is not None else default_vehicle_path()
     if not vehicle_path.is_file():
         raise BuildError(f"default vehicle file {vehicle_path} not found (pass a vehicle file)")
     if output is None:
-        output = default_fmu_path(fmi=3) if fmi == 3 else default_fmu_path()
+        output = default_fmu_path(fmi=fmi)
     output = Path(output).resolve()
     if output.suffix != ".fmu":
         raise BuildError(f"output {output} must end in .fmu")
@@ -399,18 +420,11 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     with tempfile.TemporaryDirectory(prefix="qssfmu3_build_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
-        pkg = stage / package_name
-        pkg.mkdir()
-        for f in package_sources():
-            shutil.copyfile(f, pkg / f.name)
-        (pkg / "_bundled.py").write_text(MARKER, encoding="utf-8")
+        pkg, vehicles = _stage_physics(stage, package_name, vehicle_path)
         pfmu = stage / pfmu_name
         pfmu.mkdir()
         for f in pythonfmu_sources():
             shutil.copyfile(f, pfmu / f.name)
-        vehicles = stage / "vehicles"
-        vehicles.mkdir()
-        shutil.copyfile(vehicle_path, vehicles / vehicle_path.name)
         core = stage / f"{core_name}.py"
         core.write_text(bundle_imports(render_slave(package_name, f"vehicles/{vehicle_path.name}", digest[:12]),
                                        pfmu_name), encoding="utf-8")
@@ -440,28 +454,17 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
         entries[f"binaries/x86_64-linux/{MODEL_IDENTIFIER}.so"] = so.read_bytes()
         entries["resources/requirements.txt"] = requirements_txt().encode()
         entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
-        partial = output.with_name(f".{output.name}.{os.getpid()}.partial")
-        _write_zip(partial, entries)
-        os.replace(partial, output)
+        _write_zip(output, entries)
     _check(output, validate)
     return output
 
 
 def _fix_model_description3(data: bytes, digest: str) -> bytes:
-    root = ElementTree.fromstring(data)
-    for el in root.iter():
-        if el.text is not None and not el.text.strip():
-            el.text = None
-        if el.tail is not None and not el.tail.strip():
-            el.tail = None
-    root.set("instantiationToken", guid_of(digest))
-    cs = root.find("CoSimulation")
-    # pythonfmu3 0.3.4 writes the last common option's value here (false); the slave takes any step size
-    cs.set("canHandleVariableCommunicationStepSize", "true")
-    root.attrib.pop("generationDateAndTime", None)
-    desc = root.get("description") or ""
-    root.set("description", (desc.rstrip(". ") + ". " if desc else "") + "Requires " + REQUIREMENTS_TEXT + ".")
-    return parseString(ElementTree.tostring(root, "UTF-8")).toprettyxml(encoding="UTF-8")
+    def edit(root):
+        # pythonfmu3 0.3.4 writes the last common option's value here (false); the slave takes any step size
+        root.find("CoSimulation").set("canHandleVariableCommunicationStepSize", "true")
+
+    return _reproducible_model_description(data, "instantiationToken", digest, edit)
 
 
 def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool = True,
@@ -493,9 +496,7 @@ def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool
             entries[f"binaries/linux64/{model_identifier}.so"] = so.read_bytes()
     entries["resources/requirements.txt"] = requirements_txt(model_identifier).encode()
     entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
-    partial = output.with_name(f".{output.name}.{os.getpid()}.partial")
-    _write_zip(partial, entries)
-    os.replace(partial, output)
+    _write_zip(output, entries)
 
 
 def validate_fmu(path: Path) -> list[str]:
