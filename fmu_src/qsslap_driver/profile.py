@@ -51,7 +51,6 @@ class Profile:
                 "curvature_1pm": self.curvature_1pm[j], "grade_rad": self.grade_rad[j], "throttle": self.throttle[j],
                 "brake": self.brake[j]}
 
-
     def spans(self, s0_m: float, s1_m: float) -> list:
         """[s0_m, s1_m] [m] as intervals of lap distance: wrapped past the line on a closed track (at most
         one lap), clipped to the track on an open one; none when ``s1_m <= s0_m``."""

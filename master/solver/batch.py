@@ -276,7 +276,6 @@ def solve_params(params, mesh, *, start_speed_mps=None, end_speed_mps=None, keep
     return result()
 
 
-
 class ParamsBuilder:
     """``Vehicle.replace(changes)`` and its parameter record, sharing the up-shift speeds.
 

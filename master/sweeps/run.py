@@ -291,10 +291,10 @@ def _run_batched(vehicle, target, keys, table, parts, threads, written):
 
     builder = _batch().ParamsBuilder(vehicle)
     pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="qsslap-sweep")
-    ahead = None  # (indices, job, future) of the chunk being solved
+    ahead = None  # (indices, future of the solved BatchJob) of the chunk being solved
 
     def finish(item):
-        idx, job, future = item
+        idx, future = item
         written(chunk_rows(vehicle, target, keys, idx, table[idx], future.result().results()))
 
     try:
@@ -303,16 +303,14 @@ def _run_batched(vehicle, target, keys, table, parts, threads, written):
                 job = _batch_job(vehicle, target, keys, table[idx], threads, builder)
             except BaseException:  # the chunk solved already is written before the error goes up
                 if ahead is not None:
-                    item, ahead = ahead, None
-                    finish(item)
+                    finish(ahead)
                 raise
             future = pool.submit(job.solve)
             if ahead is not None:
                 finish(ahead)
-            ahead = (idx, job, future)
+            ahead = (idx, future)
         if ahead is not None:
-            item, ahead = ahead, None
-            finish(item)
+            finish(ahead)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
