@@ -844,14 +844,19 @@ class QSSVehicle(Fmi2Slave):
         """Time of a standing-start full-throttle run to ``distance_m`` with the default vehicle."""
         return timedomain.time_to_distance_s(self._params(), distance_m, self._par["v_start_mps"])
 
+    def default_experiment_s(self):
+        """(start, stop, step size) [s] of the DefaultExperiment (both FMI versions): the default vehicle's
+        75 m run and a quarter more, in whole seconds (60 s where it never gets there), steps of 0.01 s."""
+        t75 = self.time_to_distance_s()
+        return 0.0, (60.0 if t75 is None else float(max(1, math.ceil(1.25 * t75)))), 0.01
+
     def to_xml(self, model_options=None):
         """pythonfmu's description plus units, min/max, exact start values, ModelStructure with
         Outputs (dependencies from the interface table) and InitialUnknowns, the FMU-state
         capabilities and a DefaultExperiment sized to the default vehicle's 75 m run (called
         once, at build time)."""
-        t75 = self.time_to_distance_s()
-        stop = 60.0 if t75 is None else float(max(1, math.ceil(1.25 * t75)))
-        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=stop, step_size=0.01)
+        start, stop, step = self.default_experiment_s()
+        self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
         options = dict(model_options or {})
         options.update(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         root = super().to_xml(options)

@@ -23,7 +23,6 @@ returns ``fmi3Error`` and logs ``<fmi3 call>: RefusedCall: <variable>: <reason>`
 from __future__ import annotations
 
 import importlib
-import math
 from xml.etree.ElementTree import SubElement
 
 from pythonfmu3 import (
@@ -199,9 +198,8 @@ class QSSVehicle(Fmi3Slave):
         InitialUnknowns, a DefaultExperiment and the FMU-state capabilities (the core's state; called once,
         at build time)."""
         c = self._core
-        t75 = c.time_to_distance_s()
-        stop = 60.0 if t75 is None else float(max(1, math.ceil(1.25 * t75)))
-        self.default_experiment = DefaultExperiment(start_time=0.0, stop_time=stop, step_size=0.01)
+        start, stop, step = c.default_experiment_s()
+        self.default_experiment = DefaultExperiment(start_time=start, stop_time=stop, step_size=step)
         options = dict(model_options or {})
         options.update(canGetAndSetFMUState=True, canSerializeFMUState=True)
         root = super().to_xml(options)
