@@ -99,7 +99,8 @@ class Result:
             channels = channels.copy()
             channels.insert(channels.columns.get_loc("engine_speed_radps") + 1, "engine_speed_rpm",
                             channels["engine_speed_radps"] * RADPS_TO_RPM)
-        atomic_write(path, lambda tmp: channels.to_csv(tmp, index=False, float_format="%.10g"), what="channels")
+        atomic_write(path, lambda f: channels.to_csv(f, index=False, float_format="%.10g"), what="channels",
+                     text=True)
 
 
 class Nodes(NamedTuple):

@@ -76,7 +76,7 @@ def cmd_run(args) -> int:
     res = run_ssp(args.ssp, args.engine)
     if args.channels:
         channels = res.channels
-        atomic_write(args.channels, lambda tmp: channels.to_csv(tmp, index=False), what="channels")
+        atomic_write(args.channels, lambda f: channels.to_csv(f, index=False), what="channels", text=True)
     if args.plots:
         from ..cosim.plots import speed_figure
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
 
-from ..outputs import atomic_write, check_destination
+from ..outputs import check_destination, write_text
 from . import options
 from .format import track_summary
 
@@ -68,7 +68,7 @@ def import_options(args) -> dict:
 
 def cmd_import(args) -> int:
     from ..io.importers import import_track
-    from ..io.track_files import write_track_csv
+    from ..io.track_files import track_csv_text
 
     options.check_length(args.ds, "--ds")
     options.check_length(args.smooth, "--smooth", allow_zero=True)
@@ -81,7 +81,7 @@ def cmd_import(args) -> int:
               f"filter {track.meta.get('smooth_m', 0):g} m)"
     if args.plots:
         _plots(track, args.plots, Path(args.output).stem)
-    atomic_write(args.output, lambda tmp: write_track_csv(track, tmp, comment=comment), what="track")
+    write_text(args.output, track_csv_text(track, comment=comment), "the track")
     print(track_summary(track))
     print(f"  wrote {args.output}")
     return 0

@@ -20,8 +20,6 @@ Directives: ``name`` (text), ``closed`` (true/false, default false).  Extra colu
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 
 from qsslap_vehicle.errors import InputError, input_path
@@ -117,9 +115,16 @@ def read_track_csv(path) -> Track:
                      "(expected 'kind,length_m,radius_m' or 's_m,curvature_1pm')")
 
 
-def write_track_csv(track: Track, path, comment: str = "") -> None:
-    """Write ``track`` in qsslap's CSV format (atomically: a temporary file, then renamed)."""
-    path = Path(path)
+def write_track_csv(track: Track, path, comment: str = "", *, overwrite: bool = False) -> None:
+    """Write ``track`` to ``path`` in qsslap's CSV format, by the one writer (:func:`qsslap.outputs.atomic_write`:
+    atomically, a device or FIFO refused; an existing file replaced only with ``overwrite=True``)."""
+    from ..outputs import write_text
+
+    write_text(path, track_csv_text(track, comment), "the track", replace=overwrite)
+
+
+def track_csv_text(track: Track, comment: str = "") -> str:
+    """``track`` as the text of a qsslap CSV track file."""
     out = ["# qsslap track file (format: README, 'Track files')"]
     out += [f"# {line}" for line in comment.splitlines()]
     out += [f"# name: {track.name}", f"# closed: {'true' if track.closed else 'false'}"]
@@ -135,6 +140,4 @@ def write_track_csv(track: Track, path, comment: str = "") -> None:
         else:
             out.append("s_m,curvature_1pm")
             out += [f"{s!r},{k!r}" for s, k in s_k]
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text("\n".join(out) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    return "\n".join(out) + "\n"

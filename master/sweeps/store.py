@@ -21,13 +21,13 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from ..outputs import atomic_write, fsync_dir, make_dir
+from ..outputs import fsync_dir, make_dir, write_text
 
 
 def atomic_write_text(path: Path, text: str, what: str = "the sweep output"):
     """``text`` written to ``path`` through :func:`qsslap.outputs.atomic_write` (a temporary name,
     fsync, rename; nothing half-written, the temporary removed on any error, which names ``path``)."""
-    atomic_write(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"), what=what)
+    write_text(path, text, what)
 
 
 def _unlink(path):

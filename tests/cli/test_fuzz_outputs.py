@@ -100,7 +100,7 @@ def test_channels_in_a_missing_or_unwritable_folder(tmp_path, copies, capsys, wh
 
 def test_channels_written_atomically_and_no_temporary_left(tmp_path, copies, capsys):
     out = tmp_path / "ch.csv"
-    stale = outputs.tmp_name(out).with_name(f".ch.csv{outputs.TMP_MARK}999999999")
+    stale = out.with_name(f".ch.csv{outputs.TMP_MARK}999999999-0123456789ab")
     stale.write_text("stale")
     assert main(["run", str(copies[0]), str(copies[1]), "--channels", str(out)]) == 0
     assert out.read_text().startswith("s_m") or out.stat().st_size > 100
@@ -113,9 +113,8 @@ def test_full_disk_while_writing_channels(tmp_path, copies, capsys, monkeypatch)
     out = tmp_path / "ch.csv"
     out.write_text("old\n")
 
-    def full(self, path, *a, **k):
-        with open(path, "w") as f:
-            f.write("half")
+    def full(self, f, *a, **k):
+        f.write("half")
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(pd.DataFrame, "to_csv", full)
@@ -261,18 +260,15 @@ def test_run_event_needs_a_vehicle():
 
 
 def test_track_import_full_disk_leaves_no_temporary(tmp_path, capsys, monkeypatch):
-    from qsslap.io import track_files
-
     data = tmp_path / "line.csv"
     data.write_text("x,y\n" + "".join(f"{i},{(i % 7) * 0.1}\n" for i in range(60)))
     out = tmp_path / "t.csv"
     out.write_text("old\n")
 
-    def full(self, text, *a, **k):
-        open(self, "w").write(text[:10])
+    def full(fd):  # the written text reaches the disk only at fsync: it is full
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(track_files.Path, "write_text", full)
+    monkeypatch.setattr(outputs.os, "fsync", full)
     code = main(["track", "import", str(data), "-o", str(out), "--open"])
     monkeypatch.undo()
     assert code == 2

@@ -87,7 +87,7 @@ def test_station_csv_round_trip_keeps_positions(tmp_path):
     assert np.allclose(back.station_curvature_1pm, track.station_curvature_1pm)
     # a file without positions still reads, and writes without them
     plain = qsslap.Track("p", False, (), np.array([0.0, 1.0]), np.array([0.0, 0.0]))
-    write_track_csv(plain, out)
+    write_track_csv(plain, out, overwrite=True)
     assert "x_m" not in out.read_text() and read_track_csv(out).meta == {}
 
 
