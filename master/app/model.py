@@ -30,6 +30,8 @@ from ..track import Track
 
 #: points per overlay curve sent to the page (a curve is thinned to about this many)
 CURVE_POINTS = 600
+#: most entries of an array parameter edited from the page (gear ratios, the torque table: tens)
+MAX_TABLE_ENTRIES = 256
 
 BUNDLED_VEHICLES = Path(__file__).resolve().parent.parent.parent / "vehicles"
 
@@ -79,28 +81,38 @@ def parse_value(key: str, value):
 
     Raises :class:`InputError` (field ``key`` or ``key[i]``) for what is not a number.
     """
-    spec = BY_NAME.get(key)
+    spec = BY_NAME.get(key) if isinstance(key, str) else None
     if spec is None:
-        raise InputError("editor", key, "unknown parameter")
+        raise InputError("editor", _shown(key) if len(str(key)) > 60 else key, "unknown parameter")
     if spec.kind == "array":
         if isinstance(value, str):
             value = [x for x in re.split(r"[,\s;]+", value.strip().strip("[]")) if x]
-        if value is None or isinstance(value, (int, float)):
-            raise InputError("editor", key, f"must be a list of numbers, got {value!r}")
+        if not isinstance(value, (list, tuple)):
+            raise InputError("editor", key, f"must be a list of numbers, got {_shown(value)}")
+        if len(value) > MAX_TABLE_ENTRIES:
+            raise InputError("editor", key, f"has {len(value)} entries, more than {MAX_TABLE_ENTRIES}")
         return tuple(_one_number(f"{key}[{i + 1}]", x) for i, x in enumerate(value))
     return _one_number(key, value)
 
 
 def _one_number(name, x):
-    if isinstance(x, bool):
-        raise InputError("editor", name, f"must be a number, got {x!r}")
+    if isinstance(x, bool) or not isinstance(x, (int, float, str)):
+        raise InputError("editor", name, f"must be a number, got {_shown(x)}")
     if isinstance(x, (int, float)):
         return float(x)
-    text = str(x).strip()
+    text = x.strip()
+    if len(text) > 64:
+        raise InputError("editor", name, f"must be a number, got {_shown(text)}")
     try:
         return float(text)
     except ValueError:
-        raise InputError("editor", name, f"must be a number, got {text!r}") from None
+        raise InputError("editor", name, f"must be a number, got {_shown(text)}") from None
+
+
+def _shown(value, limit: int = 60) -> str:
+    """``value`` for a message: its repr, cut to ``limit`` characters."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 4] + "...'"
 
 
 def message(exc: InputError) -> str:
@@ -158,8 +170,9 @@ class Session:
 
     def set_baseline(self, label: str, working: str | None = None) -> None:
         """Make ``label`` the baseline and a copy of ``working`` (default: the same car) the working copy."""
-        if label not in self.cars:
-            raise InputError("app", "baseline", f"no car {label!r} loaded")
+        for key, name in (("baseline", label), ("working", working)):
+            if name is not None and name not in self.cars:
+                raise InputError("app", key, f"no car {_shown(name)} loaded")
         self.baseline_label = label
         self.working_label = working or label
         self.baseline = self.cars[label]
@@ -441,16 +454,6 @@ def load_car(path) -> tuple[object, str | None]:
     vehicle = load_vehicle(path)
     text = path.read_text(encoding="utf-8") if path.suffix.lower() == ".toml" else None
     return vehicle, text
-
-
-def load_uploaded(name: str, data: bytes, tmpdir) -> tuple[object, str | None]:
-    """A vehicle uploaded from the page (``.toml`` or ``.OLVeh``), read through the file readers."""
-    suffix = Path(name).suffix.lower()
-    if suffix not in (".toml", ".olveh"):
-        raise InputError(name, None, f"unknown vehicle file type {Path(name).suffix!r} (expected .toml or .OLVeh)")
-    path = Path(tmpdir) / Path(name).name
-    path.write_bytes(data)
-    return load_car(path)
 
 
 def report_html(session: Session) -> str:

@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import sys
+import threading
 from pathlib import Path
 
 from . import options
@@ -43,16 +47,52 @@ def cmd_app(args) -> int:
         cars[label], texts[label] = car, text
     tracks = {e: load_track(p) for e, p in options.track_pairs(args).items()}
     comp = load_competition(args.competition) if args.competition else None
-    app = ui.create_app(cars, texts, tracks, comp)
     try:
         sock = ui.bind(args.port)
     except OSError as exc:
         raise usage_error("--port", f"cannot listen on 127.0.0.1:{args.port} ({exc.strerror})") from None
-    url = f"http://127.0.0.1:{sock.getsockname()[1]}/"
-    print(f"qsslap app: {url}  (Ctrl-C stops it)", flush=True)
-    if not args.no_browser:
-        import webbrowser
+    with sock, _stopped_by_signals() as stopped:
+        app = ui.create_app(cars, texts, tracks, comp, port=sock.getsockname()[1])
+        try:
+            url = ui.app_url(app)
+            print(f"qsslap app: {url}  (Ctrl-C stops it)", flush=True)
+            if not args.no_browser:
+                import webbrowser
 
-        webbrowser.open(url)
-    ui.serve(app, sock)
+                webbrowser.open(ui.redirect_file(app).as_uri())
+            ui.serve(app, sock)
+        except _Stop:
+            pass
+        finally:
+            for s in (signal.SIGINT, signal.SIGTERM):  # a second signal does not cut the clean-up short
+                signal.signal(s, signal.SIG_IGN)
+            app.state.close()  # the sessions and the app's folder (uploads), also after a signal
+    if stopped:
+        print(f"qsslap app: stopped ({stopped[0]})", file=sys.stderr)
     return 0
+
+
+class _Stop(BaseException):
+    """SIGINT or SIGTERM outside the server's own handling (before it started or after it stopped)."""
+
+
+@contextlib.contextmanager
+def _stopped_by_signals():
+    """SIGINT and SIGTERM stop the app cleanly (its folder removed, status 0): the server handles them while
+    it runs and raises them again when it has shut down; here they end ``serve``.  Yields the list of the
+    signals' names received."""
+    names: list[str] = []
+
+    def stop(signum, frame):
+        names.append(signal.Signals(signum).name)
+        raise _Stop
+
+    if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
+        yield names
+        return
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield names
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
