@@ -54,7 +54,7 @@ def create_app(cars: dict, texts: dict | None = None, tracks: dict | None = None
     from starlette.exceptions import HTTPException
     from starlette.middleware import Middleware
     from starlette.requests import ClientDisconnect, Request
-    from starlette.responses import HTMLResponse, JSONResponse, RedirectResponse, Response
+    from starlette.responses import HTMLResponse, JSONResponse, Response
     from starlette.routing import Route
 
     token = token or secrets.token_urlsafe(32)
@@ -115,15 +115,17 @@ def create_app(cars: dict, texts: dict | None = None, tracks: dict | None = None
     # -- routes
 
     async def page(request: Request):
-        if "token" in request.query_params:  # the printed URL (checked by the guard): the secret as a cookie
-            out = RedirectResponse("/", status_code=303)
+        out = HTMLResponse(PAGE.read_text(encoding="utf-8"),
+                           headers={"cache-control": "no-store", "x-frame-options": "DENY",
+                                    "content-security-policy": "default-src 'self'; script-src 'unsafe-inline'; "
+                                                               "style-src 'unsafe-inline'; frame-ancestors 'none'",
+                                    "referrer-policy": "same-origin"})
+        if "token" in request.query_params:
+            # the printed URL (its secret checked by the guard): the secret becomes the page's cookie, and the
+            # page takes it out of the address bar.  Served here, not redirected: a SameSite=Strict cookie is
+            # not sent along a redirect of a navigation that began elsewhere (the start page is a file).
             out.set_cookie(guard.cookie_name(port), token, path="/", httponly=True, samesite="strict")
-            return out
-        return HTMLResponse(PAGE.read_text(encoding="utf-8"),
-                            headers={"cache-control": "no-store", "x-frame-options": "DENY",
-                                     "content-security-policy": "default-src 'self'; script-src 'unsafe-inline'; "
-                                                                "style-src 'unsafe-inline'; frame-ancestors 'none'",
-                                     "referrer-policy": "same-origin"})
+        return out
 
     def new_session(tab, doc, request):
         s = model.Session(cars, tracks=tracks, competition=competition, texts=dict(texts or {}))
@@ -284,18 +286,21 @@ def bind(port: int = 0):
     return sock
 
 
+def redirect_page(url: str) -> str:
+    """An HTML page that sends the browser on to ``url`` at once."""
+    from html import escape
+
+    url = escape(url, quote=True)
+    return (f"<!doctype html><html><head><meta charset='utf-8'><meta http-equiv='refresh' content='0;url={url}'>"
+            f"<title>qsslap app</title></head><body><p>Opening <a href='{url}'>qsslap app</a>...</p></body></html>\n")
+
+
 def redirect_file(app) -> Path:
     """A page in the app's private folder that sends the browser on to :func:`app_url` (what is opened in
     the browser: the secret is then not on the browser's command line, which other users can read)."""
-    from html import escape
-
     from ..outputs import write_text
 
-    url = escape(app_url(app), quote=True)
-    return write_text(Path(app.state.workdir) / "open.html",
-                      f"<!doctype html><html><head><meta charset='utf-8'><meta http-equiv='refresh' "
-                      f"content='0;url={url}'><title>qsslap app</title></head><body><p>Opening "
-                      f"<a href='{url}'>qsslap app</a>...</p></body></html>\n", "the app's start page")
+    return write_text(Path(app.state.workdir) / "open.html", redirect_page(app_url(app)), "the app's start page")
 
 
 def serve(app, sock) -> None:

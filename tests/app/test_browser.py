@@ -33,15 +33,20 @@ def app_url():
                             stderr=subprocess.STDOUT, text=True, cwd=REPO)
     try:
         line = proc.stdout.readline()
-        m = re.search(r"http://127\.0\.0\.1:\d+/", line)
+        m = re.search(r"http://127\.0\.0\.1:\d+/\?token=[A-Za-z0-9_-]+", line)  # the printed URL, its secret
         assert m, f"no URL printed: {line!r}"
         yield m.group(0)
     finally:
         proc.terminate()
-        proc.wait(timeout=20)
+        proc.wait(timeout=60)
 
 
-def _wait(driver, condition, timeout=60.0, what="condition"):
+#: the first results can take minutes on a cold numba cache (a loaded 2-core CI machine): every wait polls a
+#: condition up to this long
+READY_S = 300.0
+
+
+def _wait(driver, condition, timeout=READY_S, what="condition"):
     end = time.monotonic() + timeout
     while time.monotonic() < end:
         try:
@@ -85,7 +90,7 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
           what=f"endurance time {expected} (was {before})")
     assert driver.find_element("id", "time-endurance-baseline").text == before
     typed = chromium_network_requests(driver)
-    assert any(u.endswith("/api/edit") for u in typed)
+    assert any(urlparse(u).path == "/api/edit" for u in typed)
 
     # -5 kg: the message beside the field; the results stay
     _type(driver, "in-mass_kg", "-5")
@@ -110,8 +115,7 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
     driver.find_element("id", "save").click()
     saved = _wait(driver, lambda: next((p for p in tmp_path.glob("*.toml") if p.name != "rs8_heavier.toml"
                                         and p.stat().st_size > 0), None), what="the saved file")
-    time.sleep(0.3)
-    back = qsslap.load_vehicle(saved)
+    back = _wait(driver, lambda: qsslap.load_vehicle(saved), what="the saved file complete")
     assert dict(back.values) == dict(car.replace({"mass_kg": mass}).values)
     assert "# Table 1" in saved.read_text()
 
@@ -132,7 +136,7 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
     heavier = _cli_endurance_time(tmp_path, mass + 5)
     _wait(driver, lambda: driver.find_element("id", "time-endurance-working").text == heavier,
           what=f"endurance time {heavier} after the burst")
-    edits = [u for u in chromium_network_requests(driver) if u.endswith("/api/edit")]
+    edits = [u for u in chromium_network_requests(driver) if urlparse(u).path == "/api/edit"]
     assert len(edits) == 1, f"{len(burst)} keystrokes gave {len(edits)} re-runs (not debounced): {edits}"
 
 
@@ -157,7 +161,86 @@ def test_two_tabs_are_independent(chromium_driver, app_url):
     driver.close()
     driver.switch_to.window(first)
     # tab 1 still has its own working copy: another edit there runs on 300 kg, not 400
+    drawn = driver.execute_script("return document.body.dataset.drawn")
     _type(driver, "in-scaling_grip_factor", "1")
-    time.sleep(0.6)
+    _wait(driver, lambda: driver.execute_script("return document.body.dataset.drawn") != drawn,
+          what="tab 1 redrawn after its edit")
     assert driver.find_element("id", "time-endurance-working").text == expect[300.0]
     assert driver.find_element("id", "in-mass_kg").get_attribute("value") == "300"
+
+
+def _responses(driver) -> list[tuple[str, int]]:
+    """(url, status) of the responses the page target received since the log was last read."""
+    import json
+
+    out = []
+    for entry in driver.get_log("performance"):
+        msg = json.loads(entry["message"])["message"]
+        if msg.get("method") == "Network.responseReceived":
+            out.append((msg["params"]["response"]["url"], msg["params"]["response"]["status"]))
+    return out
+
+
+HOSTILE = """<!doctype html><title>elsewhere</title><script>
+// a page of another origin on the same host (another port: the same "site", so a SameSite=Strict cookie of
+// 127.0.0.1 goes along): it tries to open a session of the app and to read its save
+const app = "APP";
+fetch(app + "/api/session", {method: "POST", mode: "no-cors", credentials: "include",
+                             headers: {"Content-Type": "text/plain"}, body: "{}"})
+  .then(() => fetch(app + "/api/save?id=x", {mode: "no-cors", credentials: "include"}))
+  .then(() => { document.title = "sent"; }, () => { document.title = "failed"; });
+</script>"""
+
+
+def test_the_secret_flows_from_the_printed_url_and_other_pages_are_refused(chromium_driver, app_url, tmp_path):
+    import http.server
+    import threading
+
+    from qsslap.app import ui
+
+    driver = chromium_driver
+    base = app_url.split("?", 1)[0]
+    # a fresh browser without the secret: refused
+    driver.delete_all_cookies()
+    driver.get(base)
+    _wait(driver, lambda: "token" in driver.find_element("tag name", "body").text, what="the refusal")
+    assert "missing or wrong token" in driver.find_element("tag name", "body").text
+    # from the start page qsslap app opens (a file in its private folder): the page, the secret now a cookie
+    start = tmp_path / "open.html"
+    start.write_text(ui.redirect_page(app_url))
+    driver.get(start.as_uri())
+    _wait(driver, lambda: driver.execute_script("return document.body.dataset.drawn"), what="first results")
+    assert driver.current_url == base  # the secret is not left in the address bar
+    assert "token" not in driver.execute_script("return document.cookie")  # HttpOnly: no script reads it
+    cookie = next(c for c in driver.get_cookies() if c["name"].startswith("qsslap-token-"))
+    assert cookie["httpOnly"] and cookie["sameSite"] == "Strict" and cookie["path"] == "/"
+    # another page on 127.0.0.1 (another port) sends the cookie along; the app refuses it by its origin
+    page = HOSTILE.replace("APP", base.rstrip("/")).encode()
+
+    class Handler(http.server.BaseHTTPRequestHandler):
+        def do_GET(self):
+            self.send_response(200)
+            self.send_header("Content-Type", "text/html")
+            self.send_header("Content-Length", str(len(page)))
+            self.end_headers()
+            self.wfile.write(page)
+
+        def log_message(self, *args):
+            pass
+
+    other = http.server.HTTPServer(("127.0.0.1", 0), Handler)
+    thread = threading.Thread(target=other.serve_forever, daemon=True)
+    thread.start()
+    try:
+        _responses(driver)  # drop what came before
+        driver.get(f"http://127.0.0.1:{other.server_address[1]}/")
+        _wait(driver, lambda: driver.title in ("sent", "failed"), what="the other page's requests")
+        seen = dict(_responses(driver))
+        assert seen.get(base + "api/session") == 403, seen
+        assert seen.get(base + "api/save?id=x") == 403, seen
+    finally:
+        other.shutdown()
+        thread.join(timeout=30)
+    # and the app itself still works from its own page
+    driver.get(base)
+    _wait(driver, lambda: driver.execute_script("return document.body.dataset.drawn"), what="the page again")

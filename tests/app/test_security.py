@@ -131,11 +131,11 @@ def test_the_printed_url_gives_the_page_an_httponly_strict_cookie(app):
     assert url.startswith(f"http://127.0.0.1:{PORT}/?token=") and len(app.state.token) >= 40
     r = call(app, "GET", "/", query={"token": app.state.token}, auth=None,
              headers={"sec-fetch-site": "cross-site"})  # opened from the start page (a file) or the terminal
-    assert r.status == 303 and r.header("location") == "/"
+    assert r.status == 200 and b"<title>qsslap app</title>" in r.body
     cookie = r.header("set-cookie")
     assert cookie.startswith(f"{guard.cookie_name(PORT)}={app.state.token};")
     assert {"HttpOnly", "Path=/", "SameSite=strict"} <= {p.strip() for p in cookie.split(";")}
-    page = call(app, "GET", "/")  # the redirect, with the cookie
+    page = call(app, "GET", "/")  # a reload, with the cookie
     assert page.status == 200 and b"<title>qsslap app</title>" in page.body
     assert "frame-ancestors 'none'" in page.header("content-security-policy")
     refused(call(app, "GET", "/", auth=None), 403, "token")
