@@ -78,7 +78,7 @@ class _Stop(BaseException):
 
 @contextlib.contextmanager
 def _stopped_by_signals():
-    """SIGINT and SIGTERM stop the app cleanly (its folder removed, status 0): the server handles them while
+    """SIGINT, SIGTERM (and SIGHUP) stop the app cleanly (its folder removed, status 0): the server handles them while
     it runs and raises them again when it has shut down; here they end ``serve``.  Yields the list of the
     signals' names received."""
     names: list[str] = []
@@ -90,7 +90,8 @@ def _stopped_by_signals():
     if threading.current_thread() is not threading.main_thread():  # signals reach the main thread only
         yield names
         return
-    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    stops = (signal.SIGINT, signal.SIGTERM) + ((signal.SIGHUP,) if hasattr(signal, "SIGHUP") else ())
+    previous = {s: signal.signal(s, stop) for s in stops}
     try:
         yield names
     finally:
