@@ -121,9 +121,7 @@ class Sessions:
         return gone
 
     def _drop(self, sid) -> None:
-        tab = self._tabs.pop(sid)
-        tab.session = None  # its cars, tracks and runs go with it
-        tab.offered = {}
+        tab = self._tabs.pop(sid)  # the last reference the app keeps: its cars, tracks and runs go with it
         shutil.rmtree(tab.folder, ignore_errors=True)
 
     def close(self) -> None:

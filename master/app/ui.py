@@ -205,10 +205,10 @@ def create_app(cars: dict, texts: dict | None = None, tracks: dict | None = None
                     label = tab.session.add_car(Path(name).stem, car, text)
                     tab.session.set_baseline(tab.session.baseline_label, label)
             except InputError as exc:
-                tab.uploads.pop(key, None)
+                _forget(tab, key, path)
                 raise input_error(exc, "upload", name) from None
             except (OSError, UnicodeError, ValueError) as exc:  # a file the readers could not make sense of
-                tab.uploads.pop(key, None)
+                _forget(tab, key, path)
                 traceback.print_exc(file=sys.stderr)
                 raise Refusal(422, "upload", f"{name}: cannot be read as a {kind} file "
                                              f"({type(exc).__name__})") from None
@@ -252,6 +252,12 @@ def create_app(cars: dict, texts: dict | None = None, tracks: dict | None = None
 
     app.state.close = close
     return app
+
+
+def _forget(tab, key: str, path: Path) -> None:
+    """An upload refused: its file removed, its share of the session's budget given back."""
+    tab.uploads.pop(key, None)
+    path.unlink(missing_ok=True)
 
 
 def _no_other_id(doc: dict, request) -> None:

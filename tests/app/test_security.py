@@ -3,10 +3,12 @@ with a 4xx JSON message naming the field (in-process: the whole ASGI app, called
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import re
 import stat
+import weakref
 from pathlib import Path
 
 import pytest
@@ -219,7 +221,8 @@ def test_an_idle_session_expires_freeing_its_memory_and_files():
         tab = app.state.sessions.get(old)
         assert call(app, "POST", "/api/upload", query={"id": old, "kind": "track", "event": "endurance",
                                                        "name": "e.csv"}, body=ENDURANCE).status == 200
-        folder = tab.folder
+        folder, session = tab.folder, weakref.ref(tab.session)
+        del tab
         assert any(folder.rglob("e.csv"))
         clock.now += 599.0  # used within T: kept
         assert call(app, "GET", "/api/save", query={"id": old}).status == 200
@@ -228,7 +231,8 @@ def test_an_idle_session_expires_freeing_its_memory_and_files():
         assert call(app, "GET", "/api/save", query={"id": new}).status == 200  # keeps the new one alive
         clock.now += 2.0  # the old one: 601 s idle
         refused(call(app, "GET", "/api/save", query={"id": old}), 404, "session")
-        assert not folder.exists() and tab.session is None
+        gc.collect()
+        assert not folder.exists() and session() is None  # nothing of it is kept
         assert app.state.sessions.ids() == [new]
         clock.now += 601.0
         assert app.state.sessions.expire() == [new] and len(app.state.sessions) == 0
@@ -370,11 +374,13 @@ def test_bad_input_is_a_4xx_json_message_naming_the_field_without_server_paths(a
     assert len(msg) < 400, msg
 
 
-def test_an_uploaded_file_is_named_as_the_user_sent_it(app, sid):
+def test_an_uploaded_file_is_named_as_the_user_sent_it_and_a_refused_one_not_kept(app, sid):
     r = call(app, "POST", "/api/upload", query={"id": sid, "kind": "vehicle", "name": "mine.toml"},
              body=RS8.read_bytes().replace(b"mass_kg = ", b"mass_kg = -", 1))
     msg = refused(r, 422, "upload")
     assert msg.startswith("upload: mine.toml: mass_kg: must be > 0"), msg
+    tab = app.state.sessions.get(sid)
+    assert not list(tab.folder.rglob("mine.toml")) and "vehicle/mine.toml" not in tab.uploads
 
 
 @pytest.mark.parametrize("method, path, status", [("GET", "/nope", 404), ("GET", "/api/edit", 405),
