@@ -16,11 +16,10 @@ endurance 250, efficiency 75.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from qsslap_vehicle.errors import ArgumentError, InputError
+from qsslap_vehicle.errors import MAX_TOML_FILE_BYTES, ArgumentError, InputError, parse_toml, read_text_file
 
 RULES = ("fsae", "fsg")
 
@@ -198,12 +197,7 @@ _PENALTIES = ("acceleration_cones", "skidpad_cones", "autocross_cones", "autocro
 def load_competition(path) -> Competition:
     """Read a ``competition.toml`` (see ``examples/competition.toml``)."""
     path = Path(path)
-    try:
-        doc = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(path, None, f"not valid TOML ({exc})") from None
+    doc = parse_toml(path, read_text_file(path, max_bytes=MAX_TOML_FILE_BYTES))  # bounded, a FIFO refused
     comp = Competition(source=str(path))
     seen = set()
     for keys, attr in _FIELDS.items():

@@ -39,6 +39,11 @@ class ArgumentTypeError(ArgumentError, TypeError):
 #: trace of a whole day is ~300 MB less than this; parsed into cells a file takes ~10x its size
 #: in memory, so larger files would exhaust it rather than be read.
 MAX_TEXT_FILE_BYTES = 256 * 2**20
+#: Largest TOML file read (a vehicle file, competition data) [bytes].  A vehicle file is a few kB (the
+#: RS8's: 4 kB); the largest tables allowed (:data:`qsslap_vehicle.vehicle.MAX_TABLE_POINTS` rpm and
+#: torque values, written in full precision) are ~0.3 MB.  Parsing takes ~0.3 s per MB, so a larger
+#: file is refused before it is parsed (a 35 MB file with 2 million table values took 12 s to parse).
+MAX_TOML_FILE_BYTES = 2**20
 
 _KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
           (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
@@ -72,15 +77,54 @@ def regular_file_size(path, max_bytes) -> int:
     return st.st_size
 
 
-def read_text_file(path, encoding="utf-8", argument="path") -> str:
+def read_text_file(path, encoding="utf-8", argument="path", max_bytes=MAX_TEXT_FILE_BYTES) -> str:
     """The text of an input file, or an :class:`InputError` naming it (unreadable, not a regular
-    file, larger than :data:`MAX_TEXT_FILE_BYTES`, not UTF-8); a ``path`` that is not a path
-    raises :class:`ArgumentTypeError` naming ``argument``."""
+    file, larger than ``max_bytes`` (default :data:`MAX_TEXT_FILE_BYTES`), not UTF-8); a ``path``
+    that is not a path raises :class:`ArgumentTypeError` naming ``argument``."""
     path = input_path(path, argument)
-    regular_file_size(path, MAX_TEXT_FILE_BYTES)
+    regular_file_size(path, max_bytes)
     try:
         return path.read_text(encoding=encoding)
     except OSError as exc:
         raise InputError(path, None, f"cannot read file ({exc.strerror})") from None
     except UnicodeDecodeError:
         raise InputError(path, None, "is not UTF-8 text") from None
+
+
+#: Longest dotted key or table header of a TOML file read (``[a.b]`` and ``a.b.c = 1`` are 2 and 3
+#: levels).  qsslap's files use at most 3 (``[optimumlap.file]`` + a key); Python's TOML reader
+#: takes memory quadratic in a key's depth (a 200 kB key 100,000 levels deep needs ~40 GB), so a
+#: deeper key is refused before the file is parsed.
+MAX_TOML_KEY_DEPTH = 16
+
+_TOML_SEGMENT = r"""(?:[A-Za-z0-9_-]++|"(?:[^"\\\n]|\\.)*+"|'[^'\n]*+')"""
+#: a key segment followed by further ``.segment``s (possessive: linear time on any text)
+_TOML_RUN = None
+
+
+def parse_toml(source, text) -> dict:
+    """``text`` (the TOML file ``source``) parsed, or an :class:`InputError` naming the file: not
+    valid TOML (with the reader's line and column), a dotted key or table header deeper than
+    :data:`MAX_TOML_KEY_DEPTH` (naming its line, refused before parsing), or arrays / inline tables
+    nested deeper than Python's recursion allows."""
+    import re
+    import tomllib
+
+    global _TOML_RUN
+    if _TOML_RUN is None:
+        _TOML_RUN = (re.compile(rf"(?<![A-Za-z0-9_\-\"']){_TOML_SEGMENT}(?:[ \t]*+\.[ \t]*+{_TOML_SEGMENT})*+"),
+                     re.compile(_TOML_SEGMENT))
+    run, segment = _TOML_RUN
+    if text.count(".") > MAX_TOML_KEY_DEPTH:  # only then can a key be too deep
+        for m in run.finditer(text):
+            if m.group().count(".") > MAX_TOML_KEY_DEPTH and len(segment.findall(m.group())) > MAX_TOML_KEY_DEPTH:
+                line = text.count("\n", 0, m.start()) + 1
+                raise InputError(source, f"line {line}", f"a key or table name nested more than "
+                                 f"{MAX_TOML_KEY_DEPTH} levels deep (a.b.c...): not a qsslap file")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(source, None, f"not valid TOML ({exc})") from None
+    except RecursionError:
+        raise InputError(source, None, "not valid TOML for qsslap: arrays or inline tables nested too deeply "
+                         "to read") from None

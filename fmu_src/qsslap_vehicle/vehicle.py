@@ -8,7 +8,6 @@ flat SI record the physics functions take.
 from __future__ import annotations
 
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -17,7 +16,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .errors import InputError, input_path, read_text_file
+from .errors import MAX_TOML_FILE_BYTES, InputError, input_path, parse_toml, read_text_file
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_value
 from .units import KWH_TO_J, RPM_TO_RADPS
 
@@ -173,6 +172,19 @@ def _engine_kind(source, values):
 _MISSING = object()
 
 
+#: Most points of the engine's torque table (``engine.speed_rpm``, ``engine.torque_Nm``).  A dyno
+#: curve has tens to hundreds of points (the RS8's: 18); 10,000 is one every 2 rpm up to 20,000 rpm.
+#: The table is searched per query (binary search) but scanned whole per gear pair for the
+#: up-shift speeds: a 200,000-point table took ~20 s before the first lap, 2 million points ~45 s.
+MAX_TABLE_POINTS = 10_000
+#: Most gears (``drivetrain.gear_ratios``; the up-shift speeds are one fewer).  FSAE gearboxes have
+#: 4-6, road cars up to 10, trucks 18; every gear pair scans the torque table for its shift speed.
+MAX_GEARS = 20
+#: the most values of each array key
+MAX_ARRAY_VALUES = {"engine.speed_rpm": MAX_TABLE_POINTS, "engine.torque_Nm": MAX_TABLE_POINTS,
+                    "drivetrain.gear_ratios": MAX_GEARS, "drivetrain.shift_speeds_mps": MAX_GEARS - 1}
+
+
 def _check(source, key, val):
     spec = BY_NAME[key]
     if spec.kind == "array":
@@ -180,6 +192,9 @@ def _check(source, key, val):
             raise InputError(source, key, f"must be a list of numbers, got {_short(val)}")
         if len(val) == 0 and key != "drivetrain.shift_speeds_mps":  # one gear: no shifts
             raise InputError(source, key, "is empty")
+        most = MAX_ARRAY_VALUES.get(key, MAX_TABLE_POINTS)
+        if len(val) > most:  # before any value is looked at
+            raise InputError(source, key, f"has {len(val):,} values, more than the limit of {most:,}")
         return tuple(_number(source, f"{key}[{i + 1}]", x, spec) for i, x in enumerate(val))
     val = _number(source, key, val, spec)
     if key == "engine.electric" and val not in (0.0, 1.0):
@@ -256,13 +271,14 @@ def load_vehicle(path) -> Vehicle:
 
 
 def read_toml(path) -> Vehicle:
-    """Read a qsslap vehicle file (TOML; tables are the sections of the canonical keys)."""
+    """Read a qsslap vehicle file (TOML; tables are the sections of the canonical keys).
+
+    A file larger than :data:`~.errors.MAX_TOML_FILE_BYTES`, a key nested deeper than
+    :data:`~.errors.MAX_TOML_KEY_DEPTH` or arrays nested too deeply are refused before any value is
+    read (:func:`~.errors.parse_toml`).
+    """
     path = Path(path)
-    text = read_text_file(path)
-    try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(path, None, f"not valid TOML ({exc})") from None
+    doc = parse_toml(path, read_text_file(path, max_bytes=MAX_TOML_FILE_BYTES))
     name = doc.pop("name", path.stem)
     if not isinstance(name, str):
         raise InputError(path, "name", "must be a string")

@@ -141,3 +141,42 @@ def test_an_unknown_key_is_named_on_one_line(folder, key):
 
 def test_the_serialiser_round_trips_the_rs8():
     assert tomllib.loads(_toml(BASE)) == BASE
+
+
+# ----------------------------------------------------------------------------- structure: depth and size
+
+def _nested(kind, depth) -> str:
+    """A TOML line whose value or key is nested ``depth`` levels deep."""
+    if kind == "array":
+        return "a = " + "[" * depth + "]" * depth
+    if kind == "inline":
+        return "a = " + "{b = " * depth + "1" + "}" * depth
+    if kind == "dotted":
+        return "a" + ".a" * depth + " = 1"
+    return "[" + "a." * depth + "a]\nx = 1"
+
+
+@settings(max_examples=examples(60), deadline=5000)
+@given(kind=st.sampled_from(["array", "inline", "dotted", "header"]),
+       depth=st.one_of(st.integers(1, 40), st.sampled_from([999, 1000, 5000, 100_000])))
+def test_random_nesting_is_a_vehicle_or_one_clean_refusal(folder, kind, depth):
+    """Deep arrays were a RecursionError, deep dotted keys a memory blow-up quadratic in the depth."""
+    path = folder / "nested.toml"
+    path.write_text((ROOT / "vehicles" / "rs8.toml").read_text() + _nested(kind, depth) + "\n")
+    _check(path)
+
+
+@settings(max_examples=examples(40), deadline=5000)
+@given(key=st.sampled_from(schema.ARRAY_KEYS),
+       n=st.one_of(st.integers(0, 30), st.sampled_from([10_000, 10_001, 100_000, 2_000_000])))
+def test_random_array_lengths_are_a_vehicle_or_one_clean_refusal(folder, key, n):
+    """A 2e6-value table was refused only after ~45 s of work; now by the file size or the array's length."""
+    doc = json.loads(json.dumps(BASE))
+    _put(doc, key, [1.0 + i for i in range(n)] if n <= 100_000 else [])
+    text = _toml(doc)
+    if n > 100_000:  # written out directly: building the list would cost more than the check
+        text = text.replace(f"{json.dumps(key.split('.')[-1])} = []",
+                            f"{json.dumps(key.split('.')[-1])} = [" + "1.0, " * n + "]")
+    path = folder / "arrays.toml"
+    path.write_text(text)
+    _check(path)

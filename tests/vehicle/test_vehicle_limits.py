@@ -136,3 +136,91 @@ def test_bundled_and_reference_vehicles_stay_valid(path):
     car = qsslap.load_vehicle(path)
     p = car.params()
     assert math.isfinite(p.top_speed_mps) and p.top_speed_mps > 1.0
+
+
+# ----------------------------------------------------------------------------- sizes: refused before any work
+
+def _no_value_checked(monkeypatch, key):
+    """Fail if any element of the array ``key`` is checked (the length must be refused first)."""
+    from qsslap_vehicle import vehicle as vmod
+
+    real = vmod._number
+
+    def number(source, name, val, spec):
+        assert not name.startswith(f"{key}["), f"{name} was checked before the length was refused"
+        return real(source, name, val, spec)
+
+    monkeypatch.setattr(vmod, "_number", number)
+
+
+@pytest.mark.parametrize(("changes", "field", "limit"), [
+    ({"engine.speed_rpm": [float(i) for i in range(1, 2_000_001)], "engine.torque_Nm": [40.0] * 2_000_000},
+     "engine.speed_rpm", "10,000"),
+    ({"engine.speed_rpm": [float(i) for i in range(1, 10_002)], "engine.torque_Nm": [40.0] * 10_001},
+     "engine.speed_rpm", "10,000"),
+    ({"drivetrain.gear_ratios": [100.0 - i for i in range(21)]}, "drivetrain.gear_ratios", "20"),
+])
+def test_an_array_beyond_its_limit_is_refused_before_its_values_are_read(monkeypatch, changes, field, limit):
+    """A 2e6-value table was refused only after ~45 s of work (the up-shift speeds scan it per gear)."""
+    from qsslap_vehicle.vehicle import MAX_ARRAY_VALUES
+
+    car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+    _no_value_checked(monkeypatch, field)
+    msg = _refused(lambda: car.replace(changes), field, "values, more than the limit of", limit)
+    assert f"{len(changes[field]):,} values" in msg
+    assert MAX_ARRAY_VALUES[field] == int(limit.replace(",", ""))
+
+
+def test_the_largest_tables_allowed_make_a_vehicle(tmp_path):
+    from qsslap_vehicle.errors import MAX_TOML_FILE_BYTES
+    from qsslap_vehicle.vehicle import MAX_GEARS, MAX_TABLE_POINTS
+
+    rpm = ", ".join(repr(1000.0 + 1.9 * i) for i in range(MAX_TABLE_POINTS))
+    torque = ", ".join(repr(40.0 + 1e-9 * i) for i in range(MAX_TABLE_POINTS))
+    text = RS8_TEXT.split("speed_rpm = ")[0] + f"speed_rpm = [{rpm}]\ntorque_Nm = [{torque}]\n"
+    text = text.replace("gear_ratios = [2.62840, 1.88738, 1.46602, 1.15164, 0.95000]",
+                        "gear_ratios = [" + ", ".join(str(3.0 - 0.1 * i) for i in range(MAX_GEARS)) + "]")
+    text = text.replace("rev_limit_rpm = 11500.0", "rev_limit_rpm = 19000.0")
+    path = tmp_path / "largest.toml"
+    path.write_text(text)
+    assert path.stat().st_size < MAX_TOML_FILE_BYTES
+    car = qsslap.load_vehicle(path)
+    assert len(car["engine.torque_Nm"]) == MAX_TABLE_POINTS and len(car["drivetrain.gear_ratios"]) == MAX_GEARS
+    assert len(car.params().shift_speeds_mps) == MAX_GEARS - 1
+
+
+def test_a_vehicle_file_beyond_the_size_limit_is_refused_before_it_is_parsed(tmp_path, monkeypatch):
+    import tomllib
+
+    from qsslap_vehicle.errors import MAX_TOML_FILE_BYTES
+
+    def parse(*args, **kw):
+        raise AssertionError("parsed")
+
+    monkeypatch.setattr(tomllib, "loads", parse)
+    path = tmp_path / "big.toml"
+    path.write_text(RS8_TEXT + "# " + "x" * MAX_TOML_FILE_BYTES + "\n")
+    _refused(lambda: qsslap.load_vehicle(path), str(path), "more than the limit of", f"{MAX_TOML_FILE_BYTES:,} bytes")
+
+
+@pytest.mark.parametrize(("extra", "words"), [
+    ("a = " + "[" * 100_000 + "]" * 100_000, ("nested too deeply",)),  # was RecursionError
+    ("a = " + "{b = " * 100_000 + "1" + "}" * 100_000, ("nested too deeply",)),  # was RecursionError
+    ("a" + ".a" * 100_000 + " = 1", ("line 2", "nested more than 16 levels")),  # was ~40 GB of memory
+    ("[" + "a." * 100_000 + "a]\nx = 1", ("line 2", "nested more than 16 levels")),
+    ('"a"' + '."a"' * 100_000 + " = 1", ("line 2", "nested more than 16 levels")),
+])
+def test_toml_nested_too_deeply_is_one_line_naming_the_file(tmp_path, extra, words):
+    path = tmp_path / "deep.toml"
+    path.write_text('name = "deep"\n' + extra + "\n")
+    _refused(lambda: qsslap.load_vehicle(path), str(path), *words)
+
+
+def test_keys_up_to_the_depth_limit_are_read_as_toml():
+    from qsslap_vehicle.errors import MAX_TOML_KEY_DEPTH, parse_toml
+
+    key = ".".join(["a"] * (MAX_TOML_KEY_DEPTH + 1))  # MAX_TOML_KEY_DEPTH dots
+    doc = parse_toml("<t>", f'{key} = 1\nv = [1.5, 2.5e3, "a.b.c.d.e.f.g.h.i.j.k.l.m.n.o.p.q.r"]\n')
+    assert doc["v"][1] == 2500.0
+    with pytest.raises(InputError, match="<t>: line 1: a key or table name nested"):
+        parse_toml("<t>", f"{key}.a = 1\n")
