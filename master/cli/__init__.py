@@ -16,18 +16,28 @@ from __future__ import annotations
 
 import sys
 
-from .errors import EXIT_INPUT, EXIT_INTERRUPTED, FLAGS
+from .errors import (
+    EXIT_INPUT,
+    EXIT_INTERRUPTED,
+    FLAGS,
+    flush_stdout,
+    guard_closed_streams,
+    occupy_closed_descriptors,
+)
 from .parser import build_parser, dispatch
 
 __all__ = ["EXIT_INPUT", "EXIT_INTERRUPTED", "FLAGS", "build_parser", "console_main", "main"]
 
 
 def main(argv=None) -> int:
-    """Run ``qsslap`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status."""
+    """Run ``qsslap`` with ``argv`` (default ``sys.argv[1:]``); returns the exit status.
+
+    A stdout closed before the start (``qsslap ... >&-``) ends as a closed pipe does: silently, 141,
+    at the first line printed (:func:`.errors.guard_closed_streams`).
+    """
+    guard_closed_streams()
     args = build_parser().parse_args(argv)
-    code = dispatch(args)
-    sys.stdout.flush()
-    return code
+    return flush_stdout(dispatch(args))  # what an error path printed before it ended, flushed safely too
 
 
 def console_main() -> None:
@@ -36,6 +46,7 @@ def console_main() -> None:
     pythonfmu's native library can abort at interpreter exit after all output is written;
     when the FMU backend was used the process ends through ``os._exit`` after flushing.
     """
+    occupy_closed_descriptors()
     code = main()
     if "qsslap.solver.fmu" in sys.modules:
         from ..solver.fmu import safe_exit

@@ -1,5 +1,6 @@
 """The command line's one error path: bad input is one line on stderr and status 2, Ctrl-C is 130,
-a closed stdout pipe (``qsslap ... | head -1``) ends silently with 141 (128 + SIGPIPE, as a shell reports it).
+a closed stdout pipe (``qsslap ... | head -1``) or a stdout closed from the start (``qsslap ... >&-``)
+ends silently with 141 (128 + SIGPIPE, as a shell reports it).
 
 Library code raises :class:`~qsslap_vehicle.errors.ArgumentError` naming the API parameter
 (``ds``, ``start_speed_mps``, ...); :data:`FLAGS` is the one place that says which flag sets
@@ -9,6 +10,7 @@ which parameter, so the message names the flag the user typed (``--ds: ...``).
 from __future__ import annotations
 
 import errno
+import io
 import sys
 
 from qsslap_vehicle.errors import ArgumentError, InputError
@@ -137,6 +139,49 @@ def closed_pipe() -> int:
     stdout again at exit and fail again; stdout is pointed at /dev/null first."""
     _stdout_to_devnull()
     return EXIT_PIPE
+
+
+class ClosedStdout(io.TextIOBase):
+    """What ``sys.stdout`` is when the process started with file descriptor 1 closed (Python leaves
+    it None, and the first print or flush was an AttributeError): writing raises
+    :class:`BrokenPipeError`, so the command ends as it does when its reader has gone
+    (:func:`closed_pipe`, status 141); flushing is a no-op (nothing was written)."""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text) -> int:
+        raise BrokenPipeError(errno.EPIPE, "stdout is closed")
+
+    def flush(self) -> None:
+        pass
+
+
+def guard_closed_streams() -> None:
+    """A closed stdout becomes :class:`ClosedStdout` and a closed stderr /dev/null (a ``print(...,
+    file=None)`` would otherwise write the error line to stdout)."""
+    import os
+
+    if sys.stdout is None:
+        sys.stdout = ClosedStdout()
+    if sys.stderr is None:
+        sys.stderr = open(os.devnull, "w")  # noqa: SIM115 - lives as long as the process
+
+
+def occupy_closed_descriptors() -> None:
+    """Open /dev/null on any of file descriptors 0, 1, 2 that the process started without: the next
+    file opened would otherwise take that number, and whatever writes to "stdout" at the C level
+    (a native library, a child process) would write into it (a channels CSV, a sweep's output)."""
+    import os
+
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            new = os.open(os.devnull, os.O_RDWR)
+            if new != fd:  # a lower one was closed too and took it: move it
+                os.dup2(new, fd)
+                os.close(new)
 
 
 def _stdout_to_devnull():
