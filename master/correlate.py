@@ -30,6 +30,8 @@ import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, InputError
 
+from .limits import MAX_CORRELATE_LENGTH_M
+
 #: fit name -> the scaling key it multiplies
 FACTORS = {"grip": "scaling.grip_factor", "power": "scaling.power_factor", "aero": "scaling.aero_factor"}
 HUBER_K = 1.345  #: Huber threshold in robust standard deviations (95 % efficiency for Gaussian noise)
@@ -175,10 +177,15 @@ def log_track(log: dict, *, closed=True, smooth_m=None, ds=None, median=3, name=
     return track, s, t
 
 
-def _lap(vehicle, track, ds, start_speed_mps):
-    from .simulate import simulate
+def _lap(vehicle, track, ds, start_speed_mps, clip=False):
+    """(s, v, t, lap time) of ``vehicle`` on ``track``; ``clip``: the start speed is at most the car's
+    top speed (:func:`qsslap.simulate.top_speed_mps`; the passes would cap it there), not refused."""
+    from .simulate import make_backend, simulate, top_speed_mps
 
-    res = simulate(vehicle, track, ds=ds, start_speed_mps=start_speed_mps)
+    caps = make_backend(vehicle)
+    if clip:
+        start_speed_mps = min(start_speed_mps, top_speed_mps(caps))
+    res = simulate(vehicle, track, ds=ds, start_speed_mps=start_speed_mps, caps=caps)
     ch = res.channels
     return ch["s_m"].to_numpy(), ch["v_mps"].to_numpy(), ch["t_s"].to_numpy(), float(res.lap_time)
 
@@ -191,7 +198,10 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
     importer (``log``); ``ds``: the simulation's mesh spacing [m]; ``smooth_m``, ``track_ds``: the
     importer's curvature filter and station spacing [m] (:data:`SMOOTH_M`, :data:`TRACK_DS_M`);
     ``closed``: the log is one lap (False: an open run); ``start_speed_mps``: an open log's start speed
-    (default: the first logged speed).  ``overlay`` of the result holds ``s_log_m``,
+    (default: the first logged speed, at most the car's top speed; a given one above it is refused).
+    A log of more than :data:`~qsslap.limits.MAX_TABLE_LINES` lines is refused before it is read into
+    cells, one longer than :data:`~qsslap.limits.MAX_CORRELATE_LENGTH_M` before the fit.  ``overlay`` of the
+    result holds ``s_log_m``,
     ``v_log_mps``, ``t_log_s`` (the log), ``s_sim_m``, ``v_before_mps``, ``v_after_mps``,
     ``t_before_s``, ``t_after_s`` (the simulations) and ``dt_before_s``, ``dt_after_s`` (running
     time difference simulated - logged at the logged samples).
@@ -204,10 +214,15 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
     if not isinstance(max_iterations, int) or max_iterations < 1:
         raise ArgumentError("max_iterations", f"must be a whole number >= 1, got {max_iterations!r}")
     base = vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
-    log = read_log(log_path)
+    log = read_log(log_path)  # at most limits.MAX_TABLE_LINES lines, refused before it is split
     track, s_log, t_log = log_track(log, closed=closed, smooth_m=smooth_m, ds=track_ds, name=Path(log_path).stem)
+    if track.length > MAX_CORRELATE_LENGTH_M:  # every step of the fit simulates the whole log
+        raise InputError(log["source"], "distance", f"the log is {track.length / 1e3:.4g} km long, more than the "
+                         f"limit of {MAX_CORRELATE_LENGTH_M / 1e3:g} km for a correlation (one lap or run; "
+                         "the fit simulates it ~100 times)")
     v_log = np.maximum(log["v_mps"], 0.0)
-    if not track.closed and start_speed_mps is None:
+    clip = not track.closed and start_speed_mps is None  # the first logged speed, at most each car's top speed
+    if clip:
         start_speed_mps = float(v_log[0])
     keys = [FACTORS[n] for n in names]
     base_vals = np.array([base[k] for k in keys], dtype=float)
@@ -219,7 +234,7 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
         return base.replace({k: float(b * x) for k, b, x in zip(keys, base_vals, m)})
 
     def speeds(m):
-        s, v, _, _ = _lap(car(m), track, ds, start_speed_mps)
+        s, v, _, _ = _lap(car(m), track, ds, start_speed_mps, clip)
         return np.interp(s_log, s, v)
 
     def resid(m):
@@ -252,8 +267,8 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
     w = _huber_weights(r)
     se = _std_errors(jac, w, r)
     calibrated = car(m)
-    s0, v0, tt0, lap0 = _lap(base, track, ds, start_speed_mps)
-    s1, v1, tt1, lap1 = _lap(calibrated, track, ds, start_speed_mps)
+    s0, v0, tt0, lap0 = _lap(base, track, ds, start_speed_mps, clip)
+    s1, v1, tt1, lap1 = _lap(calibrated, track, ds, start_speed_mps, clip)
     overlay = {
         "s_log_m": s_log, "v_log_mps": v_log, "t_log_s": t_log,
         "s_sim_m": s1, "v_before_mps": np.interp(s1, s0, v0), "v_after_mps": v1,

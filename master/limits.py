@@ -8,8 +8,10 @@ value read from a file).  The limits are far beyond anything a real track or car
 exist so that a corrupted number or a typo is refused instead of exhausting memory, hanging or
 producing NaN.
 
-The size limits of the files themselves live with the readers in ``qsslap_vehicle`` (which the
-FMU bundles without this package): :data:`MAX_TEXT_FILE_BYTES`, :data:`MAX_BINARY_FILE_BYTES`.
+The size limits of the files themselves, and those of a vehicle file, live with the readers in
+``qsslap_vehicle`` (which the FMU bundles without this package) and are named here too:
+:data:`MAX_TEXT_FILE_BYTES`, :data:`MAX_BINARY_FILE_BYTES`, :data:`MAX_TOML_FILE_BYTES`,
+:data:`MAX_TOML_KEY_DEPTH`, :data:`MAX_TABLE_POINTS`, :data:`MAX_GEARS`.
 """
 
 from __future__ import annotations
@@ -18,11 +20,20 @@ import math
 import numbers
 
 from qsslap_vehicle.dotnet import MAX_BINARY_FILE_BYTES
-from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, ArgumentError, ArgumentTypeError, InputError
+from qsslap_vehicle.errors import (
+    MAX_TEXT_FILE_BYTES,
+    MAX_TOML_FILE_BYTES,
+    MAX_TOML_KEY_DEPTH,
+    ArgumentError,
+    ArgumentTypeError,
+    InputError,
+)
+from qsslap_vehicle.vehicle import MAX_GEARS, MAX_TABLE_POINTS
 
 __all__ = [
-    "BYTES_PER_NODE", "MAX_BINARY_FILE_BYTES", "MAX_CONES_PER_SIDE", "MAX_COORDINATE_M", "MAX_CURVATURE_1PM",
-    "MAX_DTW_CELLS",
+    "BYTES_PER_NODE", "MAX_BINARY_FILE_BYTES", "MAX_CONES_PER_SIDE", "MAX_CONE_MAP_BYTES", "MAX_COORDINATE_M",
+    "MAX_CORRELATE_LENGTH_M", "MAX_CURVATURE_1PM", "MAX_DTW_CELLS", "MAX_GEARS", "MAX_GPX_POINTS", "MAX_TABLE_LINES",
+    "MAX_TABLE_POINTS", "MAX_TOML_FILE_BYTES", "MAX_TOML_KEY_DEPTH", "MAX_TRACK_FILE_LINES",
     "MAX_LAT_ACCEL_MPS2", "MAX_MESH_NODES", "MAX_RADIUS_M", "MAX_SEGMENT_LENGTH_M", "MAX_SMOOTH_FRACTION",
     "MAX_SMOOTH_M", "MAX_STATIONS", "MAX_TEXT_FILE_BYTES", "MAX_TRACK_LENGTH_M", "MIN_DS_M", "MIN_RADIUS_M",
     "MIN_SEGMENT_LENGTH_M", "check_ds", "check_mesh_size", "check_segment_size", "check_smooth",
@@ -81,6 +92,27 @@ MAX_CONES_PER_SIDE = 1000
 #: Largest pairing of a cone map's two sides (points of the left boundary x points of the right,
 #: both resampled every 1 m): 16 million cells is two 4 km sides, ~4 s and ~0.3 GB.
 MAX_DTW_CELLS = 16_000_000
+
+#: Most lines of a table file (track data: x/y, GPS, logs; comments and blank lines count), checked
+#: before the file is split into cells (first on its bytes as they stream, then on the text with
+#: every kind of line end).  A 1 kHz log of a 30-minute endurance run is 1.8 million rows, a 20 Hz
+#: one 36,000, a 10 Hz GPS trace of an hour 36,000.  An import costs ~4 us and ~0.5 kB per row
+#: (measured, a 3-channel log: 1.8 million rows in 7 s and 0.96 GB, 4 million in 16 s and 2.0 GB);
+#: 10 million rows took 2 min 42 s and 5.7 GB before the limit and are refused in 0.7 s (0.1 GB).
+MAX_TABLE_LINES = 4_000_000
+#: Most points of a GPX file (``trkpt`` or ``rtept``), as for a table's lines; the file is read as
+#: a stream (each point dropped once read), so memory is the points' numbers only.
+MAX_GPX_POINTS = MAX_TABLE_LINES
+#: Largest cone map (YAML) read [bytes].  The largest map allowed (:data:`MAX_CONES_PER_SIDE` a side)
+#: is ~0.1 MB in fssim's layout (its FSG map, 190 cones: 8.7 kB); a YAML parse takes ~1 s per 5 MB.
+MAX_CONE_MAP_BYTES = 2**20
+#: Most lines of a qsslap track CSV: its stations (:data:`MAX_STATIONS`), the header and the comments.
+MAX_TRACK_FILE_LINES = 5_001_000
+
+#: Longest logged lap :func:`qsslap.correlate.correlate` fits [m]: a fit simulates the lap ~100
+#: times (measured: a 27 km log, 30 s).  A lap of the longest circuit raced today (the Nordschleife,
+#: 20.8 km) or a whole FSAE endurance (22 km) fit inside; a longer log is refused before the fit.
+MAX_CORRELATE_LENGTH_M = 50e3
 
 #: Largest logged lateral acceleration (and yaw rate x speed) [m/s^2], about 5 g.  The best
 #: downforce cars corner at ~3.5 g (FSAE cars ~2 g); a sample beyond 5 g is a wrong unit (g

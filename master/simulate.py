@@ -66,6 +66,8 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
         caps = make_backend(vehicle, backend, fmu, compat)
     else:
         check_backend(caps)
+    if start_speed_mps is not None:
+        check_start_speed(start_speed_mps, caps, vehicle)
     if compat == "optimumlap":
         ds = OPTIMUMLAP_DS_M if ds is None else ds
         mesh = mesh_optimumlap(track, ds)
@@ -99,6 +101,29 @@ def check_speed(value, argument) -> float | None:
     if not math.isfinite(value) or value < 0.0:
         raise ArgumentError(argument, f"must be a finite speed >= 0 m/s, got {value:g}")
     return value
+
+
+#: a start speed may exceed the car's top speed by this fraction (and is then started at the top
+#: speed): the top speed the commands print (km/h or m/s, 4 significant digits) rounds it by up to
+#: 0.05 %, so a start speed copied from it passes; anything faster is a speed the car cannot reach
+START_SPEED_TOLERANCE = 1e-3
+
+
+def top_speed_mps(caps: Backend) -> float:
+    """The highest speed [m/s] the passes let the car of ``caps`` reach: its corner limit on a flat
+    straight (the top speed at the rev limit in top gear, or the stored one with
+    ``compat="optimumlap"``; lower only where downforce would take all of the tyres' grip)."""
+    return float(caps.corner_many(np.zeros(1), np.zeros(1))[0])
+
+
+def check_start_speed(start_speed_mps, caps: Backend, vehicle) -> None:
+    """Refuse (:class:`ArgumentError` ``start_speed_mps``) a start speed above the car's top speed
+    (:func:`top_speed_mps`, with :data:`START_SPEED_TOLERANCE`): the passes would start the run at
+    the top speed instead, silently."""
+    top = top_speed_mps(caps)
+    if start_speed_mps > top * (1.0 + START_SPEED_TOLERANCE):
+        raise ArgumentError("start_speed_mps", f"{start_speed_mps:g} m/s is above the top speed of {vehicle.name}, "
+                            f"{top:.4g} m/s ({top * 3.6:.4g} km/h): the car cannot enter the track that fast")
 
 
 def _check_profile(vehicle, track, mesh: Mesh, v, dt):

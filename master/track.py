@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from qsslap_vehicle.errors import ArgumentError, InputError
+from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
 
 from .limits import check_mesh_size, check_stations
 
@@ -42,11 +42,23 @@ MAX_MESH_STEPS = 10**9
 
 @dataclass(frozen=True)
 class Segment:
-    """A straight (``radius_m == 0``) or an arc turning ``direction`` (+1 left, -1 right)."""
+    """A straight (``radius_m == 0``, ``direction == 0``) or an arc of ``radius_m`` > 0 turning
+    ``direction`` (+1 left, -1 right).
+
+    Checked when made (:func:`segment_problem`): ``length_m`` a finite number > 0 [m], ``radius_m``
+    0 or a finite number > 0 [m], ``direction`` -1, 0 or +1 (an int, or a float of those values),
+    an arc with a radius and a straight without one; else :class:`ArgumentError` naming the field
+    (``radius_m: ...``).  A :class:`Track` names the segment too (``segments[3].radius_m``).
+    """
 
     length_m: float
     radius_m: float = 0.0
     direction: int = 0
+
+    def __post_init__(self):
+        problem = segment_problem(self.length_m, self.radius_m, self.direction)
+        if problem:
+            raise ArgumentError(*problem)
 
     @property
     def curvature_1pm(self) -> float:
@@ -56,6 +68,32 @@ class Segment:
     @property
     def kind(self) -> str:
         return {0: "straight", 1: "left", -1: "right"}[self.direction]
+
+
+DIRECTIONS = (-1, 0, 1)  #: right, straight, left
+
+
+def _number(x) -> bool:
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, (bool, np.bool_))
+
+
+def segment_problem(length_m, radius_m, direction):
+    """``(field, problem)`` for a segment that is not a straight or an arc (see :class:`Segment`), or None."""
+    if not _number(length_m):
+        return "length_m", f"must be a number of metres, got {type(length_m).__name__} {length_m!r}"
+    if not (math.isfinite(length_m) and length_m > 0):
+        return "length_m", f"must be a finite number of metres > 0, got {length_m!r}"
+    if not _number(radius_m):
+        return "radius_m", f"must be a number of metres, got {type(radius_m).__name__} {radius_m!r}"
+    if not (math.isfinite(radius_m) and radius_m >= 0):
+        return "radius_m", f"must be 0 (a straight) or a finite number of metres > 0, got {radius_m!r}"
+    if not _number(direction) or direction not in DIRECTIONS:
+        return "direction", f"must be +1 (left), -1 (right) or 0 (straight), got {direction!r}"
+    if direction != 0 and radius_m == 0:
+        return "radius_m", "an arc (direction +1 or -1) needs a radius > 0 m (radius 0 is a straight)"
+    if direction == 0 and radius_m != 0:
+        return "direction", f"is 0 (a straight) but radius_m is {radius_m!r}: give +1 (left) or -1 (right)"
+    return None
 
 
 @dataclass(frozen=True)
@@ -74,8 +112,15 @@ class Track:
     blend_radii: bool = False
 
     def __post_init__(self):
+        if not isinstance(self.closed, (bool, np.bool_)):
+            raise ArgumentTypeError("closed", f"must be True (a lap) or False (an open run), got "
+                                    f"{type(self.closed).__name__} {self.closed!r}", self.source)
+        if isinstance(self.closed, np.bool_):
+            object.__setattr__(self, "closed", bool(self.closed))
         if not self.segments and self.station_s_m is None:
             raise InputError(self.source, "segments", "track has no segments")
+        if self.segments:
+            _check_segments(self.source, self.segments)
         if not self.segments:  # a station track: arrays of numbers, equal lengths, increasing (qsslap.limits)
             check_stations(self.source, self.station_s_m, self.station_curvature_1pm, error=_argument_error)
 
@@ -159,6 +204,19 @@ def _read_only(mesh: Mesh) -> Mesh:
         if isinstance(a, np.ndarray):
             a.setflags(write=False)
     return mesh
+
+
+def _check_segments(source, segments):
+    """Each of ``segments`` a :class:`Segment` whose fields hold (a segment changed or unpickled
+    past its own check), else an :class:`ArgumentError` naming it: ``segments[3].radius_m``."""
+    if isinstance(segments, (str, bytes)) or not hasattr(segments, "__len__"):
+        raise ArgumentTypeError("segments", f"must be a sequence of Segment, got {type(segments).__name__}", source)
+    for i, g in enumerate(segments):
+        if not isinstance(g, Segment):
+            raise ArgumentTypeError(f"segments[{i}]", f"must be a Segment, got {type(g).__name__}", source)
+        problem = segment_problem(g.length_m, g.radius_m, g.direction)
+        if problem:
+            raise ArgumentError(f"segments[{i}].{problem[0]}", problem[1], source)
 
 
 def _argument_error(source, field, problem):

@@ -24,7 +24,14 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError, input_path
 
-from ..limits import MAX_CURVATURE_1PM, MAX_STATIONS, MIN_RADIUS_M, check_stations, check_track_length
+from ..limits import (
+    MAX_CURVATURE_1PM,
+    MAX_STATIONS,
+    MAX_TRACK_FILE_LINES,
+    MIN_RADIUS_M,
+    check_stations,
+    check_track_length,
+)
 from ..track import KINDS, Track
 from .oltra import make_segment
 from .tables import parse_float, read_table
@@ -53,7 +60,8 @@ def read_track_csv(path) -> Track:
     """Read qsslap's track CSV (layouts: the module docstring); bad input raises :class:`InputError`."""
     path = input_path(path)
     # comma-separated, the first row is the header (names as written), UTF-8 without a BOM
-    table = read_table(path, header="first", delimiter=",", encoding="utf-8", allow_empty=True)
+    table = read_table(path, header="first", delimiter=",", encoding="utf-8", allow_empty=True,
+                       max_lines=MAX_TRACK_FILE_LINES)
     meta = {}
     for text in table.comments:                 # '# key: value' directives before the header
         if ":" in text:

@@ -212,6 +212,46 @@ def _pause(count):
         time.sleep(3600)
 
 
+#: most local Dask workers per CPU this process may use: each worker is a Python process of its own
+#: (interpreter, numpy, numba, the solver: ~150 MB before any work) and beyond the cores they only
+#: take turns; 4 per core leaves room for workers that wait on files.  ``workers=1000000`` started
+#: processes until the machine hung.
+WORKERS_PER_CPU = 4
+
+
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity, else ``os.cpu_count()``)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def max_workers() -> int:
+    """The most local Dask workers a sweep starts: :data:`WORKERS_PER_CPU` x :func:`usable_cpus`."""
+    return WORKERS_PER_CPU * usable_cpus()
+
+
+def max_threads() -> int:
+    """The most numba threads of the batched solver: numba's own limit (``NUMBA_NUM_THREADS``, by
+    default the CPUs), as numba cannot start more."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
+
+
+def _check_count(argument, value, most, reason):
+    """``value`` (None: not given) a whole number from 1 to ``most``, else :class:`ArgumentError`."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ArgumentTypeError(argument, f"must be a whole number >= 1, got {type(value).__name__} {value!r}")
+    if value < 1:
+        raise ArgumentError(argument, f"must be a whole number >= 1, got {value}")
+    if value > most:
+        raise ArgumentError(argument, f"{value:,} is more than the limit of {most} ({reason})")
+
+
 def _check_chunk(chunk):
     if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1):
         raise ArgumentError("chunk", f"must be a whole number >= 1, got {chunk!r}")
@@ -433,6 +473,10 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
         raise ArgumentTypeError("params", "expected a list of KEY=SPEC texts, got one text")
     params = list(params)
     _check_chunk(chunk)
+    _check_count("workers", workers, max_workers(), f"{WORKERS_PER_CPU} per CPU of the {usable_cpus()} this "
+                 "process may use: each worker is a process of its own")
+    if threads is not None:
+        _check_count("threads", threads, max_threads(), "numba's NUMBA_NUM_THREADS: it starts no more")
     if workers is not None and scheduler:
         raise ArgumentError("workers", "a local cluster cannot be combined with a scheduler (give one of the two)")
     _check_scheduler(scheduler)
@@ -458,6 +502,10 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
             raise ArgumentError("competition", "points need an event target, not a track file")
         tgt = Target(track=load_track(target), start_speed_mps=start_speed_mps, kpis=kpis, ds=ds, compat=compat,
                      backend=backend, fmu=fmu)
+        if start_speed_mps is not None:  # above the baseline's top speed: refused before any setup runs
+            from ..simulate import check_speed, check_start_speed, make_backend
+
+            check_start_speed(check_speed(start_speed_mps, "start_speed_mps"), make_backend(car, compat=compat), car)
     specs = [parse_param(p) for p in params]
     for s in specs:
         check_key(s.key, car)

@@ -30,9 +30,10 @@ from qsslap.io.tables import read_table
 from qsslap.track import Segment, Track, mesh_optimumlap
 from qsslap_vehicle.dotnet import BinaryStream
 from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
-from tests.helpers import examples, shared_path
+from tests.helpers import ROOT, examples, shared_path
 
 SECONDS = 5  #: a refusal must come within this
+ROOT_RS8 = ROOT / "vehicles" / "rs8.toml"
 
 
 @contextlib.contextmanager
@@ -469,3 +470,237 @@ def test_fuzz_track_csv_bytes(tmp_path, data, prefix):
     p = tmp_path / "fuzz.csv"
     p.write_bytes(prefix + data)
     _read_or_refuse(p)
+
+
+# ----------------------------------------------------------------------------- sizes: refused before the work
+
+LOG_HEADER = b"t_s,v_mps,ay_mps2\n"
+
+
+@pytest.mark.parametrize("reader, ending", [
+    (lambda p: im.import_track(p, kind="log"), b"\n"),
+    (lambda p: im.import_track(p, kind="xy"), b"\n"),
+    (lambda p: im.import_track(p, kind="gps"), b"\n"),
+    (im.import_track, b"\n"),
+    (read_table, b"\r\n"),
+    (read_table, b"\r"),
+])
+def test_a_table_beyond_the_line_limit_is_refused_before_it_is_split(tmp_path, reader, ending):
+    """A 10 M-row log took 2 min 42 s and 5.7 GB to import (and ``correlate`` gave nothing after 180 s)."""
+    rows = limits.MAX_TABLE_LINES  # with the header: one line too many
+    path = write(tmp_path, "huge.csv", LOG_HEADER.replace(b"\n", ending) + b"1.5,15.0,0.5" + ending * 1 +
+                 (b"0.5,15.0,0.5" + ending) * (rows - 1))
+    refused(lambda: reader(path), "huge.csv", "lines", f"{rows + 1:,} lines", f"limit of {rows:,}")
+
+
+def test_a_table_at_the_line_limit_is_read(tmp_path):
+    lines = [f"{i},{i % 7}" for i in range(50)]
+    path = write(tmp_path, "t.csv", "x_m,y_m\n" + "\n".join(lines) + "\n")
+    assert len(read_table(path, max_lines=51).rows) == 50
+    refused(lambda: read_table(path, max_lines=50), "t.csv", "51 lines", "limit of 50")
+
+
+def test_correlate_refuses_a_log_beyond_the_line_limit_before_any_work(tmp_path):
+    from qsslap.correlate import correlate
+
+    path = write(tmp_path, "huge.csv", LOG_HEADER + b"0.5,15.0,0.5\n" * limits.MAX_TABLE_LINES)
+    refused(lambda: correlate(ROOT_RS8, path), "huge.csv", "lines", f"limit of {limits.MAX_TABLE_LINES:,}")
+
+
+def test_correlate_refuses_a_log_longer_than_its_limit_before_the_fit(tmp_path, monkeypatch):
+    from qsslap import correlate as cmod
+
+    def lap(*args, **kw):
+        raise AssertionError("simulated")
+
+    monkeypatch.setattr(cmod, "_lap", lap)
+    t = np.arange(0.0, 2000.0, 0.05)                      # 2000 s at 30 m/s: a 60 km "lap"
+    rows = "\n".join(f"{ti:.2f},30.0,{2.0 * math.sin(ti / 7):.4f}" for ti in t)
+    path = write(tmp_path, "long.csv", "t_s,v_mps,ay_mps2\n" + rows + "\n")
+    refused(lambda: cmod.correlate(ROOT_RS8, path), "long.csv", "distance", "60 km", "limit of 50 km")
+
+
+@pytest.mark.parametrize("quoted", [True, False])
+def test_a_cell_over_the_csv_field_limit_names_the_file_and_line(tmp_path, quoted):
+    """A field over 131 kB was the csv module's own error (an internal error)."""
+    cell = "7" * 200_000
+    text = f"x_m,y_m\n0,0\n1,{chr(34) + cell + chr(34) if quoted else cell + 'x'}\n2,0\n"
+    path = write(tmp_path, "wide.csv", text)
+    msg = refused(lambda: im.import_xy(path), "wide.csv", "line 3")
+    assert len(msg) < 300, msg
+    msg = refused(lambda: qsslap.load_track(write(tmp_path, "t.csv", "# closed: false\nkind,length_m,radius_m\n"
+                                                  f"straight,{chr(34) + cell + chr(34) if quoted else cell + 'x'},\n")),
+                  "t.csv", "line 3")
+    assert len(msg) < 300, msg
+
+
+def test_gpx_beyond_the_point_limit_is_refused_while_it_is_read(tmp_path, monkeypatch):
+    from qsslap.io.importers import gps
+
+    monkeypatch.setattr(gps, "MAX_GPX_POINTS", 50)
+    pts = "".join(f'<trkpt lat="{31 + 1e-4 * math.sin(i / 9):.7f}" lon="{121 + 1e-4 * math.cos(i / 9):.7f}"/>'
+                  for i in range(51))
+    path = write(tmp_path, "t.gpx", f'<gpx xmlns="http://www.topografix.com/GPX/1/1"><trk><trkseg>{pts}'
+                 "</trkseg></trk></gpx>")
+    refused(lambda: im.import_gps(path), "t.gpx", "trkpt", "limit of 50 points")
+
+
+def test_gpx_points_are_read_as_a_stream_in_order(tmp_path):
+    """The reader drops the points it has read in batches: every point is still read, in order."""
+    from qsslap.io.importers.gps import _read_gpx
+
+    n = 10_000
+    pts = "\n".join(f'<trkpt lat="{31 + i * 1e-7:.7f}" lon="{121 + i * 2e-7:.7f}"><ele>{i % 5}</ele></trkpt>'
+                    for i in range(n))
+    path = write(tmp_path, "t.gpx", f'<gpx xmlns="http://www.topografix.com/GPX/1/1"><trk><trkseg>{pts}'
+                 '</trkseg></trk><rte><rtept lat="x" lon="1"/></rte></gpx>')
+    lat, lon, ele = _read_gpx(path)
+    np.testing.assert_array_equal(lat, [float(f"{31 + i * 1e-7:.7f}") for i in range(n)])
+    np.testing.assert_array_equal(lon, [float(f"{121 + i * 2e-7:.7f}") for i in range(n)])
+    np.testing.assert_array_equal(ele, [float(i % 5) for i in range(n)])
+
+
+def test_a_cone_map_beyond_the_size_limit_is_refused_before_it_is_parsed(tmp_path):
+    path = write(tmp_path, "map.yaml", "cones_left: []\n# " + "x" * limits.MAX_CONE_MAP_BYTES + "\n")
+    refused(lambda: im.import_cones(path), "map.yaml", f"limit of {limits.MAX_CONE_MAP_BYTES:,} bytes")
+
+
+@pytest.mark.parametrize("text", [
+    "a = " + "[" * 100_000 + "]" * 100_000,
+    "a" + ".a" * 100_000 + " = 1",
+])
+def test_competition_toml_nested_too_deeply_is_one_line(tmp_path, text):
+    from qsslap.points import load_competition
+
+    path = write(tmp_path, "competition.toml", text + "\n")
+    refused(lambda: load_competition(path), "competition.toml", "nested")
+
+
+# ----------------------------------------------------------------------------- segments, closed: no silent nonsense
+
+@pytest.mark.parametrize("args, field, words", [
+    ((20.0, 10.0, 5), "direction", ["+1 (left), -1 (right) or 0", "got 5"]),     # scaled the curvature 5 x
+    ((20.0, 10.0, -7), "direction", ["got -7"]),
+    ((20.0, 10.0, 0.5), "direction", ["got 0.5"]),
+    ((20.0, 10.0, True), "direction", ["got True"]),
+    ((20.0, 10.0, "1"), "direction", ["got '1'"]),
+    ((20.0, -10.0, 1), "radius_m", ["finite number of metres > 0", "got -10"]),     # was accepted
+    ((20.0, math.nan, 1), "radius_m", ["got nan"]),                                  # "the car cannot move"
+    ((20.0, math.inf, -1), "radius_m", ["got inf"]),
+    ((20.0, 0.0, 1), "radius_m", ["needs a radius > 0 m"]),
+    ((20.0, 10.0), "direction", ["is 0 (a straight) but radius_m is 10"]),
+    ((math.nan, 10.0, 1), "length_m", ["got nan"]),                                  # "use ds >= nan m"
+    ((math.inf,), "length_m", ["got inf"]),
+    ((0.0,), "length_m", ["> 0", "got 0.0"]),
+    ((-5.0,), "length_m", ["got -5.0"]),
+    (("20",), "length_m", ["number of metres", "str"]),
+])
+def test_a_segment_that_is_not_a_straight_or_an_arc_is_refused(args, field, words):
+    refused(lambda: Segment(*args), f"{field}: ", *words, error=ArgumentError, argument=field)
+
+
+def test_valid_segments_keep_their_curvature():
+    assert Segment(20.0, 10.0, 1).curvature_1pm == 0.1
+    assert Segment(20.0, 10.0, -1.0).curvature_1pm == -0.1
+    assert Segment(20.0, 10.0, np.int64(-1)).kind == "right"
+    assert Segment(20.0).curvature_1pm == 0.0 and Segment(20.0, 0.0, 0).kind == "straight"
+
+
+def test_a_track_names_the_index_of_a_bad_segment():
+    bad = Segment(20.0, 10.0, 1)
+    object.__setattr__(bad, "radius_m", math.nan)           # past its own check (as an old pickle could)
+    refused(lambda: Track("t", True, (Segment(50.0), bad)), "segments[1].radius_m", "got nan",
+            error=ArgumentError, argument="segments[1].radius_m")
+    refused(lambda: Track("t", True, (Segment(50.0), (20.0, 10.0, 1))), "segments[1]", "must be a Segment",
+            error=ArgumentTypeError, argument="segments[1]")
+
+
+@pytest.mark.parametrize("closed", ["no", "false", 0, 1, None, 1.0])
+def test_closed_must_be_a_bool(closed):
+    """``Track(..., closed='no')`` was a closed track."""
+    refused(lambda: Track("t", closed, (Segment(50.0),)), "closed", "True (a lap) or False", error=ArgumentTypeError,
+            argument="closed")
+    refused(lambda: Track("t", closed, (), np.array([0.0, 10.0]), np.zeros(2)), "closed", error=ArgumentTypeError,
+            argument="closed")
+
+
+def test_a_numpy_bool_is_a_bool():
+    track = Track("t", np.bool_(False), (Segment(50.0),))
+    assert track.closed is False and track.mesh(1.0).closed is False
+
+
+@pytest.mark.parametrize("call", [
+    lambda f: im.import_track(f, kind="xy", closed="no"),
+    lambda f: im.import_xy(f, closed="no"),
+    lambda f: im.import_gps(f, closed=1),
+    lambda f: im.import_log(f, closed="false"),
+    lambda f: im.import_cones(f, closed="no"),
+])
+def test_importers_refuse_a_closed_that_is_not_a_bool_before_reading(tmp_path, call):
+    fifo = tmp_path / "a.csv"
+    os.mkfifo(fifo)                                       # reading it first would block (or say FIFO)
+    refused(lambda: call(fifo), "closed", error=ArgumentTypeError, argument="closed")
+
+
+@pytest.mark.parametrize("field, words", [("radius_m", ["line 3 radius_m", "finite number", "'nan'"]),
+                                          ("length_m", ["line 3 length_m", "finite number", "'nan'"])])
+def test_nan_in_a_segment_file_names_the_line_and_field(tmp_path, field, words):
+    row = "left,nan,10\n" if field == "length_m" else "left,10,nan\n"
+    refused(lambda: qsslap.load_track(write(tmp_path, "t.csv", SEG + row)), "t.csv", *words)
+
+
+cell = st.one_of(st.sampled_from(["0", "1.5", "-2e3", "nan", "", "x", '"', '"1,2"', "#"]),
+                 st.integers(0, 300_000).map(lambda n: "7" * n),
+                 st.integers(131_000, 140_000).map(lambda n: '"' + "7" * n + '"'))
+table_text = st.tuples(st.lists(st.lists(cell, min_size=1, max_size=3), min_size=1, max_size=12),
+                       st.sampled_from(["\n", "\r\n", "\r", "\x0c", "\u2028"]))
+
+
+@settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(table=table_text, max_lines=st.integers(1, 14))
+def test_fuzz_table_sizes_and_cells(tmp_path, table, max_lines):
+    """Random line counts against a line limit, line ends of every kind, cells up to 300 kB (quoted or not):
+    a table of at most the limit's lines, or one short line naming the file."""
+    rows, end = table
+    text = "x_m,y_m" + end + end.join(",".join(r) for r in rows) + end
+    path = tmp_path / "t.csv"
+    path.write_text(text, encoding="utf-8", newline="")
+    with deadline():
+        try:
+            t = read_table(path, max_lines=max_lines)
+        except InputError as exc:
+            msg = str(exc)
+            assert "\n" not in msg and len(msg) < 300 and msg.startswith(str(path)), msg[:400]
+            if len(text.splitlines()) > max_lines:
+                assert "lines" in msg, msg
+            return
+        assert len(text.splitlines()) <= max_lines
+        for i in range(len(t.names)):
+            try:
+                t.column(i, t.names[i])
+            except InputError as exc:
+                assert "\n" not in str(exc) and len(str(exc)) < 300
+
+
+wild_number = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10),
+                        st.sampled_from([0.0, -0.0, 1.0, -1.0, 5e-324, 1e300]), st.booleans(), st.text(max_size=3),
+                        st.none())
+
+
+@settings(max_examples=examples(300), deadline=None)
+@given(length=wild_number, radius=wild_number, direction=wild_number)
+def test_fuzz_segments(length, radius, direction):
+    """Any Segment(length, radius, direction): a straight or an arc with the curvature it says, or an
+    ArgumentError naming the field."""
+    try:
+        g = Segment(length, radius, direction)
+    except ArgumentError as exc:
+        assert exc.argument in ("length_m", "radius_m", "direction") and "\n" not in str(exc)
+        return
+    assert math.isfinite(g.length_m) and g.length_m > 0
+    assert direction in (-1, 0, 1) and not isinstance(direction, bool)
+    if direction == 0:
+        assert radius == 0 and g.curvature_1pm == 0.0 and g.kind == "straight"
+    else:
+        assert math.isfinite(radius) and radius > 0 and g.curvature_1pm == direction / radius
+        assert g.kind == ("left" if direction > 0 else "right")

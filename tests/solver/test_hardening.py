@@ -184,7 +184,7 @@ SLIVER_TRACKS = {
     "corner sliver": (Segment(50.0), Segment(1e-15, 10.0, 1), Segment(50.0)),
     "first": (Segment(1e-15, 10.0, 1), Segment(50.0), Segment(30.0, 15.0, -1)),
     "last": (Segment(50.0), Segment(30.0, 15.0, -1), Segment(1e-12, 8.0, 1)),
-    "two": (Segment(50.0), Segment(1e-15, 10.0, 1), Segment(0.0), Segment(40.0, 20.0, 1), Segment(20.0)),
+    "two": (Segment(50.0), Segment(1e-15, 10.0, 1), Segment(5e-324), Segment(40.0, 20.0, 1), Segment(20.0)),
 }
 
 

@@ -31,7 +31,7 @@ from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError, 
 
 from ...track import Track
 from ..tables import Table, read_table
-from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS
+from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS, check_closed
 from .cones import CONE_RESAMPLE_M, import_cones, order_cones, track_from_cones
 from .gps import (
     LAT_NAMES,
@@ -94,6 +94,7 @@ def check_options(kind, options):
     for key in given:
         if key not in _ALL_OPTIONS:
             raise ArgumentTypeError(key, f"is not an option of import_track (options: {', '.join(_ALL_OPTIONS)})")
+    check_closed(given.get("closed"))
     if kind not in OPTIONS:
         return given
     for key in given:

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, InputError, input_path, regular_file_size
+from qsslap_vehicle.errors import InputError, input_path, regular_file_size
 
 from ... import geometry as geo
-from ...limits import MAX_CONES_PER_SIDE, MAX_COORDINATE_M, MAX_DTW_CELLS
+from ...limits import MAX_CONE_MAP_BYTES, MAX_CONES_PER_SIDE, MAX_COORDINATE_M, MAX_DTW_CELLS
 from ...ordering import dtw_pairs, shortest_tour
 from ...track import Track
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, check_width
@@ -92,7 +92,7 @@ def track_from_cones(left, right, *, closed=None, start=None, smooth_m=DEFAULT_S
         if len(p) > MAX_CONES_PER_SIDE:
             raise InputError(source, label, f"{len(p):,} cones on this side, more than the limit of "
                              f"{MAX_CONES_PER_SIDE:,}")
-    check_width(smooth_m, ds, source)
+    check_width(smooth_m, ds, source, closed)
     if circle not in ("right", "left"):
         raise InputError(source, "circle", f"must be right or left, got {circle!r}")
     circles = detect_skidpad(left, right)
@@ -162,14 +162,14 @@ def import_cones(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None
     other keys are ignored.  See :func:`track_from_cones`.
     """
     path = input_path(path)
-    check_width(DEFAULT_SMOOTH_M["cones"] if smooth_m is None else smooth_m, ds, path)  # before reading
+    check_width(DEFAULT_SMOOTH_M["cones"] if smooth_m is None else smooth_m, ds, path, closed)  # before reading
     try:
         import yaml
     except ImportError:  # pragma: no cover - pyyaml is a dependency
         raise InputError(path, None, "reading a cone map needs PyYAML (pip install pyyaml)") from None
     try:
         loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
-        regular_file_size(path, MAX_TEXT_FILE_BYTES)  # a FIFO or a device is refused unopened
+        regular_file_size(path, MAX_CONE_MAP_BYTES)  # a FIFO or a device is refused unopened
         data = yaml.load(path.read_text(encoding="utf-8"), Loader=loader)
     except OSError as exc:
         raise InputError(path, None, f"cannot read file ({exc.strerror})") from None

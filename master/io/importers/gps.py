@@ -13,6 +13,7 @@ import numpy as np
 from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, ArgumentError, InputError, input_path, regular_file_size
 
 from ... import geometry as geo
+from ...limits import MAX_GPX_POINTS
 from ...track import Track
 from ..tables import is_number, read_table
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, check_width
@@ -145,25 +146,51 @@ def track_from_latlon(lat_deg, lon_deg, alt_m=None, *, closed=None, smooth_m=DEF
 
 
 def _read_gpx(path):
+    """(lat, lon, ele or None) of a GPX file's ``trkpt`` elements (else its ``rtept``), read as a
+    stream: each point is dropped from the tree once read, so memory holds only the numbers; more
+    than :data:`~qsslap.limits.MAX_GPX_POINTS` points are refused while reading."""
     import xml.etree.ElementTree as ET
 
     regular_file_size(path, MAX_TEXT_FILE_BYTES)  # a FIFO or a device is refused unopened
+    found = {"trkpt": ([], [], []), "rtept": ([], [], [])}
+    bad = {}  # tag -> the first point without a numeric lat/lon (refused if that tag's points are used)
+    stack = []  # [element, children of it ended] of the open elements: the ended ones are dropped in batches
     try:
-        root = ET.parse(path).getroot()
+        for event, el in ET.iterparse(path, events=("start", "end")):
+            if event == "start":
+                stack.append([el, 0])
+                continue
+            stack.pop()
+            if stack:  # the events come in document order: the children ended are the first ones
+                parent = stack[-1]
+                parent[1] += 1
+                if parent[1] >= 4096:
+                    del parent[0][:parent[1]]
+                    parent[1] = 0
+            tag = el.tag.rpartition("}")[2]
+            if tag not in found:
+                continue
+            lat, lon, ele = found[tag]
+            k = len(lat) + 1
+            if k > MAX_GPX_POINTS:
+                raise InputError(path, tag, f"more than the limit of {MAX_GPX_POINTS:,} points")
+            try:
+                la, lo = float(el.get("lat")), float(el.get("lon"))
+            except (TypeError, ValueError):
+                bad.setdefault(tag, k)
+                la = lo = math.nan
+            lat.append(la)
+            lon.append(lo)
+            e = el.find("{*}ele")
+            ele.append(float(e.text) if e is not None and e.text and is_number(e.text.strip()) else math.nan)
     except (OSError, ET.ParseError) as exc:
         raise InputError(path, None, f"cannot read GPX ({exc})") from None
-    pts = root.findall(".//{*}trkpt") or root.findall(".//{*}rtept")
-    if not pts:
+    tag = "trkpt" if found["trkpt"][0] else "rtept"
+    lat, lon, ele = found[tag]
+    if not lat:
         raise InputError(path, "trkpt", "no track points (trkpt) in the GPX file")
-    lat, lon, ele = [], [], []
-    for k, p in enumerate(pts, 1):
-        try:
-            lat.append(float(p.get("lat")))
-            lon.append(float(p.get("lon")))
-        except (TypeError, ValueError):
-            raise InputError(path, f"trkpt {k}", "lat/lon attribute missing or not a number") from None
-        e = p.find("{*}ele")
-        ele.append(float(e.text) if e is not None and e.text and is_number(e.text.strip()) else math.nan)
+    if tag in bad:
+        raise InputError(path, f"{tag} {bad[tag]}", "lat/lon attribute missing or not a number")
     ele = np.array(ele)
     return np.array(lat), np.array(lon), (ele if np.all(np.isfinite(ele)) else None)
 
@@ -186,7 +213,7 @@ def import_gps(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, 
     if latlon_order is not None and latlon_order not in LATLON_ORDERS:
         raise ArgumentError("latlon_order", f"must be one of {', '.join(LATLON_ORDERS)}, got {latlon_order!r}")
     smooth_m = DEFAULT_SMOOTH_M["gps"] if smooth_m is None else smooth_m
-    check_width(smooth_m, ds, path)                                   # before reading the file
+    check_width(smooth_m, ds, path, closed)                                # before reading the file
     if path.suffix.lower() == ".gpx":
         if latlon_order is not None:
             raise ArgumentError("latlon_order", "does not apply to a GPX file (its lat/lon attributes are named)")

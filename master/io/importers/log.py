@@ -134,7 +134,7 @@ def track_from_log(v_mps, *, s_m=None, t_s=None, ay_mps2=None, yaw_rate_radps=No
         ``raw_curvature_1pm`` (per sample) and ``x_m``, ``y_m`` integrated from the curvature
         (a picture of the line: closed laps are closed by spreading the drift).
     """
-    check_width(smooth_m, ds, source)
+    check_width(smooth_m, ds, source, closed)
     v = np.asarray(v_mps, dtype=float).ravel()
     n = len(v)
     if n < geo.MIN_POINTS:
@@ -250,7 +250,7 @@ def import_log(path, *, closed=True, smooth_m=None, ds=DEFAULT_DS_M, name=None,
     lateral acceleration ``ay_mps2`` or ``ay_g`` (left positive); yaw rate ``yaw_rate_radps`` or
     ``yaw_rate_degps`` (counter-clockwise positive).  See :func:`track_from_log`.
     """
-    check_width(DEFAULT_SMOOTH_M["log"] if smooth_m is None else smooth_m, ds, path)  # before reading
+    check_width(DEFAULT_SMOOTH_M["log"] if smooth_m is None else smooth_m, ds, path, closed)  # before reading
     table = read_table(path)
     src = table.source
     if not table.header:

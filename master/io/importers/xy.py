@@ -45,7 +45,7 @@ def track_from_xy(x_m, y_m, *, closed=None, smooth_m=DEFAULT_SMOOTH_M["xy"], ds=
         ``y_m`` (smoothed line at the stations), ``raw_s_m`` / ``raw_curvature_1pm`` (three-point
         curvature of the input points), ``smooth_m`` and the carried values.
     """
-    check_width(smooth_m, ds, source)
+    check_width(smooth_m, ds, source, closed)
     x = np.asarray(x_m, dtype=float).ravel()
     y = np.asarray(y_m, dtype=float).ravel()
     if closed is None:
@@ -71,7 +71,7 @@ def import_xy(path, *, closed=None, smooth_m=None, ds=DEFAULT_DS_M, name=None, a
     half-widths, TUMFTM) and ``z_m``; without a header the columns are taken in TUMFTM's order
     ``x, y, w_right, w_left``.
     """
-    check_width(DEFAULT_SMOOTH_M["xy"] if smooth_m is None else smooth_m, ds, path)   # before reading
+    check_width(DEFAULT_SMOOTH_M["xy"] if smooth_m is None else smooth_m, ds, path, closed)   # before reading
     table = read_table(path)
     src = table.source
     ix = table.require(("x_m", "x"), "x", 0)
