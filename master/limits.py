@@ -104,7 +104,8 @@ MAX_TABLE_LINES = 4_000_000
 #: a stream (each point dropped once read), so memory is the points' numbers only.
 MAX_GPX_POINTS = MAX_TABLE_LINES
 #: Largest cone map (YAML) read [bytes].  The largest map allowed (:data:`MAX_CONES_PER_SIDE` a side)
-#: is ~0.1 MB in fssim's layout (its FSG map, 190 cones: 8.7 kB); a YAML parse takes ~1 s per 5 MB.
+#: is ~0.1 MB in fssim's layout (its FSG map: 8.7 kB); a YAML parse takes ~1 s per MB (measured: 2000
+#: cones written as 44 kB, 0.05 s), so a 1 MiB map is read in about a second.
 MAX_CONE_MAP_BYTES = 2**20
 #: Most lines of a qsslap track CSV: its stations (:data:`MAX_STATIONS`), the header and the comments.
 MAX_TRACK_FILE_LINES = 5_001_000

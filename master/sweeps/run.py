@@ -213,9 +213,9 @@ def _pause(count):
 
 
 #: most local Dask workers per CPU this process may use: each worker is a Python process of its own
-#: (interpreter, numpy, numba, the solver: ~150 MB before any work) and beyond the cores they only
-#: take turns; 4 per core leaves room for workers that wait on files.  ``workers=1000000`` started
-#: processes until the machine hung.
+#: (an interpreter with numpy, numba and the solver loaded) and beyond the cores they only take
+#: turns; 4 per core leaves room for workers that wait on files.  ``workers=1000000`` hung, starting
+#: processes.
 WORKERS_PER_CPU = 4
 
 
