@@ -40,6 +40,8 @@ from pathlib import Path
 from xml.dom.minidom import parseString
 from xml.etree import ElementTree
 
+from qsslap_vehicle.errors import InputError
+
 MODEL_IDENTIFIER = "QSSVehicle"
 MIN_PYTHON = (3, 11)
 NUMPY_REQUIREMENT = "numpy>=1.26"
@@ -115,17 +117,12 @@ def package_sources() -> list[Path]:
 
 
 def pythonfmu_sources() -> list[Path]:
-    import pythonfmu
-
+    pythonfmu = _need("pythonfmu", FMU_EXTRA, "the FMU build")
     return sorted(Path(pythonfmu.__file__).parent.glob("*.py"))
 
 
 def pythonfmu3_sources() -> list[Path]:
-    try:
-        import pythonfmu3
-    except ImportError:
-        raise BuildError("the FMI 3.0 build needs pythonfmu3 (pip install -e \".[fmu3]\", or "
-                         "pip install pythonfmu3==0.3.4)") from None
+    pythonfmu3 = _need("pythonfmu3", FMU3_EXTRA, "the FMI 3.0 build")
     return sorted(Path(pythonfmu3.__file__).parent.glob("*.py"))
 
 
@@ -172,11 +169,27 @@ def guid_of(digest: str) -> str:
 
 
 def _cache_root() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "qsslap" / "fmu"
+    """The FMU cache folder ``qsslap.cache.cache_root()/fmu`` (made private, 0700, where a build writes to it)."""
+    from .cache import cache_root
+
+    return cache_root() / "fmu"
+
+
+#: what to install where the build's Python packages are missing (the extras of pyproject.toml)
+FMU_EXTRA = "pip install 'qsslap[fmu]'"
+FMU3_EXTRA = "pip install 'qsslap[fmu3]'"
+
+
+def _need(module: str, extra: str, what: str):
+    """``import module``, or a BuildError naming what to install."""
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise BuildError(f"{what} needs {module}, which is not installed ({extra})") from None
 
 
 def default_fmu_path(fmi: int = 2) -> Path:
-    """Where the default FMU lives: ``$XDG_CACHE_HOME/qsslap/fmu/QSSVehicle-<digest>.fmu`` (built on first use
+    """Where the default FMU lives: ``qsslap.cache.cache_root()/fmu/QSSVehicle-<digest>.fmu`` (built on first use
     by :func:`qsslap.solver.fmu.resolve_fmu_path`; the digest changes with the sources); ``fmi=3``:
     ``QSSVehicle3-<digest>.fmu``."""
     if fmi == 3:
@@ -301,18 +314,25 @@ def _zip_time() -> tuple:
 
 
 def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
-    """``entries`` (sorted, fixed timestamps and modes) as the zip ``path``, written under a temporary
-    name beside it and renamed into place."""
+    """``entries`` (sorted, fixed timestamps and modes) as the zip ``path``, through the one writer
+    (``qsslap.outputs.atomic_write``: a temporary file beside it, renamed into place)."""
+    from .outputs import atomic_write
+
     stamp = _zip_time()
-    partial = path.with_name(f".{path.name}.{os.getpid()}.partial")
-    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
-        for name in sorted(entries):
-            info = zipfile.ZipInfo(name, stamp)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = (0o755 if name.endswith((".so", ".dll")) else 0o644) << 16
-            info.create_system = 3
-            z.writestr(info, entries[name])
-    os.replace(partial, path)
+
+    def write(f):
+        with zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+            for name in sorted(entries):
+                info = zipfile.ZipInfo(name, stamp)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = (0o755 if name.endswith((".so", ".dll")) else 0o644) << 16
+                info.create_system = 3
+                z.writestr(info, entries[name])
+
+    try:
+        atomic_write(path, write, "the FMU")
+    except InputError as exc:
+        raise BuildError(str(exc)) from None
 
 
 # ----------------------------------------------------------------------------- the build
@@ -331,13 +351,16 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
         raise BuildError(f"fmi must be 2 or 3, got {fmi!r}")
     if fmi == 3:
         return build3(vehicle_path, output, validate)
+    _need("pythonfmu", FMU_EXTRA, "the FMU build")
+    if validate is True:
+        _need("fmpy", FMU_EXTRA, "the FMU build's validation")
     from pythonfmu import FmuBuilder
 
     vehicle_path, output = _vehicle_and_output(vehicle_path, output, 2)
     digest = build_digest(vehicle_path)
     short = digest[:12]
     package_name, slave_name = f"qssfmu_{short}_vehicle", f"qssfmu_{short}_slave"
-    output.parent.mkdir(parents=True, exist_ok=True)
+    _output_folder(output)
     with tempfile.TemporaryDirectory(prefix="qssfmu_build_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()
@@ -370,6 +393,22 @@ def _stage_physics(stage: Path, package_name: str, vehicle_path: Path) -> tuple[
     vehicles.mkdir()
     shutil.copyfile(vehicle_path, vehicles / vehicle_path.name)
     return pkg, vehicles
+
+
+def _output_folder(output: Path) -> None:
+    """Make the folder of ``output``: the private cache folder (``qsslap.cache.private_dir``) where it is the
+    cache's, else the folder named (parents made)."""
+    from .cache import private_dir
+
+    try:
+        if output.parent == _cache_root().absolute():
+            private_dir("fmu")
+        else:
+            output.parent.mkdir(parents=True, exist_ok=True)
+    except InputError as exc:
+        raise BuildError(str(exc)) from None
+    except OSError as exc:
+        raise BuildError(f"cannot make the folder {output.parent} ({exc.strerror or exc})") from None
 
 
 def _vehicle_and_output(vehicle_path, output, fmi):
@@ -410,13 +449,14 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     FMI 3.0 arrays (``<Dimension start>``); the instantiationToken is the digest's GUID, no generation date,
     sorted entries with fixed timestamps."""
     pythonfmu3_sources()  # a clear error where pythonfmu3 is missing
+    _need("fmpy", FMU3_EXTRA, "the FMI 3.0 build")
     from pythonfmu3 import FmuBuilder
 
     vehicle_path, output = _vehicle_and_output(vehicle_path, output, 3)
     digest = build_digest(vehicle_path, fmi=3)
     prefix = f"qssfmu3_{digest[:12]}_"
     package_name, core_name, slave_name, pfmu_name = (prefix + n for n in ("vehicle", "core", "slave", "pythonfmu"))
-    output.parent.mkdir(parents=True, exist_ok=True)
+    _output_folder(output)
     with tempfile.TemporaryDirectory(prefix="qssfmu3_build_") as tmp:
         stage = Path(tmp) / "stage"
         stage.mkdir()

@@ -40,6 +40,7 @@ import ctypes
 import os
 import re
 import shutil
+import stat
 import sys
 import tempfile
 import threading
@@ -125,47 +126,39 @@ def resolve_fmu_path(fmu_path=None) -> Path:
 # ----------------------------------------------------------------------------- the file itself
 
 MAX_MODEL_DESCRIPTION_BYTES = 64 * 2**20  #: a larger modelDescription.xml is refused unread
-_checked: dict[tuple, str] = {}  # (path, mtime, size) -> model identifier
+_checked: dict[tuple, tuple] = {}  # (path, mtime, size) -> (model identifier, modelDescription bytes)
+
+
+def _file_key(path: Path) -> tuple:
+    st = os.stat(path)
+    return (str(path.resolve()), st.st_mtime_ns, st.st_size)
 
 
 def check_fmu_file(path) -> str:
     """Check that ``path`` is an FMI 2.0 or 3.0 co-simulation FMU with a binary for this platform, before
     anything is extracted or instantiated; its model identifier, or InputError naming the file and
-    what is wrong (not a zip, no or a broken ``modelDescription.xml``, another FMI version or no
-    co-simulation, no binary for this platform)."""
-    import stat
-    import xml.etree.ElementTree as ET
-    import zipfile
+    what is wrong: larger than ``qsslap.archive.FMU_LIMITS``, not a zip, an entry that could leave the
+    folder it is unpacked into (``qsslap.archive``), no or a broken ``modelDescription.xml`` (a document
+    type declaration is refused: no entities), another FMI version or no co-simulation, no GUID (FMI 3.0:
+    instantiationToken), no binary for this platform."""
+    _model_description_bytes(Path(path))
+    return _checked[_file_key(Path(path))][0]
 
-    path = Path(path)
-    try:
-        st = os.stat(path)
-    except OSError as exc:
-        raise _input_error(path, None, f"cannot read the FMU ({exc.strerror})") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise _input_error(path, None, "is not a regular file (an FMU is a .fmu zip file)")
-    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+
+def _model_description_bytes(path: Path) -> bytes:
+    """The checked modelDescription.xml of ``path`` (see :func:`check_fmu_file`)."""
+    from qsslap import archive
+
+    limits = archive.FMU_LIMITS
+    archive.check_archive_file(path, limits)
+    key = _file_key(path)
     if key in _checked:
-        return _checked[key]
-    try:
-        with zipfile.ZipFile(path) as z:
-            try:
-                info = z.getinfo("modelDescription.xml")
-            except KeyError:
-                raise _input_error(path, None, "not an FMU: the zip has no modelDescription.xml") from None
-            if info.file_size > MAX_MODEL_DESCRIPTION_BYTES:
-                raise _input_error(path, "modelDescription.xml", f"is {info.file_size:,} bytes, more than "
-                                   f"{MAX_MODEL_DESCRIPTION_BYTES:,}")
-            text = z.read(info)
-            names = set(z.namelist())
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, NotImplementedError, RuntimeError) as exc:
-        raise _input_error(path, None, f"not an FMU: not a readable zip file ({exc})") from None
-    except OSError as exc:
-        raise _input_error(path, None, f"cannot read the FMU ({exc.strerror or exc})") from None
-    try:
-        root = ET.fromstring(text)
-    except ET.ParseError as exc:
-        raise _input_error(path, "modelDescription.xml", f"is not valid XML ({exc})") from None
+        return _checked[key][1]
+    paths = archive.entry_names(path, limits)
+    if "modelDescription.xml" not in paths:
+        raise _input_error(path, None, "not an FMU: the zip has no modelDescription.xml")
+    text = archive.read_entry(path, "modelDescription.xml", MAX_MODEL_DESCRIPTION_BYTES, limits)
+    root = archive.parse_xml(text, path, "modelDescription.xml")
     if root.tag != "fmiModelDescription":
         raise _input_error(path, "modelDescription.xml", f"root element is <{root.tag}>, not <fmiModelDescription>")
     version = root.get("fmiVersion") or ""
@@ -175,86 +168,178 @@ def check_fmu_file(path) -> str:
         what = f"FMI {version}" if version == "2.0" or fmi3 else f"FMI {version or '(no fmiVersion)'}"
         raise _input_error(path, None, f"not an FMI 2.0 or 3.0 co-simulation FMU ({what}"
                            f"{' without co-simulation' if cs is None and (version == '2.0' or fmi3) else ''})")
+    token = "instantiationToken" if fmi3 else "guid"
+    if not (root.get(token) or "").strip():
+        raise _input_error(path, "modelDescription.xml", f"has no {token}")
     ident = cs.get("modelIdentifier")
     if not ident:
         raise _input_error(path, "modelDescription.xml", "CoSimulation has no modelIdentifier")
+    if "/" in ident or ident in (".", ".."):
+        raise _input_error(path, "modelDescription.xml", f"modelIdentifier {ident[:80]!r} is not a file name")
     from fmpy import platform, platform_tuple, sharedLibraryExtension
 
     binary = f"binaries/{platform_tuple if fmi3 else platform}/{ident}{sharedLibraryExtension}"
-    if binary not in names:
-        have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+    if binary not in paths:
+        have = sorted({n.split("/")[1] for n in paths if n.startswith("binaries/") and n.count("/") >= 2})
         raise _input_error(path, None, f"has no binary for this platform ({binary}; it has "
                            f"{', '.join(have) if have else 'no binaries'})")
-    _checked[key] = ident
-    return ident
+    _checked[key] = (ident, text)
+    return text
+
+
+def model_description(path):
+    """fmpy's ModelDescription of the FMU ``path``, read from its checked modelDescription.xml (never from a
+    file it names); fmpy's own problems with it (schema validation, values) as InputError."""
+    import io
+    import zipfile
+
+    from fmpy import read_model_description
+
+    text = _model_description_bytes(Path(path))
+    only = io.BytesIO()  # fmpy reads a file object as a zip: one holding the checked modelDescription alone
+    with zipfile.ZipFile(only, "w", zipfile.ZIP_STORED) as z:
+        z.writestr("modelDescription.xml", text)
+    only.seek(0)
+    try:
+        return read_model_description(only)
+    except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exceptions (and ValidationError) for bad content
+        problem = " ".join(str(exc).split())
+        raise _input_error(path, "modelDescription.xml", f"fmpy cannot read it ({problem[:300]})") from None
 
 
 # ----------------------------------------------------------------------------- extraction cache
-# An FMU is unzipped once per content into $XDG_CACHE_HOME/qsslap/fmu/<digest>/ (default
-# ~/.cache), shared by processes and kept (worker processes that are killed cannot clean up after
-# themselves); where that folder is not writable, into a temporary folder removed at exit.
+# An FMU is unzipped once per content into qsslap.cache.cache_root()/fmu/<digest>/ (a private
+# folder: 0700, this user's), shared by processes and kept (worker processes that are killed
+# cannot clean up after themselves); every extraction goes through qsslap.archive.unpack (names
+# kept inside, no links, size caps; a failure leaves nothing).  The unpacked FMUs there are kept
+# under MAX_CACHE_BYTES in all (the least recently used removed first) and for KEEP_DAYS unused.
+# Where that folder cannot be used, into a temporary folder removed at exit.
 
 _lock = threading.Lock()
-_extracted: dict[tuple, tuple] = {}  # (path, mtime, size) -> (unzip dir, model description)
+_extracted: dict[tuple, str] = {}  # (path, mtime, size) -> unzip dir
 _temporary: list[tuple[str, int]] = []  # (fallback temporary folder, pid that made it)
 _live: weakref.WeakSet = weakref.WeakSet()
 KEEP_DAYS = 30  #: extracted FMUs not used for this long are removed when another one is extracted
+MAX_CACHE_BYTES = 2 * 2**30  #: the unpacked FMUs in the cache, in all (least recently used removed first)
+IN_USE_S = 3600  #: a folder used this recently is never removed (another process may still load from it)
+STALE_PARTIAL_S = 3600  #: a partial extraction this old is abandoned (its process was killed) and removed
 
 
 def _cache_root() -> Path:
-    return Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "qsslap" / "fmu"
+    """The FMU cache folder (``qsslap.cache.cache_root()/fmu``), made private (0700, this user's) here."""
+    from qsslap.cache import private_dir
+
+    return private_dir("fmu")
 
 
 def _unzip(path: Path) -> str:
     """The folder holding ``path`` unzipped (extracted now if this content was not yet)."""
     import hashlib
 
-    from fmpy import extract
+    from qsslap import archive
+    from qsslap_vehicle.errors import InputError
 
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:20]
-    root = _cache_root()
-    target = root / digest
+    h = hashlib.sha256()
+    with open(path, "rb") as f:  # the size is bounded: check_fmu_file ran first
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    digest = h.hexdigest()[:20]
     try:
-        if not (target / "modelDescription.xml").is_file():
-            root.mkdir(parents=True, exist_ok=True)
-            tmp = tempfile.mkdtemp(prefix=f".{digest}-", dir=root)
-            extract(str(path), unzipdir=tmp)
-            try:
-                os.rename(tmp, target)
-            except OSError:  # another process extracted it meanwhile
-                shutil.rmtree(tmp, ignore_errors=True)
-            _prune(root, keep=target)
-        os.utime(target)
-        return str(target)
-    except OSError:
-        tmp = tempfile.mkdtemp(prefix="qsslap_fmu_")
-        _temporary.append((tmp, os.getpid()))
-        return extract(str(path), unzipdir=tmp)
-
-
-def _prune(root: Path, keep: Path):
-    """Remove extracted FMUs (and abandoned partial extractions) unused for KEEP_DAYS."""
-    import time
-
-    limit = time.time() - KEEP_DAYS * 86400
-    for d in root.iterdir():
+        root = _cache_root()
+    except InputError:  # the cache folder is refused (not this user's, a link, ...): a private temporary one
+        root = None
+    if root is not None:
+        target = root / digest
         try:
-            if d != keep and d.is_dir() and d.stat().st_mtime < limit:
-                shutil.rmtree(d, ignore_errors=True)
+            if not (target / "modelDescription.xml").is_file():
+                try:
+                    archive.unpack(path, target, archive.FMU_LIMITS)
+                except FileExistsError:  # another process extracted it meanwhile
+                    pass
+                _prune(root, keep=target)
+            os.utime(target)
+            return str(target)
         except OSError:
             pass
+    tmp = tempfile.mkdtemp(prefix="qsslap_fmu_")
+    _temporary.append((tmp, os.getpid()))
+    return str(archive.unpack(path, Path(tmp) / "fmu", archive.FMU_LIMITS))
+
+
+def _tree_bytes(folder: Path) -> int:
+    total = 0
+    for dirpath, _, filenames in os.walk(folder):
+        for name in filenames:
+            try:
+                total += os.lstat(os.path.join(dirpath, name)).st_size
+            except OSError:
+                pass
+    return total
+
+
+def _prune(root: Path, keep: Path, *, max_bytes: int | None = None, now: float | None = None):
+    """Bound the cache ``root``: remove unpacked FMUs unused for KEEP_DAYS, then the least recently used
+    ones until the rest is at most ``max_bytes`` (default MAX_CACHE_BYTES), and partial extractions
+    abandoned for STALE_PARTIAL_S; ``keep`` and folders used in the last IN_USE_S stay.  Built FMU files
+    (``*.fmu``) are left alone.  Links are removed, never followed."""
+    import time
+
+    max_bytes = MAX_CACHE_BYTES if max_bytes is None else max_bytes
+    now = time.time() if now is None else now
+    folders = []
+    for d in root.iterdir():
+        try:
+            st = os.lstat(d)
+        except OSError:
+            continue
+        if d == keep:
+            folders.append((st.st_mtime, d, _tree_bytes(d), True))
+            continue
+        if stat.S_ISLNK(st.st_mode):
+            _remove(d)
+            continue
+        if not stat.S_ISDIR(st.st_mode):
+            continue
+        if d.name.startswith("."):  # a partial extraction (archive.unpack's mkdtemp)
+            if st.st_mtime < now - STALE_PARTIAL_S:
+                _remove(d)
+            continue
+        if st.st_mtime < now - KEEP_DAYS * 86400:
+            _remove(d)
+            continue
+        folders.append((st.st_mtime, d, _tree_bytes(d), st.st_mtime >= now - IN_USE_S))
+    total = sum(size for _, _, size, _ in folders)
+    for _, d, size, busy in sorted(folders, key=lambda f: f[0]):
+        if total <= max_bytes:
+            break
+        if not busy:
+            _remove(d)
+            total -= size
+
+
+def _remove(path: Path) -> None:
+    try:
+        if os.path.islink(path) or not os.path.isdir(path):
+            os.unlink(path)
+        else:
+            shutil.rmtree(path, ignore_errors=True)
+    except OSError:
+        pass
 
 
 def _load(path: Path):
-    """(unzip directory, model description) of ``path``, looked up once per process and file version."""
-    from fmpy import read_model_description
+    """(unzip directory, model description) of ``path`` (see :func:`_unzipped`, :func:`model_description`)."""
+    return _unzipped(path), model_description(path)
 
+
+def _unzipped(path: Path) -> str:
+    """The folder of ``path`` unzipped, looked up once per process and file version (the file checked by
+    :func:`check_fmu_file` first)."""
     check_fmu_file(path)
-    st = path.stat()
-    key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    key = _file_key(path)
     with _lock:
         if key not in _extracted:
-            _extracted[key] = (_unzip(path), read_model_description(str(path)))
+            _extracted[key] = _unzip(path)
         return _extracted[key]
 
 
@@ -406,35 +491,43 @@ class FMUVehicle:
             FMICallException = Exception
 
         self.path = resolve_fmu_path(fmu_path)
-        unzip, md = _load(self.path)
+        md = model_description(self.path)
         self.fmi_version = 3 if md.fmiVersion.startswith("3.") else 2  #: the FMU's FMI major version
         if (md.fmiVersion != "2.0" and self.fmi_version != 3) or md.coSimulation is None:
             raise _input_error(self.path, None, "not an FMI 2.0 or 3.0 co-simulation FMU")
         self._md = md
         self._fmi3 = self.fmi_version == 3
         self._vars = _fmi3_elements(md) if self._fmi3 else {v.name: v for v in md.modelVariables}
-        self._check_interface()
+        self._check_interface()  # before anything is extracted: a refused FMU leaves nothing in the cache
+        unzip = _unzipped(self.path)
         self.ignored_parameters: tuple[str, ...] = ()
         self.log = deque(maxlen=200)  #: (status, message) the FMU logged
         self._log_key = None
-        if self._fmi3:
-            from fmpy.fmi3 import FMU3Slave
+        try:
+            if self._fmi3:
+                from fmpy.fmi3 import FMU3Slave
 
-            log = self.log
+                log = self.log
 
-            def on_message(env, status, category, message):
-                log.append((int(status), message.decode("utf-8", "replace") if message else ""))
+                def on_message(env, status, category, message):
+                    log.append((int(status), message.decode("utf-8", "replace") if message else ""))
 
-            self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzip,
-                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
-            self._fmu.instantiate(loggingOn=True, logMessage=on_message)
-        else:
-            from fmpy.fmi2 import FMU2Slave
+                self._fmu = FMU3Slave(guid=md.guid, unzipDirectory=unzip,
+                                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+                self._fmu.instantiate(loggingOn=True, logMessage=on_message)
+            else:
+                from fmpy.fmi2 import FMU2Slave
 
-            self._log_key, self._callbacks = _make_callbacks(self.log)
-            self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
-                                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
-            self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+                self._log_key, self._callbacks = _make_callbacks(self.log)
+                self._fmu = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
+                                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+                self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exceptions (and OSError for a bad library)
+            _logs.pop(self._log_key, None)
+            logged = "; ".join(msg for _, msg in self.log if msg)
+            raise _input_error(self.path, None, f"the FMU cannot be loaded or instantiated ({exc}"
+                               f"{': ' + logged if logged else ''}; a GUID that does not match its binary, "
+                               "or a binary for another platform)") from None
         self._closed = False
         self._initialised = False
         self._fatal = False

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import os
 from pathlib import Path
 
 import numpy as np
@@ -38,11 +37,12 @@ def _cache_dir(base=None):
 
     numba checks only the file of a compiled function (its modification time or its content,
     by version), not the files of the functions compiled into it; a directory per source digest
-    never serves stale code.  ``base``: the parent directory (default
-    ``$XDG_CACHE_HOME/qsslap``, ``~/.cache/qsslap``).
+    never serves stale code.  ``base``: the parent directory (default :func:`qsslap.cache.cache_root`).
     """
     if base is None:
-        base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "qsslap"
+        from ..cache import cache_root
+
+        base = cache_root()
     return Path(base) / f"numba-{_source_digest()}"
 
 
@@ -65,8 +65,8 @@ if ENABLED:
         It claims functions defined in qsslap's source files only, so every other numba user in
         the process keeps numba's own choice, and it never writes ``numba.config.CACHE_DIR``.
         The directory is :func:`_cache_dir`: under the user's cache directory where one is set
-        (``NUMBA_CACHE_DIR``: ``$NUMBA_CACHE_DIR/qsslap/numba-<digest>``), else under
-        ``$XDG_CACHE_HOME/qsslap``.  ``NUMBA_CACHE_LOCATOR_CLASSES`` (in numba versions that read it) replaces
+        (``NUMBA_CACHE_DIR``: ``$NUMBA_CACHE_DIR/qsslap/numba-<digest>``), else under qsslap's one cache root
+        (:func:`qsslap.cache.cache_root`).  ``NUMBA_CACHE_LOCATOR_CLASSES`` (in numba versions that read it) replaces
         numba's locator list, this one included.
         """
 
