@@ -31,14 +31,31 @@ def register(subparsers):
     run.add_argument("ssp", help="SSP archive written by qsslap cosim export")
     run.add_argument("--engine", choices=ENGINES, default="fmpy",
                      help="fmpy: qsslap's own master (default); libcosim; ecos: the ecos command-line host")
+    run.add_argument("--allow-outside-sources", action="store_true",
+                     help="let components load FMUs (and parameter sets) from outside the archive: an absolute source "
+                          "or one with '..' that leaves it (refused by default; such an FMU runs native code)")
     options.add_json(run)
     run.add_argument("--channels", metavar="CSV", help="write the closed-loop channels to this CSV file")
     options.add_plots(run, help="write the figure of speed against the QSS profile (PNG and SVG) here")
     run.set_defaults(func=cmd_run)
 
 
+def _need_fmu_extra(what: str) -> None:
+    """fmpy and pythonfmu importable (the ``fmu`` extra), else InputError naming what to install."""
+    import importlib
+
+    for module in ("fmpy", "pythonfmu") if what == "cosim export" else ("fmpy",):
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            raise InputError(what, None, f"needs {module}, which is not installed (pip install 'qsslap[fmu]')") \
+                from None
+
+
 def cmd_export(args) -> int:
     from ..cosim import BuildError, export_ssp
+
+    _need_fmu_extra("cosim export")
 
     options.check_length(args.ds, "--ds")
     if args.step is not None and not (math.isfinite(args.step) and args.step > 0):
@@ -69,11 +86,12 @@ def cmd_run(args) -> int:
 
     if not Path(args.ssp).is_file():
         raise InputError(args.ssp, None, "no such SSP archive")
+    _need_fmu_extra("cosim run")
     if args.channels:
         check_destination(args.channels, (args.ssp,))
     if args.plots:
         check_destination(args.plots, (args.ssp,), kind="dir")
-    res = run_ssp(args.ssp, args.engine)
+    res = run_ssp(args.ssp, args.engine, allow_outside_sources=args.allow_outside_sources)
     if args.channels:
         channels = res.channels
         atomic_write(args.channels, lambda f: channels.to_csv(f, index=False), what="channels", text=True)
