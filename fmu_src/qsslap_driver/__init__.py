@@ -6,7 +6,7 @@ distance, :mod:`.controller` turns it into throttle, brake and curvature.
 """
 
 from .controller import DEFAULTS, ControllerState, command, drive, preview_distance_m
-from .profile import Profile, load_profile, read_profile_text, write_profile
+from .profile import Profile, load_profile, profile_text, read_profile_text
 
 __all__ = ["DEFAULTS", "ControllerState", "Profile", "command", "drive", "load_profile", "preview_distance_m",
-           "read_profile_text", "write_profile"]
+           "profile_text", "read_profile_text"]

@@ -1,6 +1,6 @@
 """The target profile by distance: what the driver tracks.
 
-A profile CSV (written by :func:`write_profile`, read by :func:`load_profile`) has the
+A profile CSV (its text made by :func:`profile_text`, read by :func:`load_profile`) has the
 comment directives ``# length_m: L`` and ``# closed: true|false`` and the columns
 
     s_m, v_mps, curvature_1pm, grade_rad, throttle, brake
@@ -136,12 +136,14 @@ def load_profile(path) -> Profile:
         return read_profile_text(f.read(), str(path))
 
 
-def write_profile(path, columns: dict, length_m: float, closed: bool, comment: str = "") -> None:
-    """Write a profile CSV: ``columns`` maps each of :data:`COLUMNS` to a sequence of node values."""
+def profile_text(columns: dict, length_m: float, closed: bool, comment: str = "") -> str:
+    """The text of a profile CSV: ``columns`` maps each of :data:`COLUMNS` to a sequence of node values.
+
+    The caller writes it (qsslap through its one writer, ``qsslap.outputs``): this package needs nothing
+    from its host."""
     n = len(columns["s_m"])
     lines = [f"# {line}" for line in comment.splitlines()]
     lines += [f"# length_m: {float(length_m)!r}", f"# closed: {'true' if closed else 'false'}", ",".join(COLUMNS)]
     for i in range(n):
         lines.append(",".join(repr(float(columns[c][i])) for c in COLUMNS))
-    with open(path, "w", encoding="utf-8") as f:
-        f.write("\n".join(lines) + "\n")
+    return "\n".join(lines) + "\n"

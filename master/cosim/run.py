@@ -438,9 +438,10 @@ def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
             except fmi_error:
                 raise
             except Exception as exc:  # noqa: BLE001 - fmpy: a plain Exception (NULL instance), OSError (library)
-                raise InputError(ar.source, where, f"the FMU cannot be loaded or instantiated ({exc}; a GUID that "
-                                                   "does not match its binary, or a binary for another platform)"
-                                 ) from None
+                problem = " ".join(str(exc).replace(str(unz), "<its unpacked copy>").split())  # no temporary path
+                raise InputError(ar.source, where, f"the FMU cannot be loaded or instantiated ({problem}; a GUID "
+                                                   "that does not match its binary, or a binary for another "
+                                                   "platform)") from None
             slaves[name] = sl
             sl.setupExperiment(startTime=0.0)
             vrs[name] = {v.name: v.valueReference for v in md.modelVariables}

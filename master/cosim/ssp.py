@@ -20,12 +20,15 @@ propagate at initialisation starts from the same values.
 
 from __future__ import annotations
 
+import math
 import shutil
 import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
+
+from qsslap_vehicle.errors import ArgumentError
 
 from . import names
 from .build import DEFAULT_STEP_S, build_driver, build_vehicle, qss_profile, stop_time_s
@@ -146,10 +149,11 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
     """Write the SSP archive of ``vehicle`` (a file or a ``Vehicle``) driving ``track`` (a file or a
     ``Track``) at ``output``; ``car_fmu`` reuses a built vehicle FMU (default: built from the vehicle's
     file). Returns what was written."""
-    from qsslap_driver import Profile, write_profile
+    from qsslap_driver import Profile, profile_text
 
     import qsslap
 
+    from ..outputs import atomic_write, check_destination, make_dir, write_text
     from .build import BuildError
 
     vehicle_path = None
@@ -158,18 +162,25 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
     if isinstance(track, (str, Path)):
         track = qsslap.load_track(track)
     step = float(step_s) if step_s is not None else DEFAULT_STEP_S
-    if not step > 0:
-        raise ValueError(f"step_s must be > 0 s, got {step_s!r}")
+    if not (math.isfinite(step) and step > 0):
+        raise ArgumentError("step_s", f"must be a finite number > 0 s, got {step_s!r}")
     res, cols = qss_profile(vehicle, track, ds)
     stop = stop_time_s(res.lap_time)
+    from .run import MAX_STEPS
+
+    if stop / step > MAX_STEPS:
+        raise ArgumentError("step_s", f"{step:g} s makes {stop / step:.3g} steps of the {stop:g} s run, more than "
+                                      f"the {MAX_STEPS:,} a run may take")
     output = Path(output)
-    output.parent.mkdir(parents=True, exist_ok=True)
+    make_dir(output.parent)
+    check_destination(output)  # before the FMUs are built: a device, a FIFO or a folder is refused now
     with tempfile.TemporaryDirectory(prefix="qsslap_ssp_") as tmp:
         stage = Path(tmp)
         (stage / "resources").mkdir()
         prof = stage / PROFILE
-        write_profile(prof, cols, track.length_m, track.closed,
-                      comment=f"qsslap QSS profile: {vehicle.name} on {track.name}, lap {res.lap_time!r} s")
+        write_text(prof, profile_text(cols, track.length_m, track.closed,
+                                      comment=f"qsslap QSS profile: {vehicle.name} on {track.name}, lap "
+                                              f"{res.lap_time!r} s"), "the QSS profile")
         if driver_fmu is None:
             build_driver(prof, stage / DRIVER_FMU, stop_s=stop, step_s=step)
         else:
@@ -201,11 +212,13 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
                       for k, v in values.items() if k not in (names.CAR_THROTTLE, names.CAR_BRAKE, names.CAR_CURVATURE)]
         write_ssd(stage / SSD_NAME, stop_s=stop, step_s=step, connections=connections, car_params=car_params,
                   has_grade=has_grade)
-        tmp_out = output.with_name(output.name + ".part")
-        with zipfile.ZipFile(tmp_out, "w", zipfile.ZIP_DEFLATED) as z:
-            for f in (SSD_NAME, CAR_FMU, DRIVER_FMU, CAR_SSV, PROFILE):
-                z.write(stage / f, f)
-        tmp_out.replace(output)
+
+        def write(f):  # the archive written to the one writer's open temporary file, renamed when complete
+            with zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+                for name in (SSD_NAME, CAR_FMU, DRIVER_FMU, CAR_SSV, PROFILE):
+                    z.write(stage / name, name)
+
+        atomic_write(output, write, "the SSP archive")
     return ExportInfo(output, float(res.lap_time), stop, step, float(v0))
 
 

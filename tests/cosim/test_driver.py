@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from qsslap_driver import ControllerState, command, load_profile, preview_distance_m, write_profile
+from qsslap_driver import ControllerState, command, load_profile, preview_distance_m, profile_text
 from qsslap_driver.controller import DEFAULTS, pedal
 
 COLS = {"s_m": [0.0, 1.0, 2.0], "v_mps": [10.0, 12.0, 14.0], "curvature_1pm": [0.0, 0.1, 0.2],
@@ -13,7 +13,7 @@ COLS = {"s_m": [0.0, 1.0, 2.0], "v_mps": [10.0, 12.0, 14.0], "curvature_1pm": [0
 @pytest.fixture
 def profile(tmp_path):
     path = tmp_path / "p.csv"
-    write_profile(path, COLS, 2.0, True, comment="test")
+    path.write_text(profile_text(COLS, 2.0, True, comment="test"), encoding="utf-8")
     return load_profile(path)
 
 
@@ -81,7 +81,7 @@ def test_feed_forward_is_the_mean_pedal_over_the_interval_the_command_acts_on(pr
     assert profile.mean_pedal(0.3, 0.3) == 1.0  # empty interval: the pedal at its start
     brake_after = {**COLS, "throttle": [1.0, 0.0, 0.0], "brake": [0.0, 1.0, 1.0]}
     path = tmp_path / "open.csv"
-    write_profile(path, brake_after, 2.0, False)
+    path.write_text(profile_text(brake_after, 2.0, False), encoding="utf-8")
     open_profile = load_profile(path)
     assert open_profile.mean_pedal(0.9, 1.3) == pytest.approx((0.1 * 1.0 - 0.3 * 1.0) / 0.4)
     assert open_profile.mean_pedal(1.8, 2.6) == pytest.approx(-1.0)  # clipped at the end of an open track
