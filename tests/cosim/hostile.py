@@ -36,7 +36,8 @@ def model_description(variables, *, ident="Fake", guid=GUID, extra="") -> bytes:
     for i, (name, causality, kind) in enumerate(variables, 1):
         start = ' start="0"' if kind == "Real" else ' start="false"' if kind == "Boolean" else ' start="0"'
         start = start if causality in ("input", "parameter") else ""
-        variability = ' variability="fixed"' if causality == "parameter" else ""
+        variability = (' variability="fixed"' if causality == "parameter" else
+                       ' variability="discrete"' if kind != "Real" else "")
         rows.append(f'<ScalarVariable name="{name}" valueReference="{i}" causality="{causality}"{variability}>'
                     f"<{kind}{start}/></ScalarVariable>")
         if causality == "output":
