@@ -507,7 +507,11 @@ def _run_libcosim(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
     from libcosimpy.CosimObserver import CosimObserver
 
     log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_ssp_file(ssp_path=str(ar.folder), step_size=int(round(step_s * 1e9)))
+    try:
+        ex = CosimExecution.from_ssp_file(ssp_path=str(ar.folder), step_size=int(round(step_s * 1e9)))
+    except Exception as exc:  # noqa: BLE001 - libcosimpy asserts; the archive passed qsslap's checks: its FMUs
+        raise InputError(ar.source, None, f"libcosim cannot load the archive ({exc}; an FMU whose library "
+                                          "cannot be loaded?)") from None
     obs = CosimObserver.create_last_value()
     ex.add_observer(observer=obs)
     index = {}
@@ -664,6 +668,11 @@ def _run_ecos(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
     err = missing_library(proc.stderr, "--engine ecos")
     if proc.returncode != 0 and err is not None:
         raise err
+    if proc.returncode != 0:  # the archive passed qsslap's checks: what ecos cannot run is in its FMUs
+        last = next((line.strip() for line in reversed(proc.stderr.splitlines()) if line.strip()), "")
+        last = last.replace(str(ar.work), "<the archive's copy>")
+        raise InputError(ar.source, None, f"ecos ended with status {proc.returncode} ({last[-300:] or 'no message'};"
+                                          " an FMU whose library cannot be loaded?)")
     try:
         return read_ecos_csv(out)
     except RuntimeError as exc:

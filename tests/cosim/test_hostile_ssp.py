@@ -243,3 +243,18 @@ def test_the_command_line_allows_outside_sources_only_by_its_flag(tmp_path, sand
     assert code == 2 and "outside the archive" in err
     code, _, err = run_cli(capsys, "cosim", "run", ssp, "--allow-outside-sources")
     assert code == 2 and "the FMU cannot be loaded" in err  # the checks passed; the stand-in's binary is empty
+
+
+@pytest.mark.parametrize("engine", ["libcosim", "ecos"])
+def test_the_c_engines_report_an_fmu_they_cannot_load_as_an_input_error(tmp_path, sandbox, engine):
+    import importlib.util
+
+    from tests.conftest import require
+
+    require(importlib.util.find_spec("libcosimpy" if engine == "libcosim" else "ecospy") is not None,
+            f"the {engine} engine is not installed")
+    ssp = hostile.fake_ssp(tmp_path / "ok.ssp")
+    with pytest.raises(InputError, match="an FMU whose library cannot be loaded") as err:
+        run.run_ssp(ssp, engine)
+    assert err.value.source == str(ssp) and str(sandbox) not in str(err.value)
+    assert list(sandbox.iterdir()) == []

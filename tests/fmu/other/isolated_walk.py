@@ -6,8 +6,10 @@ Imports fmpy, numpy and, by file path, the master's pass loops (``master/solver/
 and FMU backend (``master/solver/fmu.py``); the physics of ``qsslap_vehicle`` (and ``qsslap``,
 which imports it) is blocked: any attempt to import it fails.  The passes' one import from it,
 the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity; the
-backend's one import, the interface table (names only: ``interface`` and the ``schema`` it
-reads), is loaded by file path under an empty stand-in of the package.  So every answer comes
+backend's imports, the interface table (names only: ``interface`` and the ``schema`` it
+reads) and the error type, are loaded by file path under an empty stand-in of the package; so are the
+master's unpacker and cache root (``master/archive.py``, ``master/cache.py``: no physics), under a stand-in
+of ``qsslap``.  So every answer comes
 from the FMU's own bundled copy of the physics.  Runs the passes as ``qsslap.simulate`` does
 for that numerics, writes the speed profile (and OptimumLap's lowered flags) to OUT.npz and
 checks that no physics module of ``qsslap_vehicle`` entered ``sys.modules`` while the FMU's
@@ -26,7 +28,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[3]
 TOL, MAX_SWEEPS = 1e-12, 200  # as qsslap.simulate
 OPTIMUMLAP_START_MPS = 1.0
-NAMES_ONLY = ("schema", "interface")  #: modules of qsslap_vehicle the backend may load: no physics
+NAMES_ONLY = ("errors", "schema", "interface")  #: modules of qsslap_vehicle the backend may load: no physics
+#: modules of the master the backend may load (the unpacker and the cache root: no physics)
+MASTER_ONLY = ("archive", "cache")
 
 
 class _Block(importlib.abc.MetaPathFinder):
@@ -58,6 +62,11 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
     sys.modules["qsslap_vehicle"] = package
     for name in NAMES_ONLY:
         setattr(package, name, _load(f"qsslap_vehicle.{name}", ROOT / "fmu_src" / "qsslap_vehicle" / f"{name}.py"))
+    master = types.ModuleType("qsslap")  # an empty stand-in of the master: the unpacker and the cache root only
+    master.__path__ = []
+    sys.modules["qsslap"] = master
+    for name in MASTER_ONLY:
+        setattr(master, name, _load(f"qsslap.{name}", ROOT / "master" / f"{name}.py"))
     passes = _load("walk_passes", ROOT / "master" / "solver" / "passes.py")
     fmu = _load("walk_fmu", ROOT / "master" / "solver" / "fmu.py")
 
@@ -80,7 +89,8 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
     # the FMU's modules when its last instance is freed)
     bundled = sorted(m for m in sys.modules if m.startswith("qssfmu_") and m.endswith("_vehicle"))
     caps.close()
-    allowed = {"qsslap_vehicle", "qsslap_vehicle._jit"} | {f"qsslap_vehicle.{n}" for n in NAMES_ONLY}
+    allowed = ({"qsslap_vehicle", "qsslap_vehicle._jit", "qsslap"} | {f"qsslap_vehicle.{n}" for n in NAMES_ONLY}
+               | {f"qsslap.{n}" for n in MASTER_ONLY})
     host = sorted(m for m in sys.modules if m.split(".")[0] in ("qsslap", "qsslap_vehicle") and m not in allowed)
     np.savez(out_file, v_mps=v, lowered=lowered, vlim_mps=vlim)
     print(f"host physics modules: {host}; bundled: {bundled}")
