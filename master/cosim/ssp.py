@@ -107,9 +107,11 @@ def _connectors(comp, variables):
 
 
 def _fmu_variables(fmu_path) -> set:
-    from fmpy import read_model_description
+    """The variable names of an FMU (a given ``car_fmu`` is a file from outside: checked as the backend checks
+    one, ``qsslap.solver.fmu.model_description``)."""
+    from ..solver.fmu import model_description
 
-    return {v.name for v in read_model_description(str(fmu_path)).modelVariables}
+    return {v.name for v in model_description(fmu_path).modelVariables}
 
 
 def write_ssd(path, *, stop_s: float, step_s: float, connections, car_params: list, has_grade: bool) -> None:

@@ -11,11 +11,13 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from qsslap.cosim import names
 from qsslap.cosim.ssp import CAR_FMU, DRIVER_FMU, SSD_NAME
 from qsslap_vehicle.errors import InputError
-from tests.helpers import run_cli
+from tests.helpers import examples, run_cli
 
 pytest.importorskip("fmpy")
 
@@ -258,3 +260,26 @@ def test_the_c_engines_report_an_fmu_they_cannot_load_as_an_input_error(tmp_path
         run.run_ssp(ssp, engine)
     assert err.value.source == str(ssp) and str(sandbox) not in str(err.value)
     assert list(sandbox.iterdir()) == []
+
+
+_NUMBER_TEXT = st.one_of(st.floats(allow_nan=True, allow_infinity=True).map(repr), st.integers().map(str),
+                         st.text(max_size=12), st.sampled_from(["nan", "-inf", "1e308", "0", "-0.0", "1e-320", " 7 "]))
+
+
+@settings(max_examples=examples(40), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(stop=_NUMBER_TEXT, step=_NUMBER_TEXT, mass=st.floats(allow_nan=True, allow_infinity=True))
+def test_fuzzed_experiment_and_values_are_accepted_or_input_errors(tmp_path_factory, stop, step, mass):
+    from xml.sax.saxutils import quoteattr
+
+    tmp = tmp_path_factory.mktemp("fz")
+    def edit(t):
+        return (t.replace('stopTime="7.0"', f"stopTime={quoteattr(stop)}")
+                .replace('baseStepSize="0.01"', f"baseStepSize={quoteattr(step)}"))
+    ssp = hostile.fake_ssp(tmp / "f.ssp", ssd_edit=edit, car_values={**hostile.CAR_VALUES, "mass_kg": mass})
+    try:
+        ar = run.unpack(ssp, tmp / "work")
+    except InputError as exc:
+        assert exc.source == str(ssp)
+    else:
+        assert 0 < ar.step_s <= ar.stop_s and ar.stop_s / ar.step_s <= run.MAX_STEPS
+        assert math.isfinite(ar.car_values["mass_kg"]) and ar.car_values["mass_kg"] > 0
