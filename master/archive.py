@@ -180,11 +180,11 @@ def _stream(archive: Path, z: zipfile.ZipFile, info: zipfile.ZipInfo, limits: Li
     fp.seek(fields[10] + fields[11], os.SEEK_CUR)  # the name and the extra field
     left = info.compress_size
     inflate = zlib.decompressobj(-15) if info.compress_type == zipfile.ZIP_DEFLATED else None
-    read = written = 0
+    consumed = written = 0  # compressed bytes inflated so far (not merely read ahead), bytes inflated
     crc = 0
 
     def check(n):
-        nonlocal written, crc
+        nonlocal written
         written += n
         budget[0] -= n
         if budget[0] < 0:
@@ -192,7 +192,7 @@ def _stream(archive: Path, z: zipfile.ZipFile, info: zipfile.ZipInfo, limits: Li
                                              f"{limits.total_bytes:,} bytes")
         if written > info.file_size:
             raise InputError(archive, entry, f"entry refused: it inflates past its declared {info.file_size:,} bytes")
-        if written > limits.ratio * read + limits.ratio_slack_bytes:
+        if written > limits.ratio * consumed + limits.ratio_slack_bytes:
             raise InputError(archive, entry, f"entry refused: it inflates more than {limits.ratio:g} times (a zip "
                                              "bomb?)")
 
@@ -201,8 +201,8 @@ def _stream(archive: Path, z: zipfile.ZipFile, info: zipfile.ZipInfo, limits: Li
         if not raw:
             raise InputError(archive, entry, "entry refused: the archive ends inside it (a truncated zip)")
         left -= len(raw)
-        read += len(raw)
         if inflate is None:
+            consumed += len(raw)
             check(len(raw))
             crc = zlib.crc32(raw, crc)
             yield raw
@@ -213,6 +213,7 @@ def _stream(archive: Path, z: zipfile.ZipFile, info: zipfile.ZipInfo, limits: Li
                 out = inflate.decompress(data, _CHUNK)
             except zlib.error as exc:
                 raise InputError(archive, entry, f"entry refused: bad deflate data ({exc})") from None
+            consumed += len(data) - len(inflate.unconsumed_tail)
             data = inflate.unconsumed_tail
             if out:
                 check(len(out))

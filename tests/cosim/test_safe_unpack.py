@@ -160,3 +160,20 @@ def test_fuzzed_entry_names_stay_inside_or_are_refused(tmp_path_factory, names):
     assert _tree(tmp) - {"f.zip"} <= {"box"} | {f"box/{p}" for p in _tree(tmp / "box")}
     assert all(p.is_relative_to(tmp / "box") or p == src for p in tmp.rglob("*") if p != tmp / "box")
 
+
+
+def test_a_zip_bomb_is_refused_after_at_most_two_mebibytes_inflated(tmp_path, monkeypatch):
+    src = hostile.write_zip(tmp_path / "bomb.zip", [hostile.bomb_entry(mib=64)])
+    inflated = [0]
+    stream = archive._stream
+
+    def counting(*args, **kw):
+        for chunk in stream(*args, **kw):
+            inflated[0] += len(chunk)
+            yield chunk
+
+    monkeypatch.setattr(archive, "_stream", counting)
+    with pytest.raises(InputError, match="inflates more than 200 times"):
+        archive.unpack(src, tmp_path / "t", archive.FMU_LIMITS)
+    assert 1 * archive.MiB < inflated[0] <= 2 * archive.MiB  # the slack, then the ratio of what was inflated
+    assert _tree(tmp_path) == {"bomb.zip"}
