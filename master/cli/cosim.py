@@ -91,7 +91,19 @@ def cmd_run(args) -> int:
         check_destination(args.channels, (args.ssp,))
     if args.plots:
         check_destination(args.plots, (args.ssp,), kind="dir")
-    res = run_ssp(args.ssp, args.engine, allow_outside_sources=args.allow_outside_sources)
+    from qsslap_vehicle.errors import ArgumentError
+
+    try:
+        res = run_ssp(args.ssp, args.engine, allow_outside_sources=args.allow_outside_sources)
+    except ArgumentError as exc:
+        if exc.argument == "engine":
+            raise usage_error("--engine", exc.problem) from None
+        raise
+    except InputError as exc:
+        if exc.problem.endswith("allow_outside_sources)"):  # the API parameter's flag
+            raise InputError(exc.source, exc.field, exc.problem.replace("allow_outside_sources)",
+                                                                        "--allow-outside-sources)")) from None
+        raise
     if args.channels:
         channels = res.channels
         atomic_write(args.channels, lambda f: channels.to_csv(f, index=False), what="channels", text=True)

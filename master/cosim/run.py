@@ -154,7 +154,7 @@ def _resolve(path: Path, folder: Path, ref, field: str, allow_outside: bool) -> 
         return inside
     if not allow_outside:
         raise InputError(path, field, f"{_shown(ref)} is outside the archive (refused: it would load a file from "
-                                      "elsewhere; cosim run --allow-outside-sources allows it)")
+                                      "elsewhere; allowed only where asked for: allow_outside_sources)")
     outside = Path(os.path.normpath(ref if ref.startswith("/") else Path(path).absolute() / ref))
     if not outside.is_file():
         raise InputError(path, field, f"{_shown(ref)} ({outside}) is not a file")
@@ -543,16 +543,16 @@ _MISSING_LIBRARY = re.compile(r"error while loading shared libraries: ([^\s:]+)|
 _digests: dict[tuple, str] = {}  # (path, mtime, size) -> sha256 of an installed package's file
 
 
-def missing_library(text: str, what: str):
-    """An InputError naming the system library a loader message in ``text`` says is missing and the package
-    that installs it, or None."""
+def missing_library(text: str, engine: str):
+    """An ArgumentError (of ``engine``) naming the system library a loader message in ``text`` says is missing
+    and the package that installs it, or None."""
     m = _MISSING_LIBRARY.search(text or "")
     if not m:
         return None
     lib = m.group(1) or m.group(2)
     package = SYSTEM_LIBRARIES.get(lib)
     how = f"apt-get install {package}" if package else f"install the package that provides {lib}"
-    return InputError(what, None, f"needs the system library {lib}, which is not installed ({how})")
+    return ArgumentError("engine", f"{engine} needs the system library {lib}, which is not installed ({how})")
 
 
 def _sha256(path: Path) -> str:
@@ -578,10 +578,10 @@ def ecos_binaries() -> Path:
 
     spec = importlib.util.find_spec("ecospy")
     if spec is None or not spec.origin:
-        raise InputError("--engine ecos", None, "needs ecospy, which is not installed (pip install ecospy)")
+        raise ArgumentError("engine", "ecos needs ecospy, which is not installed (pip install ecospy)")
     src = Path(spec.origin).parent / "binaries"
     if not (src / "ecos").is_file():
-        raise InputError("--engine ecos", None, f"ecospy has no ecos command line ({src / 'ecos'} is missing)")
+        raise ArgumentError("engine", f"ecos: ecospy has no ecos command line ({src / 'ecos'} is missing)")
     return src
 
 
@@ -665,7 +665,7 @@ def _run_ecos(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
     env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD",)}
     proc = subprocess.run(ecos_command(ar.folder, step_s, stop_s), cwd=out, capture_output=True, text=True,
                           env=env)
-    err = missing_library(proc.stderr, "--engine ecos")
+    err = missing_library(proc.stderr, "ecos")
     if proc.returncode != 0 and err is not None:
         raise err
     if proc.returncode != 0:  # the archive passed qsslap's checks: what ecos cannot run is in its FMUs
@@ -767,7 +767,7 @@ def _need_engine(engine: str) -> None:
     try:
         importlib.import_module(module)
     except ImportError:
-        raise InputError(f"--engine {engine}", None, f"needs {module}, which is not installed ({install})") from None
+        raise ArgumentError("engine", f"{engine} needs {module}, which is not installed ({install})") from None
     except OSError as exc:
-        raise missing_library(str(exc), f"--engine {engine}") or InputError(
-            f"--engine {engine}", None, f"{module} cannot be loaded ({exc})") from None
+        raise missing_library(str(exc), engine) or ArgumentError("engine", f"{engine}: {module} cannot be loaded "
+                                                                           f"({exc})") from None

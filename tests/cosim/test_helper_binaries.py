@@ -108,14 +108,15 @@ def test_a_missing_libtbb_is_named_with_its_package(tmp_path, cache_dir, capsys,
     ssp = hostile.fake_ssp(tmp_path / "ok.ssp")
     code, _, err = run_cli(capsys, "cosim", "run", ssp, "--engine", "ecos")
     assert code == 2, err
-    assert "apt-get install libtbb12" in err and "internal error" not in err and err.count("\n") == 1
+    assert err == ("qsslap: error: --engine: ecos needs the system library libtbb.so.12, which is not installed "
+                   "(apt-get install libtbb12)\n")
 
 
 def test_missing_library_messages():
-    err = run.missing_library(LOADER_MESSAGE.format(exe="/x/ecos"), "--engine ecos")
-    assert str(err) == ("--engine ecos: needs the system library libtbb.so.12, which is not installed "
+    err = run.missing_library(LOADER_MESSAGE.format(exe="/x/ecos"), "ecos")
+    assert str(err) == ("engine: ecos needs the system library libtbb.so.12, which is not installed "
                         "(apt-get install libtbb12)")
-    err = run.missing_library("OSError: libfoo.so.3: cannot open shared object file", "--engine libcosim")
+    err = run.missing_library("OSError: libfoo.so.3: cannot open shared object file", "libcosim")
     assert "install the package that provides libfoo.so.3" in str(err)
     assert run.missing_library("all fine", "x") is None
 

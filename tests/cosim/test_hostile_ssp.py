@@ -98,7 +98,7 @@ def test_a_source_outside_the_archive_is_refused_unless_allowed(tmp_path, sandbo
     ssp = hostile.fake_ssp(tmp_path / "o.ssp", ssd_edit=lambda t: t.replace(f'source="{DRIVER_FMU}"',
                                                                                f'source="{ref}"'))
     err = _refused(tmp_path, sandbox, ssp, "outside the archive", field="Component 'driver' source")
-    assert "--allow-outside-sources" in str(err)
+    assert "allow_outside_sources" in str(err)
     ar = run.unpack(ssp, tmp_path / "work", allow_outside_sources=True)  # asked for: copied in and named there
     assert ar.components[names.DRIVER].read_bytes() == outside.read_bytes()
     assert ar.components[names.DRIVER].is_relative_to(ar.folder)
@@ -242,7 +242,7 @@ def test_the_command_line_allows_outside_sources_only_by_its_flag(tmp_path, sand
     outside = hostile.fake_fmu(tmp_path / "outside.fmu", hostile.DRIVER_VARS, ident="Driver")
     ssp = hostile.fake_ssp(tmp_path / "o.ssp", ssd_edit=_ssd(f'source="{DRIVER_FMU}"', f'source="{outside}"'))
     code, _, err = run_cli(capsys, "cosim", "run", ssp)
-    assert code == 2 and "outside the archive" in err
+    assert code == 2 and "outside the archive" in err and "--allow-outside-sources)" in err
     code, _, err = run_cli(capsys, "cosim", "run", ssp, "--allow-outside-sources")
     assert code == 2 and "the FMU cannot be loaded" in err  # the checks passed; the stand-in's binary is empty
 
