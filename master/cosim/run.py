@@ -431,6 +431,7 @@ def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
             md = ar.models[name]
             (ar.work / "fmus").mkdir(exist_ok=True)
             unz = archive.unpack(fmu, ar.work / "fmus" / str(i), archive.FMU_LIMITS)
+            cwd = os.getcwd()
             try:
                 sl = FMU2Slave(guid=md.guid, unzipDirectory=str(unz), modelIdentifier=md.coSimulation.modelIdentifier,
                                instanceName=name)
@@ -438,6 +439,7 @@ def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
             except fmi_error:
                 raise
             except Exception as exc:  # noqa: BLE001 - fmpy: a plain Exception (NULL instance), OSError (library)
+                os.chdir(cwd)  # fmpy leaves the process in the library's folder when loading it fails
                 problem = " ".join(str(exc).replace(str(unz), "<its unpacked copy>").split())  # no temporary path
                 raise InputError(ar.source, where, f"the FMU cannot be loaded or instantiated ({problem}; a GUID "
                                                    "that does not match its binary, or a binary for another "

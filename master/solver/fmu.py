@@ -503,6 +503,7 @@ class FMUVehicle:
         self.ignored_parameters: tuple[str, ...] = ()
         self.log = deque(maxlen=200)  #: (status, message) the FMU logged
         self._log_key = None
+        cwd = os.getcwd()
         try:
             if self._fmi3:
                 from fmpy.fmi3 import FMU3Slave
@@ -523,6 +524,7 @@ class FMUVehicle:
                                       modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
                 self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:  # noqa: BLE001 - fmpy raises plain Exceptions (and OSError for a bad library)
+            os.chdir(cwd)  # fmpy leaves the process in the library's folder when loading it fails
             _logs.pop(self._log_key, None)
             logged = "; ".join(msg for _, msg in self.log if msg)
             raise _input_error(self.path, None, f"the FMU cannot be loaded or instantiated ({exc}"

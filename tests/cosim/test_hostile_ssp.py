@@ -7,6 +7,7 @@ before an FMU runs (their binaries are empty: nothing in them ever runs)."""
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 from pathlib import Path
 
@@ -60,7 +61,9 @@ def test_the_stand_in_archive_passes_every_check_and_fails_only_at_loading(tmp_p
     ssp = hostile.fake_ssp(tmp_path / "ok.ssp")
     ar = run.unpack(ssp, tmp_path / "work")
     assert set(ar.components) == {names.CAR, names.DRIVER} and ar.stop_s == 7.0 and ar.step_s == 0.01
+    cwd = os.getcwd()
     err = _refused(tmp_path, sandbox, ssp, "the FMU cannot be loaded")  # an empty binary: nothing ran
+    assert os.getcwd() == cwd  # fmpy's failed load does not leave the process in the removed folder
     assert str(sandbox) not in str(err) and "<its unpacked copy>" in str(err)  # no temporary path named
 
 

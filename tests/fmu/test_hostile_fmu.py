@@ -48,8 +48,10 @@ def _left_in(root):
 def test_the_stand_in_passes_every_check_and_fails_only_at_loading(tmp_path, cache_dir):
     path = _vehicle_fmu(tmp_path / "ok.fmu")
     assert fmu.check_fmu_file(path) == "QSSVehicle"
+    cwd = os.getcwd()
     with pytest.raises(InputError, match="cannot be loaded or instantiated"):
         fmu.FMUVehicle(path, None)
+    assert os.getcwd() == cwd  # fmpy's failed load does not leave the process in the library's folder
     unpacked = [p for p in (cache_dir / "fmu").iterdir()]
     assert len(unpacked) == 1 and (unpacked[0] / "modelDescription.xml").is_file()  # under cache_root()/fmu
     assert stat.S_IMODE(os.stat(cache_dir / "fmu").st_mode) == 0o700
