@@ -346,7 +346,7 @@ def read_file(path, source, field, limit: int = MAX_XML_BYTES) -> bytes:
 def parse_xml(data: bytes, source, field) -> ET.Element:
     """The root element of the XML ``data`` (from ``source``, the entry ``field``): a document type declaration
     is refused (so no entity is declared: no external entities, no entity expansion), as is a document larger
-    than :data:`MAX_XML_BYTES`; anything else that is not well-formed XML is an InputError naming both."""
+    than :data:`MAX_XML_BYTES`; anything else that is not valid XML is an InputError naming both."""
     if len(data) > MAX_XML_BYTES:
         raise InputError(source, field, f"is {len(data):,} bytes, more than the {MAX_XML_BYTES:,} an XML file may have")
     # a first pass by expat that stops at a document type declaration, before anything in it is expanded
@@ -364,7 +364,7 @@ def parse_xml(data: bytes, source, field) -> ET.Element:
         raise InputError(source, field, "has a document type declaration (DOCTYPE: refused, no entities are "
                                         "expanded)") from None
     except (expat.ExpatError, ET.ParseError) as exc:
-        raise InputError(source, field, f"is not well-formed XML ({exc})") from None
+        raise InputError(source, field, f"is not valid XML (not well-formed: {exc})") from None
 
 
 class _Refused(Exception):

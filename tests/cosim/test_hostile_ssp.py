@@ -128,7 +128,7 @@ def _ssd(old, new):
 
 
 SSD_CASES = {
-    "not XML": (lambda t: "this is not XML", "not well-formed XML"),
+    "not XML": (lambda t: "this is not XML", "not valid XML"),
     "an entity bomb": (lambda t: t.replace("?>", "?>" + BOMB, 1), "document type declaration"),
     "an external entity": (lambda t: t.replace("?>", "?>" + XXE, 1), "document type declaration"),
     "another root": (lambda t: '<?xml version="1.0"?><html/>', "root element"),
@@ -188,7 +188,7 @@ def test_a_parameter_set_with_a_document_type_is_refused(tmp_path, sandbox):
 
 
 FMU_CASES = {
-    "not a zip": ([("modelDescription.xml", b"")], None, "no binary|not a readable zip|not well-formed"),
+    "not a zip": ([("modelDescription.xml", b"")], None, "no binary|not a readable zip|not valid XML"),
     "no modelDescription": ([("binaries/x", b"")], None, "no modelDescription.xml"),
     "DOCTYPE in the modelDescription": (None, hostile.model_description(hostile.CAR_VARS, ident="Car", extra=BOMB),
                                         "document type declaration"),

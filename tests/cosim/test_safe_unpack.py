@@ -134,7 +134,7 @@ def test_xml_with_a_document_type_is_refused(case):
 
 @pytest.mark.parametrize("data", [b"", b"not xml", b"<a><b></a>", b"<a>&undefined;</a>", b"\xff\xfe\x00"])
 def test_xml_that_is_not_well_formed_is_an_input_error(data):
-    with pytest.raises(InputError, match="x.ssp: SystemStructure.ssd: is not well-formed XML"):
+    with pytest.raises(InputError, match="x.ssp: SystemStructure.ssd: is not valid XML"):
         archive.parse_xml(data, "x.ssp", "SystemStructure.ssd")
 
 
