@@ -317,15 +317,26 @@ def _std_errors(jac, w, r):
     return [float(math.sqrt(max(cov[i, i] * sigma2 * inflate, 0.0))) for i in range(p)]
 
 
-def plot_correlation(result: CorrelationResult, directory, stem="correlation", formats=("png", "svg")) -> list:
+def plot_correlation(result: CorrelationResult, directory, stem="correlation", formats=("png", "svg"), *,
+                     overwrite=False) -> list:
     """The overlay: logged and simulated speed (before and after the fit) over distance, and the
-    running time difference simulated - logged.  Written as ``DIR/<stem>.png`` and ``.svg``."""
+    running time difference simulated - logged.  Written as ``DIR/<stem>.png`` and ``.svg`` (the folder made
+    if missing) by the one writer; an existing file is replaced only with ``overwrite=True`` (the command
+    line's ``--plots DIR`` does: a re-run replaces its figures), else refused (an InputError naming it) with
+    nothing written."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from qsslap_vehicle.units import MPS_TO_KMH
+
+    from .outputs import check_new, make_dir, save_figures
+
+    directory = make_dir(directory)
+    paths = [directory / f"{stem}.{ext}" for ext in formats]
+    if not overwrite:
+        check_new(paths)
 
     o = result.overlay
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True, height_ratios=(2.2, 1))
@@ -347,12 +358,7 @@ def plot_correlation(result: CorrelationResult, directory, stem="correlation", f
     ax2.legend(loc="best", fontsize=8)
     ax2.grid(alpha=0.3)
     fig.tight_layout()
-    out = []
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    for ext in formats:
-        p = directory / f"{stem}.{ext}"
-        fig.savefig(p, dpi=110)
-        out.append(p)
-    plt.close(fig)
-    return out
+    try:
+        return save_figures(fig, paths, replace=overwrite, dpi=110)
+    finally:
+        plt.close(fig)

@@ -8,7 +8,11 @@
   same rules): a temporary file created exclusively under a random name in the destination's folder
   (``.NAME.qsslap-tmp-PID-RANDOM``, no link followed), fsync'd and renamed over the destination; a device,
   FIFO or folder is refused, an existing file is replaced only where the caller asks for it; the temporary
-  file is removed on any error or signal, and stale ones of earlier runs are removed first.
+  file is removed on any error or signal, and stale ones of earlier runs are removed first;
+* :func:`check_new` refuses, before any work, outputs that exist where the caller did not ask to
+  replace them (the public writers' ``overwrite=False``); :func:`save_figures` writes one figure in
+  several formats, :func:`open_rw` and :func:`truncate` open or cut a file the library owns (a sweep's
+  lock, its table) on the same rules (no link followed, nothing but a regular file).
 """
 
 from __future__ import annotations
@@ -27,6 +31,15 @@ TMP_MARK = ".qsslap-tmp-"
 
 _KINDS = ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
           (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+class WriteError(InputError):
+    """An output that could not be written (an OSError: a full disk, no permission ...); ``reason`` is the
+    system's words for it (``"No space left on device"``)."""
+
+    def __init__(self, path, problem, reason):
+        self.reason = reason
+        super().__init__(path, None, problem)
 
 
 def _what(mode) -> str:
@@ -99,6 +112,22 @@ def _existing_parent(path: Path) -> Path:
     return p
 
 
+def check_new(paths, argument="overwrite") -> None:
+    """An :class:`InputError` naming the first of ``paths`` that exists: an output a caller may not replace
+    (a public writer called with ``overwrite=False``; the message says how to replace it).  Called before
+    any work, so that nothing is computed for an output that would be refused."""
+    for p in [paths] if isinstance(paths, (str, os.PathLike)) else paths:
+        if not os.path.lexists(p):
+            continue
+        try:
+            st = os.stat(p)
+        except OSError:
+            st = None
+        if st is not None and not stat.S_ISREG(st.st_mode):  # a device, a FIFO: that is what is wrong
+            raise InputError(p, None, f"is {_what(st.st_mode)}, not a regular file (refused as an output)")
+        raise InputError(p, None, f"exists (not replaced; pass {argument}=True to replace it)")
+
+
 def make_dir(path) -> Path:
     """Make the output folder ``path`` (checked by :func:`check_destination`) or InputError."""
     path = Path(path)
@@ -114,19 +143,26 @@ def tmp_name(path: Path) -> Path:
     return path.with_name(f".{path.name}{TMP_MARK}{os.getpid()}-{secrets.token_hex(6)}")
 
 
-def remove_stale(path: Path) -> None:
+def is_temporary(name) -> bool:
+    """Whether the file name ``name`` is one of :func:`tmp_name`'s (``.NAME.qsslap-tmp-PID-RANDOM``)."""
+    name = os.fspath(name)
+    return name.startswith(".") and TMP_MARK in name
+
+
+def remove_stale(path: Path, *, every=False) -> None:
     """Remove temporary files of earlier runs for ``path`` whose process is gone (links are removed, never
-    followed)."""
-    folder = path.parent if str(path.parent) else Path(".")
-    prefix = f".{path.name}{TMP_MARK}"
+    followed); ``every=True``: those of any destination in the folder ``path``."""
+    path = Path(path)
+    folder = path if every else (path.parent if str(path.parent) else Path("."))
+    prefix = "." if every else f".{path.name}{TMP_MARK}"
     try:
         names = os.listdir(folder)
     except OSError:
         return
     for name in names:
-        if not name.startswith(prefix):
+        if not (name.startswith(prefix) and is_temporary(name)):
             continue
-        pid = name[len(prefix):].split("-", 1)[0].split(".", 1)[0]
+        pid = name.rsplit(TMP_MARK, 1)[1].split("-", 1)[0]
         if pid.isdigit() and (int(pid) == os.getpid() or _alive(int(pid))):
             continue
         try:
@@ -161,7 +197,7 @@ def _create_tmp(path: Path) -> tuple[Path, int]:
     raise OSError(errno.EEXIST, "no free temporary name")  # pragma: no cover - 16 collisions of 48 random bits
 
 
-def atomic_write(path, write, what="output", *, replace=True, text=False, inputs=()) -> Path:
+def atomic_write(path, write, what="output", *, replace=True, text=False, inputs=(), check=None) -> Path:
     """Write the file ``path`` atomically: the one writer of every file qsslap writes.
 
     ``write(f)`` is given an open file (binary; ``text=True``: UTF-8 text with newlines as written) on a new
@@ -171,8 +207,12 @@ def atomic_write(path, write, what="output", *, replace=True, text=False, inputs
 
     ``replace``: whether an existing ``path`` may be replaced (``False``: an existing file is refused, also one
     that appears while writing).  A destination that is not a regular file (a device, a FIFO, a folder, a
-    socket) and one equal to an ``inputs`` file are always refused.  An OSError becomes an
-    :class:`InputError` naming ``path`` and ``what``.  Returns ``path``.
+    socket) and one equal to an ``inputs`` file are always refused.  An OSError becomes a
+    :class:`WriteError` (an :class:`InputError`) naming ``path`` and ``what``.
+
+    ``check(tmp)``, where given, is called with the path of the written and fsync'd temporary before it
+    replaces ``path`` (e.g. to read it back); whatever it raises leaves ``path`` as it was, and an
+    :class:`InputError` it raises names ``path``, never the temporary.  Returns ``path``.
     """
     path = check_destination(path, inputs)
     if not replace and os.path.lexists(path):
@@ -192,6 +232,15 @@ def atomic_write(path, write, what="output", *, replace=True, text=False, inputs
                 write(raw)
             raw.flush()
             os.fsync(raw.fileno())
+        if check is not None:
+            try:
+                check(tmp)
+            except InputError as exc:
+                if str(tmp) not in str(exc) and tmp.name not in str(exc):
+                    raise
+                source = path if exc.source == str(tmp) else exc.source
+                problem = exc.problem.replace(str(tmp), str(path)).replace(tmp.name, path.name)
+                raise InputError(source, exc.field, problem) from None
         if replace:
             os.replace(tmp, path)
         else:
@@ -206,7 +255,8 @@ def atomic_write(path, write, what="output", *, replace=True, text=False, inputs
         if isinstance(exc, FileExistsError) and not replace:
             raise InputError(path, None, f"exists (refused: {what} would replace it)") from None
         if isinstance(exc, OSError):
-            raise InputError(path, None, f"cannot write {what} ({exc.strerror or exc})") from None
+            reason = exc.strerror or str(exc)
+            raise WriteError(path, f"cannot write {what} ({reason})", reason) from None
         raise
     fsync_dir(path.parent)
     return path
@@ -227,6 +277,16 @@ def save_figure(fig, path, what="figure", *, replace=True, **savefig) -> Path:
     path = Path(path)
     fmt = savefig.pop("format", None) or path.suffix.lstrip(".").lower() or None
     return atomic_write(path, lambda f: fig.savefig(f, format=fmt, **savefig), what, replace=replace)
+
+
+def save_figures(fig, paths, what="figure", *, replace=True, **savefig) -> list[Path]:
+    """One matplotlib figure saved to each of ``paths`` (``NAME.png``, ``NAME.svg``: the format from each
+    extension) by :func:`save_figure`; with ``replace=False`` every path is checked first (:func:`check_new`),
+    so none is written where one of them exists."""
+    paths = [Path(p) for p in paths]
+    if not replace:
+        check_new(paths)
+    return [save_figure(fig, p, what, replace=replace, **savefig) for p in paths]
 
 
 def open_append(path, what="output"):
@@ -254,6 +314,39 @@ def open_append(path, what="output"):
         raise InputError(path, None, f"is {_what(st.st_mode)}, not a regular file (refused as an output)")
     os.set_blocking(fd, True)
     return os.fdopen(fd, "ab")
+
+
+def open_rw(path, what="output", *, create=True) -> int:
+    """A descriptor of ``path`` opened read-write (a lock file, a table cut back to its last row): created where
+    missing if ``create`` (never through a link), refused where it is a link, a device, a FIFO or a folder."""
+    path = Path(path)
+    flags = os.O_RDWR | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0) | (os.O_CREAT if create else 0)
+    try:
+        fd = os.open(path, flags | getattr(os, "O_NONBLOCK", 0), 0o666)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            raise InputError(path, None, "is a symbolic link (refused as an output)") from None
+        reason = exc.strerror or str(exc)
+        raise WriteError(path, f"cannot write {what} ({reason})", reason) from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        raise InputError(path, None, f"is {_what(st.st_mode)}, not a regular file (refused as an output)")
+    os.set_blocking(fd, True)
+    return fd
+
+
+def truncate(path, size: int, what="output") -> None:
+    """Cut the file ``path`` (that exists) to ``size`` bytes, fsync'd (:func:`open_rw`: no link followed)."""
+    fd = open_rw(path, what, create=False)
+    try:
+        os.ftruncate(fd, size)
+        os.fsync(fd)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise WriteError(path, f"cannot write {what} ({reason})", reason) from None
+    finally:
+        os.close(fd)
 
 
 def _unlink(p) -> None:

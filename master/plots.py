@@ -1,7 +1,9 @@
 """Figures of the seed paper (SAE 2016-36-0164, Figs. 3-8) and the g-g diagram, with matplotlib.
 
 Every function draws one figure, writes it as PNG and SVG (``save_as`` = a path without suffix,
-or None to only draw; ``formats`` to choose) and returns the data it drew, read back from the plotted artists:
+or None to only draw; ``formats`` to choose; by the one writer, :func:`qsslap.outputs.save_figures`, an
+existing file replaced only with ``overwrite=True``) and returns the data it drew, read back from the plotted
+artists:
 ``{label: {column: array}}`` (column names are the result's channel names where they are
 channels), so a test can check the figure shows the result's channels.
 
@@ -29,6 +31,8 @@ import numpy as np  # noqa: E402
 
 from qsslap_vehicle.units import G_MPS2, MPS2_TO_G, MPS_TO_KMH, RADPS_TO_RPM, W_TO_KW  # noqa: E402
 
+from .outputs import check_new, make_dir, save_figures  # noqa: E402
+
 FORMATS = ("png", "svg")
 DPI = 120
 #: readable when printed: no text below 8 pt
@@ -51,17 +55,23 @@ def _list(x):
     return list(x) if isinstance(x, (list, tuple)) else [x]
 
 
-def save(fig, save_as, formats=FORMATS) -> list[Path]:
-    """Write ``fig`` as ``save_as``.png and .svg (``formats``); close it.  Returns the paths."""
+def figure_paths(save_as, formats=FORMATS) -> list[Path]:
+    """The files a figure saved as ``save_as`` is written to: ``save_as``.png, .svg (``formats``)."""
+    base = Path(save_as)
+    return [base.with_name(base.name + "." + ext) for ext in formats]
+
+
+def save(fig, save_as, formats=FORMATS, *, overwrite=False) -> list[Path]:
+    """Write ``fig`` as ``save_as``.png and .svg (``formats``) by the one writer
+    (:func:`qsslap.outputs.save_figures`); close it.  Returns the paths.  An existing file is replaced only
+    with ``overwrite=True`` (else an InputError naming it, and nothing written)."""
     paths = []
-    if save_as is not None:
-        base = Path(save_as)
-        base.parent.mkdir(parents=True, exist_ok=True)
-        for ext in formats:
-            p = base.with_name(base.name + "." + ext)
-            fig.savefig(p, dpi=DPI)
-            paths.append(p)
-    plt.close(fig)
+    try:
+        if save_as is not None:
+            make_dir(Path(save_as).parent)
+            paths = save_figures(fig, figure_paths(save_as, formats), replace=overwrite, dpi=DPI)
+    finally:
+        plt.close(fig)
     return paths
 
 
@@ -83,7 +93,7 @@ def engine_curve(vehicle, n=200):
     return omega * RADPS_TO_RPM, torque, torque * omega
 
 
-def plot_engine(vehicles, save_as=None, labels=None, formats=FORMATS):
+def plot_engine(vehicles, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Fig. 3: engine torque and power vs engine speed."""
     vehicles = _list(vehicles)
     fig, ax1 = plt.subplots(figsize=(7, 4.5), layout="constrained")
@@ -103,7 +113,7 @@ def plot_engine(vehicles, save_as=None, labels=None, formats=FORMATS):
     h2, l2 = ax2.get_legend_handles_labels()
     ax1.legend(h1 + h2, l1 + l2, loc="lower center")
     ax1.set_title("Full-throttle engine torque and power")
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
@@ -122,7 +132,7 @@ def tractive_curves(vehicle, n=200):
     return v, forces, np.asarray(resistance_N(p, v, 0.0), dtype=float) * np.ones_like(v)
 
 
-def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS):
+def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Fig. 4: full-throttle tractive force per gear and the resistive force (drag + rolling) vs speed."""
     vehicles = _list(vehicles)
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
@@ -145,7 +155,7 @@ def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS):
     ax.grid(alpha=0.3)
     ax.legend(ncol=2, fontsize=8)
     ax.set_title("Tractive force per gear and resistive force")
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
@@ -220,7 +230,7 @@ def _speed_scatter(ax, x, y, v_kmh, vmin, vmax, cmap="viridis", norm=None, adjus
     return sc
 
 
-def plot_track_maps(results, save_as=None, labels=None, formats=FORMATS, clim_kmh=None):
+def plot_track_maps(results, save_as=None, labels=None, formats=FORMATS, clim_kmh=None, overwrite=False):
     """Fig. 5 for every car: track maps coloured by speed, side by side, ONE shared colour scale.
 
     Returns ``{label: {x_m, y_m, v_mps}}`` and ``"_clim_kmh": (low, high)`` (the scale's limits).
@@ -249,14 +259,14 @@ def plot_track_maps(results, save_as=None, labels=None, formats=FORMATS, clim_km
     cb.set_label("speed [km/h]")
     fig.suptitle(f"Speed on the track: {results[0].track_name}")
     out["_clim_kmh"] = tuple(float(c) for c in sc.get_clim())
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
-def plot_track_map(result, save_as=None, label=None, formats=FORMATS, clim_kmh=None):
+def plot_track_map(result, save_as=None, label=None, formats=FORMATS, clim_kmh=None, overwrite=False):
     """Fig. 5: the track map of one car coloured by speed (``clim_kmh``: a shared colour scale)."""
     lab = label or result.vehicle_name
-    out = plot_track_maps([result], save_as, [lab], formats, clim_kmh)
+    out = plot_track_maps([result], save_as, [lab], formats, clim_kmh, overwrite=overwrite)
     return {lab: out[lab]}
 
 
@@ -268,7 +278,7 @@ def speed_difference(base, other):
     return s0, v1 - base.channels["v_mps"].to_numpy()
 
 
-def plot_track_map_delta(base, other, save_as=None, labels=None, formats=FORMATS):
+def plot_track_map_delta(base, other, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """The track map coloured by the speed difference of two cars (``other - base``), diverging, symmetric.
 
     Returns ``{"x_m", "y_m", "dv_mps", "_clim_kmh"}``.
@@ -291,12 +301,12 @@ def plot_track_map_delta(base, other, save_as=None, labels=None, formats=FORMATS
     out = {"x_m": np.asarray(off[:, 0], dtype=float), "y_m": np.asarray(off[:, 1], dtype=float),
            "dv_mps": np.asarray(sc.get_array(), dtype=float) / MPS_TO_KMH,
            "_clim_kmh": tuple(float(c) for c in sc.get_clim())}
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
 def _overlay(results, labels, save_as, xcol, ycol, xlabel, ylabel, title, fx=1.0, fy=1.0, style="-",
-             formats=FORMATS):
+             formats=FORMATS, overwrite=False):
     results = _list(results)
     fig, ax = plt.subplots(figsize=(8, 4.5), layout="constrained")
     out = {}
@@ -311,22 +321,23 @@ def _overlay(results, labels, save_as, xcol, ycol, xlabel, ylabel, title, fx=1.0
     ax.grid(alpha=0.3)
     ax.legend()
     ax.set_title(title)
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
-def plot_speed(results, save_as=None, labels=None, formats=FORMATS):
+def plot_speed(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Fig. 6: speed vs distance, several cars overlaid."""
     out = _overlay(results, labels, save_as, "s_m", "v_mps", "distance [m]", "speed [km/h]",
-                   f"Speed vs distance: {_list(results)[0].track_name}", fy=MPS_TO_KMH, formats=formats)
+                   f"Speed vs distance: {_list(results)[0].track_name}", fy=MPS_TO_KMH, formats=formats,
+                   overwrite=overwrite)
     return {k: {"s_m": d["x"], "v_mps": d["v_mps"]} for k, d in out.items()}
 
 
-def plot_lateral(results, save_as=None, labels=None, formats=FORMATS):
+def plot_lateral(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Fig. 7: lateral acceleration vs distance."""
     out = _overlay(results, labels, save_as, "s_m", "ay_mps2", "distance [m]", "lateral acceleration [g]",
                    f"Lateral acceleration vs distance: {_list(results)[0].track_name}", fy=MPS2_TO_G,
-                   formats=formats)
+                   formats=formats, overwrite=overwrite)
     return {k: {"s_m": d["x"], "ay_mps2": d["ay_mps2"]} for k, d in out.items()}
 
 
@@ -338,7 +349,7 @@ def time_difference(base, other):
     return s0, t1 - base.channels["t_s"].to_numpy()
 
 
-def plot_delta_time(results, save_as=None, labels=None, formats=FORMATS):
+def plot_delta_time(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Delta time vs distance of every car against the first (> 0: slower than the first car).
 
     The cars' times are interpolated on the first car's distance grid; runs on different tracks
@@ -364,7 +375,7 @@ def plot_delta_time(results, save_as=None, labels=None, formats=FORMATS):
     ax.grid(alpha=0.3)
     ax.legend()
     ax.set_title(f"Where the time goes (> 0: slower than {labs[0]}): {results[0].track_name}")
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
@@ -379,7 +390,7 @@ TRACE_ROWS = (
 )
 
 
-def plot_traces(results, save_as=None, labels=None, formats=FORMATS, lateral=None):
+def plot_traces(results, save_as=None, labels=None, formats=FORMATS, lateral=None, overwrite=False):
     """Stacked traces on one distance axis: speed, gear, engine speed, throttle/brake, ax, ay.
 
     ``lateral``: draw the ay row (default: where the track has corners).  Returns
@@ -411,7 +422,7 @@ def plot_traces(results, save_as=None, labels=None, formats=FORMATS, lateral=Non
     axes[0].legend(loc="best", ncol=min(len(labs), 3))
     axes[-1].set_xlabel("distance [m]")
     fig.suptitle(f"Traces: {results[0].track_name}")
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
@@ -444,7 +455,7 @@ def _plain_log_axis(axis):
     axis.set_minor_formatter(FuncFormatter(minor))
 
 
-def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS):
+def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Fig. 8: lateral acceleration (magnitude) vs corner radius, at every cornering node."""
     results = _list(results)
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
@@ -463,7 +474,7 @@ def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS):
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title(f"Lateral acceleration vs corner radius: {results[0].track_name}")
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
@@ -505,7 +516,8 @@ def envelope_speeds(results, n=3, step_kmh=10.0):
     return [k / MPS_TO_KMH for k in kmh]
 
 
-def plot_gg(results, save_as=None, labels=None, formats=FORMATS, vehicles=None, speeds_mps=None):
+def plot_gg(results, save_as=None, labels=None, formats=FORMATS, vehicles=None, speeds_mps=None,
+            overwrite=False):
     """The g-g diagram: longitudinal vs lateral acceleration at every node, over the cars' friction
     envelopes at a few speeds (``vehicles``, same order as ``results``; :func:`gg_envelope`).
 
@@ -542,7 +554,7 @@ def plot_gg(results, save_as=None, labels=None, formats=FORMATS, vehicles=None, 
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower center", ncol=2 if len(labs) > 1 else 1)
     ax.set_title(f"g-g diagram: {results[0].track_name}")
-    save(fig, save_as, formats)
+    save(fig, save_as, formats, overwrite=overwrite)
     return out
 
 
@@ -552,19 +564,26 @@ VEHICLE_FIGURES = (("engine", "Engine torque and power vs engine speed", plot_en
                    ("tractive_force", "Tractive force per gear and resistive force vs speed", plot_tractive_force))
 
 
-def write_vehicle_plots(vehicles, directory, labels=None, prefix="", formats=FORMATS) -> list[Path]:
-    """The vehicle figures (engine, tractive force) of a set of cars, once.  Returns the stems written."""
+def write_vehicle_plots(vehicles, directory, labels=None, prefix="", formats=FORMATS, *, overwrite=False) -> list[Path]:
+    """The vehicle figures (engine, tractive force) of a set of cars, once, into ``directory`` (made if missing).
+    Returns the stems written.
+
+    An existing figure is replaced only with ``overwrite=True`` (the command line's ``--plots DIR`` does:
+    a re-run replaces its figures); else every file is checked first and an existing one refused, with
+    nothing written.
+    """
     d = _plots_dir(directory)
     vehicles = _list(vehicles)
-    stems = []
-    for name, _cap, func in VEHICLE_FIGURES:
-        func(vehicles, d / f"{prefix}{name}", labels, formats=formats)
-        stems.append(d / f"{prefix}{name}")
+    stems = [d / f"{prefix}{name}" for name, _cap, _func in VEHICLE_FIGURES]
+    if not overwrite:
+        check_new([p for stem in stems for p in figure_paths(stem, formats)])
+    for stem, (_name, _cap, func) in zip(stems, VEHICLE_FIGURES):
+        func(vehicles, stem, labels, formats=formats, overwrite=overwrite)
     return stems
 
 
 def event_figures(results, labels, vehicles=()):
-    """The figures one event's runs get: ``[(name, caption, draw(save_as, formats))]``.
+    """The figures one event's runs get: ``[(name, caption, draw(save_as, formats, overwrite=False))]``.
 
     Speed and the stacked traces always; with two cars or more on the same track the delta
     time and the speed-difference maps against the first car; where the track has corners the
@@ -580,57 +599,65 @@ def event_figures(results, labels, vehicles=()):
     varies = any(np.ptp(r.channels["v_mps"].to_numpy()) * MPS_TO_KMH > 1.0 for r in results)
     same = len(results) > 1 and tracks_match(results)
     figs = [("speed", "Speed vs distance",
-             lambda p, f: plot_speed(results, p, labels, formats=f))]
+             lambda p, f, o=False: plot_speed(results, p, labels, formats=f, overwrite=o))]
     if same:
         figs.append(("delta_time", f"Time behind {labels[0]} vs distance",
-                     lambda p, f: plot_delta_time(results, p, labels, formats=f)))
+                     lambda p, f, o=False: plot_delta_time(results, p, labels, formats=f, overwrite=o)))
     figs.append(("traces", "Speed, gear, engine speed, throttle/brake, ax" + (", ay" if corners else ""),
-                 lambda p, f: plot_traces(results, p, labels, formats=f, lateral=corners)))
+                 lambda p, f, o=False: plot_traces(results, p, labels, formats=f, lateral=corners,
+                                                   overwrite=o)))
     if corners:
         figs.append(("gg", "g-g diagram" + (" over the friction envelopes" if vehicles else ""),
-                     lambda p, f: plot_gg(results, p, labels, formats=f,
-                                          vehicles=vehicles if len(vehicles) == len(results) else None)))
+                     lambda p, f, o=False: plot_gg(results, p, labels, formats=f, overwrite=o,
+                                                   vehicles=vehicles if len(vehicles) == len(results) else None)))
         if len(np.unique(np.concatenate([corner_radii(r) for r in results]))) >= 2:
             figs.append(("ay_vs_radius", "Lateral acceleration vs corner radius",
-                         lambda p, f: plot_ay_vs_radius(results, p, labels, formats=f)))
+                         lambda p, f, o=False: plot_ay_vs_radius(results, p, labels, formats=f, overwrite=o)))
     if corners and varies:
         figs.append(("track_map", "Track map coloured by speed (one scale for all cars)",
-                     lambda p, f: plot_track_maps(results, p, labels, formats=f)))
+                     lambda p, f, o=False: plot_track_maps(results, p, labels, formats=f, overwrite=o)))
         if same:
             for i in range(1, len(results)):
                 name = "track_map_delta" if len(results) == 2 else f"track_map_delta_{i + 1}"
                 figs.append((name, f"Speed difference {labels[i]} - {labels[0]} on the track",
-                             lambda p, f, i=i: plot_track_map_delta(results[0], results[i], p,
-                                                                    [labels[0], labels[i]], formats=f)))
+                             lambda p, f, o=False, i=i: plot_track_map_delta(
+                                 results[0], results[i], p, [labels[0], labels[i]], formats=f, overwrite=o)))
     return figs
 
 
 def _plots_dir(directory):
-    from .outputs import make_dir
-
     return make_dir(directory)
 
 
 def write_plots(results, directory, *, vehicles=(), labels=None, prefix="", vehicle_figures=True,
-                formats=FORMATS) -> list[Path]:
-    """Write the figures of one event's runs (one Result per car, same track) to ``directory``.
+                formats=FORMATS, overwrite=False) -> list[Path]:
+    """Write the figures of one event's runs (one Result per car, same track) to ``directory`` (made if missing).
 
     ``vehicles`` (the Vehicle objects, same order) give the g-g envelopes and, with
     ``vehicle_figures``, the engine and tractive-force figures (pass ``vehicle_figures=False``
     when writing several events of the same cars, and :func:`write_vehicle_plots` once);
     ``labels`` name the cars (default: the vehicle names); ``prefix`` starts every file name
     (e.g. ``"endurance_"``).  Returns the written paths.
+
+    An existing figure is replaced only with ``overwrite=True`` (the command line's ``--plots DIR`` does:
+    a re-run replaces its figures); else every file is checked before the first is drawn and an existing
+    one refused (an InputError naming it), with nothing written.
     """
     results = _list(results)
     d = _plots_dir(directory)
     vehicles = _list(vehicles) if vehicles else []
     labels = _labels(results, labels) if results else (list(labels) if labels else None)
+    figs = event_figures(results, labels, vehicles) if results else []
+    with_vehicle = bool(vehicles and vehicle_figures)
+    if not overwrite:
+        names = [name for name, _cap, _f in VEHICLE_FIGURES] if with_vehicle else []
+        check_new([p for name in names + [name for name, _cap, _d in figs]
+                   for p in figure_paths(d / f"{prefix}{name}", formats)])
     written = []
-    if vehicles and vehicle_figures:
+    if with_vehicle:
         vl = labels if labels is not None and len(labels) == len(vehicles) else None
-        written += write_vehicle_plots(vehicles, d, vl, prefix, formats)
-    if results:
-        for name, _cap, draw in event_figures(results, labels, vehicles):
-            draw(d / f"{prefix}{name}", formats)
-            written.append(d / f"{prefix}{name}")
-    return [w.with_name(w.name + "." + ext) for w in written for ext in formats]
+        written += write_vehicle_plots(vehicles, d, vl, prefix, formats, overwrite=overwrite)
+    for name, _cap, draw in figs:
+        draw(d / f"{prefix}{name}", formats, overwrite)
+        written.append(d / f"{prefix}{name}")
+    return [p for w in written for p in figure_paths(w, formats)]

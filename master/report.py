@@ -15,6 +15,7 @@ from __future__ import annotations
 import base64
 import html
 import math
+import os
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -280,8 +281,21 @@ def _details(summary, inner):
     return f"<details><summary>{html.escape(summary)}</summary>{inner}</details>"
 
 
+def report_files(out_dir) -> list[Path]:
+    """The files of a report in ``out_dir`` that are there now: ``report.html``, ``report.md`` and the report's
+    figures in ``figures/`` (the vehicle figures and ``<event>_*.png``)."""
+    out = Path(out_dir)
+    figdir = out / "figures"
+    found = [p for p in (out / "report.html", out / "report.md") if os.path.lexists(p)]
+    found += [figdir / f"{stem}.{ext}" for stem, _cap, _f in plots.VEHICLE_FIGURES for ext in FIG_FORMATS
+              if os.path.lexists(figdir / f"{stem}.{ext}")]
+    if figdir.is_dir():
+        found += sorted(p for e in EVENTS for ext in FIG_FORMATS for p in figdir.glob(f"{e}_*.{ext}"))
+    return found
+
+
 def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, competition=None, rules=None,
-                 labels=None):
+                 labels=None, overwrite=False):
     """Run all four events for every vehicle file and write ``report.html`` and ``report.md``.
 
     The page is a design-review document: the summary (event times, deltas to the first car,
@@ -293,15 +307,23 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
     is a :class:`~.points.Competition` (what it leaves out: the best of these cars, :func:`~.points.score_field`);
     ``labels``: the cars' names (default :func:`~.labels.vehicle_labels`).
     Returns ``(html_path, md_path, scores)`` (scores: one :func:`~.points.score_car` dict per car).
+
+    Every file is written by the one writer (:func:`qsslap.outputs.atomic_write`).  A report already in
+    ``out_dir`` (:func:`report_files`: the page, its Markdown or one of its figures) is replaced only with
+    ``overwrite=True`` (the command line's ``qsslap report -o DIR`` does: a re-run replaces the report); else
+    it is refused before any work (an InputError naming the file), nothing written.
     """
     from qsslap_vehicle.vehicle import load_vehicle
 
     from .events import run_event
     from .labels import vehicle_labels
+    from .outputs import check_new, write_text
     from .points import Competition, endurance_totals, score_field
 
     out = Path(out_dir)
     figdir = out / "figures"
+    if not overwrite:
+        check_new(report_files(out))
     try:
         figdir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -367,7 +389,7 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
 
     # vehicle figures, once
     section("vehicle_figures")
-    plots.write_vehicle_plots(cars, figdir, labels, formats=FIG_FORMATS)
+    plots.write_vehicle_plots(cars, figdir, labels, formats=FIG_FORMATS, overwrite=overwrite)
     for stem, cap, _f in plots.VEHICLE_FIGURES:
         figure(stem, cap)
 
@@ -379,7 +401,7 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
         M += [f"Track: {runs[0].track_name}.", ""]
         for name, cap, draw in plots.event_figures(runs, labels, cars):
             stem = f"{e}_{name}"
-            draw(figdir / stem, FIG_FORMATS)
+            draw(figdir / stem, FIG_FORMATS, overwrite)
             figure(stem, f"{EVENT_TITLES[e]}: {cap}", half=name not in ("traces", "track_map"))
         kd = [r[e].kpis for r in results]
         keys = [k for k in SHORT_KEYS
@@ -402,7 +424,5 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
             f"<style>{CSS}</style></head><body>" + "\n".join(H) + "</body></html>\n")
     html_path, md_path = out / "report.html", out / "report.md"
     for path, text in ((html_path, page), (md_path, "\n".join(M) + "\n")):
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text, encoding="utf-8")
-        tmp.replace(path)
+        write_text(path, text, "the report", replace=overwrite)
     return html_path, md_path, scores

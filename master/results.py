@@ -87,10 +87,17 @@ class Result:
         return (f"Result(lap_time={self.lap_time!r}, vehicle_name={self.vehicle_name!r}, "
                 f"track_name={self.track_name!r}, compat={self.compat!r})")
 
-    def to_csv(self, path) -> None:
-        """Write the channels as CSV (atomically: :func:`qsslap.outputs.atomic_write`; a FIFO or device refused),
-        with ``engine_speed_rpm`` beside ``engine_speed_radps``."""
-        from .outputs import atomic_write
+    def to_csv(self, path, *, overwrite: bool = False) -> None:
+        """Write the channels as CSV, with ``engine_speed_rpm`` beside ``engine_speed_radps``.
+
+        Written by the one writer (:func:`qsslap.outputs.atomic_write`: atomically, a FIFO or device refused,
+        no link followed); an existing file is replaced only with ``overwrite=True`` (else an
+        :class:`InputError` naming it).
+        """
+        from .outputs import atomic_write, check_new
+
+        if not overwrite:
+            check_new(path)
 
         channels = self.channels
         if "engine_speed_radps" in channels:  # the display unit beside the SI column, for a spreadsheet
@@ -100,7 +107,7 @@ class Result:
             channels.insert(channels.columns.get_loc("engine_speed_radps") + 1, "engine_speed_rpm",
                             channels["engine_speed_radps"] * RADPS_TO_RPM)
         atomic_write(path, lambda f: channels.to_csv(f, index=False, float_format="%.10g"), what="channels",
-                     text=True)
+                     text=True, replace=overwrite)
 
 
 class Nodes(NamedTuple):

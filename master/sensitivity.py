@@ -225,17 +225,25 @@ def _span_values(vehicle, key, span, n):
     return np.array([x for x in xs if _allowed(vehicle, key, x)])
 
 
-def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11):
-    """One PNG per parameter: each event's time vs the parameter over x0 (1 +- span)."""
+def _lines_path(out_dir, key):
+    return out_dir / f"sensitivity_{key.replace('[', '_').replace(']', '').replace('.', '_')}.png"
+
+
+def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11, *, overwrite=False):
+    """One PNG per parameter: each event's time vs the parameter over x0 (1 +- span), into ``out_dir`` (made if
+    missing) by the one writer.  An existing figure is replaced only with ``overwrite=True`` (the command line's
+    ``--plot DIR`` does: a re-run replaces its figures); else every file is checked before any work and an
+    existing one refused (an InputError naming it)."""
     import matplotlib
 
     matplotlib.use("Agg")
-    from pathlib import Path
-
     import matplotlib.pyplot as plt
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    from .outputs import check_new, make_dir, save_figure
+
+    out_dir = make_dir(out_dir)
+    if not overwrite:
+        check_new([_lines_path(out_dir, key) for key in keys])
     files = []
     for key in keys:
         xs = _span_values(vehicle, key, span, n)
@@ -250,10 +258,10 @@ def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11):
         axes[-1, 0].set_xlabel(f"{key} [{_unit(key)}]")
         fig.suptitle(f"{vehicle.name}: time vs {key}")
         fig.tight_layout()
-        path = out_dir / f"sensitivity_{key.replace('[', '_').replace(']', '').replace('.', '_')}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        files.append(path)
+        try:
+            files.append(save_figure(fig, _lines_path(out_dir, key), replace=overwrite, dpi=110))
+        finally:
+            plt.close(fig)
     return files
 
 
@@ -266,11 +274,13 @@ def map_grid(vehicle, target, key_x, key_y, span=0.1, n=11):
     return xs, ys, evaluate_chunk(vehicle, target, [key_x, key_y], np.arange(len(grid)), grid)
 
 
-def _draw_map(vehicle, event, key_x, key_y, xs, ys, z, label, path, fmt):
+def _draw_map(vehicle, event, key_x, key_y, xs, ys, z, label, path, fmt, overwrite=False):
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    from .outputs import save_figure
 
     fig, ax = plt.subplots(figsize=(6, 4.8), layout="constrained")
     mesh = ax.pcolormesh(xs, ys, z, shading="nearest", cmap="viridis")
@@ -282,35 +292,52 @@ def _draw_map(vehicle, event, key_x, key_y, xs, ys, z, label, path, fmt):
     ax.set_xlabel(f"{key_x} [{_unit(key_x)}]")
     ax.set_ylabel(f"{key_y} [{_unit(key_y)}]")
     ax.set_title(f"{vehicle.name}: {event}")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    try:
+        return save_figure(fig, path, replace=overwrite, dpi=110)
+    finally:
+        plt.close(fig)
 
 
-def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11):
-    """A 2-D map of the event time over two parameters (x0 (1 +- span) each), as a PNG."""
+def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11, *, overwrite=False):
+    """A 2-D map of the event time over two parameters (x0 (1 +- span) each), as a PNG (by the one writer; an
+    existing file is replaced only with ``overwrite=True``, else refused before any work)."""
+    from .outputs import check_new
+
+    if not overwrite:
+        check_new(path)
     xs, ys, rows = map_grid(vehicle, target, key_x, key_y, span, n)
     t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
-    return _draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} time [s]", path, "%.3f")
+    return _draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} time [s]", path, "%.3f", overwrite)
 
 
-def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11):
+def _map_stem(event, key_x, key_y):
+    return f"map_{event}_{key_x}_{key_y}".replace(".", "_").replace("[", "_").replace("]", "")
+
+
+def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *, overwrite=False):
     """Maps over ``key_x`` x ``key_y`` for every event of ``targets``: the time, and where the target has
     competition data the points too, unless every setup of the grid scores the same (the points sit at
-    their cap, or at 0): then a note says why there is no points map.  Returns (paths, notes)."""
-    from pathlib import Path
+    their cap, or at 0): then a note says why there is no points map.  Returns (paths, notes).
+
+    The maps go into ``out_dir`` (made if missing) by the one writer.  An existing map is replaced only with
+    ``overwrite=True`` (the command line's ``--map`` does: a re-run replaces its figures); else every map this
+    call could write is checked before any work and an existing one refused (an InputError naming it)."""
+    from .outputs import check_new, make_dir
 
     for k in (key_x, key_y):
         check_key(k, vehicle)
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = make_dir(out_dir)
+    if not overwrite:
+        stems = [_map_stem(event, key_x, key_y) for event in targets]
+        check_new([out_dir / f"{stem}{end}" for stem, target in zip(stems, targets.values())
+                   for end in ((".png", "_points.png") if target.competition else (".png",))])
     paths, notes = [], []
     for event, target in targets.items():
         xs, ys, rows = map_grid(vehicle, target, key_x, key_y, span, n)
-        stem = f"map_{event}_{key_x}_{key_y}".replace(".", "_").replace("[", "_").replace("]", "")
+        stem = _map_stem(event, key_x, key_y)
         t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
         paths.append(_draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} time [s]",
-                               out_dir / f"{stem}.png", "%.3f"))
+                               out_dir / f"{stem}.png", "%.3f", overwrite))
         if not target.competition:
             continue
         pts = np.array([r.get("points", math.nan) for r in rows], dtype=float).reshape(len(ys), len(xs))
@@ -320,16 +347,18 @@ def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11):
                          "(at the cap or at zero), so only the time map says which way to go")
             continue
         paths.append(_draw_map(vehicle, event, key_x, key_y, xs, ys, pts, f"{event} points",
-                               out_dir / f"{stem}_points.png", "%.1f"))
+                               out_dir / f"{stem}_points.png", "%.1f", overwrite))
     return paths, notes
 
 
-def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11):
-    """The time map of the first event of ``targets`` (:func:`write_maps` draws every event)."""
+def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *, overwrite=False):
+    """The time map of the first event of ``targets`` (:func:`write_maps` draws every event; ``overwrite`` as
+    there)."""
     from dataclasses import replace
 
     event, target = next(iter(targets.items()))
-    return write_maps(vehicle, {event: replace(target, competition=None)}, key_x, key_y, out_dir, span, n)[0][0]
+    return write_maps(vehicle, {event: replace(target, competition=None)}, key_x, key_y, out_dir, span, n,
+                      overwrite=overwrite)[0][0]
 
 
 def study_targets(events, *, track=None, competition=None, **kw) -> dict:

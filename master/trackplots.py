@@ -102,7 +102,8 @@ def figure_curvature(track: Track):
     return fig
 
 
-def write_track_plots(track: Track, directory, stem: str | None = None, formats=FORMATS) -> list[Path]:
+def write_track_plots(track: Track, directory, stem: str | None = None, formats=FORMATS, *,
+                      overwrite: bool = False) -> list[Path]:
     """Write ``<stem>_map`` and ``<stem>_curvature`` in each format into ``directory``.
 
     Parameters
@@ -114,20 +115,25 @@ def write_track_plots(track: Track, directory, stem: str | None = None, formats=
         File name stem (default: the track name, made file-safe).
     formats : sequence of str
         Image formats (default PNG and SVG).
+    overwrite : bool
+        Replace figures already there (the command line's ``--plots DIR`` does: a re-run replaces its
+        figures).  Default False: every file is checked first and an existing one refused (an InputError
+        naming it), with nothing written.
 
     Returns
     -------
     list of Path
-        The files written.
+        The files written (by the one writer, :func:`qsslap.outputs.save_figures`).
     """
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    from .outputs import check_new, make_dir, save_figures
+
+    directory = make_dir(directory)
     stem = stem or "".join(c if c.isalnum() or c in "-_." else "_" for c in track.name) or "track"
+    figures = (("map", figure_track_map), ("curvature", figure_curvature))
+    if not overwrite:
+        check_new([directory / f"{stem}_{what}.{fmt}" for what, _make in figures for fmt in formats])
     written = []
-    for what, make in (("map", figure_track_map), ("curvature", figure_curvature)):
+    for what, make in figures:
         fig = make(track)
-        for fmt in formats:
-            path = directory / f"{stem}_{what}.{fmt}"
-            fig.savefig(path, format=fmt)
-            written.append(path)
+        written += save_figures(fig, [directory / f"{stem}_{what}.{fmt}" for fmt in formats], replace=overwrite)
     return written

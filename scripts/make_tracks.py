@@ -337,8 +337,13 @@ def plot(features, path, title):
     ax.set_aspect("equal")
     ax.grid(True)
     ax.set_title(title)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
+    from qsslap.outputs import make_dir, save_figure
+
+    make_dir(Path(path).parent)
+    try:
+        save_figure(fig, path, dpi=80)
+    finally:
+        plt.close(fig)
 
 
 def main(argv=None):
@@ -354,7 +359,9 @@ def main(argv=None):
             if not path.exists() or path.read_text(encoding="utf-8") != text:
                 stale.append(path)
         else:
-            path.write_text(text, encoding="utf-8")
+            from qsslap.outputs import write_text
+
+            write_text(path, text, "the track")
             print(f"wrote {path}")
         if args.plot:
             plot(features, Path(args.plot) / f"{event}.png", DESIGNS[event][0])

@@ -348,8 +348,10 @@ def main(argv=None) -> int:
         ok = out.exists() and out.read_text(encoding="utf-8") == text
         print(f"{out}: {'up to date' if ok else 'STALE (run scripts/make_validation.py)'}")
         return 0 if ok else 1
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text, encoding="utf-8")
+    from qsslap.outputs import make_dir, write_text
+
+    make_dir(out.parent)
+    write_text(out, text, "the validation page")
     print(f"wrote {out}")
     return 0
 

@@ -60,7 +60,9 @@ def main() -> int:
             print("README.md is out of date: run python scripts/update_readme.py", file=sys.stderr)
             return 1
         return 0
-    path.write_text(new, encoding="utf-8")
+    from qsslap.outputs import write_text
+
+    write_text(path, new, "README.md")
     return 0
 
 

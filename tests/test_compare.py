@@ -113,7 +113,7 @@ def test_cli_plots_the_vehicle_figures_once_and_each_event_once(tmp_path, capsys
 
     calls = []
     monkeypatch.setattr(plots, "write_vehicle_plots",
-                        lambda cars, d, labels: calls.append(("vehicle", len(cars), labels)) or [])
+                        lambda cars, d, labels, **kw: calls.append(("vehicle", len(cars), labels)) or [])
     monkeypatch.setattr(plots, "write_plots", lambda results, d, **kw: calls.append(
         (kw["prefix"], kw["vehicle_figures"], [n for n, _, _ in plots.event_figures(results, kw["labels"],
                                                                                     kw["vehicles"])])) or [])

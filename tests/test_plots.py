@@ -241,7 +241,7 @@ def test_write_plots_saves_what_it_returns(tmp_path, runs, cars, monkeypatch):
 
     saved = []
 
-    def fake_save(fig, save_as, formats=plots.FORMATS):
+    def fake_save(fig, save_as, formats=plots.FORMATS, overwrite=False):
         plt.close(fig)
         saved.extend(Path(save_as).with_name(Path(save_as).name + "." + ext) for ext in formats)
         return saved[-len(formats):]

@@ -50,10 +50,10 @@ def cmd_compare(args) -> int:
         from ..plots import write_plots, write_vehicle_plots
 
         # the vehicle figures once for the set of cars, each event's overlays once per event
-        write_vehicle_plots(cars, args.plots, labels)
+        write_vehicle_plots(cars, args.plots, labels, overwrite=True)  # --plots DIR: a re-run replaces them
         for event, results in runs.items():
             write_plots(results, args.plots, vehicles=cars, labels=labels, prefix=f"{event}_",
-                        vehicle_figures=False)
+                        vehicle_figures=False, overwrite=True)
     if args.json:
         print(to_json(data))
     else:

@@ -77,9 +77,9 @@ def cmd_correlate(args) -> int:
     if args.write:
         from ..io.vehicle_files import update_vehicle_file
 
-        written.append(update_vehicle_file(args.vehicle, args.write, res.factors))
+        written.append(update_vehicle_file(args.vehicle, args.write, res.factors, overwrite=True))
     if args.plots:
-        written += plot_correlation(res, args.plots, stem=f"correlate_{Path(args.log).stem}")
+        written += plot_correlation(res, args.plots, stem=f"correlate_{Path(args.log).stem}", overwrite=True)
     if args.json:
         print(to_json({**res.summary(), "written": [str(p) for p in written]}))
         return 0

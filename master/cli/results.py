@@ -71,6 +71,7 @@ def cmd_report(args) -> int:
     html_path, md_path, _ = build_report(args.vehicles, args.output, tracks=options.track_pairs(args),
                                          starts=options.start_pairs(args), ds=args.ds,
                                          competition=_competition(args), rules=args.rules,
-                                         labels=options.labels(args.vehicles, args.label))
+                                         labels=options.labels(args.vehicles, args.label),
+                                         overwrite=True)  # -o DIR: a re-run replaces the report
     print(f"wrote {html_path} and {md_path}")
     return 0

@@ -43,7 +43,7 @@ def _write_plots(results, directory, vehicle, args, prefix="", vehicle_figures=T
 
     labels = options.labels([args.vehicle], args.label, [vehicle])
     write_plots(results, directory, vehicles=[vehicle], labels=labels, prefix=prefix,
-                vehicle_figures=vehicle_figures)
+                vehicle_figures=vehicle_figures, overwrite=True)  # --plots DIR: a re-run replaces its figures
 
 
 def cmd_run(args) -> int:
@@ -61,7 +61,7 @@ def cmd_run(args) -> int:
     if args.plots:  # the files last, after every check and the run (channels last of all)
         _write_plots([res], args.plots, vehicle, args)
     if args.channels:
-        res.to_csv(args.channels)
+        res.to_csv(args.channels, overwrite=True)  # --channels names the file to write
     from .. import caveats
 
     warnings = caveats.vehicle_caveats(vehicle) + caveats.battery_caveats(res.kpis, track.name)
@@ -134,7 +134,7 @@ def cmd_event(args) -> int:
     electric = bool(vehicle["engine.electric"])
     score = score_car(results, comp, electric=electric) if comp is not None else None
     for name, path in channels.items():  # after every event ran and was scored
-        results[name].result.to_csv(path)
+        results[name].result.to_csv(path, overwrite=True)
     if args.plots:  # after every event ran and was scored; the vehicle figures once, not once per event
         for i, (name, r) in enumerate(results.items()):
             _write_plots([r.result], args.plots, vehicle, args, prefix=f"{name}_", vehicle_figures=i == 0)

@@ -73,7 +73,8 @@ def cmd_sweep(args) -> int:
     print(sweep_summary(counts))
     from ..sweeps.plots import after_sweep
 
-    print(after_sweep(args.output, args.plots))  # the best setup per target against the baseline (and the figures)
+    # the best setup per target against the baseline (and the figures: a re-run replaces them)
+    print(after_sweep(args.output, args.plots, overwrite=True))
     return 0
 
 
@@ -118,10 +119,11 @@ def cmd_sensitivity(args) -> int:
     notes = sys.stderr if args.json else sys.stdout
     if args.plot:
         used = sorted({s.key for s in study.rows})
-        files = plot_lines(vehicle, targets, list(keys or used), args.plot, args.span, args.values)
+        files = plot_lines(vehicle, targets, list(keys or used), args.plot, args.span, args.values, overwrite=True)
         print(f"plots: {', '.join(str(f) for f in files)}", file=notes)
     if map_keys:  # every event asked for: its time, and its points where they are not all at the cap
-        paths, map_notes = write_maps(vehicle, targets, *map_keys, Path(args.plot or "."), args.span, args.values)
+        paths, map_notes = write_maps(vehicle, targets, *map_keys, Path(args.plot or "."), args.span, args.values,
+                                      overwrite=True)  # a re-run replaces its figures
         for path in paths:
             print(f"map: {path}", file=notes)
         for note in map_notes:

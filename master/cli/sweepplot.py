@@ -49,7 +49,7 @@ def cmd_sweep_plot(args) -> int:
     baseline = None if args.no_baseline else sweep_baseline(path)
     targets = [target] if args.target else [time_col] + [c for c in HIGHER_IS_BETTER if c in table.columns]
     bests = [best_setup(table, params, t, baseline) for t in targets]
-    written = plot_sweep(table, params, target, args.plots, stem=path.stem) if args.plots else []
+    written = plot_sweep(table, params, target, args.plots, stem=path.stem, overwrite=True) if args.plots else []
     if args.json:
         print(to_json({"best": bests, "written": [str(p) for p in written]}))
         return 0

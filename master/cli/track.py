@@ -14,7 +14,7 @@ from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
 
-from ..outputs import check_destination, write_text
+from ..outputs import check_destination
 from . import options
 from .format import track_summary
 
@@ -68,7 +68,7 @@ def import_options(args) -> dict:
 
 def cmd_import(args) -> int:
     from ..io.importers import import_track
-    from ..io.track_files import track_csv_text
+    from ..io.track_files import write_track_csv
 
     options.check_length(args.ds, "--ds")
     options.check_length(args.smooth, "--smooth", allow_zero=True)
@@ -81,7 +81,7 @@ def cmd_import(args) -> int:
               f"filter {track.meta.get('smooth_m', 0):g} m)"
     if args.plots:
         _plots(track, args.plots, Path(args.output).stem)
-    write_text(args.output, track_csv_text(track, comment=comment), "the track")
+    write_track_csv(track, args.output, comment=comment, overwrite=True)  # -o names the file to write
     print(track_summary(track))
     print(f"  wrote {args.output}")
     return 0
@@ -91,7 +91,7 @@ def _plots(track, directory, stem):
     from ..trackplots import write_track_plots
 
     try:
-        for path in write_track_plots(track, directory, stem=stem):
+        for path in write_track_plots(track, directory, stem=stem, overwrite=True):  # a re-run replaces them
             print(f"  wrote {path}")
     except OSError as exc:
         raise InputError(directory, None, f"cannot write plots ({exc.strerror})") from None

@@ -33,7 +33,7 @@ def register(subparsers):
 def cmd_convert(args) -> int:
     from ..io.vehicle_files import convert
 
-    res = convert(args.input, args.output)
+    res = convert(args.input, args.output, overwrite=True)  # -o names the file to write: a re-run replaces it
     print(f"{args.input} -> {res['output']} ({res['vehicle'].name})")
     if res["not_carried"]:
         print(f"  note: an .OLVeh has no field for {', '.join(res['not_carried'])} (left out)")

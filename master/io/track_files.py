@@ -118,8 +118,10 @@ def read_track_csv(path) -> Track:
 def write_track_csv(track: Track, path, comment: str = "", *, overwrite: bool = False) -> None:
     """Write ``track`` to ``path`` in qsslap's CSV format, by the one writer (:func:`qsslap.outputs.atomic_write`:
     atomically, a device or FIFO refused; an existing file replaced only with ``overwrite=True``)."""
-    from ..outputs import write_text
+    from ..outputs import check_new, write_text
 
+    if not overwrite:
+        check_new(path)
     write_text(path, track_csv_text(track, comment), "the track", replace=overwrite)
 
 

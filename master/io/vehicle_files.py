@@ -19,7 +19,9 @@ layout, :func:`update_vehicle_file` does that to a file (the calibrated car of `
   canonical keys), else OptimumLap 1.0.5's layout with its computed outputs (shift points and
   speeds, top speed, vehicle KPIs) computed by qsslap; the SHA-1 trailer appended.
 
-Outputs are written to a temporary name and renamed; an output that is the input is refused.
+Outputs are written by the one writer (:func:`qsslap.outputs.atomic_write`: a temporary created exclusively
+beside the destination, read back as a vehicle before it replaces anything, then renamed); an output that is the
+input is refused, an existing one is replaced only with ``overwrite=True``, and errors name the destination.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ import tomlkit
 from qsslap_vehicle._version import __version__
 from qsslap_vehicle.errors import ArgumentError, InputError, read_text_file
 from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS
-from qsslap_vehicle.vehicle import ENGINE_KINDS, OLVEH_KEYS, load_vehicle, read_olveh
+from qsslap_vehicle.vehicle import ENGINE_KINDS, OLVEH_KEYS, load_vehicle, read_olveh, read_toml
 
 from . import olveh as ol
 
@@ -139,45 +141,41 @@ def set_values(doc, changes: dict):
     return doc
 
 
-def _atomic_write(path: Path, data: bytes):
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise InputError(path, None, f"cannot write file ({exc.strerror})") from None
+def check_output(src, out, suffixes, argument="output", *, overwrite=True):
+    """``out`` as a Path: its extension one of ``suffixes``, and not the file ``src``; with ``overwrite=False``
+    nothing there yet (else an InputError naming it)."""
+    from ..outputs import check_new
 
-
-def check_output(src, out, suffixes, argument="output"):
-    """``out`` as a Path: its extension one of ``suffixes``, and not the file ``src``."""
     src, out = Path(src), Path(out)
     if out.suffix.lower() not in suffixes:
         names = {".olveh": ".OLVeh"}
         raise ArgumentError(argument, f"{out}: expected a {' or '.join(names.get(x, x) for x in suffixes)} file")
     if out.exists() and src.exists() and os.path.samefile(src, out):
         raise ArgumentError(argument, f"{out} is the input file; write to another name")
+    if not overwrite:
+        check_new(out)
     return out
 
 
-def write_document(doc, path, *, check: bool = True) -> Path:
-    """Write a TOML document atomically; ``check``: it must read back as a valid vehicle first."""
+def _write_checked(path: Path, data: bytes, read, overwrite: bool) -> Path:
+    """``data`` written to ``path`` by the one writer; ``read(tmp)`` (a vehicle reader) must accept the written
+    file before it replaces ``path`` (its errors name ``path``, never the temporary)."""
+    from ..outputs import atomic_write
+
+    return atomic_write(path, lambda f: f.write(data), "the vehicle file", replace=overwrite,
+                        check=None if read is None else read)
+
+
+def write_document(doc, path, *, check: bool = True, overwrite: bool = False) -> Path:
+    """Write a TOML document by the one writer (atomically); ``check``: it must read back as a valid vehicle
+    before it replaces anything.  An existing ``path`` is replaced only with ``overwrite=True`` (else an
+    InputError naming it)."""
+    from ..outputs import check_new
+
     path = Path(path)
-    text = tomlkit.dumps(doc)
-    if check:
-        tmp = path.with_name(f".{path.stem}.{os.getpid()}.check.toml")
-        try:
-            tmp.write_text(text, encoding="utf-8")
-            load_vehicle(tmp)
-        except OSError as exc:
-            raise InputError(path, None, f"cannot write file ({exc.strerror})") from None
-        finally:
-            tmp.unlink(missing_ok=True)
-    _atomic_write(path, text.encode("utf-8"))
-    return path
+    if not overwrite:
+        check_new(path)
+    return _write_checked(path, tomlkit.dumps(doc).encode("utf-8"), read_toml if check else None, overwrite)
 
 
 def vehicle_toml_document(path):
@@ -192,12 +190,13 @@ def vehicle_toml_document(path):
         raise InputError(path, None, f"not valid TOML ({exc})") from None
 
 
-def update_vehicle_file(src, out, changes: dict) -> Path:
-    """Write ``out`` (``.toml``): the vehicle file ``src`` with canonical keys changed, comments kept."""
-    out = check_output(src, out, (".toml",))
+def update_vehicle_file(src, out, changes: dict, *, overwrite: bool = False) -> Path:
+    """Write ``out`` (``.toml``): the vehicle file ``src`` with canonical keys changed, comments kept.  An
+    existing ``out`` is replaced only with ``overwrite=True`` (else an InputError naming it, before any work)."""
+    out = check_output(src, out, (".toml",), overwrite=overwrite)
     load_vehicle(src)
     doc = set_values(vehicle_toml_document(src), changes)
-    return write_document(doc, out)
+    return write_document(doc, out, overwrite=overwrite)
 
 
 # ----------------------------------------------------------------------------- OLVeh -> TOML
@@ -399,30 +398,24 @@ def not_in_olveh(vehicle, written) -> list[str]:
 
 # ----------------------------------------------------------------------------- convert
 
-def convert(src, out) -> dict:
+def convert(src, out, *, overwrite: bool = False) -> dict:
     """``qsslap vehicle convert``: ``.OLVeh`` -> ``.toml`` or ``.toml`` -> ``.OLVeh`` (by extension).
 
     Returns ``{"output": Path, "vehicle": Vehicle written (read back), "not_carried": [keys]}``:
-    ``not_carried`` lists the qsslap parameters an ``.OLVeh`` has no record for (left out).
+    ``not_carried`` lists the qsslap parameters an ``.OLVeh`` has no record for (left out).  The output is
+    read back as a vehicle before it replaces anything; an existing ``out`` is replaced only with
+    ``overwrite=True`` (the command line does: ``-o`` names the file to write), else refused before any work.
     """
     src = Path(src)
     kind = src.suffix.lower()
     if kind not in (".olveh", ".toml"):
         raise ArgumentError("src", f"{src}: expected a .OLVeh or .toml vehicle file")
     want = ".toml" if kind == ".olveh" else ".olveh"
-    out = check_output(src, out, (want,))
+    out = check_output(src, out, (want,), overwrite=overwrite)
     if kind == ".olveh":
-        write_document(olveh_document(src), out)
+        write_document(olveh_document(src), out, overwrite=overwrite)
         return {"output": out, "vehicle": load_vehicle(out), "not_carried": []}
     vehicle = load_vehicle(src)
-    data = ol.encode(olveh_file(src))
-    tmp = out.with_name(f".{out.stem}.{os.getpid()}.check.OLVeh")
-    try:
-        tmp.write_bytes(data)
-        back = read_olveh(tmp)
-    except OSError as exc:
-        raise InputError(out, None, f"cannot write file ({exc.strerror})") from None
-    finally:
-        tmp.unlink(missing_ok=True)
-    _atomic_write(out, data)
+    _write_checked(out, ol.encode(olveh_file(src)), read_olveh, overwrite)
+    back = read_olveh(out)
     return {"output": out, "vehicle": back, "not_carried": not_in_olveh(vehicle, back)}

@@ -249,32 +249,42 @@ def _safe(name):
     return name.replace(".", "-")
 
 
-def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=("png", "svg")) -> list[Path]:
-    """Write the sweep's figures (see the module doc) as ``out_dir/<stem>_<what>.png`` and ``.svg``."""
+def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=("png", "svg"),
+               overwrite=False) -> list[Path]:
+    """Write the sweep's figures (see the module doc) as ``out_dir/<stem>_<what>.png`` and ``.svg`` (the folder
+    made if missing) by the one writer.  An existing figure is replaced only with ``overwrite=True`` (the command
+    line's ``--plots DIR`` does: a re-run replaces its figures); else every figure is drawn and checked first and
+    an existing one refused (an InputError naming it), with nothing written."""
     import matplotlib.pyplot as plt
+
+    from ..outputs import check_new, save_figures
 
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise InputError(out_dir, None, f"cannot write plots ({exc.strerror})") from None
+    figs = sweep_figures(table, params, target_column)
+    files = [[out_dir / f"{stem}_{_safe(target_column)}_{name}.{ext}" for ext in formats] for name, _fig in figs]
     paths = []
-    for name, fig in sweep_figures(table, params, target_column):
-        for ext in formats:
-            path = out_dir / f"{stem}_{_safe(target_column)}_{name}.{ext}"
-            tmp = path.with_name(f".{path.stem}.tmp.{ext}")
-            fig.savefig(tmp, dpi=110)
-            tmp.replace(path)
-            paths.append(path)
-        plt.close(fig)
+    try:
+        if not overwrite:
+            check_new([p for group in files for p in group])
+        for (_name, fig), group in zip(figs, files):
+            paths += save_figures(fig, group, replace=overwrite, dpi=110)
+    finally:
+        for _name, fig in figs:
+            plt.close(fig)
     return paths
 
 
-def after_sweep(output, plots=None, *, baseline=True) -> str:
+def after_sweep(output, plots=None, *, baseline=True, overwrite=False) -> str:
     """What ``qsslap sweep`` prints at the end (and, given a directory, the figures it writes): the best setup per
     target against the baseline, and the figures' paths.  One call for the sweep command::
 
-        print(after_sweep(args.output, args.plots))
+        print(after_sweep(args.output, args.plots, overwrite=True))
+
+    ``overwrite``: whether figures already in ``plots`` are replaced (:func:`plot_sweep`).
     """
     from .store import read_table
 
@@ -283,5 +293,6 @@ def after_sweep(output, plots=None, *, baseline=True) -> str:
     base = sweep_baseline(output) if baseline else None
     lines = [report_best(table, params, baseline=base)]
     if plots:
-        lines += [f"  wrote {p}" for p in plot_sweep(table, params, time_col, plots, stem=Path(output).stem)]
+        lines += [f"  wrote {p}" for p in plot_sweep(table, params, time_col, plots, stem=Path(output).stem,
+                                                     overwrite=overwrite)]
     return "\n".join(lines)

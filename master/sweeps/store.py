@@ -2,9 +2,10 @@
 
 Outputs (by extension): ``.csv`` is append-only, every chunk of rows written, flushed and
 fsync'd before the next is computed (a row cut short by a kill is dropped on restart);
-``.parquet`` writes one part file per chunk into ``OUT.parts/`` (atomically renamed) and merges
-them into ``OUT`` at the end.  Beside it, ``OUT.sweep.json`` holds the sweep's definition
-(:class:`Sweep`): a restart with a different one is refused.
+``.parquet`` writes one part file per chunk into ``OUT.parts/`` (created exclusively, atomically
+renamed) and merges them into ``OUT`` at the end.  Beside it, ``OUT.sweep.json`` holds the sweep's
+definition (:class:`Sweep`): a restart with a different one is refused.  Every file goes through the one
+writer (:mod:`qsslap.outputs`: ``atomic_write``, ``open_append``, ``open_rw``, ``truncate``).
 """
 
 from __future__ import annotations
@@ -21,20 +22,24 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from ..outputs import fsync_dir, make_dir, write_text
+from ..outputs import (
+    WriteError,
+    atomic_write,
+    is_temporary,
+    make_dir,
+    open_append,
+    open_rw,
+    remove_stale,
+    truncate,
+    write_text,
+)
 
 
-def atomic_write_text(path: Path, text: str, what: str = "the sweep output"):
+def atomic_write_text(path: Path, text: str, what: str = "the sweep output", *, replace=True):
     """``text`` written to ``path`` through :func:`qsslap.outputs.atomic_write` (a temporary name,
-    fsync, rename; nothing half-written, the temporary removed on any error, which names ``path``)."""
-    write_text(path, text, what)
-
-
-def _unlink(path):
-    try:
-        os.unlink(path)
-    except OSError:
-        pass
+    fsync, rename; nothing half-written, the temporary removed on any error, which names ``path``);
+    ``replace=False``: a file already there is refused."""
+    write_text(path, text, what, replace=replace)
 
 
 class StoppedError(InputError):
@@ -67,10 +72,7 @@ class CSVStore:
         data = self.path.read_bytes()
         if data and not data.endswith(b"\n"):  # a row cut short by a kill: drop it
             cut = data.rfind(b"\n") + 1
-            with open(self.path, "r+b") as f:
-                f.truncate(cut)
-                f.flush()
-                os.fsync(f.fileno())
+            truncate(self.path, cut, "the sweep table")
             data = data[:cut]
         try:
             text = data.decode("utf-8")
@@ -111,22 +113,23 @@ class CSVStore:
         if not self.created:
             buf = io.StringIO()
             csv.writer(buf, lineterminator="\n").writerow(self.columns)
-            atomic_write_text(self.path, buf.getvalue(), "the sweep table's header")
+            atomic_write_text(self.path, buf.getvalue(), "the sweep table's header", replace=False)
             self.created = True
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         for r in rows:
             w.writerow([_cell(r.get(c, "")) for c in self.columns])
         size = self.path.stat().st_size
+        f = open_append(self.path, "the sweep table")  # before the try: a refusal (a link) is not a full disk
         try:
-            with open(self.path, "ab") as f:
+            with f:
                 _write(f, buf.getvalue().encode("utf-8"))
                 f.flush()
                 os.fsync(f.fileno())
         except OSError as exc:  # a full disk: cut back to the last complete row, say where it stopped
             try:
-                os.truncate(self.path, size)
-            except OSError:  # a partial last row is dropped on resume all the same
+                truncate(self.path, size, "the sweep table")
+            except InputError:  # a partial last row is dropped on resume all the same
                 pass
             raise StoppedError(self.path, None, f"cannot write rows ({exc.strerror or exc}); every complete row "
                                                 f"is kept, stopped before setup {rows[0].get('setup')} (run the "
@@ -154,10 +157,11 @@ class ParquetStore:
             return set()
         if not self.parts.is_dir():
             raise _broken(self.parts, "is not a folder of part files")
-        for f in self.parts.glob("*.tmp"):
-            f.unlink()
+        remove_stale(self.parts, every=True)  # the writer's temporaries of a killed run
         done = set()
         for f in sorted(self.parts.iterdir()):
+            if is_temporary(f.name):  # a live process's (the lock keeps other sweeps out): not a part
+                continue
             if not (f.name.startswith("part-") and f.name.endswith(".parquet")):
                 raise _broken(f, "is not a part file of a sweep (part-*.parquet)")
             t = _read_parquet(f)
@@ -191,18 +195,12 @@ class ParquetStore:
         name = f"part-{int(df['setup'].min()):010d}-{len(df)}.parquet"
         if self.retry & set(df["setup"].tolist()):  # retried setups: a part file of another name
             name = f"part-{int(df['setup'].min()):010d}-{len(df)}.r{time.time_ns()}.parquet"
-        tmp = self.parts / (name + ".tmp")
-        try:
-            df.to_parquet(tmp, index=False)
-            with open(tmp, "rb") as f:
-                os.fsync(f.fileno())
-            os.replace(tmp, self.parts / name)
-        except OSError as exc:
-            _unlink(tmp)
-            raise StoppedError(self.parts, None, f"cannot write rows ({exc.strerror or exc}); every complete "
+        try:  # created exclusively: a part file is never replaced
+            atomic_write(self.parts / name, lambda f: df.to_parquet(f, index=False), "the part file", replace=False)
+        except WriteError as exc:
+            raise StoppedError(self.parts, None, f"cannot write rows ({exc.reason}); every complete "
                                                  f"part is kept, stopped before setup {rows[0].get('setup')} (run "
                                                  f"the same sweep again to resume)") from None
-        fsync_dir(self.parts)
 
     def finish(self):
         import pandas as pd
@@ -213,15 +211,11 @@ class ParquetStore:
         df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else pd.DataFrame()
         if len(df):
             df = _latest(df)
-        tmp = self.path.with_name(self.path.name + ".tmp")
         try:
-            df.to_parquet(tmp, index=False)
-            os.replace(tmp, self.path)
-        except OSError as exc:
-            _unlink(tmp)
-            raise StoppedError(self.path, None, f"cannot merge the part files ({exc.strerror or exc}); they are "
+            atomic_write(self.path, lambda f: df.to_parquet(f, index=False), "the sweep table")
+        except WriteError as exc:
+            raise StoppedError(self.path, None, f"cannot merge the part files ({exc.reason}); they are "
                                                 f"kept in {self.parts} (run the same sweep again)") from None
-        fsync_dir(self.path.parent)
         for f in self.parts.iterdir():
             f.unlink()
         self.parts.rmdir()
@@ -383,7 +377,7 @@ def check_meta(out: Path, sweep: Sweep, overwrite=False):
         if has_rows:
             raise SweepOutputError(out, None, "exists and is not the output of a sweep")
         make_dir(out.parent)
-        atomic_write_text(meta, sweep.to_json(), "the sweep definition")
+        atomic_write_text(meta, sweep.to_json(), "the sweep definition", replace=False)
 
 
 def read_meta(meta: Path) -> dict:
@@ -435,9 +429,9 @@ class OutputLock:
         for _ in range(10):  # the file may be removed by its holder between open and flock
             try:
                 self.out.parent.mkdir(parents=True, exist_ok=True)
-                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as exc:
                 raise InputError(self.path, None, f"cannot make the lock file ({exc.strerror})") from None
+            fd = open_rw(self.path, "the lock file")  # no link followed, nothing but a regular file
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError:

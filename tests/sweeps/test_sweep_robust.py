@@ -273,12 +273,12 @@ def test_full_disk_on_parquet_keeps_every_part_then_resumes(tmp_path, capsys, mo
     real = pd.DataFrame.to_parquet
     calls = {"n": 0}
 
-    def full(self, path, *a, **k):
+    def full(self, f, *a, **k):  # f: the writer's open temporary
         calls["n"] += 1
         if calls["n"] > 1:
-            open(path, "wb").write(b"PAR1 half")
+            f.write(b"PAR1 half")
             raise OSError(errno.ENOSPC, "No space left on device")
-        return real(self, path, *a, **k)
+        return real(self, f, *a, **k)
 
     monkeypatch.setattr(pd.DataFrame, "to_parquet", full)
     assert main(cmd(out, "--chunk", "2")) == 2
