@@ -298,3 +298,115 @@ def test_other_commands_refuse_an_input_as_output(argv, capsys, monkeypatch):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("qsslap: error:") and "Traceback" not in err[0]
     assert before == {p: p.read_bytes() for p in before}
+
+
+# ----------------------------------------------------------------------------- the one writer, from the CLI
+
+def _line_data(tmp_path):
+    data = tmp_path / "line.csv"
+    data.write_text("x,y\n" + "".join(f"{i},{(i % 7) * 0.1}\n" for i in range(60)))
+    return data
+
+
+#: (argv given the folder, the copies and the file written; the file's name in the folder)
+WRITES = {
+    "run --channels": (lambda d, c: ["run", str(c[0]), str(c[1]), "--channels", str(d / "ch.csv")], "ch.csv"),
+    "run --plots": (lambda d, c: ["run", str(c[0]), str(c[1]), "--plots", str(d)], "speed.svg"),
+    "track import -o": (lambda d, c: ["track", "import", str(_line_data(d.parent)), "-o", str(d / "t.csv"),
+                                      "--open"], "t.csv"),
+    "track show --plots": (lambda d, c: ["track", "show", str(c[1]), "--plots", str(d)], "track_curvature.png"),
+    "vehicle convert -o": (lambda d, c: ["vehicle", "convert", str(c[0]), "-o", str(d / "car.OLVeh")],
+                           "car.OLVeh"),
+}
+
+
+@pytest.mark.parametrize("device", ["/dev/full", "/dev/null"])
+@pytest.mark.parametrize("case", sorted(WRITES))
+def test_an_output_that_is_a_device_or_links_to_one_is_refused(tmp_path, copies, capsys, case, device):
+    if not os.path.exists(device):
+        pytest.skip(f"{device} is absent on this machine")
+    argv, name = WRITES[case]
+    d = tmp_path / "out"
+    d.mkdir()
+    (d / name).symlink_to(device)
+    assert main(argv(d, copies)) == 2
+    assert "character device" in one_line(capsys)
+    assert stat.S_ISCHR(os.stat(device).st_mode) and (d / name).is_symlink()
+
+
+@pytest.mark.parametrize("device", ["/dev/full", "/dev/null"])
+def test_track_import_onto_a_device_is_refused_and_it_stays_a_device(tmp_path, capsys, device):
+    if not os.path.exists(device):
+        pytest.skip(f"{device} is absent on this machine")
+    assert main(["track", "import", str(_line_data(tmp_path)), "-o", device, "--open"]) == 2
+    assert "character device" in one_line(capsys)
+    assert stat.S_ISCHR(os.stat(device).st_mode)
+
+
+@pytest.mark.parametrize("case", sorted(WRITES))
+def test_an_output_that_is_a_fifo_is_refused_without_blocking(tmp_path, copies, capsys, case):
+    import threading
+
+    argv, name = WRITES[case]
+    d = tmp_path / "out"
+    d.mkdir()
+    os.mkfifo(d / name)
+    done, box = threading.Event(), {}
+    threading.Thread(target=lambda: (box.setdefault("code", main(argv(d, copies))), done.set()), daemon=True).start()
+    if not done.wait(600):  # a writer that opened the FIFO waits for a reader: give it one, then fail
+        os.close(os.open(d / name, os.O_RDONLY | os.O_NONBLOCK))
+        pytest.fail(f"{case} blocked on a FIFO")
+    assert box["code"] == 2
+    assert "FIFO" in one_line(capsys)
+    assert stat.S_ISFIFO(os.lstat(d / name).st_mode)
+
+
+@pytest.mark.parametrize("case", sorted(WRITES))
+def test_planted_temporary_links_are_not_followed(tmp_path, copies, capsys, monkeypatch, case):
+    argv, name = WRITES[case]
+    d = tmp_path / "out"
+    d.mkdir()
+    victim = tmp_path / "victim"
+    victim.write_text("precious")
+    stem, suffix = os.path.splitext(name)
+    pid = os.getpid()
+    planted = [d / n for n in (f"{name}.tmp", f".{name}.tmp", f".{name}.{pid}.tmp", f".{stem}.{pid}.check{suffix}",
+                               f".{stem}.tmp{suffix}", f".{name}{outputs.TMP_MARK}{pid}-aaaaaaaaaaaa")]
+    for p in planted:
+        p.symlink_to(victim)
+    real, seen = outputs.tmp_name, set()
+
+    def first_draw_is_planted(path):
+        if path in seen:
+            return real(path)
+        seen.add(path)
+        return path.with_name(f".{path.name}{outputs.TMP_MARK}{pid}-aaaaaaaaaaaa")
+
+    monkeypatch.setattr(outputs, "tmp_name", first_draw_is_planted)
+    assert main(argv(d, copies)) == 0
+    capsys.readouterr()
+    assert victim.read_text() == "precious" and all(p.is_symlink() for p in planted)
+    assert stat.S_ISREG(os.lstat(d / name).st_mode) and d / name in seen
+
+
+@pytest.mark.parametrize("case", sorted(WRITES))
+def test_the_command_line_replaces_its_outputs_on_a_re_run(tmp_path, copies, capsys, case):
+    """An existing output is replaced (the API's writers refuse it without overwrite=True: tests/test_writers.py)."""
+    argv, name = WRITES[case]
+    d = tmp_path / "out"
+    d.mkdir()
+    (d / name).write_bytes(b"old")
+    assert main(argv(d, copies)) == 0
+    capsys.readouterr()
+    assert (d / name).read_bytes() != b"old"
+    assert not [p for p in d.iterdir() if outputs.is_temporary(p.name)]
+
+
+def test_a_planted_sweep_lock_link_is_refused_not_followed(tmp_path, copies, capsys):
+    victim = tmp_path / "victim"
+    victim.write_text("precious")
+    out = tmp_path / "s.csv"
+    out.with_name("s.csv.lock").symlink_to(victim)
+    assert main(["sweep", str(copies[0]), str(copies[1]), "-p", "mass_kg=240,250", "-o", str(out)]) == 2
+    assert "symbolic link" in one_line(capsys)
+    assert victim.read_text() == "precious" and not out.exists()

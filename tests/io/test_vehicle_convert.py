@@ -172,3 +172,64 @@ def test_changed_car_gets_its_computed_records_afresh(tmp_path):
     assert rec["accelerationtimefordistance"] != raw["accelerationtimefordistance"]
     assert rec["shiftSpeed1to2"] == raw["shiftSpeed1to2"]  # the [optimumlap] shift speeds as the TOML says
     assert rec["rpmdata"] == raw["rpmdata"]  # unchanged inputs still exact
+
+
+def test_a_converted_file_is_named_after_its_destination_never_a_temporary(tmp_path, capsys):
+    """A car with no name converted to .OLVeh: the car read back is the destination's (its name is the file's
+    stem, as for any .OLVeh without one), and nothing printed names a temporary file."""
+    from qsslap import outputs
+
+    src = tmp_path / "nameless.toml"
+    src.write_text((ROOT / "vehicles" / "rs8.toml").read_text(encoding="utf-8").replace('name = "RS8"', 'name = ""'))
+    out = tmp_path / "e.OLVeh"
+    res = vf.convert(src, out)
+    assert res["vehicle"].name == "e" and res["vehicle"].source == str(out)
+    out.unlink()
+    assert main(["vehicle", "convert", str(src), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert f"-> {out} (e)" in printed and ".check" not in printed and outputs.TMP_MARK not in printed
+
+
+@pytest.mark.parametrize("kind, reader", [(".OLVeh", "read_olveh"), (".toml", "read_toml")])
+def test_a_written_file_that_does_not_read_back_names_the_destination(tmp_path, capsys, monkeypatch, kind, reader):
+    """The output is read back from the writer's temporary before it replaces anything: a failure there names
+    the user's destination, never the temporary, and leaves nothing behind."""
+    from qsslap import outputs
+    from qsslap_vehicle.errors import InputError
+
+    src = ROOT / "vehicles" / "rs8.toml"
+    if kind == ".toml":
+        src = tmp_path / "rs8.OLVeh"
+        vf.convert(ROOT / "vehicles" / "rs8.toml", src)
+    real = getattr(vf, reader)
+
+    def refuse_written(path):
+        if outputs.TMP_MARK in str(path):
+            raise InputError(path, "records", f"cannot read {path} back")
+        return real(path)
+
+    monkeypatch.setattr(vf, reader, refuse_written)
+    out = tmp_path / f"out{kind}"
+    out.write_bytes(b"old")
+    assert main(["vehicle", "convert", str(src), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"qsslap: error: {out}: records: cannot read {out} back\n"
+    assert out.read_bytes() == b"old"
+    assert not [p for p in tmp_path.iterdir() if outputs.is_temporary(p.name)]
+
+
+def test_an_existing_vehicle_file_is_replaced_only_with_overwrite(tmp_path, capsys):
+    from qsslap_vehicle.errors import InputError
+
+    out = tmp_path / "rs8.OLVeh"
+    out.write_bytes(b"old")
+    with pytest.raises(InputError, match="overwrite=True"):
+        vf.convert(ROOT / "vehicles" / "rs8.toml", out)
+    calibrated = tmp_path / "c.toml"
+    calibrated.write_text("old")
+    with pytest.raises(InputError, match="overwrite=True"):
+        vf.update_vehicle_file(ROOT / "vehicles" / "rs8.toml", calibrated, {"mass_kg": 260.0})
+    assert out.read_bytes() == b"old" and calibrated.read_text() == "old"
+    vf.convert(ROOT / "vehicles" / "rs8.toml", out, overwrite=True)
+    assert qsslap.load_vehicle(out).name == "RS8"
+    assert main(["vehicle", "convert", str(ROOT / "vehicles" / "rs8.toml"), "-o", str(out)]) == 0  # the CLI replaces

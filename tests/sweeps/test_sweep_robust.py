@@ -304,3 +304,40 @@ def test_a_setup_the_vehicle_checks_refuse_stops_the_sweep_after_the_rows_before
     df = read_table(out)
     assert df["setup"].tolist() == [0] and df["drivetrain.gear_ratios[1]"].tolist() == [2.0]
     assert df["lap_time_s"].iloc[0] > 0.0
+
+
+def test_a_killed_runs_temporary_part_is_removed_on_resume(tmp_path, capsys, monkeypatch):
+    """A kill -9 while a part file was written leaves the writer's temporary in OUT.parts: the resume removes it
+    (its process is gone) and completes the table; a CSV's planted temporary link is never followed."""
+    from qsslap import outputs
+
+    out = tmp_path / "s.parquet"
+
+    def stop(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(store.ParquetStore, "finish", stop)  # parts left as after a kill
+    assert main(cmd(out, "--chunk", "2")) == 130
+    monkeypatch.undo()
+    parts = store.ParquetStore(out).parts
+    stale = parts / f".part-0000000004-1.parquet{outputs.TMP_MARK}999999999-0123456789ab"
+    stale.write_bytes(b"PAR1 half")
+    assert main(cmd(out)) == 0
+    capsys.readouterr()
+    assert not stale.exists() and not parts.exists()
+    assert read_table(out)["setup"].tolist() == [0, 1, 2, 3, 4]
+
+
+@pytest.mark.parametrize("victim_exists", [True, False])
+def test_a_sweep_json_link_planted_beside_the_output_is_refused(tmp_path, capsys, victim_exists):
+    """A link at ``OUT.sweep.json`` (to a file, or dangling: where a write through it would create one) is
+    refused; nothing is written through it."""
+    victim = tmp_path / "victim"
+    if victim_exists:
+        victim.write_text("precious")
+    out = tmp_path / "s.csv"
+    store.meta_path(out).symlink_to(victim)
+    assert main(cmd(out)) == 2
+    one_line(capsys)
+    assert (victim.read_text() == "precious") if victim_exists else not victim.exists()
+    assert not out.exists() and store.meta_path(out).is_symlink()
