@@ -322,7 +322,7 @@ def plot_correlation(result: CorrelationResult, directory, stem="correlation", f
     """The overlay: logged and simulated speed (before and after the fit) over distance, and the
     running time difference simulated - logged.  Written as ``DIR/<stem>.png`` and ``.svg`` (the folder made
     if missing) by the one writer; an existing file is replaced only with ``overwrite=True`` (the command
-    line's ``--plots DIR`` does: a re-run replaces its figures), else refused (an InputError naming it) with
+    line does: a re-run replaces its figures), else refused (an InputError naming it) with
     nothing written."""
     import matplotlib
 

@@ -568,8 +568,8 @@ def write_vehicle_plots(vehicles, directory, labels=None, prefix="", formats=FOR
     """The vehicle figures (engine, tractive force) of a set of cars, once, into ``directory`` (made if missing).
     Returns the stems written.
 
-    An existing figure is replaced only with ``overwrite=True`` (the command line's ``--plots DIR`` does:
-    a re-run replaces its figures); else every file is checked first and an existing one refused, with
+    An existing figure is replaced only with ``overwrite=True`` (the command line does: a
+    re-run replaces its figures); else every file is checked first and an existing one refused, with
     nothing written.
     """
     d = _plots_dir(directory)
@@ -639,8 +639,8 @@ def write_plots(results, directory, *, vehicles=(), labels=None, prefix="", vehi
     ``labels`` name the cars (default: the vehicle names); ``prefix`` starts every file name
     (e.g. ``"endurance_"``).  Returns the written paths.
 
-    An existing figure is replaced only with ``overwrite=True`` (the command line's ``--plots DIR`` does:
-    a re-run replaces its figures); else every file is checked before the first is drawn and an existing
+    An existing figure is replaced only with ``overwrite=True`` (the command line does: a
+    re-run replaces its figures); else every file is checked before the first is drawn and an existing
     one refused (an InputError naming it), with nothing written.
     """
     results = _list(results)

@@ -310,7 +310,7 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
 
     Every file is written by the one writer (:func:`qsslap.outputs.atomic_write`).  A report already in
     ``out_dir`` (:func:`report_files`: the page, its Markdown or one of its figures) is replaced only with
-    ``overwrite=True`` (the command line's ``qsslap report -o DIR`` does: a re-run replaces the report); else
+    ``overwrite=True`` (the command line does: a re-run replaces the report); else
     it is refused before any work (an InputError naming the file), nothing written.
     """
     from qsslap_vehicle.vehicle import load_vehicle

@@ -231,8 +231,8 @@ def _lines_path(out_dir, key):
 
 def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11, *, overwrite=False):
     """One PNG per parameter: each event's time vs the parameter over x0 (1 +- span), into ``out_dir`` (made if
-    missing) by the one writer.  An existing figure is replaced only with ``overwrite=True`` (the command line's
-    ``--plot DIR`` does: a re-run replaces its figures); else every file is checked before any work and an
+    missing) by the one writer.  An existing figure is replaced only with ``overwrite=True`` (the command line
+    does: a re-run replaces its figures); else every file is checked before any work and an
     existing one refused (an InputError naming it)."""
     import matplotlib
 
@@ -320,7 +320,7 @@ def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *,
     their cap, or at 0): then a note says why there is no points map.  Returns (paths, notes).
 
     The maps go into ``out_dir`` (made if missing) by the one writer.  An existing map is replaced only with
-    ``overwrite=True`` (the command line's ``--map`` does: a re-run replaces its figures); else every map this
+    ``overwrite=True`` (the command line does: a re-run replaces its figures); else every map this
     call could write is checked before any work and an existing one refused (an InputError naming it)."""
     from .outputs import check_new, make_dir
 

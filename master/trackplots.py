@@ -116,9 +116,9 @@ def write_track_plots(track: Track, directory, stem: str | None = None, formats=
     formats : sequence of str
         Image formats (default PNG and SVG).
     overwrite : bool
-        Replace figures already there (the command line's ``--plots DIR`` does: a re-run replaces its
-        figures).  Default False: every file is checked first and an existing one refused (an InputError
-        naming it), with nothing written.
+        Replace figures already there (the command line does: a re-run replaces its figures).  Default
+        False: every file is checked first and an existing one refused (an InputError naming it), with
+        nothing written.
 
     Returns
     -------

@@ -404,7 +404,7 @@ def convert(src, out, *, overwrite: bool = False) -> dict:
     Returns ``{"output": Path, "vehicle": Vehicle written (read back), "not_carried": [keys]}``:
     ``not_carried`` lists the qsslap parameters an ``.OLVeh`` has no record for (left out).  The output is
     read back as a vehicle before it replaces anything; an existing ``out`` is replaced only with
-    ``overwrite=True`` (the command line does: ``-o`` names the file to write), else refused before any work.
+    ``overwrite=True`` (the command line does), else refused before any work.
     """
     src = Path(src)
     kind = src.suffix.lower()

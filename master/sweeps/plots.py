@@ -253,7 +253,7 @@ def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=(
                overwrite=False) -> list[Path]:
     """Write the sweep's figures (see the module doc) as ``out_dir/<stem>_<what>.png`` and ``.svg`` (the folder
     made if missing) by the one writer.  An existing figure is replaced only with ``overwrite=True`` (the command
-    line's ``--plots DIR`` does: a re-run replaces its figures); else every figure is drawn and checked first and
+    line does: a re-run replaces its figures); else every figure is drawn and checked first and
     an existing one refused (an InputError naming it), with nothing written."""
     import matplotlib.pyplot as plt
 
