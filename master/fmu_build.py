@@ -42,6 +42,8 @@ from xml.etree import ElementTree
 
 from qsslap_vehicle.errors import InputError
 
+from .outputs import write_bytes
+
 MODEL_IDENTIFIER = "QSSVehicle"
 MIN_PYTHON = (3, 11)
 NUMPY_REQUIREMENT = "numpy>=1.26"
@@ -430,8 +432,9 @@ def _check(output: Path, validate) -> None:
     if checker is not None:
         problems = checker(output)
         if problems:
-            bad = output.with_name(output.name + ".invalid")
-            shutil.move(output, bad)
+            bad = output.with_name(output.name + ".invalid")  # kept for a look, the good name freed
+            write_bytes(bad, output.read_bytes(), "the invalid FMU")
+            output.unlink()
             raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
 
 

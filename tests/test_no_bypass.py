@@ -24,21 +24,23 @@ from tests.helpers import ROOT
 #: the source scanned: the library (master/ is ``qsslap``), the physics (``fmu_src``), the tools
 SCANNED = ("master", "fmu_src", "scripts", "benchmarks", "build_fmu.py")
 
-#: moved onto the writer by the archive and app work; the lead removes these entries after that merge
-MOVED_LATER = "moved by the archive/app work (for now)"
+#: a build stages its files in its own tempfile.TemporaryDirectory, then writes the archive by atomic_write
+STAGING = "stages the files of an archive inside the build's own temporary folder (tempfile.TemporaryDirectory)"
+STAGING_KINDS = {"shutil.copytree", "shutil.copyfile", "shutil.copy2", "write_text", "write_bytes", "ElementTree.write"}
 
 #: path (a file, or a folder ending in "/") -> (why it may write by itself, the kinds it may use; None: any)
 ALLOWED = {
     "master/outputs.py": ("the one writer itself", None),
-    "master/cli/errors.py": ("puts a closed stdout on os.devnull at exit (dup2): no file is written",
-                             {"os.open"}),
-    "fmu_src/qsslap_driver/profile.py": ("write_profile is the driver FMU's own code (bundled into it, where "
-                                         "qsslap is not installed); qsslap calls it only into the SSP build's "
-                                         "temporary staging folder", {"open"}),
-    "master/app/": (MOVED_LATER, None),
-    "master/cosim/": (MOVED_LATER, None),
-    "master/solver/fmu.py": (MOVED_LATER, None),
-    "master/fmu_build.py": (MOVED_LATER, None),
+    "master/archive.py": ("the one unpacker: writes archive entries only into the fresh mkdtemp it made, each "
+                          "created with O_EXCL, and renames that folder into place when complete",
+                          {"os.open", "open", "os.rename"}),
+    "master/fmu_build.py": (STAGING, STAGING_KINDS),
+    "master/cosim/build.py": (STAGING, STAGING_KINDS),
+    "master/cosim/ssp.py": (STAGING, STAGING_KINDS),
+    "master/solver/fmu.py": ("builds a zip in memory (io.BytesIO) holding the checked modelDescription, for fmpy "
+                             "to read: no file is written", {"open"}),
+    "master/cli/errors.py": ("puts a closed stdout or stderr on os.devnull (dup2, open): no file is written",
+                             {"os.open", "open"}),
 }
 
 #: the names of the writer's calls a callback is handed to: its argument is the open temporary file
@@ -142,7 +144,8 @@ class _Scan(ast.NodeVisitor):
             return self._flag(node, dotted)
         if dotted in OPENERS:
             mode = _mode(node, OPENERS[dotted])
-            if mode is not None and (mode == "?" or MODE.match(mode)):
+            if mode is not None and (mode == "?" or MODE.match(mode)) \
+                    and not (node.args and self._from_writer(node.args[0])):  # e.g. a zip on the writer's file
                 self._flag(node, "open")
             return None
         if dotted == "os.open":

@@ -110,7 +110,7 @@ def cmd_run(args) -> int:
     if args.plots:
         from ..cosim.plots import speed_figure
 
-        speed_figure([res], args.plots)
+        speed_figure([res], args.plots, overwrite=True)
     if args.json:
         print(to_json(res.kpis))
     else:

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import fmu_build
+from ..outputs import write_bytes
 from . import names
 
 PROFILE_RESOURCE = "profile.csv"
@@ -131,8 +132,9 @@ def validate(path: Path) -> None:
 
     problems = [str(p) for p in validate_fmu(str(path))]
     if problems:
-        bad = path.with_name(path.name + ".invalid")
-        shutil.move(path, bad)
+        bad = path.with_name(path.name + ".invalid")  # kept for a look, the good name freed
+        write_bytes(bad, path.read_bytes(), "the invalid FMU")
+        path.unlink()
         raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
 
 

@@ -5,15 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 
 
-def speed_figure(results, directory, name="cosim_speed", title=None) -> list[Path]:
-    """Speed of each closed-loop result and the QSS profile vs distance (top), error (bottom); PNG and SVG."""
+def speed_figure(results, directory, name="cosim_speed", title=None, *, overwrite: bool = False) -> list[Path]:
+    """Speed of each closed-loop result and the QSS profile vs distance (top), error (bottom): ``NAME.png`` and
+    ``NAME.svg`` in ``directory`` (made if missing), by the one writer; existing files are replaced only with
+    ``overwrite=True`` (otherwise refused, before any is written)."""
     import matplotlib
+
+    from ..outputs import make_dir, save_figures
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
+    directory = make_dir(directory)
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(10, 6), sharex=True, gridspec_kw={"height_ratios": [3, 1]})
     first = results[0].channels
     lap = first[first["s_m"] <= first["s_m"].iloc[-1]]
@@ -31,8 +34,8 @@ def speed_figure(results, directory, name="cosim_speed", title=None) -> list[Pat
     length = max(r.channels["s_m"].max() for r in results)
     ax.set_xlim(0, length)
     fig.tight_layout()
-    out = [directory / f"{name}.png", directory / f"{name}.svg"]
-    for p in out:
-        fig.savefig(p, dpi=120)
-    plt.close(fig)
-    return out
+    try:
+        return save_figures(fig, [directory / f"{name}.png", directory / f"{name}.svg"], "the figure",
+                            replace=overwrite, dpi=120)
+    finally:
+        plt.close(fig)
