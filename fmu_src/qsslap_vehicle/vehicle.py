@@ -180,6 +180,8 @@ MAX_TABLE_POINTS = 10_000
 #: Most gears (``drivetrain.gear_ratios``; the up-shift speeds are one fewer).  FSAE gearboxes have
 #: 4-6, road cars up to 10, trucks 18; every gear pair scans the torque table for its shift speed.
 MAX_GEARS = 20
+#: longest vehicle name [characters] (a name is a legend entry, a table header and a file's header line)
+MAX_NAME_CHARS = 255
 #: the most values of each array key
 MAX_ARRAY_VALUES = {"engine.speed_rpm": MAX_TABLE_POINTS, "engine.torque_Nm": MAX_TABLE_POINTS,
                     "drivetrain.gear_ratios": MAX_GEARS, "drivetrain.shift_speeds_mps": MAX_GEARS - 1}
@@ -282,6 +284,7 @@ def read_toml(path) -> Vehicle:
     name = doc.pop("name", path.stem)
     if not isinstance(name, str):
         raise InputError(path, "name", "must be a string")
+    check_name(path, "name", name)
     doc.pop("description", None)
     _optimumlap_table(path, doc)
     flat = {}
@@ -363,6 +366,13 @@ OLVEH_HEADER_STRINGS = 13
 OLVEH_BATTERY_MAX_JPKG = 5.0e6
 
 
+def check_name(path, field, name: str) -> None:
+    """A vehicle's name is printable text of at most :data:`MAX_NAME_CHARS` characters, else InputError."""
+    if not name.isprintable() or len(name) > MAX_NAME_CHARS:
+        raise InputError(path, field, f"must be printable text of at most {MAX_NAME_CHARS} characters (no "
+                                      "control characters such as NUL, CR or LF)")
+
+
 def read_olveh(path) -> Vehicle:
     """Read an OptimumLap 1.0.5 vehicle file.
 
@@ -426,4 +436,5 @@ def read_olveh(path) -> Vehicle:
     if "topSpeed" in rec:
         values["top_speed_mps"] = rec["topSpeed"]
     name = header[4] or Path(path).stem
+    check_name(path, "header string 5 (the vehicle's name)", name)
     return Vehicle.from_values(name, values, path, stored)

@@ -187,6 +187,8 @@ def sweep_figures(table, params, target_column) -> list:
     z = vals[ok]
     label = _label(target_column)
     figs = []
+    # a parameter that holds one value in every valid setup (a list of one, a one-value grid) is not an axis
+    params = [p for p in params if np.unique(data[p]).size > 1] or params[:1]
     if len(params) == 1:
         p = params[0]
         order = np.argsort(data[p], kind="stable")

@@ -4,7 +4,7 @@ Parameters are the vehicle file's canonical keys (:mod:`qsslap_vehicle.schema`);
 takes an element as ``key[i]`` (1-based, as the FMU names it), e.g. ``drivetrain.gear_ratios[1]``.
 
 ==========================  ==========================================================
-``KEY=START:STOP:STEP``     a grid, STOP included: n = round((STOP - START) / STEP) + 1
+``KEY=START:STOP:STEP``     a grid, STOP included: n = (STOP - START) / STEP + 1, a whole number
 ``KEY=a,b,c``               a list of values (``KEY=a``: one value)
 ``KEY=LOW:HIGH``            a range, sampled ``samples`` times (``method`` random|lhs,
                             ``seed``); grids and lists are crossed with the samples
@@ -104,7 +104,12 @@ def parse_param(text: str) -> ParamSpec:
         start, stop, step = (_float(x, key, w) for x, w in zip(parts, ("START", "STOP", "STEP")))
         if step == 0 or (stop - start) / step < 0:
             raise ParamError(key, f"STEP {step:g} does not lead from {start:g} to {stop:g}")
-        n = int(round((stop - start) / step)) + 1
+        steps = (stop - start) / step
+        n = int(round(steps)) + 1
+        if abs(steps - (n - 1)) > 1e-6 * max(1.0, abs(steps)):  # STOP is a value of the grid, not passed or missed
+            below, above = start + math.floor(steps) * step, start + math.ceil(steps) * step
+            raise ParamError(key, f"STEP {step:g} does not lead from {start:g} to {stop:g} in whole steps (the grid "
+                                  f"would end at {below:g} or {above:g}; give one of them as STOP, or another STEP)")
         if n > MAX_GRID_VALUES:
             raise ParamError(key, f"grid of {n:,} values is too large (at most {MAX_GRID_VALUES:,} values)")
         return ParamSpec(key, "grid", tuple(float(start + i * step) for i in range(n)))

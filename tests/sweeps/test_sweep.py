@@ -33,7 +33,7 @@ SKIDPAD = ROOT / "tracks" / "skidpad.csv"
 def test_grid_includes_stop():
     s = parse_param("mass_kg=240:260:5")
     assert s.kind == "grid" and s.values == (240.0, 245.0, 250.0, 255.0, 260.0)
-    assert len(parse_param("tyre.mu_lat=1.2:1.8:0.1").values) == 7  # round((1.8-1.2)/0.1)+1
+    assert len(parse_param("tyre.mu_lat=1.2:1.8:0.1").values) == 7  # (1.8-1.2)/0.1 + 1, to round-off
     assert parse_param("mass_kg=250:240:-5").values == (250.0, 245.0, 240.0)
     assert parse_param("aero.lift_coefficient=1,2.5,3").values == (1.0, 2.5, 3.0)
     assert parse_param("drivetrain.gear_ratios[2]=1.5,1.6").key == "drivetrain.gear_ratios[2]"
@@ -48,6 +48,12 @@ def test_bad_params_name_the_field(text, field):
     with pytest.raises(InputError) as e:
         parse_param(text)
     assert e.value.field == field
+
+
+@pytest.mark.parametrize("text, ends", [("mass_kg=250:280:4", "278 or 282"), ("tyre.mu_lat=1.4:1.6:3", "1.4 or 4.4")])
+def test_a_step_that_passes_or_misses_stop_is_refused(text, ends):
+    with pytest.raises(InputError, match=f"would end at {ends}"):
+        parse_param(text)
 
 
 def test_setup_table_grid_order_and_sampling():

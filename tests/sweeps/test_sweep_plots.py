@@ -109,3 +109,12 @@ def test_after_sweep_is_what_sweep_prints(grid_sweep, tmp_path):
     lines = text.splitlines()
     assert lines[0].startswith("best time_s: ") and "against the baseline" in lines[0]
     assert sum(line.startswith("  wrote ") for line in lines) == 2
+
+
+def test_a_parameter_of_one_value_is_not_an_axis():
+    table, names = synthetic_table(2)
+    table["p1"] = 1.4  # e.g. -p tyre.mu_lat=1.4 beside a grid of p0: a line over p0, not a (degenerate) map
+    (name, fig), = sweep_figures(table, names, "lap_time_s")
+    i = int(table["lap_time_s"][1:].idxmin())
+    assert best_marks(fig) == [(table["p0"][i], table["lap_time_s"][i])]
+    assert fig.axes[0].get_xlabel() == "p0"

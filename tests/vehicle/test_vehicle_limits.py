@@ -224,3 +224,16 @@ def test_keys_up_to_the_depth_limit_are_read_as_toml():
     assert doc["v"][1] == 2500.0
     with pytest.raises(InputError, match="<t>: line 1: a key or table name nested"):
         parse_toml("<t>", f"{key}.a = 1\n")
+
+
+@pytest.mark.parametrize("name", ["RS8\x00", "a\r\nb", "x" * 256])
+def test_a_name_with_control_characters_or_too_long_is_refused(tmp_path, name):
+    import tomlkit
+
+    src = (ROOT / "vehicles" / "rs8.toml").read_text(encoding="utf-8")
+    doc = tomlkit.parse(src)
+    doc["name"] = name
+    path = tmp_path / "car.toml"
+    path.write_text(tomlkit.dumps(doc), encoding="utf-8")
+    with pytest.raises(InputError, match="name: must be printable text"):
+        qsslap.load_vehicle(path)
