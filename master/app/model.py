@@ -83,7 +83,8 @@ def parse_value(key: str, value):
     """
     spec = BY_NAME.get(key) if isinstance(key, str) else None
     if spec is None:
-        raise InputError("editor", _shown(key) if len(str(key)) > 60 else key, "unknown parameter")
+        plain = isinstance(key, str) and key and key.isprintable() and len(key) <= 60
+        raise InputError("editor", key if plain else _shown(key), "unknown parameter")
     if spec.kind == "array":
         if isinstance(value, str):
             value = [x for x in re.split(r"[,\s;]+", value.strip().strip("[]")) if x]

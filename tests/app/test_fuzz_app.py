@@ -4,6 +4,7 @@ or 4xx status (never a 500), and a refusal names a field and no server path (hyp
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -42,7 +43,7 @@ def check(app, reply):
     if reply.status >= 400:
         assert doc["ok"] is False and doc["errors"]
         for field, msg in doc["errors"].items():
-            assert msg.startswith(f"{field}: "), doc
+            assert re.match(rf"{re.escape(field)}(\[\d+\])?: ", msg), doc  # the field, or its element
             assert str(app.state.workdir) not in msg and "/tmp/" not in msg and "Traceback" not in msg, msg
     return doc
 
