@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Build the vehicle FMU (FMI 2.0 co-simulation; ``--fmi 3``: FMI 3.0) from ``fmu_src/``: a thin wrapper of
-:func:`qsslap.fmu_build.build` (docs/fmu.md, "Building" and "FMI 3.0 build").
+:func:`qsslap.fmu.build.build` (docs/fmu.md, "Building" and "FMI 3.0 build").
 
     python build_fmu.py [--vehicle vehicles/rs8.toml] [-o dist/QSSVehicle.fmu] [--print-interface]
     python build_fmu.py --fmi 3 [-o dist/QSSVehicle3.fmu]
@@ -18,14 +18,16 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
 try:
-    from qsslap import fmu_build
-except ImportError:  # a checkout without `pip install -e .`
-    sys.path.insert(0, str(ROOT))
-    import importlib.util
+    from qsslap.fmu import build as fmu_build
+except ImportError:  # a checkout without `pip install -e .`: master/ is the package qsslap (its face not loaded)
+    import importlib
+    import types
 
-    _spec = importlib.util.spec_from_file_location("qsslap_fmu_build", ROOT / "master" / "fmu_build.py")
-    fmu_build = importlib.util.module_from_spec(_spec)
-    _spec.loader.exec_module(fmu_build)
+    sys.path.insert(0, str(ROOT / "fmu_src"))  # qsslap_vehicle
+    _package = types.ModuleType("qsslap")
+    _package.__path__ = [str(ROOT / "master")]
+    sys.modules["qsslap"] = _package
+    fmu_build = importlib.import_module("qsslap.fmu.build")
 
 BuildError = fmu_build.BuildError
 DEFAULT_VEHICLE = ROOT / "vehicles" / "rs8.toml"
@@ -36,7 +38,7 @@ interface_table = fmu_build.interface_table
 
 
 def build(vehicle_path=DEFAULT_VEHICLE, output=None, validate=True, fmi=2) -> Path:
-    """:func:`qsslap.fmu_build.build` with this script's defaults (and its ``validate_fmu``); ``output`` None:
+    """:func:`qsslap.fmu.build.build` with this script's defaults (and its ``validate_fmu``); ``output`` None:
     dist/QSSVehicle.fmu (``fmi=3``: dist/QSSVehicle3.fmu)."""
     if output is None:
         output = DEFAULT_OUTPUT3 if fmi == 3 else DEFAULT_OUTPUT

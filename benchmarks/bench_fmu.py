@@ -84,9 +84,9 @@ def main(argv=None) -> int:
     import numpy as np
 
     import qsslap
-    from qsslap.simulate import make_backend
+    from qsslap.fmu.backend import FMUVehicle
+    from qsslap.simulation.simulate import make_backend
     from qsslap.solver import passes
-    from qsslap.solver.fmu import FMUVehicle
 
     vehicle = qsslap.load_vehicle(args.vehicle)
     track = qsslap.load_track(args.track)

@@ -57,8 +57,8 @@ def main(argv=None):
     import dataclasses
 
     import qsslap
-    from qsslap.results import kpis_from_values
-    from qsslap.simulate import MAX_SWEEPS, TOL, make_backend
+    from qsslap.simulation.results import kpis_from_values
+    from qsslap.simulation.simulate import MAX_SWEEPS, TOL, make_backend
     from qsslap.solver import kpis, native, passes
     from qsslap_vehicle import envelope
 

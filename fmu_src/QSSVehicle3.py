@@ -1,6 +1,6 @@
 """QSSVehicle as an FMI 3.0 co-simulation slave (pythonfmu3): the FMI 2.0 slave's logic with FMI 3.0 arrays.
 
-This file is the *template* of the FMI 3.0 slave script.  ``qsslap.fmu_build.build(..., fmi=3)``
+This file is the *template* of the FMI 3.0 slave script.  ``qsslap.fmu.build.build(..., fmi=3)``
 copies it into the FMU as ``qssfmu3_<digest>_slave`` and replaces :data:`CORE_MODULE` with the
 name of the FMU's bundled copy of the FMI 2.0 slave (``fmu_src/QSSVehicle.py`` rendered as
 ``qssfmu3_<digest>_core``, which imports the FMU's own copy of the physics).

@@ -11,13 +11,13 @@ from qsslap_vehicle._version import __version__
 from qsslap_vehicle.errors import ArgumentError, InputError
 from qsslap_vehicle.vehicle import Vehicle, load_vehicle
 
-from .events import run_all, run_event
 from .io.importers import import_track
 from .io.track_files import load_track, write_track_csv
-from .results import Result
-from .simulate import simulate
+from .model.track import Mesh, Segment, Track
+from .simulation.events import run_all, run_event
+from .simulation.results import Result
+from .simulation.simulate import simulate
 from .sweeps import sweep
-from .track import Mesh, Segment, Track
 
 __all__ = ["__version__", "ArgumentError", "InputError", "Mesh", "Result", "Segment", "Track", "Vehicle",
            "import_track", "load_track", "load_vehicle", "run_all", "run_event", "simulate", "sweep",

@@ -64,7 +64,7 @@ def engine_values(theta):
 
 
 def residuals(theta, cars, with_times=True):
-    from qsslap import vehicle_kpis as vk
+    from qsslap.model import vehicle_kpis as vk
 
     ev = engine_values(theta)
     res = []

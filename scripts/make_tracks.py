@@ -337,7 +337,7 @@ def plot(features, path, title):
     ax.set_aspect("equal")
     ax.grid(True)
     ax.set_title(title)
-    from qsslap.outputs import make_dir, save_figure
+    from qsslap.io.outputs import make_dir, save_figure
 
     make_dir(Path(path).parent)
     try:
@@ -359,7 +359,7 @@ def main(argv=None):
             if not path.exists() or path.read_text(encoding="utf-8") != text:
                 stale.append(path)
         else:
-            from qsslap.outputs import write_text
+            from qsslap.io.outputs import write_text
 
             write_text(path, text, "the track")
             print(f"wrote {path}")

@@ -127,8 +127,8 @@ def _display(key, value):
 def compute() -> dict:
     """Everything the document shows (no formatting)."""
     from qsslap import load_vehicle
-    from qsslap import vehicle_kpis as vk
-    from qsslap.events import run_event
+    from qsslap.model import vehicle_kpis as vk
+    from qsslap.simulation.events import run_event
 
     out = {"cars": {}, "notes": [], "events_run": []}
     events = [e for e, (track, _, _) in EVENT_SETUP.items() if track is None or Path(track).exists()]
@@ -348,7 +348,7 @@ def main(argv=None) -> int:
         ok = out.exists() and out.read_text(encoding="utf-8") == text
         print(f"{out}: {'up to date' if ok else 'STALE (run scripts/make_validation.py)'}")
         return 0 if ok else 1
-    from qsslap.outputs import make_dir, write_text
+    from qsslap.io.outputs import make_dir, write_text
 
     make_dir(out.parent)
     write_text(out, text, "the validation page")

@@ -60,7 +60,7 @@ def main() -> int:
             print("README.md is out of date: run python scripts/update_readme.py", file=sys.stderr)
             return 1
         return 0
-    from qsslap.outputs import write_text
+    from qsslap.io.outputs import write_text
 
     write_text(path, new, "README.md")
     return 0

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap.events import run_event
+from qsslap.simulation.events import run_event
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACKS = ROOT / "tracks"

@@ -1,10 +1,10 @@
-"""The one cache root and its private folders (qsslap.cache)."""
+"""The one cache root and its private folders (qsslap.io.cache)."""
 
 import os
 
 import pytest
 
-from qsslap import cache
+from qsslap.io import cache
 from qsslap_vehicle.errors import InputError
 
 

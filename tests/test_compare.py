@@ -8,7 +8,7 @@ import pytest
 
 import qsslap
 from qsslap import cli
-from qsslap.compare import EVENT_ROWS, TOP_SPEED_ROWS, VEHICLE_ROWS, compare, format_tables, vehicle_section
+from qsslap.analysis.compare import EVENT_ROWS, TOP_SPEED_ROWS, VEHICLE_ROWS, compare, format_tables, vehicle_section
 from tests.helpers import ROOT
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
@@ -108,8 +108,9 @@ def test_final_drive_moves_engine_rows_not_aero_rows():
 
 
 def test_cli_plots_the_vehicle_figures_once_and_each_event_once(tmp_path, capsys, monkeypatch):
-    """What ``compare --plots`` asks :mod:`qsslap.plots` for, without drawing (the files: below, integration)."""
-    from qsslap import plots
+    """What ``compare --plots`` asks :mod:`qsslap.present.plots` for, without drawing (the files: below,
+    integration)."""
+    from qsslap.present import plots
 
     calls = []
     monkeypatch.setattr(plots, "write_vehicle_plots",

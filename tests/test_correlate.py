@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import qsslap
+from qsslap.analysis.correlate import correlate, parse_fit
 from qsslap.cli import main
-from qsslap.correlate import correlate, parse_fit
 from tests.helpers import ROOT, shared_path
 
 RS8 = ROOT / "vehicles" / "rs8.toml"

@@ -80,8 +80,8 @@ def test_no_negative_energy(lap):
 
 
 def test_endurance_totals_add_the_laps(rs8):
-    from qsslap.events import run_event
-    from qsslap.points import endurance_totals
+    from qsslap.analysis.points import endurance_totals
+    from qsslap.simulation.events import run_event
 
     ev = run_event("endurance", rs8, oval(), ds=1.0, laps=3)
     tot = endurance_totals(ev)

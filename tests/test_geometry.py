@@ -1,4 +1,4 @@
-"""qsslap.geometry: resampling, the curvature filter, closure, self-crossing, circle fits."""
+"""qsslap.io.importers.geometry: resampling, the curvature filter, closure, self-crossing, circle fits."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from qsslap import geometry as geo
+from qsslap.io.importers import geometry as geo
 from qsslap_vehicle.errors import InputError
 
 

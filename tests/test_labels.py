@@ -8,7 +8,7 @@ import pytest
 
 import qsslap
 from qsslap import cli
-from qsslap.labels import unique, vehicle_labels
+from qsslap.analysis.labels import unique, vehicle_labels
 from tests.helpers import ROOT
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
@@ -79,7 +79,7 @@ def test_label_count_must_match(twins, capsys):
 
 def test_run_label_reaches_the_figures(tmp_path, capsys, monkeypatch):
     """``run --label``: write_plots gets the label (and the figures it draws are keyed by it), without drawing."""
-    from qsslap import plots
+    from qsslap.present import plots
 
     calls = []
     monkeypatch.setattr(plots, "write_plots", lambda results, d, **kw: calls.append((results, kw)) or [])
@@ -106,7 +106,7 @@ def test_run_label_names_the_car_in_the_figures(tmp_path, capsys):
 
 
 def test_event_all_writes_the_vehicle_figures_once(tmp_path, capsys, monkeypatch):
-    from qsslap import plots
+    from qsslap.present import plots
 
     calls = []
     monkeypatch.setattr(plots, "write_plots", lambda results, d, **kw: calls.append(kw["vehicle_figures"]) or [])

@@ -1,4 +1,4 @@
-"""Every file the library writes goes through the one writer (:mod:`qsslap.outputs`).
+"""Every file the library writes goes through the one writer (:mod:`qsslap.io.outputs`).
 
 A scan of the source (its syntax tree, not the text) finds each call that writes a file any other way and
 fails naming the file, the line and the call: ``open``/``os.fdopen``/``Path.open``/``ZipFile``/``tarfile.open``
@@ -7,7 +7,7 @@ in a writing mode, ``os.open`` with a writing flag, ``write_text``, ``write_byte
 and ``json.dump``/``pickle.dump``/``np.save`` to anything but the open file the writer hands its callback,
 ``os.replace``/``os.rename``/``os.link``/``os.symlink``/``os.truncate``, ``shutil.copy*``/``move``,
 ``tempfile.mkstemp``/``NamedTemporaryFile``, and ``.replace(x)``/``.rename(x)`` of something named like a path.
-(A ``to_csv(..., overwrite=...)`` is qsslap's own :meth:`~qsslap.results.Result.to_csv`, on the writer.)
+(A ``to_csv(..., overwrite=...)`` is qsslap's own :meth:`~qsslap.simulation.results.Result.to_csv`, on the writer.)
 
 What may bypass it is :data:`ALLOWED`: a short list naming each file (or folder) and why.
 """
@@ -30,14 +30,14 @@ STAGING_KINDS = {"shutil.copytree", "shutil.copyfile", "shutil.copy2", "write_te
 
 #: path (a file, or a folder ending in "/") -> (why it may write by itself, the kinds it may use; None: any)
 ALLOWED = {
-    "master/outputs.py": ("the one writer itself", None),
-    "master/archive.py": ("the one unpacker: writes archive entries only into the fresh mkdtemp it made, each "
+    "master/io/outputs.py": ("the one writer itself", None),
+    "master/io/archive.py": ("the one unpacker: writes archive entries only into the fresh mkdtemp it made, each "
                           "created with O_EXCL, and renames that folder into place when complete",
                           {"os.open", "open", "os.rename"}),
-    "master/fmu_build.py": (STAGING, STAGING_KINDS),
+    "master/fmu/build.py": (STAGING, STAGING_KINDS),
     "master/cosim/build.py": (STAGING, STAGING_KINDS),
     "master/cosim/ssp.py": (STAGING, STAGING_KINDS),
-    "master/solver/fmu.py": ("builds a zip in memory (io.BytesIO) holding the checked modelDescription, for fmpy "
+    "master/fmu/backend.py": ("builds a zip in memory (io.BytesIO) holding the checked modelDescription, for fmpy "
                              "to read: no file is written", {"open"}),
     "master/cli/errors.py": ("puts a closed stdout or stderr on os.devnull (dup2, open): no file is written",
                              {"os.open", "open"}),
@@ -227,7 +227,7 @@ def scan_tree():
 def test_no_file_write_in_the_library_bypasses_the_writer():
     bypass, _used = scan_tree()
     lines = [f"{rel}:{line}: {kind}: {call}" for rel, found in bypass.items() for line, kind, call in found]
-    assert not lines, ("these write files without qsslap.outputs (atomic_write, write_text, write_bytes, "
+    assert not lines, ("these write files without qsslap.io.outputs (atomic_write, write_text, write_bytes, "
                        "save_figure(s), open_append, open_rw); use it, or add the file to ALLOWED saying why:\n"
                        + "\n".join(lines))
 
@@ -279,16 +279,16 @@ def test_a_bypass_added_to_the_library_fails_the_scan(tmp_path, monkeypatch):
     """The scan of the tree, with one module given a direct write: it is found, named by file and line."""
     import tests.test_no_bypass as me
 
-    fake = tmp_path / "master"
-    fake.mkdir()
-    (fake / "plots.py").write_text((ROOT / "master" / "plots.py").read_text(encoding="utf-8")
+    fake = tmp_path / "master" / "present"
+    fake.mkdir(parents=True)
+    (fake / "plots.py").write_text((ROOT / "master" / "present" / "plots.py").read_text(encoding="utf-8")
                                    + "\n\ndef leak(fig, p):\n    fig.savefig(p)\n", encoding="utf-8")
     monkeypatch.setattr(me, "ROOT", tmp_path)
     monkeypatch.setattr(me, "SCANNED", ("master",))
     monkeypatch.setattr(me, "ALLOWED", {})
     bypass, _ = scan_tree()
-    assert list(bypass) == ["master/plots.py"]
-    [(line, kind, call)] = bypass["master/plots.py"]
+    assert list(bypass) == ["master/present/plots.py"]
+    [(line, kind, call)] = bypass["master/present/plots.py"]
     assert kind == "savefig" and call == "fig.savefig(p)" and line > 600
 
 
@@ -296,7 +296,7 @@ def test_a_bypass_added_to_the_library_fails_the_scan(tmp_path, monkeypatch):
 def test_the_public_writers_write_only_through_the_writer(tmp_path):
     """Every public writer (tests/test_writers.py's list) and a CSV and a Parquet sweep with its figures, run
     under an audit hook (a subprocess: the hook cannot be removed): each file opened for writing, renamed or
-    linked in their folder is opened by qsslap.outputs; a direct write added as a control is caught."""
+    linked in their folder is opened by qsslap.io.outputs; a direct write added as a control is caught."""
     import json
     import subprocess
     import sys

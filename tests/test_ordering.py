@@ -1,4 +1,4 @@
-"""qsslap.ordering: shortest tours through scattered points, DTW pairing, the 2-means split."""
+"""qsslap.io.importers.ordering: shortest tours through scattered points, DTW pairing, the 2-means split."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from qsslap import geometry as geo
-from qsslap import ordering as od
+from qsslap.io.importers import geometry as geo
+from qsslap.io.importers import ordering as od
 
 
 def circle_points(n, r=10.0, centre=(0.0, 0.0)):

@@ -1,4 +1,4 @@
-"""The one writer (qsslap.outputs): devices, FIFOs and planted links are refused or never followed, an existing
+"""The one writer (qsslap.io.outputs): devices, FIFOs and planted links are refused or never followed, an existing
 file is replaced only where asked, nothing half-written or temporary is left behind."""
 
 import os
@@ -6,7 +6,7 @@ import stat
 
 import pytest
 
-from qsslap import outputs
+from qsslap.io import outputs
 from qsslap_vehicle.errors import InputError
 
 

@@ -11,7 +11,8 @@ import pytest
 from PIL import Image
 
 import qsslap
-from qsslap import Segment, Track, plots
+from qsslap import Segment, Track
+from qsslap.present import plots
 from qsslap_vehicle.envelope import resistance_N
 from qsslap_vehicle.powertrain import engine_force_in_gear_N, engine_torque_Nm
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from qsslap import InputError
-from qsslap import points as P
+from qsslap.analysis import points as P
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -125,7 +125,7 @@ def _ev_endurance(battery_kwh, laps=5):
 
     import qsslap
     from qsslap import Segment, Track
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
     from tests.helpers import ROOT
 
     bend = Segment(math.pi * 12.0, 12.0, 1)
@@ -151,7 +151,7 @@ def test_over_capacity_ev_does_not_finish():
     assert e["time_points"] == 0.0 and e["laps_points"] == 5.0 * covered and e["points"] == e["laps_points"]
     assert "battery" in e["reason"]
     assert s["efficiency"]["points"] == 0.0 and "battery" in s["efficiency"]["reason"]
-    from qsslap.caveats import points_caveats
+    from qsslap.analysis.warnings import points_caveats
 
     assert "battery_over_capacity" in {c.code for c in points_caveats(s)}
 
@@ -168,7 +168,7 @@ def test_ev_within_capacity_finishes_and_uses_the_ev_ef_min():
 
 
 def test_fastest_from_says_where_the_field_came_from():
-    from qsslap.caveats import points_caveats
+    from qsslap.analysis.warnings import points_caveats
 
     end = _ev_endurance(7.0, laps=2)
     own = P.score_car({"endurance": end})
@@ -183,8 +183,8 @@ def test_fastest_from_says_where_the_field_came_from():
 
 
 def test_competition_tracks_table(tmp_path):
-    from qsslap.caveats import sha1_of, track_caveats
-    from qsslap.events import DEFAULT_TRACKS
+    from qsslap.analysis.warnings import sha1_of, track_caveats
+    from qsslap.simulation.events import DEFAULT_TRACKS
 
     sha = sha1_of(DEFAULT_TRACKS["skidpad"])
     f = tmp_path / "c.toml"
@@ -206,7 +206,7 @@ def test_competition_tracks_table(tmp_path):
 
 def test_vehicle_outside_validated_ranges():
     import qsslap
-    from qsslap.caveats import vehicle_caveats
+    from qsslap.analysis.warnings import vehicle_caveats
     from tests.helpers import ROOT, synthetic_car
 
     assert vehicle_caveats(qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")) == []

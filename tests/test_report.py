@@ -48,7 +48,7 @@ def track_args(tracks):
 
 @pytest.fixture(scope="module")
 def report(tracks, tmp_path_factory):
-    from qsslap.report import build_report
+    from qsslap.present.report import build_report
 
     out = tmp_path_factory.mktemp("report")
     html_path, md_path, scores = build_report(CARS, out, tracks=tracks, ds=1.0)
@@ -125,8 +125,8 @@ def test_report_command(plugins, tracks, tmp_path, capsys):
 
 
 def test_report_command_passes_its_options_to_build_report(tracks, tmp_path, capsys, monkeypatch):
-    """``qsslap report``'s options reach :func:`qsslap.report.build_report` (whose output is tested above)."""
-    import qsslap.report
+    """``qsslap report``'s options reach :func:`qsslap.present.report.build_report` (whose output is tested above)."""
+    import qsslap.present.report
 
     calls = []
 
@@ -134,7 +134,7 @@ def test_report_command_passes_its_options_to_build_report(tracks, tmp_path, cap
         calls.append((paths, out, kw))
         return Path(out) / "report.html", Path(out) / "report.md", []
 
-    monkeypatch.setattr(qsslap.report, "build_report", fake)
+    monkeypatch.setattr(qsslap.present.report, "build_report", fake)
     out = tmp_path / "r"
     code = cli.main(["report", *CARS, *track_args(tracks), "--start", "autocross=rolling", "--rules", "fsg",
                      "--label", "base", "--label", "ev", "--competition", str(ROOT / "examples" / "competition.toml"),
@@ -162,7 +162,7 @@ def test_bad_input_exits_2(plugins, capsys, args):
 def test_report_has_the_caveats_in_its_warnings(report):
     _, html_path, md_path, _ = report
     md = Path(md_path).read_text(encoding="utf-8")
-    # no competition file: every car is scored against the cars given (qsslap.caveats)
+    # no competition file: every car is scored against the cars given (qsslap.analysis.warnings)
     assert md.count("[own_field]") == len(CARS)
     assert "[own_field]" in Path(html_path).read_text(encoding="utf-8")
 
@@ -193,7 +193,7 @@ def test_summary_equals_the_event_kpis(report):
 
 
 def test_warnings_are_rendered():
-    from qsslap.report import collect_warnings, render_warnings
+    from qsslap.present.report import collect_warnings, render_warnings
 
     ws = collect_warnings([{"warnings": ["acceleration: points at the cap"]}, {"warnings": []}])
     h, m = render_warnings(ws)
@@ -206,7 +206,7 @@ def test_twin_files_get_distinct_labels_in_the_report(tmp_path, tracks):
     """A second whole report (~4 s); the labels themselves: tests/test_labels.py."""
     import shutil
 
-    from qsslap.report import build_report
+    from qsslap.present.report import build_report
 
     paths = []
     for d in ("a", "b"):
@@ -261,7 +261,7 @@ def test_report_renders_in_chromium(report, tracks, chromium, tmp_path, capsys):
 def test_summary_rows_with_points():
     from types import SimpleNamespace
 
-    from qsslap.report import summary_rows
+    from qsslap.present.report import summary_rows
 
     results = [{"skidpad": SimpleNamespace(kpis={"time_s": 4.9}), "autocross": SimpleNamespace(kpis={"time_s": 50.0})},
                {"skidpad": SimpleNamespace(kpis={"time_s": 5.0}), "autocross": SimpleNamespace(kpis={"time_s": 49.5})}]

@@ -8,7 +8,7 @@ import pytest
 
 import qsslap
 from qsslap import InputError
-from qsslap.sensitivity import format_study, plot_lines, plot_map, sensitivities, study_targets
+from qsslap.sweeps.sensitivity import format_study, plot_lines, plot_map, sensitivities, study_targets
 from tests.helpers import ROOT, synthetic_car
 
 
@@ -51,7 +51,7 @@ def test_points_sensitivity_with_competition(tmp_path):
     s = st.rows[0]
     assert s.dp_dx > 0 and not math.isnan(s.points)
     # chain rule against the points formula's slope, by a finite difference of the score itself
-    from qsslap import points
+    from qsslap.analysis import points
 
     h = 1e-6
     slope = (points.skidpad_score(s.time_s + h, 4.5) - points.skidpad_score(s.time_s - h, 4.5)) / (2 * h)
@@ -98,7 +98,7 @@ def test_per_percent_at_zero_baseline_is_null_in_json():
     import json
 
     from qsslap.cli.format import to_json
-    from qsslap.sensitivity import to_records
+    from qsslap.sweeps.sensitivity import to_records
 
     car = synthetic_car()  # aero.lift_coefficient = 0: a per-1 % effect is undefined there
     st = sensitivities(car, study_targets(["skidpad"]), ["aero.lift_coefficient", "mass_kg"])
@@ -132,7 +132,7 @@ def test_maps_for_every_event_in_time_and_points(tmp_path):
     """``write_maps``: a time map per event; a points map where the points vary over the grid, a note
     where every setup scores the same (here: the skid pad's fastest time is far above the car's, so it
     scores the cap everywhere; the acceleration's fastest time is a little below the car's, so its points vary)."""
-    from qsslap.sensitivity import write_maps
+    from qsslap.sweeps.sensitivity import write_maps
 
     comp = tmp_path / "comp.toml"
     comp.write_text("[fastest]\nskidpad_s = 9.0\nacceleration_s = 4.2\n")

@@ -1,4 +1,4 @@
-"""Vehicle KPIs (qsslap.vehicle_kpis): closed forms, OptimumLap's stored KPIs, the paper's cars."""
+"""Vehicle KPIs (qsslap.model.vehicle_kpis): closed forms, OptimumLap's stored KPIs, the paper's cars."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import pytest
 
 import qsslap
-from qsslap import vehicle_kpis as vk
+from qsslap.model import vehicle_kpis as vk
 from tests.helpers import ROOT, shared_path, synthetic_car
 
 V100 = 100 / 3.6

@@ -1,4 +1,4 @@
-"""Every public writer of the library on the one writer's rules (:mod:`qsslap.outputs`).
+"""Every public writer of the library on the one writer's rules (:mod:`qsslap.io.outputs`).
 
 For each writer (the channels CSV, track CSV, vehicle files, figures and folders of figures, the report, sweep
 figures): a device (``/dev/full``, ``/dev/null``) is refused and stays a device, a FIFO is refused without
@@ -19,7 +19,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from qsslap import outputs
+from qsslap.io import outputs
 from qsslap_vehicle.errors import InputError
 from tests.helpers import ROOT
 
@@ -39,7 +39,7 @@ def make_ctx(folder: Path):
 
     import qsslap
     from qsslap.io import vehicle_files as vf
-    from qsslap.sensitivity import study_targets
+    from qsslap.sweeps.sensitivity import study_targets
 
     car = qsslap.load_vehicle(RS8)
     track = qsslap.load_track(SKIDPAD)
@@ -81,13 +81,13 @@ def _vf():
 
 
 def _plots():
-    from qsslap import plots
+    from qsslap.present import plots
 
     return plots
 
 
 def _sens():
-    from qsslap import sensitivity
+    from qsslap.sweeps import sensitivity
 
     return sensitivity
 
@@ -112,8 +112,8 @@ WRITERS = [
            lambda c, d, o: _plots().write_vehicle_plots([c.car], d, formats=PNG, overwrite=o), folder=True,
            last="tractive_force.png"),
     Writer("trackplots.write_track_plots", "t_map.png",
-           lambda c, d, o: __import__("qsslap.trackplots").trackplots.write_track_plots(c.track, d, "t", PNG,
-                                                                                         overwrite=o),
+           lambda c, d, o: __import__("qsslap.present.track_plots").present.track_plots.write_track_plots(
+               c.track, d, "t", PNG, overwrite=o),
            folder=True, last="t_curvature.png"),
     Writer("sensitivity.plot_map", "map.png",
            lambda c, d, o: _sens().plot_map(c.car, "skidpad", c.targets["skidpad"], "mass_kg", "tyre.mu_lat", d,
@@ -125,14 +125,15 @@ WRITERS = [
            lambda c, d, o: _sens().write_maps(c.car, c.two_targets, "mass_kg", "tyre.mu_lat", d, n=2, overwrite=o),
            folder=True, last="map_acceleration_mass_kg_tyre_mu_lat.png"),
     Writer("correlate.plot_correlation", "c.png",
-           lambda c, d, o: __import__("qsslap.correlate").correlate.plot_correlation(c.fit, d, "c",
-                                                                                       overwrite=o),
+           lambda c, d, o: __import__("qsslap.analysis.correlate").analysis.correlate.plot_correlation(
+               c.fit, d, "c", overwrite=o),
            folder=True, last="c.svg"),
     Writer("sweeps.plots.plot_sweep", "s_time_s_mass_kg.png",
            lambda c, d, o: __import__("qsslap.sweeps.plots").sweeps.plots.plot_sweep(
                c.table, ["mass_kg"], "time_s", d, stem="s", overwrite=o), folder=True, last="s_time_s_mass_kg.svg"),
     Writer("report.build_report", "report.html",
-           lambda c, d, o: __import__("qsslap.report").report.build_report([RS8], d, ds=2.0, overwrite=o),
+           lambda c, d, o: __import__("qsslap.present.report").present.report.build_report(
+               [RS8], d, ds=2.0, overwrite=o),
            folder=True, slow=True, last="report.md"),
 ]
 
@@ -268,7 +269,7 @@ def test_every_public_writer_is_listed():
     assert found - internal - listed == set()
 
 
-#: every figure of qsslap.plots: its name -> its arguments before ``save_as`` (from the module's runs)
+#: every figure of qsslap.present.plots: its name -> its arguments before ``save_as`` (from the module's runs)
 FIGURES = {
     "plot_engine": lambda c: ([c.car],), "plot_tractive_force": lambda c: ([c.car],),
     "plot_track_maps": lambda c: ([c.result],), "plot_track_map": lambda c: (c.result,),
@@ -282,7 +283,7 @@ FIGURES = {
 @pytest.mark.parametrize("name", sorted(FIGURES))
 def test_every_figure_refuses_an_existing_file_without_overwrite(ctx, tmp_path, name):
     import qsslap
-    from qsslap import plots
+    from qsslap.present import plots
 
     c = SimpleNamespace(**vars(ctx), other=qsslap.simulate(qsslap.load_vehicle(ROOT / "vehicles" / "rs9.toml"),
                                                            ctx.track))

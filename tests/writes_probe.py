@@ -1,5 +1,5 @@
 """Every public writer run under an audit hook: which files it opens for writing, renames or links, and whether
-the one writer (:mod:`qsslap.outputs`) is on the stack when it does.  Run as
+the one writer (:mod:`qsslap.io.outputs`) is on the stack when it does.  Run as
 ``python -m tests.writes_probe DIR [--control]`` (``--control`` adds one direct write, which must be caught);
 prints ``{"writes": [...], "bypass": [...]}`` (paths under DIR) as JSON.  Used by tests/test_no_bypass.py."""
 
@@ -19,7 +19,7 @@ PATH_EVENTS = {"os.rename", "os.link", "os.symlink", "os.truncate", "os.mkfifo",
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     root = Path(argv[0]).resolve()
-    from qsslap import outputs
+    from qsslap.io import outputs
 
     writer_file = os.path.realpath(outputs.__file__)
     writes, bypass, active = [], [], [False]

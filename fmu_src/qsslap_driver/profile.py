@@ -139,7 +139,7 @@ def load_profile(path) -> Profile:
 def profile_text(columns: dict, length_m: float, closed: bool, comment: str = "") -> str:
     """The text of a profile CSV: ``columns`` maps each of :data:`COLUMNS` to a sequence of node values.
 
-    The caller writes it (qsslap through its one writer, ``qsslap.outputs``): this package needs nothing
+    The caller writes it (qsslap through its one writer, ``qsslap.io.outputs``): this package needs nothing
     from its host."""
     n = len(columns["s_m"])
     lines = [f"# {line}" for line in comment.splitlines()]

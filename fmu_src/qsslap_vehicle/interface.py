@@ -6,7 +6,7 @@ min/max from :mod:`.schema`).  From it
 
 * the slave (``fmu_src/QSSVehicle.py``) registers its variables and writes the
   ModelStructure (``to_xml``: Outputs with these dependencies, InitialUnknowns);
-* the master's FMU backend (``master/solver/fmu.py``) takes the names it sets and reads
+* the master's FMU backend (``master/fmu/backend.py``) takes the names it sets and reads
   (:data:`QUERY_INPUTS`, :data:`OP_OUTPUTS`, ...; it imports this module only, no physics).
 
 Arrays are ``name[1]`` ... ``name[size]`` with fixed capacities (:data:`GEARS`,

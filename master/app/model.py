@@ -23,10 +23,10 @@ from qsslap_vehicle.errors import InputError
 from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_typical
 from qsslap_vehicle.vehicle import load_vehicle
 
-from .. import caveats
+from ..analysis.warnings import car_caveats
 from ..cli.format import number
-from ..events import EVENTS, run_event
-from ..track import Track
+from ..model.track import Track
+from ..simulation.events import EVENTS, run_event
 
 #: points per overlay curve sent to the page (a curve is thinned to about this many)
 CURVE_POINTS = 600
@@ -135,13 +135,13 @@ class Run:
 
 def run_car(vehicle, tracks: dict, competition=None) -> Run:
     """The four events of ``vehicle`` on ``tracks`` (event -> Track, missing: bundled), as the CLI runs them."""
-    from ..points import score_car
+    from ..analysis.points import score_car
 
     events = {e: run_event(e, vehicle, tracks.get(e)) for e in EVENTS}
     electric = bool(vehicle["engine.electric"])
     score = score_car(events, competition, electric=electric) if competition is not None else None
     used = {e: (tracks[e].source if isinstance(tracks.get(e), Track) else tracks.get(e)) for e in EVENTS}
-    warnings = caveats.car_caveats(vehicle, events, score, competition, used)
+    warnings = car_caveats(vehicle, events, score, competition, used)
     return Run(vehicle, events, score, warnings)
 
 
@@ -270,7 +270,7 @@ def _points(score, event):
 
 def overlays(base: Run, work: Run) -> dict:
     """Per event: speed and delta time vs distance, the map coloured by speed difference, g-g."""
-    from ..plots import track_xy
+    from ..present.plots import track_xy
 
     out = {}
     for e in EVENTS:
@@ -295,7 +295,7 @@ def overlays(base: Run, work: Run) -> dict:
 
 def powertrain(vehicle) -> dict:
     """Engine torque and power vs rpm and tractive force per gear, for the vehicle overlays."""
-    from ..plots import engine_curve, tractive_curves
+    from ..present.plots import engine_curve, tractive_curves
 
     rpm, torque, power = engine_curve(vehicle, n=120)
     v, forces, resistance = tractive_curves(vehicle, n=120)

@@ -184,7 +184,7 @@ def create_app(cars: dict, texts: dict | None = None, tracks: dict | None = None
             raise Refusal(400, "event", f"must be one of {', '.join(EVENTS)}, got {guard.shown(event)}")
         name = guard.check_name(q.get("name", ""), "name",
                                 suffixes=TRACK_SUFFIXES if kind == "track" else VEHICLE_SUFFIXES)
-        from ..outputs import write_bytes
+        from ..io.outputs import write_bytes
 
         with tab.lock:
             key = f"{event}/{name}" if kind == "track" else f"vehicle/{name}"
@@ -304,7 +304,7 @@ def redirect_page(url: str) -> str:
 def redirect_file(app) -> Path:
     """A page in the app's private folder that sends the browser on to :func:`app_url` (what is opened in
     the browser: the secret is then not on the browser's command line, which other users can read)."""
-    from ..outputs import write_text
+    from ..io.outputs import write_text
 
     return write_text(Path(app.state.workdir) / "open.html", redirect_page(app_url(app)), "the app's start page")
 

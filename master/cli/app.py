@@ -34,8 +34,8 @@ def cmd_app(args) -> int:
         raise usage_error("app", f"needs the app extra ({exc.name} is missing): pip install \"qsslap[app]\"") from None
     from qsslap.io.track_files import load_track
 
+    from ..analysis.points import load_competition
     from ..app import model
-    from ..points import load_competition
 
     if not 0 <= args.port <= 65535:
         raise usage_error("--port", f"must be 0 .. 65535, got {args.port}")

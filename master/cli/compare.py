@@ -30,14 +30,14 @@ def _events(text):
 def cmd_compare(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..compare import compare, format_tables
+    from ..analysis.compare import compare, format_tables
 
     tracks = options.track_pairs(args)
     starts = options.start_pairs(args)
     events = _events(args.events)
     options.check_length(args.ds, "--ds")  # before any car is loaded
     if args.plots:
-        from ..outputs import check_destination
+        from ..io.outputs import check_destination
 
         check_destination(args.plots, (*args.vehicles, *tracks.values()), kind="dir")
     cars = [load_vehicle(v) for v in args.vehicles]
@@ -47,7 +47,7 @@ def cmd_compare(args) -> int:
     for car, label in zip(data["vehicles"], labels):
         car["label"] = label
     if args.plots:
-        from ..plots import write_plots, write_vehicle_plots
+        from ..present.plots import write_plots, write_vehicle_plots
 
         # the vehicle figures once for the set of cars, each event's overlays once per event
         write_vehicle_plots(cars, args.plots, labels, overwrite=True)  # --plots DIR: a re-run replaces them

@@ -16,7 +16,7 @@ from .format import to_json
 
 def register(subparsers):
     """Add the ``correlate`` command to the ``qsslap`` sub-parsers."""
-    from ..correlate import FACTORS, SMOOTH_M
+    from ..analysis.correlate import FACTORS, SMOOTH_M
 
     p = subparsers.add_parser("correlate", help="fit grip/power/aero factors so the model matches a logged lap",
                               description="Set the model against a logged lap (t_s,v_mps,ay_mps2 or yaw rate).")
@@ -56,7 +56,7 @@ def format_result(res) -> str:
 
 
 def cmd_correlate(args) -> int:
-    from ..correlate import correlate, parse_fit, plot_correlation
+    from ..analysis.correlate import correlate, parse_fit, plot_correlation
 
     options.check_length(args.ds, "--ds")
     options.check_length(args.smooth, "--smooth", allow_zero=True)

@@ -62,7 +62,7 @@ def cmd_export(args) -> int:
         raise usage_error("--step", f"must be > 0 s, got {args.step!r}")
     if not args.output.endswith(".ssp"):
         raise usage_error("--output", f"must end in .ssp, got {args.output!r}")
-    from ..outputs import check_destination
+    from ..io.outputs import check_destination
 
     check_destination(args.output, (args.vehicle, args.track))
     try:
@@ -78,11 +78,11 @@ def cmd_run(args) -> int:
     from pathlib import Path
 
     from ..cosim import run_ssp
-    from ..outputs import atomic_write, check_destination
 
-    # this loads pythonfmu FMUs into the process: with qsslap.solver.fmu imported, console_main ends
+    # this loads pythonfmu FMUs into the process: with qsslap.fmu.backend imported, console_main ends
     # through its safe_exit (pythonfmu's native library can abort in its exit-time destructors)
-    from ..solver import fmu  # noqa: F401
+    from ..fmu import backend as fmu  # noqa: F401
+    from ..io.outputs import atomic_write, check_destination
 
     if not Path(args.ssp).is_file():
         raise InputError(args.ssp, None, "no such SSP archive")

@@ -1,5 +1,5 @@
 """``qsslap build-fmu [--vehicle FILE] [-o OUT.fmu] [--fmi 2|3] [--print-interface]``: the vehicle FMU from the
-installed package (:func:`qsslap.fmu_build.build`)."""
+installed package (:func:`qsslap.fmu.build.build`)."""
 
 from __future__ import annotations
 
@@ -22,8 +22,8 @@ def register(subparsers):
 
 
 def cmd_build_fmu(args) -> int:
-    from .. import fmu_build
-    from ..outputs import check_destination, make_dir
+    from ..fmu import build as fmu_build
+    from ..io.outputs import check_destination, make_dir
 
     if args.output is not None:
         if not args.output.endswith(".fmu"):

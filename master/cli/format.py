@@ -1,6 +1,6 @@
 """Everything the command line prints: KPI tables, the points table, track summaries, JSON.
 
-Display units only here (and in the report): :func:`qsslap.display.display`.
+Display units only here (and in the report): :func:`qsslap.present.display.display`.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from ..display import display
+from ..present.display import display
 
 
 def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
@@ -118,7 +118,7 @@ def to_json(x) -> str:
 
 def points_table(scores: dict) -> str:
     """``scores``: vehicle label -> score (``points.score_field``): events down, cars across."""
-    from ..report import points_rows
+    from ..present.report import points_rows
 
     rows = points_rows(list(scores.values()))
     header = ["event", *scores]
@@ -133,7 +133,7 @@ def points_table(scores: dict) -> str:
 
 def track_summary(track) -> str:
     """A few lines describing a track: length, closure, stations, tightest radius."""
-    from ..trackplots import track_line
+    from ..present.track_plots import track_line
 
     s, k, _, _ = track_line(track)
     kmax = float(np.nanmax(np.abs(k))) if len(k) else 0.0

@@ -12,7 +12,7 @@ import math
 
 from qsslap_vehicle.errors import InputError
 
-from ..events import EVENTS as EVENT_NAMES
+from ..simulation.events import EVENTS as EVENT_NAMES
 from .errors import usage_error
 
 STARTS = ("standing", "rolling")
@@ -36,11 +36,11 @@ def add_label(p, help):
 
 
 def labels(paths, given=None, vehicles=None) -> list[str]:
-    """The display names of vehicle files (:func:`qsslap.labels.vehicle_labels`), ``--label`` first.
+    """The display names of vehicle files (:func:`qsslap.analysis.labels.vehicle_labels`), ``--label`` first.
 
     ``vehicles``: the loaded Vehicle objects of ``paths`` (same order), to avoid loading twice.
     """
-    from ..labels import vehicle_labels
+    from ..analysis.labels import vehicle_labels
 
     paths = list(paths)
     if given and len(given) != len(paths):

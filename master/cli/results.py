@@ -27,7 +27,7 @@ def register(subparsers):
 
 
 def _competition(args):
-    from ..points import Competition, load_competition
+    from ..analysis.points import Competition, load_competition
 
     return load_competition(args.competition) if args.competition else Competition()
 
@@ -35,9 +35,9 @@ def _competition(args):
 def cmd_points(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from .. import caveats
-    from ..events import EVENTS, run_event
-    from ..points import score_field
+    from ..analysis.points import score_field
+    from ..analysis.warnings import car_caveats, format_block
+    from ..simulation.events import EVENTS, run_event
 
     comp = _competition(args)
     tracks = options.track_pairs(args)
@@ -46,7 +46,7 @@ def cmd_points(args) -> int:
     results = [{e: run_event(e, car, tracks.get(e), ds=args.ds, start=starts.get(e)) for e in EVENTS} for car in cars]
     scores = score_field(results, comp, args.rules, [bool(car["engine.electric"]) for car in cars])
     used = {e: tracks.get(e) for e in EVENTS}
-    warnings = {label: caveats.car_caveats(car, res, score, comp, used)
+    warnings = {label: car_caveats(car, res, score, comp, used)
                 for label, car, res, score in zip(args.vehicles, cars, results, scores)}
     out = dict(zip(args.vehicles, scores))
     if args.json:
@@ -56,15 +56,15 @@ def cmd_points(args) -> int:
         return 0
     print(points_table(dict(zip(options.labels(args.vehicles, args.label, cars), scores))))
     for label, cs in warnings.items():
-        block = caveats.format_block(cs, label)
+        block = format_block(cs, label)
         if block:
             print(block)
     return 0
 
 
 def cmd_report(args) -> int:
-    from ..outputs import check_destination
-    from ..report import build_report
+    from ..io.outputs import check_destination
+    from ..present.report import build_report
 
     inputs = [*args.vehicles, args.competition, *(p for p in options.track_pairs(args).values())]
     check_destination(args.output, inputs, kind="dir")

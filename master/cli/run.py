@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from ..outputs import check_destination, make_dir
+from ..io.outputs import check_destination, make_dir
 from . import options
 from .errors import usage_error
 from .format import event_table, kpi_table, to_json
@@ -39,7 +39,7 @@ def register(subparsers):
 
 
 def _write_plots(results, directory, vehicle, args, prefix="", vehicle_figures=True):
-    from ..plots import write_plots
+    from ..present.plots import write_plots
 
     labels = options.labels([args.vehicle], args.label, [vehicle])
     write_plots(results, directory, vehicles=[vehicle], labels=labels, prefix=prefix,
@@ -62,16 +62,16 @@ def cmd_run(args) -> int:
         _write_plots([res], args.plots, vehicle, args)
     if args.channels:
         res.to_csv(args.channels, overwrite=True)  # --channels names the file to write
-    from .. import caveats
+    from ..analysis.warnings import as_dicts, battery_caveats, format_block, vehicle_caveats
 
-    warnings = caveats.vehicle_caveats(vehicle) + caveats.battery_caveats(res.kpis, track.name)
+    warnings = vehicle_caveats(vehicle) + battery_caveats(res.kpis, track.name)
     if args.json:
-        print(to_json({**res.kpis, "warnings": caveats.as_dicts(warnings)}))
+        print(to_json({**res.kpis, "warnings": as_dicts(warnings)}))
     else:
         numerics = "OptimumLap" if args.compat else "default"
         print(kpi_table(res.kpis, f"{vehicle.name} on {track.name} ({numerics} numerics, {args.backend})",
                         skip=detail_skip(res.kpis, bool(vehicle["engine.electric"]))))
-        block = caveats.format_block(warnings)
+        block = format_block(warnings)
         if block:
             print(block)
     return 0
@@ -112,10 +112,10 @@ def _channel_files(target, names, inputs) -> dict:
 
 def cmd_event(args) -> int:
     import qsslap
-    from qsslap.events import EVENTS, run_event
+    from qsslap.simulation.events import EVENTS, run_event
 
-    from .. import caveats
-    from ..points import load_competition, score_car
+    from ..analysis.points import load_competition, score_car
+    from ..analysis.warnings import as_dicts, car_caveats, format_block
 
     inputs = (args.vehicle, args.track, args.fmu, args.competition)
     if args.plots:
@@ -138,13 +138,13 @@ def cmd_event(args) -> int:
     if args.plots:  # after every event ran and was scored; the vehicle figures once, not once per event
         for i, (name, r) in enumerate(results.items()):
             _write_plots([r.result], args.plots, vehicle, args, prefix=f"{name}_", vehicle_figures=i == 0)
-    warnings = caveats.car_caveats(vehicle, results, score, comp, {e: args.track for e in names})
+    warnings = car_caveats(vehicle, results, score, comp, {e: args.track for e in names})
     out = {name: r.kpis for name, r in results.items()}
     if args.json:
         doc = dict(out if args.event == "all" else out[args.event])
         if score is not None:
             doc["points"] = score
-        doc["warnings"] = caveats.as_dicts(warnings)
+        doc["warnings"] = as_dicts(warnings)
         print(to_json(doc))
         return 0
     numerics = "OptimumLap" if args.compat else "default"
@@ -155,7 +155,7 @@ def cmd_event(args) -> int:
             print()
     else:
         print(event_table(out, electric, score, title))
-    block = caveats.format_block(warnings)
+    block = format_block(warnings)
     if block:
         print(block)
     return 0

@@ -1,7 +1,7 @@
 """``qsslap sweep`` (setups over the canonical keys, resumable) and ``qsslap sensitivity``.
 
 Both parse their arguments and call the library: :func:`qsslap.sweeps.sweep` and
-:mod:`qsslap.sensitivity`.
+:mod:`qsslap.sweeps.sensitivity`.
 """
 
 from __future__ import annotations
@@ -81,16 +81,16 @@ def cmd_sweep(args) -> int:
 def cmd_sensitivity(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..caveats import format_block, track_caveats, vehicle_caveats
-    from ..sensitivity import format_study, plot_lines, sensitivities, study_targets, to_records, write_maps
+    from ..analysis.warnings import format_block, track_caveats, vehicle_caveats
     from ..sweeps.run import default_fmu
+    from ..sweeps.sensitivity import format_study, plot_lines, sensitivities, study_targets, to_records, write_maps
 
     map_keys = None
     if args.map:
         map_keys = [k.strip() for k in args.map.split(",")]
         if len(map_keys) != 2:
             raise usage_error("--map", f"expected KEY1,KEY2, got {args.map!r}")
-    from ..outputs import check_destination
+    from ..io.outputs import check_destination
 
     for folder in {args.plot, "." if map_keys and not args.plot else None} - {None}:
         check_destination(folder, (args.vehicle, args.track, args.competition), kind="dir")
@@ -102,7 +102,7 @@ def cmd_sensitivity(args) -> int:
     study = sensitivities(vehicle, targets, keys, step=args.step)
     found = vehicle_caveats(vehicle)
     if args.competition:
-        from ..points import load_competition
+        from ..analysis.points import load_competition
 
         found += track_caveats(load_competition(args.competition), {e: args.track for e in args.events})
     if args.json:

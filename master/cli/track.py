@@ -14,7 +14,7 @@ from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
 
-from ..outputs import check_destination
+from ..io.outputs import check_destination
 from . import options
 from .format import track_summary
 
@@ -88,7 +88,7 @@ def cmd_import(args) -> int:
 
 
 def _plots(track, directory, stem):
-    from ..trackplots import write_track_plots
+    from ..present.track_plots import write_track_plots
 
     try:
         for path in write_track_plots(track, directory, stem=stem, overwrite=True):  # a re-run replaces them

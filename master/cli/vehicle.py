@@ -60,7 +60,7 @@ def cmd_show(args) -> int:
     from qsslap_vehicle.units import MPS_TO_KMH
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..vehicle_kpis import vehicle_kpis
+    from ..model.vehicle_kpis import vehicle_kpis
 
     vehicle = load_vehicle(args.vehicle)
     kpis = vehicle_kpis(vehicle)

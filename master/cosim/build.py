@@ -1,12 +1,12 @@
 """Build the FMUs of a closed-loop lap: the driver FMU (with the QSS profile in its resources)
-and the vehicle FMU (through ``qsslap.fmu_build``).
+and the vehicle FMU (through ``qsslap.fmu.build``).
 
 The driver FMU bundles ``qsslap_driver`` as ``qssdrv_<digest>_driver``, pythonfmu's Python side
 as ``qssdrv_<digest>_pythonfmu`` and the slave ``qssdrv_<digest>_slave`` generated from the
 template ``QSSDriver.py``; the digest hashes the controller sources, the template, the profile,
 pythonfmu and the native layer, so two driver FMUs (other tracks, other cars) in one process never
 share a module.  Its Linux binary is the vehicle FMU's native layer (``fmu_src/native``, compiled
-for ``QSSDriver`` and the driver's prefix by ``qsslap.fmu_build.repackage``): C hosts (libcosim,
+for ``QSSDriver`` and the driver's prefix by ``qsslap.fmu.build.repackage``): C hosts (libcosim,
 ecos) run it without LD_PRELOAD or Python paths.  The template and the controller are found in a
 checkout and in an installed qsslap (package data, as for the vehicle).
 """
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import fmu_build
-from ..outputs import write_bytes
+from ..fmu import build as fmu_build
+from ..io.outputs import write_bytes
 from . import names
 
 PROFILE_RESOURCE = "profile.csv"

@@ -11,7 +11,7 @@ def speed_figure(results, directory, name="cosim_speed", title=None, *, overwrit
     ``overwrite=True`` (otherwise refused, before any is written)."""
     import matplotlib
 
-    from ..outputs import make_dir, save_figures
+    from ..io.outputs import make_dir, save_figures
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

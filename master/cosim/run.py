@@ -168,8 +168,8 @@ def _inside(root_dir: Path, element, source: Path, tag, moved: list) -> Path:
     root = root_dir.resolve()
     if source.is_relative_to(root):
         return source
-    from .. import archive
-    from ..outputs import write_bytes
+    from ..io import archive
+    from ..io.outputs import write_bytes
 
     archive.check_archive_file(source, archive.FMU_LIMITS)
     rel = f"resources/qsslap-outside-{tag}{source.suffix}"
@@ -183,8 +183,8 @@ def _inside(root_dir: Path, element, source: Path, tag, moved: list) -> Path:
 def _component_model(path, name, fmu: Path, field: str):
     """The checked model description of a component's FMU (names and sizes of its entries, modelDescription,
     FMI 2.0 co-simulation, GUID, a binary for this platform); a problem names the archive and the source."""
-    from .. import archive
-    from ..solver import fmu as fmu_backend
+    from ..fmu import backend as fmu_backend
+    from ..io import archive
 
     try:
         archive.scan(fmu, archive.FMU_LIMITS)
@@ -216,7 +216,7 @@ _SSV_TYPES = ("Real", "Integer", "Boolean")
 def _parameter_set(path, field, data: bytes, md) -> dict:
     """The values of the car's parameter set (``.ssv``), each a variable of the car FMU of the same type and
     a finite number; the vehicle they describe checked as a vehicle file is."""
-    from .. import archive
+    from ..io import archive
 
     root = archive.parse_xml(data, path, field)
     if root.tag != f"{{{SSV_NS}}}ParameterSet":
@@ -292,7 +292,7 @@ def _check_car_values(path, field, values: dict) -> None:
 def _profile(path, folder: Path):
     from qsslap_driver import read_profile_text
 
-    from .. import archive
+    from ..io import archive
 
     data = archive.read_file(folder / PROFILE, path, PROFILE, MAX_TEXT_BYTES)
     try:
@@ -310,13 +310,13 @@ def _profile(path, folder: Path):
 
 def unpack(path, folder, *, allow_outside_sources: bool = False) -> Archive:
     """The SSP archive ``path`` unpacked into ``folder`` (a work folder, made if missing: the archive goes to
-    ``folder/ssp``) and checked before anything runs: the unpacker's rules (``qsslap.archive``), the SSD
+    ``folder/ssp``) and checked before anything runs: the unpacker's rules (``qsslap.io.archive``), the SSD
     (well-formed, no DOCTYPE; a DefaultExperiment with a finite positive stopTime and fixed step, at most
     :data:`MAX_STEPS` steps), components ``car`` and ``driver`` whose sources are FMI 2.0 co-simulation FMUs
     inside the archive (outside only with ``allow_outside_sources``), connections between their Real
     variables, the car's parameter set, the profile.  Every problem is an InputError naming the archive and
     the element."""
-    from .. import archive
+    from ..io import archive
 
     path = Path(path)
     work = Path(folder)
@@ -345,7 +345,7 @@ def unpack(path, folder, *, allow_outside_sources: bool = False) -> Archive:
                                   f"{len(comps)}-{k}", moved)
                           for k, b in enumerate(c.iter(_q("ParameterBinding"))) if b.get("source") is not None]
     if moved:
-        from ..outputs import write_bytes
+        from ..io.outputs import write_bytes
 
         # every engine reads this SSD: the outside files, copied in, are named where they now are
         write_bytes(root_dir / SSD_NAME, ET.tostring(root, encoding="UTF-8", xml_declaration=True), "the SSD")
@@ -419,7 +419,7 @@ def _fmi_error():
 def _run_fmpy(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
     from fmpy.fmi2 import FMU2Slave
 
-    from .. import archive
+    from ..io import archive
 
     fmi_error = _fmi_error()
     slaves, vrs, types = {}, {}, {}
@@ -589,13 +589,13 @@ def ecos_binaries() -> Path:
 
 def ecos_binary() -> Path:
     """The ``ecos`` CLI of ecospy, copied with the execute bit (the wheel lacks it) into this user's private
-    helper folder (``qsslap.cache.private_dir("helpers", "ecos")``: 0700, this user's, no link followed).
+    helper folder (``qsslap.io.cache.private_dir("helpers", "ecos")``: 0700, this user's, no link followed).
 
     Before every run each copy is compared with the sha256 of the installed package's own file: a copy that
     differs (or a link, or anything else planted there) is replaced through the one writer (a temporary
     file created with O_EXCL, renamed over it: a link is replaced, never followed), never run."""
-    from ..cache import private_dir
-    from ..outputs import atomic_write
+    from ..io.cache import private_dir
+    from ..io.outputs import atomic_write
 
     src = ecos_binaries()
     dest = private_dir("helpers", "ecos")

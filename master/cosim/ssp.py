@@ -108,8 +108,8 @@ def _connectors(comp, variables):
 
 def _fmu_variables(fmu_path) -> set:
     """The variable names of an FMU (a given ``car_fmu`` is a file from outside: checked as the backend checks
-    one, ``qsslap.solver.fmu.model_description``)."""
-    from ..solver.fmu import model_description
+    one, ``qsslap.fmu.backend.model_description``)."""
+    from ..fmu.backend import model_description
 
     return {v.name for v in model_description(fmu_path).modelVariables}
 
@@ -155,7 +155,7 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
 
     import qsslap
 
-    from ..outputs import atomic_write, check_destination, make_dir, write_text
+    from ..io.outputs import atomic_write, check_destination, make_dir, write_text
     from .build import BuildError
 
     vehicle_path = None

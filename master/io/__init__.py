@@ -1,1 +1,3 @@
-"""Readers and writers at the edges: track files (qsslap CSV, OptimumLap .OLTra) and results."""
+"""Files in and out: track and vehicle files (qsslap CSV and TOML, OptimumLap .OLTra and .OLVeh), tracks from
+data (:mod:`.importers`), the one writer (:mod:`.outputs`), the one unpacker (:mod:`.archive`), the cache root
+(:mod:`.cache`) and where the bundled data is (:mod:`.bundled`)."""

@@ -17,8 +17,8 @@ from pathlib import Path
 from qsslap_vehicle.dotnet import read_checked, read_records
 from qsslap_vehicle.errors import InputError
 
-from ..limits import check_segment_size, check_track_length
-from ..track import Segment, Track
+from ..model.limits import check_segment_size, check_track_length
+from ..model.track import Segment, Track
 
 CONFIGS = {"Open Circuit": False, "Closed Circuit": True}
 
@@ -65,7 +65,7 @@ def make_segment(source, where, length, radius, direction) -> Segment:
     """Validate one segment; ``where`` (e.g. "segment 3", "line 7") starts the field names.
 
     Besides its form (finite, length > 0, a direction of -1/0/+1 matching the radius), its size
-    is checked against :mod:`qsslap.limits` (segment length and corner radius).
+    is checked against :mod:`qsslap.model.limits` (segment length and corner radius).
     """
     for what, val in (("length", length), ("radius", radius), ("direction", direction)):
         if not math.isfinite(val):

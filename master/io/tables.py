@@ -20,7 +20,7 @@ import numpy as np
 
 from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, InputError, input_path, read_text_file, regular_file_size
 
-from ..limits import MAX_TABLE_LINES
+from ..model.limits import MAX_TABLE_LINES
 
 #: a comment row whose cells all look like this lists column names (``# x_m,y_m,w_tr_right_m``)
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_ ./%\[\]()-]*$")
@@ -164,7 +164,7 @@ def read_table(path, *, header="detect", delimiter="detect", encoding="utf-8-sig
         instead of raising ``rows: no data rows`` / ``rows: no data rows after the header``.
     max_lines : int
         A file of more lines (comments and blank lines included) is refused before it is split
-        (:data:`qsslap.limits.MAX_TABLE_LINES`); so is one larger than
+        (:data:`qsslap.model.limits.MAX_TABLE_LINES`); so is one larger than
         :data:`~qsslap_vehicle.errors.MAX_TEXT_FILE_BYTES`, before it is read.
 
     Returns

@@ -24,7 +24,7 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError, input_path
 
-from ..limits import (
+from ..model.limits import (
     MAX_CURVATURE_1PM,
     MAX_STATIONS,
     MAX_TRACK_FILE_LINES,
@@ -32,7 +32,7 @@ from ..limits import (
     check_stations,
     check_track_length,
 )
-from ..track import KINDS, Track
+from ..model.track import KINDS, Track
 from .oltra import make_segment
 from .tables import parse_float, read_table
 
@@ -124,9 +124,9 @@ def read_track_csv(path) -> Track:
 
 
 def write_track_csv(track: Track, path, comment: str = "", *, overwrite: bool = False) -> None:
-    """Write ``track`` to ``path`` in qsslap's CSV format, by the one writer (:func:`qsslap.outputs.atomic_write`:
+    """Write ``track`` to ``path`` in qsslap's CSV format, by the one writer (:func:`qsslap.io.outputs.atomic_write`:
     atomically, a device or FIFO refused; an existing file replaced only with ``overwrite=True``)."""
-    from ..outputs import check_new, write_text
+    from .outputs import check_new, write_text
 
     if not overwrite:
         check_new(path)

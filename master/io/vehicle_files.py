@@ -19,7 +19,7 @@ layout, :func:`update_vehicle_file` does that to a file (the calibrated car of `
   canonical keys), else OptimumLap 1.0.5's layout with its computed outputs (shift points and
   speeds, top speed, vehicle KPIs) computed by qsslap; the SHA-1 trailer appended.
 
-Outputs are written by the one writer (:func:`qsslap.outputs.atomic_write`: a temporary created exclusively
+Outputs are written by the one writer (:func:`qsslap.io.outputs.atomic_write`: a temporary created exclusively
 beside the destination, read back as a vehicle before it replaces anything, then renamed); an output that is the
 input is refused, an existing one is replaced only with ``overwrite=True``, and errors name the destination.
 """
@@ -144,7 +144,7 @@ def set_values(doc, changes: dict):
 def check_output(src, out, suffixes, argument="output", *, overwrite=True):
     """``out`` as a Path: its extension one of ``suffixes``, and not the file ``src``; with ``overwrite=False``
     nothing there yet (else an InputError naming it)."""
-    from ..outputs import check_new
+    from .outputs import check_new
 
     src, out = Path(src), Path(out)
     if out.suffix.lower() not in suffixes:
@@ -160,7 +160,7 @@ def check_output(src, out, suffixes, argument="output", *, overwrite=True):
 def _write_checked(path: Path, data: bytes, read, overwrite: bool) -> Path:
     """``data`` written to ``path`` by the one writer; ``read(tmp)`` (a vehicle reader) must accept the written
     file before it replaces ``path`` (its errors name ``path``, never the temporary)."""
-    from ..outputs import atomic_write
+    from .outputs import atomic_write
 
     return atomic_write(path, lambda f: f.write(data), "the vehicle file", replace=overwrite,
                         check=None if read is None else read)
@@ -170,7 +170,7 @@ def write_document(doc, path, *, check: bool = True, overwrite: bool = False) ->
     """Write a TOML document by the one writer (atomically); ``check``: it must read back as a valid vehicle
     before it replaces anything.  An existing ``path`` is replaced only with ``overwrite=True`` (else an
     InputError naming it)."""
-    from ..outputs import check_new
+    from .outputs import check_new
 
     path = Path(path)
     if not overwrite:
@@ -278,7 +278,7 @@ def _olveh_table(path) -> dict:
 
 def computed_outputs(vehicle) -> dict:
     """OptimumLap's computed records for ``vehicle`` (as qsslap computes them), by record key."""
-    from ..vehicle_kpis import euler_acceleration, euler_braking
+    from ..model.vehicle_kpis import euler_acceleration, euler_braking
 
     p = vehicle.params()
     g = list(p.gear_ratios)

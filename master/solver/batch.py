@@ -11,7 +11,7 @@ setup's profile is that of one setup alone, so every setup's lap time is bit-ide
 to ``qsslap.simulate(vehicle.replace(changes), track)`` (tests/solver/test_pass_pairs.py);
 with ``kpis="full"`` the per-node arrays and KPI figures come from the very kernels
 ``simulate`` uses (:mod:`qsslap.solver.kpis`), inside the parallel loop, and are named by the
-same :func:`qsslap.results.kpis_from_values`, so they are identical too.
+same :func:`qsslap.simulation.results.kpis_from_values`, so they are identical too.
 
 These things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
@@ -43,7 +43,7 @@ from qsslap_vehicle import envelope
 from qsslap_vehicle._jit import loop_kernel
 from qsslap_vehicle.errors import ArgumentError, InputError
 
-from ..simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
+from ..simulation.simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
 from . import kpis as kpi_kernels
 from . import passes
 from .native import ENABLED
@@ -380,7 +380,7 @@ class BatchJob:
 
     def results(self):
         """One dict per setup, as :func:`simulate_batch` returns them (after :meth:`solve`)."""
-        from ..results import kpis_from_values
+        from ..simulation.results import kpis_from_values
         from .native import NativeVehicle
 
         res = self.res

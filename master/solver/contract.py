@@ -3,7 +3,7 @@ ask of a vehicle backend.
 
 A backend is one vehicle (one parameter set) behind the capability queries of
 :mod:`qsslap_vehicle.envelope`.  Two implement it: :class:`~.native.NativeVehicle` (the compiled
-physics, in process) and :class:`~.fmu.FMUVehicle` (an FMI 2.0 or 3.0 FMU).  The master knows the
+physics, in process) and :class:`~qsslap.fmu.backend.FMUVehicle` (an FMI 2.0 or 3.0 FMU).  The master knows the
 vehicle only through the members of :class:`Backend`; nothing else is probed.
 
 Two kinds of member:

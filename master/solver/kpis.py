@@ -3,7 +3,7 @@
 One definition serves every caller:
 
 * :func:`kpi_values` reduces the per-node arrays (speeds, accelerations, gears, throttle, step
-  times, the work of each step) to the KPI figures; :mod:`qsslap.results` names them.  It runs
+  times, the work of each step) to the KPI figures; :mod:`qsslap.simulation.results` names them.  It runs
   for ``simulate()`` (native and FMU backends, default and OptimumLap numerics) and inside the
   batched solver's parallel loop (:mod:`.batch`), so the batched KPIs are those of ``simulate``.
 * the stages of the default numerics (:func:`kinematics`, :func:`midpoint_speeds`,
@@ -11,7 +11,7 @@ One definition serves every caller:
   they need (full-throttle acceleration, operating points, forces) comes from the vehicle:
   :func:`native_nodes` asks the compiled functions of :mod:`qsslap_vehicle` node by node, the
   FMU backend answers the same questions with its arrays (``caps.accel_many`` ...,
-  :func:`qsslap.results.node_arrays`), and both hand the answers to the same stages.
+  :func:`qsslap.simulation.results.node_arrays`), and both hand the answers to the same stages.
 
 Sums are numpy's pairwise summation (:func:`pairwise_sum`, the algorithm of ``np.sum`` on a
 contiguous float64 array), so the compiled KPIs are bit-identical to the numpy expressions

@@ -37,10 +37,10 @@ def _cache_dir(base=None):
 
     numba checks only the file of a compiled function (its modification time or its content,
     by version), not the files of the functions compiled into it; a directory per source digest
-    never serves stale code.  ``base``: the parent directory (default :func:`qsslap.cache.cache_root`).
+    never serves stale code.  ``base``: the parent directory (default :func:`qsslap.io.cache.cache_root`).
     """
     if base is None:
-        from ..cache import cache_root
+        from ..io.cache import cache_root
 
         base = cache_root()
     return Path(base) / f"numba-{_source_digest()}"
@@ -66,7 +66,7 @@ if ENABLED:
         the process keeps numba's own choice, and it never writes ``numba.config.CACHE_DIR``.
         The directory is :func:`_cache_dir`: under the user's cache directory where one is set
         (``NUMBA_CACHE_DIR``: ``$NUMBA_CACHE_DIR/qsslap/numba-<digest>``), else under qsslap's one cache root
-        (:func:`qsslap.cache.cache_root`).  ``NUMBA_CACHE_LOCATOR_CLASSES`` (in numba versions that read it) replaces
+        (:func:`qsslap.io.cache.cache_root`).  ``NUMBA_CACHE_LOCATOR_CLASSES`` (in numba versions that read it) replaces
         numba's locator list, this one included.
         """
 

@@ -118,8 +118,8 @@ def sweep_baseline(output) -> dict | None:
         return None
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..events import EVENTS, default_track
     from ..io.track_files import load_track
+    from ..simulation.events import EVENTS, default_track
 
     meta = json.loads(meta_path.read_text(encoding="utf-8"))
     opts = meta.get("options", {})
@@ -259,7 +259,7 @@ def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=(
     an existing one refused (an InputError naming it), with nothing written."""
     import matplotlib.pyplot as plt
 
-    from ..outputs import check_new, save_figures
+    from ..io.outputs import check_new, save_figures
 
     out_dir = Path(out_dir)
     try:

@@ -51,7 +51,7 @@ class Target:
     laps: int | None = None
     start: str | None = None
     kpis: str = "full"  #: full | time (track runs on the batched native solver only)
-    competition: str | None = None  #: competition data for points (qsslap.points)
+    competition: str | None = None  #: competition data for points (qsslap.analysis.points)
 
     @property
     def time_key(self):
@@ -64,8 +64,8 @@ class Target:
 
 def evaluate_setup(vehicle, target: Target) -> dict:
     """KPIs of one setup, one at a time (any backend, numerics or event); ``error`` on failure."""
-    from ..events import run_event
-    from ..simulate import simulate
+    from ..simulation.events import run_event
+    from ..simulation.simulate import simulate
 
     try:
         if target.event:
@@ -133,43 +133,43 @@ def chunk_rows(vehicle, target: Target, keys, indices, rows, kp) -> list[dict]:
 
 
 def _base_caveats(vehicle, target):
-    """The baseline's warnings that hold for every setup (qsslap.caveats): vehicle ranges, tracks."""
-    from .. import caveats
-    from ..events import DEFAULT_TRACKS
+    """The baseline's warnings that hold for every setup (qsslap.analysis.warnings): vehicle ranges, tracks."""
+    from ..analysis.warnings import track_caveats, vehicle_caveats
+    from ..simulation.events import DEFAULT_TRACKS
 
-    found = list(caveats.vehicle_caveats(vehicle))
+    found = list(vehicle_caveats(vehicle))
     if target.event and target.competition:
         src = getattr(target.track, "source", None)
         bundled = src is None or Path(str(src)).resolve() == DEFAULT_TRACKS[target.event].resolve()
-        found += caveats.track_caveats(_competition(str(target.competition)), {target.event: None if bundled else src})
+        found += track_caveats(_competition(str(target.competition)), {target.event: None if bundled else src})
     return found
 
 
 def setup_warnings(base, keys, values, row) -> str:
-    """A row's ``warnings`` cell: the codes (``;``-separated, empty: none) of :mod:`qsslap.caveats`
+    """A row's ``warnings`` cell: the codes (``;``-separated, empty: none) of :mod:`qsslap.analysis.warnings`
     that hold for this setup: parameters outside the validated ranges (the swept ones checked at
     their values), a track not the competition's, points at the cap, a battery over capacity."""
     from qsslap_vehicle.schema import BY_NAME, check_typical
 
-    from .. import caveats
+    from ..analysis.warnings import Caveat, codes
 
     swept = {k.split("[")[0] for k in keys}
     found = [c for c in base if not (c.code == "outside_validated" and c.subject in swept)]
     for key, x in zip(keys, values):
         name = key.split("[")[0]
         if name in BY_NAME and check_typical(name, float(x)):
-            found.append(caveats.Caveat("outside_validated", key, key))
+            found.append(Caveat("outside_validated", key, key))
     if row.get("points_at_cap"):
-        found.append(caveats.Caveat("points_at_cap", "", ""))
+        found.append(Caveat("points_at_cap", "", ""))
     pct = row.get("battery_used_pct")
     if isinstance(pct, float) and pct > 100.0:
-        found.append(caveats.Caveat("battery_over_capacity", "", ""))
-    return caveats.codes(found)
+        found.append(Caveat("battery_over_capacity", "", ""))
+    return codes(found)
 
 
 @functools.lru_cache(maxsize=8)
 def _competition(path):
-    from .. import points
+    from ..analysis import points
 
     return points.load_competition(path)
 
@@ -178,7 +178,7 @@ def add_points(target: Target, result, kpis: dict, electric=None):
     """``points`` (and ``efficiency_points`` for endurance) of an event result, with competition data;
     ``points_at_cap`` (1 or 0): the time is at or below the competition's fastest, so the event's
     time points sit at their maximum and no longer change with the setup."""
-    from .. import points
+    from ..analysis import points
 
     score = points.score_car({target.event: result}, _competition(str(target.competition)), electric=electric)
     ev = score[target.event]
@@ -460,8 +460,8 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
     """
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..events import EVENTS, default_track
     from ..io.track_files import load_track
+    from ..simulation.events import EVENTS, default_track
 
     vehicle_path = _path_arg("vehicle", vehicle)
     if not isinstance(target, (str, os.PathLike)):
@@ -485,7 +485,7 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
     if competition is not None and target in EVENTS:
         _competition(str(competition))  # a missing or bad competition file: refused before any setup
     if backend == "fmu" and fmu is not None:
-        from ..solver.fmu import check_fmu_file
+        from ..fmu.backend import check_fmu_file
 
         check_fmu_file(fmu)
     is_event = target in EVENTS
@@ -503,7 +503,7 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
         tgt = Target(track=load_track(target), start_speed_mps=start_speed_mps, kpis=kpis, ds=ds, compat=compat,
                      backend=backend, fmu=fmu)
         if start_speed_mps is not None:  # above the baseline's top speed: refused before any setup runs
-            from ..simulate import check_speed, check_start_speed, make_backend
+            from ..simulation.simulate import check_speed, check_start_speed, make_backend
 
             check_start_speed(check_speed(start_speed_mps, "start_speed_mps"), make_backend(car, compat=compat), car)
     specs = [parse_param(p) for p in params]
@@ -521,7 +521,7 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
                "vehicle_sha1": _sha1(vehicle_path), "track_sha1": _sha1(track or (None if is_event else target))}
     where = target if is_event else str(Path(target).resolve())
     definition = Sweep(str(Path(vehicle_path).resolve()), where, params, samples, method, seed, options)
-    from ..outputs import same_file
+    from ..io.outputs import same_file
 
     if any(same_file(out, f) for f in (vehicle_path, track, None if is_event else target, competition, fmu)):
         raise InputError(out, None, "is also an input of this sweep (give another output)")

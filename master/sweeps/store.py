@@ -5,7 +5,7 @@ fsync'd before the next is computed (a row cut short by a kill is dropped on res
 ``.parquet`` writes one part file per chunk into ``OUT.parts/`` (created exclusively, atomically
 renamed) and merges them into ``OUT`` at the end.  Beside it, ``OUT.sweep.json`` holds the sweep's
 definition (:class:`Sweep`): a restart with a different one is refused.  Every file goes through the one
-writer (:mod:`qsslap.outputs`: ``atomic_write``, ``open_append``, ``open_rw``, ``truncate``).
+writer (:mod:`qsslap.io.outputs`: ``atomic_write``, ``open_append``, ``open_rw``, ``truncate``).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from ..outputs import (
+from ..io.outputs import (
     WriteError,
     atomic_write,
     is_temporary,
@@ -36,7 +36,7 @@ from ..outputs import (
 
 
 def atomic_write_text(path: Path, text: str, what: str = "the sweep output", *, replace=True):
-    """``text`` written to ``path`` through :func:`qsslap.outputs.atomic_write` (a temporary name,
+    """``text`` written to ``path`` through :func:`qsslap.io.outputs.atomic_write` (a temporary name,
     fsync, rename; nothing half-written, the temporary removed on any error, which names ``path``);
     ``replace=False``: a file already there is refused."""
     write_text(path, text, what, replace=replace)

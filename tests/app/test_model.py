@@ -8,7 +8,7 @@ import pytest
 
 import qsslap
 from qsslap.app import model
-from qsslap.events import EVENTS
+from qsslap.simulation.events import EVENTS
 
 REPO = Path(__file__).resolve().parents[2]
 RS8 = REPO / "vehicles" / "rs8.toml"
@@ -50,8 +50,8 @@ def test_edit_reruns_all_events_as_the_api(session):
     rows = {r["event"]: r for r in session.comparison()["events"]}
     heavier = car.replace({"mass_kg": car["mass_kg"] + 20})
     for e in EVENTS:
-        assert rows[e]["working_s"] == qsslap.events.run_event(e, heavier).kpis["time_s"]
-        assert rows[e]["baseline_s"] == qsslap.events.run_event(e, car).kpis["time_s"]
+        assert rows[e]["working_s"] == qsslap.simulation.events.run_event(e, heavier).kpis["time_s"]
+        assert rows[e]["baseline_s"] == qsslap.simulation.events.run_event(e, car).kpis["time_s"]
         assert rows[e]["delta_s"] > 0
     ov = session.comparison()["overlays"]["endurance"]
     assert len(ov["s_m"]) == len(ov["v_work_kmh"]) == len(ov["dt_s"]) <= model.CURVE_POINTS + 2
@@ -93,7 +93,7 @@ def test_olveh_baseline_behaves_as_the_command_line(tmp_path):
     s = model.Session({path.name: car})
     rows = {r["event"]: r for r in s.comparison()["events"]}
     for e in EVENTS:  # the car as loaded, its stored shift speeds and top speed kept, as `qsslap event`
-        assert rows[e]["baseline_s"] == qsslap.events.run_event(e, qsslap.load_vehicle(path)).kpis["time_s"]
+        assert rows[e]["baseline_s"] == qsslap.simulation.events.run_event(e, qsslap.load_vehicle(path)).kpis["time_s"]
     assert s.edit({"mass_kg": car["mass_kg"] + 10})["ok"]
     out = tmp_path / "aero.toml"
     out.write_text(s.toml())
@@ -101,7 +101,7 @@ def test_olveh_baseline_behaves_as_the_command_line(tmp_path):
 
 
 def test_points_warnings_and_track_choice():
-    from qsslap.points import load_competition
+    from qsslap.analysis.points import load_competition
 
     car, text = model.load_car(RS8)
     s = model.Session({"RS8": car}, texts={"RS8": text}, competition=load_competition(REPO / "examples" /
@@ -113,7 +113,7 @@ def test_points_warnings_and_track_choice():
     track = qsslap.load_track(REPO / "tracks" / "endurance.csv")
     s.set_track("endurance", track)
     rows = {r["event"]: r for r in s.comparison()["events"]}
-    assert rows["endurance"]["baseline_s"] == qsslap.events.run_event("endurance", car, track).kpis["time_s"]
+    assert rows["endurance"]["baseline_s"] == qsslap.simulation.events.run_event("endurance", car, track).kpis["time_s"]
     with pytest.raises(qsslap.InputError):
         s.set_track("drag race", track)
     assert s.edit({"mass_kg": 600.0})["ok"]
@@ -124,7 +124,7 @@ def test_overrides_as_an_olveh_has_them_are_kept_and_saved(tmp_path):
     car = qsslap.load_vehicle(RS8).replace({"top_speed_mps": 30.0, "drivetrain.shift_speeds_mps": (12, 17, 22, 27)})
     s = model.Session({"ol": car})
     rows = {r["event"]: r for r in s.comparison()["events"]}
-    assert rows["endurance"]["baseline_s"] == qsslap.events.run_event("endurance", car).kpis["time_s"]
+    assert rows["endurance"]["baseline_s"] == qsslap.simulation.events.run_event("endurance", car).kpis["time_s"]
     out = tmp_path / "ol.toml"
     out.write_text(s.toml())
     assert dict(qsslap.load_vehicle(out).values) == dict(car.values)

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from qsslap.cli import main
-from qsslap.results import CHANNELS
+from qsslap.simulation.results import CHANNELS
 from tests.helpers import ROOT
 
 RS8 = str(ROOT / "vehicles" / "rs8.toml")
@@ -115,7 +115,7 @@ def test_event_channels_one_file_or_a_folder(capsys, tmp_path):
     """``event --channels``: one event writes the file, ``all`` a folder with one CSV per event, each equal to
     the timed run's channels (the standing-start acceleration run too)."""
     import qsslap
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
 
     one = tmp_path / "acc.csv"
     assert main(["event", "acceleration", RS8, "--channels", str(one), "--json"]) == 0

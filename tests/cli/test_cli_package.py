@@ -170,9 +170,9 @@ def test_no_argparse_or_flag_outside_the_cli():
 def test_the_fmu_backends_build_error_names_the_parameter_and_the_cli_its_flag(monkeypatch, tmp_path):
     """Library code names the API parameter (``fmu_path``), the command line shows it as ``--fmu`` (FLAGS)."""
     pytest.importorskip("fmpy", reason="fmpy is not installed (pip install -e .[fmu])")
-    from qsslap import fmu_build
     from qsslap.cli.errors import message
-    from qsslap.solver.fmu import resolve_fmu_path
+    from qsslap.fmu import build as fmu_build
+    from qsslap.fmu.backend import resolve_fmu_path
 
     def no_compiler(*args, **kwargs):
         raise fmu_build.BuildError("gcc not found")

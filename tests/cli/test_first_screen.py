@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from qsslap.cli import main
-from qsslap.display import display
+from qsslap.present.display import display
 from tests.helpers import ROOT
 
 RS8 = str(ROOT / "vehicles" / "rs8.toml")

@@ -13,8 +13,8 @@ import time
 
 import pytest
 
-from qsslap import outputs
 from qsslap.cli import main
+from qsslap.io import outputs
 from tests.helpers import ROOT
 
 RS8 = str(ROOT / "vehicles" / "rs8.toml")
@@ -241,7 +241,7 @@ def test_sweep_refuses_a_bad_fmu_before_it_starts(tmp_path, copies, capsys):
 ])
 def test_run_event_names_the_bad_argument(kwargs, argument):
     import qsslap
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
     from qsslap_vehicle.errors import ArgumentError
 
     car = qsslap.load_vehicle(RS8)
@@ -252,7 +252,7 @@ def test_run_event_names_the_bad_argument(kwargs, argument):
 
 
 def test_run_event_needs_a_vehicle():
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
     from qsslap_vehicle.errors import ArgumentTypeError
 
     with pytest.raises(ArgumentTypeError, match="^vehicle: must be a Vehicle"):

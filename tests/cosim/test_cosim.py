@@ -207,9 +207,9 @@ def test_ecos_binary_straight_gives_the_same_lap(endurance_ssp):
 def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
     from fmpy import read_model_description
 
-    from qsslap import fmu_build
     from qsslap.cosim import names
     from qsslap.cosim.ssp import DRIVER_FMU
+    from qsslap.fmu import build as fmu_build
 
     with zipfile.ZipFile(endurance_ssp.path) as z:
         (tmp_path / "driver.fmu").write_bytes(z.read(DRIVER_FMU))
@@ -226,8 +226,8 @@ def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
 
 
 def test_driver_sources_found_where_the_vehicle_sources_are(tmp_path, monkeypatch):
-    from qsslap import fmu_build
     from qsslap.cosim import build
+    from qsslap.fmu import build as fmu_build
 
     assert build.driver_template() == fmu_build._fmu_src() / "QSSDriver.py"
     assert (build.driver_package_dir() / "controller.py").is_file()

@@ -1,4 +1,4 @@
-"""The one unpacker (``qsslap.archive``): hostile entries refused with nothing written outside the target and
+"""The one unpacker (``qsslap.io.archive``): hostile entries refused with nothing written outside the target and
 nothing left behind, the caps counted on the bytes actually inflated, XML with a document type refused."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from qsslap import archive
+from qsslap.io import archive
 from qsslap_vehicle.errors import InputError
 from tests.helpers import examples
 

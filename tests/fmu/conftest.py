@@ -25,7 +25,7 @@ def native_fmu(tmp_path_factory) -> Path:
     """QSSVehicle.fmu (default vehicle vehicles/rs8.toml) built with the native layer."""
     pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
     require(shutil.which("gcc") is not None, "gcc is absent (apt-get install gcc): the native layer is compiled")
-    from qsslap.fmu_build import build
+    from qsslap.fmu.build import build
 
     return build(ROOT / "vehicles" / "rs8.toml", tmp_path_factory.mktemp("native") / "QSSVehicle.fmu")
 

@@ -42,7 +42,7 @@ def _py(code, *args, env=None, timeout=300):
 def test_two_builds_are_identical_and_have_the_same_guid(native_fmu, tmp_path):
     from fmpy import read_model_description
 
-    from qsslap.fmu_build import build
+    from qsslap.fmu.build import build
 
     again = build(ROOT / "vehicles" / "rs8.toml", tmp_path / "again" / "QSSVehicle.fmu")
     assert read_model_description(str(again)).guid == read_model_description(str(native_fmu)).guid
@@ -54,7 +54,7 @@ def test_two_builds_are_identical_and_have_the_same_guid(native_fmu, tmp_path):
 
 
 def test_guid_is_a_digest_of_the_inputs_and_compiled_in(native_fmu, model):
-    from qsslap.fmu_build import build_digest, guid_of
+    from qsslap.fmu.build import build_digest, guid_of
 
     assert model.guid == guid_of(build_digest(ROOT / "vehicles" / "rs8.toml"))
     with zipfile.ZipFile(native_fmu) as z:
@@ -105,7 +105,7 @@ def test_fmpy_validate_and_fmutool_check_find_no_problems(native_fmu):
 
 
 def test_missing_gcc_is_a_clear_build_error(monkeypatch, tmp_path):
-    from qsslap import fmu_build
+    from qsslap.fmu import build as fmu_build
 
     monkeypatch.setattr(fmu_build.shutil, "which", lambda name: None)
     with pytest.raises(fmu_build.BuildError, match="gcc not found.*apt-get install gcc"):
@@ -452,7 +452,7 @@ def test_debian_libpython_by_soname(private_unzipped, model, vrs, c_host):
 def test_an_older_python_says_so(private_unzipped, model, vrs, c_host, tmp_path):
     """A layer that needs a newer CPython than the one found says exactly that (here: one compiled to
     need 3.<found + 1>, as CI has only 3.11; a real older Python on PATH is tested where present)."""
-    from qsslap import fmu_build
+    from qsslap.fmu import build as fmu_build
 
     digest = fmu_build.build_digest(ROOT / "vehicles" / "rs8.toml")
     newer = sys.version_info[1] + 1

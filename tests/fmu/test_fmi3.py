@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap.solver.fmu import FMUVehicle
+from qsslap.fmu.backend import FMUVehicle
 from tests.helpers import ROOT
 
 pytest.importorskip("fmpy", reason="fmpy is not installed (pip install -e .[fmu])")
@@ -93,7 +93,7 @@ def test_a_broken_description_is_caught_by_the_validation(fmi3_fmu, tmp_path):
     report means something."""
     import re
 
-    from qsslap.fmu_build import validate_fmu
+    from qsslap.fmu.build import validate_fmu
 
     def broken(edit):
         out_path = tmp_path / "broken.fmu"

@@ -28,9 +28,9 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap.simulate import optimumlap_step_times
+from qsslap.fmu.backend import FMUVehicle, resolve_fmu_path
+from qsslap.simulation.simulate import optimumlap_step_times
 from qsslap.solver import passes
-from qsslap.solver.fmu import FMUVehicle, resolve_fmu_path
 from tests.helpers import OPTIMUMLAP, ROOT, shared_path, synthetic_car
 
 pytest.importorskip("fmpy", reason="fmpy is not installed (pip install -e .[fmu])")
@@ -620,7 +620,7 @@ def test_missing_fmu(tmp_path, monkeypatch):
 
     with pytest.raises(qsslap.InputError, match="not found"):
         FMUVehicle(tmp_path / "none.fmu", None)
-    from qsslap import fmu_build
+    from qsslap.fmu import build as fmu_build
 
     def no_compiler(*args, **kwargs):
         raise fmu_build.BuildError("gcc not found")
@@ -752,7 +752,7 @@ def test_fmu_state_rollback_through_the_fmi_calls(fmu_a):
 
 @pytest.mark.parametrize("event", ["acceleration", "skidpad", "autocross", "endurance"])
 def test_bundled_events_agree(fmu_a, vehicle_a, event):
-    events = pytest.importorskip("qsslap.events", reason="qsslap.events is absent")
+    events = pytest.importorskip("qsslap.simulation.events", reason="qsslap.simulation.events is absent")
     try:
         native = events.run_event(event, vehicle_a)
     except qsslap.InputError as exc:
@@ -794,7 +794,7 @@ def test_command_line_reports_a_bad_fmu_vehicle_on_one_line(minicar_fmu, vehicle
 SAFE_EXIT_SCRIPT = textwrap.dedent('''
     import sys
     import qsslap
-    from qsslap.solver.fmu import safe_exit
+    from qsslap.fmu.backend import safe_exit
     vehicle = qsslap.load_vehicle(sys.argv[2])
     track = qsslap.Track("circle", True, (qsslap.Segment(60.0, 15.0, 1),))
     print(qsslap.simulate(vehicle, track, backend="fmu", fmu=sys.argv[1]).lap_time, end="")

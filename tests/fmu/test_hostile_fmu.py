@@ -20,8 +20,9 @@ from tests.helpers import run_cli
 
 pytest.importorskip("fmpy")
 
-from qsslap import archive, cache, fmu_build  # noqa: E402
-from qsslap.solver import fmu  # noqa: E402
+from qsslap.fmu import backend as fmu  # noqa: E402
+from qsslap.fmu import build as fmu_build  # noqa: E402
+from qsslap.io import archive, cache
 from tests.cosim import hostile  # noqa: E402
 
 VEHICLE_VARS = [(name, "input" if name in interface.QUERY_INPUTS else "output", kind)

@@ -24,10 +24,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import qsslap
-from qsslap import limits
 from qsslap.io import importers as im
 from qsslap.io.tables import read_table
-from qsslap.track import Segment, Track, mesh_optimumlap
+from qsslap.model import limits
+from qsslap.model.track import Segment, Track, mesh_optimumlap
 from qsslap_vehicle.dotnet import BinaryStream
 from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
 from tests.helpers import ROOT, examples, shared_path
@@ -501,14 +501,14 @@ def test_a_table_at_the_line_limit_is_read(tmp_path):
 
 
 def test_correlate_refuses_a_log_beyond_the_line_limit_before_any_work(tmp_path):
-    from qsslap.correlate import correlate
+    from qsslap.analysis.correlate import correlate
 
     path = write(tmp_path, "huge.csv", LOG_HEADER + b"0.5,15.0,0.5\n" * limits.MAX_TABLE_LINES)
     refused(lambda: correlate(ROOT_RS8, path), "huge.csv", "lines", f"limit of {limits.MAX_TABLE_LINES:,}")
 
 
 def test_correlate_refuses_a_log_longer_than_its_limit_before_the_fit(tmp_path, monkeypatch):
-    from qsslap import correlate as cmod
+    from qsslap.analysis import correlate as cmod
 
     def lap(*args, **kw):
         raise AssertionError("simulated")
@@ -570,7 +570,7 @@ def test_a_cone_map_beyond_the_size_limit_is_refused_before_it_is_parsed(tmp_pat
     "a" + ".a" * 100_000 + " = 1",
 ])
 def test_competition_toml_nested_too_deeply_is_one_line(tmp_path, text):
-    from qsslap.points import load_competition
+    from qsslap.analysis.points import load_competition
 
     path = write(tmp_path, "competition.toml", text + "\n")
     refused(lambda: load_competition(path), "competition.toml", "nested")

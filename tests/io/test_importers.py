@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap import geometry as geo
 from qsslap.io import importers as im
+from qsslap.io.importers import geometry as geo
 from qsslap.io.importers.cones import _dedupe
 from qsslap.io.track_files import read_track_csv, write_track_csv
 from qsslap_vehicle.errors import InputError

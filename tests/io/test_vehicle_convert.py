@@ -177,7 +177,7 @@ def test_changed_car_gets_its_computed_records_afresh(tmp_path):
 def test_a_converted_file_is_named_after_its_destination_never_a_temporary(tmp_path, capsys):
     """A car with no name converted to .OLVeh: the car read back is the destination's (its name is the file's
     stem, as for any .OLVeh without one), and nothing printed names a temporary file."""
-    from qsslap import outputs
+    from qsslap.io import outputs
 
     src = tmp_path / "nameless.toml"
     src.write_text((ROOT / "vehicles" / "rs8.toml").read_text(encoding="utf-8").replace('name = "RS8"', 'name = ""'))
@@ -194,7 +194,7 @@ def test_a_converted_file_is_named_after_its_destination_never_a_temporary(tmp_p
 def test_a_written_file_that_does_not_read_back_names_the_destination(tmp_path, capsys, monkeypatch, kind, reader):
     """The output is read back from the writer's temporary before it replaces anything: a failure there names
     the user's destination, never the temporary, and leaves nothing behind."""
-    from qsslap import outputs
+    from qsslap.io import outputs
     from qsslap_vehicle.errors import InputError
 
     src = ROOT / "vehicles" / "rs8.toml"

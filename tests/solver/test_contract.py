@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap.simulate import make_backend
+from qsslap.simulation.simulate import make_backend
 from qsslap.solver.contract import MEMBERS, Backend, missing_members
 from qsslap.solver.native import NativeVehicle
 from qsslap.solver.python import PythonSolver
@@ -80,7 +80,7 @@ def test_any_backend_is_walked_by_the_python_solver(compat, closed):
     track = TRACK if closed else qsslap.Track("open", False, TRACK.segments)
     caps = _Wrapped(make_backend(CAR, compat=compat))
     assert isinstance(caps, Backend)
-    from qsslap.simulate import _solver
+    from qsslap.simulation.simulate import _solver
 
     assert isinstance(_solver(caps), PythonSolver)
     native = qsslap.simulate(CAR, track, compat=compat)

@@ -13,9 +13,9 @@ import pytest
 
 import qsslap
 from qsslap import ArgumentError, InputError, Segment, Track
-from qsslap.simulate import make_backend
+from qsslap.model.track import MAX_MESH_STEPS, MIN_SEGMENT_M, mesh_optimumlap
+from qsslap.simulation.simulate import make_backend
 from qsslap.solver.contract import MEMBERS
-from qsslap.track import MAX_MESH_STEPS, MIN_SEGMENT_M, mesh_optimumlap
 from qsslap_vehicle import envelope
 from qsslap_vehicle.errors import ArgumentTypeError
 from tests.helpers import ROOT
@@ -154,7 +154,7 @@ def test_ds_100_on_the_acceleration_track():
 @pytest.mark.parametrize("ds", [1e-300, 5e-324, 1e-12])
 def test_a_spacing_too_small_for_the_arithmetic_is_refused(compat, ds):
     """ds = 1e-300 overflowed ceil(L/ds) and silently fell back to one step per segment: now the limits
-    (qsslap.limits: the smallest spacing) refuse it before any mesh is built, and the mesh arithmetic's
+    (qsslap.model.limits: the smallest spacing) refuse it before any mesh is built, and the mesh arithmetic's
     own step-count check stays as a backstop (below)."""
     with pytest.raises(ArgumentError) as info:
         qsslap.simulate(CAR, SKIDPAD, ds=ds, compat=compat)
@@ -164,7 +164,7 @@ def test_a_spacing_too_small_for_the_arithmetic_is_refused(compat, ds):
 
 @pytest.mark.parametrize("ds", [1e-300, 5e-324, 1e-12])
 def test_the_step_count_backstop_of_the_mesh_arithmetic(ds):
-    from qsslap.track import _step_counts
+    from qsslap.model.track import _step_counts
 
     with pytest.raises(ArgumentError) as info:
         _step_counts(np.array([57.3, 20.0]), ds)
@@ -255,7 +255,7 @@ def test_normal_runs_are_finite(compat, track):
 
 def test_a_non_finite_profile_never_reaches_a_result():
     """The backstop after the passes: NaN/inf speeds or times, speeds through 0, zero-length steps."""
-    from qsslap.simulate import _check_profile
+    from qsslap.simulation.simulate import _check_profile
 
     mesh = ACCELERATION.mesh(25.0)
     ok = np.array([1.0, 2.0, 3.0, 4.0])

@@ -12,8 +12,8 @@ import pytest
 
 import qsslap
 from qsslap import InputError
-from qsslap.results import CHANNELS, Nodes, node_arrays
-from qsslap.simulate import make_backend
+from qsslap.simulation.results import CHANNELS, Nodes, node_arrays
+from qsslap.simulation.simulate import make_backend
 from qsslap.solver import kpis as K
 from qsslap.solver.native import NativeVehicle
 from tests.helpers import ROOT, synthetic_car

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap import track as track_module
-from qsslap.track import MESHES_KEPT, Segment, Track, mesh_segments
+from qsslap.model import track as track_module
+from qsslap.model.track import MESHES_KEPT, Segment, Track, mesh_segments
 from qsslap_vehicle.errors import ArgumentError
 
 ROOT = __import__("pathlib").Path(__file__).resolve().parents[2]

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap.simulate import MAX_SWEEPS, TOL
+from qsslap.model.track import Segment, Track
+from qsslap.simulation.simulate import MAX_SWEEPS, TOL
 from qsslap.solver import native, passes
 from qsslap.solver.batch import solve_params
-from qsslap.track import Segment, Track
 from qsslap_vehicle import envelope
 from tests.helpers import ROOT
 

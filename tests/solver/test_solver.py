@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import qsslap
-from qsslap.track import Segment, Track, mesh_optimumlap
+from qsslap.model.track import Segment, Track, mesh_optimumlap
 from qsslap_vehicle import envelope
 from tests.helpers import ROOT, synthetic_car
 
@@ -78,7 +78,7 @@ def test_default_mesh_has_nodes_on_every_boundary():
 @pytest.mark.parametrize("ds", [0, -0.5, math.nan, math.inf, "0.5", None, True])
 @pytest.mark.parametrize("mesh", ["segments", "stations", "optimumlap"])
 def test_every_mesh_checks_ds_once_naming_the_argument(ds, mesh):
-    from qsslap.track import check_ds, mesh_segments, mesh_stations
+    from qsslap.model.track import check_ds, mesh_segments, mesh_stations
 
     seg_track = Track("t", True, SEGS)
     station_track = Track("s", False, station_s_m=np.array([0.0, 10.0, 20.0]),
@@ -93,7 +93,7 @@ def test_every_mesh_checks_ds_once_naming_the_argument(ds, mesh):
 
 
 def test_check_ds_accepts_numbers():
-    from qsslap.track import check_ds
+    from qsslap.model.track import check_ds
 
     assert check_ds(1) == 1.0 and check_ds(np.float64(0.25)) == 0.25 and check_ds(0.5) == 0.5
     with pytest.raises(qsslap.ArgumentError, match="^ds: mesh spacing"):

@@ -7,7 +7,7 @@ import pytest
 
 import qsslap
 from qsslap import ArgumentError
-from qsslap.simulate import START_SPEED_TOLERANCE, make_backend, top_speed_mps
+from qsslap.simulation.simulate import START_SPEED_TOLERANCE, make_backend, top_speed_mps
 from tests.helpers import ROOT, run_cli
 
 RS8 = ROOT / "vehicles" / "rs8.toml"

@@ -91,7 +91,7 @@ def test_rows_match_simulate_and_events(tmp_path):
     run_sweep(veh, Target(track=track, event="skidpad"), keys, table, ev, chunk=4)
     de = read_table(ev)
     assert not (tmp_path / "e.parquet.parts").exists()
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
 
     r = run_event("skidpad", veh.replace({"mass_kg": 250.0, "tyre.mu_lat": 1.8}), track)
     assert de.loc[3, "time_s"] == r.kpis["time_s"] and de.loc[3, "ay_steady_mps2"] == r.kpis["ay_steady_mps2"]
@@ -241,7 +241,7 @@ def test_register_adds_both_commands(tmp_path, monkeypatch, capsys):
 
 
 def test_points_column_with_competition(tmp_path):
-    from qsslap import points
+    from qsslap.analysis import points
 
     comp = tmp_path / "comp.toml"
     comp.write_text("[fastest]\nskidpad_s = 4.5\n")

@@ -102,7 +102,7 @@ def test_param_errors_name_the_key():
 
 
 def test_warnings_column_and_older_outputs_refused(tmp_path, capsys):
-    """Issue 11: every row has a ``warnings`` cell (codes of qsslap.caveats); the column changed the
+    """Issue 11: every row has a ``warnings`` cell (codes of qsslap.analysis.warnings); the column changed the
     table's layout (``table_version`` 2 in the definition), so resuming an output written before is
     refused with the sweep-definition message (``--overwrite`` starts afresh)."""
     import json

@@ -309,7 +309,7 @@ def test_a_setup_the_vehicle_checks_refuse_stops_the_sweep_after_the_rows_before
 def test_a_killed_runs_temporary_part_is_removed_on_resume(tmp_path, capsys, monkeypatch):
     """A kill -9 while a part file was written leaves the writer's temporary in OUT.parts: the resume removes it
     (its process is gone) and completes the table; a CSV's planted temporary link is never followed."""
-    from qsslap import outputs
+    from qsslap.io import outputs
 
     out = tmp_path / "s.parquet"
 

@@ -120,7 +120,7 @@ def test_optimumlap_ev_file_reads_as_electric():
     """OptimumLap has no electric flag: its EV file stores a battery's 0.72 MJ/kg as the fuel energy
     density and 0.97 as the engine efficiency; read as electric, it reports battery energy, no fuel,
     and the rules' electric CO2 (0.65 kg/kWh)."""
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
     from qsslap_vehicle.vehicle import OLVEH_BATTERY_MAX_JPKG
     from tests.helpers import shared_path
 

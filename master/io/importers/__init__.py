@@ -1,7 +1,7 @@
 """Tracks from real data: centre lines, GPS traces, logged laps and cone maps.
 
 Each importer reads one documented file layout (``docs/track-import.md``) and returns the same
-station :class:`~qsslap.track.Track` the solver uses, with the line's x/y and the unfiltered
+station :class:`~qsslap.model.track.Track` the solver uses, with the line's x/y and the unfiltered
 curvature in ``track.meta``.  The file readers are thin: the work is done by the ``track_from_*``
 functions, which take numpy arrays and are pure.
 
@@ -20,7 +20,7 @@ A skid-pad cone map (two pairs of concentric cone circles, a figure 8) is recogn
 
 One module per kind (:mod:`.xy`, :mod:`.gps`, :mod:`.log`, :mod:`.cones` with :mod:`.skidpad`),
 the shared defaults in :mod:`.base`; tables are read by :mod:`qsslap.io.tables`, the geometry
-is :mod:`qsslap.geometry` and :mod:`qsslap.ordering`.  This module guesses the kind
+is :mod:`qsslap.io.importers.geometry` and :mod:`qsslap.io.importers.ordering`.  This module guesses the kind
 (:func:`detect_kind`), names the options each kind takes (:data:`OPTIONS`) and dispatches
 (:func:`import_track`).
 """
@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError, input_path
 
-from ...track import Track
+from ...model.track import Track
 from ..tables import Table, read_table
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS, check_closed
 from .cones import CONE_RESAMPLE_M, import_cones, order_cones, track_from_cones

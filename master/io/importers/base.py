@@ -6,8 +6,8 @@ import numpy as np
 
 from qsslap_vehicle.errors import ArgumentTypeError
 
-from ...limits import check_ds, check_smooth
-from ...track import Track
+from ...model.limits import check_ds, check_smooth
+from ...model.track import Track
 
 DEFAULT_DS_M = 1.0  #: station spacing of an imported track [m]
 #: default smoothing width (Gaussian standard deviation along the line) per kind [m]
@@ -36,7 +36,7 @@ def check_closed(closed, source=None):
 
 
 def station_track(out, *, name, closed, source, kind, smooth_m, meta=None) -> Track:
-    """The station :class:`~qsslap.track.Track` of an importer's result ``out``.
+    """The station :class:`~qsslap.model.track.Track` of an importer's result ``out``.
 
     ``out`` holds ``s_m`` [m] and ``curvature_1pm`` [1/m] and, where known, ``x_m``, ``y_m``,
     ``raw_s_m``, ``raw_curvature_1pm``, ``w_right_m``, ``w_left_m``, ``z_m``, which go into

@@ -1,7 +1,7 @@
 """Cone maps (YAML, AMZ fssim layout): the centre line between the left and the right cones.
 
 ``docs/track-import.md``, "cones".  Each side is ordered as the shortest tour through its cones
-and the two sides are paired by dynamic time warping (:mod:`qsslap.ordering`); a skid pad is
+and the two sides are paired by dynamic time warping (:mod:`qsslap.io.importers.ordering`); a skid pad is
 recognised first and imports as its timed circle (:mod:`.skidpad`).
 """
 
@@ -11,11 +11,11 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError, input_path, regular_file_size
 
-from ... import geometry as geo
-from ...limits import MAX_CONE_MAP_BYTES, MAX_CONES_PER_SIDE, MAX_COORDINATE_M, MAX_DTW_CELLS
-from ...ordering import dtw_pairs, shortest_tour
-from ...track import Track
+from ...model.limits import MAX_CONE_MAP_BYTES, MAX_CONES_PER_SIDE, MAX_COORDINATE_M, MAX_DTW_CELLS
+from ...model.track import Track
+from . import geometry as geo
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, check_width
+from .ordering import dtw_pairs, shortest_tour
 from .skidpad import detect_skidpad, skidpad_track
 from .xy import track_from_xy
 
@@ -60,11 +60,11 @@ def track_from_cones(left, right, *, closed=None, start=None, smooth_m=DEFAULT_S
     """A station track from a cone map: the centre line between the left and the right cones.
 
     Steps: a skid pad is recognised first (:func:`detect_skidpad` then :func:`skidpad_track`);
-    otherwise each side is ordered along the track (:func:`~qsslap.ordering.shortest_tour`),
+    otherwise each side is ordered along the track (:func:`~qsslap.io.importers.ordering.shortest_tour`),
     both are put in the driving direction (left cones on the left; for a closed lap the left
     side is the inner one when the lap runs counter-clockwise), resampled every
     :data:`CONE_RESAMPLE_M`, started at the points nearest ``start`` and paired monotonically
-    (:func:`~qsslap.ordering.dtw_pairs`: dynamic time warping, least summed squared distance).
+    (:func:`~qsslap.io.importers.ordering.dtw_pairs`: dynamic time warping, least summed squared distance).
     The midpoints of the pairs are the centre line (and half the pair distances its widths),
     which then goes through :func:`track_from_xy`.
 

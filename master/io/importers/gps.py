@@ -12,10 +12,10 @@ import numpy as np
 
 from qsslap_vehicle.errors import MAX_TEXT_FILE_BYTES, ArgumentError, InputError, input_path, regular_file_size
 
-from ... import geometry as geo
-from ...limits import MAX_GPX_POINTS
-from ...track import Track
+from ...model.limits import MAX_GPX_POINTS
+from ...model.track import Track
 from ..tables import is_number, read_table
+from . import geometry as geo
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, check_width
 from .xy import track_from_xy
 
@@ -148,7 +148,7 @@ def track_from_latlon(lat_deg, lon_deg, alt_m=None, *, closed=None, smooth_m=DEF
 def _read_gpx(path):
     """(lat, lon, ele or None) of a GPX file's ``trkpt`` elements (else its ``rtept``), read as a
     stream: each point is dropped from the tree once read, so memory holds only the numbers; more
-    than :data:`~qsslap.limits.MAX_GPX_POINTS` points are refused while reading."""
+    than :data:`~qsslap.model.limits.MAX_GPX_POINTS` points are refused while reading."""
     import xml.etree.ElementTree as ET
 
     regular_file_size(path, MAX_TEXT_FILE_BYTES)  # a FIFO or a device is refused unopened

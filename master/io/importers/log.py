@@ -14,10 +14,16 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from ... import geometry as geo
-from ...limits import MAX_LAT_ACCEL_MPS2, MAX_MESH_NODES, check_mesh_size, check_smooth_for_line, check_track_length
-from ...track import Track
+from ...model.limits import (
+    MAX_LAT_ACCEL_MPS2,
+    MAX_MESH_NODES,
+    check_mesh_size,
+    check_smooth_for_line,
+    check_track_length,
+)
+from ...model.track import Track
 from ..tables import read_table
+from . import geometry as geo
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS, check_width, station_track
 
 G0_MPS2 = 9.80665  #: standard gravity, for accelerations logged in g [m/s^2]

@@ -8,9 +8,9 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from ... import geometry as geo
-from ...track import Track
+from ...model.track import Track
 from ..tables import read_table
+from . import geometry as geo
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, check_width, station_track
 
 

@@ -3,12 +3,12 @@
     python isolated_walk.py FMU VEHICLE_FILE {default,optimumlap} MESH.npz OUT.npz
 
 Imports fmpy, numpy and, by file path, the master's pass loops (``master/solver/passes.py``)
-and FMU backend (``master/solver/fmu.py``); the physics of ``qsslap_vehicle`` (and ``qsslap``,
+and FMU backend (``master/fmu/backend.py``); the physics of ``qsslap_vehicle`` (and ``qsslap``,
 which imports it) is blocked: any attempt to import it fails.  The passes' one import from it,
 the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity; the
 backend's imports, the interface table (names only: ``interface`` and the ``schema`` it
 reads) and the error type, are loaded by file path under an empty stand-in of the package; so are the
-master's unpacker and cache root (``master/archive.py``, ``master/cache.py``: no physics), under a stand-in
+master's unpacker and cache root (``master/io/archive.py``, ``master/io/cache.py``: no physics), under a stand-in
 of ``qsslap``.  So every answer comes
 from the FMU's own bundled copy of the physics.  Runs the passes as ``qsslap.simulate`` does
 for that numerics, writes the speed profile (and OptimumLap's lowered flags) to OUT.npz and

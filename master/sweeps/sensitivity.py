@@ -26,7 +26,7 @@ import numpy as np
 from qsslap_vehicle.errors import ArgumentError, InputError
 from qsslap_vehicle.schema import BY_NAME
 
-from .sweeps import ParamError, Target, changes_for, check_key, evaluate_chunk
+from . import ParamError, Target, changes_for, check_key, evaluate_chunk
 
 DEFAULT_STEP = 1e-3
 #: parameters of a default sensitivity study (those present and non-zero in the vehicle)
@@ -239,7 +239,7 @@ def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11, *, overwri
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .outputs import check_new, make_dir, save_figure
+    from ..io.outputs import check_new, make_dir, save_figure
 
     out_dir = make_dir(out_dir)
     if not overwrite:
@@ -280,7 +280,7 @@ def _draw_map(vehicle, event, key_x, key_y, xs, ys, z, label, path, fmt, overwri
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .outputs import save_figure
+    from ..io.outputs import save_figure
 
     fig, ax = plt.subplots(figsize=(6, 4.8), layout="constrained")
     mesh = ax.pcolormesh(xs, ys, z, shading="nearest", cmap="viridis")
@@ -301,7 +301,7 @@ def _draw_map(vehicle, event, key_x, key_y, xs, ys, z, label, path, fmt, overwri
 def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11, *, overwrite=False):
     """A 2-D map of the event time over two parameters (x0 (1 +- span) each), as a PNG (by the one writer; an
     existing file is replaced only with ``overwrite=True``, else refused before any work)."""
-    from .outputs import check_new
+    from ..io.outputs import check_new
 
     if not overwrite:
         check_new(path)
@@ -322,7 +322,7 @@ def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *,
     The maps go into ``out_dir`` (made if missing) by the one writer.  An existing map is replaced only with
     ``overwrite=True`` (the command line does: a re-run replaces its figures); else every map this
     call could write is checked before any work and an existing one refused (an InputError naming it)."""
-    from .outputs import check_new, make_dir
+    from ..io.outputs import check_new, make_dir
 
     for k in (key_x, key_y):
         check_key(k, vehicle)
@@ -362,8 +362,8 @@ def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *, 
 
 
 def study_targets(events, *, track=None, competition=None, **kw) -> dict:
-    from .events import EVENTS, default_track
-    from .io.track_files import load_track
+    from ..io.track_files import load_track
+    from ..simulation.events import EVENTS, default_track
 
     targets = {}
     for e in events:

@@ -1,7 +1,7 @@
 """``simulate()``: mesh the track, run the three passes on a backend, build the result.
 
 The orchestration is thin: the physics is in :mod:`qsslap_vehicle`, the passes in
-:mod:`.solver.passes`, the channels and KPIs in :mod:`.results`.
+:mod:`qsslap.solver.passes`, the channels and KPIs in :mod:`.results`.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import numpy as np
 from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
 from qsslap_vehicle.vehicle import Vehicle
 
+from ..model.track import Mesh, Track, mesh_optimumlap
+from ..solver.contract import NATIVE, Backend, check_backend
 from .results import Result, build_result
-from .solver.contract import NATIVE, Backend, check_backend
-from .track import Mesh, Track, mesh_optimumlap
 
 DEFAULT_DS_M = 0.5  #: default mesh spacing of the default numerics [m]
 OPTIMUMLAP_DS_M = 0.25  #: OptimumLap 1.0.5's spacing on its endurance tracks [m]
@@ -25,15 +25,15 @@ MAX_SWEEPS = 200
 
 
 def make_backend(vehicle, backend="native", fmu=None, compat=None) -> Backend:
-    """The capability object (:class:`~.solver.contract.Backend`) for ``vehicle`` on ``backend``
+    """The capability object (:class:`~qsslap.solver.contract.Backend`) for ``vehicle`` on ``backend``
     ("native" or "fmu"; ``fmu``: the FMU's path for "fmu")."""
     if backend == NATIVE:
-        from .solver.native import NativeVehicle
+        from ..solver.native import NativeVehicle
 
         v = vehicle if compat == "optimumlap" else vehicle.without_overrides()
         return NativeVehicle(v.params())
     if backend == "fmu":
-        from .solver.fmu import FMUVehicle
+        from ..fmu.backend import FMUVehicle
 
         return FMUVehicle(fmu, vehicle, compat=compat)
     raise ArgumentError("backend", f"unknown backend {backend!r} (expected native or fmu)")
@@ -50,7 +50,7 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
     runs it as one lap from that speed instead of the periodic lap; ``end_speed_mps`` caps the
     speed at the end of such a run (default numerics only; e.g. the first lap of endurance
     brakes into the flying laps).  ``caps``: a backend made already (:func:`make_backend`, or
-    any object implementing :class:`~.solver.contract.Backend`), used instead of ``backend``/``fmu``.
+    any object implementing :class:`~qsslap.solver.contract.Backend`), used instead of ``backend``/``fmu``.
     """
     if not isinstance(vehicle, Vehicle):
         raise ArgumentTypeError("vehicle", f"must be a Vehicle (qsslap.load_vehicle(path)), got {_what(vehicle)}")
@@ -143,10 +143,10 @@ def _check_profile(vehicle, track, mesh: Mesh, v, dt):
 def _solver(caps: Backend):
     """The pass functions for ``caps``: compiled for the native backend, plain Python otherwise."""
     if caps.backend == NATIVE:
-        from .solver import native
+        from ..solver import native
 
         return native
-    from .solver.python import PythonSolver
+    from ..solver.python import PythonSolver
 
     return PythonSolver(caps)
 

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import geometry as geo
-from .track import Track
+from ..io.importers import geometry as geo
+from ..model.track import Track
 
 FORMATS = ("png", "svg")
 CMAP = "coolwarm"
@@ -123,9 +123,9 @@ def write_track_plots(track: Track, directory, stem: str | None = None, formats=
     Returns
     -------
     list of Path
-        The files written (by the one writer, :func:`qsslap.outputs.save_figures`).
+        The files written (by the one writer, :func:`qsslap.io.outputs.save_figures`).
     """
-    from .outputs import check_new, make_dir, save_figures
+    from ..io.outputs import check_new, make_dir, save_figures
 
     directory = make_dir(directory)
     stem = stem or "".join(c if c.isalnum() or c in "-_." else "_" for c in track.name) or "track"

@@ -21,11 +21,11 @@ import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, InputError
 
-from .data import bundled_dir
-from .io.track_files import load_track
+from ..io.bundled import bundled_dir
+from ..io.track_files import load_track
+from ..model.track import Segment, Track
 from .results import ADDITIVE_KPIS, Result
 from .simulate import make_backend, simulate
-from .track import Segment, Track
 
 EVENTS = ("acceleration", "skidpad", "autocross", "endurance")
 TRACKS_DIR = bundled_dir("tracks")

@@ -24,7 +24,7 @@ and full-braking answers per (speed, curvature, grade).  Where the FMU has the o
 ``batch.*`` block, the array methods (``operating_points``, ``forces``, ``resistance``,
 ``corner_many``, ``accel_many``, ``decel_many``) ask up to 32 points per set -> get.
 
-An FMI 3.0 FMU (``qsslap.fmu_build.build(..., fmi=3)``, or another FMU with the same variables, arrays
+An FMI 3.0 FMU (``qsslap.fmu.build.build(..., fmi=3)``, or another FMU with the same variables, arrays
 with ``<Dimension>`` for ``key[1..n]``) is detected from its modelDescription's ``fmiVersion`` and
 run through fmpy's ``FMU3Slave`` and ``fmi3GetFloat64``/``fmi3SetFloat64`` (:class:`_Element`
 maps the FMI 2.0 names ``key[i]`` to an array's value reference and index).
@@ -98,7 +98,7 @@ def _input_error(source, field, problem):
 
 
 def resolve_fmu_path(fmu_path=None) -> Path:
-    """The FMU file: ``fmu_path``, else the one default FMU (:func:`qsslap.fmu_build.default_fmu_path`, in the
+    """The FMU file: ``fmu_path``, else the one default FMU (:func:`qsslap.fmu.build.default_fmu_path`, in the
     user cache), built on first use from the installed package (template, physics, default vehicle)."""
     if fmu_path is not None:
         path = Path(fmu_path)
@@ -107,7 +107,7 @@ def resolve_fmu_path(fmu_path=None) -> Path:
                                "is not a regular file (an FMU is a .fmu zip file)")
         check_fmu_file(path)
         return path
-    from .. import fmu_build
+    from . import build as fmu_build
 
     try:
         path = fmu_build.default_fmu_path()
@@ -137,8 +137,8 @@ def _file_key(path: Path) -> tuple:
 def check_fmu_file(path) -> str:
     """Check that ``path`` is an FMI 2.0 or 3.0 co-simulation FMU with a binary for this platform, before
     anything is extracted or instantiated; its model identifier, or InputError naming the file and
-    what is wrong: larger than ``qsslap.archive.FMU_LIMITS``, not a zip, an entry that could leave the
-    folder it is unpacked into (``qsslap.archive``), no or a broken ``modelDescription.xml`` (a document
+    what is wrong: larger than ``qsslap.io.archive.FMU_LIMITS``, not a zip, an entry that could leave the
+    folder it is unpacked into (``qsslap.io.archive``), no or a broken ``modelDescription.xml`` (a document
     type declaration is refused: no entities), another FMI version or no co-simulation, no GUID (FMI 3.0:
     instantiationToken), no binary for this platform."""
     _model_description_bytes(Path(path))
@@ -147,7 +147,7 @@ def check_fmu_file(path) -> str:
 
 def _model_description_bytes(path: Path) -> bytes:
     """The checked modelDescription.xml of ``path`` (see :func:`check_fmu_file`)."""
-    from qsslap import archive
+    from qsslap.io import archive
 
     limits = archive.FMU_LIMITS
     archive.check_archive_file(path, limits)
@@ -208,9 +208,9 @@ def model_description(path):
 
 
 # ----------------------------------------------------------------------------- extraction cache
-# An FMU is unzipped once per content into qsslap.cache.cache_root()/fmu/<digest>/ (a private
+# An FMU is unzipped once per content into qsslap.io.cache.cache_root()/fmu/<digest>/ (a private
 # folder: 0700, this user's), shared by processes and kept (worker processes that are killed
-# cannot clean up after themselves); every extraction goes through qsslap.archive.unpack (names
+# cannot clean up after themselves); every extraction goes through qsslap.io.archive.unpack (names
 # kept inside, no links, size caps; a failure leaves nothing).  The unpacked FMUs there are kept
 # under MAX_CACHE_BYTES in all (the least recently used removed first) and for KEEP_DAYS unused.
 # Where that folder cannot be used, into a temporary folder removed at exit.
@@ -226,8 +226,8 @@ STALE_PARTIAL_S = 3600  #: a partial extraction this old is abandoned (its proce
 
 
 def _cache_root() -> Path:
-    """The FMU cache folder (``qsslap.cache.cache_root()/fmu``), made private (0700, this user's) here."""
-    from qsslap.cache import private_dir
+    """The FMU cache folder (``qsslap.io.cache.cache_root()/fmu``), made private (0700, this user's) here."""
+    from qsslap.io.cache import private_dir
 
     return private_dir("fmu")
 
@@ -236,7 +236,7 @@ def _unzip(path: Path) -> str:
     """The folder holding ``path`` unzipped (extracted now if this content was not yet)."""
     import hashlib
 
-    from qsslap import archive
+    from qsslap.io import archive
     from qsslap_vehicle.errors import InputError
 
     h = hashlib.sha256()

@@ -1,6 +1,6 @@
 """Build the vehicle FMU (FMI 2.0 co-simulation; pythonfmu exports it, this project's native layer runs it).
 
-    from qsslap.fmu_build import build, default_fmu_path
+    from qsslap.fmu.build import build, default_fmu_path
     build()                                  # the default FMU in the user cache (default_fmu_path())
     build("my_car.toml", "dist/my_car.fmu")  # another default vehicle, another place
 
@@ -42,7 +42,7 @@ from xml.etree import ElementTree
 
 from qsslap_vehicle.errors import InputError
 
-from .outputs import write_bytes
+from ..io.outputs import write_bytes
 
 MODEL_IDENTIFIER = "QSSVehicle"
 MIN_PYTHON = (3, 11)
@@ -57,7 +57,7 @@ LIBS = ("-ldl", "-lpthread")
 MARKER = '''"""Marks this copy of qsslap_vehicle as bundled in an FMU: the physics runs as plain Python
 (``_jit.ENABLED`` is False), the FMU's host need not have numba."""
 '''
-_PACKAGE_ROOT = Path(__file__).resolve().parent
+_PACKAGE_ROOT = Path(__file__).resolve().parents[1]  #: the package qsslap (master/ in a checkout)
 
 
 class BuildError(Exception):
@@ -76,7 +76,7 @@ def _fmu_src() -> Path:
 
 def data_dir(name: str) -> Path:
     """The bundled ``vehicles`` or ``tracks`` folder (checkout or installed package data)."""
-    from .data import bundled_dir
+    from ..io.bundled import bundled_dir
 
     d = bundled_dir(name)
     if not d.is_dir():
@@ -171,8 +171,8 @@ def guid_of(digest: str) -> str:
 
 
 def _cache_root() -> Path:
-    """The FMU cache folder ``qsslap.cache.cache_root()/fmu`` (made private, 0700, where a build writes to it)."""
-    from .cache import cache_root
+    """The FMU cache folder ``qsslap.io.cache.cache_root()/fmu`` (made private, 0700, where a build writes to it)."""
+    from ..io.cache import cache_root
 
     return cache_root() / "fmu"
 
@@ -191,8 +191,8 @@ def _need(module: str, extra: str, what: str):
 
 
 def default_fmu_path(fmi: int = 2) -> Path:
-    """Where the default FMU lives: ``qsslap.cache.cache_root()/fmu/QSSVehicle-<digest>.fmu`` (built on first use
-    by :func:`qsslap.solver.fmu.resolve_fmu_path`; the digest changes with the sources); ``fmi=3``:
+    """Where the default FMU lives: ``qsslap.io.cache.cache_root()/fmu/QSSVehicle-<digest>.fmu`` (built on first use
+    by :func:`qsslap.fmu.backend.resolve_fmu_path`; the digest changes with the sources); ``fmi=3``:
     ``QSSVehicle3-<digest>.fmu``."""
     if fmi == 3:
         return _cache_root() / f"{MODEL_IDENTIFIER}3-{build_digest(fmi=3)[:12]}.fmu"
@@ -317,8 +317,8 @@ def _zip_time() -> tuple:
 
 def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
     """``entries`` (sorted, fixed timestamps and modes) as the zip ``path``, through the one writer
-    (``qsslap.outputs.atomic_write``: a temporary file beside it, renamed into place)."""
-    from .outputs import atomic_write
+    (``qsslap.io.outputs.atomic_write``: a temporary file beside it, renamed into place)."""
+    from ..io.outputs import atomic_write
 
     stamp = _zip_time()
 
@@ -398,9 +398,9 @@ def _stage_physics(stage: Path, package_name: str, vehicle_path: Path) -> tuple[
 
 
 def _output_folder(output: Path) -> None:
-    """Make the folder of ``output``: the private cache folder (``qsslap.cache.private_dir``) where it is the
+    """Make the folder of ``output``: the private cache folder (``qsslap.io.cache.private_dir``) where it is the
     cache's, else the folder named (parents made)."""
-    from .cache import private_dir
+    from ..io.cache import private_dir
 
     try:
         if output.parent == _cache_root().absolute():

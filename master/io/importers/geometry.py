@@ -22,7 +22,7 @@ that turns a polyline into a station track is :func:`centreline`:
    point; at the ends of an open line the kernel is renormalised over the line.
 
 Signed curvature is left positive (counter-clockwise turning).  Ordering scattered points (cone
-maps) into a polyline, and pairing two of them, is in :mod:`qsslap.ordering`.
+maps) into a polyline, and pairing two of them, is in :mod:`qsslap.io.importers.ordering`.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ import numpy as np
 
 from qsslap_vehicle.errors import InputError
 
-from .limits import (
+from ...model.limits import (
     MAX_COORDINATE_M,
     MAX_MESH_NODES,
     check_ds,

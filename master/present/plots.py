@@ -1,15 +1,15 @@
 """Figures of the seed paper (SAE 2016-36-0164, Figs. 3-8) and the g-g diagram, with matplotlib.
 
 Every function draws one figure, writes it as PNG and SVG (``save_as`` = a path without suffix,
-or None to only draw; ``formats`` to choose; by the one writer, :func:`qsslap.outputs.save_figures`, an
+or None to only draw; ``formats`` to choose; by the one writer, :func:`qsslap.io.outputs.save_figures`, an
 existing file replaced only with ``overwrite=True``) and returns the data it drew, read back from the plotted
 artists:
 ``{label: {column: array}}`` (column names are the result's channel names where they are
 channels), so a test can check the figure shows the result's channels.
 
 Vehicle figures take :class:`~qsslap_vehicle.vehicle.Vehicle` objects, run figures take
-:class:`~qsslap.results.Result` objects; ``labels`` name them in the legends (the CLI passes
-:func:`qsslap.labels.vehicle_labels`).  Axes are in display units (rpm, N.m, kW, km/h, m, g).
+:class:`~qsslap.simulation.results.Result` objects; ``labels`` name them in the legends (the CLI passes
+:func:`qsslap.analysis.labels.vehicle_labels`).  Axes are in display units (rpm, N.m, kW, km/h, m, g).
 Car ``i`` has colour ``C{i}`` in every figure; every multi-car figure shares its axes and its
 colour scale across the cars.
 
@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 from qsslap_vehicle.units import G_MPS2, MPS2_TO_G, MPS_TO_KMH, RADPS_TO_RPM, W_TO_KW  # noqa: E402
 
-from .outputs import check_new, make_dir, save_figures  # noqa: E402
+from ..io.outputs import check_new, make_dir, save_figures  # noqa: E402
 
 FORMATS = ("png", "svg")
 DPI = 120
@@ -63,7 +63,7 @@ def figure_paths(save_as, formats=FORMATS) -> list[Path]:
 
 def save(fig, save_as, formats=FORMATS, *, overwrite=False) -> list[Path]:
     """Write ``fig`` as ``save_as``.png and .svg (``formats``) by the one writer
-    (:func:`qsslap.outputs.save_figures`); close it.  Returns the paths.  An existing file is replaced only
+    (:func:`qsslap.io.outputs.save_figures`); close it.  Returns the paths.  An existing file is replaced only
     with ``overwrite=True`` (else an InputError naming it, and nothing written)."""
     paths = []
     try:

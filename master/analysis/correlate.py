@@ -30,7 +30,7 @@ import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, InputError
 
-from .limits import MAX_CORRELATE_LENGTH_M
+from ..model.limits import MAX_CORRELATE_LENGTH_M
 
 #: fit name -> the scaling key it multiplies
 FACTORS = {"grip": "scaling.grip_factor", "power": "scaling.power_factor", "aero": "scaling.aero_factor"}
@@ -118,8 +118,8 @@ def running_median(x, closed, width=3):
 def read_log(path) -> dict:
     """The channels of a logged lap as the log importer reads them (its column names and units):
     ``s_m`` or ``t_s`` (None where absent), ``v_mps``, ``ay_mps2`` or ``yaw_rate_radps``."""
-    from .io.importers.log import LOG_AY, LOG_DIST, LOG_SPEED, LOG_TIME, LOG_YAW
-    from .io.tables import read_table
+    from ..io.importers.log import LOG_AY, LOG_DIST, LOG_SPEED, LOG_TIME, LOG_YAW
+    from ..io.tables import read_table
 
     table = read_table(path)
     src = table.source
@@ -156,7 +156,7 @@ def log_track(log: dict, *, closed=True, smooth_m=None, ds=None, median=3, name=
     ``median`` samples (so that sensor noise does not become curvature noise, which would lower
     every corner limit: the solver takes minima); the distance is integrated from the filtered
     speed (unless the log has a distance channel), the time from the speed where absent."""
-    from .io.importers.log import distance_from_time, track_from_log
+    from ..io.importers.log import distance_from_time, track_from_log
 
     v = np.maximum(running_median(log["v_mps"], closed, median), 0.0)
     lat = {k: running_median(log[k], closed, median) for k in ("ay_mps2", "yaw_rate_radps") if log[k] is not None}
@@ -179,8 +179,8 @@ def log_track(log: dict, *, closed=True, smooth_m=None, ds=None, median=3, name=
 
 def _lap(vehicle, track, ds, start_speed_mps, clip=False):
     """(s, v, t, lap time) of ``vehicle`` on ``track``; ``clip``: the start speed is at most the car's
-    top speed (:func:`qsslap.simulate.top_speed_mps`; the passes would cap it there), not refused."""
-    from .simulate import make_backend, simulate, top_speed_mps
+    top speed (:func:`qsslap.simulation.simulate.top_speed_mps`; the passes would cap it there), not refused."""
+    from ..simulation.simulate import make_backend, simulate, top_speed_mps
 
     caps = make_backend(vehicle)
     if clip:
@@ -199,8 +199,8 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
     importer's curvature filter and station spacing [m] (:data:`SMOOTH_M`, :data:`TRACK_DS_M`);
     ``closed``: the log is one lap (False: an open run); ``start_speed_mps``: an open log's start speed
     (default: the first logged speed, at most the car's top speed; a given one above it is refused).
-    A log of more than :data:`~qsslap.limits.MAX_TABLE_LINES` lines is refused before it is read into
-    cells, one longer than :data:`~qsslap.limits.MAX_CORRELATE_LENGTH_M` before the fit.  ``overlay`` of the
+    A log of more than :data:`~qsslap.model.limits.MAX_TABLE_LINES` lines is refused before it is read into
+    cells, one longer than :data:`~qsslap.model.limits.MAX_CORRELATE_LENGTH_M` before the fit.  ``overlay`` of the
     result holds ``s_log_m``,
     ``v_log_mps``, ``t_log_s`` (the log), ``s_sim_m``, ``v_before_mps``, ``v_after_mps``,
     ``t_before_s``, ``t_after_s`` (the simulations) and ``dt_before_s``, ``dt_after_s`` (running
@@ -346,7 +346,7 @@ def plot_correlation(result: CorrelationResult, directory, stem="correlation", f
 
     from qsslap_vehicle.units import MPS_TO_KMH
 
-    from .outputs import check_new, make_dir, save_figures
+    from ..io.outputs import check_new, make_dir, save_figures
 
     directory = make_dir(directory)
     paths = [directory / f"{stem}.{ext}" for ext in formats]

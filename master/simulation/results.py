@@ -90,11 +90,11 @@ class Result:
     def to_csv(self, path, *, overwrite: bool = False) -> None:
         """Write the channels as CSV, with ``engine_speed_rpm`` beside ``engine_speed_radps``.
 
-        Written by the one writer (:func:`qsslap.outputs.atomic_write`: atomically, a FIFO or device refused,
+        Written by the one writer (:func:`qsslap.io.outputs.atomic_write`: atomically, a FIFO or device refused,
         no link followed); an existing file is replaced only with ``overwrite=True`` (else an
         :class:`InputError` naming it).
         """
-        from .outputs import atomic_write, check_new
+        from ..io.outputs import atomic_write, check_new
 
         if not overwrite:
             check_new(path)
@@ -145,7 +145,7 @@ class Solution:
         """The per-node arrays the KPIs read: :attr:`nodes` where they are built already; else, for the
         native backend, only the rows a KPI reads, from the passes' kept queries
         (:func:`qsslap.solver.kpis.native_nodes_rec`, as the batched solver: the same figures)."""
-        from .solver import kpis as K
+        from ..solver import kpis as K
 
         if self._nodes is not None or self.queries is None or not K.ENABLED:
             return self.nodes
@@ -194,7 +194,7 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
     spent", (m a + drag) ds over the accelerating nodes; the throttle is 1 on the straights
     the forward pass reached uncapped.
     """
-    from .solver import kpis as K
+    from ..solver import kpis as K
 
     s, kappa, grade = mesh.s_m, mesh.curvature_1pm, mesh.grade_rad
     if compat is None and getattr(caps, "backend", None) == "native" and K.ENABLED:
@@ -251,7 +251,7 @@ def make_channels(mesh, v, vlim, dt, nd: Nodes) -> pd.DataFrame:
 
 def kpi_values(mesh, v, vlim, dt, nd: Nodes, compat, n_gears, p) -> np.ndarray:
     """The KPI figures of :func:`qsslap.solver.kpis.kpi_values` for one run."""
-    from .solver import kpis as K
+    from ..solver import kpis as K
 
     zeros = nd.res_work if nd.drag_work is None else None
     drag_work = nd.drag_work if zeros is None else np.zeros(len(nd.h))
@@ -272,7 +272,7 @@ def kpis_from_values(vals, caps, p, compat, sweeps) -> dict:
     each step's time for its start node (OptimumLap: its end node); ``energy_J`` is the work
     at the wheels over the drivetrain efficiency (OptimumLap: its "energy spent").
     """
-    from .solver.kpis import N_VALUES
+    from ..solver.kpis import N_VALUES
 
     x = vals.tolist()
     T, wheel_J = x[0], x[5]

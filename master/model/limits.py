@@ -110,7 +110,7 @@ MAX_CONE_MAP_BYTES = 2**20
 #: Most lines of a qsslap track CSV: its stations (:data:`MAX_STATIONS`), the header and the comments.
 MAX_TRACK_FILE_LINES = 5_001_000
 
-#: Longest logged lap :func:`qsslap.correlate.correlate` fits [m]: a fit simulates the lap ~100
+#: Longest logged lap :func:`qsslap.analysis.correlate.correlate` fits [m]: a fit simulates the lap ~100
 #: times (measured: a 27 km log, 30 s).  A lap of the longest circuit raced today (the Nordschleife,
 #: 20.8 km) or a whole FSAE endurance (22 km) fit inside; a longer log is refused before the fit.
 MAX_CORRELATE_LENGTH_M = 50e3

@@ -1,6 +1,6 @@
 """Ordering, pairing and grouping point sets in a plane (cone maps): pure functions over arrays.
 
-Companion of :mod:`qsslap.geometry` (which works on polylines whose points are already in
+Companion of :mod:`qsslap.io.importers.geometry` (which works on polylines whose points are already in
 order).  Points are ``(n, 2)`` arrays of x, y [m]; results are index arrays into them.
 
 * :func:`shortest_tour`: the order of scattered points along a line or a loop, as the shortest

@@ -18,8 +18,8 @@ from pathlib import Path
 from qsslap_vehicle.errors import ArgumentError
 from qsslap_vehicle.units import J_TO_KJ, MPS2_TO_G, MPS_TO_KMH
 
-from . import vehicle_kpis as vk
-from .events import DEFAULT_TRACKS, EVENTS, run_event
+from ..model import vehicle_kpis as vk
+from ..simulation.events import DEFAULT_TRACKS, EVENTS, run_event
 
 KPH = MPS_TO_KMH
 G = MPS2_TO_G
@@ -110,7 +110,7 @@ def event_section(vehicle, events, tracks=None, starts=None, *, compat=None, ds=
 
 def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=None, results=None) -> dict:
     """Everything the tables show, SI: ``{"events": [...], "vehicles": [{name, source, ...}], "warnings": [...]}``
-    (``warnings``: :mod:`.caveats` records with the vehicle file they concern).
+    (``warnings``: :mod:`.warnings` records with the vehicle file they concern).
 
     ``vehicles``: Vehicle objects; ``events``: names (default: those with a track);
     ``tracks``: event -> Track or path; ``starts``: event -> "standing"/"rolling";
@@ -128,7 +128,7 @@ def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=
             raise ArgumentError("events", f"{e}: unknown event (expected one of {', '.join(EVENTS)})")
     if not vehicles:
         raise ArgumentError("vehicles", "give at least one vehicle")
-    from .caveats import battery_caveats, vehicle_caveats
+    from .warnings import battery_caveats, vehicle_caveats
 
     cars, warnings = [], []
     for v in vehicles:

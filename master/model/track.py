@@ -121,7 +121,7 @@ class Track:
             raise InputError(self.source, "segments", "track has no segments")
         if self.segments:
             _check_segments(self.source, self.segments)
-        if not self.segments:  # a station track: arrays of numbers, equal lengths, increasing (qsslap.limits)
+        if not self.segments:  # a station track: arrays of numbers, equal lengths, increasing (qsslap.model.limits)
             check_stations(self.source, self.station_s_m, self.station_curvature_1pm, error=_argument_error)
 
     @property

@@ -116,7 +116,7 @@ def track_caveats(comp, tracks_used: dict) -> list[Caveat]:
     """
     if comp is None or comp.source == "<defaults>":
         return []
-    from .events import DEFAULT_TRACKS
+    from ..simulation.events import DEFAULT_TRACKS
 
     out, bundled = [], []
     given = getattr(comp, "tracks", {}) or {}

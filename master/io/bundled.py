@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-_PACKAGE_ROOT = Path(__file__).resolve().parent
+_PACKAGE_ROOT = Path(__file__).resolve().parents[1]  #: the package qsslap (master/ in a checkout)
 
 
 def bundled_dir(name: str) -> Path:

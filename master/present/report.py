@@ -22,9 +22,9 @@ from pathlib import Path
 from qsslap_vehicle.errors import InputError
 from qsslap_vehicle.units import MPS_TO_KMH, W_TO_KW
 
+from ..simulation.events import EVENTS
 from . import plots
 from .display import display
-from .events import EVENTS
 
 EVENT_TITLES = {"acceleration": "Acceleration", "skidpad": "Skid pad", "autocross": "Autocross",
                 "endurance": "Endurance"}
@@ -185,7 +185,7 @@ def input_rows(cars):
 
 def vehicle_kpi_rows(cars):
     """Rows (label, [text per car], differs): 0-100 km/h, braking, top speeds and the shift speeds."""
-    from .compare import vehicle_section
+    from ..analysis.compare import vehicle_section
 
     secs = [vehicle_section(c) for c in cars]
     rows = []
@@ -304,21 +304,22 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
     :func:`.plots.event_figures` and a short KPI table (the full table behind a fold).
 
     ``tracks`` / ``starts`` map event -> track path / "standing" | "rolling"; ``competition``
-    is a :class:`~.points.Competition` (what it leaves out: the best of these cars, :func:`~.points.score_field`);
-    ``labels``: the cars' names (default :func:`~.labels.vehicle_labels`).
-    Returns ``(html_path, md_path, scores)`` (scores: one :func:`~.points.score_car` dict per car).
+    is a :class:`~qsslap.analysis.points.Competition` (what it leaves out: the best of these cars,
+    :func:`~qsslap.analysis.points.score_field`); ``labels``: the cars' names (default
+    :func:`~qsslap.analysis.labels.vehicle_labels`).  Returns ``(html_path, md_path, scores)`` (scores: one
+    :func:`~qsslap.analysis.points.score_car` dict per car).
 
-    Every file is written by the one writer (:func:`qsslap.outputs.atomic_write`).  A report already in
+    Every file is written by the one writer (:func:`qsslap.io.outputs.atomic_write`).  A report already in
     ``out_dir`` (:func:`report_files`: the page, its Markdown or one of its figures) is replaced only with
     ``overwrite=True`` (the command line does: a re-run replaces the report); else
     it is refused before any work (an InputError naming the file), nothing written.
     """
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from .events import run_event
-    from .labels import vehicle_labels
-    from .outputs import check_new, write_text
-    from .points import Competition, endurance_totals, score_field
+    from ..analysis.labels import vehicle_labels
+    from ..analysis.points import Competition, endurance_totals, score_field
+    from ..io.outputs import check_new, write_text
+    from ..simulation.events import run_event
 
     out = Path(out_dir)
     figdir = out / "figures"
@@ -359,7 +360,7 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
     H.append(_summary_html(sh, srows))
     M += [_md_table(sh, [[e, *c] for e, c in srows]), ""]
     section("warnings", 3)
-    from .caveats import car_caveats
+    from ..analysis.warnings import car_caveats
 
     used = {e: tracks.get(e) for e in EVENTS}
     caveat_lines = [f"{lab}: {c.message} [{c.code}]" for car, lab, res, sc in zip(cars, labels, results, scores)

@@ -263,7 +263,7 @@ def _num(x):
 
 def endurance_totals(ev) -> dict:
     """Totals of an endurance EventResult from its runs (first lap + (laps - 1) flying laps)."""
-    from .results import ADDITIVE_KPIS
+    from ..simulation.results import ADDITIVE_KPIS
 
     k = dict(ev.kpis)
     runs = ev.runs
@@ -328,7 +328,7 @@ def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str |
     ``tracks`` / ``starts``: event -> track (path or Track) / "standing" | "rolling"; ``ds``: mesh
     spacing [m].  Returns one :func:`score_car` dict per vehicle (:func:`score_field`).
     """
-    from .events import EVENTS, run_event
+    from ..simulation.events import EVENTS, run_event
 
     tracks, starts = tracks or {}, starts or {}
     results = [{e: run_event(e, car, tracks.get(e), ds=ds, start=starts.get(e)) for e in EVENTS} for car in vehicles]
