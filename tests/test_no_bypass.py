@@ -37,8 +37,8 @@ ALLOWED = {
     "master/fmu/build.py": (STAGING, STAGING_KINDS),
     "master/cosim/build.py": (STAGING, STAGING_KINDS),
     "master/cosim/ssp.py": (STAGING, STAGING_KINDS),
-    "master/fmu/backend.py": ("builds a zip in memory (io.BytesIO) holding the checked modelDescription, for fmpy "
-                             "to read: no file is written", {"open"}),
+    "master/fmu/description.py": ("builds a zip in memory (io.BytesIO) holding the checked modelDescription, "
+                                  "for fmpy to read: no file is written", {"open"}),
     "master/cli/errors.py": ("puts a closed stdout or stderr on os.devnull (dup2, open): no file is written",
                              {"os.open", "open"}),
 }

@@ -48,8 +48,8 @@ def console_main() -> None:
     """
     occupy_closed_descriptors()
     code = main()
-    if "qsslap.fmu.backend" in sys.modules:
-        from ..fmu.backend import safe_exit
+    if "qsslap.fmu.host" in sys.modules:
+        from ..fmu.host import safe_exit
 
         safe_exit(code)
     sys.exit(code)

@@ -79,9 +79,9 @@ def cmd_run(args) -> int:
 
     from ..cosim import run_ssp
 
-    # this loads pythonfmu FMUs into the process: with qsslap.fmu.backend imported, console_main ends
+    # this loads pythonfmu FMUs into the process: with qsslap.fmu.host imported, console_main ends
     # through its safe_exit (pythonfmu's native library can abort in its exit-time destructors)
-    from ..fmu import backend as fmu  # noqa: F401
+    from ..fmu import host  # noqa: F401
     from ..io.outputs import atomic_write, check_destination
 
     if not Path(args.ssp).is_file():

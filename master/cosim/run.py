@@ -183,13 +183,13 @@ def _inside(root_dir: Path, element, source: Path, tag, moved: list) -> Path:
 def _component_model(path, name, fmu: Path, field: str):
     """The checked model description of a component's FMU (names and sizes of its entries, modelDescription,
     FMI 2.0 co-simulation, GUID, a binary for this platform); a problem names the archive and the source."""
-    from ..fmu import backend as fmu_backend
+    from ..fmu.description import check_fmu_file, model_description
     from ..io import archive
 
     try:
         archive.scan(fmu, archive.FMU_LIMITS)
-        fmu_backend.check_fmu_file(fmu)
-        md = fmu_backend.model_description(fmu)
+        check_fmu_file(fmu)
+        md = model_description(fmu)
     except InputError as exc:
         raise InputError(path, f"{field} ({exc.field})" if exc.field else field, exc.problem) from None
     if md.fmiVersion != FMI_VERSION:

@@ -108,8 +108,8 @@ def _connectors(comp, variables):
 
 def _fmu_variables(fmu_path) -> set:
     """The variable names of an FMU (a given ``car_fmu`` is a file from outside: checked as the backend checks
-    one, ``qsslap.fmu.backend.model_description``)."""
-    from ..fmu.backend import model_description
+    one, ``qsslap.fmu.description.model_description``)."""
+    from ..fmu.description import model_description
 
     return {v.name for v in model_description(fmu_path).modelVariables}
 

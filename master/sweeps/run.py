@@ -485,7 +485,7 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
     if competition is not None and target in EVENTS:
         _competition(str(competition))  # a missing or bad competition file: refused before any setup
     if backend == "fmu" and fmu is not None:
-        from ..fmu.backend import check_fmu_file
+        from ..fmu.description import check_fmu_file
 
         check_fmu_file(fmu)
     is_event = target in EVENTS

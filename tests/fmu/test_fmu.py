@@ -794,7 +794,7 @@ def test_command_line_reports_a_bad_fmu_vehicle_on_one_line(minicar_fmu, vehicle
 SAFE_EXIT_SCRIPT = textwrap.dedent('''
     import sys
     import qsslap
-    from qsslap.fmu.backend import safe_exit
+    from qsslap.fmu.host import safe_exit
     vehicle = qsslap.load_vehicle(sys.argv[2])
     track = qsslap.Track("circle", True, (qsslap.Segment(60.0, 15.0, 1),))
     print(qsslap.simulate(vehicle, track, backend="fmu", fmu=sys.argv[1]).lap_time, end="")

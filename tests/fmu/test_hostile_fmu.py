@@ -20,8 +20,9 @@ from tests.helpers import run_cli
 
 pytest.importorskip("fmpy")
 
-from qsslap.fmu import backend as fmu  # noqa: E402
+from qsslap.fmu import backend, description  # noqa: E402
 from qsslap.fmu import build as fmu_build  # noqa: E402
+from qsslap.fmu import cache as fmu_cache  # noqa: E402
 from qsslap.io import archive, cache
 from tests.cosim import hostile  # noqa: E402
 
@@ -33,8 +34,8 @@ VEHICLE_VARS = [(name, "input" if name in interface.QUERY_INPUTS else "output", 
 def cache_dir(tmp_path, monkeypatch):
     root = tmp_path / "cache"
     monkeypatch.setenv("QSSLAP_CACHE_DIR", str(root))
-    monkeypatch.setattr(fmu, "_extracted", {})
-    monkeypatch.setattr(fmu, "_checked", {})
+    monkeypatch.setattr(fmu_cache, "_extracted", {})
+    monkeypatch.setattr(description, "_checked", {})
     return root
 
 
@@ -48,10 +49,10 @@ def _left_in(root):
 
 def test_the_stand_in_passes_every_check_and_fails_only_at_loading(tmp_path, cache_dir):
     path = _vehicle_fmu(tmp_path / "ok.fmu")
-    assert fmu.check_fmu_file(path) == "QSSVehicle"
+    assert description.check_fmu_file(path) == "QSSVehicle"
     cwd = os.getcwd()
     with pytest.raises(InputError, match="cannot be loaded or instantiated"):
-        fmu.FMUVehicle(path, None)
+        backend.FMUVehicle(path, None)
     assert os.getcwd() == cwd  # fmpy's failed load does not leave the process in the library's folder
     unpacked = [p for p in (cache_dir / "fmu").iterdir()]
     assert len(unpacked) == 1 and (unpacked[0] / "modelDescription.xml").is_file()  # under cache_root()/fmu
@@ -64,7 +65,7 @@ def test_the_stand_in_passes_every_check_and_fails_only_at_loading(tmp_path, cac
 def test_hostile_entry_names_are_refused_before_anything_is_extracted(tmp_path, cache_dir, entry):
     path = _vehicle_fmu(tmp_path / "h.fmu", extra=[entry])
     with pytest.raises(InputError, match="entry") as err:
-        fmu.FMUVehicle(path, None)
+        backend.FMUVehicle(path, None)
     assert str(path) in str(err.value)
     assert _left_in(cache_dir) == [] and not list(tmp_path.rglob("evil*"))
 
@@ -73,7 +74,7 @@ def test_a_zip_bomb_is_refused_and_its_partial_extraction_removed(tmp_path, cach
     path = _vehicle_fmu(tmp_path / "bomb.fmu", extra=[hostile.bomb_entry("resources/zeros.bin", 16)])
     assert os.path.getsize(path) < 100_000
     with pytest.raises(InputError, match="inflates more than 200 times"):
-        fmu.FMUVehicle(path, None)
+        backend.FMUVehicle(path, None)
     assert _left_in(cache_dir) == []  # not the bomb, not the files before it, no partial folder
     assert [p.name for p in (cache_dir / "fmu").iterdir()] == []
 
@@ -83,7 +84,7 @@ def test_the_total_cap_is_injectable_and_counts_what_is_written(tmp_path, cache_
                                                               entries=100, ratio=200.0))
     path = _vehicle_fmu(tmp_path / "big.fmu", extra=[(hostile.zipfile.ZipInfo("resources/r.bin"), os.urandom(300_000))])
     with pytest.raises(InputError, match="unpacks to more than 200,000 bytes"):
-        fmu.FMUVehicle(path, None)
+        backend.FMUVehicle(path, None)
     assert _left_in(cache_dir) == []
 
 
@@ -92,14 +93,14 @@ def test_a_huge_model_description_is_refused_and_nothing_stays_in_the_cache(tmp_
         b"<ModelVariables>", b"<!--" + b"x" * (60 * 2**20) + b"--><ModelVariables>")
     path = _vehicle_fmu(tmp_path / "huge.fmu", md=md)
     with pytest.raises(InputError, match="modelDescription.xml"):
-        fmu.FMUVehicle(path, None)
+        backend.FMUVehicle(path, None)
     assert _left_in(cache_dir) == []
 
 
 def test_an_fmu_without_the_interface_is_refused_before_it_is_extracted(tmp_path, cache_dir):
     path = hostile.fake_fmu(tmp_path / "other.fmu", [("y", "output", "Real")], ident="QSSVehicle")
     with pytest.raises(InputError, match="lacks this variable"):
-        fmu.FMUVehicle(path, None)
+        backend.FMUVehicle(path, None)
     assert _left_in(cache_dir) == []
 
 
@@ -115,7 +116,7 @@ def test_broken_model_descriptions_are_input_errors(tmp_path, cache_dir, case):
     if md is None:
         path.write_bytes(b"not a zip at all")
     with pytest.raises(InputError) as err:
-        fmu.FMUVehicle(path, None)
+        backend.FMUVehicle(path, None)
     assert str(path) in str(err.value)
     assert _left_in(cache_dir) == []
 
@@ -133,7 +134,7 @@ def test_the_command_line_says_one_line_for_a_bomb(tmp_path, cache_dir, capsys):
 
 def test_every_cache_is_under_the_one_cache_root(tmp_path, cache_dir, monkeypatch):
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert fmu._cache_root() == cache_dir / "fmu"
+    assert fmu_cache._cache_root() == cache_dir / "fmu"
     assert fmu_build.default_fmu_path().parent == cache.cache_root() / "fmu"
     from qsslap.solver import native
 
@@ -145,7 +146,7 @@ def test_a_cache_folder_of_another_mode_is_not_used(tmp_path, cache_dir):
     (cache_dir / "fmu").mkdir(parents=True)
     os.chmod(cache_dir / "fmu", 0o777)  # writable by anyone: refused; the extraction goes to a private temporary
     path = _vehicle_fmu(tmp_path / "ok.fmu")
-    unzipped = fmu._unzipped(path)
+    unzipped = fmu_cache.unzipped(path)
     assert not unzipped.startswith(str(cache_dir)) and os.path.isfile(os.path.join(unzipped, "modelDescription.xml"))
     assert list((cache_dir / "fmu").iterdir()) == []
 
@@ -169,11 +170,11 @@ def test_the_cache_is_bounded_least_recently_used_first(tmp_path):
     stale = _folder(root, ".x.unpack-1", 10, 2 * 3600, now)  # a killed extraction
     built = root / "QSSVehicle-abc.fmu"
     built.write_bytes(b"fmu")
-    fmu._prune(root, keep=new, max_bytes=1000, now=now)
+    fmu_cache._prune(root, keep=new, max_bytes=1000, now=now)
     assert not old.exists() and not mid.exists() and new.exists() and busy.exists()
     assert not stale.exists() and built.exists()
     ancient = _folder(root, "e" * 20, 1, 40 * 86400, now)
-    fmu._prune(root, keep=new, now=now)
+    fmu_cache._prune(root, keep=new, now=now)
     assert not ancient.exists()
 
 

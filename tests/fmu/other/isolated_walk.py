@@ -3,13 +3,13 @@
     python isolated_walk.py FMU VEHICLE_FILE {default,optimumlap} MESH.npz OUT.npz
 
 Imports fmpy, numpy and, by file path, the master's pass loops (``master/solver/passes.py``)
-and FMU backend (``master/fmu/backend.py``); the physics of ``qsslap_vehicle`` (and ``qsslap``,
-which imports it) is blocked: any attempt to import it fails.  The passes' one import from it,
-the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity; the
+and FMU backend (``master/fmu/backend.py`` and the modules of ``master/fmu/`` it imports); the physics of
+``qsslap_vehicle`` (and ``qsslap``, which imports it) is blocked: any attempt to import it fails.  The passes'
+one import from it, the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity; the
 backend's imports, the interface table (names only: ``interface`` and the ``schema`` it
 reads) and the error type, are loaded by file path under an empty stand-in of the package; so are the
-master's unpacker and cache root (``master/io/archive.py``, ``master/io/cache.py``: no physics), under a stand-in
-of ``qsslap``.  So every answer comes
+master's unpacker and cache root (``master/io/archive.py``, ``master/io/cache.py``: no physics), under stand-ins
+of ``qsslap`` and its packages ``qsslap.io`` and ``qsslap.fmu``.  So every answer comes
 from the FMU's own bundled copy of the physics.  Runs the passes as ``qsslap.simulate`` does
 for that numerics, writes the speed profile (and OptimumLap's lowered flags) to OUT.npz and
 checks that no physics module of ``qsslap_vehicle`` entered ``sys.modules`` while the FMU's
@@ -30,7 +30,10 @@ TOL, MAX_SWEEPS = 1e-12, 200  # as qsslap.simulate
 OPTIMUMLAP_START_MPS = 1.0
 NAMES_ONLY = ("errors", "schema", "interface")  #: modules of qsslap_vehicle the backend may load: no physics
 #: modules of the master the backend may load (the unpacker and the cache root: no physics)
-MASTER_ONLY = ("archive", "cache")
+MASTER_ONLY = ("io.archive", "io.cache")
+#: the FMU backend and the modules of qsslap.fmu it imports, in import order
+FMU_MODULES = ("errors", "description", "cache", "fmi2", "fmi3", "host", "backend")
+STAND_INS = ("qsslap", "qsslap.io", "qsslap.fmu")  #: the packages stood in for (empty)
 
 
 class _Block(importlib.abc.MetaPathFinder):
@@ -62,13 +65,21 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
     sys.modules["qsslap_vehicle"] = package
     for name in NAMES_ONLY:
         setattr(package, name, _load(f"qsslap_vehicle.{name}", ROOT / "fmu_src" / "qsslap_vehicle" / f"{name}.py"))
-    master = types.ModuleType("qsslap")  # an empty stand-in of the master: the unpacker and the cache root only
+    master = types.ModuleType("qsslap")  # empty stand-ins of the master and its packages io and fmu
     master.__path__ = []
     sys.modules["qsslap"] = master
+    for sub in STAND_INS[1:]:
+        module = types.ModuleType(sub)
+        module.__path__ = []
+        sys.modules[sub] = module
+        setattr(master, sub.split(".")[1], module)
     for name in MASTER_ONLY:
-        setattr(master, name, _load(f"qsslap.{name}", ROOT / "master" / f"{name}.py"))
+        folder, leaf = name.split(".")
+        setattr(sys.modules[f"qsslap.{folder}"], leaf, _load(f"qsslap.{name}", ROOT / "master" / folder / f"{leaf}.py"))
     passes = _load("walk_passes", ROOT / "master" / "solver" / "passes.py")
-    fmu = _load("walk_fmu", ROOT / "master" / "solver" / "fmu.py")
+    for name in FMU_MODULES:
+        setattr(sys.modules["qsslap.fmu"], name, _load(f"qsslap.fmu.{name}", ROOT / "master" / "fmu" / f"{name}.py"))
+    fmu = sys.modules["qsslap.fmu.backend"]
 
     mesh = np.load(mesh_file)
     s, kappa, cell, grade = mesh["s_m"], mesh["curvature_1pm"], mesh["cell_curvature_1pm"], mesh["grade_rad"]
@@ -89,8 +100,8 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
     # the FMU's modules when its last instance is freed)
     bundled = sorted(m for m in sys.modules if m.startswith("qssfmu_") and m.endswith("_vehicle"))
     caps.close()
-    allowed = ({"qsslap_vehicle", "qsslap_vehicle._jit", "qsslap"} | {f"qsslap_vehicle.{n}" for n in NAMES_ONLY}
-               | {f"qsslap.{n}" for n in MASTER_ONLY})
+    allowed = ({"qsslap_vehicle", "qsslap_vehicle._jit", *STAND_INS} | {f"qsslap_vehicle.{n}" for n in NAMES_ONLY}
+               | {f"qsslap.{n}" for n in MASTER_ONLY} | {f"qsslap.fmu.{n}" for n in FMU_MODULES})
     host = sorted(m for m in sys.modules if m.split(".")[0] in ("qsslap", "qsslap_vehicle") and m not in allowed)
     np.savez(out_file, v_mps=v, lowered=lowered, vlim_mps=vlim)
     print(f"host physics modules: {host}; bundled: {bundled}")
