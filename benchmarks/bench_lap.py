@@ -57,9 +57,10 @@ def main(argv=None):
     import dataclasses
 
     import qsslap
-    from qsslap.simulation.results import kpis_from_values
-    from qsslap.simulation.simulate import MAX_SWEEPS, TOL, make_backend
+    from qsslap.simulation.simulate import make_backend
     from qsslap.solver import kpis, native, passes
+    from qsslap.solver.kpis import kpis_from_values
+    from qsslap.solver.passes import MAX_SWEEPS, TOL
     from qsslap_vehicle import envelope
 
     car = qsslap.load_vehicle(args.vehicle)

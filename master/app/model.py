@@ -24,8 +24,8 @@ from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_typical
 from qsslap_vehicle.vehicle import load_vehicle
 
 from ..analysis.warnings import car_caveats
-from ..cli.format import number
 from ..model.track import Track
+from ..present.display import number
 from ..simulation.events import EVENTS, run_event
 
 #: points per overlay curve sent to the page (a curve is thinned to about this many)

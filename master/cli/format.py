@@ -1,6 +1,7 @@
 """Everything the command line prints: KPI tables, the points table, track summaries, JSON.
 
-Display units only here (and in the report): :func:`qsslap.present.display.display`.
+Display units only here (and in the report): :func:`qsslap.present.display.display`; numbers of 4 significant
+digits: :func:`qsslap.present.display.number`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..present.display import display
+from ..present.display import display, number
 
 
 def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
@@ -29,24 +30,6 @@ def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
     lines = [title] if title else []
     lines += [f"  {label:<{width}}  {text:>14}" for label, text in rows]
     return "\n".join(lines)
-
-
-def digits(x, sig=4) -> int:
-    """Decimals that show ``x`` with ``sig`` significant digits (none below the units for |x| >= 10^sig)."""
-    if not isinstance(x, (int, float)) or not math.isfinite(x) or x == 0:
-        return 0
-    return max(0, sig - 1 - math.floor(math.log10(abs(x))))
-
-
-def number(x, sig=4) -> str:
-    """``x`` with ``sig`` significant digits, fixed point, never ``-0``; ``-`` for None / NaN."""
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    d = digits(x, sig)
-    text = f"{x:.{d}f}"
-    if text.startswith("-") and text.strip("-0.") == "":
-        text = text[1:]
-    return text
 
 
 #: the first screen's rows: (label, KPI key, factor to the display unit); ``None`` key: computed

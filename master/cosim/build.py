@@ -39,9 +39,9 @@ class BuildError(Exception):
 
 def qss_profile(vehicle, track, ds=None):
     """The QSS flying lap (``qsslap.simulate``, default numerics) and its profile columns."""
-    import qsslap
+    from ..simulation.simulate import simulate
 
-    res = qsslap.simulate(vehicle, track, ds=ds)
+    res = simulate(vehicle, track, ds=ds)
     ch = res.channels
     grade = ch["grade_rad"].to_numpy() if "grade_rad" in ch else [0.0] * len(ch)
     pedal, brake = feed_forward(vehicle, ch)

@@ -27,7 +27,7 @@ import pandas as pd
 from qsslap_vehicle.errors import ArgumentError, InputError
 
 from . import names
-from .ssp import FMU_TYPE, OSP_NS, PROFILE, SSD_NAME, SSD_NS, SSV_NS
+from .format import FMU_TYPE, MAX_STEPS, OSP_NS, PROFILE, SSD_NAME, SSD_NS, SSV_NS
 
 ENGINES = ("fmpy", "libcosim", "ecos")
 #: the speed trace counts as tracking where |v - v_qss| <= this share of v_qss
@@ -55,9 +55,6 @@ class CosimResult:
 
 # --------------------------------------------------------------------------- the archive
 
-#: the most communication steps a run may take (stopTime / step): a 22 km endurance (about 25 min) at the
-#: default 0.01 s step is 150,000; the logged channels of 10^6 steps take 64 MB
-MAX_STEPS = 1_000_000
 #: an SSD, SSV or profile CSV in the archive larger than this is refused unread (qsslap's are 10-500 kB)
 MAX_TEXT_BYTES = 64 * 2**20
 #: the FMI version every engine here runs (fmpy's FMU2Slave; the archive qsslap writes)

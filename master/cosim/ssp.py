@@ -32,17 +32,7 @@ from qsslap_vehicle.errors import ArgumentError
 
 from . import names
 from .build import DEFAULT_STEP_S, build_driver, build_vehicle, qss_profile, stop_time_s
-
-SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
-SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
-SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
-OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-FMU_TYPE = "application/x-fmu-sharedlibrary"
-SSD_NAME = "SystemStructure.ssd"
-CAR_FMU, DRIVER_FMU, CAR_SSV, PROFILE = ("resources/car.fmu", "resources/driver.fmu", "resources/car.ssv",
-                                        "resources/profile.csv")
-for _p, _ns in (("ssd", SSD_NS), ("ssc", SSC_NS), ("ssv", SSV_NS), ("osp", OSP_NS)):
-    ET.register_namespace(_p, _ns)
+from .format import CAR_FMU, CAR_SSV, DRIVER_FMU, FMU_TYPE, MAX_STEPS, OSP_NS, PROFILE, SSC_NS, SSD_NAME, SSD_NS, SSV_NS
 
 
 def _q(ns, tag):
@@ -153,23 +143,22 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
     file). Returns what was written."""
     from qsslap_driver import Profile, profile_text
 
-    import qsslap
+    from qsslap_vehicle.vehicle import load_vehicle
 
     from ..io.outputs import atomic_write, check_destination, make_dir, write_text
+    from ..io.track_files import load_track
     from .build import BuildError
 
     vehicle_path = None
     if isinstance(vehicle, (str, Path)):
-        vehicle_path, vehicle = Path(vehicle), qsslap.load_vehicle(vehicle)
+        vehicle_path, vehicle = Path(vehicle), load_vehicle(vehicle)
     if isinstance(track, (str, Path)):
-        track = qsslap.load_track(track)
+        track = load_track(track)
     step = float(step_s) if step_s is not None else DEFAULT_STEP_S
     if not (math.isfinite(step) and step > 0):
         raise ArgumentError("step_s", f"must be a finite number > 0 s, got {step_s!r}")
     res, cols = qss_profile(vehicle, track, ds)
     stop = stop_time_s(res.lap_time)
-    from .run import MAX_STEPS
-
     if stop / step > MAX_STEPS:
         raise ArgumentError("step_s", f"{step:g} s makes {stop / step:.3g} steps of the {stop:g} s run, more than "
                                       f"the {MAX_STEPS:,} a run may take")

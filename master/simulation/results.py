@@ -13,8 +13,6 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from qsslap_vehicle.params import G_MPS2
-
 #: channel name -> description (units in the names)
 CHANNELS = {
     "s_m": "distance along the line",
@@ -154,6 +152,8 @@ class Solution:
                                            self.v, self.vlim, bool(m.closed), False, *self.queries))
 
     def kpis(self) -> dict:
+        from ..solver.kpis import kpis_from_values
+
         nd = self.kpi_nodes()
         p = _energy_params(self.caps, self.vehicle)
         vals = kpi_values(self.mesh, self.v, self.vlim, self.dt, nd, self.compat, self.caps.n_gears, p)
@@ -265,63 +265,6 @@ def kpi_values(mesh, v, vlim, dt, nd: Nodes, compat, n_gears, p) -> np.ndarray:
                           *(float(x) for x in K.regen_args(p, compat == "optimumlap")))
 
 
-def kpis_from_values(vals, caps, p, compat, sweeps) -> dict:
-    """The KPI dict (SI, unit-suffixed keys) from the figures of the KPI kernel.
-
-    OptimumLap's KPIs (MODEL.md "Solver" 7) and the honest ones beside them: time shares count
-    each step's time for its start node (OptimumLap: its end node); ``energy_J`` is the work
-    at the wheels over the drivetrain efficiency (OptimumLap: its "energy spent").
-    """
-    from ..solver.kpis import N_VALUES
-
-    x = vals.tolist()
-    T, wheel_J = x[0], x[5]
-    energy_J = wheel_J / caps.efficiency
-    kp = {
-        "lap_time_s": T,
-        "distance_m": x[1],
-        "v_max_mps": x[2],
-        "v_min_mps": x[3],
-        "v_avg_mps": x[1] / T,
-        "v_mean_nodes_mps": x[4],
-        "energy_J": energy_J,
-        "fuel_kg": energy_J / (caps.fuel_energy_density_Jpkg * caps.thermal_efficiency),
-        "gear_shifts": int(x[11]),
-        "ay_max_mps2": x[12],
-        "ax_max_mps2": x[13],
-        "ax_min_mps2": x[14],
-        "time_in_corners_pct": x[15],
-        "time_accelerating_pct": x[16],
-        "time_braking_pct": x[17],
-        "time_constant_speed_pct": x[18],
-        "time_full_throttle_pct": x[19],
-        "time_traction_limited_pct": x[20],
-        "time_part_throttle_pct": x[22],
-        "time_coasting_pct": x[23],
-        "time_decelerating_pct": x[24],
-    }
-    if compat == "optimumlap":  # OptimumLap's own definitions, those of its export
-        for j, name in enumerate(("time_in_corners_pct", "time_accelerating_pct", "time_braking_pct",
-                                  "time_constant_speed_pct", "time_full_throttle_pct")):
-            kp["optimumlap_" + name] = x[25 + j]
-    kp["ay_max_g"] = kp["ay_max_mps2"] / G_MPS2
-    for g in range(1, len(x) - N_VALUES + 1):
-        kp[f"nodes_in_gear_{g}_pct"] = x[N_VALUES + g - 1]
-    kp["wheel_energy_J"] = wheel_J
-    kp["braking_energy_J"] = x[6]
-    kp["resistance_energy_J"] = x[7]
-    if compat != "optimumlap":
-        kp["drag_energy_J"] = x[8]
-        kp["rolling_energy_J"] = x[9]
-        kp["grade_energy_J"] = x[10]
-    kp.update(energy_kpis(p, energy_J, x[21], compat))
-    kp["sweeps"] = int(sweeps)
-    return kp
-
-
-#: kg CO2 per kWh of electric energy (FSAE 2024 D.13.4)
-CO2_KGPKWH = 0.65
-J_PER_KWH = 3.6e6
 #: energy KPIs that add up over the runs of an event (endurance: first lap + (n - 1) flying laps)
 ADDITIVE_KPIS = ("energy_J", "fuel_kg", "wheel_energy_J", "braking_energy_J", "resistance_energy_J",
                  "drag_energy_J", "rolling_energy_J", "grade_energy_J", "tank_energy_J", "battery_energy_J",
@@ -341,36 +284,6 @@ def _energy_params(caps, vehicle):
     base.update(drivetrain_efficiency=caps.efficiency, thermal_efficiency=caps.thermal_efficiency,
                 fuel_energy_density_Jpkg=caps.fuel_energy_density_Jpkg, driven_weight_fraction=0.5)
     return VehicleParams(**base)
-
-
-def energy_kpis(p, energy_J, regen_J, compat=None) -> dict:
-    """Energy at the tank or battery, fuel volume and CO2 from the shaft energy ``energy_J`` [J].
-
-    Combustion: tank energy = shaft energy / thermal efficiency, fuel mass = tank energy /
-    energy density, CO2 = fuel volume x ``engine.fuel_co2_kgpl``.  Electric: battery energy =
-    shaft energy / motor efficiency - the regenerated energy ``regen_J`` [J] (the KPI kernel's:
-    ``regen.efficiency`` of the braking work of the driven wheels, their share of the braking
-    being ``drivetrain.driven_weight_fraction``, capped at ``regen.power_limit_W`` at the
-    battery); CO2 = battery energy [kWh] x 0.65 kg/kWh.  With ``compat="optimumlap"`` the shaft
-    energy is OptimumLap's "energy spent" and no energy is regenerated.
-    """
-    k = {}
-    if p.electric:
-        out = energy_J / p.motor_efficiency
-        regen_J = regen_J if compat != "optimumlap" else 0.0
-        batt = out - regen_J
-        k.update(tank_energy_J=0.0, battery_out_energy_J=out, regen_energy_J=regen_J, battery_energy_J=batt,
-                 fuel_l=0.0, co2_kg=batt / J_PER_KWH * CO2_KGPKWH)
-        k["fuel_kg"] = 0.0  # an electric car burns no fuel, in either numerics
-        if p.battery_energy_J > 0.0:
-            k["battery_used_pct"] = 100.0 * batt / p.battery_energy_J
-    else:
-        tank = energy_J / p.thermal_efficiency
-        fuel_l = tank / p.fuel_energy_density_Jpkg / p.fuel_density_kgpl
-        k.update(tank_energy_J=tank, battery_out_energy_J=0.0, regen_energy_J=0.0, battery_energy_J=0.0,
-                 fuel_l=fuel_l, co2_kg=fuel_l * p.fuel_co2_kgpl)
-    return k
-
 
 
 def optimumlap_ax(v, h, lowered, at_limit, closed):

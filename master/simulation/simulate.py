@@ -15,13 +15,8 @@ from qsslap_vehicle.vehicle import Vehicle
 
 from ..model.track import Mesh, Track, mesh_optimumlap
 from ..solver.contract import NATIVE, Backend, check_backend
+from ..solver.passes import DEFAULT_DS_M, MAX_SWEEPS, OPTIMUMLAP_DS_M, OPTIMUMLAP_START_MPS, TOL
 from .results import Result, build_result
-
-DEFAULT_DS_M = 0.5  #: default mesh spacing of the default numerics [m]
-OPTIMUMLAP_DS_M = 0.25  #: OptimumLap 1.0.5's spacing on its endurance tracks [m]
-OPTIMUMLAP_START_MPS = 1.0  #: OptimumLap starts open tracks at 1 m/s
-TOL = 1e-12
-MAX_SWEEPS = 200
 
 
 def make_backend(vehicle, backend="native", fmu=None, compat=None) -> Backend:

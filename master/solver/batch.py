@@ -11,7 +11,7 @@ setup's profile is that of one setup alone, so every setup's lap time is bit-ide
 to ``qsslap.simulate(vehicle.replace(changes), track)`` (tests/solver/test_pass_pairs.py);
 with ``kpis="full"`` the per-node arrays and KPI figures come from the very kernels
 ``simulate`` uses (:mod:`qsslap.solver.kpis`), inside the parallel loop, and are named by the
-same :func:`qsslap.simulation.results.kpis_from_values`, so they are identical too.
+same :func:`qsslap.solver.kpis.kpis_from_values`, so they are identical too.
 
 These things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
@@ -43,10 +43,10 @@ from qsslap_vehicle import envelope
 from qsslap_vehicle._jit import loop_kernel
 from qsslap_vehicle.errors import ArgumentError, InputError
 
-from ..simulation.simulate import DEFAULT_DS_M, MAX_SWEEPS, TOL
 from . import kpis as kpi_kernels
 from . import passes
 from .native import ENABLED
+from .passes import DEFAULT_DS_M, MAX_SWEEPS, TOL
 
 #: canonical keys that the up-shift speeds (tractive-force crossover) depend on
 #: the keys the tractive-force crossover (the shift speeds) depends on
@@ -380,7 +380,6 @@ class BatchJob:
 
     def results(self):
         """One dict per setup, as :func:`simulate_batch` returns them (after :meth:`solve`)."""
-        from ..simulation.results import kpis_from_values
         from .native import NativeVehicle
 
         res = self.res
@@ -395,7 +394,7 @@ class BatchJob:
                 continue
             # the KPI dict of simulate(): the same figures (same kernel), named by the same function
             vals = res.kpi_values[i, :kpi_kernels.N_VALUES + len(p.gear_ratios)]
-            k = kpis_from_values(vals, NativeVehicle(p), p, None, int(res.sweeps[i]))
+            k = kpi_kernels.kpis_from_values(vals, NativeVehicle(p), p, None, int(res.sweeps[i]))
             k["lap_time_s"] = float(res.lap_time_s[i])
             k["error"] = ""
             out.append(k)

@@ -14,6 +14,8 @@ from qsslap_vehicle._jit import ENABLED
 
 from . import passes
 
+_MASTER = Path(__file__).resolve().parents[1]  #: the package qsslap's folder (master/ in a checkout)
+
 
 @functools.cache
 def _source_digest():
@@ -48,11 +50,10 @@ def _cache_dir(base=None):
 
 def _is_qsslap_source(py_file) -> bool:
     """True for a source file of the master (``qsslap``) or the physics (``qsslap_vehicle``)."""
-    import qsslap
     import qsslap_vehicle
 
     path = Path(py_file).resolve()
-    return any(path.is_relative_to(Path(pkg.__file__).resolve().parent) for pkg in (qsslap, qsslap_vehicle))
+    return any(path.is_relative_to(root) for root in (_MASTER, Path(qsslap_vehicle.__file__).resolve().parent))
 
 
 if ENABLED:

@@ -25,6 +25,13 @@ import numpy as np
 
 from qsslap_vehicle._jit import loop_kernel as kernel
 
+# the numerics' parameters (what simulate and the batched solver run the passes with)
+DEFAULT_DS_M = 0.5  #: default mesh spacing of the default numerics [m]
+OPTIMUMLAP_DS_M = 0.25  #: OptimumLap 1.0.5's spacing on its endurance tracks [m]
+OPTIMUMLAP_START_MPS = 1.0  #: OptimumLap starts open tracks at 1 m/s
+TOL = 1e-12  #: a closed lap's sweeps stop where its start speed changes by at most this share (of max(v, 1 m/s))
+MAX_SWEEPS = 200  #: the most sweeps of a closed lap
+
 
 @kernel
 def corner_limits(p, corner, kappa, grade):

@@ -4,8 +4,8 @@
   the setup table;
 * :mod:`.store`: the resumable outputs (``.csv``, ``.parquet``) and the sweep's definition
   beside them (``OUT.sweep.json``);
-* :mod:`.run`: what a setup runs on (:class:`Target`), the rows of a chunk, the resumable loop
-  (:func:`run_sweep`) and the whole sweep (:func:`sweep`, also ``qsslap.sweep``);
+* :mod:`.evaluate`: what a setup runs on (:class:`Target`) and the rows of a chunk (:func:`evaluate_chunk`);
+* :mod:`.run`: the resumable loop (:func:`run_sweep`) and the whole sweep (:func:`sweep`, also ``qsslap.sweep``);
 * :mod:`.dask`: the same loop on a Dask cluster (:class:`DaskRunner`; dask is imported on use).
 
     >>> import qsslap
@@ -14,7 +14,8 @@
 """
 
 from .dask import DaskRunner, work_chunk
-from .run import PAUSE_ENV, SweepCounts, Target, add_points, evaluate_chunk, evaluate_setup, run_sweep, sweep
+from .evaluate import Target, add_points, evaluate_chunk, evaluate_setup
+from .run import PAUSE_ENV, SweepCounts, run_sweep, sweep
 from .spec import ParamError, ParamSpec, changes_for, check_key, check_ranges, parse_param, setup_table
 from .store import CSVStore, ParquetStore, Sweep, SweepOutputError, check_meta, read_table, store_for
 

@@ -19,7 +19,7 @@ from collections import deque
 
 from qsslap_vehicle.errors import ArgumentError
 
-from .run import _batch, evaluate_chunk
+from .evaluate import _batch, evaluate_chunk
 
 #: per worker process: sweep token -> (vehicle, target, keys, builder)
 _STATE: dict = {}

@@ -111,7 +111,7 @@ def report_best(table, params=None, target_columns=None, baseline=None) -> str:
 def sweep_baseline(output) -> dict | None:
     """The baseline of the sweep written to ``output``: the vehicle's values of the swept
     parameters and the target's KPIs at them, from ``OUT.sweep.json``; None if that is absent."""
-    from .run import Target, evaluate_setup
+    from .evaluate import Target, evaluate_setup
 
     meta_path = Path(str(output) + ".sweep.json")
     if not meta_path.exists():

@@ -26,7 +26,8 @@ import numpy as np
 from qsslap_vehicle.errors import ArgumentError, InputError
 from qsslap_vehicle.schema import BY_NAME
 
-from . import ParamError, Target, changes_for, check_key, evaluate_chunk
+from .evaluate import Target, evaluate_chunk
+from .spec import ParamError, changes_for, check_key
 
 DEFAULT_STEP = 1e-3
 #: parameters of a default sensitivity study (those present and non-zero in the vehicle)

@@ -141,7 +141,7 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
 
 
 def test_two_tabs_are_independent(chromium_driver, app_url):
-    from qsslap.cli.format import number
+    from qsslap.present.display import number
     from qsslap.simulation.events import run_event
 
     driver = chromium_driver

@@ -15,7 +15,8 @@ from pathlib import Path
 from fmpy import platform
 
 from qsslap.cosim import names
-from qsslap.cosim.ssp import CAR_FMU, CAR_SSV, DRIVER_FMU, PROFILE, SSD_NAME, write_ssd, write_ssv
+from qsslap.cosim.format import CAR_FMU, CAR_SSV, DRIVER_FMU, PROFILE, SSD_NAME
+from qsslap.cosim.ssp import write_ssd, write_ssv
 
 GUID = "{11111111-2222-3333-4444-555555555555}"
 CAR_VARS = [(names.CAR_THROTTLE, "input", "Real"), (names.CAR_BRAKE, "input", "Real"),

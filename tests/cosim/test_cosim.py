@@ -125,7 +125,7 @@ def test_archive_contents_and_schema(endurance_ssp, tmp_path):
     import fmpy
 
     from qsslap.cosim import names
-    from qsslap.cosim.ssp import CAR_FMU, CAR_SSV, DRIVER_FMU, SSD_NAME
+    from qsslap.cosim.format import CAR_FMU, CAR_SSV, DRIVER_FMU, SSD_NAME
 
     with zipfile.ZipFile(endurance_ssp.path) as z:
         assert {SSD_NAME, CAR_FMU, DRIVER_FMU, CAR_SSV} <= set(z.namelist())
@@ -163,7 +163,7 @@ def test_ten_kilograms_more(endurance_ssp, car_fmu, tmp_path):
 
 def test_mass_changed_in_the_ssv_alone(endurance_ssp, tmp_path):
     from qsslap.cosim import run_ssp
-    from qsslap.cosim.ssp import CAR_SSV
+    from qsslap.cosim.format import CAR_SSV
 
     src, dst = endurance_ssp.path, tmp_path / "ssv_only.ssp"
     with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zo:
@@ -208,7 +208,7 @@ def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
     from fmpy import read_model_description
 
     from qsslap.cosim import names
-    from qsslap.cosim.ssp import DRIVER_FMU
+    from qsslap.cosim.format import DRIVER_FMU
     from qsslap.fmu import build as fmu_build
 
     with zipfile.ZipFile(endurance_ssp.path) as z:

@@ -16,7 +16,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from qsslap.cosim import names
-from qsslap.cosim.ssp import CAR_FMU, DRIVER_FMU, SSD_NAME
+from qsslap.cosim.format import CAR_FMU, DRIVER_FMU, MAX_STEPS, SSD_NAME
 from qsslap_vehicle.errors import InputError
 from tests.helpers import examples, run_cli
 
@@ -284,5 +284,5 @@ def test_fuzzed_experiment_and_values_are_accepted_or_input_errors(tmp_path_fact
     except InputError as exc:
         assert exc.source == str(ssp)
     else:
-        assert 0 < ar.step_s <= ar.stop_s and ar.stop_s / ar.step_s <= run.MAX_STEPS
+        assert 0 < ar.step_s <= ar.stop_s and ar.stop_s / ar.step_s <= MAX_STEPS
         assert math.isfinite(ar.car_values["mass_kg"]) and ar.car_values["mass_kg"] > 0

@@ -10,9 +10,9 @@ import pytest
 
 import qsslap
 from qsslap.model.track import Segment, Track
-from qsslap.simulation.simulate import MAX_SWEEPS, TOL
 from qsslap.solver import native, passes
 from qsslap.solver.batch import solve_params
+from qsslap.solver.passes import MAX_SWEEPS, TOL
 from qsslap_vehicle import envelope
 from tests.helpers import ROOT
 

@@ -257,7 +257,7 @@ def test_output_that_is_a_fifo_is_refused(tmp_path, capsys):
 
 
 def test_a_competition_file_gone_mid_sweep_is_an_environment_error(tmp_path):
-    from qsslap.sweeps.run import Target, _competition, evaluate_setup
+    from qsslap.sweeps.evaluate import Target, _competition, evaluate_setup
     from qsslap_vehicle.vehicle import load_vehicle
 
     gone = tmp_path / "comp.toml"

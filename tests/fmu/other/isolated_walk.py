@@ -26,8 +26,6 @@ import types
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
-TOL, MAX_SWEEPS = 1e-12, 200  # as qsslap.simulate
-OPTIMUMLAP_START_MPS = 1.0
 NAMES_ONLY = ("errors", "schema", "interface")  #: modules of qsslap_vehicle the backend may load: no physics
 #: modules of the master the backend may load (the unpacker and the cache root: no physics)
 MASTER_ONLY = ("io.archive", "io.cache")
@@ -90,10 +88,12 @@ def main(fmu_path, vehicle_file, numerics, mesh_file, out_file):
     lowered = np.zeros(len(s), dtype=np.int8)
     if compat == "optimumlap":
         v, lowered, _ = passes.profile_optimumlap(caps.p, caps.accel, caps.decel, s, kappa, mesh["straight"], grade,
-                                                  vlim, closed, OPTIMUMLAP_START_MPS, TOL, MAX_SWEEPS)
+                                                  vlim, closed, passes.OPTIMUMLAP_START_MPS, passes.TOL,
+                                                  passes.MAX_SWEEPS)
     elif closed:
         start = int(np.argmin(vlim[:-1]))
-        v, _ = passes.profile_closed(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, start, TOL, MAX_SWEEPS)
+        v, _ = passes.profile_closed(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, start, passes.TOL,
+                                     passes.MAX_SWEEPS)
     else:
         v = passes.profile_open(caps.p, caps.accel, caps.decel, s, cell, grade, vlim, 0.0, np.inf)
     # the bundled package is in sys.modules while the FMU is instantiated (the native layer drops
