@@ -8,8 +8,10 @@ with 130 (:mod:`.errors`).
 * :mod:`.options`: options shared by several commands;
 * :mod:`.errors`: the error path and the API parameter -> flag table;
 * :mod:`.format`: tables, summaries, JSON;
-* :mod:`.run` (run, event), :mod:`.compare`, :mod:`.results` (points, report),
-  :mod:`.track` (track import|show), :mod:`.sweep` (sweep, sensitivity).
+* one module per command, named after it: :mod:`.run`, :mod:`.event`, :mod:`.compare`, :mod:`.points`,
+  :mod:`.report`, :mod:`.track` (track import|show), :mod:`.vehicle` (vehicle convert|show), :mod:`.sweep`,
+  :mod:`.sensitivity`, :mod:`.sweep_plot`, :mod:`.correlate`, :mod:`.cosim` (cosim export|run),
+  :mod:`.build_fmu`, :mod:`.app`; :data:`.parser.COMMAND_MODULES` lists them.
 """
 
 from __future__ import annotations

@@ -32,6 +32,22 @@ def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
     return "\n".join(lines)
 
 
+#: KPIs the per-event tables leave out: internal, or not about this kind of car
+INTERNAL_KPIS = ("sweeps",)
+BATTERY_KPIS = ("battery_out_energy_J", "regen_energy_J", "battery_energy_J", "battery_used_pct")
+FUEL_KPIS = ("tank_energy_J", "fuel_kg", "fuel_l", "lap_fuel_kg")
+
+
+def detail_skip(kpis: dict, electric: bool) -> set:
+    """Rows of a per-event table that do not apply: internal counts, a lap time equal to the
+    event time, battery rows of a combustion car, fuel rows of an electric one."""
+    skip = set(INTERNAL_KPIS) | set(FUEL_KPIS if electric else BATTERY_KPIS)
+    lap, t = kpis.get("lap_time_s"), kpis.get("time_s")
+    if lap is not None and t is not None and math.isclose(lap, t, rel_tol=1e-9):
+        skip.add("lap_time_s")
+    return skip
+
+
 #: the first screen's rows: (label, KPI key, factor to the display unit); ``None`` key: computed
 def _first_screen_rows(electric, with_capacity):
     from qsslap_vehicle.units import MPS2_TO_G, MPS_TO_KMH

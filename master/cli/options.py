@@ -3,7 +3,9 @@
 Numerics (``--ds``, ``--compat``, ``--backend``, ``--fmu``), ``--json``, ``--plots DIR``,
 vehicle files, the event options (``--staged``, ``--laps``, ``--start``), ``--competition``
 and the ``EVENT=VALUE`` pairs of ``--track EVENT=PATH`` and ``--start EVENT=standing|rolling``
-(:func:`pairs`, one validation for both).
+(:func:`pairs`, one validation for both); the options of the scoring commands (:func:`add_scoring`) and of
+the studies (:func:`add_study`), the display names of the cars (:func:`labels`) and the figures of ``--plots``
+(:func:`write_plots`).
 """
 
 from __future__ import annotations
@@ -46,6 +48,15 @@ def labels(paths, given=None, vehicles=None) -> list[str]:
     if given and len(given) != len(paths):
         raise usage_error("--label", f"give one --label per vehicle ({len(given)} for {len(paths)})")
     return vehicle_labels(vehicles if vehicles is not None else paths, list(given or []) or None)
+
+
+def write_plots(results, directory, vehicle, args, prefix="", vehicle_figures=True):
+    """``--plots DIR`` of ``run`` and ``event``: the figures of ``results`` of ``vehicle`` (named by ``--label``)."""
+    from ..present import plots
+
+    names = labels([args.vehicle], args.label, [vehicle])
+    plots.write_plots(results, directory, vehicles=[vehicle], labels=names, prefix=prefix,
+                      vehicle_figures=vehicle_figures, overwrite=True)  # --plots DIR: a re-run replaces its figures
 
 
 def add_ds(p):
@@ -128,3 +139,27 @@ def check_length(value, flag, allow_zero=False):
         return
     if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
         raise InputError(flag, flag.lstrip("-"), f"must be {'>= 0' if allow_zero else '> 0'} m, got {value!r}")
+
+
+def add_scoring(p):
+    """The options of ``points`` and ``report``: the cars, the competition, the rules, the event pairs, ``--ds``."""
+    add_vehicles(p)
+    add_competition(p, default="the best of the cars given")
+    p.add_argument("--rules", choices=["fsae", "fsg"], default=None,
+                   help="scoring rules (default: the competition file's, else fsae)")
+    add_event_pairs(p)
+    add_ds(p)
+
+
+def competition(args):
+    """The competition of ``--competition`` (default: the best of the cars given, :class:`Competition`)."""
+    from ..analysis.points import Competition, load_competition
+
+    return load_competition(args.competition) if args.competition else Competition()
+
+
+def add_study(p):
+    """The options of ``sweep`` and ``sensitivity``: the numerics, the competition, the event options."""
+    add_numerics(p)
+    add_competition(p, default="no points (events only)")
+    add_event_options(p)

@@ -6,20 +6,39 @@ from __future__ import annotations
 import argparse
 
 from .. import __version__
-from . import app, compare, correlate, cosim, fmu, results, run, sweep, sweepplot, track, vehicle
+from . import (
+    app,
+    build_fmu,
+    compare,
+    correlate,
+    cosim,
+    event,
+    points,
+    report,
+    run,
+    sensitivity,
+    sweep,
+    sweep_plot,
+    track,
+    vehicle,
+)
 from .errors import run_command
 
-#: the command modules, in the order ``qsslap --help`` lists them
+#: the command modules, one per command (``track``, ``vehicle``, ``cosim``: a command with sub-commands), in
+#: the order ``qsslap --help`` lists them
 COMMAND_MODULES = (
-    run,  # run, event
+    run,  # run
+    event,  # event
     compare,  # compare
-    results,  # points, report
+    points,  # points
+    report,  # report
     track,  # track import|show
-    sweep,  # sweep, sensitivity
-    sweepplot,  # sweep-plot
+    sweep,  # sweep
+    sensitivity,  # sensitivity
+    sweep_plot,  # sweep-plot
     vehicle,  # vehicle convert|show
     correlate,  # correlate
-    fmu,  # build-fmu
+    build_fmu,  # build-fmu
     cosim,  # cosim export|run
     app,  # app
 )
