@@ -7,7 +7,7 @@
 Each design is a list of *features* (a straight, a hairpin, a constant-radius turn, a slalom, a
 chicane); a feature is one or more segments ``(kind, length_m, radius_m)`` of qsslap's track CSV.
 The CSV carries one comment line per feature, ``# [tag] description``, so the file says what each
-group of rows is (``tests/test_bundled_tracks.py`` reads these tags to check every feature
+group of rows is (``tests/io/test_bundled_tracks.py`` reads these tags to check every feature
 against its rule).  Tags: straight, hairpin, turn, slalom, chicane.
 
 Geometric limits (Formula SAE Rules 2024, D.11 autocross / D.12 endurance; the reference is

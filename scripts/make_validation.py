@@ -266,7 +266,7 @@ def sentences(data, rs) -> list[str]:
                    f"(the last positive speed is {c['brake_last_speed_mps']:.3f} m/s); the paper's "
                    f"{paper_d:.2f} m is {steps_paper} steps, {c['brake_steps'] - steps_paper:+d} from ours. The exact "
                    f"integral is {c['vk']['braking_distance_100_0kph_exact_m']:.2f} m. OptimumLap 1.0.5's stored "
-                   "value for FSAE No Aero matches our step count (tests/test_vehicle_kpis.py); the paper's "
+                   "value for FSAE No Aero matches our step count (tests/model/test_vehicle_kpis.py); the paper's "
                    "version may stop one node earlier.")
     if "autocross" in data["events_run"]:
         s8 = sum(_paper(f"ev:autocross:{k}")["RS8"]

@@ -391,7 +391,7 @@ def test_planted_temporary_links_are_not_followed(tmp_path, copies, capsys, monk
 
 @pytest.mark.parametrize("case", sorted(WRITES))
 def test_the_command_line_replaces_its_outputs_on_a_re_run(tmp_path, copies, capsys, case):
-    """An existing output is replaced (the API's writers refuse it without overwrite=True: tests/test_writers.py)."""
+    """An existing output is replaced (the API's writers refuse it without overwrite=True: tests/io/test_writers.py)."""
     argv, name = WRITES[case]
     d = tmp_path / "out"
     d.mkdir()

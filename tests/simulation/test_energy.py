@@ -12,7 +12,7 @@ import qsslap
 from qsslap import Segment, Track
 from qsslap_vehicle.envelope import resistance_N
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def oval(r=12.0, straight=80.0):

@@ -20,7 +20,7 @@ import pytest
 import qsslap
 from qsslap.simulation.events import run_event
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TRACKS = ROOT / "tracks"
 TAGS = {"straight", "hairpin", "turn", "slalom", "chicane"}
 HAIRPIN_MAX_R = 11.5  #: arcs tighter than this (outside slaloms) are hairpins; wider ones constant turns

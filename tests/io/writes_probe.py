@@ -1,7 +1,7 @@
 """Every public writer run under an audit hook: which files it opens for writing, renames or links, and whether
 the one writer (:mod:`qsslap.io.outputs`) is on the stack when it does.  Run as
-``python -m tests.writes_probe DIR [--control]`` (``--control`` adds one direct write, which must be caught);
-prints ``{"writes": [...], "bypass": [...]}`` (paths under DIR) as JSON.  Used by tests/test_no_bypass.py."""
+``python -m tests.io.writes_probe DIR [--control]`` (``--control`` adds one direct write, which must be caught);
+prints ``{"writes": [...], "bypass": [...]}`` (paths under DIR) as JSON.  Used by tests/io/test_no_bypass.py."""
 
 from __future__ import annotations
 
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
 
     import qsslap
     from qsslap.sweeps.plots import after_sweep
-    from tests.test_writers import RS8, WRITERS, make_ctx
+    from tests.io.test_writers import RS8, WRITERS, make_ctx
 
     inputs = root / "inputs"
     inputs.mkdir()

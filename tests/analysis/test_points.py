@@ -9,7 +9,7 @@ import pytest
 from qsslap import InputError
 from qsslap.analysis import points as P
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_acceleration_test_vectors():

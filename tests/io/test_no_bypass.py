@@ -277,7 +277,7 @@ def test_the_scan_lets_the_writer_and_reads_through(source):
 
 def test_a_bypass_added_to_the_library_fails_the_scan(tmp_path, monkeypatch):
     """The scan of the tree, with one module given a direct write: it is found, named by file and line."""
-    import tests.test_no_bypass as me
+    import tests.io.test_no_bypass as me
 
     fake = tmp_path / "master" / "present"
     fake.mkdir(parents=True)
@@ -294,14 +294,14 @@ def test_a_bypass_added_to_the_library_fails_the_scan(tmp_path, monkeypatch):
 
 @pytest.mark.integration
 def test_the_public_writers_write_only_through_the_writer(tmp_path):
-    """Every public writer (tests/test_writers.py's list) and a CSV and a Parquet sweep with its figures, run
+    """Every public writer (tests/io/test_writers.py's list) and a CSV and a Parquet sweep with its figures, run
     under an audit hook (a subprocess: the hook cannot be removed): each file opened for writing, renamed or
     linked in their folder is opened by qsslap.io.outputs; a direct write added as a control is caught."""
     import json
     import subprocess
     import sys
 
-    proc = subprocess.run([sys.executable, "-m", "tests.writes_probe", str(tmp_path), "--control"], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "tests.io.writes_probe", str(tmp_path), "--control"], cwd=ROOT,
                           capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
     seen = json.loads(proc.stdout)

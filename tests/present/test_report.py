@@ -12,7 +12,7 @@ import pytest
 from qsslap import cli
 from tests.browser import chromium  # noqa: F401  (the shared browser fixture)
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CARS = [str(ROOT / "vehicles" / "rs8.toml"), str(ROOT / "vehicles" / "ev_example.toml")]
 TRACK = """# name: short {kind}
 # closed: {closed}
@@ -203,7 +203,7 @@ def test_warnings_are_rendered():
 
 @pytest.mark.integration
 def test_twin_files_get_distinct_labels_in_the_report(tmp_path, tracks):
-    """A second whole report (~4 s); the labels themselves: tests/test_labels.py."""
+    """A second whole report (~4 s); the labels themselves: tests/analysis/test_labels.py."""
     import shutil
 
     from qsslap.present.report import build_report

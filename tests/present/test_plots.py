@@ -16,7 +16,7 @@ from qsslap.present import plots
 from qsslap_vehicle.envelope import resistance_N
 from qsslap_vehicle.powertrain import engine_force_in_gear_N, engine_torque_Nm
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 FILES = ["rs8.toml", "ev_example.toml"]
 
 
