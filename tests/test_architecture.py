@@ -27,6 +27,7 @@ The physics (``fmu_src/``) is below everything: it imports nothing of the master
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -221,6 +222,31 @@ def test_the_graph_sees_the_whole_library():
     assert "qsslap.fmu.backend" in g["qsslap.simulation.simulate"]  # a lazy import, inside a function
     assert "qsslap.io.cache" in g["qsslap.fmu.cache"]  # a relative one, inside a function
     assert "qsslap_vehicle.errors" in g["qsslap.simulation.simulate"]
+
+
+def layout_table(readme: str) -> dict:
+    """folder -> the module files README's "Layout" table names in that folder's row (rows of ``master/``)."""
+    section = readme.split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        m = re.match(r"`(master/[^`]*)`", cells[0]) if len(cells) == 2 else None
+        if m:
+            rows[m[1]] = set(re.findall(r"`([A-Za-z_0-9]+\.py)`", cells[1]))
+    return rows
+
+
+def test_readme_layout_names_every_module_of_master():
+    """README's Layout table has a row per package folder of master/ naming each of its modules (a package's
+    ``__init__.py`` only for the face), and names nothing that is not there."""
+    rows = layout_table((ROOT / "README.md").read_text(encoding="utf-8"))
+    master = ROOT / "master"
+    tree = {}
+    for path in sorted(master.rglob("*.py")):
+        folder = path.parent.relative_to(ROOT).as_posix() + "/"
+        if path.name != "__init__.py" or path.parent == master:
+            tree.setdefault(folder, set()).add(path.name)
+    assert rows == tree
 
 
 def _tree(tmp_path: Path, files: dict) -> Path:
