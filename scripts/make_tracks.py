@@ -7,7 +7,7 @@
 Each design is a list of *features* (a straight, a hairpin, a constant-radius turn, a slalom, a
 chicane); a feature is one or more segments ``(kind, length_m, radius_m)`` of qsslap's track CSV.
 The CSV carries one comment line per feature, ``# [tag] description``, so the file says what each
-group of rows is (``tests/test_bundled_tracks.py`` reads these tags to check every feature
+group of rows is (``tests/io/test_bundled_tracks.py`` reads these tags to check every feature
 against its rule).  Tags: straight, hairpin, turn, slalom, chicane.
 
 Geometric limits (Formula SAE Rules 2024, D.11 autocross / D.12 endurance; the reference is
@@ -337,7 +337,7 @@ def plot(features, path, title):
     ax.set_aspect("equal")
     ax.grid(True)
     ax.set_title(title)
-    from qsslap.outputs import make_dir, save_figure
+    from qsslap.io.outputs import make_dir, save_figure
 
     make_dir(Path(path).parent)
     try:
@@ -359,7 +359,7 @@ def main(argv=None):
             if not path.exists() or path.read_text(encoding="utf-8") != text:
                 stale.append(path)
         else:
-            from qsslap.outputs import write_text
+            from qsslap.io.outputs import write_text
 
             write_text(path, text, "the track")
             print(f"wrote {path}")

@@ -1,6 +1,7 @@
 """Everything the command line prints: KPI tables, the points table, track summaries, JSON.
 
-Display units only here (and in the report): :func:`qsslap.display.display`.
+Display units only here (and in the report): :func:`qsslap.present.display.display`; numbers of 4 significant
+digits: :func:`qsslap.present.display.number`.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import math
 
 import numpy as np
 
-from ..display import display
+from ..present.display import display, number
 
 
 def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
@@ -31,22 +32,20 @@ def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
     return "\n".join(lines)
 
 
-def digits(x, sig=4) -> int:
-    """Decimals that show ``x`` with ``sig`` significant digits (none below the units for |x| >= 10^sig)."""
-    if not isinstance(x, (int, float)) or not math.isfinite(x) or x == 0:
-        return 0
-    return max(0, sig - 1 - math.floor(math.log10(abs(x))))
+#: KPIs the per-event tables leave out: internal, or not about this kind of car
+INTERNAL_KPIS = ("sweeps",)
+BATTERY_KPIS = ("battery_out_energy_J", "regen_energy_J", "battery_energy_J", "battery_used_pct")
+FUEL_KPIS = ("tank_energy_J", "fuel_kg", "fuel_l", "lap_fuel_kg")
 
 
-def number(x, sig=4) -> str:
-    """``x`` with ``sig`` significant digits, fixed point, never ``-0``; ``-`` for None / NaN."""
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    d = digits(x, sig)
-    text = f"{x:.{d}f}"
-    if text.startswith("-") and text.strip("-0.") == "":
-        text = text[1:]
-    return text
+def detail_skip(kpis: dict, electric: bool) -> set:
+    """Rows of a per-event table that do not apply: internal counts, a lap time equal to the
+    event time, battery rows of a combustion car, fuel rows of an electric one."""
+    skip = set(INTERNAL_KPIS) | set(FUEL_KPIS if electric else BATTERY_KPIS)
+    lap, t = kpis.get("lap_time_s"), kpis.get("time_s")
+    if lap is not None and t is not None and math.isclose(lap, t, rel_tol=1e-9):
+        skip.add("lap_time_s")
+    return skip
 
 
 #: the first screen's rows: (label, KPI key, factor to the display unit); ``None`` key: computed
@@ -118,7 +117,7 @@ def to_json(x) -> str:
 
 def points_table(scores: dict) -> str:
     """``scores``: vehicle label -> score (``points.score_field``): events down, cars across."""
-    from ..report import points_rows
+    from ..present.report import points_rows
 
     rows = points_rows(list(scores.values()))
     header = ["event", *scores]
@@ -133,7 +132,7 @@ def points_table(scores: dict) -> str:
 
 def track_summary(track) -> str:
     """A few lines describing a track: length, closure, stations, tightest radius."""
-    from ..trackplots import track_line
+    from ..present.track_plots import track_line
 
     s, k, _, _ = track_line(track)
     kmax = float(np.nanmax(np.abs(k))) if len(k) else 0.0

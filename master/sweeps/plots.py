@@ -111,15 +111,15 @@ def report_best(table, params=None, target_columns=None, baseline=None) -> str:
 def sweep_baseline(output) -> dict | None:
     """The baseline of the sweep written to ``output``: the vehicle's values of the swept
     parameters and the target's KPIs at them, from ``OUT.sweep.json``; None if that is absent."""
-    from .run import Target, evaluate_setup
+    from .evaluate import Target, evaluate_setup
 
     meta_path = Path(str(output) + ".sweep.json")
     if not meta_path.exists():
         return None
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..events import EVENTS, default_track
     from ..io.track_files import load_track
+    from ..simulation.events import EVENTS, default_track
 
     meta = json.loads(meta_path.read_text(encoding="utf-8"))
     opts = meta.get("options", {})
@@ -259,7 +259,7 @@ def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=(
     an existing one refused (an InputError naming it), with nothing written."""
     import matplotlib.pyplot as plt
 
-    from ..outputs import check_new, save_figures
+    from ..io.outputs import check_new, save_figures
 
     out_dir = Path(out_dir)
     try:

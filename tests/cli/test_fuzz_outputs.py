@@ -13,8 +13,8 @@ import time
 
 import pytest
 
-from qsslap import outputs
 from qsslap.cli import main
+from qsslap.io import outputs
 from tests.helpers import ROOT
 
 RS8 = str(ROOT / "vehicles" / "rs8.toml")
@@ -241,7 +241,7 @@ def test_sweep_refuses_a_bad_fmu_before_it_starts(tmp_path, copies, capsys):
 ])
 def test_run_event_names_the_bad_argument(kwargs, argument):
     import qsslap
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
     from qsslap_vehicle.errors import ArgumentError
 
     car = qsslap.load_vehicle(RS8)
@@ -252,7 +252,7 @@ def test_run_event_names_the_bad_argument(kwargs, argument):
 
 
 def test_run_event_needs_a_vehicle():
-    from qsslap.events import run_event
+    from qsslap.simulation.events import run_event
     from qsslap_vehicle.errors import ArgumentTypeError
 
     with pytest.raises(ArgumentTypeError, match="^vehicle: must be a Vehicle"):
@@ -391,7 +391,7 @@ def test_planted_temporary_links_are_not_followed(tmp_path, copies, capsys, monk
 
 @pytest.mark.parametrize("case", sorted(WRITES))
 def test_the_command_line_replaces_its_outputs_on_a_re_run(tmp_path, copies, capsys, case):
-    """An existing output is replaced (the API's writers refuse it without overwrite=True: tests/test_writers.py)."""
+    """An existing output is replaced (the API's writers refuse it without overwrite=True: tests/io/test_writers.py)."""
     argv, name = WRITES[case]
     d = tmp_path / "out"
     d.mkdir()

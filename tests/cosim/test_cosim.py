@@ -125,7 +125,7 @@ def test_archive_contents_and_schema(endurance_ssp, tmp_path):
     import fmpy
 
     from qsslap.cosim import names
-    from qsslap.cosim.ssp import CAR_FMU, CAR_SSV, DRIVER_FMU, SSD_NAME
+    from qsslap.cosim.format import CAR_FMU, CAR_SSV, DRIVER_FMU, SSD_NAME
 
     with zipfile.ZipFile(endurance_ssp.path) as z:
         assert {SSD_NAME, CAR_FMU, DRIVER_FMU, CAR_SSV} <= set(z.namelist())
@@ -163,7 +163,7 @@ def test_ten_kilograms_more(endurance_ssp, car_fmu, tmp_path):
 
 def test_mass_changed_in_the_ssv_alone(endurance_ssp, tmp_path):
     from qsslap.cosim import run_ssp
-    from qsslap.cosim.ssp import CAR_SSV
+    from qsslap.cosim.format import CAR_SSV
 
     src, dst = endurance_ssp.path, tmp_path / "ssv_only.ssp"
     with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zo:
@@ -207,9 +207,9 @@ def test_ecos_binary_straight_gives_the_same_lap(endurance_ssp):
 def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
     from fmpy import read_model_description
 
-    from qsslap import fmu_build
     from qsslap.cosim import names
-    from qsslap.cosim.ssp import DRIVER_FMU
+    from qsslap.cosim.format import DRIVER_FMU
+    from qsslap.fmu import build as fmu_build
 
     with zipfile.ZipFile(endurance_ssp.path) as z:
         (tmp_path / "driver.fmu").write_bytes(z.read(DRIVER_FMU))
@@ -226,8 +226,8 @@ def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
 
 
 def test_driver_sources_found_where_the_vehicle_sources_are(tmp_path, monkeypatch):
-    from qsslap import fmu_build
     from qsslap.cosim import build
+    from qsslap.fmu import build as fmu_build
 
     assert build.driver_template() == fmu_build._fmu_src() / "QSSDriver.py"
     assert (build.driver_package_dir() / "controller.py").is_file()
