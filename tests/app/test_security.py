@@ -285,13 +285,17 @@ def test_a_huge_seq_is_refused_and_the_tab_goes_on(app):
 
 
 def test_control_characters_in_a_vehicle_name_give_a_safe_download(app):
+    from qsslap import Vehicle
+
     sid = call(app, "POST", "/api/session", body=b"{}").json()["id"]
     text = RS8.read_text().replace('name = "', 'name = "evil\\r\\nSet-Cookie: x=1\\u0000 ', 1)
     assert 'name = "evil' in text
     r = call(app, "POST", "/api/upload", query={"id": sid, "kind": "vehicle", "name": "crlf.toml"},
              body=text.encode())
-    assert r.status == 200, r.body
-    assert "\r\n" in app.state.sessions.get(sid).session.working.name
+    assert "must be printable text" in refused(r, 422, "upload")  # the vehicle reader refuses the name
+    # a name from the Python API is not read from a file: the download is safe all the same
+    s = app.state.sessions.get(sid).session
+    s.working = Vehicle.from_values("evil\r\nSet-Cookie: x=1\x00 ", s.working.values, s.working.source)
     r = call(app, "GET", "/api/save", query={"id": sid})
     assert r.status == 200
     disposition = r.header("content-disposition")

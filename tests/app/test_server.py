@@ -134,7 +134,12 @@ def test_a_crlf_vehicle_name_saves_with_a_safe_filename_over_http(server):
     sid = doc["id"]
     text = RS8.read_text().replace('name = "RS8"', 'name = "bad\\r\\nX-Injected: 1"', 1)
     status, doc = _post(server, f"/api/upload?id={sid}&kind=vehicle&name=crlf.toml", text.encode())
-    assert status == 200 and doc["working"] == "crlf"
+    assert status == 422 and "must be printable text" in doc["errors"]["upload"]  # the vehicle reader refuses it
+    from qsslap import Vehicle  # a name from the Python API is not read from a file: the download is safe all the same
+
+    app, _ = server
+    s = app.state.sessions.get(sid).session
+    s.working = Vehicle.from_values("bad\r\nX-Injected: 1", s.working.values, s.working.source)
     status, headers, body = _get(server, f"/api/save?id={sid}")
     assert status == 200 and body.startswith(b"#") and "X-Injected" not in headers
     assert headers["content-disposition"].startswith('attachment; filename="badX-Injected__1.toml"')
