@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 from qsslap import sweeps as sweeps_api  # the sweeps package
+from qsslap.sweeps.spec import changes_for
 
 ROOT = Path(__file__).resolve().parents[1]
 TRACK = ROOT.parent / "shared" / "reference" / "optimumlap" / "raw" / "FSAE Michigan Endurance 2014.OLTra"
@@ -71,7 +72,7 @@ def main(argv=None):
     params, method, seed = (USER_PARAMS, "lhs", 0) if args.user else (PARAMS, "lhs", 1)
     keys, table = sweeps_api.setup_table([sweeps_api.parse_param(p) for p in params], samples=args.setups,
                                          method=method, seed=seed)
-    changes = [sweeps_api.changes_for(veh, keys, row) for row in table]
+    changes = [changes_for(veh, keys, row) for row in table]
 
     _, warm, _ = timed(lambda: (simulate_batch(veh, track, changes[:2], ds=ds, kpis=kpis),
                                 qsslap.simulate(veh, track, ds=ds).kpis))

@@ -27,7 +27,7 @@ These things make a batch cheaper than a loop of ``simulate`` calls, without cha
   (:func:`.kpis.native_nodes_rec`), and compute only the node rows a KPI reads (no channels).
 
 Only the default numerics run batched; ``compat="optimumlap"`` and the FMU backend run setup by
-setup (:func:`qsslap.sweeps.evaluate_setup`).
+setup (:func:`qsslap.sweeps.evaluate.evaluate_setup`).
 """
 
 from __future__ import annotations

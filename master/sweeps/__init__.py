@@ -1,27 +1,41 @@
 """Setup sweeps: parameter grids and samples, one row per setup, written as it goes, resumable.
 
-* :mod:`.spec`: parameter specs (``KEY=START:STOP:STEP``, ``KEY=a,b,c``, ``KEY=LOW:HIGH``) and
-  the setup table;
-* :mod:`.store`: the resumable outputs (``.csv``, ``.parquet``) and the sweep's definition
-  beside them (``OUT.sweep.json``);
-* :mod:`.evaluate`: what a setup runs on (:class:`Target`) and the rows of a chunk (:func:`evaluate_chunk`);
-* :mod:`.run`: the resumable loop (:func:`run_sweep`) and the whole sweep (:func:`sweep`, also ``qsslap.sweep``);
-* :mod:`.dask`: the same loop on a Dask cluster (:class:`DaskRunner`; dask is imported on use).
+What users call is here: :func:`sweep` (also ``qsslap.sweep``, the whole ``qsslap sweep``
+command), what it returns (:class:`SweepCounts`), :func:`read_table` (an output as a DataFrame),
+and the parts of a sweep for those who build their own: :func:`parse_param` (a spec text to a
+:class:`ParamSpec`), :func:`setup_table` (specs to the table of setups), :class:`Target` (what a
+setup runs on), :func:`run_sweep` (the resumable loop over a table) and :class:`DaskRunner` (the
+same loop on a Dask cluster); the errors they raise beside them (:class:`ParamError`,
+:class:`SweepOutputError`).
 
-    >>> import qsslap
-    >>> counts = qsslap.sweep("vehicles/rs8.toml", "skidpad", ["mass_kg=230:270:10"], "out.csv")
-    >>> qsslap.sweeps.read_table("out.csv")
+The modules:
+
+* `qsslap.sweeps.spec`: parameter specs (``KEY=START:STOP:STEP``, ``KEY=a,b,c``, ``KEY=LOW:HIGH``)
+  and the setup table;
+* `qsslap.sweeps.store`: the resumable outputs (``.csv``, ``.parquet``) and the sweep's
+  definition beside them (``OUT.sweep.json``);
+* `qsslap.sweeps.evaluate`: what a setup runs on and the rows of a chunk;
+* `qsslap.sweeps.run`: the resumable loop and the whole sweep;
+* `qsslap.sweeps.dask`: the same loop on a Dask cluster (dask is imported on use);
+* `qsslap.sweeps.plots`: a sweep's figures and best setup (``qsslap sweep-plot``);
+* `qsslap.sweeps.sensitivity`: derivatives of event times and points at the baseline
+  (``qsslap sensitivity``).
+
+Examples
+--------
+>>> import qsslap
+>>> counts = qsslap.sweep("vehicles/rs8.toml", "skidpad", ["mass_kg=230:270:10"], "out.csv")
+>>> counts.total
+5
+>>> qsslap.sweeps.read_table("out.csv")["lap_time_s"].size
+5
 """
 
-from .dask import DaskRunner, work_chunk
-from .evaluate import Target, add_points, evaluate_chunk, evaluate_setup
-from .run import PAUSE_ENV, SweepCounts, run_sweep, sweep
-from .spec import ParamError, ParamSpec, changes_for, check_key, check_ranges, parse_param, setup_table
-from .store import CSVStore, ParquetStore, Sweep, SweepOutputError, check_meta, read_table, store_for
+from .dask import DaskRunner
+from .evaluate import Target
+from .run import SweepCounts, run_sweep, sweep
+from .spec import ParamError, ParamSpec, parse_param, setup_table
+from .store import SweepOutputError, read_table
 
-__all__ = ["CSVStore", "DaskRunner", "PAUSE_ENV", "ParamError", "ParamSpec", "ParquetStore", "Sweep", "SweepCounts",
-           "SweepOutputError",
-           "Target", "add_points", "changes_for", "check_key", "check_meta", "check_ranges", "evaluate_chunk",
-           "evaluate_setup", "parse_param", "read_table", "run_sweep", "setup_table", "store_for", "sweep",
-           "work_chunk"]
-
+__all__ = ["DaskRunner", "ParamError", "ParamSpec", "SweepCounts", "SweepOutputError", "Target", "parse_param",
+           "read_table", "run_sweep", "setup_table", "sweep"]

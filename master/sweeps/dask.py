@@ -49,7 +49,7 @@ def _state(token, spec):
 
 
 def work_chunk(token, spec, indices, rows, threads=1):
-    """Run on a worker: the rows of one chunk of setups (as :func:`qsslap.sweeps.evaluate_chunk`)."""
+    """Run on a worker: the rows of one chunk of setups (as :func:`qsslap.sweeps.evaluate.evaluate_chunk`)."""
     vehicle, target, keys, builder = _state(token, spec)
     return evaluate_chunk(vehicle, target, keys, indices, rows, threads=threads, builder=builder)
 

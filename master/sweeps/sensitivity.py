@@ -268,7 +268,7 @@ def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11, *, overwri
 
 def map_grid(vehicle, target, key_x, key_y, span=0.1, n=11):
     """(xs, ys, rows) of an n x n grid of the two parameters over x0 (1 +- span) each: the rows of
-    :func:`~qsslap.sweeps.evaluate_chunk`, y varying slowest."""
+    :func:`~qsslap.sweeps.evaluate.evaluate_chunk`, y varying slowest."""
     xs = _span_values(vehicle, key_x, span, n)
     ys = _span_values(vehicle, key_y, span, n)
     grid = np.array([(x, y) for y in ys for x in xs])

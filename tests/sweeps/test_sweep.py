@@ -14,16 +14,9 @@ import pytest
 
 import qsslap
 from qsslap import InputError
-from qsslap.sweeps import (
-    PAUSE_ENV,
-    CSVStore,
-    Target,
-    parse_param,
-    read_table,
-    run_sweep,
-    setup_table,
-)
-from qsslap.sweeps.run import PAUSED
+from qsslap.sweeps import Target, parse_param, read_table, run_sweep, setup_table
+from qsslap.sweeps.run import PAUSE_ENV, PAUSED
+from qsslap.sweeps.store import CSVStore
 from tests.helpers import ROOT, synthetic_car
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
