@@ -1,10 +1,38 @@
 """qsslap: quasi-steady-state lap-time simulation of Formula SAE / Formula Student cars.
 
-    >>> import qsslap
-    >>> car = qsslap.load_vehicle("vehicles/rs8.toml")
-    >>> track = qsslap.load_track("tracks/endurance.csv")
-    >>> result = qsslap.simulate(car, track)
-    >>> result.lap_time, result.kpis["v_avg_mps"], result.channels.columns
+After SAE paper 2016-36-0164 (the OptimumLap method): a point-mass vehicle over a meshed track,
+three passes (corner speed limits, forward acceleration, backward braking), for the FSAE events.
+Everything is SI inside, and every name of a quantity carries its unit (``lap_time_s``,
+``v_mps``, ``ay_mps2``, ``mass_kg``; vehicle keys in the vehicle file's units, e.g.
+``engine.rev_limit_rpm``).
+
+What is here, the package face:
+
+* cars: `load_vehicle` (qsslap TOML or OptimumLap ``.OLVeh``) gives a `Vehicle`;
+* tracks: `load_track` (qsslap CSV or OptimumLap ``.OLTra``), `import_track` (from data:
+  centre lines, GPS traces, logged laps, cone maps), `write_track_csv`; a `Track` of `Segment`
+  or stations, meshed into a `Mesh`;
+* runs: `simulate` (one lap or run, a `Result`), `run_event` and `run_all` (the FSAE events,
+  an `EventResult` each), `sweep` (setups over the vehicle keys, written as they go);
+* errors: `InputError` (a bad file, naming the file, the field and what is wrong) and
+  `ArgumentError` (a bad argument, naming the parameter).
+
+Further modules: `qsslap.sweeps` (the parts of a sweep) and `qsslap.sweeps.sensitivity`,
+`qsslap.analysis.compare` (the paper's tables), `qsslap.analysis.points` (FSAE and FSG points),
+`qsslap.analysis.correlate` (the model fitted to a logged lap), `qsslap.analysis.warnings`,
+`qsslap.present.plots`, `qsslap.present.track_plots` and `qsslap.present.report` (figures and
+the design-review report), `qsslap.io.importers` and `qsslap.io.vehicle_files` (track data and
+vehicle files), `qsslap.fmu.build` (the vehicle FMU) and `qsslap.cosim` (the closed-loop
+co-simulation).
+
+Examples
+--------
+>>> import qsslap
+>>> car = qsslap.load_vehicle("vehicles/rs8.toml")
+>>> track = qsslap.load_track("tracks/endurance.csv")
+>>> result = qsslap.simulate(car, track)
+>>> result.lap_time, result.kpis["v_avg_mps"], result.channels.columns
+>>> qsslap.run_event("endurance", car).kpis["time_s"]
 """
 
 from qsslap_vehicle._version import __version__
@@ -14,11 +42,11 @@ from qsslap_vehicle.vehicle import Vehicle, load_vehicle
 from .io.importers import import_track
 from .io.track_files import load_track, write_track_csv
 from .model.track import Mesh, Segment, Track
-from .simulation.events import run_all, run_event
+from .simulation.events import EventResult, run_all, run_event
 from .simulation.results import Result
 from .simulation.simulate import simulate
 from .sweeps import sweep
 
-__all__ = ["__version__", "ArgumentError", "InputError", "Mesh", "Result", "Segment", "Track", "Vehicle",
+__all__ = ["__version__", "ArgumentError", "EventResult", "InputError", "Mesh", "Result", "Segment", "Track", "Vehicle",
            "import_track", "load_track", "load_vehicle", "run_all", "run_event", "simulate", "sweep",
            "write_track_csv"]

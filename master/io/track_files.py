@@ -40,10 +40,34 @@ TRUE = {"true": True, "yes": True, "1": True, "false": False, "no": False, "0": 
 
 
 def load_track(path) -> Track:
-    """Read a track by extension: ``.csv`` (qsslap) or ``.OLTra`` (OptimumLap).
+    """Read a track file, by its extension: ``.csv`` (qsslap) or ``.OLTra`` (OptimumLap).
 
-    A ``path`` that is not a path (None, a Track) raises
-    :class:`~qsslap_vehicle.errors.ArgumentTypeError` (``.argument == "path"``).
+    A qsslap CSV holds segments (``kind,length_m,radius_m``) or stations (``s_m,curvature_1pm``),
+    with ``# name:`` and ``# closed:`` directives before the header (README, "Track files").
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The track file.
+
+    Returns
+    -------
+    qsslap.Track
+        The checked track.
+
+    Raises
+    ------
+    qsslap.InputError
+        An unknown extension or a bad file, naming the file, the line or field and what is wrong;
+        `qsslap_vehicle.errors.ArgumentTypeError` (``.argument == "path"``) for a ``path`` that is
+        not a path (None, a Track).
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> track = qsslap.load_track("tracks/acceleration.csv")
+    >>> track.closed, track.length
+    (False, 75.0)
     """
     path = input_path(path)
     ext = path.suffix.lower()
@@ -124,8 +148,27 @@ def read_track_csv(path) -> Track:
 
 
 def write_track_csv(track: Track, path, comment: str = "", *, overwrite: bool = False) -> None:
-    """Write ``track`` to ``path`` in qsslap's CSV format, by the one writer (:func:`qsslap.io.outputs.atomic_write`:
-    atomically, a device or FIFO refused; an existing file replaced only with ``overwrite=True``)."""
+    """Write a track as a qsslap track CSV (segments, or stations with the line's x/y where known).
+
+    Written by the one writer (`qsslap.io.outputs.atomic_write`): atomically, last, a device or
+    FIFO refused. Floats are written in full precision (a track read back is the same track).
+
+    Parameters
+    ----------
+    track : qsslap.Track
+        The track.
+    path : str or os.PathLike
+        The CSV file.
+    comment : str, default ""
+        Lines written as ``#`` comments at the top.
+    overwrite : bool, default False
+        Replace an existing file; else an existing ``path`` is refused.
+
+    Raises
+    ------
+    qsslap.InputError
+        ``path`` exists (without ``overwrite``), is not a regular file, or cannot be written.
+    """
     from .outputs import check_new, write_text
 
     if not overwrite:

@@ -42,13 +42,27 @@ MAX_MESH_STEPS = 10**9
 
 @dataclass(frozen=True)
 class Segment:
-    """A straight (``radius_m == 0``, ``direction == 0``) or an arc of ``radius_m`` > 0 turning
-    ``direction`` (+1 left, -1 right).
+    """A straight (``radius_m == 0``, ``direction == 0``) or an arc of ``radius_m`` > 0 turning ``direction``.
 
-    Checked when made (:func:`segment_problem`): ``length_m`` a finite number > 0 [m], ``radius_m``
-    0 or a finite number > 0 [m], ``direction`` -1, 0 or +1 (an int, or a float of those values),
-    an arc with a radius and a straight without one; else :class:`ArgumentError` naming the field
-    (``radius_m: ...``).  A :class:`Track` names the segment too (``segments[3].radius_m``).
+    Checked when made: ``length_m`` a finite number > 0, ``radius_m`` 0 or a finite number > 0,
+    ``direction`` -1, 0 or +1 (an int, or a float of those values), an arc with a radius and a
+    straight without one; else an `qsslap.ArgumentError` naming the field (``radius_m: ...``).
+    A :class:`Track` names the segment too (``segments[3].radius_m``).
+
+    Parameters
+    ----------
+    length_m : float
+        Length along the line [m].
+    radius_m : float, default 0.0
+        Radius of an arc [m]; 0 for a straight.
+    direction : {0, 1, -1}, default 0
+        +1 left, -1 right, 0 straight.
+
+    Examples
+    --------
+    >>> from qsslap import Segment
+    >>> Segment(20.0, 9.125, 1).curvature_1pm
+    0.1095890410958904
     """
 
     length_m: float
@@ -67,6 +81,7 @@ class Segment:
 
     @property
     def kind(self) -> str:
+        """``"straight"``, ``"left"`` or ``"right"``: the ``kind`` column of a track CSV."""
         return {0: "straight", 1: "left", -1: "right"}[self.direction]
 
 
@@ -98,7 +113,45 @@ def segment_problem(length_m, radius_m, direction):
 
 @dataclass(frozen=True)
 class Track:
-    """A track: ``segments`` or stations (``station_s_m``, ``station_curvature_1pm``)."""
+    """A track: a list of segments (straights and arcs), or stations (distances with a curvature each).
+
+    Tracks are read from files (`qsslap.load_track`), imported from data (`qsslap.import_track`)
+    or made directly; a track of segments is checked and immutable, and keeps its last meshes.
+
+    Parameters
+    ----------
+    name : str
+        The track's name.
+    closed : bool
+        True for a lap (the finish line is the start line), False for an open run.
+    segments : tuple of Segment, default ()
+        The segments in order (a track of segments).
+    station_s_m : numpy.ndarray, optional
+        Station distances along the line [m], increasing from 0 (a track of stations; the last is
+        the length).
+    station_curvature_1pm : numpy.ndarray, optional
+        Signed curvature [1/m] at each station (left positive); at most 10 1/m.
+    source : str, default "<track>"
+        Where the track came from (its file), named by errors.
+    meta : dict, optional
+        What else is known (``x_m``, ``y_m`` [m] of the line for plots; an importer's raw curvature).
+    blend_radii : bool, default False
+        OptimumLap's reading of its segment lists: where a corner is followed by one turning the
+        same way, its radius blends linearly into the next one along the segment.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        A field that does not hold (``closed`` not a bool, ``segments[3].radius_m``, stations
+        not increasing, ...); `qsslap.InputError` for a track without segments or stations.
+
+    Examples
+    --------
+    >>> from qsslap import Segment, Track
+    >>> t = Track("oval", True, (Segment(100.0), Segment(31.4159, 10.0, 1), Segment(100.0), Segment(31.4159, 10.0, 1)))
+    >>> round(t.length, 1), t.mesh(0.5).n
+    (262.8, 527)
+    """
 
     name: str
     closed: bool
@@ -134,12 +187,29 @@ class Track:
     length_m = length
 
     def mesh(self, ds: float = 0.5) -> Mesh:
-        """The default-numerics mesh at spacing ``ds`` [m].
+        """The default-numerics mesh at spacing ``ds``.
 
-        A track of segments (immutable) keeps the meshes of the last :data:`MESHES_KEPT` spacings
-        asked (at most :data:`MESH_NODES_KEPT` nodes in all: ~33 bytes a node), their arrays
-        read-only, so that runs of many setups on one track mesh it once; a track of stations
+        Each segment is cut into equal steps no longer than ``ds``, with nodes on every segment
+        boundary (a boundary node takes the tighter of its two curvatures); a track of stations has its
+        curvature interpolated linearly at an even spacing no longer than ``ds``. A track of segments
+        (immutable) keeps the meshes of the last 4 spacings asked (at most 2,000,000 nodes in all), their
+        arrays read-only, so that runs of many setups on one track mesh it once; a track of stations
         (arrays its caller may still change) is meshed on every call.
+
+        Parameters
+        ----------
+        ds : float, default 0.5
+            The longest step [m], a finite number > 0.
+
+        Returns
+        -------
+        Mesh
+            The nodes the solver walks.
+
+        Raises
+        ------
+        qsslap.ArgumentError
+            A bad ``ds``, or one that would cut the track into more than 1e9 steps.
         """
         if not self.segments:
             return mesh_stations(self, ds)
@@ -166,13 +236,24 @@ class Track:
 
 @dataclass(frozen=True)
 class Mesh:
-    """Nodes the solver walks.
+    """The nodes the solver walks (:meth:`Track.mesh`).
 
-    ``s_m`` [m] node positions, increasing, ``s_m[0] == 0`` for the default mesh;
-    ``curvature_1pm`` [1/m] per node; ``straight`` per node (True where the node is on a
-    straight); ``grade_rad`` per node; ``cell_curvature_1pm`` per step (the default
-    numerics integrate each step on it).  For a closed track the last node is the finish line,
-    which is the start line again.
+    For a closed track the last node is the finish line, which is the start line again.
+
+    Attributes
+    ----------
+    s_m : numpy.ndarray
+        Node positions along the line [m], increasing (``s_m[0] == 0`` for the default mesh).
+    curvature_1pm : numpy.ndarray
+        Signed curvature at each node [1/m], left positive.
+    straight : numpy.ndarray
+        True where the node is on a straight (bool per node).
+    grade_rad : numpy.ndarray
+        Road grade at each node [rad] (0 on the bundled tracks).
+    closed : bool
+        True for a lap.
+    cell_curvature_1pm : numpy.ndarray
+        Curvature of each step [1/m] (n - 1 values; the default numerics integrate each step on it).
     """
 
     s_m: np.ndarray
@@ -184,6 +265,7 @@ class Mesh:
 
     @property
     def n(self) -> int:
+        """Number of nodes."""
         return len(self.s_m)
 
     @property

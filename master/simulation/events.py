@@ -35,7 +35,22 @@ ENDURANCE_DISTANCE_M = 22_000.0  #: FSAE D.12: about 22 km
 
 @dataclass
 class EventResult:
-    """One event: its KPIs (``kpis``, SI, unit-suffixed keys, incl. ``time_s``) and the runs."""
+    """One event's outcome, as :func:`run_event` returns it.
+
+    Attributes
+    ----------
+    event : str
+        The event's name.
+    kpis : dict
+        The event's KPIs (SI, unit-suffixed keys, as `qsslap.Result.kpis`) with ``time_s`` [s], the
+        event's time, and the event's own: ``ay_steady_mps2`` and ``gear_engaged`` (skid pad);
+        ``staged_m`` and ``v_at_start_line_mps`` (a staged acceleration); ``laps``,
+        ``first_lap_time_s``, ``lap_energy_J`` and ``lap_fuel_kg`` (endurance, whose energy and fuel
+        KPIs are of the whole run).
+    runs : dict
+        Run name -> qsslap.Result: ``"lap"`` (the timed run; for endurance a flying lap) and, for
+        endurance, ``"first_lap"`` (the standing-start lap).
+    """
 
     event: str
     kpis: dict
@@ -43,7 +58,7 @@ class EventResult:
 
     @property
     def result(self) -> Result:
-        """The main run (the one lap or run the event times)."""
+        """The main run, a `qsslap.Result`: the one lap or run the event times (endurance: a flying lap)."""
         return self.runs["lap"]
 
 
@@ -56,10 +71,62 @@ def default_track(event):
 
 def run_event(event, vehicle, track=None, *, ds=None, compat=None, backend="native", fmu=None,
               staged_m=0.0, laps=None, start=None) -> EventResult:
-    """Run one FSAE event.  ``track`` is a Track, a path, or None for the bundled one.
+    """Run one FSAE event.
 
-    ``start`` ("standing" or "rolling") overrides the event's start: a rolling start runs a
-    closed track as its periodic flying lap.
+    ==============  ==========================================================================
+    acceleration    75 m from rest at the start line (``staged_m``: from rest that far behind it,
+                    timed from the line)
+    skidpad         the steady-state (periodic) lap of the circle; adds ``ay_steady_mps2`` [m/s^2]
+                    and ``gear_engaged``
+    autocross       one run of an open course from a standing start
+    endurance       a standing-start first lap, then flying laps to ~22 km: ``time_s`` is the whole
+                    run, ``lap_time_s`` one flying lap, energy and fuel for the whole run
+    ==============  ==========================================================================
+
+    Parameters
+    ----------
+    event : {"acceleration", "skidpad", "autocross", "endurance"}
+        The event.
+    vehicle : qsslap.Vehicle
+        The car.
+    track : qsslap.Track or str or os.PathLike, optional
+        The track, or a track file; default the event's bundled track (``tracks/EVENT.csv``).
+    ds : float, optional
+        Mesh spacing [m] (default 0.5 m; 0.25 m with ``compat="optimumlap"``).
+    compat : {None, "optimumlap"}, optional
+        OptimumLap 1.0.5's numerics (as `qsslap.simulate`).
+    backend : {"native", "fmu"}, default "native"
+        The vehicle model.
+    fmu : str or os.PathLike, optional
+        The FMU of ``backend="fmu"`` (default: the user-cache FMU).
+    staged_m : float, default 0.0
+        Acceleration: the car starts this far [m] behind the start line and is timed from it
+        (0.30 m is rule D.9's staging); adds ``staged_m`` and ``v_at_start_line_mps`` [m/s].
+    laps : int, optional
+        Endurance: number of laps (default: the whole number nearest 22 km / lap length, at least 1).
+    start : {None, "standing", "rolling"}, optional
+        Overrides the event's start: ``"rolling"`` runs a closed track as its periodic flying lap,
+        ``"standing"`` starts it from rest.
+
+    Returns
+    -------
+    EventResult
+        ``kpis`` (SI, with ``time_s`` [s], the event's time) and the runs (``result``: the timed run).
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        An unknown event or a bad argument, naming it.
+    qsslap.InputError
+        A track of the wrong kind (acceleration and autocross need an open track, skid pad and
+        endurance a closed one), a missing bundled track, or a car that cannot move on it.
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> ev = qsslap.run_event("acceleration", qsslap.load_vehicle("vehicles/rs8.toml"))
+    >>> round(ev.kpis["time_s"], 3)
+    4.635
     """
     _check_arguments(event, vehicle, track, staged_m, laps, start)
     if track is None:
@@ -201,6 +268,22 @@ def _endurance(vehicle, track, kw, laps, start):
 
 
 def run_all(vehicle, tracks=None, **kw) -> dict:
-    """All four events; ``tracks`` maps event -> track (missing: bundled)."""
+    """All four FSAE events, each as :func:`run_event`.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The car.
+    tracks : dict, optional
+        Event name -> its track (a Track or a track file); an event not in it runs on its bundled track.
+    **kw
+        The keyword arguments of :func:`run_event` (``ds``, ``compat``, ``backend``, ``fmu``,
+        ``staged_m``, ``laps``, ``start``), the same for every event.
+
+    Returns
+    -------
+    dict
+        Event name -> EventResult, in the order acceleration, skidpad, autocross, endurance.
+    """
     tracks = tracks or {}
     return {e: run_event(e, vehicle, tracks.get(e), **kw) for e in EVENTS}

@@ -39,12 +39,43 @@ CHANNELS = {
 
 
 class Result:
-    """One simulated run.  ``lap_time`` [s], ``kpis`` (dict), ``channels`` (DataFrame).
+    """One simulated run, as `qsslap.simulate` returns it.
 
-    ``lap_time`` is known when the passes are done; ``kpis`` and ``channels`` are computed
-    on first access and kept (the native backend's KPIs asked first take only the node rows a
-    KPI reads, with the passes' own capability queries; the same figures as from the channels'
-    per-node arrays).
+    ``lap_time`` is known when the passes are done; ``kpis`` and ``channels`` are computed on first
+    access and kept (the native backend's KPIs asked first take only the node rows a KPI reads, with
+    the passes' own capability queries: the same figures as from the channels), so a caller that
+    wants only the lap time pays only for the passes. A pickled Result carries its KPIs and
+    channels, not the backend that made them.
+
+    Parameters
+    ----------
+    lap_time : float
+        The lap (or run) time [s].
+    kpis : dict, optional
+        The KPIs, where known already (else computed from ``solution`` on first access).
+    channels : pandas.DataFrame, optional
+        The channels, where known already (else computed from ``solution`` on first access).
+    vehicle_name : str, default ""
+        The car's name.
+    track_name : str, default ""
+        The track's name.
+    compat : {None, "optimumlap"}, optional
+        The numerics the run used.
+    info : dict, optional
+        About the run: its ``mesh`` (a `qsslap.Mesh`) and the step times ``dt_s`` [s] (an array).
+    solution : qsslap.simulation.results.Solution, optional
+        The solved profile the lazy ``kpis`` and ``channels`` are computed from (the library's).
+
+    Attributes
+    ----------
+    lap_time : float
+        The lap (or run) time [s].
+    vehicle_name, track_name : str
+        The car's and the track's names.
+    compat : str or None
+        The numerics the run used.
+    info : dict
+        About the run (``mesh``, ``dt_s``).
     """
 
     def __init__(self, lap_time: float, kpis: dict | None = None, channels: pd.DataFrame | None = None,
@@ -63,14 +94,31 @@ class Result:
 
     @functools.cached_property
     def kpis(self) -> dict:
+        """The run's KPIs: name -> value, SI, the unit in the name (README, "Python API"; docs/results.md).
+
+        ``lap_time_s`` [s], ``distance_m`` [m], ``v_max_mps``, ``v_min_mps``, ``v_avg_mps``
+        (distance / time) [m/s], ``ay_max_mps2`` [m/s^2] and ``ay_max_g``, ``ax_max_mps2`` (>= 0)
+        and ``ax_min_mps2`` (<= 0) [m/s^2], ``gear_shifts``, the time shares ``time_*_pct`` [%],
+        the energy balance ``*_energy_J`` [J], ``fuel_kg``, ``fuel_l``, ``co2_kg`` and, for
+        electric cars, the battery's ``battery_*``.
+        """
         return self._solution.kpis()
 
     @functools.cached_property
     def channels(self) -> pd.DataFrame:
+        """The run's channels: one row per mesh node, one column per channel (SI, the unit in the name).
+
+        ``s_m`` [m], ``t_s`` [s], ``v_mps``, ``v_limit_mps`` [m/s], ``ax_mps2``, ``ay_mps2``
+        [m/s^2], ``curvature_1pm`` [1/m], ``gear``, ``engine_speed_radps`` [rad/s], ``torque_Nm``
+        [N m], ``power_W`` [W], ``drag_N``, ``downforce_N``, ``normal_load_N`` [N], ``grip_used``,
+        ``throttle``, ``brake`` [0..1], ``traction_limited``, ``fuel_rate_kgps`` [kg/s]
+        (:data:`qsslap.simulation.results.CHANNELS` describes each).
+        """
         return self._solution.channels()
 
     @property
     def lap_time_s(self) -> float:
+        """The lap (or run) time [s]: ``lap_time``, named with its unit."""
         return self.lap_time
 
     def __getstate__(self):
@@ -88,9 +136,20 @@ class Result:
     def to_csv(self, path, *, overwrite: bool = False) -> None:
         """Write the channels as CSV, with ``engine_speed_rpm`` beside ``engine_speed_radps``.
 
-        Written by the one writer (:func:`qsslap.io.outputs.atomic_write`: atomically, a FIFO or device refused,
-        no link followed); an existing file is replaced only with ``overwrite=True`` (else an
-        :class:`InputError` naming it).
+        Written by the one writer (`qsslap.io.outputs.atomic_write`): atomically, last, a FIFO or a
+        device refused, no link followed.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The CSV file.
+        overwrite : bool, default False
+            Replace an existing file; else an existing ``path`` is refused.
+
+        Raises
+        ------
+        qsslap.InputError
+            ``path`` exists (without ``overwrite``), is not a regular file, or cannot be written.
         """
         from ..io.outputs import atomic_write, check_new
 

@@ -36,16 +36,58 @@ def make_backend(vehicle, backend="native", fmu=None, compat=None) -> Backend:
 
 def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", fmu=None,
              start_speed_mps=None, end_speed_mps=None, caps: Backend | None = None) -> Result:
-    """Simulate one lap (closed track: the periodic flying lap) or one run (open track).
+    """Simulate one lap of a closed track (the periodic flying lap) or one run of an open track.
 
-    ``ds`` [m] mesh spacing (default 0.5 m; 0.25 m with ``compat="optimumlap"``);
-    ``compat="optimumlap"`` reproduces OptimumLap 1.0.5's numerics and uses the shift speeds
-    and top speed stored in an ``.OLVeh``; ``start_speed_mps`` enters an open track at that
-    speed (default: standing start, 0 m/s; OptimumLap: 1 m/s) or, given for a closed track,
-    runs it as one lap from that speed instead of the periodic lap; ``end_speed_mps`` caps the
-    speed at the end of such a run (default numerics only; e.g. the first lap of endurance
-    brakes into the flying laps).  ``caps``: a backend made already (:func:`make_backend`, or
-    any object implementing :class:`~qsslap.solver.contract.Backend`), used instead of ``backend``/``fmu``.
+    The track is meshed (:meth:`qsslap.Track.mesh`), the three passes run on the backend (corner
+    speed limits, the forward acceleration pass, the backward braking pass) and the result is
+    built: ``lap_time`` at once, ``kpis`` and ``channels`` on first access.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The car (`qsslap.load_vehicle`).
+    track : qsslap.Track
+        The track (`qsslap.load_track`, `qsslap.import_track`).
+    ds : float, optional
+        Mesh spacing [m]; default 0.5 m (0.25 m with ``compat="optimumlap"``).
+    compat : {None, "optimumlap"}, optional
+        ``"optimumlap"`` reproduces OptimumLap 1.0.5's numerics (its mesh, Euler steps in time,
+        1 m/s start) and uses the shift speeds and top speed stored in an ``.OLVeh``.
+    backend : {"native", "fmu"}, default "native"
+        The vehicle model: compiled native physics, or the vehicle FMU walked through FMI.
+    fmu : str or os.PathLike, optional
+        The FMU of ``backend="fmu"`` (default: the user-cache FMU, built on first use).
+    start_speed_mps : float, optional
+        Speed [m/s] at which the run enters the track: an open track starts standing (0 m/s;
+        OptimumLap's numerics: 1 m/s) unless given; given for a closed track, the track is run
+        as one lap from that speed instead of the periodic lap. At most the car's top speed.
+    end_speed_mps : float, optional
+        Cap [m/s] on the speed at the end of such a run (e.g. the first lap of endurance brakes
+        into the flying laps); default numerics only.
+    caps : qsslap.solver.contract.Backend, optional
+        A backend made already (`qsslap.simulation.simulate.make_backend`, or any object
+        implementing the contract), used instead of ``backend`` and ``fmu``.
+
+    Returns
+    -------
+    qsslap.Result
+        ``lap_time`` [s], ``kpis`` (dict, SI, unit-suffixed keys), ``channels`` (one row per node).
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        A bad argument, naming it (``ds: ...``, ``start_speed_mps: ...``).
+    qsslap.InputError
+        The car cannot move on this track (the resistance exceeds the drive force), or the FMU
+        refuses the vehicle.
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> car = qsslap.load_vehicle("vehicles/rs8.toml")
+    >>> res = qsslap.simulate(car, qsslap.load_track("tracks/skidpad.csv"))
+    >>> round(res.lap_time, 3), round(res.kpis["ay_max_g"], 2)
+    (4.389, 1.91)
     """
     if not isinstance(vehicle, Vehicle):
         raise ArgumentTypeError("vehicle", f"must be a Vehicle (qsslap.load_vehicle(path)), got {_what(vehicle)}")

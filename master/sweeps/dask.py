@@ -55,7 +55,30 @@ def work_chunk(token, spec, indices, rows, threads=1):
 
 
 class DaskRunner:
-    """Runs a sweep's chunks on a Dask cluster: a new local one (``workers``) or ``scheduler``."""
+    """Runs a sweep's chunks on a Dask cluster: a new local one (``workers``) or a running one (``scheduler``).
+
+    Give it to :func:`qsslap.sweeps.run_sweep` as ``runner``; close it (or use it as a context manager) when
+    done. Each worker process keeps one state per sweep (the vehicle, the shared up-shift speeds,
+    the FMU it loaded), so only chunks of setups travel after the first.
+
+    Parameters
+    ----------
+    workers : int, optional
+        Start a local cluster of this many worker processes (one thread each) on this machine.
+    scheduler : str, optional
+        The address (``tcp://HOST:PORT``) of a running scheduler; its workers run pickled work
+        (use your own scheduler). Given, ``workers`` is not used.
+    threads_per_worker : int, default 1
+        Numba threads each chunk uses on its worker.
+    window : int, optional
+        Chunks in flight at once (default 4 per worker).
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        dask.distributed is not installed (the ``dask`` extra), the scheduler cannot be reached
+        (``scheduler``), or ``workers`` < 1.
+    """
 
     def __init__(self, workers=None, scheduler=None, threads_per_worker=1, window=None):
         try:
@@ -80,10 +103,31 @@ class DaskRunner:
 
     @property
     def n_workers(self):
+        """The cluster's workers now (at least 1)."""
         return max(1, len(self.client.scheduler_info().get("workers", {})))
 
     def map_chunks(self, vehicle, target, keys, table, chunk_list):
-        """Yield the rows of every chunk as workers finish them (at most a window in flight)."""
+        """The rows of every chunk, as the workers finish them (at most ``window`` chunks in flight).
+
+        Parameters
+        ----------
+        vehicle : qsslap.Vehicle
+            The baseline car (its values are sent once to each worker).
+        target : Target
+            What each setup runs on.
+        keys : list of str
+            The table's columns (canonical keys).
+        table : numpy.ndarray
+            The setups (setups x keys).
+        chunk_list : list of numpy.ndarray
+            The chunks: arrays of setup indices into ``table``.
+
+        Yields
+        ------
+        list of dict
+            The rows of one chunk (in the order the chunks finish). Closing the generator cancels the
+            chunks still running.
+        """
         from dask.distributed import as_completed
 
         token = uuid.uuid4().hex
@@ -115,6 +159,7 @@ class DaskRunner:
                 self.client.cancel(list(inflight))
 
     def close(self):
+        """Close the client, and the local cluster where this runner started one."""
         try:
             self.client.close(timeout=20)
         finally:

@@ -27,7 +27,35 @@ def _batch():
 
 @dataclass
 class Target:
-    """What each setup runs: a track (``simulate``) or an FSAE event (``run_event``)."""
+    """What each setup of a sweep runs: a track (`qsslap.simulate`) or an FSAE event (`qsslap.run_event`).
+
+    Attributes
+    ----------
+    track : qsslap.Track, optional
+        The track (None: the event's bundled track).
+    event : str, optional
+        An FSAE event name; None for a track run.
+    ds : float, optional
+        Mesh spacing [m] (None: the numerics' default).
+    compat : {None, "optimumlap"}, optional
+        OptimumLap 1.0.5's numerics.
+    backend : {"native", "fmu"}, default "native"
+        The vehicle model.
+    fmu : str, optional
+        The FMU file of ``backend="fmu"``.
+    start_speed_mps : float, optional
+        Start speed [m/s] of a track run (None: the track's natural start).
+    staged_m : float, default 0.0
+        Acceleration event: the distance [m] behind the start line the car starts.
+    laps : int, optional
+        Endurance: number of laps (None: ~22 km).
+    start : {None, "standing", "rolling"}, optional
+        Overrides an event's start.
+    kpis : {"full", "time"}, default "full"
+        Every KPI of a run, or the lap time only (track runs on the batched native solver only).
+    competition : str, optional
+        A competition file: the points of each event run (`qsslap.analysis.points`).
+    """
 
     track: object = None  #: a Track (None: the event's bundled track)
     event: str | None = None
@@ -44,10 +72,12 @@ class Target:
 
     @property
     def time_key(self):
+        """The time column of the rows: ``"time_s"`` for an event, ``"lap_time_s"`` for a track."""
         return "time_s" if self.event else "lap_time_s"
 
     @property
     def batched(self):
+        """True where the setups run on the batched native solver (a track, the native backend, default numerics)."""
         return self.event is None and self.backend == "native" and self.compat is None
 
 

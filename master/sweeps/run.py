@@ -100,12 +100,45 @@ def _check_chunk(chunk):
 
 def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress=None, runner=None,
               threads=None, on_chunk=None, announce=False) -> dict:
-    """Evaluate the setups of ``table`` not yet in ``out`` and append their rows.
+    """Evaluate the setups of ``table`` not yet in ``out`` and append their rows: the resumable loop.
 
-    ``runner``: None (this process) or a :class:`qsslap.sweeps.DaskRunner`.
-    ``on_chunk(rows)`` is called after each chunk is written (tests use it).
-    ``announce``: print the count and an estimated run time on stderr before the first chunk.
-    Returns counts: ``total``, ``skipped`` (already there), ``done`` (this run).
+    The part of :func:`sweep` after its checks, for a table of one's own (:func:`setup_table`).
+    Track targets on the native backend run on the batched solver, the others setup by setup.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The baseline car; each setup is ``vehicle.replace(changes)`` for its row.
+    target : Target
+        What each setup runs on.
+    keys : list of str
+        The table's columns: canonical keys (or ``KEY[i]``), in the vehicle file's units.
+    table : numpy.ndarray
+        The setups, one row each (setups x keys), as :func:`setup_table` returns it.
+    out : str or os.PathLike
+        The output table, ``.csv`` or ``.parquet``: its rows are kept and only the others run.
+    chunk : int, optional
+        Setups per write; default 256 on the batched solver, 16 otherwise.
+    progress : bool, optional
+        Show a progress bar on stderr (None: only on a terminal).
+    runner : DaskRunner, optional
+        Run the chunks on a Dask cluster (None: in this process).
+    threads : int, optional
+        Threads of the batched native solver.
+    on_chunk : callable, optional
+        Called with each chunk's rows (a list of dicts) after they are written.
+    announce : bool, default False
+        Print the count and an estimated run time on stderr before the first chunk.
+
+    Returns
+    -------
+    dict
+        ``total`` (setups of the table), ``skipped`` (already in ``out``), ``done`` (run now).
+
+    Raises
+    ------
+    qsslap.InputError
+        ``out`` is broken, or holds setups the table does not have.
     """
     out = Path(out)
     store = store_for(out)
@@ -225,7 +258,21 @@ def _progress(total, initial, progress):
 
 @dataclass(frozen=True)
 class SweepCounts:
-    """What :func:`sweep` did: ``total`` setups, ``skipped`` (already in the output), ``done`` (run now)."""
+    """What :func:`sweep` did.
+
+    Attributes
+    ----------
+    output : pathlib.Path
+        The sweep's output table.
+    total : int
+        Setups of the sweep.
+    skipped : int
+        Setups the output held already (not run again).
+    done : int
+        Setups run by this call.
+    elapsed_s : float
+        Wall time of the sweep [s].
+    """
 
     output: Path
     total: int
@@ -235,6 +282,7 @@ class SweepCounts:
 
     @property
     def setups_per_s(self) -> float:
+        """Setups run per second of wall time [1/s] (NaN where none ran)."""
         return self.done / self.elapsed_s if self.elapsed_s > 0 and self.done else math.nan
 
 
@@ -280,24 +328,104 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
           track=None, start_speed_mps=None, competition=None, ds=None, compat=None, backend="native", fmu=None,
           staged_m=0.0, laps=None, start=None, kpis="full", chunk=None, threads=None, workers=None,
           scheduler=None, progress=None) -> SweepCounts:
-    """Run a resumable sweep of setups of one vehicle file and write one row per setup to ``output``.
+    """Run a resumable sweep of setups of one vehicle file, one row per setup written to ``output``.
 
-    ``vehicle``: a vehicle file (.toml or .OLVeh).  ``target``: an event name (acceleration,
-    skidpad, autocross, endurance: ``run_event`` on its bundled track or ``track``, a track
-    file) or a track file (``simulate`` from ``start_speed_mps``).  ``params``: spec texts
-    ``KEY=START:STOP:STEP`` (grid, STOP included), ``KEY=a,b,c`` (list) or ``KEY=LOW:HIGH``
-    (a range, sampled ``samples`` times by ``method`` "random" or "lhs" with ``seed``;
-    ``samples`` without any range is refused).  ``output``: ``.csv`` or ``.parquet``; an
-    output of the same sweep is resumed (only the setups it lacks run), one of another sweep
-    is refused unless ``overwrite``.  ``competition``: competition data (events only) adds the
-    points.  ``ds``, ``compat``, ``backend``, ``fmu``, ``staged_m``, ``laps``, ``start``: as
-    for ``run_event``/``simulate``.  ``kpis``: "full" or "time" (lap time only).  ``chunk``:
-    setups per write (and per Dask task); ``threads``: numba threads of the batched solver;
-    ``workers`` (a local Dask cluster of N processes) or ``scheduler`` (tcp://HOST:PORT);
-    ``progress``: a progress bar on stderr (None: on a terminal).
+    This is the ``qsslap sweep`` command as a function, its flags as keyword arguments named as in
+    the rest of the API. Every argument is checked, and every swept parameter's extreme values
+    against the schema, before any setup runs; the count, the setups already in the output and an
+    estimated run time are printed on stderr first. The output is locked for the whole sweep
+    (``OUT.lock``), appended to chunk by chunk (each chunk fsync'd) and resumed by the same call
+    (docs/sweeps.md).
 
-    Every argument is checked (and every parameter's extreme values against the schema) before
-    anything runs.  Returns :class:`SweepCounts`.
+    Parameters
+    ----------
+    vehicle : str or os.PathLike
+        The baseline car: a vehicle file, qsslap TOML (``.toml``) or OptimumLap (``.OLVeh``).
+    target : str or os.PathLike
+        An FSAE event name (``"acceleration"``, ``"skidpad"``, ``"autocross"``, ``"endurance"``:
+        each setup is a `qsslap.run_event` on the event's bundled track, or on ``track``) or a track
+        file (``.csv`` or ``.OLTra``: each setup is a `qsslap.simulate` of it).
+    params : list of str
+        Parameter specs over the canonical vehicle keys, in the vehicle file's units:
+        ``KEY=START:STOP:STEP`` (a grid, STOP included), ``KEY=a,b,c`` (these values) or
+        ``KEY=LOW:HIGH`` (a range, sampled ``samples`` times); one element of an array key is
+        ``KEY[i]`` (1-based). Grids and lists are crossed, the last varying fastest; the samples are
+        crossed with the grid and vary fastest.
+    output : str or os.PathLike
+        The table: a ``.csv`` or ``.parquet`` file (its definition is written beside it, as
+        ``OUT.sweep.json``). An output of the same sweep is resumed: only the setups it lacks run.
+    samples : int, optional
+        Number of samples of the ``LOW:HIGH`` ranges (required with a range; refused without one,
+        as the whole grid would run).
+    method : {"random", "lhs"}, default "random"
+        How the ranges are sampled: uniform random, or a Latin hypercube (each of ``samples`` equal
+        strata of every range holds one sample).
+    seed : int, default 0
+        Seed of the sampling (the same seed gives the same setups).
+    overwrite : bool, default False
+        Start afresh where ``output`` holds another sweep (or is broken); else that is refused.
+    track : str or os.PathLike, optional
+        The track file of an event target, instead of its bundled track (events only).
+    start_speed_mps : float, optional
+        Speed [m/s] at which each run of a track target starts (default: the track's natural start,
+        standing on an open track, the periodic lap on a closed one); refused for an event target.
+    competition : str or os.PathLike, optional
+        A competition file (`qsslap.analysis.points.load_competition`): adds each setup's
+        ``points`` (and ``efficiency_points`` for endurance) to its row (events only).
+    ds : float, optional
+        Mesh spacing [m] (default 0.5 m; 0.25 m with ``compat="optimumlap"``).
+    compat : {None, "optimumlap"}, optional
+        ``"optimumlap"`` reproduces OptimumLap 1.0.5's numerics (run setup by setup).
+    backend : {"native", "fmu"}, default "native"
+        The vehicle model: compiled native physics (track sweeps run on the batched solver), or the
+        vehicle FMU (setup by setup).
+    fmu : str or os.PathLike, optional
+        The FMU of ``backend="fmu"`` (default ``dist/QSSVehicle.fmu``); checked before any setup runs.
+    staged_m : float, default 0.0
+        Acceleration event: the car starts this far [m] behind the start line and is timed from it
+        (0.30 m is rule D.9's staging).
+    laps : int, optional
+        Endurance: number of laps (default: as many as make ~22 km).
+    start : {None, "standing", "rolling"}, optional
+        Overrides the event's start (a rolling start runs a closed track as its periodic lap).
+    kpis : {"full", "time"}, default "full"
+        ``"full"``: every KPI of each run in its row; ``"time"``: the lap time only (the fastest
+        mode: track sweeps on the native backend).
+    chunk : int, optional
+        Setups per write (and per Dask task); default 256 on the batched solver, 16 otherwise.
+    threads : int, optional
+        Threads of the batched native solver (numba's; default: all it has).
+    workers : int, optional
+        Run on a local Dask cluster of this many worker processes (the ``dask`` extra); at most 4 per
+        usable CPU. Not with ``scheduler``.
+    scheduler : str, optional
+        Run on a running Dask cluster at this address (``tcp://HOST:PORT``); not with ``workers``.
+        Its workers run pickled work: use your own scheduler.
+    progress : bool, optional
+        Show a progress bar on stderr (None: only on a terminal).
+
+    Returns
+    -------
+    SweepCounts
+        The output, the number of setups (``total``), those already in the output (``skipped``),
+        those run now (``done``) and the wall time [s].
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        A bad argument, naming the parameter (``samples: ...``); ``ParamError`` for a bad spec.
+    qsslap.InputError
+        A bad vehicle, track, competition or FMU file, or an output that holds another sweep
+        (`SweepOutputError`), is also an input, is locked by another sweep or is broken.
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> counts = qsslap.sweep("vehicles/rs8.toml", "skidpad", ["mass_kg=230:270:10"], "sweep.csv")
+    >>> counts.total, counts.done
+    (5, 5)
+    >>> qsslap.sweep("vehicles/rs8.toml", "skidpad", ["mass_kg=230:270:10"], "sweep.csv").skipped
+    5
     """
     from qsslap_vehicle.vehicle import load_vehicle
 

@@ -33,7 +33,15 @@ MAX_CELLS = 50_000_000  #: setups x params of one sweep's table (400 MB of float
 
 
 class ParamError(ArgumentError):
-    """A bad entry of ``params``: ``argument`` is ``"params"``, ``field`` the key (or text) it names."""
+    """A bad entry of a sweep's ``params`` (an :class:`~qsslap_vehicle.errors.ArgumentError` of ``params``).
+
+    Parameters
+    ----------
+    key : str or None
+        The key (or the text) the entry names; kept as ``field``.
+    problem : str
+        What is wrong; the message is ``"params: KEY: PROBLEM"``.
+    """
 
     def __init__(self, key, problem):
         super().__init__("params", f"{key}: {problem}" if key else problem)
@@ -42,7 +50,19 @@ class ParamError(ArgumentError):
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One parameter spec: ``key`` (canonical, or ``key[i]``), ``kind`` grid|list|range and values."""
+    """One parameter spec, as :func:`parse_param` reads it.
+
+    Attributes
+    ----------
+    key : str
+        The canonical key, or ``KEY[i]`` for one element (1-based) of an array key.
+    kind : {"grid", "list", "range"}
+        ``KEY=START:STOP:STEP``, ``KEY=a,b,c`` or ``KEY=LOW:HIGH``.
+    values : tuple of float
+        The values of a grid or a list, in the vehicle file's unit of ``key`` (empty for a range).
+    low, high : float
+        The ends of a range, in the same unit (NaN for a grid or a list).
+    """
 
     key: str
     kind: str
@@ -84,7 +104,36 @@ def check_key(key, vehicle=None):
 
 
 def parse_param(text: str) -> ParamSpec:
-    """Parse ``KEY=START:STOP:STEP``, ``KEY=a,b,c`` or ``KEY=LOW:HIGH``."""
+    """Read one parameter spec.
+
+    Parameters
+    ----------
+    text : str
+        ``KEY=START:STOP:STEP`` (a grid, STOP included: (STOP - START) / STEP must be a whole
+        number), ``KEY=a,b,c`` (a list; ``KEY=a``: one value) or ``KEY=LOW:HIGH`` (a range to
+        sample), in the vehicle file's unit of ``KEY`` (``mass_kg`` in kg, ``engine.rev_limit_rpm``
+        in rpm, ...).
+
+    Returns
+    -------
+    ParamSpec
+        The spec.
+
+    Raises
+    ------
+    ParamError
+        Not one of the three forms, an unknown key, a value that is not a finite number, a STEP
+        that does not lead from START to STOP in whole steps, LOW not below HIGH, or a grid of
+        more than 1,000,000 values.
+
+    Examples
+    --------
+    >>> from qsslap.sweeps import parse_param
+    >>> parse_param("mass_kg=230:250:10").values
+    (230.0, 240.0, 250.0)
+    >>> parse_param("tyre.mu_lat=1.5:1.9").kind
+    'range'
+    """
     if "=" not in text:
         raise ParamError(text, "expected KEY=START:STOP:STEP, KEY=a,b,c or KEY=LOW:HIGH")
     key, _, rhs = text.partition("=")
@@ -118,13 +167,46 @@ def parse_param(text: str) -> ParamSpec:
 
 
 def setup_table(specs, samples=None, method="random", seed=0) -> tuple[list[str], np.ndarray]:
-    """(column names, values array setups x params) in setup order.
+    """The table of setups of some specs, in setup order.
 
     Grids and lists are crossed (the last varies fastest); ranges are sampled ``samples`` times
-    (``random``: uniform; ``lhs``: Latin hypercube, one sample in each of ``samples`` equal
-    strata per parameter) and crossed with the grid, the samples varying fastest.  ``samples``
-    applies to the ranges only: given without any range it is refused (the grid would run in
-    full, not ``samples`` setups of it).
+    and crossed with the grid, the samples varying fastest. Setups are numbered 0 .. N-1 in this
+    order, so a sweep restarted with the same definition finds the same setups.
+
+    Parameters
+    ----------
+    specs : list of ParamSpec
+        The parameters (:func:`parse_param`), each key once.
+    samples : int, optional
+        Number of samples of the ranges: required with a range, refused without one (the grids
+        and lists would run in full, not ``samples`` setups of them).
+    method : {"random", "lhs"}, default "random"
+        Uniform random samples, or a Latin hypercube (one sample in each of ``samples`` equal strata
+        of every range).
+    seed : int, default 0
+        Seed of the sampling (numpy's ``default_rng``).
+
+    Returns
+    -------
+    keys : list of str
+        The parameters' keys, the table's columns.
+    table : numpy.ndarray
+        Setups x keys, float64, in the vehicle file's units.
+
+    Raises
+    ------
+    ParamError
+        No spec, or a key given twice.
+    qsslap.ArgumentError
+        A bad ``samples`` or ``method``, or a table larger than 10,000,000 setups or 50,000,000
+        values.
+
+    Examples
+    --------
+    >>> from qsslap.sweeps import parse_param, setup_table
+    >>> keys, table = setup_table([parse_param("mass_kg=230,250"), parse_param("tyre.mu_lat=1.6,1.8")])
+    >>> keys, table.tolist()
+    (['mass_kg', 'tyre.mu_lat'], [[230.0, 1.6], [230.0, 1.8], [250.0, 1.6], [250.0, 1.8]])
     """
     keys = [s.key for s in specs]
     if len(set(keys)) != len(keys):

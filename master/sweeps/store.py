@@ -304,7 +304,29 @@ def store_for(path) -> CSVStore | ParquetStore:
 
 
 def read_table(path):
-    """The sweep's table (pandas), rows in setup order."""
+    """A sweep's output table, rows in setup order.
+
+    Reads a complete or a partial output (a ``.parquet`` sweep that is still running or was
+    interrupted: its part files in ``OUT.parts/``); a setup run again (an environment error
+    retried) appears once, with its latest row.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output, ``.csv`` or ``.parquet``.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per setup: ``setup``, the swept parameters (columns named by their keys), the time
+        (``lap_time_s`` or ``time_s``), the points where a competition was given, the KPIs,
+        ``warnings`` and ``error`` (docs/sweeps.md, "The table").
+
+    Raises
+    ------
+    qsslap.InputError
+        An unknown file type.
+    """
     import pandas as pd
 
     path = Path(path)
@@ -337,7 +359,17 @@ class Sweep:
 
 
 class SweepOutputError(InputError):
-    """An output that holds another sweep (or rows of no sweep); ``remedy``: the argument that starts afresh."""
+    """An output that holds another sweep (or rows of no sweep), or a broken one: refused, never appended to.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The output (or its ``OUT.sweep.json``).
+    field : str or None
+        What in it is wrong.
+    problem : str
+        What is wrong; the message adds that ``overwrite=True`` starts afresh.
+    """
 
     remedy = "overwrite"
 

@@ -68,6 +68,7 @@ __all__ = [
     "track_from_latlon", "track_from_log", "track_from_xy", "unwrap_longitude",
 ]
 
+#: the kinds of track data
 KINDS = ("xy", "gps", "log", "cones")
 #: the file reader of each kind
 IMPORTERS = {"xy": import_xy, "gps": import_gps, "log": import_log, "cones": import_cones}
@@ -106,7 +107,27 @@ def check_options(kind, options):
 
 
 def detect_kind(path) -> str:
-    """Guess the kind of a track data file from its extension and column names."""
+    """Guess the kind of a track data file from its extension and column names.
+
+    ``.yaml``/``.yml``: ``cones``; ``.gpx``: ``gps``; a CSV with a latitude column: ``gps``; with
+    a speed and a lateral acceleration or yaw-rate column: ``log``; with an ``x_m`` (``x``) column
+    or no header: ``xy``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The data file.
+
+    Returns
+    -------
+    str
+        ``"xy"``, ``"gps"``, ``"log"`` or ``"cones"``.
+
+    Raises
+    ------
+    qsslap.InputError
+        Columns that match no kind, naming them.
+    """
     path = input_path(path)
     ext = path.suffix.lower()
     if ext in (".yaml", ".yml"):
@@ -126,15 +147,56 @@ def detect_kind(path) -> str:
 
 
 def import_track(path, kind=None, **options) -> Track:
-    """Import a track data file of ``kind`` (``xy``, ``gps``, ``log``, ``cones``; None: guess).
+    """Import a track from a data file: a centre line, a GPS trace, a logged lap or a cone map.
 
-    ``options`` are passed to the importer of the kind (:data:`IMPORTERS`): ``closed``,
-    ``smooth_m``, ``ds``, ``name`` for every kind, ``allow_crossing`` for xy, gps and cones,
-    ``latlon_order`` for gps, ``circle`` for cones, ``v_min_mps`` for log (:data:`OPTIONS`).
-    None values mean "not given" (the importer's default).  An option the kind does not take raises
-    :class:`~qsslap_vehicle.errors.ArgumentError` before the file is read (for ``kind=None``,
-    after the kind is detected from the file), a name no importer takes
-    :class:`~qsslap_vehicle.errors.ArgumentTypeError`.
+    The line is resampled at even stations and its curvature smoothed (docs/track-import.md); the
+    result is a station track, closed or open, with the line's x/y and the unfiltered curvature
+    in ``track.meta``. Write it with `qsslap.write_track_csv`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The data file: a CSV (``xy``, ``gps``, ``log``), a ``.gpx`` track (``gps``) or a YAML cone
+        map (``cones``); layouts in docs/track-import.md.
+    kind : {None, "xy", "gps", "log", "cones"}, optional
+        What the file holds; None: guessed from its extension and column names (:func:`detect_kind`).
+    **options
+        Passed to the importer of the kind (:data:`OPTIONS` lists what each takes); None means "not
+        given" (the importer's default).
+
+        * ``closed`` (bool; every kind): the line is a lap; default: decided from the data (a log: True);
+        * ``smooth_m`` (float [m]; every kind): standard deviation of the Gaussian curvature filter
+          along the line (defaults :data:`DEFAULT_SMOOTH_M`: 5 m for xy and gps, 0.5 m for a log,
+          3 m for cones);
+        * ``ds`` (float [m]; every kind): station spacing (default 1 m);
+        * ``name`` (str; every kind): the track's name (default: the file's stem);
+        * ``allow_crossing`` (bool; xy, gps, cones): accept a line that crosses itself;
+        * ``latlon_order`` ("latlon" or "lonlat"; gps): the order of unnamed columns;
+        * ``circle`` ("right" or "left"; cones): which circle of a skid-pad cone map to import;
+        * ``v_min_mps`` (float [m/s]; log): samples slower than this carry no curvature (default 3 m/s).
+
+    Returns
+    -------
+    qsslap.Track
+        A station track.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        An option the kind does not take (before the file is read; for ``kind=None`` after the
+        kind is detected), or a bad option value; `qsslap_vehicle.errors.ArgumentTypeError` for a
+        name no importer takes.
+    qsslap.InputError
+        A missing file, an unknown kind, or data that does not make a track, naming the file, the
+        line or column and what is wrong.
+
+    Examples
+    --------
+    An x/y centre line (columns ``x_m,y_m``) as a lap, written as a station track:
+
+    >>> import qsslap
+    >>> track = qsslap.import_track("centre_line.csv", kind="xy", closed=True, smooth_m=5.0)
+    >>> qsslap.write_track_csv(track, "track.csv")
     """
     path = input_path(path)
     check_options(kind, options)                # unknown names, and options of another kind

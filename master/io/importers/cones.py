@@ -81,6 +81,12 @@ def track_from_cones(left, right, *, closed=None, start=None, smooth_m=DEFAULT_S
         As for :func:`track_from_xy`.
     circle : {"right", "left"}
         For a skid pad, which circle to import.
+
+    Returns
+    -------
+    Track
+        As :func:`track_from_xy` (``meta`` with the half-widths ``w_right_m``, ``w_left_m`` [m]), or
+        the timed circle of a skid pad (:func:`skidpad_track`).
     """
     left = _dedupe(_cone_array(left, source, "cones_left"))
     right = _dedupe(_cone_array(right, source, "cones_right"))

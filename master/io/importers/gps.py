@@ -121,6 +121,12 @@ def track_from_latlon(lat_deg, lon_deg, alt_m=None, *, closed=None, smooth_m=DEF
         Elevation [m].
     closed, smooth_m, ds, name, source, allow_crossing
         As for :func:`track_from_xy`.
+
+    Returns
+    -------
+    Track
+        As :func:`track_from_xy`, the line in the local east/north plane [m]; with ``alt_m``,
+        ``meta["z_m"]`` [m] at the stations.
     """
     lat = np.asarray(lat_deg, dtype=float).ravel()
     lon = np.asarray(lon_deg, dtype=float).ravel()

@@ -132,6 +132,8 @@ def track_from_log(v_mps, *, s_m=None, t_s=None, ay_mps2=None, yaw_rate_radps=No
     v_min_mps : float
         Samples slower than this carry no curvature; the gap is bridged by the filter or by
         linear interpolation.  At most half the lap may be that slow.
+    name, source : str
+        Track name; origin named in error messages.
 
     Returns
     -------

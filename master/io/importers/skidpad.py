@@ -103,6 +103,8 @@ def skidpad_track(circles, *, circle="right", ds=DEFAULT_DS_M, name="skidpad", s
         FSAE D.10) or left round (lap 4).  Both give the same time for a symmetric car.
     ds : float
         Station spacing [m].
+    name, source : str
+        Track name; origin named in error messages.
 
     Returns
     -------

@@ -37,6 +37,11 @@ def track_from_xy(x_m, y_m, *, closed=None, smooth_m=DEFAULT_SMOOTH_M["xy"], ds=
         to the stations (``track.meta``).
     allow_crossing : bool
         Accept a line that crosses itself.
+    kind : str, default "xy"
+        The kind of data the line came from, kept as ``meta["kind"]`` (the GPS and cone importers
+        pass theirs).
+    meta : dict, optional
+        More entries for ``track.meta``.
 
     Returns
     -------
