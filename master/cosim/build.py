@@ -140,8 +140,35 @@ def validate(path: Path) -> None:
 
 def build_driver(profile_csv, output, *, stop_s: float, step_s: float = DEFAULT_STEP_S, validate_fmu=True,
                  native: bool = True) -> Path:
-    """The driver FMU at ``output`` with the profile CSV ``profile_csv`` in its resources (Linux binary:
-    the native layer; ``native=False`` keeps pythonfmu's, which C hosts load only with libpython preloaded)."""
+    """Build the driver FMU for one QSS profile.
+
+    Parameters
+    ----------
+    profile_csv : str or os.PathLike
+        The profile (``s_m``, ``v_mps``, ``curvature_1pm``, ``grade_rad``, ``throttle``, ``brake``),
+        put in the FMU's resources.
+    output : str or os.PathLike
+        The FMU file; its folder is made.
+    stop_s : float
+        The DefaultExperiment's stop time [s].
+    step_s : float, default 0.01
+        The DefaultExperiment's step [s].
+    validate_fmu : bool, default True
+        Run fmpy's validation (a problem keeps the file as ``OUTPUT.invalid`` and raises).
+    native : bool, default True
+        The Linux binary is qsslap's native layer (C hosts need no set-up); False keeps
+        pythonfmu's, which C hosts load only with libpython preloaded.
+
+    Returns
+    -------
+    pathlib.Path
+        The FMU.
+
+    Raises
+    ------
+    qsslap.cosim.BuildError
+        The build or the validation failed.
+    """
     from pythonfmu import FmuBuilder
 
     profile_csv, output = Path(profile_csv), Path(output).resolve()
@@ -182,7 +209,25 @@ def build_driver(profile_csv, output, *, stop_s: float, step_s: float = DEFAULT_
 
 
 def build_vehicle(vehicle_path, output) -> Path:
-    """The vehicle FMU with default vehicle ``vehicle_path`` at ``output`` (validated)."""
+    """Build the vehicle FMU (FMI 2.0, the native layer) with a default vehicle, and validate it.
+
+    Parameters
+    ----------
+    vehicle_path : str or os.PathLike
+        The vehicle file whose values are the FMU's start values.
+    output : str or os.PathLike
+        The FMU file.
+
+    Returns
+    -------
+    pathlib.Path
+        The FMU.
+
+    Raises
+    ------
+    qsslap.cosim.BuildError
+        The build or the validation failed (`qsslap.fmu.build.build`).
+    """
     try:
         return Path(fmu_build.build(vehicle_path=vehicle_path, output=output, validate=True))
     except fmu_build.BuildError as exc:

@@ -29,6 +29,7 @@ from qsslap_vehicle.errors import ArgumentError, InputError
 from . import names
 from .format import FMU_TYPE, MAX_STEPS, OSP_NS, PROFILE, SSD_NAME, SSD_NS, SSV_NS
 
+#: the engines an SSP archive runs in: qsslap's own Jacobi master on fmpy, libcosim, and the ``ecos`` host
 ENGINES = ("fmpy", "libcosim", "ecos")
 #: the speed trace counts as tracking where |v - v_qss| <= this share of v_qss
 SPEED_TOLERANCE = 0.02
@@ -36,7 +37,30 @@ SPEED_TOLERANCE = 0.02
 
 @dataclass
 class CosimResult:
-    """The closed-loop lap of one engine."""
+    """The closed-loop lap of one engine, as :func:`qsslap.cosim.run_ssp` returns it.
+
+    Attributes
+    ----------
+    engine : str
+        The engine that ran it (``fmpy``, ``libcosim`` or ``ecos``).
+    lap_time_s : float
+        Closed-loop lap time [s]: when ``s_m`` crosses the lap length (interpolated); NaN where
+        the car did not finish the lap in the run's time.
+    qss_lap_time_s : float
+        The QSS flying lap the driver's profile comes from [s].
+    channels : pandas.DataFrame
+        One row per communication step: ``t_s`` [s], ``s_m`` [m], ``v_mps`` [m/s], ``throttle``,
+        ``brake`` [0..1], ``curvature_1pm`` [1/m], ``grip_used``, ``v_qss_mps`` (the QSS speed at
+        ``s_m``) and ``error_mps`` (``v_mps - v_qss_mps``) [m/s].
+    step_s : float
+        Communication step [s].
+    wall_time_s : float
+        Wall time of the run [s].
+    stats : dict
+        The speed tracking over the lap: ``distance_within_2pct_pct`` [%],
+        ``speed_error_rms_mps``, ``speed_error_max_mps``, ``speed_error_mean_mps`` [m/s],
+        ``grip_used_max`` and ``time_grip_above_1_s`` [s].
+    """
 
     engine: str
     lap_time_s: float  #: time at which s_m crosses the lap length (interpolated) [s]
@@ -48,6 +72,10 @@ class CosimResult:
 
     @property
     def kpis(self) -> dict:
+        """The run's figures as one flat dict (what ``qsslap cosim run --json`` prints): ``engine``,
+        ``lap_time_s``, ``qss_lap_time_s``, ``lap_time_delta_pct`` [%] (closed loop against QSS),
+        ``step_s``, ``wall_time_s`` [s] and the entries of ``stats``.
+        """
         return {"engine": self.engine, "lap_time_s": self.lap_time_s, "qss_lap_time_s": self.qss_lap_time_s,
                 "lap_time_delta_pct": 100.0 * (self.lap_time_s / self.qss_lap_time_s - 1.0), "step_s": self.step_s,
                 "wall_time_s": self.wall_time_s, **self.stats}
@@ -728,11 +756,38 @@ def _qss_lap_time(text: str) -> float:
 
 def run_ssp(path, engine: str = "fmpy", *, stop_s=None, step_s=None, allow_outside_sources: bool = False
             ) -> CosimResult:
-    """Run the archive ``path`` in ``engine`` (``fmpy``, ``libcosim`` or ``ecos``) and analyse the lap.
+    """Run an SSP archive of the closed loop in an engine and analyse the lap.
 
-    The archive is unpacked and checked first (:func:`unpack`: every problem an InputError naming the
-    archive and the element); ``allow_outside_sources`` lets components load FMUs from outside it.
-    ``stop_s``/``step_s`` override the DefaultExperiment (finite, positive, at most :data:`MAX_STEPS`)."""
+    The archive is unpacked and checked first (every problem an `qsslap.InputError` naming the
+    archive and the element: its entries kept inside its folder, links and bombs refused, XML with
+    a DOCTYPE refused, FMU sources inside the archive).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The archive (`qsslap.cosim.export_ssp`, or any with the same components and connections).
+    engine : {"fmpy", "libcosim", "ecos"}, default "fmpy"
+        qsslap's own Jacobi master on fmpy, libcosim (libcosimpy), or the ``ecos`` command line
+        (ecospy).
+    stop_s : float, optional
+        Stop time [s], instead of the archive's DefaultExperiment.
+    step_s : float, optional
+        Communication step [s], instead of the archive's; at most 10,000,000 steps in all.
+    allow_outside_sources : bool, default False
+        Let components load FMUs from outside the archive (they run native code with your rights).
+
+    Returns
+    -------
+    CosimResult
+        The closed-loop lap, its channels and the speed tracking against the QSS lap.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        An unknown engine, one that is not installed, or a bad ``stop_s``/``step_s``.
+    qsslap.InputError
+        A bad archive, naming it and the element.
+    """
     if engine not in ENGINES:
         raise ArgumentError("engine", f"must be one of {', '.join(ENGINES)}, got {engine!r}")
     for name, value in (("stop_s", stop_s), ("step_s", step_s)):

@@ -41,7 +41,21 @@ def _q(ns, tag):
 
 @dataclass(frozen=True)
 class ExportInfo:
-    """What :func:`export_ssp` wrote, besides the archive."""
+    """What :func:`qsslap.cosim.export_ssp` wrote, besides the archive.
+
+    Attributes
+    ----------
+    path : pathlib.Path
+        The SSP archive.
+    qss_lap_time_s : float
+        The QSS flying lap the driver tracks [s].
+    stop_time_s : float
+        The DefaultExperiment's stop time [s]: 1.05 times the QSS lap plus 2 s, rounded up to whole seconds.
+    step_s : float
+        Communication step [s].
+    v_start_mps : float
+        The car's start speed [m/s] (the QSS profile's at s = 0).
+    """
 
     path: Path
     qss_lap_time_s: float
@@ -138,9 +152,45 @@ def write_ssd(path, *, stop_s: float, step_s: float, connections, car_params: li
 
 
 def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, driver_fmu=None) -> ExportInfo:
-    """Write the SSP archive of ``vehicle`` (a file or a ``Vehicle``) driving ``track`` (a file or a
-    ``Track``) at ``output``; ``car_fmu`` reuses a built vehicle FMU (default: built from the vehicle's
-    file). Returns what was written."""
+    """Write the SSP 1.0 archive of a closed-loop lap: the vehicle FMU driven by a driver FMU.
+
+    The driver tracks the QSS speed profile of ``vehicle`` on ``track`` (feed-forward pedal and a
+    PI on the speed, a 0.01 s braking reserve); both FMUs have the native layer, and the archive
+    holds their connections, the vehicle's parameter set (``.ssv``) and a DefaultExperiment
+    covering the lap (docs/cosim.md). Written by the one writer, atomically.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle or str or os.PathLike
+        The car, or its vehicle file.
+    track : qsslap.Track or str or os.PathLike
+        The track (closed: the flying lap), or its file.
+    output : str or os.PathLike
+        The archive (``.ssp``); its folder is made.
+    ds : float, optional
+        Mesh spacing [m] of the QSS lap (default 0.5 m).
+    step_s : float, optional
+        Communication step [s] (default 0.01 s); at most 10,000,000 steps in the run.
+    car_fmu : str or os.PathLike, optional
+        A vehicle FMU built already, copied in (default: built from the vehicle's file; a Vehicle
+        without a file needs one).
+    driver_fmu : str or os.PathLike, optional
+        A driver FMU built already for this profile, copied in (default: built).
+
+    Returns
+    -------
+    ExportInfo
+        The archive's path, the QSS lap time, the stop time, the step and the start speed.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        A bad ``step_s``.
+    qsslap.InputError
+        A bad vehicle or track, or an output that cannot be written.
+    qsslap.cosim.BuildError
+        An FMU that cannot be built, or a vehicle FMU without the parameters the car needs.
+    """
     from qsslap_driver import Profile, profile_text
 
     from qsslap_vehicle.vehicle import load_vehicle
