@@ -21,6 +21,7 @@ from pathlib import Path
 
 from qsslap_vehicle.errors import MAX_TOML_FILE_BYTES, ArgumentError, InputError, parse_toml, read_text_file
 
+#: the points rules: FSAE 2024, Formula Student Germany (from secondary sources, unverified)
 RULES = ("fsae", "fsg")
 
 #: FSAE 2024 D.13.4: CO2 per litre of fuel / per kWh
@@ -34,6 +35,7 @@ EF_MIN_CO2_EV_KGP100KM = 20.02
 #: cone penalty [s] by rules and event (FSAE D.9-D.11; FSG skid pad 0.2 s)
 CONE_S = {"fsae": {"acceleration": 2.0, "skidpad": 0.125, "autocross": 2.0, "endurance": 2.0},
           "fsg": {"acceleration": 2.0, "skidpad": 0.2, "autocross": 2.0, "endurance": 2.0}}
+#: maximum points by rules and event
 MAX_POINTS = {"fsae": {"acceleration": 100.0, "skidpad": 75.0, "autocross": 125.0, "endurance": 275.0,
                        "efficiency": 100.0},
               "fsg": {"acceleration": 75.0, "skidpad": 75.0, "autocross": 100.0, "endurance": 250.0,
@@ -65,7 +67,32 @@ def _squared(t, t_min, tmax_factor):
 # ----------------------------------------------------------------------------- event scores
 
 def acceleration_score(t_s, t_min_s, rules="fsae", cones=0):
-    """Acceleration points (FSAE D.9: Tmax = 1.5 Tmin, 95.5 x ratio + 4.5; 4.5 at T >= Tmax)."""
+    """Acceleration points (FSAE D.9: Tmax = 1.5 Tmin, 95.5 x ratio + 4.5; 4.5 at T >= Tmax).
+
+    FSG: 0.95 Pmax x ratio + 0.05 Pmax, Pmax 75. The ratio is ((Tmax / T) - 1) / ((Tmax / Tmin) - 1),
+    clipped to [0, 1].
+
+    Parameters
+    ----------
+    t_s : float
+        The car's time [s].
+    t_min_s : float
+        The field's fastest corrected time [s].
+    rules : {"fsae", "fsg"}, default "fsae"
+        The formulas.
+    cones : int, default 0
+        Cones down: 2 s each.
+
+    Returns
+    -------
+    float
+        The points.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        Unknown ``rules``; `qsslap.InputError` for a time that is not a positive number.
+    """
     _check_rules(rules)
     t = t_s + CONE_S[rules]["acceleration"] * cones
     _check_times(t, t_min_s, "acceleration")
@@ -78,7 +105,24 @@ def acceleration_score(t_s, t_min_s, rules="fsae", cones=0):
 def skidpad_score(t_s, t_min_s, rules="fsae", cones=0):
     """Skid pad points (FSAE D.10: Tmax = 1.25 Tmin, 71.5 x squared ratio + 3.5).
 
-    ``t_s`` is the corrected time: (right + left lap) / 2; cones add 0.125 s (FSG 0.2 s) each.
+    FSG: 0.95 Pmax x squared ratio + 0.05 Pmax, Pmax 75; the squared ratio is
+    ((Tmax / T)^2 - 1) / ((Tmax / Tmin)^2 - 1), clipped to [0, 1].
+
+    Parameters
+    ----------
+    t_s : float
+        The corrected time [s]: (right + left lap) / 2.
+    t_min_s : float
+        The field's fastest corrected time [s].
+    rules : {"fsae", "fsg"}, default "fsae"
+        The formulas.
+    cones : int, default 0
+        Cones down: 0.125 s each (FSG 0.2 s).
+
+    Returns
+    -------
+    float
+        The points.
     """
     _check_rules(rules)
     t = t_s + CONE_S[rules]["skidpad"] * cones
@@ -90,7 +134,26 @@ def skidpad_score(t_s, t_min_s, rules="fsae", cones=0):
 
 
 def autocross_score(t_s, t_min_s, rules="fsae", cones=0, off_course=0):
-    """Autocross points (FSAE D.11: Tmax = 1.45 Tmin, 118.5 x ratio + 6.5; FSG Tmax = 1.25 Tmin)."""
+    """Autocross points (FSAE D.11: Tmax = 1.45 Tmin, 118.5 x ratio + 6.5; FSG: Tmax = 1.25 Tmin, Pmax 100).
+
+    Parameters
+    ----------
+    t_s : float
+        The car's time [s].
+    t_min_s : float
+        The field's fastest corrected time [s].
+    rules : {"fsae", "fsg"}, default "fsae"
+        The formulas.
+    cones : int, default 0
+        Cones down: 2 s each.
+    off_course : int, default 0
+        Off-courses: 20 s each.
+
+    Returns
+    -------
+    float
+        The points.
+    """
     _check_rules(rules)
     t = t_s + CONE_S[rules]["autocross"] * cones + 20.0 * off_course
     _check_times(t, t_min_s, "autocross")
@@ -101,8 +164,24 @@ def autocross_score(t_s, t_min_s, rules="fsae", cones=0, off_course=0):
 
 
 def endurance_time_score(t_s, t_min_s, rules="fsae"):
-    """Endurance time points (FSAE D.12: 250 x ratio with Tmax = 1.45 Tmin, 0 at T >= Tmax;
-    FSG: 0.9 Pmax x ratio + 0.1 Pmax for finishing, Tmax = 1.333 Tmin)."""
+    """Endurance time points (FSAE D.12: 250 x ratio with Tmax = 1.45 Tmin, 0 at T >= Tmax).
+
+    FSG: 0.9 Pmax x ratio + 0.1 Pmax for finishing, Tmax = 1.333 Tmin, Pmax 250.
+
+    Parameters
+    ----------
+    t_s : float
+        The car's endurance total [s].
+    t_min_s : float
+        The field's fastest corrected endurance total [s].
+    rules : {"fsae", "fsg"}, default "fsae"
+        The formulas.
+
+    Returns
+    -------
+    float
+        The points (without the laps points).
+    """
     _check_rules(rules)
     _check_times(t_s, t_min_s, "endurance")
     if rules == "fsae":
@@ -112,8 +191,20 @@ def endurance_time_score(t_s, t_min_s, rules="fsae"):
 
 
 def laps_score(laps_completed, laps_points):
-    """Endurance laps points (FSAE D.12): the sum of ``laps_points[k]`` (points for completing
-    lap k + 1) over the completed laps, at most 25."""
+    """Endurance laps points (FSAE D.12): the points of the laps completed, at most 25.
+
+    Parameters
+    ----------
+    laps_completed : int
+        Laps completed.
+    laps_points : sequence of float
+        Points for completing lap 1, 2, ... (default table: 25 points shared evenly over the laps).
+
+    Returns
+    -------
+    float
+        The points.
+    """
     n = int(laps_completed)
     return min(float(sum(laps_points[:n])), 25.0)
 
@@ -124,7 +215,30 @@ def default_laps_points(laps_total):
 
 
 def efficiency_factor(t_s, laps, co2_kg, t_min_s, laps_t_min, co2_min_kg, laps_co2_min):
-    """FSAE D.13 EF = [(Tmin/Laps_Tmin)/(T/Laps)] x [(CO2min/Laps_CO2min)/(CO2/Laps)]."""
+    """FSAE D.13 efficiency factor: EF = [(Tmin / Laps_Tmin) / (T / Laps)] x [(CO2min / Laps_CO2min) / (CO2 / Laps)].
+
+    Parameters
+    ----------
+    t_s : float
+        The car's endurance total [s].
+    laps : int
+        The car's laps.
+    co2_kg : float
+        The car's CO2 over the endurance [kg].
+    t_min_s : float
+        The field's fastest endurance total [s].
+    laps_t_min : int
+        Laps of that team.
+    co2_min_kg : float
+        The field's lowest CO2 [kg].
+    laps_co2_min : int
+        Laps of that team.
+
+    Returns
+    -------
+    float
+        EF (larger is better).
+    """
     return (t_min_s / laps_t_min) / (t_s / laps) * (co2_min_kg / laps_co2_min) / (co2_kg / laps)
 
 
@@ -137,8 +251,27 @@ def ef_min(t_min_s, laps_t_min, co2_min_kg, laps_co2_min, lap_length_m, electric
 
 
 def efficiency_score(ef, ef_min_value, ef_max, eligible=True, rules="fsae"):
-    """Efficiency points: Pmax (EF - EF_min) / (EF_max - EF_min), clipped to [0, Pmax]; 0 if not
-    eligible (average lap > 1.45 x the fastest average lap)."""
+    """Efficiency points: Pmax (EF - EF_min) / (EF_max - EF_min), clipped to [0, Pmax].
+
+    Parameters
+    ----------
+    ef : float
+        The car's efficiency factor (:func:`efficiency_factor`).
+    ef_min_value : float
+        EF of the rules' reference worst car (average lap 1.45 x the fastest, 60.06 kg CO2 per
+        100 km for IC, 20.02 kg for EV).
+    ef_max : float
+        The field's best EF.
+    eligible : bool, default True
+        False where the average lap is slower than 1.45 x the fastest average lap: 0 points.
+    rules : {"fsae", "fsg"}, default "fsae"
+        Pmax: 100 (FSAE) or 75 (FSG).
+
+    Returns
+    -------
+    float
+        The points.
+    """
     _check_rules(rules)
     pm = MAX_POINTS[rules]["efficiency"]
     if not eligible or ef_max <= ef_min_value:
@@ -147,12 +280,38 @@ def efficiency_score(ef, ef_min_value, ef_max, eligible=True, rules="fsae"):
 
 
 def fsg_efficiency_factor(t_s, energy_kWh):
-    """FSG (unverified): efficiency factor T^2 x E (smaller is better)."""
+    """FSG efficiency factor (from secondary sources, unverified): T^2 x E, smaller is better.
+
+    Parameters
+    ----------
+    t_s : float
+        The car's endurance total [s].
+    energy_kWh : float
+        The energy it used [kWh] (battery or tank).
+
+    Returns
+    -------
+    float
+        EF [s^2 kWh].
+    """
     return t_s * t_s * energy_kWh
 
 
 def fsg_efficiency_score(ef, ef_best):
-    """FSG (unverified): Pmax ((EF_max/EF) - 1)/((EF_max/EF_best) - 1) with EF_max = 1.5 EF_best."""
+    """FSG efficiency points (unverified): Pmax ((EF_max / EF) - 1) / ((EF_max / EF_best) - 1), EF_max = 1.5 EF_best.
+
+    Parameters
+    ----------
+    ef : float
+        The car's :func:`fsg_efficiency_factor` [s^2 kWh].
+    ef_best : float
+        The field's smallest one [s^2 kWh].
+
+    Returns
+    -------
+    float
+        The points, clipped to [0, 75].
+    """
     pm = MAX_POINTS["fsg"]["efficiency"]
     ef_max = 1.5 * ef_best
     return min(max(pm * (ef_max / ef - 1.0) / (ef_max / ef_best - 1.0), 0.0), pm)
@@ -162,7 +321,43 @@ def fsg_efficiency_score(ef, ef_best):
 
 @dataclass
 class Competition:
-    """The field's data; ``None`` = the car's own result stands in (see module docstring)."""
+    """What a competition supplies for the points; None means the cars' own results stand in.
+
+    Read from a ``competition.toml`` (:func:`load_competition`; format in docs/energy.md and
+    ``examples/competition.toml``); what it leaves out is the best of the cars scored together
+    (:func:`score_field`), and a car scored alone stands in for its own field.
+
+    Attributes
+    ----------
+    name : str, default "own field (defaults)"
+        The competition's name.
+    rules : {"fsae", "fsg"}, default "fsae"
+        The points formulas.
+    acceleration_s, skidpad_s, autocross_s : float, optional
+        The field's fastest corrected times [s].
+    endurance_s : float, optional
+        The field's fastest corrected endurance total [s].
+    endurance_laps : int, optional
+        Laps of the fastest endurance team (Laps_Tmin).
+    co2_min_kg : float, optional
+        The field's lowest endurance CO2 [kg].
+    co2_min_laps : int, optional
+        Laps of that team (Laps_CO2min).
+    ef_max : float, optional
+        The field's best efficiency factor (default: max(own EF, 1)).
+    fsg_ef_best : float, optional
+        FSG: the field's smallest T^2 E [s^2 kWh].
+    laps_points : list of float, optional
+        Points for completing lap 1, 2, ... (default: 25 points shared evenly).
+    penalties : dict
+        ``acceleration_cones``, ``skidpad_cones``, ``autocross_cones``, ``autocross_off_course``: counts.
+    tracks : dict
+        Event -> the competition's track (a path or its SHA-1), for the ``track_not_competition`` warning.
+    from_cars : tuple
+        What :func:`field_competition` took from the cars scored (event names, ``"co2"``, ...).
+    source : str, default "<defaults>"
+        The file it was read from.
+    """
 
     name: str = "own field (defaults)"
     rules: str = "fsae"
@@ -195,7 +390,24 @@ _PENALTIES = ("acceleration_cones", "skidpad_cones", "autocross_cones", "autocro
 
 
 def load_competition(path) -> Competition:
-    """Read a ``competition.toml`` (see ``examples/competition.toml``)."""
+    """Read a competition file (``competition.toml``; see ``examples/competition.toml``, docs/energy.md).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file (at most 1 MiB): ``rules``, ``name``, ``[fastest]``, ``[efficiency]``,
+        ``[endurance] laps_points``, ``[penalties]``, ``[tracks]``.
+
+    Returns
+    -------
+    Competition
+        The competition's data.
+
+    Raises
+    ------
+    qsslap.InputError
+        A bad file, an unknown section or key, or a bad value, naming the file and the key.
+    """
     path = Path(path)
     doc = parse_toml(path, read_text_file(path, max_bytes=MAX_TOML_FILE_BYTES))  # bounded, a FIFO refused
     comp = Competition(source=str(path))
@@ -278,8 +490,25 @@ def endurance_totals(ev) -> dict:
 
 def field_competition(cars: list, comp: Competition | None = None, rules: str | None = None,
                       electric=None) -> Competition:
-    """``comp`` with its missing field data taken from ``cars`` (a list of ``run_all`` results):
-    the fastest times and the lowest CO2 of these cars, and the best EF among them."""
+    """A competition with its missing field data taken from the cars scored together.
+
+    Parameters
+    ----------
+    cars : list of dict
+        `qsslap.run_all` results (event -> EventResult), one per car.
+    comp : Competition, optional
+        What is known of the field (default: nothing).
+    rules : {None, "fsae", "fsg"}, optional
+        The formulas (default: ``comp.rules``).
+    electric : list of bool, optional
+        Per car, whether it is electric (None: from its endurance energy).
+
+    Returns
+    -------
+    Competition
+        A copy of ``comp`` with the fastest times, the lowest CO2 and the best EF of these cars
+        where it had none; ``from_cars`` names what was taken.
+    """
     from dataclasses import replace
 
     comp = replace(comp or Competition())
@@ -314,8 +543,24 @@ def field_competition(cars: list, comp: Competition | None = None, rules: str | 
 
 
 def score_field(cars: list, comp: Competition | None = None, rules: str | None = None, electric=None) -> list:
-    """Points of every car in ``cars`` (``run_all`` results); what ``comp`` leaves out comes from
-    these cars (:func:`field_competition`): the default field is the cars scored together."""
+    """Points of every car, scored as one field: what ``comp`` leaves out comes from these cars.
+
+    Parameters
+    ----------
+    cars : list of dict
+        `qsslap.run_all` results (event -> EventResult), one per car.
+    comp : Competition, optional
+        The competition's data (default: the cars' own field, :func:`field_competition`).
+    rules : {None, "fsae", "fsg"}, optional
+        The formulas (default: ``comp.rules``).
+    electric : list of bool, optional
+        Per car, whether it is electric (None: from its endurance energy).
+
+    Returns
+    -------
+    list of dict
+        One :func:`score_car` dict per car.
+    """
     full = field_competition(cars, comp, rules, electric)
     electric = electric or [None] * len(cars)
     return [score_car(c, full, rules, None if e is None else bool(e)) for c, e in zip(cars, electric)]
@@ -323,10 +568,27 @@ def score_field(cars: list, comp: Competition | None = None, rules: str | None =
 
 def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str | None = None, *, tracks=None,
                    starts=None, ds=None) -> list:
-    """Run the four events for every vehicle (``Vehicle`` objects) and score them as one field.
+    """Run the four events for every car and score them as one field (:func:`score_field`).
 
-    ``tracks`` / ``starts``: event -> track (path or Track) / "standing" | "rolling"; ``ds``: mesh
-    spacing [m].  Returns one :func:`score_car` dict per vehicle (:func:`score_field`).
+    Parameters
+    ----------
+    vehicles : list of qsslap.Vehicle
+        The cars.
+    comp : Competition, optional
+        The competition's data (default: the cars' own field).
+    rules : {None, "fsae", "fsg"}, optional
+        The formulas (default: ``comp.rules``).
+    tracks : dict, optional
+        Event -> track (a path or a Track), instead of the bundled track.
+    starts : dict, optional
+        Event -> ``"standing"`` or ``"rolling"``.
+    ds : float, optional
+        Mesh spacing [m].
+
+    Returns
+    -------
+    list of dict
+        One :func:`score_car` dict per car.
     """
     from ..simulation.events import EVENTS, run_event
 
@@ -360,17 +622,36 @@ def _is_electric(ek):
 
 def score_car(events: dict, comp: Competition | None = None, rules: str | None = None,
               electric: bool | None = None) -> dict:
-    """Points of one car from its ``run_all`` results (event -> EventResult).
+    """Points of one car from its event results.
 
-    Returns ``{event: {"time_s", "fastest_s", "points", "max_points", ...}, "total": points}``;
-    ``fastest_from`` says where the field's time came from: "competition" (the file), "cars" (the
-    cars scored together, :func:`field_competition`) or "own" (the car itself).
-    ``electric`` (None: from the endurance energy: battery, no tank) picks the EV EF_min; the CO2
-    is the endurance's ``co2_kg`` (electric: battery kWh x 0.65 kg/kWh, FSAE D.13).
+    An electric car whose endurance needs more than its battery holds (``battery_used_pct`` > 100)
+    does not finish: time points 0, laps points for the laps the battery covers, efficiency 0,
+    each with a ``reason``.
 
-    An electric car whose endurance needs more than its battery holds (``battery_used_pct`` >
-    100) does not finish: time points 0, laps points for the laps the battery covers
-    (:func:`battery_laps`), efficiency 0, each with a ``reason``.
+    Parameters
+    ----------
+    events : dict
+        Event name -> EventResult (`qsslap.run_all`); events left out are not scored.
+    comp : Competition, optional
+        The field's data; what it leaves out is the car's own result (it scores the maximum).
+    rules : {None, "fsae", "fsg"}, optional
+        The formulas (default: ``comp.rules``).
+    electric : bool, optional
+        Picks the EV EF_min (None: from the endurance energy: a battery and no tank). The CO2 is
+        the endurance's ``co2_kg`` (electric: battery kWh x 0.65 kg/kWh, FSAE D.13).
+
+    Returns
+    -------
+    dict
+        Per event ``{"time_s", "fastest_s", "fastest_from", "points", "max_points", ...}``
+        (``fastest_from``: ``"competition"``, ``"cars"`` or ``"own"``; endurance also
+        ``time_points``, ``laps_points``, ``laps``), ``"efficiency"`` (``ef``, ``co2_kg``,
+        ``eligible``, ``points``, ...), ``"total"`` (the points), ``"rules"`` and ``"competition"``.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        Unknown ``rules``.
     """
     comp = comp or Competition()
     rules = rules or comp.rules

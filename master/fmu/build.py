@@ -191,9 +191,23 @@ def _need(module: str, extra: str, what: str):
 
 
 def default_fmu_path(fmi: int = 2) -> Path:
-    """Where the default FMU lives: ``qsslap.io.cache.cache_root()/fmu/QSSVehicle-<digest>.fmu`` (built on first use
-    by :func:`qsslap.fmu.backend.resolve_fmu_path`; the digest changes with the sources); ``fmi=3``:
-    ``QSSVehicle3-<digest>.fmu``."""
+    """Where the default FMU lives: ``cache_root()/fmu/QSSVehicle-<digest>.fmu``.
+
+    Built on first use by the FMU backend (:func:`qsslap.fmu.backend.resolve_fmu_path`); the digest
+    changes with the build inputs (sources, physics, default vehicle), so a changed qsslap builds
+    a new one. The cache root is `qsslap.io.cache.cache_root` (``$XDG_CACHE_HOME/qsslap``, default
+    ``~/.cache/qsslap``).
+
+    Parameters
+    ----------
+    fmi : {2, 3}, default 2
+        FMI 2.0, or FMI 3.0 (``QSSVehicle3-<digest>.fmu``).
+
+    Returns
+    -------
+    pathlib.Path
+        The path (the file may not exist yet).
+    """
     if fmi == 3:
         return _cache_root() / f"{MODEL_IDENTIFIER}3-{build_digest(fmi=3)[:12]}.fmu"
     return _cache_root() / f"{MODEL_IDENTIFIER}-{build_digest()[:12]}.fmu"
@@ -340,14 +354,42 @@ def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
 # ----------------------------------------------------------------------------- the build
 
 def build(vehicle_path=None, output=None, validate=True, *, native: bool = True, fmi: int = 2) -> Path:
-    """Build the FMU at ``output`` (default: :func:`default_fmu_path`) with default vehicle ``vehicle_path``
-    (default: the bundled ``vehicles/rs8.toml``); returns the path.
+    """Build the vehicle FMU (FMI 2.0 co-simulation, the native layer) from the installed package.
 
-    ``fmi``: 2 (FMI 2.0, pythonfmu and the native layer) or 3 (FMI 3.0 with pythonfmu3: :func:`build3`).
+    Parameters
+    ----------
+    vehicle_path : str or os.PathLike, optional
+        The default vehicle: the FMU's start values and its ``vehicle_file`` resource (default: the
+        bundled ``vehicles/rs8.toml``).
+    output : str or os.PathLike, optional
+        The FMU file (default: :func:`default_fmu_path`); its folder is made.
+    validate : bool or callable, default True
+        Run fmpy's validation (True), skip it (False), or a callable ``path -> list of problems``;
+        a problem raises :class:`BuildError` and keeps the file as ``OUTPUT.invalid``.
+    native : bool, default True
+        The Linux binary is qsslap's native layer (compiled with gcc; C hosts need no set-up);
+        False keeps pythonfmu's prebuilt library (no gcc needed; docs/fmu.md lists what is lost).
+    fmi : {2, 3}, default 2
+        2: FMI 2.0 (pythonfmu and the native layer); 3: FMI 3.0 (:func:`build3`).
 
-    ``validate``: run fmpy's validation (True), skip it (False), or a callable ``path -> list of problems``;
-    a problem raises :class:`BuildError` and keeps the file as ``<output>.invalid``.  ``native=False``
-    keeps pythonfmu's prebuilt Linux library (no gcc needed; docs/fmu.md lists what is lost).
+    Returns
+    -------
+    pathlib.Path
+        The FMU.
+
+    Raises
+    ------
+    BuildError
+        A bad ``fmi``, a missing extra (``pip install 'qsslap[fmu]'``), no compiler, or an FMU that
+        does not validate.
+    qsslap.InputError
+        A bad default vehicle file, or an output that cannot be written.
+
+    Examples
+    --------
+    >>> from qsslap.fmu.build import build
+    >>> build()                                   # the default FMU in the user cache
+    >>> build("my_car.toml", "dist/my_car.fmu")   # another default vehicle, another place
     """
     if fmi not in (2, 3):
         raise BuildError(f"fmi must be 2 or 3, got {fmi!r}")
@@ -450,7 +492,28 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     exception is fmi3Error with its reason logged; docs/fmu.md, "FMI 3.0 build"), the Windows library stays
     pythonfmu3's; the libpython hint ``resources/qssfmu_python.txt`` as in the FMI 2.0 build.  Arrays are
     FMI 3.0 arrays (``<Dimension start>``); the instantiationToken is the digest's GUID, no generation date,
-    sorted entries with fixed timestamps."""
+    sorted entries with fixed timestamps.
+
+    Parameters
+    ----------
+    vehicle_path : str or os.PathLike, optional
+        The default vehicle (default: the bundled ``vehicles/rs8.toml``).
+    output : str or os.PathLike, optional
+        The FMU file (default: ``default_fmu_path(fmi=3)``).
+    validate : bool or callable, default True
+        As for :func:`build` (fmpy's validation and :func:`array_problems`).
+
+    Returns
+    -------
+    pathlib.Path
+        The FMU.
+
+    Raises
+    ------
+    BuildError
+        pythonfmu3 or fmpy missing (``pip install 'qsslap[fmu3]'``), no compiler, or an FMU that
+        does not validate.
+    """
     pythonfmu3_sources()  # a clear error where pythonfmu3 is missing
     _need("fmpy", FMU3_EXTRA, "the FMI 3.0 build")
     from pythonfmu3 import FmuBuilder
@@ -543,8 +606,19 @@ def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool
 
 
 def validate_fmu(path: Path) -> list[str]:
-    """fmpy's validation of ``path`` (an empty list when it has nothing to say); for FMI 3.0 also
-    :func:`array_problems` (fmpy 0.3 does not compare an array's start values with its Dimension)."""
+    """fmpy's validation of an FMU; for FMI 3.0 also :func:`array_problems` (fmpy 0.3 does not
+    compare an array's start values with its Dimension).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The FMU file.
+
+    Returns
+    -------
+    list of str
+        The problems (empty: nothing to say).
+    """
     from fmpy.validation import validate_fmu as fmpy_validate
 
     problems = [str(p) for p in fmpy_validate(str(path))]
@@ -591,7 +665,19 @@ def array_problems(model_description: bytes) -> list[str]:
 
 
 def interface_table(path: Path) -> str:
-    """The FMU's variables as a Markdown table (arrays folded into one row ``key[1..n]``)."""
+    """An FMU's variables as a Markdown table (arrays folded into one row ``key[1..n]``).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The FMU file.
+
+    Returns
+    -------
+    str
+        The table: name, type, causality, unit (display unit), meaning; as ``qsslap build-fmu
+        --print-interface`` prints it.
+    """
     from fmpy import read_model_description
 
     md = read_model_description(str(path))

@@ -68,10 +68,31 @@ def _split(key: str):
 
 
 def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_overrides: bool = False):
-    """A commented TOML document of ``vehicle`` (every canonical key, with its unit and meaning).
+    """A commented TOML document of a vehicle: every canonical key, with its unit and meaning.
 
-    ``compat_overrides``: the shift speeds / top speed overrides go into ``[optimumlap]`` (they
-    came from an OptimumLap file) instead of ``drivetrain`` / the top level.
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The car.
+    title : str, optional
+        The first comment line's title (default: the car's name).
+    notes : sequence of str, default ()
+        More comment lines at the top.
+    compat_overrides : bool, default False
+        Put the stored shift speeds and top speed into the compat-only ``[optimumlap]`` table (they
+        came from an OptimumLap file) instead of ``drivetrain`` and the top level.
+
+    Returns
+    -------
+    tomlkit.TOMLDocument
+        The document (:func:`write_document` writes it; ``tomlkit.dumps`` gives its text).
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> from qsslap.io.vehicle_files import vehicle_document, write_document
+    >>> car = qsslap.load_vehicle("vehicles/rs8.toml").replace({"mass_kg": 265.0})
+    >>> write_document(vehicle_document(car, title="RS8, 10 kg heavier"), "rs8_heavy.toml")
     """
     doc = tomlkit.document()
     doc.add(tomlkit.comment(f"qsslap vehicle file: {title or vehicle.name}"))
@@ -119,7 +140,25 @@ def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_over
 
 
 def set_values(doc, changes: dict):
-    """Set canonical keys in a TOML document, keeping its comments; absent tables/keys are added."""
+    """Set canonical keys in a TOML document, keeping its comments and layout; absent tables and keys are added.
+
+    Parameters
+    ----------
+    doc : tomlkit.TOMLDocument
+        The document (changed in place).
+    changes : dict
+        Canonical key -> value, in the vehicle file's units.
+
+    Returns
+    -------
+    tomlkit.TOMLDocument
+        ``doc``.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        An unknown key (``changes``).
+    """
     for key, val in changes.items():
         if key not in BY_NAME:
             raise ArgumentError("changes", f"unknown parameter {key!r}")
@@ -167,9 +206,30 @@ def _write_checked(path: Path, data: bytes, read, overwrite: bool) -> Path:
 
 
 def write_document(doc, path, *, check: bool = True, overwrite: bool = False) -> Path:
-    """Write a TOML document by the one writer (atomically); ``check``: it must read back as a valid vehicle
-    before it replaces anything.  An existing ``path`` is replaced only with ``overwrite=True`` (else an
-    InputError naming it)."""
+    """Write a TOML document by the one writer (atomically, last).
+
+    Parameters
+    ----------
+    doc : tomlkit.TOMLDocument
+        The document.
+    path : str or os.PathLike
+        The ``.toml`` file.
+    check : bool, default True
+        The written file must read back as a valid vehicle before it replaces anything.
+    overwrite : bool, default False
+        Replace an existing file; else an existing ``path`` is refused.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path``.
+
+    Raises
+    ------
+    qsslap.InputError
+        ``path`` exists (without ``overwrite``), cannot be written, or the document is not a valid
+        vehicle (``check``), naming ``path``.
+    """
     from .outputs import check_new
 
     path = Path(path)
@@ -191,8 +251,31 @@ def vehicle_toml_document(path):
 
 
 def update_vehicle_file(src, out, changes: dict, *, overwrite: bool = False) -> Path:
-    """Write ``out`` (``.toml``): the vehicle file ``src`` with canonical keys changed, comments kept.  An
-    existing ``out`` is replaced only with ``overwrite=True`` (else an InputError naming it, before any work)."""
+    """Write a vehicle file with some canonical keys changed, its comments and layout kept.
+
+    The calibrated car of ``qsslap correlate --write``. An ``.OLVeh`` input is converted to TOML first.
+
+    Parameters
+    ----------
+    src : str or os.PathLike
+        The vehicle file (``.toml`` or ``.OLVeh``).
+    out : str or os.PathLike
+        The ``.toml`` file written; not ``src``.
+    changes : dict
+        Canonical key -> new value, in the vehicle file's units.
+    overwrite : bool, default False
+        Replace an existing ``out``; else it is refused before any work.
+
+    Returns
+    -------
+    pathlib.Path
+        ``out``.
+
+    Raises
+    ------
+    qsslap.InputError
+        A bad ``src``, an ``out`` that exists or is ``src``, or changes that make no valid vehicle.
+    """
     out = check_output(src, out, (".toml",), overwrite=overwrite)
     load_vehicle(src)
     doc = set_values(vehicle_toml_document(src), changes)
@@ -399,12 +482,34 @@ def not_in_olveh(vehicle, written) -> list[str]:
 # ----------------------------------------------------------------------------- convert
 
 def convert(src, out, *, overwrite: bool = False) -> dict:
-    """``qsslap vehicle convert``: ``.OLVeh`` -> ``.toml`` or ``.toml`` -> ``.OLVeh`` (by extension).
+    """``qsslap vehicle convert``: ``.OLVeh`` to ``.toml``, or ``.toml`` to ``.OLVeh``, by extension.
 
-    Returns ``{"output": Path, "vehicle": Vehicle written (read back), "not_carried": [keys]}``:
-    ``not_carried`` lists the qsslap parameters an ``.OLVeh`` has no record for (left out).  The output is
-    read back as a vehicle before it replaces anything; an existing ``out`` is replaced only with
-    ``overwrite=True`` (the command line does), else refused before any work.
+    An ``.OLVeh`` becomes a commented TOML (OptimumLap's stored shift speeds and top speed in the
+    compat-only ``[optimumlap]`` table, what qsslap does not model in ``[optimumlap.file]``); a
+    TOML becomes an ``.OLVeh`` with its SHA-1 trailer, byte for byte the original where the TOML
+    came from one. The output is read back as a vehicle before it replaces anything.
+
+    Parameters
+    ----------
+    src : str or os.PathLike
+        The vehicle file (``.OLVeh`` or ``.toml``).
+    out : str or os.PathLike
+        The output, of the other kind; not ``src``.
+    overwrite : bool, default False
+        Replace an existing ``out`` (the command line does); else it is refused before any work.
+
+    Returns
+    -------
+    dict
+        ``output`` (the path), ``vehicle`` (the car written, read back) and ``not_carried`` (the
+        canonical keys an ``.OLVeh`` has no record for, left out).
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        An input or output of the wrong extension, or an output that is the input.
+    qsslap.InputError
+        A bad input file, or an output that exists (without ``overwrite``) or cannot be written.
     """
     src = Path(src)
     kind = src.suffix.lower()

@@ -282,8 +282,19 @@ def _details(summary, inner):
 
 
 def report_files(out_dir) -> list[Path]:
-    """The files of a report in ``out_dir`` that are there now: ``report.html``, ``report.md`` and the report's
-    figures in ``figures/`` (the vehicle figures and ``<event>_*.png``)."""
+    """The files of a report in a folder that are there now.
+
+    Parameters
+    ----------
+    out_dir : str or os.PathLike
+        The report's folder.
+
+    Returns
+    -------
+    list of pathlib.Path
+        ``report.html``, ``report.md`` and the report's figures in ``figures/`` (the vehicle
+        figures and ``<event>_*.png``), those that exist.
+    """
     out = Path(out_dir)
     figdir = out / "figures"
     found = [p for p in (out / "report.html", out / "report.md") if os.path.lexists(p)]
@@ -303,16 +314,46 @@ def build_report(vehicle_paths, out_dir, *, tracks=None, starts=None, ds=None, c
     differences marked, the vehicle KPIs, the points, then per event the overlay figures of
     :func:`.plots.event_figures` and a short KPI table (the full table behind a fold).
 
-    ``tracks`` / ``starts`` map event -> track path / "standing" | "rolling"; ``competition``
-    is a :class:`~qsslap.analysis.points.Competition` (what it leaves out: the best of these cars,
-    :func:`~qsslap.analysis.points.score_field`); ``labels``: the cars' names (default
-    :func:`~qsslap.analysis.labels.vehicle_labels`).  Returns ``(html_path, md_path, scores)`` (scores: one
-    :func:`~qsslap.analysis.points.score_car` dict per car).
+    Every file is written by the one writer (:func:`qsslap.io.outputs.atomic_write`); images are
+    inlined in the page as base64 PNG (it reads offline on its own), the Markdown links the PNG
+    files in ``OUT_DIR/figures/``.
 
-    Every file is written by the one writer (:func:`qsslap.io.outputs.atomic_write`).  A report already in
-    ``out_dir`` (:func:`report_files`: the page, its Markdown or one of its figures) is replaced only with
-    ``overwrite=True`` (the command line does: a re-run replaces the report); else
-    it is refused before any work (an InputError naming the file), nothing written.
+    Parameters
+    ----------
+    vehicle_paths : list of str or os.PathLike
+        The cars' vehicle files (``.toml`` or ``.OLVeh``); the first is the reference of the deltas.
+    out_dir : str or os.PathLike
+        The report's folder (made).
+    tracks : dict, optional
+        Event -> track file, instead of the bundled track.
+    starts : dict, optional
+        Event -> ``"standing"`` or ``"rolling"``, overriding the event's start.
+    ds : float, optional
+        Mesh spacing [m] (default 0.5 m).
+    competition : qsslap.analysis.points.Competition, optional
+        The competition's fastest times and CO2 (`qsslap.analysis.points.load_competition`); what
+        it leaves out is the best of these cars (`qsslap.analysis.points.score_field`).
+    rules : {None, "fsae", "fsg"}, optional
+        The points formulas (default: the competition's, else FSAE).
+    labels : list of str, optional
+        The cars' names (default: their files' names, made unique:
+        `qsslap.analysis.labels.vehicle_labels`).
+    overwrite : bool, default False
+        Replace a report already in ``out_dir`` (:func:`report_files`: the page, its Markdown or
+        one of its figures; the command line does); else it is refused before any work, nothing
+        written.
+
+    Returns
+    -------
+    html_path, md_path : pathlib.Path
+        ``report.html`` and ``report.md``.
+    scores : list of dict
+        The points of each car (`qsslap.analysis.points.score_car`).
+
+    Raises
+    ------
+    qsslap.InputError
+        A bad vehicle, track or output, naming it.
     """
     from qsslap_vehicle.vehicle import load_vehicle
 

@@ -44,7 +44,19 @@ def _limit(k):
 
 
 def figure_track_map(track: Track):
-    """The track's line coloured by signed curvature (left positive), as a matplotlib Figure."""
+    """The track's line coloured by signed curvature [1/m] (left positive), on one symmetric scale.
+
+    Parameters
+    ----------
+    track : qsslap.Track
+        The track; its line is ``track.meta``'s ``x_m``/``y_m`` where an importer left them,
+        else integrated from the curvature.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (Agg canvas; not shown, not written).
+    """
     from matplotlib.collections import LineCollection
     from matplotlib.figure import Figure
 
@@ -79,7 +91,19 @@ def figure_track_map(track: Track):
 
 
 def figure_curvature(track: Track):
-    """Curvature against distance (filtered, with the raw source curvature behind), a Figure."""
+    """Curvature [1/m] against distance [m]: the track's, with the raw source curvature behind it where known.
+
+    Parameters
+    ----------
+    track : qsslap.Track
+        The track; ``track.meta``'s ``raw_s_m``/``raw_curvature_1pm`` (set by the importers) are
+        drawn as points behind the filtered curvature.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        The figure (Agg canvas; not shown, not written).
+    """
     from matplotlib.figure import Figure
 
     s, k, _, _ = track_line(track)
@@ -108,8 +132,9 @@ def write_track_plots(track: Track, directory, stem: str | None = None, formats=
 
     Parameters
     ----------
-    track : Track
-    directory : path
+    track : qsslap.Track
+        The track.
+    directory : str or os.PathLike
         Created if missing.
     stem : str, optional
         File name stem (default: the track name, made file-safe).
