@@ -5,7 +5,7 @@ chromedriver through selenium, as the browser tests), and times, in the page's o
 ``input`` event of a new ``mass_kg`` (the moment the user's keystroke lands) to the charts redrawn
 with the new results, for all four events on the bundled tracks.  The time includes the page's
 debounce (``DEBOUNCE_MS``), the request, the four events, the comparison and the SVG drawing.
-Prints min, median and max over ``--repeat`` changes.  Target (issue 13): under 0.5 s.
+Prints min, median and max over ``--repeat`` changes.  Target: under 0.5 s.
 
 ``--memory``: the app's peak memory under 1 GB bodies instead.  Starts the app in a subprocess, opens a
 session, then sends 1 GB to ``/api/edit`` and to ``/api/upload``, each streamed from the client twice:

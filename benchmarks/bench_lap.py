@@ -11,7 +11,7 @@ each from a fresh copy of the Track (``dataclasses.replace``), so the mesh is bu
 every timed call; beside the plain-Python per-node loops of the same algorithm (the very same
 pass and KPI functions and physics, not compiled: ``qsslap.solver.passes``,
 ``qsslap.solver.kpis``), measured in the same run, with the mesh also built inside, and their
-ratio.  Targets (issue 14): lap_time <= 1.5 ms, kpis <= 2 ms, with the mesh built inside.
+ratio.  Targets: lap_time <= 1.5 ms, kpis <= 2 ms, with the mesh built inside.
 Then the same calls on one Track, which keeps its mesh (``Track.mesh``): a loop over setups on
 one track meshes it once.
 

@@ -1,7 +1,7 @@
 """Sweep benchmark: 10 000 setups of the FSAE Michigan Endurance 2014 lap (ds = 0.25 m), native backend.
 
     python benchmarks/bench_sweep.py [--setups 10000] [--kpis time|full] [--threads N] [--track PATH]
-    python benchmarks/bench_sweep.py --user      # the user's sweep of issue 14 (see below)
+    python benchmarks/bench_sweep.py --user      # the user's 3-parameter sweep (see below)
 
 Default: a Latin-hypercube sweep of mass, grip, downforce, drag and frontal area (6 parameters)
 through the sweeps module's ``run_sweep`` (the batched solver, rows written to a CSV as it
@@ -15,7 +15,7 @@ with its default KPIs (full), chunk and seed, as the command runs it.  Prints wa
 (``time.process_time``: all threads of the process) for the whole sweep, per setup, and of the
 batched solver alone (``simulate_batch`` on all setups, no CSV), beside the one-at-a-time rate
 of ``qsslap.simulate(vehicle.replace(changes), track)`` (each replaced vehicle computes its
-shift-speed crossover, as a user's loop would).  Targets (issue 14, 2 cores): ``--kpis time`` <= 6 s, ``--user`` <= 8 s.
+shift-speed crossover, as a user's loop would).  Targets (2 cores): ``--kpis time`` <= 6 s, ``--user`` <= 8 s.
 The compile (or cache load) of the numba functions is timed separately by a warm-up; the mesh
 is built inside every timed call (``simulate_batch`` and ``simulate`` mesh the Track).
 """

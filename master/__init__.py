@@ -17,11 +17,11 @@ What is here, the package face:
 * errors: `InputError` (a bad file, naming the file, the field and what is wrong) and
   `ArgumentError` (a bad argument, naming the parameter).
 
-Further modules: `qsslap.sweeps` (the parts of a sweep) and `qsslap.sweeps.sensitivity`,
-`qsslap.analysis.compare` (the paper's tables), `qsslap.analysis.points` (FSAE and FSG points),
-`qsslap.analysis.correlate` (the model fitted to a logged lap), `qsslap.analysis.warnings`,
-`qsslap.present.plots`, `qsslap.present.track_plots` and `qsslap.present.report` (figures and
-the design-review report), `qsslap.io.importers` and `qsslap.io.vehicle_files` (track data and
+Further modules: `qsslap.sweeps` (the parts of a sweep), `qsslap.sweeps.sensitivity` and
+`qsslap.sweeps.plots`, `qsslap.analysis.compare` (the paper's tables), `qsslap.analysis.points`
+(FSAE and FSG points), `qsslap.analysis.correlate` (the model fitted to a logged lap),
+`qsslap.present.plots`, `qsslap.present.track_plots` and `qsslap.present.report` (figures and the
+design-review report), `qsslap.io.importers` and `qsslap.io.vehicle_files` (track data and
 vehicle files), `qsslap.fmu.build` (the vehicle FMU) and `qsslap.cosim` (the closed-loop
 co-simulation).
 

@@ -75,13 +75,40 @@ EVENT_KEYS = tuple(r[0] for r in EVENT_ROWS)
 
 
 def default_events(tracks=None) -> tuple[str, ...]:
-    """The events with a bundled track (or a given one)."""
+    """The events that have a track: a bundled one, or one given.
+
+    Parameters
+    ----------
+    tracks : dict, optional
+        Event -> track given.
+
+    Returns
+    -------
+    tuple of str
+        Event names, in the order acceleration, skidpad, autocross, endurance.
+    """
     tracks = tracks or {}
     return tuple(e for e in EVENTS if e in tracks or DEFAULT_TRACKS[e].exists())
 
 
 def vehicle_section(vehicle) -> dict:
-    """Tables 2, 3 and 5 of one car (SI)."""
+    """Tables 2, 3 and 5 of one car, SI.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The car.
+
+    Returns
+    -------
+    dict
+        ``vehicle_kpis`` (the keys of :data:`VEHICLE_ROWS`: top speeds [m/s], traction limit [N]
+        and its speed, 0-100 km/h and 0-100 m times [s], 100-0 km/h braking distance [m] and time,
+        forces at 100 km/h [N]; OptimumLap's Euler definitions beside the exact values),
+        ``shift_speeds_mps`` (``crossover`` and ``stored`` up-shift speeds [m/s]) and
+        ``top_speeds_mps`` (the top speed [m/s] with the resistive forces on one by one, keys of
+        :data:`TOP_SPEED_ROWS`).
+    """
     k = vk.vehicle_kpis(vehicle)
     return {
         "vehicle_kpis": {key: k[key] for key, *_ in VEHICLE_ROWS},
@@ -91,9 +118,29 @@ def vehicle_section(vehicle) -> dict:
 
 
 def event_section(vehicle, events, tracks=None, starts=None, *, compat=None, ds=None, results=None) -> dict:
-    """Tables 6-8 of one car: event -> the KPIs of :data:`EVENT_ROWS` (SI).
+    """Tables 6-8 of one car: each event's KPIs of :data:`EVENT_ROWS`, SI.
 
-    ``results`` (a dict), if given, collects each event's main run: event -> [Result, ...].
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The car.
+    events : sequence of str
+        Event names.
+    tracks : dict, optional
+        Event -> Track or track file (default: the bundled track).
+    starts : dict, optional
+        Event -> ``"standing"`` or ``"rolling"``.
+    compat : {None, "optimumlap"}, optional
+        OptimumLap 1.0.5's numerics.
+    ds : float or dict, optional
+        Mesh spacing [m]: one value, or event -> value.
+    results : dict, optional
+        Collects each event's main run: event -> list of qsslap.Result (appended to).
+
+    Returns
+    -------
+    dict
+        Event -> KPI name -> value (SI; with ``battery_used_pct`` [%] where the car has a battery).
     """
     tracks, starts = tracks or {}, starts or {}
     out = {}
@@ -109,13 +156,43 @@ def event_section(vehicle, events, tracks=None, starts=None, *, compat=None, ds=
 
 
 def compare(vehicles, events=None, tracks=None, starts=None, *, compat=None, ds=None, results=None) -> dict:
-    """Everything the tables show, SI: ``{"events": [...], "vehicles": [{name, source, ...}], "warnings": [...]}``
-    (``warnings``: :mod:`.warnings` records with the vehicle file they concern).
+    """The paper's tables for any number of cars, side by side: everything they show, SI.
 
-    ``vehicles``: Vehicle objects; ``events``: names (default: those with a track);
-    ``tracks``: event -> Track or path; ``starts``: event -> "standing"/"rolling";
-    ``ds``: mesh spacing [m] (one value, or event -> value); ``results`` (a dict), if given,
-    collects the runs: event -> [Result per car].
+    Parameters
+    ----------
+    vehicles : list of qsslap.Vehicle
+        The cars (at least one).
+    events : sequence of str, optional
+        Event names (default: those with a track, :func:`default_events`).
+    tracks : dict, optional
+        Event -> Track or track file, instead of the bundled track.
+    starts : dict, optional
+        Event -> ``"standing"`` or ``"rolling"``.
+    compat : {None, "optimumlap"}, optional
+        OptimumLap 1.0.5's numerics.
+    ds : float or dict, optional
+        Mesh spacing [m]: one value, or event -> value.
+    results : dict, optional
+        Collects the runs: event -> list of qsslap.Result, one per car (appended to).
+
+    Returns
+    -------
+    dict
+        ``events`` (the names), ``compat``, ``vehicles`` (per car: ``name``, ``source``, the
+        :func:`vehicle_section` entries and ``events``: the :func:`event_section`) and ``warnings``
+        (`qsslap.analysis.warnings` records, each with the ``vehicle`` file it concerns).
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        An unknown event (``events``, ``tracks``, ``starts``) or no vehicle.
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> from qsslap.analysis.compare import compare, format_tables
+    >>> cars = [qsslap.load_vehicle(f"vehicles/{n}.toml") for n in ("rs8", "rs9")]
+    >>> print(format_tables(compare(cars, events=["skidpad"])))
     """
     tracks = dict(tracks or {})
     for argument, given in (("tracks", tracks), ("starts", starts or {})):
@@ -178,7 +255,18 @@ def _table(title, rows, names):
 
 
 def table_rows(data) -> dict:
-    """Section title -> rows (label, display unit, cells), as :func:`format_tables` prints them."""
+    """The tables' rows as :func:`format_tables` prints them, in display units.
+
+    Parameters
+    ----------
+    data : dict
+        What :func:`compare` returns.
+
+    Returns
+    -------
+    dict
+        Section title -> list of ``(label, display unit, [cell text per car])``.
+    """
     cars = data["vehicles"]
     sections = {}
     sections["Vehicle KPIs (Table 5)"] = [
@@ -206,5 +294,18 @@ def table_rows(data) -> dict:
 
 
 def format_tables(data) -> str:
+    """The tables as text, one column per car, in display units (km/h, g, kJ, ...).
+
+    Parameters
+    ----------
+    data : dict
+        What :func:`compare` returns (a car's ``label`` entry, where every car has one, heads its
+        column; else the cars' names, made unique).
+
+    Returns
+    -------
+    str
+        The tables, one per section, separated by blank lines.
+    """
     names = _column_names(data["vehicles"])
     return "\n\n".join(_table(title, rows, names) for title, rows in table_rows(data).items())

@@ -37,16 +37,48 @@ FACTORS = {"grip": "scaling.grip_factor", "power": "scaling.power_factor", "aero
 HUBER_K = 1.345  #: Huber threshold in robust standard deviations (95 % efficiency for Gaussian noise)
 FD_STEP = 2e-3  #: relative finite-difference step of the Jacobian
 BOUNDS = (0.2, 5.0)  #: multipliers are kept in this range
-#: the log importer's curvature filter [m] and station spacing [m] for a correlation: finer than
-#: ``track import``'s 0.5 m and 1 m, since the apex curvature of every short corner sets a speed
-#: the fit sees (the channels are despiked by a running median first: docs/correlation.md)
+#: the log importer's curvature filter [m] for a correlation: finer than ``track import``'s 0.5 m,
+#: since the apex curvature of every short corner sets a speed the fit sees (the channels are
+#: despiked by a running median first: docs/correlation.md)
 SMOOTH_M = 0.25
+#: the log importer's station spacing [m] for a correlation (``track import``'s: 1 m)
 TRACK_DS_M = 0.5
 
 
 @dataclass
 class CorrelationResult:
-    """What :func:`correlate` found.  SI throughout."""
+    """What :func:`correlate` found, SI throughout.
+
+    Attributes
+    ----------
+    vehicle : qsslap.Vehicle
+        The calibrated car (the fitted factors applied).
+    baseline : qsslap.Vehicle
+        The car as given.
+    track : qsslap.Track
+        The track built from the log.
+    fit : tuple of str
+        The fitted factors' names (``grip``, ``power``, ``aero``).
+    multipliers : dict
+        Name -> fitted multiplier of the car's scaling factor.
+    std_errors : dict
+        Name -> standard error of the multiplier.
+    factors : dict
+        Scaling key -> its value in the calibrated car.
+    lap_time_log_s : float
+        The logged lap time [s].
+    lap_time_before_s, lap_time_after_s : float
+        The simulated lap time [s] of the car as given and calibrated.
+    rms_before_mps, rms_after_mps : float
+        RMS of the speed residual [m/s], before and after the fit.
+    iterations : int
+        Iterations of the fit.
+    overlay : dict
+        Arrays for the overlay plot: ``s_log_m``, ``v_log_mps``, ``t_log_s`` (the log),
+        ``s_sim_m``, ``v_before_mps``, ``v_after_mps``, ``t_before_s``, ``t_after_s`` (the
+        simulations), ``dt_before_s``, ``dt_after_s`` (running time difference simulated - logged
+        at the logged samples) [m, m/s, s].
+    """
 
     vehicle: object  #: the calibrated vehicle (factors applied)
     baseline: object  #: the vehicle as given
@@ -65,14 +97,23 @@ class CorrelationResult:
 
     @property
     def lap_time_error_before_s(self) -> float:
+        """Simulated - logged lap time [s] of the car as given."""
         return self.lap_time_before_s - self.lap_time_log_s
 
     @property
     def lap_time_error_after_s(self) -> float:
+        """Simulated - logged lap time [s] of the calibrated car."""
         return self.lap_time_after_s - self.lap_time_log_s
 
     def summary(self) -> dict:
-        """The numbers as one JSON-able dict."""
+        """The numbers as one JSON-able dict (what ``qsslap correlate --json`` prints).
+
+        Returns
+        -------
+        dict
+            ``fit``, ``multipliers``, ``std_errors``, ``factors``, the lap times and their errors [s],
+            the RMS residuals [m/s], ``iterations``, ``track_length_m`` [m] and ``samples``.
+        """
         return {
             "fit": list(self.fit),
             "multipliers": dict(self.multipliers),
@@ -92,7 +133,23 @@ class CorrelationResult:
 
 
 def parse_fit(fit) -> tuple:
-    """``"grip,power"`` or a sequence of names -> a tuple of factor names (checked)."""
+    """The factor names to fit, checked.
+
+    Parameters
+    ----------
+    fit : str or sequence of str
+        ``"grip,power"`` or a sequence of names, some of ``grip``, ``power``, ``aero``.
+
+    Returns
+    -------
+    tuple of str
+        The names.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        No name, an unknown one, or one given twice (``fit``).
+    """
     names = [x.strip() for x in fit.split(",")] if isinstance(fit, str) else list(fit)
     names = [x for x in names if x]
     if not names:
@@ -116,8 +173,24 @@ def running_median(x, closed, width=3):
 
 
 def read_log(path) -> dict:
-    """The channels of a logged lap as the log importer reads them (its column names and units):
-    ``s_m`` or ``t_s`` (None where absent), ``v_mps``, ``ay_mps2`` or ``yaw_rate_radps``."""
+    """The channels of a logged lap, as the log importer reads them (its column names and units).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The log CSV (docs/track-import.md, "log").
+
+    Returns
+    -------
+    dict
+        ``s_m`` [m] or ``t_s`` [s] (None where absent), ``v_mps`` [m/s], ``ay_mps2`` [m/s^2] or
+        ``yaw_rate_radps`` [rad/s] (None where absent), as float arrays, and ``source``.
+
+    Raises
+    ------
+    qsslap.InputError
+        A file that is not such a log, naming the file and the column.
+    """
     from ..io.importers.log import LOG_AY, LOG_DIST, LOG_SPEED, LOG_TIME, LOG_YAW
     from ..io.tables import read_table
 
@@ -151,11 +224,37 @@ def read_log(path) -> dict:
 
 
 def log_track(log: dict, *, closed=True, smooth_m=None, ds=None, median=3, name="log"):
-    """(track, distance [m], time [s]) of a logged lap: the log importer's
-    :func:`~qsslap.io.importers.log.track_from_log` on the channels after a running median of
-    ``median`` samples (so that sensor noise does not become curvature noise, which would lower
-    every corner limit: the solver takes minima); the distance is integrated from the filtered
-    speed (unless the log has a distance channel), the time from the speed where absent."""
+    """The track, distance and time of a logged lap: the log importer on the channels after a running median.
+
+    The median (so that sensor noise does not become curvature noise, which would lower every
+    corner limit: the solver takes minima) is followed by
+    `qsslap.io.importers.track_from_log`; the distance is integrated from the filtered speed
+    (unless the log has a distance channel), the time from the speed where absent.
+
+    Parameters
+    ----------
+    log : dict
+        What :func:`read_log` returns.
+    closed : bool, default True
+        The log is one lap (False: an open run).
+    smooth_m : float, optional
+        The importer's curvature filter [m] (default its own).
+    ds : float, optional
+        The importer's station spacing [m] (default its own).
+    median : int, default 3
+        Samples of the running median (odd).
+    name : str, default "log"
+        The track's name.
+
+    Returns
+    -------
+    track : qsslap.Track
+        The station track.
+    s : numpy.ndarray
+        Distance [m] at each logged sample, from 0.
+    t : numpy.ndarray
+        Time [s] at each logged sample, from 0.
+    """
     from ..io.importers.log import distance_from_time, track_from_log
 
     v = np.maximum(running_median(log["v_mps"], closed, median), 0.0)
@@ -192,19 +291,52 @@ def _lap(vehicle, track, ds, start_speed_mps, clip=False):
 
 def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, smooth_m=SMOOTH_M,
               track_ds=TRACK_DS_M, closed=True, start_speed_mps=None, max_iterations=30) -> CorrelationResult:
-    """Fit the scaling factors ``fit`` of ``vehicle`` to the logged lap ``log_path``.
+    """Fit scaling factors of a car to a logged lap: robust least squares on speed over distance.
 
-    ``vehicle``: a :class:`~qsslap_vehicle.vehicle.Vehicle` or a vehicle file; ``kind``: the log
-    importer (``log``); ``ds``: the simulation's mesh spacing [m]; ``smooth_m``, ``track_ds``: the
-    importer's curvature filter and station spacing [m] (:data:`SMOOTH_M`, :data:`TRACK_DS_M`);
-    ``closed``: the log is one lap (False: an open run); ``start_speed_mps``: an open log's start speed
-    (default: the first logged speed, at most the car's top speed; a given one above it is refused).
-    A log of more than :data:`~qsslap.model.limits.MAX_TABLE_LINES` lines is refused before it is read into
-    cells, one longer than :data:`~qsslap.model.limits.MAX_CORRELATE_LENGTH_M` before the fit.  ``overlay`` of the
-    result holds ``s_log_m``,
-    ``v_log_mps``, ``t_log_s`` (the log), ``s_sim_m``, ``v_before_mps``, ``v_after_mps``,
-    ``t_before_s``, ``t_after_s`` (the simulations) and ``dt_before_s``, ``dt_after_s`` (running
-    time difference simulated - logged at the logged samples).
+    The car is simulated on the track built from the log (the periodic lap of a closed log, a
+    standing or given start otherwise) and the chosen factors (multipliers of the car's own
+    ``scaling.grip_factor``, ``scaling.power_factor``, ``scaling.aero_factor``) are fitted by
+    Levenberg-Marquardt on the Huber loss, with standard errors inflated for the residuals'
+    autocorrelation (docs/correlation.md).
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle or str or os.PathLike
+        The car, or its vehicle file.
+    log_path : str or os.PathLike
+        The logged lap (``t_s,v_mps,ay_mps2`` or yaw rate, read as ``track import --kind log`` reads it).
+    kind : {"log"}, default "log"
+        The importer: a logged lap.
+    fit : str or sequence of str, default ("grip", "power")
+        The factors to fit (:func:`parse_fit`).
+    ds : float, optional
+        The simulation's mesh spacing [m] (default 0.5 m).
+    smooth_m : float, default 0.25
+        The importer's curvature filter [m] (:data:`SMOOTH_M`).
+    track_ds : float, default 0.5
+        The importer's station spacing [m] (:data:`TRACK_DS_M`).
+    closed : bool, default True
+        The log is one lap (False: an open run).
+    start_speed_mps : float, optional
+        An open log's start speed [m/s] (default: the first logged speed, at most the car's top
+        speed; a given one above it is refused).
+    max_iterations : int, default 30
+        Most iterations of the fit.
+
+    Returns
+    -------
+    CorrelationResult
+        The calibrated car, the multipliers and their standard errors, the lap times before and
+        after, and the arrays of the overlay plot.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        A bad ``kind``, ``fit`` or ``max_iterations``.
+    qsslap.InputError
+        A bad log (more than ``qsslap.model.limits.MAX_TABLE_LINES`` lines is refused before it is
+        read; longer than ``qsslap.model.limits.MAX_CORRELATE_LENGTH_M``, before the fit), or a
+        factor of 0 in the car.
     """
     from qsslap_vehicle.vehicle import Vehicle, load_vehicle
 
@@ -334,11 +466,28 @@ def _std_errors(jac, w, r):
 
 def plot_correlation(result: CorrelationResult, directory, stem="correlation", formats=("png", "svg"), *,
                      overwrite=False) -> list:
-    """The overlay: logged and simulated speed (before and after the fit) over distance, and the
-    running time difference simulated - logged.  Written as ``DIR/<stem>.png`` and ``.svg`` (the folder made
-    if missing) by the one writer; an existing file is replaced only with ``overwrite=True`` (the command
-    line does: a re-run replaces its figures), else refused (an InputError naming it) with
-    nothing written."""
+    """The overlay figure: logged and simulated speed (before and after the fit) over distance, and
+    the running time difference simulated - logged.
+
+    Parameters
+    ----------
+    result : CorrelationResult
+        What :func:`correlate` returned.
+    directory : str or os.PathLike
+        The folder (made if missing).
+    stem : str, default "correlation"
+        The file name's stem: ``DIR/STEM.png`` and ``.svg``.
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace files already there (the command line does); else an existing one is refused,
+        nothing written.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written (by the one writer).
+    """
     import matplotlib
 
     matplotlib.use("Agg")

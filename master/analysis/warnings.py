@@ -1,4 +1,4 @@
-"""Warnings where a number stops meaning what it seems (issue 11): pure functions over results.
+"""Warnings where a number stops meaning what it seems: pure functions over results.
 
 Each function returns a list of :class:`Caveat` records (``code``, ``message``, ``subject``);
 the command line prints them under ``warnings:``, its JSON output holds them as a ``warnings`` list,

@@ -22,13 +22,32 @@ import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, InputError
 
+#: the time column of a sweep table: ``time_s`` for an event, ``lap_time_s`` for a track
 TIME_COLUMNS = ("time_s", "lap_time_s")
 #: target column -> True where higher is better
 HIGHER_IS_BETTER = {"points": True, "efficiency_points": True}
 
 
 def sweep_layout(table) -> tuple[list[str], str]:
-    """(parameter columns, time column) of a sweep table: the columns between ``setup`` and the time."""
+    """The parameter columns and the time column of a sweep table.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep table (`qsslap.sweeps.read_table`).
+
+    Returns
+    -------
+    params : list of str
+        The columns between ``setup`` and the time (the swept keys).
+    time_column : str
+        ``time_s`` (an event) or ``lap_time_s`` (a track).
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        Not a sweep table (``table``).
+    """
     cols = list(table.columns)
     idx = next((i for i, c in enumerate(cols) if c in TIME_COLUMNS), None)
     if not cols or cols[0] != "setup" or idx is None:
@@ -47,11 +66,33 @@ def _valid(table, target_column):
 
 
 def best_setup(table, params, target_column, baseline=None) -> dict:
-    """The best row (lowest time; highest ``points``) and its change against ``baseline``.
+    """The best setup of a sweep table (the lowest time; the highest points) and its change against the baseline.
 
-    ``baseline``: None, or a dict of parameter values, optionally with ``target_column`` (its
-    value at the baseline).  Returns ``setup``, ``target``, ``value``, ``params`` and, with a
-    baseline, ``baseline``, ``change`` (best - baseline per parameter) and ``value_change``.
+    Rows with an ``error`` or no value are left out.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep table.
+    params : list of str
+        The parameter columns.
+    target_column : str
+        What "best" is judged by: a time (lowest), ``points`` or ``efficiency_points`` (highest).
+    baseline : dict, optional
+        The baseline's parameter values (in the table's units), optionally with ``target_column``
+        (its value at the baseline) (:func:`sweep_baseline`).
+
+    Returns
+    -------
+    dict
+        ``setup``, ``target``, ``value``, ``params`` (the best row's values), ``higher_is_better``
+        and, with a baseline, ``baseline``, ``change`` (best - baseline per parameter),
+        ``baseline_value`` and ``value_change``.
+
+    Raises
+    ------
+    qsslap.InputError
+        No setup has a valid value; `qsslap.ArgumentError` for a ``target_column`` not in the table.
     """
     ok, vals = _valid(table, target_column)
     if not ok.any():
@@ -74,7 +115,19 @@ def best_setup(table, params, target_column, baseline=None) -> dict:
 
 
 def format_best(best: dict) -> str:
-    """One line: ``best time_s: 4.3790 (setup 7: mass_kg=230 (-25), ...), -0.1470 vs baseline 4.5260``."""
+    """One line of a best setup: ``best time_s: 4.3790 (setup 7: mass_kg=230 (-25), ...), -0.1470 (-3.25 %)
+    against the baseline 4.5260``.
+
+    Parameters
+    ----------
+    best : dict
+        What :func:`best_setup` returns.
+
+    Returns
+    -------
+    str
+        The line.
+    """
     change = best.get("change", {})
 
     def param(p, v):
@@ -90,10 +143,23 @@ def format_best(best: dict) -> str:
 
 
 def report_best(table, params=None, target_columns=None, baseline=None) -> str:
-    """The best-setup lines a sweep ends with: one per target (the time, and points where present).
+    """The best-setup lines a sweep ends with: one per target (the time, and the points where present).
 
-    ``params`` / ``target_columns`` default to the table's (:func:`sweep_layout`); ``baseline``
-    as for :func:`best_setup` (its values per target column where known).
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep table.
+    params : list of str, optional
+        The parameter columns (default: the table's, :func:`sweep_layout`).
+    target_columns : list of str, optional
+        The targets (default: the time, then ``points`` and ``efficiency_points`` where present).
+    baseline : dict, optional
+        As for :func:`best_setup` (its values per target column where known).
+
+    Returns
+    -------
+    str
+        One line per target (:func:`format_best`; ``best COLUMN: none (...)`` where no setup has a value).
     """
     lay_params, time_col = sweep_layout(table)
     params = lay_params if params is None else list(params)
@@ -109,8 +175,20 @@ def report_best(table, params=None, target_columns=None, baseline=None) -> str:
 
 
 def sweep_baseline(output) -> dict | None:
-    """The baseline of the sweep written to ``output``: the vehicle's values of the swept
-    parameters and the target's KPIs at them, from ``OUT.sweep.json``; None if that is absent."""
+    """The baseline of the sweep written to an output: the car's values of the swept parameters and the
+    target's KPIs at them, run once from the definition in ``OUT.sweep.json``.
+
+    Parameters
+    ----------
+    output : str or os.PathLike
+        The sweep's output table.
+
+    Returns
+    -------
+    dict or None
+        Parameter key -> baseline value and KPI name -> value (SI); None where ``OUT.sweep.json``
+        is absent.
+    """
     from .evaluate import Target, evaluate_setup
 
     meta_path = Path(str(output) + ".sweep.json")
@@ -167,7 +245,23 @@ def _levels(x, n_bins=8):
 
 
 def sweep_figures(table, params, target_column) -> list:
-    """The figures of :func:`plot_sweep` as ``(name, matplotlib Figure)`` pairs (not saved)."""
+    """The figures of :func:`plot_sweep`, not saved.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep table.
+    params : list of str
+        The parameter columns: one gives a line, two a heat map (a full grid) or filled contours
+        (scattered samples), three or more main-effects panels; the best setup is marked.
+    target_column : str
+        The column drawn.
+
+    Returns
+    -------
+    list of tuple
+        ``(name, matplotlib.figure.Figure)`` pairs.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -253,10 +347,31 @@ def _safe(name):
 
 def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=("png", "svg"),
                overwrite=False) -> list[Path]:
-    """Write the sweep's figures (see the module doc) as ``out_dir/<stem>_<what>.png`` and ``.svg`` (the folder
-    made if missing) by the one writer.  An existing figure is replaced only with ``overwrite=True`` (the command
-    line does: a re-run replaces its figures); else every figure is drawn and checked first and
-    an existing one refused (an InputError naming it), with nothing written."""
+    """Write a sweep's figures (the module's description) as ``OUT_DIR/STEM_TARGET_WHAT.png`` and ``.svg``.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        A sweep table.
+    params : list of str
+        The parameter columns.
+    target_column : str
+        The column drawn.
+    out_dir : str or os.PathLike
+        The folder (made if missing).
+    stem : str, default "sweep"
+        The files' stem.
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace figures already there (the command line does); else every figure is drawn and
+        checked first and an existing one refused, nothing written.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written (by the one writer).
+    """
     import matplotlib.pyplot as plt
 
     from ..io.outputs import check_new, save_figures
@@ -281,12 +396,29 @@ def plot_sweep(table, params, target_column, out_dir, *, stem="sweep", formats=(
 
 
 def after_sweep(output, plots=None, *, baseline=True, overwrite=False) -> str:
-    """What ``qsslap sweep`` prints at the end (and, given a directory, the figures it writes): the best setup per
-    target against the baseline, and the figures' paths.  One call for the sweep command::
+    """What ``qsslap sweep`` prints at the end: the best setup per target against the baseline, and
+    (given a folder) the figures' paths.
 
-        print(after_sweep(args.output, args.plots, overwrite=True))
+    Parameters
+    ----------
+    output : str or os.PathLike
+        The sweep's output table.
+    plots : str or os.PathLike, optional
+        A folder for the figures (:func:`plot_sweep`); None: no figures.
+    baseline : bool, default True
+        Run the baseline once (:func:`sweep_baseline`) for the changes against it.
+    overwrite : bool, default False
+        Replace figures already in ``plots``.
 
-    ``overwrite``: whether figures already in ``plots`` are replaced (:func:`plot_sweep`).
+    Returns
+    -------
+    str
+        The lines.
+
+    Examples
+    --------
+    >>> from qsslap.sweeps.plots import after_sweep
+    >>> print(after_sweep("sweep.csv", "plots/"))
     """
     from .store import read_table
 

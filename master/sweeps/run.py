@@ -25,7 +25,7 @@ PAUSE_ENV = "QSSLAP_SWEEP_PAUSE_AFTER"
 PAUSED = "qsslap: sweep paused"
 
 
-#: the output table's layout; 2: the ``warnings`` column (issue 11).  An output written by an older
+#: the output table's layout; 2: the ``warnings`` column.  An output written by an older
 #: version holds another sweep definition: resuming it is refused (``overwrite`` starts afresh)
 TABLE_VERSION = 2
 

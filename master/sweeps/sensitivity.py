@@ -29,6 +29,7 @@ from qsslap_vehicle.schema import BY_NAME
 from .evaluate import Target, evaluate_chunk
 from .spec import ParamError, changes_for, check_key
 
+#: the relative finite-difference step h (absolute, in the parameter's unit, where x0 = 0)
 DEFAULT_STEP = 1e-3
 #: parameters of a default sensitivity study (those present and non-zero in the vehicle)
 DEFAULT_KEYS = ("mass_kg", "aero.drag_coefficient", "aero.lift_coefficient", "aero.frontal_area_m2",
@@ -38,7 +39,38 @@ DEFAULT_KEYS = ("mass_kg", "aero.drag_coefficient", "aero.lift_coefficient", "ae
 
 @dataclass
 class Sensitivity:
-    """One parameter on one event (``event``: "total" for the points summed over the events)."""
+    """One parameter on one event (``event`` ``"total"``: the points summed over the events).
+
+    Attributes
+    ----------
+    key : str
+        The canonical key (or ``KEY[i]``).
+    event : str
+        The event, or ``"total"``.
+    x0 : float
+        The baseline value, in the vehicle file's unit of ``key`` (``unit``).
+    dx : float
+        Step of the difference, in that unit.
+    scheme : {"central", "forward"}
+        Central, or a second-order forward difference where x0 - dx is outside the key's range.
+    time_s : float
+        The event's time at the baseline [s] (NaN for ``"total"``).
+    dt_dx : float
+        d(time)/d(parameter) [s per unit].
+    dt_pct : float
+        The time change of 1 % of x0 [s] (NaN where x0 = 0).
+    check : float
+        Relative difference to the derivative with half the step: small where the time is smooth,
+        large at a kink (a gear change, a corner that becomes traction-limited).
+    points : float
+        The event's points at the baseline (NaN without competition data).
+    dp_dx : float
+        d(points)/d(parameter) [points per unit].
+    dp_pct : float
+        The points change of 1 % of x0.
+    unit : str
+        The unit of ``key``.
+    """
 
     key: str
     event: str
@@ -57,6 +89,25 @@ class Sensitivity:
 
 @dataclass
 class Study:
+    """A sensitivity study, as :func:`sensitivities` returns it.
+
+    Attributes
+    ----------
+    step : float
+        The relative step h.
+    events : list of str
+        The events studied.
+    rows : list of Sensitivity
+        One per parameter and event (and ``"total"``), ranked within each event by the size of the
+        1 % effect.
+    ranked_by : dict
+        Event -> ``"points"`` or ``"time"`` (by time where the points sit at their cap, or without
+        competition data).
+    notes : list of str
+        Why a ranking is what it is.
+    capped : list of str
+        Events whose baseline points sit at the cap (the car beats the competition's fastest).
+    """
     step: float
     events: list
     rows: list = field(default_factory=list)  #: Sensitivity, ranked
@@ -88,11 +139,60 @@ def _unit(key):
 
 
 def default_keys(vehicle):
+    """The parameters of a default study: those of :data:`DEFAULT_KEYS` present and non-zero in the car.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The car.
+
+    Returns
+    -------
+    list of str
+        Canonical keys.
+    """
     return [k for k in DEFAULT_KEYS if k in vehicle.values and float(vehicle.values[k]) != 0.0]
 
 
 def sensitivities(vehicle, targets: dict, keys=None, step=DEFAULT_STEP) -> Study:
-    """``targets``: event name -> :class:`~qsslap.sweeps.Target`. Returns the ranked :class:`Study`."""
+    """Derivatives of event times (and points) with respect to vehicle parameters, at the baseline.
+
+    Central differences at x0 (1 +- h) (absolute steps where x0 = 0; a second-order forward
+    difference where x0 (1 - h) is outside the key's range), each computed again with h/2 as a
+    check. Each event's rows are ranked by the 1 % effect on the points, or on the time where the
+    points sit at their cap; with several events and competition data a ``"total"`` row sums the
+    points (never the seconds of different events).
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The baseline car.
+    targets : dict
+        Event name -> `qsslap.sweeps.Target` (:func:`study_targets` makes them).
+    keys : sequence of str, optional
+        Canonical keys (or ``KEY[i]``); default :func:`default_keys`.
+    step : float, default 1e-3
+        The relative step h, between 0 and 0.5.
+
+    Returns
+    -------
+    Study
+        The ranked rows.
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        A bad ``step``; `qsslap.sweeps.ParamError` for an unknown key or a step outside its range.
+    qsslap.InputError
+        A run that fails (a car that cannot move), naming the event and the key.
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> from qsslap.sweeps.sensitivity import format_study, sensitivities, study_targets
+    >>> car = qsslap.load_vehicle("vehicles/rs8.toml")
+    >>> print(format_study(sensitivities(car, study_targets(["skidpad"]), ["mass_kg", "tyre.mu_lat"])))
+    """
     if not (0 < step < 0.5):
         raise ArgumentError("step", f"must be between 0 and 0.5, got {step!r}")
     keys = list(keys) if keys else default_keys(vehicle)
@@ -180,6 +280,18 @@ def _check(d, d_half):
 
 
 def format_study(study: Study) -> str:
+    """A study as the text ``qsslap sensitivity`` prints: per event, its rows ranked, then the notes.
+
+    Parameters
+    ----------
+    study : Study
+        What :func:`sensitivities` returned.
+
+    Returns
+    -------
+    str
+        The text.
+    """
     lines = [f"finite differences: step h = {study.step:g} x |x0| (absolute h where x0 = 0); "
              f"check = relative difference to the half step"]
     has_pts = any(not math.isnan(s.dp_dx) for s in study.rows)
@@ -231,10 +343,31 @@ def _lines_path(out_dir, key):
 
 
 def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11, *, overwrite=False):
-    """One PNG per parameter: each event's time vs the parameter over x0 (1 +- span), into ``out_dir`` (made if
-    missing) by the one writer.  An existing figure is replaced only with ``overwrite=True`` (the command line
-    does: a re-run replaces its figures); else every file is checked before any work and an
-    existing one refused (an InputError naming it)."""
+    """One figure per parameter: each event's time over x0 (1 +- span).
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The baseline car.
+    targets : dict
+        Event name -> `qsslap.sweeps.Target`.
+    keys : sequence of str
+        Canonical keys.
+    out_dir : str or os.PathLike
+        The folder (made if missing): ``sensitivity_KEY.png`` each.
+    span : float, default 0.1
+        The relative span around x0 (absolute where x0 = 0); values outside a key's range are left out.
+    n : int, default 11
+        Values per parameter.
+    overwrite : bool, default False
+        Replace figures already there (the command line does); else every file is checked before
+        any work and an existing one refused.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written (by the one writer).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -267,8 +400,28 @@ def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11, *, overwri
 
 
 def map_grid(vehicle, target, key_x, key_y, span=0.1, n=11):
-    """(xs, ys, rows) of an n x n grid of the two parameters over x0 (1 +- span) each: the rows of
-    :func:`~qsslap.sweeps.evaluate.evaluate_chunk`, y varying slowest."""
+    """An n x n grid of two parameters over x0 (1 +- span) each, evaluated.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The baseline car.
+    target : qsslap.sweeps.Target
+        What each setup runs.
+    key_x, key_y : str
+        The two canonical keys.
+    span : float, default 0.1
+        The relative span around each x0.
+    n : int, default 11
+        Values per parameter.
+
+    Returns
+    -------
+    xs, ys : numpy.ndarray
+        The values of ``key_x`` and ``key_y`` (in their units).
+    rows : list of dict
+        The sweep rows of the grid (`qsslap.sweeps.evaluate.evaluate_chunk`), y varying slowest.
+    """
     xs = _span_values(vehicle, key_x, span, n)
     ys = _span_values(vehicle, key_y, span, n)
     grid = np.array([(x, y) for y in ys for x in xs])
@@ -300,8 +453,32 @@ def _draw_map(vehicle, event, key_x, key_y, xs, ys, z, label, path, fmt, overwri
 
 
 def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11, *, overwrite=False):
-    """A 2-D map of the event time over two parameters (x0 (1 +- span) each), as a PNG (by the one writer; an
-    existing file is replaced only with ``overwrite=True``, else refused before any work)."""
+    """A 2-D map (colour and contours) of an event's time over two parameters, as a PNG.
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The baseline car (marked on the map).
+    event : str
+        The event's name (the title).
+    target : qsslap.sweeps.Target
+        What each setup runs.
+    key_x, key_y : str
+        The two canonical keys.
+    path : str or os.PathLike
+        The PNG file.
+    span : float, default 0.1
+        The relative span around each x0.
+    n : int, default 11
+        Values per parameter.
+    overwrite : bool, default False
+        Replace an existing file; else it is refused before any work.
+
+    Returns
+    -------
+    pathlib.Path
+        The file written (by the one writer).
+    """
     from ..io.outputs import check_new
 
     if not overwrite:
@@ -316,13 +493,36 @@ def _map_stem(event, key_x, key_y):
 
 
 def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *, overwrite=False):
-    """Maps over ``key_x`` x ``key_y`` for every event of ``targets``: the time, and where the target has
-    competition data the points too, unless every setup of the grid scores the same (the points sit at
-    their cap, or at 0): then a note says why there is no points map.  Returns (paths, notes).
+    """Maps over two parameters for every event: the time and, with competition data, the points.
 
-    The maps go into ``out_dir`` (made if missing) by the one writer.  An existing map is replaced only with
-    ``overwrite=True`` (the command line does: a re-run replaces its figures); else every map this
-    call could write is checked before any work and an existing one refused (an InputError naming it)."""
+    A points map is left out, with a note saying why, where every setup of the grid scores the
+    same (the points sit at their cap, or at 0).
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The baseline car.
+    targets : dict
+        Event name -> `qsslap.sweeps.Target`.
+    key_x, key_y : str
+        The two canonical keys.
+    out_dir : str or os.PathLike
+        The folder (made if missing): ``map_EVENT_KEYX_KEYY.png`` and ``..._points.png``.
+    span : float, default 0.1
+        The relative span around each x0.
+    n : int, default 11
+        Values per parameter.
+    overwrite : bool, default False
+        Replace maps already there (the command line does); else every map this call could write
+        is checked before any work and an existing one refused.
+
+    Returns
+    -------
+    paths : list of pathlib.Path
+        The files written (by the one writer).
+    notes : list of str
+        Why a points map is missing.
+    """
     from ..io.outputs import check_new, make_dir
 
     for k in (key_x, key_y):
@@ -353,8 +553,30 @@ def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *,
 
 
 def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *, overwrite=False):
-    """The time map of the first event of ``targets`` (:func:`write_maps` draws every event; ``overwrite`` as
-    there)."""
+    """The time map of the first event of ``targets`` (:func:`write_maps` draws every event).
+
+    Parameters
+    ----------
+    vehicle : qsslap.Vehicle
+        The baseline car.
+    targets : dict
+        Event name -> `qsslap.sweeps.Target`; only the first is drawn.
+    key_x, key_y : str
+        The two canonical keys.
+    out_dir : str or os.PathLike
+        The folder (made if missing).
+    span : float, default 0.1
+        The relative span around each x0.
+    n : int, default 11
+        Values per parameter.
+    overwrite : bool, default False
+        As for :func:`write_maps`.
+
+    Returns
+    -------
+    pathlib.Path
+        The map written.
+    """
     from dataclasses import replace
 
     event, target = next(iter(targets.items()))
@@ -363,6 +585,30 @@ def write_map(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *, 
 
 
 def study_targets(events, *, track=None, competition=None, **kw) -> dict:
+    """The targets of a study: one `qsslap.sweeps.Target` per event.
+
+    Parameters
+    ----------
+    events : sequence of str
+        FSAE event names.
+    track : qsslap.Track or str, optional
+        A track (or its file) for a single event, instead of the bundled track.
+    competition : str, optional
+        A competition file: the points and their derivatives too.
+    **kw
+        More fields of `qsslap.sweeps.Target` (``ds``, ``compat``, ``backend``, ``fmu``,
+        ``staged_m``, ``laps``, ``start``).
+
+    Returns
+    -------
+    dict
+        Event name -> Target.
+
+    Raises
+    ------
+    qsslap.InputError
+        An unknown event; `qsslap.ArgumentError` for a ``track`` given for several events.
+    """
     from ..io.track_files import load_track
     from ..simulation.events import EVENTS, default_track
 
@@ -378,6 +624,18 @@ def study_targets(events, *, track=None, competition=None, **kw) -> dict:
 
 
 def to_records(study: Study) -> list[dict]:
+    """A study's rows as dicts (``qsslap sensitivity --json``'s ``rows``).
+
+    Parameters
+    ----------
+    study : Study
+        What :func:`sensitivities` returned.
+
+    Returns
+    -------
+    list of dict
+        One per :class:`Sensitivity`, its attributes as keys.
+    """
     from dataclasses import asdict
 
     return [asdict(s) for s in study.rows]
