@@ -33,6 +33,7 @@ from qsslap_vehicle.units import G_MPS2, MPS2_TO_G, MPS_TO_KMH, RADPS_TO_RPM, W_
 
 from ..io.outputs import check_new, make_dir, save_figures  # noqa: E402
 
+#: the image formats every figure is written in, by default
 FORMATS = ("png", "svg")
 DPI = 120
 #: readable when printed: no text below 8 pt
@@ -94,7 +95,27 @@ def engine_curve(vehicle, n=200):
 
 
 def plot_engine(vehicles, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-    """Fig. 3: engine torque and power vs engine speed."""
+    """Fig. 3: full-throttle engine torque and power against engine speed (rpm, N.m, kW).
+
+    Parameters
+    ----------
+    vehicles : qsslap.Vehicle or list of qsslap.Vehicle
+        The cars (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        What was drawn, read back from the figure: ``{label: {engine_speed_rpm, torque_Nm, power_W}}``.
+    """
     vehicles = _list(vehicles)
     fig, ax1 = plt.subplots(figsize=(7, 4.5), layout="constrained")
     ax2 = ax1.twinx()
@@ -133,7 +154,27 @@ def tractive_curves(vehicle, n=200):
 
 
 def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-    """Fig. 4: full-throttle tractive force per gear and the resistive force (drag + rolling) vs speed."""
+    """Fig. 4: full-throttle tractive force per gear and the resistive force (drag + rolling) against speed.
+
+    Parameters
+    ----------
+    vehicles : qsslap.Vehicle or list of qsslap.Vehicle
+        The cars (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {"gear_N": {v_mps, force_N}, ..., "resistance": {v_mps, force_N}}}`` [m/s, N].
+    """
     vehicles = _list(vehicles)
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     out = {}
@@ -231,9 +272,28 @@ def _speed_scatter(ax, x, y, v_kmh, vmin, vmax, cmap="viridis", norm=None, adjus
 
 
 def plot_track_maps(results, save_as=None, labels=None, formats=FORMATS, clim_kmh=None, overwrite=False):
-    """Fig. 5 for every car: track maps coloured by speed, side by side, ONE shared colour scale.
+    """Fig. 5 for every car: track maps coloured by speed, side by side, on one shared colour scale.
 
-    Returns ``{label: {x_m, y_m, v_mps}}`` and ``"_clim_kmh": (low, high)`` (the scale's limits).
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car, on the same track (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    clim_kmh : tuple of float, optional
+        The colour scale's limits [km/h] (default: the cars' lowest and highest speeds).
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {x_m, y_m, v_mps}}`` and ``"_clim_kmh": (low, high)`` (the scale's limits, km/h).
     """
     results = _list(results)
     labs = _labels(results, labels)
@@ -264,7 +324,28 @@ def plot_track_maps(results, save_as=None, labels=None, formats=FORMATS, clim_km
 
 
 def plot_track_map(result, save_as=None, label=None, formats=FORMATS, clim_kmh=None, overwrite=False):
-    """Fig. 5: the track map of one car coloured by speed (``clim_kmh``: a shared colour scale)."""
+    """Fig. 5: the track map of one car coloured by speed.
+
+    Parameters
+    ----------
+    result : qsslap.Result
+        The run.
+    save_as : str or os.PathLike, optional
+        The file path without suffix (``.png``, ``.svg``); None: only drawn.
+    label : str, optional
+        The car's name (default: its name).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    clim_kmh : tuple of float, optional
+        The colour scale's limits [km/h] (a scale shared with other maps).
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {x_m, y_m, v_mps}}``.
+    """
     lab = label or result.vehicle_name
     out = plot_track_maps([result], save_as, [lab], formats, clim_kmh, overwrite=overwrite)
     return {lab: out[lab]}
@@ -279,9 +360,33 @@ def speed_difference(base, other):
 
 
 def plot_track_map_delta(base, other, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-    """The track map coloured by the speed difference of two cars (``other - base``), diverging, symmetric.
+    """The track map coloured by the speed difference of two cars (``other - base``), diverging, on a symmetric scale.
 
-    Returns ``{"x_m", "y_m", "dv_mps", "_clim_kmh"}``.
+    Parameters
+    ----------
+    base : qsslap.Result
+        The reference car's run.
+    other : qsslap.Result
+        The other car's run, on the same track.
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``x_m``, ``y_m`` [m], ``dv_mps`` [m/s] and ``_clim_kmh`` (the scale's limits, km/h).
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        Runs on different tracks (``results``).
     """
     from matplotlib.colors import TwoSlopeNorm
 
@@ -326,7 +431,27 @@ def _overlay(results, labels, save_as, xcol, ycol, xlabel, ylabel, title, fx=1.0
 
 
 def plot_speed(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-    """Fig. 6: speed vs distance, several cars overlaid."""
+    """Fig. 6: speed against distance, the cars overlaid.
+
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car, on the same track (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {s_m, v_mps}}``.
+    """
     out = _overlay(results, labels, save_as, "s_m", "v_mps", "distance [m]", "speed [km/h]",
                    f"Speed vs distance: {_list(results)[0].track_name}", fy=MPS_TO_KMH, formats=formats,
                    overwrite=overwrite)
@@ -334,7 +459,27 @@ def plot_speed(results, save_as=None, labels=None, formats=FORMATS, overwrite=Fa
 
 
 def plot_lateral(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-    """Fig. 7: lateral acceleration vs distance."""
+    """Fig. 7: lateral acceleration against distance, the cars overlaid.
+
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car, on the same track (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {s_m, ay_mps2}}``.
+    """
     out = _overlay(results, labels, save_as, "s_m", "ay_mps2", "distance [m]", "lateral acceleration [g]",
                    f"Lateral acceleration vs distance: {_list(results)[0].track_name}", fy=MPS2_TO_G,
                    formats=formats, overwrite=overwrite)
@@ -350,10 +495,34 @@ def time_difference(base, other):
 
 
 def plot_delta_time(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-    """Delta time vs distance of every car against the first (> 0: slower than the first car).
+    """Time of every car behind the first against distance (> 0: slower than the first car).
 
     The cars' times are interpolated on the first car's distance grid; runs on different tracks
-    are refused.  Returns ``{label: {s_m, delta_t_s}}`` for the cars after the first.
+    are refused.
+
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car (at least two), on the same track (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {s_m, delta_t_s}}`` for the cars after the first [m, s].
+
+    Raises
+    ------
+    qsslap.ArgumentError
+        Fewer than two runs, or runs on different tracks (``results``).
     """
     results = _list(results)
     labs = _labels(results, labels)
@@ -393,8 +562,26 @@ TRACE_ROWS = (
 def plot_traces(results, save_as=None, labels=None, formats=FORMATS, lateral=None, overwrite=False):
     """Stacked traces on one distance axis: speed, gear, engine speed, throttle/brake, ax, ay.
 
-    ``lateral``: draw the ay row (default: where the track has corners).  Returns
-    ``{label: {s_m, v_mps, gear, engine_speed_radps, throttle, brake, ax_mps2[, ay_mps2]}}`` (SI).
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car, on the same track (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    lateral : bool, optional
+        Draw the ay row (default: where the track has corners).
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {s_m, v_mps, gear, engine_speed_radps, throttle, brake, ax_mps2[, ay_mps2]}}`` (SI).
     """
     results = _list(results)
     labs = _labels(results, labels)
@@ -456,7 +643,27 @@ def _plain_log_axis(axis):
 
 
 def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-    """Fig. 8: lateral acceleration (magnitude) vs corner radius, at every cornering node."""
+    """Fig. 8: lateral acceleration (magnitude) against corner radius, at every cornering node.
+
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car, on the same track (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {radius_m, ay_abs_mps2}}``.
+    """
     results = _list(results)
     fig, ax = plt.subplots(figsize=(7, 4.5), layout="constrained")
     out = {}
@@ -518,10 +725,32 @@ def envelope_speeds(results, n=3, step_kmh=10.0):
 
 def plot_gg(results, save_as=None, labels=None, formats=FORMATS, vehicles=None, speeds_mps=None,
             overwrite=False):
-    """The g-g diagram: longitudinal vs lateral acceleration at every node, over the cars' friction
-    envelopes at a few speeds (``vehicles``, same order as ``results``; :func:`gg_envelope`).
+    """The g-g diagram: longitudinal against lateral acceleration at every node, over the cars'
+    friction envelopes at a few speeds.
 
-    Returns ``{label: {ay_mps2, ax_mps2, "envelope": {v_mps: {ay_mps2, ax_mps2}}}}``.
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car, on the same track (car *i* drawn in colour ``C{i}``).
+    save_as : str or os.PathLike, optional
+        The file path without suffix: written as ``SAVE_AS.png`` and ``.svg`` (``formats``) by the one
+        writer, its folder made; None: only drawn.
+    labels : list of str, optional
+        The cars' names in the legend (default: their names).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    vehicles : list of qsslap.Vehicle, optional
+        The cars, in the order of ``results``: their envelopes (full throttle and full braking across
+        the lateral limit) are drawn (none without).
+    speeds_mps : sequence of float, optional
+        The envelopes' speeds [m/s] (default: 1-3 speeds the runs cover).
+    overwrite : bool, default False
+        Replace existing files; else an existing one is refused, nothing written.
+
+    Returns
+    -------
+    dict
+        ``{label: {ay_mps2, ax_mps2, "envelope": {v_mps: {ay_mps2, ax_mps2}}}}``.
     """
     results = _list(results)
     labs = _labels(results, labels)
@@ -565,12 +794,28 @@ VEHICLE_FIGURES = (("engine", "Engine torque and power vs engine speed", plot_en
 
 
 def write_vehicle_plots(vehicles, directory, labels=None, prefix="", formats=FORMATS, *, overwrite=False) -> list[Path]:
-    """The vehicle figures (engine, tractive force) of a set of cars, once, into ``directory`` (made if missing).
-    Returns the stems written.
+    """Write the vehicle figures (engine, tractive force) of a set of cars, once, into a folder.
 
-    An existing figure is replaced only with ``overwrite=True`` (the command line does: a
-    re-run replaces its figures); else every file is checked first and an existing one refused, with
-    nothing written.
+    Parameters
+    ----------
+    vehicles : qsslap.Vehicle or list of qsslap.Vehicle
+        The cars.
+    directory : str or os.PathLike
+        The folder (made if missing).
+    labels : list of str, optional
+        The cars' names in the legends.
+    prefix : str, default ""
+        Starts every file name.
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace figures already there (the command line does); else every file is checked first
+        and an existing one refused, nothing written.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The stems written (``DIR/PREFIXengine``, ``DIR/PREFIXtractive_force``; each as every format).
     """
     d = _plots_dir(directory)
     vehicles = _list(vehicles)
@@ -631,17 +876,47 @@ def _plots_dir(directory):
 
 def write_plots(results, directory, *, vehicles=(), labels=None, prefix="", vehicle_figures=True,
                 formats=FORMATS, overwrite=False) -> list[Path]:
-    """Write the figures of one event's runs (one Result per car, same track) to ``directory`` (made if missing).
+    """Write the figures of one event's runs (one Result per car, same track) into a folder.
 
-    ``vehicles`` (the Vehicle objects, same order) give the g-g envelopes and, with
-    ``vehicle_figures``, the engine and tractive-force figures (pass ``vehicle_figures=False``
-    when writing several events of the same cars, and :func:`write_vehicle_plots` once);
-    ``labels`` name the cars (default: the vehicle names); ``prefix`` starts every file name
-    (e.g. ``"endurance_"``).  Returns the written paths.
+    Which figures (README, "Commands"): speed and the stacked traces always; with two cars or
+    more the delta time and the speed-difference maps against the first car; where the track
+    has corners the g-g diagram and, where the speed varies, the shared-scale track maps; the
+    ay-against-radius plot where the track has two corner radii or more.
 
-    An existing figure is replaced only with ``overwrite=True`` (the command line does: a
-    re-run replaces its figures); else every file is checked before the first is drawn and an existing
-    one refused (an InputError naming it), with nothing written.
+    Parameters
+    ----------
+    results : qsslap.Result or list of qsslap.Result
+        One run per car, on the same track.
+    directory : str or os.PathLike
+        The folder (made if missing).
+    vehicles : sequence of qsslap.Vehicle, default ()
+        The cars, in the order of ``results``: the g-g envelopes and, with ``vehicle_figures``,
+        the engine and tractive-force figures.
+    labels : list of str, optional
+        The cars' names (default: their names).
+    prefix : str, default ""
+        Starts every file name (e.g. ``"endurance_"``).
+    vehicle_figures : bool, default True
+        Write the vehicle figures too (pass False when writing several events of the same cars, and
+        call :func:`write_vehicle_plots` once).
+    formats : sequence of str, default ("png", "svg")
+        The image formats.
+    overwrite : bool, default False
+        Replace figures already there (the command line does); else every file is checked before
+        the first is drawn and an existing one refused, nothing written.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> from qsslap.present.plots import write_plots
+    >>> cars = [qsslap.load_vehicle(f"vehicles/{n}.toml") for n in ("rs8", "rs9")]
+    >>> runs = [qsslap.run_event("endurance", car).result for car in cars]
+    >>> write_plots(runs, "plots", vehicles=cars, prefix="endurance_")
     """
     results = _list(results)
     d = _plots_dir(directory)
