@@ -10,6 +10,7 @@ The build fails (exit 1, every problem listed, nothing written) where
 
 * pdoc warns (an annotation it cannot resolve, a member of ``__all__`` that does not exist, ...):
   every warning is an error;
+* a docstring holds an rst table (pdoc renders it as a run-on paragraph: write a list);
 * a reference in a docstring does not resolve: an rst role (``:func:`x```, ``:class:`~a.B```, ...)
   or a dotted ``qsslap...`` / ``qsslap_vehicle...`` name in a code span that names nothing;
 * a documented function or method (numpydoc) lacks a docstring, has parameters and no
@@ -209,6 +210,20 @@ def resolves(target: str, module, context=None) -> bool:
         return False
 
 
+RST_TABLE = re.compile(r"^ *=+(?: +=+)+ *$", re.MULTILINE)
+
+
+ROLE_TILDE = re.compile(r":(?:py:)?(?:mod|func|data|const|class|meth|attr|exc|obj):`~[^`]*`")
+
+
+def format_problems(docstring: str) -> list[str]:
+    """What pdoc cannot render: an rst table (``====  ====`` rows) comes out as one run-on paragraph, and a
+    role's ``~`` (Sphinx: show the last name only) is shown as it is."""
+    problems = ["an rst table, which pdoc renders as plain text (write a list)"] if RST_TABLE.search(docstring) else []
+    problems += [f"{m.group(0)}: pdoc shows the ~ (name the target without it)" for m in ROLE_TILDE.finditer(docstring)]
+    return problems
+
+
 def reference_problems(docstring: str, module, context=None) -> list[str]:
     """The references of ``docstring`` that name nothing: rst roles and dotted qsslap names in code spans."""
     problems = []
@@ -386,7 +401,7 @@ def check(modules) -> list[str]:
     def visit(d, module, context=None):
         where = d.fullname
         own = d.obj if isinstance(d, pdoc.doc.Class) else context
-        found = reference_problems(d.docstring, module, own)
+        found = reference_problems(d.docstring, module, own) + format_problems(d.docstring)
         if isinstance(d, pdoc.doc.Function):
             found += function_problems(d)
         elif isinstance(d, pdoc.doc.Class):
@@ -403,7 +418,8 @@ def check(modules) -> list[str]:
         problems.extend(f"{where}: {p}" for p in found)
 
     for mod in modules:
-        problems.extend(f"{mod.fullname}: {p}" for p in reference_problems(mod.docstring, mod.obj))
+        problems.extend(f"{mod.fullname}: {p}" for p in reference_problems(mod.docstring, mod.obj)
+                        + format_problems(mod.docstring))
         for member in mod.members.values():
             if member.name.startswith("_") or isinstance(member, pdoc.doc.Module):
                 continue

@@ -1,6 +1,6 @@
 """The API reference (scripts/build_api_docs.py, pdoc) is built from the public docstrings, and refuses
 docstrings that do not hold: a broken reference, a parameter left out or invented, a value returned with
-no Returns section, anything pdoc warns about."""
+no Returns section, what pdoc cannot render (an rst table, a role's ~), anything pdoc warns about."""
 
 from __future__ import annotations
 
@@ -117,7 +117,12 @@ def test_parameters_left_out_or_invented_and_returns_missing_fail_the_build(tmp_
 
 
         def speed(v_mps):
-            """Nothing about ``v_mps``."""
+            """Nothing about ``v_mps`` (:func:`~qsslap.simulate` shows its ~).
+
+            =====  ======
+            kind   meaning
+            =====  ======
+            """
 
 
         class Result:
@@ -132,6 +137,8 @@ def test_parameters_left_out_or_invented_and_returns_missing_fail_the_build(tmp_
     assert f"{name}.lap_time: documents parameters it does not have: ds_m" in text
     assert f"{name}.lap_time: returns a value but has no Returns section" in text
     assert f"{name}.speed: no Parameters section (parameters: v_mps)" in text
+    assert f"{name}.speed: an rst table, which pdoc renders as plain text (write a list)" in text
+    assert f"{name}.speed: :func:`~qsslap.simulate`: pdoc shows the ~" in text
     assert f"{name}.Result: constructor arguments not under Parameters or Attributes: lap_time_s" in text
     assert not out.exists()
 

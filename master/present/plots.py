@@ -7,8 +7,8 @@ artists:
 ``{label: {column: array}}`` (column names are the result's channel names where they are
 channels), so a test can check the figure shows the result's channels.
 
-Vehicle figures take :class:`~qsslap_vehicle.vehicle.Vehicle` objects, run figures take
-:class:`~qsslap.simulation.results.Result` objects; ``labels`` name them in the legends (the CLI passes
+Vehicle figures take :class:`qsslap.Vehicle` objects, run figures take
+:class:`qsslap.Result` objects; ``labels`` name them in the legends (the CLI passes
 :func:`qsslap.analysis.labels.vehicle_labels`).  Axes are in display units (rpm, N.m, kW, km/h, m, g).
 Car ``i`` has colour ``C{i}`` in every figure; every multi-car figure shares its axes and its
 colour scale across the cars.

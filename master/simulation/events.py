@@ -73,15 +73,13 @@ def run_event(event, vehicle, track=None, *, ds=None, compat=None, backend="nati
               staged_m=0.0, laps=None, start=None) -> EventResult:
     """Run one FSAE event.
 
-    ==============  ==========================================================================
-    acceleration    75 m from rest at the start line (``staged_m``: from rest that far behind it,
-                    timed from the line)
-    skidpad         the steady-state (periodic) lap of the circle; adds ``ay_steady_mps2`` [m/s^2]
-                    and ``gear_engaged``
-    autocross       one run of an open course from a standing start
-    endurance       a standing-start first lap, then flying laps to ~22 km: ``time_s`` is the whole
-                    run, ``lap_time_s`` one flying lap, energy and fuel for the whole run
-    ==============  ==========================================================================
+    * ``acceleration``: 75 m from rest at the start line (``staged_m``: from rest that far behind
+      it, timed from the line);
+    * ``skidpad``: the steady-state (periodic) lap of the circle; adds ``ay_steady_mps2`` [m/s^2]
+      and ``gear_engaged``;
+    * ``autocross``: one run of an open course from a standing start;
+    * ``endurance``: a standing-start first lap, then flying laps to ~22 km: ``time_s`` is the
+      whole run, ``lap_time_s`` one flying lap, energy and fuel for the whole run.
 
     Parameters
     ----------

@@ -33,7 +33,7 @@ MAX_CELLS = 50_000_000  #: setups x params of one sweep's table (400 MB of float
 
 
 class ParamError(ArgumentError):
-    """A bad entry of a sweep's ``params`` (an :class:`~qsslap_vehicle.errors.ArgumentError` of ``params``).
+    """A bad entry of a sweep's ``params`` (an :class:`qsslap.ArgumentError` of ``params``).
 
     Parameters
     ----------

@@ -1,19 +1,14 @@
 """Tracks from real data: centre lines, GPS traces, logged laps and cone maps.
 
 Each importer reads one documented file layout (``docs/track-import.md``) and returns the same
-station :class:`~qsslap.model.track.Track` the solver uses, with the line's x/y and the unfiltered
+station :class:`qsslap.Track` the solver uses, with the line's x/y and the unfiltered
 curvature in ``track.meta``.  The file readers are thin: the work is done by the ``track_from_*``
 functions, which take numpy arrays and are pure.
 
-=========  ======================================================  ==========================
-kind       file                                                     array function
-=========  ======================================================  ==========================
-``xy``     CSV ``x_m,y_m[,w_tr_right_m,w_tr_left_m]`` (TUMFTM)     :func:`track_from_xy`
-``gps``    CSV ``lat_deg,lon_deg[,alt_m]`` or a GPX track           :func:`track_from_latlon`
-``log``    CSV ``s_m`` or ``t_s``, ``v_mps``, ``ay_mps2`` or        :func:`track_from_log`
-           ``yaw_rate_radps``
-``cones``  YAML ``cones_left`` / ``cones_right`` (AMZ fssim)        :func:`track_from_cones`
-=========  ======================================================  ==========================
+* ``xy``: a CSV ``x_m,y_m[,w_tr_right_m,w_tr_left_m]`` (TUMFTM); :func:`track_from_xy`;
+* ``gps``: a CSV ``lat_deg,lon_deg[,alt_m]`` or a GPX track; :func:`track_from_latlon`;
+* ``log``: a CSV ``s_m`` or ``t_s``, ``v_mps``, ``ay_mps2`` or ``yaw_rate_radps``; :func:`track_from_log`;
+* ``cones``: a YAML ``cones_left`` / ``cones_right`` (AMZ fssim); :func:`track_from_cones`.
 
 A skid-pad cone map (two pairs of concentric cone circles, a figure 8) is recognised by
 :func:`detect_skidpad` and imports as one timed circle with the fitted centre-line radius.

@@ -60,11 +60,11 @@ def track_from_cones(left, right, *, closed=None, start=None, smooth_m=DEFAULT_S
     """A station track from a cone map: the centre line between the left and the right cones.
 
     Steps: a skid pad is recognised first (:func:`detect_skidpad` then :func:`skidpad_track`);
-    otherwise each side is ordered along the track (:func:`~qsslap.io.importers.ordering.shortest_tour`),
+    otherwise each side is ordered along the track (:func:`qsslap.io.importers.ordering.shortest_tour`),
     both are put in the driving direction (left cones on the left; for a closed lap the left
     side is the inner one when the lap runs counter-clockwise), resampled every
     :data:`CONE_RESAMPLE_M`, started at the points nearest ``start`` and paired monotonically
-    (:func:`~qsslap.io.importers.ordering.dtw_pairs`: dynamic time warping, least summed squared distance).
+    (:func:`qsslap.io.importers.ordering.dtw_pairs`: dynamic time warping, least summed squared distance).
     The midpoints of the pairs are the centre line (and half the pair distances its widths),
     which then goes through :func:`track_from_xy`.
 

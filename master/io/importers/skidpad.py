@@ -21,9 +21,9 @@ from .ordering import two_means
 def detect_skidpad(left, right, tol=0.05):
     """Recognise a skid-pad cone map: two pairs of concentric cone circles (a figure 8).
 
-    The cones of both sides are split into two groups (:func:`~qsslap.io.importers.ordering.two_means`, then
+    The cones of both sides are split into two groups (:func:`qsslap.io.importers.ordering.two_means`, then
     each cone to the circle of its side it fits best); each group's left and right cones are
-    fitted with a least-squares circle (:func:`~qsslap.io.importers.geometry.fit_circle`).  It is a skid pad
+    fitted with a least-squares circle (:func:`qsslap.io.importers.geometry.fit_circle`).  It is a skid pad
     when every fit's residual is below ``tol`` times its radius, each group's two circles are
     concentric (centres within 10 % of the radius) with distinct radii (inner and outer ring),
     and the two groups' centres are 1.5 to 2.5 centre-line radii apart.  Listing order plays no part.
