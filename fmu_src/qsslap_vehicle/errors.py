@@ -7,7 +7,29 @@ import stat
 
 
 class InputError(ValueError):
-    """Bad input: names the file (or source), the field and what is wrong, on one line."""
+    """Bad input: names the file (or source), the field and what is wrong, on one line.
+
+    The message is ``"SOURCE: FIELD: PROBLEM"`` (``"SOURCE: PROBLEM"`` without a field); the
+    command line prints it and exits with status 2.
+
+    Parameters
+    ----------
+    source : str or os.PathLike or None
+        The file (or source) of the input; None is ``"<input>"``.
+    field : str or None
+        The key, column or line that is wrong.
+    problem : str
+        What is wrong.
+
+    Attributes
+    ----------
+    source : str
+        The source, as text.
+    field : str or None
+        The field.
+    problem : str
+        What is wrong.
+    """
 
     def __init__(self, source, field, problem):
         self.source = str(source) if source is not None else "<input>"
@@ -20,10 +42,24 @@ class InputError(ValueError):
 class ArgumentError(InputError):
     """A bad argument of a Python API call, raised where the call enters the library.
 
-    ``argument`` is the API parameter's name (``ds``, ``start_speed_mps``, ...); the message is
-    ``"<argument>: <problem>"``.  The command line shows it under the flag that set the
-    parameter (``qsslap.cli`` maps parameters to flags in one place), so library code never
-    names a flag.
+    The message is ``"ARGUMENT: PROBLEM"``; the command line shows it under the flag that set the
+    parameter (``qsslap.cli`` maps parameters to flags in one place), so library code never names
+    a flag.
+
+    Parameters
+    ----------
+    argument : str
+        The API parameter's name (``ds``, ``start_speed_mps``, ...).
+    problem : str
+        What is wrong.
+    source : str, optional
+        Where the argument came from (a track's file, for a bad field of it); the message is then
+        ``"SOURCE: ARGUMENT: PROBLEM"``.
+
+    Attributes
+    ----------
+    argument : str
+        The API parameter's name.
     """
 
     def __init__(self, argument, problem, source=None):

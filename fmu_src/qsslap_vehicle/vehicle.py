@@ -26,7 +26,32 @@ ENGINE_KINDS = {"ic": 0.0, "electric": 1.0}
 
 @dataclass(frozen=True)
 class Vehicle:
-    """A vehicle: ``name`` and ``values`` (canonical key -> float or tuple of floats)."""
+    """A vehicle: a name and the canonical parameters (`qsslap_vehicle.schema`), checked and immutable.
+
+    Read one with `qsslap.load_vehicle`; change it with :meth:`replace`. The values are in the
+    units of the schema, the unit in every key's name: SI, except where the name says otherwise
+    (``engine.rev_limit_rpm`` in rpm, ``battery.energy_kWh`` in kWh, ``engine.fuel_density_kgpl``
+    in kg/l, ...). :meth:`params` turns them into the flat SI record the physics functions take.
+
+    Attributes
+    ----------
+    name : str
+        The car's name (the file's ``name`` key, an ``.OLVeh`` file's header name).
+    values : types.MappingProxyType
+        Canonical key -> float, or tuple of floats for an array key (``drivetrain.gear_ratios``,
+        ``engine.speed_rpm``, ``engine.torque_Nm``, ...).
+    source : str, default "<vehicle>"
+        Where the car came from (its file), named by errors.
+    stored : types.MappingProxyType
+        What an OptimumLap file stored beside the inputs (shift speeds, top speed, ...), for reference.
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> car = qsslap.load_vehicle("vehicles/rs8.toml")
+    >>> car["mass_kg"], car.replace({"mass_kg": 265.0})["mass_kg"]
+    (255.0, 265.0)
+    """
 
     name: str
     values: MappingProxyType
@@ -36,10 +61,30 @@ class Vehicle:
 
     @classmethod
     def from_values(cls, name, values, source="<vehicle>", stored=None, _checked=None):
-        """Build and validate a vehicle from canonical keys (missing optional keys take defaults).
+        """Build and check a vehicle from canonical keys (optional keys left out take their defaults).
 
-        ``_checked``: keys whose values are known to be valid already (``replace`` passes the
-        unchanged ones), not checked again.
+        Parameters
+        ----------
+        name : str
+            The car's name.
+        values : collections.abc.Mapping
+            Canonical key -> value, in the schema's units (``engine.kind`` "ic" or "electric" is
+            accepted for ``engine.electric``).
+        source : str, default "<vehicle>"
+            Where the values came from, named by errors.
+        stored : collections.abc.Mapping, optional
+            What an OptimumLap file stored beside the inputs.
+
+        Returns
+        -------
+        Vehicle
+            The checked vehicle.
+
+        Raises
+        ------
+        qsslap.InputError
+            A required key missing, an unknown key, or a value outside what the schema allows, naming
+            the key.
         """
         values = _engine_kind(source, values)
         full = {}
@@ -67,7 +112,26 @@ class Vehicle:
         return self.values[key]
 
     def replace(self, changes: dict | None = None, **kw) -> Vehicle:
-        """A copy with some canonical parameters changed (validated again)."""
+        """A copy with some canonical parameters changed (the changed ones checked again).
+
+        Parameters
+        ----------
+        changes : collections.abc.Mapping, optional
+            Canonical key -> new value, in the schema's units (``{"mass_kg": 265.0}``).
+        **kw
+            More changes, for keys that are Python names (``mass_kg=265.0``).
+
+        Returns
+        -------
+        Vehicle
+            The changed car (same name and source).
+
+        Raises
+        ------
+        qsslap.InputError
+            An unknown key or a bad value, naming the key (`qsslap.ArgumentError` for ``changes``
+            that is not a mapping).
+        """
         if changes is not None and not isinstance(changes, Mapping):
             from .errors import ArgumentTypeError
 
@@ -79,9 +143,14 @@ class Vehicle:
         return Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
 
     def without_overrides(self) -> Vehicle:
-        """The vehicle with shift speeds and top speed computed afresh (itself if it has no overrides).
+        """The vehicle with its shift speeds and top speed computed afresh (itself if it has no stored ones).
 
         Made once per vehicle, so that its parameter record is computed once too.
+
+        Returns
+        -------
+        Vehicle
+            The car without ``drivetrain.shift_speeds_mps`` and ``top_speed_mps``.
         """
         return self._without_overrides
 
@@ -94,9 +163,17 @@ class Vehicle:
         return Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
 
     def params(self):
-        """The flat SI record (:class:`~.params.VehicleParams`) for the physics functions.
+        """The flat SI record the physics functions take.
 
         Computed once per vehicle (the vehicle is immutable) and shared: do not modify its arrays.
+        The scaling factors are applied (grip on the friction coefficients, aero on the drag and lift
+        coefficients, power on the torque curve), rpm are rad/s, kWh are J, and the up-shift speeds
+        are computed where the file does not store them.
+
+        Returns
+        -------
+        qsslap_vehicle.params.VehicleParams
+            A NamedTuple of floats and float arrays, SI.
         """
         return self._params
 
@@ -262,7 +339,31 @@ def _check_tables(source, v):
 # ----------------------------------------------------------------------------- readers
 
 def load_vehicle(path) -> Vehicle:
-    """Read a vehicle file: qsslap TOML (``.toml``) or OptimumLap (``.OLVeh``), by extension."""
+    """Read a vehicle file: qsslap TOML (``.toml``) or OptimumLap (``.OLVeh``), by its extension.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file. A TOML file's tables are the sections of the canonical keys (README, "Vehicle
+        files"); at most 1 MiB.
+
+    Returns
+    -------
+    qsslap.Vehicle
+        The checked car.
+
+    Raises
+    ------
+    qsslap.InputError
+        An unknown extension, or a file that is not a valid vehicle, naming the file, the key and
+        what is wrong (`qsslap.ArgumentError` for a ``path`` that is not a path).
+
+    Examples
+    --------
+    >>> import qsslap
+    >>> qsslap.load_vehicle("vehicles/rs8.toml").name
+    'RS8'
+    """
     path = input_path(path)
     ext = path.suffix.lower()
     if ext == ".toml":
