@@ -3,8 +3,9 @@
     python scripts/build_api_docs.py [-o docs/api]
 
 The reference covers what users call: the package face ``qsslap`` (``qsslap.__all__``) and the
-modules of :data:`MODULES`, each limited to the names listed there (or to its ``__all__``).  The output folder (default
-``docs/api/``, git-ignored) is made afresh; open ``index.html``.
+modules of :data:`MODULES`, each limited to the names listed there (or to its ``__all__``).  The pages
+go into the output folder (default ``docs/api/``, git-ignored; a previous reference there is
+replaced) through the library's one writer; open ``index.html``.
 
 The build fails (exit 1, every problem listed, nothing written) where
 
@@ -30,9 +31,7 @@ import functools
 import importlib
 import inspect
 import re
-import shutil
 import sys
-import tempfile
 import textwrap
 import warnings
 from pathlib import Path
@@ -427,10 +426,8 @@ def check(modules) -> list[str]:
     return problems
 
 
-def build(output: Path, modules=MODULES) -> list[str]:
-    """Check the docstrings and render the reference into ``output`` (made afresh); returns the
-    problems (warnings included), and writes nothing where there are any."""
-    import pdoc
+def render(modules) -> tuple[dict[str, str], list[str]]:
+    """The reference's pages (relative path -> HTML or script) and the problems (warnings included)."""
     import pdoc.doc
     import pdoc.render
 
@@ -447,22 +444,45 @@ def build(output: Path, modules=MODULES) -> list[str]:
                     shown[mod] = getattr(mod, "__all__", None)
                     mod.__all__ = list(names)  # what pdoc documents of it
             pdoc.render.configure(docformat="numpy", footer_text=f"qsslap {__version__}", show_source=True)
-            docs = [pdoc.doc.Module.from_name(name) for name in modules]
-            problems = check(docs)
-            with tempfile.TemporaryDirectory(prefix=".api-") as tmp:
-                pdoc.pdoc(*modules, output_directory=Path(tmp))
-                problems = [f"pdoc: {w.category.__name__}: {w.message}" for w in caught] + problems
-                if not problems:
-                    if output.exists():
-                        shutil.rmtree(output)
-                    shutil.copytree(tmp, output)
+            docs = {name: pdoc.doc.Module.from_name(name) for name in modules}
+            problems = check(docs.values())
+            pages = {f"{name.replace('.', '/')}.html": pdoc.render.html_module(mod, docs) for name, mod in docs.items()}
+            pages["index.html"] = pdoc.render.html_index(docs)
+            pages["search.js"] = pdoc.render.search_index(docs)
+        problems = [f"pdoc: {w.category.__name__}: {w.message}" for w in caught] + problems
     finally:
         for mod, names in shown.items():
             if names is None:
                 del mod.__all__
             else:
                 mod.__all__ = names
-    return problems
+    return {rel: text for rel, text in pages.items() if text}, problems
+
+
+def build(output: Path, modules=MODULES) -> list[str]:
+    """Check the docstrings and render the reference into ``output``; returns the problems (warnings
+    included), and writes nothing where there are any.
+
+    The pages are written by the library's one writer (``qsslap.io.outputs.write_text``); a previous
+    reference in ``output`` is replaced (its pages removed first), a folder that holds anything else is
+    refused.
+    """
+    from qsslap.io.outputs import make_dir, write_text
+
+    pages, problems = render(modules)
+    if not problems and output.is_dir() and any(output.iterdir()) and not (output / "index.html").is_file():
+        problems = [f"{output}: not empty and not an API reference (give a new or empty folder)"]
+    if problems:
+        return problems
+    if output.is_dir():  # a previous reference: its pages go, so that a module left out leaves no page
+        for old in [*output.rglob("*.html"), output / "search.js"]:
+            if old.is_file():
+                old.unlink()
+    for rel, text in sorted(pages.items()):
+        path = output / rel
+        make_dir(path.parent)
+        write_text(path, text, "the API reference")
+    return []
 
 
 def main(argv=None) -> int:

@@ -186,3 +186,22 @@ def test_a_documented_module_builds_and_hash_colon_comments_document_its_constan
     assert "the gravity of the model [m/s^2]" in page
     assert "the longest step [m]" in page
     assert _parameters(_section(page, "top_speed_mps")) == ["power_W", "drag_N"]
+
+
+def test_a_folder_that_holds_anything_but_a_reference_is_refused_and_kept(tmp_path, monkeypatch):
+    name = _probe(tmp_path, monkeypatch, "apidoc_probe_folder", '''
+        """A probe that holds."""
+    ''')
+    out = tmp_path / "api"
+    out.mkdir()
+    (out / "notes.html").write_text("mine", encoding="utf-8")
+    problems = _script().build(out, {name: None})
+    assert problems == [f"{out}: not empty and not an API reference (give a new or empty folder)"]
+    assert [p.name for p in out.iterdir()] == ["notes.html"]
+    (out / "notes.html").unlink()
+    assert _script().build(out, {name: None}) == []
+    (out / f"{name}.html").write_text("an old page", encoding="utf-8")
+    (out / "gone.html").write_text("a page of a module left out", encoding="utf-8")
+    assert _script().build(out, {name: None}) == []
+    assert sorted(p.name for p in out.iterdir()) == ["apidoc_probe_folder.html", "index.html", "search.js"]
+    assert "an old page" not in (out / f"{name}.html").read_text(encoding="utf-8")

@@ -106,7 +106,7 @@ class CorrelationResult:
         return self.lap_time_after_s - self.lap_time_log_s
 
     def summary(self) -> dict:
-        """The numbers as one JSON-able dict (what ``qsslap correlate --json`` prints).
+        """The numbers as one JSON-able dict (what ``qsslap correlate`` prints as JSON).
 
         Returns
         -------
@@ -304,7 +304,7 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
     vehicle : qsslap.Vehicle or str or os.PathLike
         The car, or its vehicle file.
     log_path : str or os.PathLike
-        The logged lap (``t_s,v_mps,ay_mps2`` or yaw rate, read as ``track import --kind log`` reads it).
+        The logged lap (``t_s,v_mps,ay_mps2`` or yaw rate, read as the log importer reads it).
     kind : {"log"}, default "log"
         The importer: a logged lap.
     fit : str or sequence of str, default ("grip", "power")

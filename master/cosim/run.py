@@ -72,7 +72,7 @@ class CosimResult:
 
     @property
     def kpis(self) -> dict:
-        """The run's figures as one flat dict (what ``qsslap cosim run --json`` prints): ``engine``,
+        """The run's figures as one flat dict (what ``qsslap cosim run`` prints as JSON): ``engine``,
         ``lap_time_s``, ``qss_lap_time_s``, ``lap_time_delta_pct`` [%] (closed loop against QSS),
         ``step_s``, ``wall_time_s`` [s] and the entries of ``stats``.
         """

@@ -675,8 +675,8 @@ def interface_table(path: Path) -> str:
     Returns
     -------
     str
-        The table: name, type, causality, unit (display unit), meaning; as ``qsslap build-fmu
-        --print-interface`` prints it.
+        The table: name, type, causality, unit (display unit), meaning; as ``qsslap build-fmu``
+        prints it.
     """
     from fmpy import read_model_description
 

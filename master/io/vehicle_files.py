@@ -253,7 +253,7 @@ def vehicle_toml_document(path):
 def update_vehicle_file(src, out, changes: dict, *, overwrite: bool = False) -> Path:
     """Write a vehicle file with some canonical keys changed, its comments and layout kept.
 
-    The calibrated car of ``qsslap correlate --write``. An ``.OLVeh`` input is converted to TOML first.
+    The calibrated car ``qsslap correlate`` writes. An ``.OLVeh`` input is converted to TOML first.
 
     Parameters
     ----------

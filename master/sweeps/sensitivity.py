@@ -624,7 +624,7 @@ def study_targets(events, *, track=None, competition=None, **kw) -> dict:
 
 
 def to_records(study: Study) -> list[dict]:
-    """A study's rows as dicts (``qsslap sensitivity --json``'s ``rows``).
+    """A study's rows as dicts (the rows of ``qsslap sensitivity``'s JSON output).
 
     Parameters
     ----------
