@@ -1,7 +1,11 @@
-"""Shared test helpers: the project root, ../shared (skip where absent), a synthetic test car."""
+"""Shared test helpers: the project root, ../shared (skip where absent), a synthetic test car, the check
+of a refusal (one line naming the input, within a deadline)."""
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import time
 from pathlib import Path
 
 import pytest
@@ -75,3 +79,65 @@ def examples(n: int) -> int:
     the fast loop draws a sample of them, the full suite (``pytest -q``) every one.
     """
     return max(10, n // 5) if FAST_LOOP else n
+
+
+#: a refusal must come within this [s]
+REFUSAL_SECONDS = 5
+
+
+@contextlib.contextmanager
+def deadline(seconds=REFUSAL_SECONDS):
+    """Fail (instead of hanging) if the block takes longer than ``seconds``."""
+    def alarm(signum, frame):
+        raise TimeoutError(f"took more than {seconds} s")
+
+    old = signal.signal(signal.SIGALRM, alarm)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    t0 = time.monotonic()
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, old)
+    assert time.monotonic() - t0 < seconds
+
+
+def refused(call, *names, error=None, argument=None):
+    """Run ``call``; it must raise ``error`` (default: the library's InputError) within the deadline, with a
+    one-line message containing every ``names`` (and, given ``argument``, naming that argument)."""
+    if error is None:
+        from qsslap_vehicle.errors import InputError as error
+    with deadline(), pytest.raises(error) as info:
+        call()
+    msg = str(info.value)
+    assert "\n" not in msg and "Traceback" not in msg, msg
+    for name in names:
+        assert name in msg, f"{name!r} not in {msg!r}"
+    if argument is not None:
+        assert info.value.argument == argument, msg
+    return msg
+
+
+def write_file(folder, name, content):
+    """``folder/name`` holding ``content`` (text or bytes); its path."""
+    p = folder / name
+    (p.write_bytes if isinstance(content, bytes) else p.write_text)(content)
+    return p
+
+
+#: the KPIs every result must have finite (no NaN/inf time, speed, energy, fuel, CO2)
+FINITE_KPIS = ("lap_time_s", "v_max_mps", "v_min_mps", "v_avg_mps", "energy_J", "fuel_kg", "fuel_l", "co2_kg",
+               "wheel_energy_J", "braking_energy_J", "resistance_energy_J", "tank_energy_J")
+
+
+def assert_finite_result(res):
+    """``res`` (a qsslap Result): its lap time, the FINITE_KPIS and the main channels are finite."""
+    import math
+
+    import numpy as np
+
+    for key in FINITE_KPIS:
+        assert math.isfinite(res.kpis[key]), (key, res.kpis[key])
+    assert math.isfinite(res.lap_time)
+    for ch in ("t_s", "v_mps", "ax_mps2", "power_W", "fuel_rate_kgps"):
+        assert np.all(np.isfinite(res.channels[ch].to_numpy())), ch

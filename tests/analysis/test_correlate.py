@@ -9,6 +9,7 @@ acceleration) from a fixed seed.
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -16,7 +17,8 @@ import pytest
 import qsslap
 from qsslap.analysis.correlate import correlate, parse_fit
 from qsslap.cli import main
-from tests.helpers import ROOT, shared_path
+from qsslap.model import limits
+from tests.helpers import ROOT, refused, shared_path, write_file
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
 TRUTH = {"scaling.grip_factor": 0.93, "scaling.power_factor": 1.06}
@@ -103,7 +105,7 @@ def test_aero_alone_and_overlay(car, tmp_path):
     assert len(o["s_sim_m"]) == len(o["v_after_mps"]) == len(o["v_before_mps"])
 
 
-def test_bad_arguments(car, tmp_path):
+def test_bad_arguments_are_refused_naming_them(car, tmp_path):
     with pytest.raises(qsslap.ArgumentError, match="fit: unknown factor 'mass'"):
         parse_fit("grip,mass")
     with pytest.raises(qsslap.ArgumentError, match="fit: no factor"):
@@ -116,7 +118,7 @@ def test_bad_arguments(car, tmp_path):
         correlate(car, bad)
 
 
-def test_cli(car, tmp_path, capsys):
+def test_the_command_writes_the_fitted_vehicle_and_refuses_bad_flags(car, tmp_path, capsys):
     log = tmp_path / "lap.csv"
     write_log(log, car.replace(TRUTH), bundled(), noise=True)
     out = tmp_path / "calibrated.toml"
@@ -148,3 +150,23 @@ def test_yaw_rate_log(car, tmp_path):
     res = correlate(car, log, fit=["grip", "power"])
     assert res.multipliers["grip"] == pytest.approx(1.0, abs=0.005)
     assert res.multipliers["power"] == pytest.approx(1.0, abs=0.005)
+
+
+# ----------------------------------------------------------------------------- logs beyond the limits
+
+def test_correlate_refuses_a_log_beyond_the_line_limit_before_any_work(tmp_path):
+    path = write_file(tmp_path, "huge.csv", b"t_s,v_mps,ay_mps2\n" + b"0.5,15.0,0.5\n" * limits.MAX_TABLE_LINES)
+    refused(lambda: correlate(RS8, path), "huge.csv", "lines", f"limit of {limits.MAX_TABLE_LINES:,}")
+
+
+def test_correlate_refuses_a_log_longer_than_its_limit_before_the_fit(tmp_path, monkeypatch):
+    from qsslap.analysis import correlate as cmod
+
+    def lap(*args, **kw):
+        raise AssertionError("simulated")
+
+    monkeypatch.setattr(cmod, "_lap", lap)
+    t = np.arange(0.0, 2000.0, 0.05)                      # 2000 s at 30 m/s: a 60 km "lap"
+    rows = "\n".join(f"{ti:.2f},30.0,{2.0 * math.sin(ti / 7):.4f}" for ti in t)
+    path = write_file(tmp_path, "long.csv", "t_s,v_mps,ay_mps2\n" + rows + "\n")
+    refused(lambda: cmod.correlate(RS8, path), "long.csv", "distance", "60 km", "limit of 50 km")

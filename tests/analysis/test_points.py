@@ -8,6 +8,7 @@ import pytest
 
 from qsslap import InputError
 from qsslap.analysis import points as P
+from tests.helpers import refused, write_file
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -39,7 +40,7 @@ def test_maxima_and_floors():
     assert P.endurance_time_score(t_half, 1000.0) == pytest.approx(125.0)
 
 
-def test_penalties():
+def test_cones_and_off_courses_add_their_seconds():
     assert P.acceleration_score(4.0, 4.0, cones=1) == pytest.approx(P.acceleration_score(6.0, 4.0))
     assert P.skidpad_score(5.0, 5.0, cones=2) == pytest.approx(P.skidpad_score(5.25, 5.0))
     assert P.skidpad_score(5.0, 5.0, "fsg", cones=1) == pytest.approx(P.skidpad_score(5.2, 5.0, "fsg"))
@@ -118,7 +119,16 @@ def test_missing_competition_file(tmp_path):
         P.load_competition(tmp_path / "absent.toml")
 
 
-# ----------------------------------------------------------------------------- issue 11: honest points
+@pytest.mark.parametrize("text", [
+    "a = " + "[" * 100_000 + "]" * 100_000,
+    "a" + ".a" * 100_000 + " = 1",
+])
+def test_competition_toml_nested_too_deeply_is_one_line(tmp_path, text):
+    path = write_file(tmp_path, "competition.toml", text + "\n")
+    refused(lambda: P.load_competition(path), "competition.toml", "nested")
+
+
+# ----------------------------------------------------------------------------- honest points: what they rest on
 
 def _ev_endurance(battery_kwh, laps=5):
     import math

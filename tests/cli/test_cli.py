@@ -1,4 +1,5 @@
-"""The command line: JSON keys, the readable table, channels CSV, the installed entry point."""
+"""The command line: JSON keys, the readable table, channels CSV, bad arguments and an internal error on one
+line, the installed entry point."""
 
 from __future__ import annotations
 
@@ -74,11 +75,24 @@ def test_event_with_track_and_compat(capsys):
     assert staged["v_at_start_line_mps"] > 0
 
 
-def test_bad_arguments_exit_non_zero(capsys):
+def test_bad_arguments_exit_2_with_one_line(capsys):
     assert main(["event", "endurance", RS8, "--track", str(ROOT / "tracks" / "acceleration.csv")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "closed" in err[0]
     assert main(["run", RS8, str(ROOT / "tracks" / "skidpad.csv"), "--ds", "-1"]) == 2
+
+
+def test_an_internal_error_is_one_line_with_status_1(capsys, monkeypatch):
+    import qsslap
+
+    def bug(*a, **k):
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(qsslap, "simulate", bug)
+    assert main(["run", RS8, str(ROOT / "tracks" / "skidpad.csv")]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith("qsslap: internal error: ZeroDivisionError: boom") and "please report" in err, err
 
 
 @pytest.mark.integration

@@ -1,9 +1,10 @@
 """A closed stdout ends as a closed pipe does: ``qsslap ... >&-`` (file descriptor 1 closed before the
 start) and ``qsslap ... | head -1`` end silently, 141 or 0, never with a traceback; files the command
-writes never take the place of the closed descriptor."""
+writes never take the place of the closed descriptor.  A stdout on a full device is one line, status 2."""
 
 from __future__ import annotations
 
+import errno
 import subprocess
 import sys
 
@@ -15,6 +16,7 @@ from tests.helpers import ROOT
 
 RS8 = str(ROOT / "vehicles" / "rs8.toml")
 ENDURANCE = str(ROOT / "tracks" / "endurance.csv")
+SKIDPAD = str(ROOT / "tracks" / "skidpad.csv")
 
 
 def test_a_stdout_closed_from_the_start_ends_with_141_in_process(capsys, monkeypatch):
@@ -70,3 +72,39 @@ def test_files_written_with_stdout_closed_do_not_take_its_descriptor(tmp_path):
     proc = _shell(f'"$PYTHON" -m qsslap.cli run {RS8} {ENDURANCE} --channels {channels} >&-', tmp_path)
     assert proc.returncode == EXIT_PIPE and proc.stderr == ""
     assert channels.read_text().startswith("s_m,")
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("argv", [["track", "show", SKIDPAD], ["event", "all", RS8, "--details"]],
+                         ids=["track show", "event all --details"])
+def test_a_reader_gone_before_the_first_line_ends_the_command_silently_with_141(argv):
+    """``qsslap ... | head -1`` where the reader goes away before any line: no message, no traceback."""
+    proc = subprocess.Popen([sys.executable, "-m", "qsslap.cli", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, cwd=ROOT)
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=600) == EXIT_PIPE, err
+    assert err == ""
+
+
+class FullStdout:
+    """stdout on a full device: a flush of pending text fails with ENOSPC (then it is discarded,
+    as after the error path points stdout at /dev/null)."""
+
+    pending = ""
+
+    def write(self, text):
+        self.pending += text
+
+    def flush(self):
+        if self.pending:
+            self.pending = ""
+            raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def test_a_stdout_on_a_full_device_is_one_line_with_status_2(capsys, monkeypatch):
+    monkeypatch.setattr(sys, "stdout", FullStdout())
+    assert main(["track", "show", SKIDPAD]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err and err.startswith("qsslap: error: "), err
+    assert "<stdout>: cannot write (No space left on device)" in err

@@ -1,11 +1,10 @@
-"""Issue 11: the first screen of ``qsslap event``, strict JSON of every command, warnings, pipes."""
+"""What the commands print: the first screen of ``qsslap event`` (the numbers of its JSON), details only where
+they apply, warnings in the console and in JSON, strict JSON of every command, decelerations signed."""
 
 from __future__ import annotations
 
 import json
 import re
-import subprocess
-import sys
 
 import pytest
 
@@ -111,12 +110,3 @@ def test_compare_table_deceleration_signed(capsys):
     assert float(line.split()[-1]) < 0
 
 
-@pytest.mark.integration
-def test_closed_pipe_ends_silently_with_141():
-    """``qsslap event all RS8 --details | head -1``: the reader goes away; no message, no traceback."""
-    proc = subprocess.Popen([sys.executable, "-m", "qsslap.cli", "event", "all", RS8, "--details"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
-    proc.stdout.close()  # as `head -1` does once it has its line (here: before any)
-    err = proc.stderr.read().decode()
-    assert proc.wait(timeout=600) == 141
-    assert err == ""

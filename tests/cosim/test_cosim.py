@@ -1,5 +1,6 @@
 """The closed loop: driver FMU + vehicle FMU in an SSP archive, run in qsslap's fmpy master, libcosim and
-the ecos command-line host (issue 10 acceptance).
+the ecos command-line host: the closed-loop lap matches the QSS lap, the engines agree within one step,
+the grip use stays within its bound, the archive is valid to the SSP schema, a mass change reaches the lap.
 
 FMUs are built and archives exported once per session; each engine runs each lap once.
 """
@@ -95,7 +96,7 @@ def test_engines_agree_within_one_step(request, which):
     assert spread <= max(STEP, 1e-4 * laps["fmpy"]), laps
 
 
-#: the issue's bound on the time-domain grip use over the lap
+#: the bound on the time-domain grip use over the lap
 GRIP_BOUND = 1.02
 
 
@@ -143,7 +144,7 @@ def test_archive_contents_and_schema(endurance_ssp, tmp_path):
     assert ar.stop_s > endurance_ssp.qss_lap_time_s and ar.step_s == STEP
 
 
-def test_ten_kilograms_more(endurance_ssp, car_fmu, tmp_path):
+def test_ten_kilograms_more_cost_the_closed_loop_what_they_cost_the_qss_lap(endurance_ssp, car_fmu, tmp_path):
     import qsslap
     from qsslap.cosim import export_ssp
 

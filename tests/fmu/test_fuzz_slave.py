@@ -1,4 +1,4 @@
-"""Fuzzing the FMU's inputs (issue 15): random sequences of sets (inputs, parameters, batch), steps and
+"""The fuzz test of the FMU's inputs: random sequences of sets (inputs, parameters, batch), steps and
 gets on the in-process slave.  Each call is accepted, with every output finite, or refused with one
 line naming the variable (or the FMI call), raised as the slave's RefusedCall; each case finishes
 within the deadline."""

@@ -1,6 +1,8 @@
-"""The FMU backend (``--fmu``) and its cache against hostile FMU archives: refused as input errors before
-anything runs, nothing written outside the cache, a failed extraction removed, the cache under the one cache
-root, private and bounded; a missing ``fmu``/``fmu3`` extra named with what to install.
+"""The FMU backend (``--fmu``) and its cache against hostile FMU archives and files that are not FMUs (not a
+zip, a FIFO, no modelDescription.xml, FMI 1.0, no co-simulation, no binary for this platform): refused as
+input errors, on one line naming the file, before anything runs, nothing written outside the cache, a failed
+extraction removed, the cache under the one cache root, private and bounded; a missing ``fmu``/``fmu3``
+extra named with what to install.
 
 The FMUs are small and made here: a modelDescription with qsslap's vehicle interface and an empty binary
 (tests/cosim/hostile.py), so nothing in them ever runs."""
@@ -16,7 +18,7 @@ import pytest
 
 from qsslap_vehicle import interface
 from qsslap_vehicle.errors import InputError
-from tests.helpers import run_cli
+from tests.helpers import ROOT, deadline, run_cli
 
 pytest.importorskip("fmpy")
 
@@ -26,6 +28,8 @@ from qsslap.fmu import cache as fmu_cache  # noqa: E402
 from qsslap.io import archive, cache
 from tests.cosim import hostile  # noqa: E402
 
+RS8 = ROOT / "vehicles" / "rs8.toml"
+SKIDPAD = ROOT / "tracks" / "skidpad.csv"
 VEHICLE_VARS = [(name, "input" if name in interface.QUERY_INPUTS else "output", kind)
                 for kind, group in interface.REQUIRED.items() for name in group]
 
@@ -128,6 +132,61 @@ def test_the_command_line_says_one_line_for_a_bomb(tmp_path, cache_dir, capsys):
                            "--backend", "fmu", "--fmu", path)
     assert code == 2 and "internal error" not in err and "inflates more than" in err, err
     assert _left_in(cache_dir) == []
+
+
+# ----------------------------------------------------------------------------- files that are not FMUs
+
+def _zipped(path, entries):
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in entries.items():
+            z.writestr(name, data)
+    return path
+
+
+MD = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="{v}" modelName="m" guid="g">{cs}'
+      '<ModelVariables/></fmiModelDescription>')
+CS = '<CoSimulation modelIdentifier="m"/>'
+
+
+def _not_fmus(tmp_path):
+    """(file, what is wrong with it): files given as ``--fmu`` that are not FMUs of this platform."""
+    from fmpy import platform, sharedLibraryExtension
+
+    binary = f"binaries/{platform}/m{sharedLibraryExtension}"
+    text = tmp_path / "text.fmu"
+    text.write_text("not a zip")
+    fifo = tmp_path / "fifo.fmu"
+    os.mkfifo(fifo)
+    return [
+        (text, "not a readable zip file"),
+        (fifo, "not a regular file"),
+        (tmp_path / "missing.fmu", "FMU file not found"),
+        (_zipped(tmp_path / "nomd.fmu", {"x.txt": "x"}), "no modelDescription.xml"),
+        (_zipped(tmp_path / "trunc.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)[:60]}), "not valid XML"),
+        (_zipped(tmp_path / "fmi1.fmu", {"modelDescription.xml": MD.format(v="1.0", cs=CS), binary: "x"}), "FMI 1.0"),
+        (_zipped(tmp_path / "me.fmu", {"modelDescription.xml": MD.format(v="2.0", cs="")}), "without co-simulation"),
+        (_zipped(tmp_path / "nobin.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)}), "no binary for this"),
+    ]
+
+
+def test_files_that_are_not_fmus_are_one_line_naming_the_file(tmp_path, cache_dir, capsys):
+    for path, problem in _not_fmus(tmp_path):
+        with deadline():
+            code, _, err = run_cli(capsys, "run", RS8, SKIDPAD, "--backend", "fmu", "--fmu", path)
+        assert code == 2, path
+        assert err.count("\n") == 1 and err.startswith("qsslap: error: "), err
+        assert problem in err and str(path) in err, (path, err)
+
+
+def test_sweep_refuses_a_bad_fmu_before_it_starts(tmp_path, cache_dir, capsys):
+    bad = _zipped(tmp_path / "nomd.fmu", {"x.txt": "x"})
+    out = tmp_path / "s.csv"
+    code, _, err = run_cli(capsys, "sweep", RS8, SKIDPAD, "-p", "mass_kg=240,250", "--backend", "fmu", "--fmu", bad,
+                           "-o", out)
+    assert code == 2 and err.count("\n") == 1 and "no modelDescription.xml" in err, err
+    assert not out.exists()
 
 
 # ----------------------------------------------------------------------------- the cache

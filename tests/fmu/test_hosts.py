@@ -1,4 +1,4 @@
-"""The host matrix (issue 9): QSSVehicle.fmu with the native layer in seven hosts, each driven by its own
+"""The host matrix: QSSVehicle.fmu with the native layer in seven hosts, each driven by its own
 public API (not qsslap's): fmpy ``simulate_fmu``, fmpy ``FMU2Slave``, libcosimpy, ecospy, the ``ecos``
 command line (through a one-FMU ``.ssp`` with an ``.ssv`` for the bad value), ``c_host.c`` (a
 ``name=value`` argument) and a ctypes host that never unloads the library.

@@ -17,7 +17,7 @@ from qsslap_vehicle import aero, envelope, interface, timedomain, tyre
 from qsslap_vehicle.vehicle import load_vehicle
 from tests.fmu import slave_helpers as helpers
 from tests.fmu.slave_helpers import get_value, make_resources, new_slave, set_value
-from tests.helpers import ROOT
+from tests.helpers import ROOT, shared_path
 
 pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
 
@@ -225,7 +225,9 @@ def test_query_outputs_answer_the_inputs_as_set(make, rs8):
         assert got != first
 
 
-def test_the_issue_example_answers_without_a_step(make):
+def test_the_documented_query_answers_without_a_step(make):
+    """docs/fmu.md's capability query: v = 20 m/s, curvature 0.05 1/m answer 0.598 m/s2 and 20.52 m/s at once,
+    the same as after a doStep."""
     s = make()
     _set(s, "query.v_mps", 20.0)
     _set(s, "query.curvature_1pm", 0.05)
@@ -306,6 +308,51 @@ def test_full_throttle_stops_at_the_rev_limited_top_speed(make):
         s.do_step(i * 0.1, 0.1)
     assert _get(s, "v_mps") == pytest.approx(top, abs=1e-9) or _get(s, "v_mps") < top
     assert _get(s, "v_mps") <= top
+
+
+def _full_throttle(s, seconds, h=0.05):
+    """(highest speed, standing-start time to 75 m) of a full-throttle run of ``seconds``."""
+    v_max, t75, s_prev = 0.0, None, 0.0
+    for i in range(round(seconds / h)):
+        s.do_step(i * h, h)
+        v, x = get_value(s, "v_mps"), get_value(s, "s_m")
+        assert math.isfinite(v) and math.isfinite(x)
+        v_max = max(v_max, v)
+        if t75 is None and x >= 75.0:
+            t75 = (i + 1) * h - h * (x - 75.0) / (x - s_prev)
+        s_prev = x
+    return v_max, t75
+
+
+VEHICLES = [
+    # the RS8's drag holds it below its rev-limited top speed; FSAE No Aero reaches its top speed
+    pytest.param(ROOT / "vehicles" / "rs8.toml", False, False, id="RS8"),
+    pytest.param("FSAE No Aero.OLVeh", False, True, id="FSAE No Aero, computed top speed",
+                 marks=pytest.mark.requires_shared),
+    pytest.param("FSAE No Aero.OLVeh", True, True, id="FSAE No Aero, stored top speed",
+                 marks=pytest.mark.requires_shared),
+]
+
+
+@pytest.mark.integration  # 9000 RK4 sub-steps of the pure-Python slave per car (~1 s each); the fast loop has
+@pytest.mark.parametrize(("path", "stored", "reaches"), VEHICLES)  # the rev-limited top speed above
+def test_full_throttle_for_90_s_never_passes_the_top_speed(make, path, stored, reaches):
+    """90 s at full throttle (RK4 sub-steps of 0.01 s): never above effective.top_speed_mps (1e-9
+    relative), and the standing-start 75 m time within 1 % of the acceleration event's."""
+    import qsslap
+
+    if not str(path).endswith(".toml"):
+        path = shared_path("reference", "optimumlap", "raw", path)
+    s = make(vehicle_file=str(path), use_stored_shift_speeds=stored, max_substep_s=0.01)
+    top = get_value(s, "effective.top_speed_mps")
+    car = qsslap.load_vehicle(path)
+    assert top == (car if stored else car.without_overrides()).params().top_speed_mps
+    v_max, t75 = _full_throttle(s, 90.0)
+    assert v_max <= top * (1.0 + 1e-9), (v_max, top)
+    if reaches:  # it gets there: the limiter, not the drag, holds it
+        assert v_max >= top * (1.0 - 1e-9), (v_max, top)
+    event = qsslap.run_event("acceleration", car).kpis["time_s"]
+    assert t75 == pytest.approx(event, rel=0.01)
 
 
 def test_time_domain_kernels_are_the_envelope(rs8):

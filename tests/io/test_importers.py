@@ -1,8 +1,11 @@
-"""qsslap.io.importers: x/y lines, GPS traces, logged laps and cone maps into station tracks."""
+"""qsslap.io.importers: x/y lines, GPS traces, logged laps and cone maps into station tracks; malformed or
+implausible files, options beyond the limits and files beyond the size limits refused with one line naming
+the file, the line or the argument, within the deadline (arguments before the file is read)."""
 
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +16,9 @@ from qsslap.io import importers as im
 from qsslap.io.importers import geometry as geo
 from qsslap.io.importers.cones import _dedupe
 from qsslap.io.track_files import read_track_csv, write_track_csv
-from qsslap_vehicle.errors import InputError
+from qsslap.model import limits
+from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
+from tests.helpers import deadline, refused, write_file
 
 ROOT = Path(__file__).resolve().parents[2]
 SHARED = ROOT.parent / "shared"
@@ -444,3 +449,216 @@ def test_unknown_option_name_is_a_type_error(tmp_path):
     with pytest.raises(ArgumentTypeError, match="smooth: is not an option of import_track") as exc:
         im.import_track(tmp_path / "not_there.csv", "xy", smooth=3.0)
     assert exc.value.argument == "smooth" and isinstance(exc.value, TypeError)
+
+
+# --- importer arguments, checked before the file is read ------------------------------------
+
+def _circle_xy(tmp_path, r=50.0, n=200):
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    lines = "\n".join(f"{r * math.cos(t):.6f},{r * math.sin(t):.6f}" for t in a)
+    return write_file(tmp_path, "circle.csv", "x_m,y_m\n" + lines + "\n")
+
+
+@pytest.mark.parametrize("options, argument, error, words", [
+    ({"ds": 1e-6}, "ds", ArgumentError, ["below the smallest"]),
+    ({"ds": 0.0}, "ds", ArgumentError, ["positive"]),
+    ({"ds": "1"}, "ds", ArgumentTypeError, ["number"]),
+    ({"smooth_m": 1e6}, "smooth_m", ArgumentError, ["above the limit"]),
+    ({"smooth_m": 190.0}, "smooth_m", ArgumentError, ["line's length"]),   # the lap is 314 m
+    ({"smooth_m": -1.0}, "smooth_m", ArgumentError, [">= 0"]),
+])
+def test_importer_arguments_beyond_the_limits(tmp_path, options, argument, error, words):
+    f = _circle_xy(tmp_path)
+    refused(lambda: im.import_track(f, kind="xy", **options), argument, *words, error=error, argument=argument)
+
+
+@pytest.mark.parametrize("importer, name", [(im.import_xy, "a.csv"), (im.import_gps, "a.csv"), (im.import_log, "a.csv"),
+                                            (im.import_cones, "a.yaml")])
+def test_importer_arguments_are_checked_before_the_file_is_read(tmp_path, importer, name):
+    fifo = tmp_path / name
+    os.mkfifo(fifo)                                       # reading it first would block (or say FIFO)
+    refused(lambda: importer(fifo, ds=1e-6), "ds", error=ArgumentError, argument="ds")
+    refused(lambda: importer(fifo, smooth_m=1e6), "smooth_m", error=ArgumentError, argument="smooth_m")
+
+
+def test_log_arguments_beyond_the_limits(tmp_path):
+    t = np.arange(0, 10, 0.05)                                 # 10 s at 10 m/s: a 100 m run
+    rows = "\n".join(f"{ti:.2f},10,2" for ti in t)
+    f = write_file(tmp_path, "log.csv", "t_s,v_mps,ay_mps2\n" + rows + "\n")
+    refused(lambda: im.import_log(f, ds=1e-6), "ds", "below the smallest", error=ArgumentError, argument="ds")
+    refused(lambda: im.import_log(f, smooth_m=1e6), "smooth_m", "above the limit", error=ArgumentError,
+            argument="smooth_m")
+    refused(lambda: im.import_log(f, smooth_m=60.0), "smooth_m", "line's length", error=ArgumentError,
+            argument="smooth_m")
+
+
+@pytest.mark.parametrize("call", [
+    lambda f: im.import_track(f, kind="xy", closed="no"),
+    lambda f: im.import_xy(f, closed="no"),
+    lambda f: im.import_gps(f, closed=1),
+    lambda f: im.import_log(f, closed="false"),
+    lambda f: im.import_cones(f, closed="no"),
+])
+def test_importers_refuse_a_closed_that_is_not_a_bool_before_reading(tmp_path, call):
+    fifo = tmp_path / "a.csv"
+    os.mkfifo(fifo)                                       # reading it first would block (or say FIFO)
+    refused(lambda: call(fifo), "closed", error=ArgumentTypeError, argument="closed")
+
+
+def test_messages_name_parameters_not_flags(tmp_path):
+    f = write_file(tmp_path, "what.csv", "a_m,b_m\n0,0\n1,1\n2,0\n3,1\n")
+    msg = refused(lambda: im.import_track(f), "kind=", "header")
+    assert "--" not in msg
+    eight = [(10 * math.sin(t), 5 * math.sin(2 * t)) for t in np.linspace(0, 2 * np.pi, 80, endpoint=False)]
+    g = write_file(tmp_path, "eight.csv", "x_m,y_m\n" + "\n".join(f"{x:.6f},{y:.6f}" for x, y in eight) + "\n")
+    msg = refused(lambda: im.import_xy(g, closed=True, smooth_m=1.0), "allow_crossing=True", "crosses itself")
+    assert "--" not in msg
+
+
+# --- GPS plausibility, x/y beyond any frame -------------------------------------------------
+
+def _latlon_circle(lat0, lon0, r_m=100.0, n=120):
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    dlat = np.degrees(r_m * np.sin(a) / 6371000.0)
+    dlon = np.degrees(r_m * np.cos(a) / (6371000.0 * math.cos(math.radians(lat0))))
+    lon = (lon0 + dlon + 180.0) % 360.0 - 180.0          # as a receiver writes it: within +-180
+    return lat0 + dlat, lon
+
+
+def _gps_csv(tmp_path, lat, lon, header="lat_deg,lon_deg", order="latlon", name="gps.csv"):
+    cols = zip(lat, lon) if order == "latlon" else zip(lon, lat)
+    text = (header + "\n" if header else "") + "\n".join(f"{a:.9f},{b:.9f}" for a, b in cols) + "\n"
+    return write_file(tmp_path, name, text)
+
+
+def test_gps_across_the_date_line_is_unwrapped(tmp_path):
+    lat, lon = _latlon_circle(-16.5, 180.0)               # Fiji: the trace straddles 180 deg
+    assert lon.min() < -179.99 and lon.max() > 179.99
+    with deadline():
+        track = im.import_gps(_gps_csv(tmp_path, lat, lon), smooth_m=5.0)
+    ref = im.import_gps(_gps_csv(tmp_path, *_latlon_circle(-16.5, 170.0), name="ref.csv"), smooth_m=5.0)
+    assert track.closed
+    assert track.length == pytest.approx(2 * math.pi * 100.0, rel=0.01)
+    assert track.length == pytest.approx(ref.length, rel=1e-6)
+
+
+@pytest.mark.parametrize("lat, lon, field, words", [
+    (95.0, 10.0, "line 4 lat_deg", ["95 deg is outside -90..90", "swapped"]),
+    (45.0, 190.0, "line 4 lon_deg", ["190 deg is outside -180..180"]),
+    (-120.0, 150.0, "line 4 lat_deg", ["outside -90..90"]),
+])
+def test_gps_out_of_range_names_the_line(tmp_path, lat, lon, field, words):
+    la, lo = _latlon_circle(45.0, 10.0)
+    la[2], lo[2] = lat, lon
+    refused(lambda: im.import_gps(_gps_csv(tmp_path, la, lo)), "gps.csv", field, *words)
+
+
+def test_gps_column_order_comes_from_the_names_or_the_option(tmp_path):
+    lat, lon = _latlon_circle(47.2, 8.5)                   # both below 90: a swap is undetectable
+    named = im.import_gps(_gps_csv(tmp_path, lat, lon, header="lon,lat", order="lonlat", name="n.csv"))
+    lonlat = _gps_csv(tmp_path, lat, lon, header=None, order="lonlat", name="h.csv")
+    given = im.import_track(lonlat, kind="gps", latlon_order="lonlat")
+    assert given.length == pytest.approx(named.length, rel=1e-12)
+    np.testing.assert_allclose(given.station_curvature_1pm, named.station_curvature_1pm, atol=1e-12)
+    swapped = im.import_gps(lonlat)                         # read as lat, lon: a different (wrong) line
+    assert abs(swapped.length - named.length) > 1.0
+    # the option contradicting the names, given for GPX, or for another kind, or a bad value
+    refused(lambda: im.import_gps(_gps_csv(tmp_path, lat, lon, name="c.csv"), latlon_order="lonlat"),
+            "latlon_order", "contradicts", error=ArgumentError, argument="latlon_order")
+    gpx = write_file(tmp_path, "t.gpx", "<gpx><trk><trkseg>" + "".join(
+        f'<trkpt lat="{a}" lon="{b}"/>' for a, b in zip(lat, lon)) + "</trkseg></trk></gpx>")
+    refused(lambda: im.import_gps(gpx, latlon_order="latlon"), "latlon_order", "GPX", error=ArgumentError)
+    refused(lambda: im.import_track(_circle_xy(tmp_path), kind="xy", latlon_order="latlon"), "latlon_order",
+            "does not apply to xy", error=ArgumentError, argument="latlon_order")
+    refused(lambda: im.import_gps(lonlat, latlon_order="yx"), "latlon_order", "latlon, lonlat",
+            error=ArgumentError, argument="latlon_order")
+
+
+def test_gpx_out_of_range_names_the_point(tmp_path):
+    lat, lon = _latlon_circle(45.0, 10.0)
+    lat[5] = 91.0
+    gpx = write_file(tmp_path, "t.gpx", "<gpx><trk><trkseg>" + "".join(
+        f'<trkpt lat="{a}" lon="{b}"/>' for a, b in zip(lat, lon)) + "</trkseg></trk></gpx>")
+    refused(lambda: im.import_gps(gpx), "t.gpx", "trkpt 6 latitude", "outside -90..90")
+
+
+def test_xy_coordinates_beyond_any_frame_name_the_point(tmp_path):
+    f = write_file(tmp_path, "far.csv", "x_m,y_m\n0,0\n1e300,0\n2e300,1e300\n0,1e300\n")
+    refused(lambda: im.import_xy(f), "far.csv", "point 2", "beyond the limit")
+
+
+# --- logged laps: implausible samples -------------------------------------------------------
+
+def _log(tmp_path, column, values, v=15.0):
+    t = np.arange(len(values)) * 0.05
+    rows = "\n".join(f"{ti:.2f},{v},{a}" for ti, a in zip(t, values))
+    return write_file(tmp_path, "log.csv", f"t_s,v_mps,{column}\n{rows}\n")
+
+
+@pytest.mark.parametrize("column, value, words", [
+    ("ay_mps2", 2000.0, ["line 42 ay_mps2", "lateral acceleration 2000 m/s^2", "limit of 50 m/s^2"]),
+    ("ay_mps2", -98.1, ["line 42 ay_mps2", "98.1 m/s^2"]),
+    ("ay_g", 9.0, ["line 42 ay_g", "88.2", "about 5 g"]),
+    ("yaw_rate_radps", 5.0, ["line 42 yaw_rate_radps", "yaw rate x speed 75 m/s^2", "5 rad/s at 15 m/s"]),
+    ("yaw_rate_degps", 300.0, ["line 42 yaw_rate_degps", "yaw rate x speed"]),
+])
+def test_log_implausible_lateral_names_the_sample(tmp_path, column, value, words):
+    vals = np.full(400, 0.5 if "yaw" not in column else 0.02)
+    vals[40] = value                                  # line 42: header is line 1, sample 1 line 2
+    refused(lambda: im.import_log(_log(tmp_path, column, vals)), "log.csv", *words)
+
+
+def test_log_array_api_names_the_sample():
+    v = np.full(100, 20.0)
+    ay = np.zeros(100)
+    ay[9] = 60.0
+    refused(lambda: im.track_from_log(v, t_s=np.arange(100) * 0.1, ay_mps2=ay), "sample 10 lateral acceleration",
+            "60 m/s^2")
+
+
+# --- cone maps and GPX: sizes refused before the work ---------------------------------------
+
+def _cone_map(tmp_path, n, r_in, r_out):
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    side = {r: "\n".join(f"- [{r * math.cos(t):.4f}, {r * math.sin(t):.4f}]" for t in a) for r in (r_in, r_out)}
+    return write_file(tmp_path, "map.yaml", f"cones_left:\n{side[r_in]}\ncones_right:\n{side[r_out]}\n")
+
+
+@pytest.mark.parametrize("n, r_in, r_out, field, words", [
+    (1001, 100.0, 104.0, "cones_left", ["1,001 cones on this side", "limit of 1,000"]),
+    (200, 1e6, 1.00001e6, "cones", ["more than the limit of 16,000,000"]),       # 6000 km of cones
+    (200, 1e300, 1.1e300, "cones_left[0]", ["beyond the limit of 1e+08 m"]),
+])
+def test_cone_maps_beyond_the_size_limits_name_the_side(tmp_path, n, r_in, r_out, field, words):
+    refused(lambda: im.import_cones(_cone_map(tmp_path, n, r_in, r_out)), "map.yaml", field, *words)
+
+
+def test_gpx_beyond_the_point_limit_is_refused_while_it_is_read(tmp_path, monkeypatch):
+    from qsslap.io.importers import gps
+
+    monkeypatch.setattr(gps, "MAX_GPX_POINTS", 50)
+    pts = "".join(f'<trkpt lat="{31 + 1e-4 * math.sin(i / 9):.7f}" lon="{121 + 1e-4 * math.cos(i / 9):.7f}"/>'
+                  for i in range(51))
+    path = write_file(tmp_path, "t.gpx", f'<gpx xmlns="http://www.topografix.com/GPX/1/1"><trk><trkseg>{pts}'
+                 "</trkseg></trk></gpx>")
+    refused(lambda: im.import_gps(path), "t.gpx", "trkpt", "limit of 50 points")
+
+
+def test_gpx_points_are_read_as_a_stream_in_order(tmp_path):
+    """The reader drops the points it has read in batches: every point is still read, in order."""
+    from qsslap.io.importers.gps import _read_gpx
+
+    n = 10_000
+    pts = "\n".join(f'<trkpt lat="{31 + i * 1e-7:.7f}" lon="{121 + i * 2e-7:.7f}"><ele>{i % 5}</ele></trkpt>'
+                    for i in range(n))
+    path = write_file(tmp_path, "t.gpx", f'<gpx xmlns="http://www.topografix.com/GPX/1/1"><trk><trkseg>{pts}'
+                 '</trkseg></trk><rte><rtept lat="x" lon="1"/></rte></gpx>')
+    lat, lon, ele = _read_gpx(path)
+    np.testing.assert_array_equal(lat, [float(f"{31 + i * 1e-7:.7f}") for i in range(n)])
+    np.testing.assert_array_equal(lon, [float(f"{121 + i * 2e-7:.7f}") for i in range(n)])
+    np.testing.assert_array_equal(ele, [float(i % 5) for i in range(n)])
+
+
+def test_a_cone_map_beyond_the_size_limit_is_refused_before_it_is_parsed(tmp_path):
+    path = write_file(tmp_path, "map.yaml", "cones_left: []\n# " + "x" * limits.MAX_CONE_MAP_BYTES + "\n")
+    refused(lambda: im.import_cones(path), "map.yaml", f"limit of {limits.MAX_CONE_MAP_BYTES:,} bytes")

@@ -1,12 +1,15 @@
-"""Every reader rejects malformed files with one clear line naming the file and the field.
+"""Every reader rejects malformed files with one clear line naming the file and the field: OptimumLap
+files (truncated, wrong type codes, values beyond the limits), qsslap's own TOML and CSV (magnitudes beyond
+the limits), and a FIFO, a directory or a non-path given to any reader, each refused within the deadline.
 
-Malformed OptimumLap files are made here, at test time, from the shared originals (with the
-SHA-1 trailer recomputed where the test is about a field); none is committed.
+Malformed files are made here, at test time: OptimumLap files from the shared originals (with the SHA-1
+trailer recomputed where the test is about a field), FIFOs with ``os.mkfifo``; none is committed.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
 import struct
 import subprocess
 import sys
@@ -16,7 +19,12 @@ import pytest
 
 import qsslap
 from qsslap import InputError
-from tests.helpers import ROOT, run_cli, shared_path
+from qsslap.io import importers as im
+from qsslap.io.tables import read_table
+from qsslap.model.track import Segment, Track
+from qsslap_vehicle.dotnet import BinaryStream
+from qsslap_vehicle.errors import ArgumentTypeError
+from tests.helpers import ROOT, deadline, refused, run_cli, shared_path, write_file
 
 RAW = ("reference", "optimumlap", "raw")
 
@@ -108,6 +116,14 @@ def test_olveh_empty_torque_table(tmp_path):
     expect(write(tmp_path, "t.OLVeh", resign(cut)), "engine.torque_Nm", "empty")
 
 
+def test_olveh_friction_beyond_the_limit_is_refused_when_read(tmp_path):
+    """μ 1e300 in OptimumLap's numerics was a ZeroDivisionError."""
+    body = bytearray(olveh_bytes())
+    off = value_offset(bytes(body), "longfriction")
+    body[off:off + 8] = struct.pack("<d", 1e300)
+    expect(write(tmp_path, "mu.OLVeh", resign(bytes(body))), "tyre.mu_long", "<= 10")
+
+
 # ----------------------------------------------------------------------------- OptimumLap track
 
 def test_oltra_truncated(tmp_path):
@@ -189,7 +205,7 @@ def test_good_toml_reads(tmp_path):
     ("mass_kg = 255.0", "mass_kgg = 255.0\nmass_kg = 255.0", ("mass_kgg", "unknown")),
     ("[aero]", "[aero\n", ("not valid TOML",)),
 ])
-def test_toml_vehicle_rejects(tmp_path, old, new, words):
+def test_a_bad_toml_vehicle_value_is_refused_naming_the_key(tmp_path, old, new, words):
     assert old in GOOD_TOML
     text = GOOD_TOML.replace(old, new, 1)
     expect(write(tmp_path, "car.toml", text.encode()), *words)
@@ -215,7 +231,7 @@ TRACK_HEAD = "# closed: false\nkind,length_m,radius_m\n"
     ("straight,ten,\n", ("line 3 length_m", "not a number")),
     ("", ("rows", "no rows")),
 ])
-def test_csv_track_rejects(tmp_path, rows, words):
+def test_a_bad_csv_track_row_is_refused_naming_the_line(tmp_path, rows, words):
     expect(write(tmp_path, "t.csv", (TRACK_HEAD + rows).encode()), *words)
 
 
@@ -260,7 +276,7 @@ def test_command_line_bad_track_leaves_existing_output(tmp_path, capsys):
     assert out.read_text() == "precious\n"
 
 
-def test_real_files_read():
+def test_the_reference_optimumlap_files_read_as_decoded():
     for name in ("FSAE No Aero.OLVeh", "FSAE Aero.OLVeh", "2013.OLVeh", "FSAE No Aero EV - Emrax - 200V.OLVeh"):
         qsslap.load_vehicle(shared_path(*RAW, name))
     decoded = shared_path("reference", "optimumlap", "decoded")
@@ -273,3 +289,124 @@ def test_real_files_read():
         assert len(track.segments) == len(rows)
         for seg, row in zip(track.segments, rows):
             assert (seg.length_m, seg.radius_m, seg.direction) == (float(row[1]), float(row[2]), int(float(row[3])))
+
+
+# ----------------------------------------------------------------------------- corrupted OptimumLap tracks
+
+def _oltra_arrays(body: bytes):
+    """Offsets of the first value of the segment length and radius arrays, and the arrays."""
+    s = BinaryStream(body, "<probe>")
+    s.byte("v")
+    for _ in range(8):
+        s.string("header")
+    s.string("description")
+    s.float64("header number")
+    s.string("country")
+    s.string("city")
+    for _ in range(4):
+        s.byte("flag")
+    at_len = s.pos + 4
+    lengths = s.float64_array("length")
+    at_rad = s.pos + 4
+    radii = s.float64_array("radius")
+    return at_len, at_rad, lengths, radii
+
+
+@pytest.mark.parametrize("array, value, field, words", [
+    ("length", 1e12, "segment {} length", ["longer than the limit"]),        # compat hung
+    ("length", 1e300, "segment {} length", ["longer than the limit"]),
+    ("length", 6.8e-43, "segment {} length", ["shorter than the limit"]),    # energy, fuel, CO2 NaN
+    ("radius", 8e-53, "segment {} radius", ["tighter than the limit"]),      # curvature overflow
+    ("radius", 1e300, "segment {} radius", ["implausible"]),
+])
+def test_oltra_magnitudes_beyond_the_limits_name_the_segment(tmp_path, array, value, field, words):
+    raw = shared_path("reference", "optimumlap", "raw", "FSAE Skidpads.OLTra").read_bytes()
+    body = bytearray(raw[:-20])
+    at_len, at_rad, lengths, radii = _oltra_arrays(bytes(body))
+    k = next(i for i, r in enumerate(radii) if r > 0)    # a corner: both fields mean something there
+    struct.pack_into("<d", body, (at_len if array == "length" else at_rad) + 8 * k, value)
+    f = write_file(tmp_path, "t.OLTra", bytes(body) + hashlib.sha1(bytes(body)).digest())
+    refused(lambda: qsslap.load_track(f), "t.OLTra", field.format(k + 1), *words)
+
+
+# ----------------------------------------------------------------------------- track CSV magnitudes
+
+@pytest.mark.parametrize("rows, field, words", [
+    ("straight,2e9,\n", "line 3 length", ["longer than the limit", "100000 m"]),
+    ("straight,1e12,\n", "line 3 length", ["longer than the limit"]),
+    ("straight,1e300,\n", "line 3 length", ["longer than the limit"]),
+    ("straight,1e-300,\n", "line 3 length", ["shorter than the limit"]),
+    ("left,10,1e-53\n", "line 3 radius", ["tighter than the limit"]),
+    ("left,10,1e300\n", "line 3 radius", ["implausible, use a straight"]),
+    ("straight,99000,\n" * 11, "length_m", ["more than the limit", "1e+06 m"]),
+])
+def test_segment_file_magnitudes_beyond_the_limits_name_the_line(tmp_path, rows, field, words):
+    refused(lambda: qsslap.load_track(write_file(tmp_path, "t.csv", TRACK_HEAD + rows)), "t.csv", field, *words)
+
+
+STA = "# closed: false\ns_m,curvature_1pm\n"
+
+
+@pytest.mark.parametrize("rows, field, words", [
+    ("0,0\n2e12,0\n", "s_m", ["more than the limit"]),
+    ("0,0\n1,1e300\n", "line 4 curvature_1pm", ["tighter than the limit"]),
+    ("0,0\n1,-3\n", "line 4 curvature_1pm", ["radius 0.5 m"]),
+])
+def test_station_file_magnitudes_beyond_the_limits_name_the_line(tmp_path, rows, field, words):
+    refused(lambda: qsslap.load_track(write_file(tmp_path, "t.csv", STA + rows)), "t.csv", field, *words)
+
+
+@pytest.mark.parametrize("field, words", [("radius_m", ["line 3 radius_m", "finite number", "'nan'"]),
+                                          ("length_m", ["line 3 length_m", "finite number", "'nan'"])])
+def test_nan_in_a_segment_file_names_the_line_and_field(tmp_path, field, words):
+    row = "left,nan,10\n" if field == "length_m" else "left,10,nan\n"
+    refused(lambda: qsslap.load_track(write_file(tmp_path, "t.csv", TRACK_HEAD + row)), "t.csv", *words)
+
+
+# ----------------------------------------------------------------------------- not regular files, not paths
+
+READERS = {
+    "track.csv": qsslap.load_track,
+    "track.OLTra": qsslap.load_track,
+    "car.toml": qsslap.load_vehicle,
+    "car.OLVeh": qsslap.load_vehicle,
+    "line.csv": lambda p: im.import_track(p, kind="xy"),
+    "detect.csv": im.import_track,
+    "trace.gpx": im.import_gps,
+    "map.yaml": im.import_cones,
+    "table.csv": read_table,
+}
+
+
+@pytest.mark.parametrize("name", READERS)
+def test_fifo_is_refused_without_blocking(tmp_path, name):
+    fifo = tmp_path / name
+    os.mkfifo(fifo)
+    refused(lambda: READERS[name](fifo), str(fifo), "FIFO", "not a regular file")
+
+
+@pytest.mark.parametrize("name", READERS)
+def test_directory_is_refused(tmp_path, name):
+    d = tmp_path / name
+    d.mkdir()
+    refused(lambda: READERS[name](d), str(d), "directory")
+
+
+@pytest.mark.parametrize("call, argument", [
+    (lambda: qsslap.load_track(None), "path"),
+    (lambda: qsslap.load_track(Track("t", False, (Segment(10.0),))), "path"),
+    (lambda: im.import_track(None), "path"),
+    (lambda: im.import_gps(3.0), "path"),
+    (lambda: read_table(None), "path"),
+    (lambda: qsslap.load_vehicle(None), "path"),
+])
+def test_a_non_path_names_the_argument(call, argument):
+    with deadline():
+        try:
+            call()
+        except ArgumentTypeError as exc:
+            assert exc.argument == argument and isinstance(exc, TypeError) and "file path" in str(exc)
+            return
+        except Exception as exc:  # noqa: BLE001 - any other error is the failure under test
+            raise AssertionError(f"{type(exc).__name__}: {exc}") from None
+    raise AssertionError("accepted")

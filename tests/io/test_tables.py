@@ -1,11 +1,19 @@
-"""qsslap.io.tables: the one delimited-table reader of the track importers and track files."""
+"""qsslap.io.tables: the one delimited-table reader of the track importers and track files; a table beyond the
+line limit refused before it is split, a cell over the CSV field limit named by file and line, and the fuzz
+test of line counts, line ends and cell sizes."""
 
 from __future__ import annotations
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
+import qsslap
+from qsslap.io import importers as im
 from qsslap.io.tables import is_number, parse_float, read_table
+from qsslap.model import limits
 from qsslap_vehicle.errors import InputError
+from tests.helpers import deadline, examples, refused, write_file
 
 
 def write(tmp_path, text, name="t.csv", encoding="utf-8"):
@@ -108,3 +116,82 @@ def test_track_files_read_through_it_keep_file_line_and_field(tmp_path):
     f = write(tmp_path, "# name: lane\n# closed: yes\nkind,length_m,radius_m\n straight , 10 ,\n", "ok.csv")
     track = read_track_csv(f)
     assert track.name == "lane" and track.closed and track.length == pytest.approx(10.0)
+
+
+# ----------------------------------------------------------------------------- sizes: refused before the work
+
+LOG_HEADER = b"t_s,v_mps,ay_mps2\n"
+
+
+@pytest.mark.parametrize("reader, ending", [
+    (lambda p: im.import_track(p, kind="log"), b"\n"),
+    (lambda p: im.import_track(p, kind="xy"), b"\n"),
+    (lambda p: im.import_track(p, kind="gps"), b"\n"),
+    (im.import_track, b"\n"),
+    (read_table, b"\r\n"),
+    (read_table, b"\r"),
+])
+def test_a_table_beyond_the_line_limit_is_refused_before_it_is_split(tmp_path, reader, ending):
+    """A 10 M-row log took 2 min 42 s and 5.7 GB to import (and ``correlate`` gave nothing after 180 s)."""
+    rows = limits.MAX_TABLE_LINES  # with the header: one line too many
+    path = write_file(tmp_path, "huge.csv", LOG_HEADER.replace(b"\n", ending) + b"1.5,15.0,0.5" + ending * 1 +
+                 (b"0.5,15.0,0.5" + ending) * (rows - 1))
+    refused(lambda: reader(path), "huge.csv", "lines", f"{rows + 1:,} lines", f"limit of {rows:,}")
+
+
+def test_a_table_at_the_line_limit_is_read(tmp_path):
+    lines = [f"{i},{i % 7}" for i in range(50)]
+    path = write_file(tmp_path, "t.csv", "x_m,y_m\n" + "\n".join(lines) + "\n")
+    assert len(read_table(path, max_lines=51).rows) == 50
+    refused(lambda: read_table(path, max_lines=50), "t.csv", "51 lines", "limit of 50")
+
+
+@pytest.mark.parametrize("quoted", [True, False])
+def test_a_cell_over_the_csv_field_limit_names_the_file_and_line(tmp_path, quoted):
+    """A field over 131 kB was the csv module's own error (an internal error)."""
+    cell = "7" * 200_000
+    text = f"x_m,y_m\n0,0\n1,{chr(34) + cell + chr(34) if quoted else cell + 'x'}\n2,0\n"
+    path = write_file(tmp_path, "wide.csv", text)
+    msg = refused(lambda: im.import_xy(path), "wide.csv", "line 3")
+    assert len(msg) < 300, msg
+    msg = refused(lambda: qsslap.load_track(write_file(tmp_path, "t.csv", "# closed: false\nkind,length_m,radius_m\n"
+                                                  f"straight,{chr(34) + cell + chr(34) if quoted else cell + 'x'},\n")),
+                  "t.csv", "line 3")
+    assert len(msg) < 300, msg
+
+
+# ----------------------------------------------------------------------------- the fuzz test
+
+cell = st.one_of(st.sampled_from(["0", "1.5", "-2e3", "nan", "", "x", '"', '"1,2"', "#"]),
+                 st.integers(0, 300_000).map(lambda n: "7" * n),
+                 st.integers(131_000, 140_000).map(lambda n: '"' + "7" * n + '"'))
+
+
+table_text = st.tuples(st.lists(st.lists(cell, min_size=1, max_size=3), min_size=1, max_size=12),
+                       st.sampled_from(["\n", "\r\n", "\r", "\x0c", "\u2028"]))
+
+
+@settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(table=table_text, max_lines=st.integers(1, 14))
+def test_fuzz_table_sizes_and_cells(tmp_path, table, max_lines):
+    """Random line counts against a line limit, line ends of every kind, cells up to 300 kB (quoted or not):
+    a table of at most the limit's lines, or one short line naming the file."""
+    rows, end = table
+    text = "x_m,y_m" + end + end.join(",".join(r) for r in rows) + end
+    path = tmp_path / "t.csv"
+    path.write_text(text, encoding="utf-8", newline="")
+    with deadline():
+        try:
+            t = read_table(path, max_lines=max_lines)
+        except InputError as exc:
+            msg = str(exc)
+            assert "\n" not in msg and len(msg) < 300 and msg.startswith(str(path)), msg[:400]
+            if len(text.splitlines()) > max_lines:
+                assert "lines" in msg, msg
+            return
+        assert len(text.splitlines()) <= max_lines
+        for i in range(len(t.names)):
+            try:
+                t.column(i, t.names[i])
+            except InputError as exc:
+                assert "\n" not in str(exc) and len(str(exc)) < 300

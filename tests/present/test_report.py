@@ -95,7 +95,7 @@ def test_points_command_json(plugins, tracks, capsys):
                      "--competition", str(ROOT / "examples" / "competition.toml")])
     assert code == 0
     data = json.loads(capsys.readouterr().out)
-    assert set(data) == set(CARS) | {"warnings"}  # issue 11: a warnings list beside the cars
+    assert set(data) == set(CARS) | {"warnings"}  # a warnings list beside the cars
     warnings = data.pop("warnings")
     assert {w["vehicle"] for w in warnings} <= set(CARS)
     # the competition's fastest skid pad (4.95 s) is slower than both cars on the bundled track

@@ -1,4 +1,4 @@
-"""The channel and KPI definitions of docs/results.md, as properties (issue 11, item 1).
+"""The channel and KPI definitions of docs/results.md, as properties.
 
 References from outside the KPI kernel: the tyre's friction ellipse (grip_used <= 1 is what a
 quasi-steady profile can use), the longitudinal force balance m a + resistance of
@@ -84,7 +84,7 @@ def test_grip_used_is_one_on_the_bundled_cars(track, car):
 def test_grip_used_excess_is_first_order_in_ds(track, car):
     """Random cars: where a pass evaluates a midpoint speed above the cell's corner limit (a
     braking step that ends just below it), the excess is the discretisation's, first order:
-    <= 0.02 ds and falling with ds at the first-order rate (0.6 allowed against the issue's
+    <= 0.02 ds and falling with ds at the first-order rate (0.6 allowed against the ideal
     0.5: first order gives 0.5 only asymptotically; measured 0.44 ... 0.54)."""
     excess = {ds: grip_excess(car, BUNDLED[track], ds) for ds in (0.5, 0.25)}
     assert all(e <= 0.02 * ds for ds, e in excess.items()), excess
@@ -97,7 +97,7 @@ def test_grip_used_on_optimumlap_tracks(name):
     limit's) is then a little below the tighter of its two cells, so a node's speed can exceed
     the next cell's limit by O(ds).  The excess is first order in ds: <= 0.02 ds, and it falls
     with ds at the first-order rate (ratio 0.50 ... 0.54 from 0.25 m to 0.125 m measured; 0.6
-    allowed, not the 0.5 the issue asks for: see docs/results.md)."""
+    allowed, not the ideal 0.5: see docs/results.md)."""
     track = _oltra(name)
     for car in CARS.values():
         excess = {ds: grip_excess(car, track, ds) for ds in (0.5, 0.25, 0.125)}

@@ -71,7 +71,7 @@ def test_two_events_and_plots(tmp_path):
     assert p.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_bad_input():
+def test_an_unknown_parameter_event_or_step_is_an_input_error():
     car = synthetic_car()
     with pytest.raises(InputError):
         sensitivities(car, study_targets(["skidpad"]), ["nope"])
@@ -112,7 +112,7 @@ def test_per_percent_at_zero_baseline_is_null_in_json():
 
 
 def test_cli_ranks_mu_lat_first_on_capped_endurance(capsys):
-    """Acceptance (issue 11): ``qsslap sensitivity vehicles/rs8.toml endurance --competition
+    """``qsslap sensitivity vehicles/rs8.toml endurance --competition
     examples/competition.toml``, default parameters: ranked by time, tyre.mu_lat first; strict JSON."""
     import json
 

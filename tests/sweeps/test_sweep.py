@@ -230,6 +230,33 @@ def test_error_row_keeps_table_shape(tmp_path):
     assert df.loc[1, "error"] == "" and df.loc[1, "lap_time_s"] > 0
 
 
+def test_a_competition_file_gone_mid_sweep_is_an_environment_error(tmp_path):
+    from qsslap.sweeps import store
+    from qsslap.sweeps.evaluate import evaluate_setup
+    from qsslap_vehicle.vehicle import load_vehicle
+
+    gone = tmp_path / "comp.toml"
+    row = evaluate_setup(load_vehicle(RS8), Target(event="skidpad", competition=str(gone)))
+    assert row["error"].startswith(store.ENVIRONMENT) and str(gone) in row["error"]
+
+
+def test_a_setup_the_vehicle_checks_refuse_stops_the_sweep_after_the_rows_before_it(tmp_path, capsys):
+    """Each parameter's extremes pass the checks, one combination does not (2nd gear above 1st):
+    the batched sweep stops there with the field named, and the setup solved before it is written
+    (the chunk pipeline writes the chunk solved ahead before the error goes up)."""
+    from qsslap.cli import main
+
+    out = tmp_path / "g.csv"
+    assert main(["sweep", str(RS8), str(SKIDPAD), "-p", "drivetrain.gear_ratios[1]=2.0,2.6284",
+                 "-p", "drivetrain.gear_ratios[2]=1.88738,2.3", "--kpis", "time", "--chunk", "1",
+                 "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "drivetrain.gear_ratios[2]: gear ratios must decrease" in err and "Traceback" not in err
+    df = read_table(out)
+    assert df["setup"].tolist() == [0] and df["drivetrain.gear_ratios[1]"].tolist() == [2.0]
+    assert df["lap_time_s"].iloc[0] > 0.0
+
+
 def test_register_adds_both_commands(tmp_path, monkeypatch, capsys):
     from qsslap import cli
 

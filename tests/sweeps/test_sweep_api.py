@@ -85,7 +85,7 @@ def test_bad_arguments_name_the_parameter(tmp_path, kwargs, argument):
     assert "--" not in str(e.value)  # library messages name no flag
 
 
-def test_wrong_types():
+def test_a_vehicle_object_or_a_params_string_is_a_type_error_naming_it():
     with pytest.raises(ArgumentTypeError) as e:
         qsslap.sweep(qsslap.load_vehicle(RS8), "skidpad", ["mass_kg=240"], "x.csv")
     assert e.value.argument == "vehicle"
@@ -102,7 +102,7 @@ def test_param_errors_name_the_key():
 
 
 def test_warnings_column_and_older_outputs_refused(tmp_path, capsys):
-    """Issue 11: every row has a ``warnings`` cell (codes of qsslap.analysis.warnings); the column changed the
+    """Every row has a ``warnings`` cell (codes of qsslap.analysis.warnings); the column changed the
     table's layout (``table_version`` 2 in the definition), so resuming an output written before is
     refused with the sweep-definition message (``--overwrite`` starts afresh)."""
     import json

@@ -85,7 +85,7 @@ def test_best_setup_and_report():
     assert lines[1].startswith("best points: ")
 
 
-def test_cli(grid_sweep, tmp_path, capsys):
+def test_the_command_prints_the_best_setup_against_the_baseline_and_refuses_bad_input(grid_sweep, tmp_path, capsys):
     assert main(["sweep-plot", str(grid_sweep), "--plots", str(tmp_path), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     raw = pd.read_csv(grid_sweep)

@@ -113,7 +113,7 @@ def test_engine_kind_in_files(tmp_path):
     assert exc.value.field == "regen.efficiency"
 
 
-# ----------------------------------------------------------------------------- issue 11: EV from .OLVeh
+# ----------------------------------------------------------------------------- an EV from .OLVeh
 
 @pytest.mark.requires_shared
 def test_optimumlap_ev_file_reads_as_electric():

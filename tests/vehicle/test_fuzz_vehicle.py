@@ -1,4 +1,4 @@
-"""Fuzzing the vehicle TOML reader (issue 15): random files built from the RS8's with keys dropped,
+"""The fuzz tests of the vehicle TOML reader: random files built from the RS8's with keys dropped,
 added and given random values (huge, tiny, NaN, negative, strings, lists, nested tables) and random
 text.  Each case is a Vehicle whose parameter record is finite, or an InputError on one line naming
 the file, and finishes within the deadline."""

@@ -1,6 +1,6 @@
-"""Issue 15, vehicle values: the readers (TOML, .OLVeh) and Vehicle.replace enforce the schema's hard
-limits (low, floor, high) and the orders of the tables, each refusal one line naming the file and
-the key; the typical ranges only warn; every bundled and reference vehicle stays valid."""
+"""Vehicle values: the readers (TOML, .OLVeh) and Vehicle.replace enforce the schema's hard limits (low,
+floor, high) and the orders of the tables, each refusal one line naming the file and the key, before any
+work; the typical ranges only warn; every bundled and reference vehicle stays valid."""
 
 from __future__ import annotations
 
@@ -57,6 +57,7 @@ def test_bad_mass_in_a_toml_file(tmp_path, new, words):
 @pytest.mark.parametrize(("changes", "field", "words"), [
     ({"mass_kg": 1e30}, "mass_kg", ("<= 10000",)),
     ({"mass_kg": 10**400}, "mass_kg", ("finite",)),
+    ({"mass_kg": 1e-300}, "mass_kg", (">= 1",)),
     ({"tyre.mu_long": 1e300}, "tyre.mu_long", ("<= 10",)),
     ({"tyre.mu_lat": 1e-300}, "tyre.mu_lat", (">= 0.01",)),
     ({"tyre.radius_m": 1e6}, "tyre.radius_m", ("<= 5",)),
@@ -90,7 +91,7 @@ def test_replace_enforces_the_hard_limits(changes, field, words):
     ({"engine.kind": "ic", "engine.electric": "abc"}, "engine.electric"),  # was ValueError
     ({"engine.kind": "ic", "engine.electric": 1.0}, "engine.kind"),
 ])
-def test_engine_kind_found_by_the_fuzzer(changes, field):
+def test_a_bad_engine_kind_is_one_short_line_naming_it(changes, field):
     msg = _refused(lambda: synthetic_car(**changes), f"{field}: ")
     assert len(msg) < 150
 

@@ -1,6 +1,6 @@
-"""Sweeps on outputs that are not what they claim, a full disk, two sweeps at once, a missing
-competition file, a sweep too large: one line, status 2, nothing appended to a broken file,
-every setup exactly once after a resume."""
+"""A sweep's output: outputs that are not what they claim (a broken CSV or sweep.json, a foreign part, a FIFO,
+an input, a planted link), a full disk, a kill -9, two sweeps on one output: one line, status 2, nothing
+appended to a broken file, every setup exactly once after a resume (environment errors run again)."""
 
 from __future__ import annotations
 
@@ -48,7 +48,7 @@ def done_csv(tmp_path):
     ("[1, 2]", "holds a JSON list"),
     ("\xff\xfe", "not UTF-8"),
 ])
-def test_broken_sweep_json(done_csv, capsys, text, problem):
+def test_a_broken_sweep_json_is_refused_naming_it(done_csv, capsys, text, problem):
     meta = store.meta_path(done_csv)
     meta.write_bytes(text.encode("latin-1"))
     before = done_csv.read_bytes()
@@ -66,7 +66,7 @@ def test_broken_sweep_json(done_csv, capsys, text, problem):
     (lambda b: b.replace(b"\n1,", b"\nx,", 1), "not a whole number"),
     (lambda b: b + b.split(b"\n")[1] + b"\n", "there twice"),
 ])
-def test_broken_csv_rows(done_csv, capsys, edit, problem):
+def test_broken_csv_rows_are_refused_and_nothing_is_appended(done_csv, capsys, edit, problem):
     done_csv.write_bytes(edit(done_csv.read_bytes()))
     before = done_csv.read_bytes()
     assert main(cmd(done_csv)) == 2
@@ -75,7 +75,7 @@ def test_broken_csv_rows(done_csv, capsys, edit, problem):
     assert done_csv.read_bytes() == before  # nothing appended to a broken file
 
 
-def test_parquet_overwritten_by_csv_text(tmp_path, capsys):
+def test_a_parquet_output_overwritten_by_csv_text_is_refused(tmp_path, capsys):
     out = tmp_path / "s.parquet"
     assert main(cmd(out)) == 0
     out.write_text("setup,mass_kg\n0,240\n")
@@ -87,7 +87,7 @@ def test_parquet_overwritten_by_csv_text(tmp_path, capsys):
     ("part-0000000000-2.parquet", b"garbage", "not a readable Parquet file"),
     ("notes.txt", b"hello", "not a part file"),
 ])
-def test_corrupted_or_foreign_part(tmp_path, capsys, monkeypatch, name, data, problem):
+def test_a_corrupted_or_foreign_part_is_refused(tmp_path, capsys, monkeypatch, name, data, problem):
     out = tmp_path / "s.parquet"
 
     def stop(self):
@@ -192,14 +192,6 @@ def test_two_sweeps_started_together(tmp_path):
     assert df["setup"].tolist() == list(range(101))
 
 
-def test_missing_competition_refused_before_the_sweep(tmp_path, capsys):
-    out = tmp_path / "s.csv"
-    assert main(["sweep", str(RS8), "skidpad", "-p", "mass_kg=240,250", "-o", str(out),
-                 "--competition", str(tmp_path / "nope.toml")]) == 2
-    assert "nope.toml" in one_line(capsys)
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_environment_errors_are_retried_on_resume(tmp_path):
     out = tmp_path / "s.csv"
     assert main(cmd(out)) == 0
@@ -211,31 +203,6 @@ def test_environment_errors_are_retried_on_resume(tmp_path):
     assert main(cmd(out)) == 0
     df = read_table(out)
     assert df["setup"].tolist() == [0, 1, 2, 3, 4] and (df["error"] == "").all()
-
-
-@pytest.mark.parametrize("extra", [
-    ["-p", "mass_kg=1:100000000:1"],  # one grid of 1e8 values
-    ["-p", "mass_kg=200:300:0.01", "-p", "tyre.mu_lat=1:2:0.0001"],  # 1e4 x 1e4
-    ["-p", "tyre.mu_lat=1:2", "--samples", "1000000000"],
-])
-def test_too_large_a_sweep_is_refused_up_front(tmp_path, capsys, extra):
-    out = tmp_path / "s.csv"
-    t0 = time.perf_counter()
-    assert main(["sweep", str(RS8), str(SKIDPAD), *extra, "-o", str(out)]) == 2
-    line = one_line(capsys)
-    assert "too" in line and time.perf_counter() - t0 < 5
-    assert not out.exists()
-
-
-def test_unknown_scheduler(tmp_path, capsys):
-    assert main(cmd(tmp_path / "s.csv", "--scheduler", "hello")) == 2
-    assert "--scheduler: expected a scheduler address" in one_line(capsys)
-
-
-def test_count_and_estimate_printed_up_front(tmp_path, capsys):
-    assert main(cmd(tmp_path / "s.csv")) == 0
-    err = capsys.readouterr().err
-    assert "qsslap: sweep: 5 setups, 0 already in s.csv, 5 to run (about" in err
 
 
 def test_output_equal_to_an_input_is_refused(tmp_path, capsys):
@@ -254,16 +221,6 @@ def test_output_that_is_a_fifo_is_refused(tmp_path, capsys):
     os.mkfifo(out)
     assert main(cmd(out)) == 2
     assert "not a regular file" in one_line(capsys)
-
-
-def test_a_competition_file_gone_mid_sweep_is_an_environment_error(tmp_path):
-    from qsslap.sweeps.evaluate import Target, _competition, evaluate_setup
-    from qsslap_vehicle.vehicle import load_vehicle
-
-    gone = tmp_path / "comp.toml"
-    _competition.cache_clear()
-    row = evaluate_setup(load_vehicle(RS8), Target(event="skidpad", competition=str(gone)))
-    assert row["error"].startswith(store.ENVIRONMENT) and str(gone) in row["error"]
 
 
 def test_full_disk_on_parquet_keeps_every_part_then_resumes(tmp_path, capsys, monkeypatch):
@@ -289,21 +246,6 @@ def test_full_disk_on_parquet_keeps_every_part_then_resumes(tmp_path, capsys, mo
     monkeypatch.undo()
     assert main(cmd(out, "--chunk", "2")) == 0
     assert read_table(out)["setup"].tolist() == [0, 1, 2, 3, 4]
-
-
-def test_a_setup_the_vehicle_checks_refuse_stops_the_sweep_after_the_rows_before_it(tmp_path, capsys):
-    """Each parameter's extremes pass the checks, one combination does not (2nd gear above 1st):
-    the batched sweep stops there with the field named, and the setup solved before it is written
-    (the chunk pipeline writes the chunk solved ahead before the error goes up)."""
-    out = tmp_path / "g.csv"
-    assert main(["sweep", str(RS8), str(SKIDPAD), "-p", "drivetrain.gear_ratios[1]=2.0,2.6284",
-                 "-p", "drivetrain.gear_ratios[2]=1.88738,2.3", "--kpis", "time", "--chunk", "1",
-                 "-o", str(out)]) == 2
-    err = capsys.readouterr().err
-    assert "drivetrain.gear_ratios[2]: gear ratios must decrease" in err and "Traceback" not in err
-    df = read_table(out)
-    assert df["setup"].tolist() == [0] and df["drivetrain.gear_ratios[1]"].tolist() == [2.0]
-    assert df["lap_time_s"].iloc[0] > 0.0
 
 
 def test_a_killed_runs_temporary_part_is_removed_on_resume(tmp_path, capsys, monkeypatch):

@@ -1,5 +1,6 @@
-"""Outputs of the command line: a destination equal to an input, a FIFO, a missing or unwritable
-folder, a full disk, a bug -- one line, status 2 (1 for a bug), no traceback, nothing changed."""
+"""Outputs of the command line: a destination equal to an input (also through another path), a FIFO, a
+device, a missing or unwritable folder, a folder that is a file, a full disk, planted links -- one line,
+status 2, no traceback, nothing changed; outputs written atomically and replaced on a re-run."""
 
 from __future__ import annotations
 
@@ -7,8 +8,6 @@ import errno
 import os
 import shutil
 import stat
-import subprocess
-import sys
 import time
 
 import pytest
@@ -124,139 +123,12 @@ def test_full_disk_while_writing_channels(tmp_path, copies, capsys, monkeypatch)
     assert not [p for p in tmp_path.iterdir() if outputs.TMP_MARK in p.name]
 
 
-def test_internal_error_is_one_line_status_1(copies, capsys, monkeypatch):
-    import qsslap
-
-    def bug(*a, **k):
-        raise ZeroDivisionError("boom")
-
-    monkeypatch.setattr(qsslap, "simulate", bug)
-    assert main(["run", str(copies[0]), str(copies[1])]) == 1
-    line = one_line(capsys, "qsslap: internal error: ZeroDivisionError: boom")
-    assert "please report" in line
-
-
 def test_report_folder_that_is_a_file(tmp_path, copies, capsys):
     target = tmp_path / "rep"
     target.write_text("x")
     assert main(["report", str(copies[0]), "-o", str(target)]) == 2
     assert "not a folder" in one_line(capsys)
     assert target.read_text() == "x"
-
-
-class FullStdout:
-    """stdout on a full device: a flush of pending text fails with ENOSPC (then it is discarded,
-    as after the error path points stdout at /dev/null)."""
-
-    pending = ""
-
-    def write(self, text):
-        self.pending += text
-
-    def flush(self):
-        if self.pending:
-            self.pending = ""
-            raise OSError(errno.ENOSPC, "No space left on device")
-
-
-def test_stdout_on_a_full_device(capsys, monkeypatch):
-    monkeypatch.setattr(sys, "stdout", FullStdout())
-    assert main(["track", "show", SKIDPAD]) == 2
-    assert "<stdout>: cannot write (No space left on device)" in one_line(capsys)
-
-
-@pytest.mark.integration
-def test_closed_pipe_is_silent_141():
-    p = subprocess.Popen([sys.executable, "-m", "qsslap.cli", "track", "show", SKIDPAD], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, cwd=ROOT)
-    p.stdout.close()
-    err = p.stderr.read().decode()
-    assert p.wait(timeout=120) == 141, err
-    assert err == ""
-
-
-# ----------------------------------------------------------------------------- FMU files
-
-def _zip(path, entries):
-    import zipfile
-
-    with zipfile.ZipFile(path, "w") as z:
-        for name, data in entries.items():
-            z.writestr(name, data)
-    return path
-
-
-MD = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="{v}" modelName="m" guid="g">{cs}'
-      '<ModelVariables/></fmiModelDescription>')
-CS = '<CoSimulation modelIdentifier="m"/>'
-
-
-def _fmu_cases(tmp_path):
-    from fmpy import platform, sharedLibraryExtension
-
-    binary = f"binaries/{platform}/m{sharedLibraryExtension}"
-    text = tmp_path / "text.fmu"
-    text.write_text("not a zip")
-    fifo = tmp_path / "fifo.fmu"
-    os.mkfifo(fifo)
-    return [
-        (text, "not a readable zip file"),
-        (fifo, "not a regular file"),
-        (tmp_path / "missing.fmu", "FMU file not found"),
-        (_zip(tmp_path / "nomd.fmu", {"x.txt": "x"}), "no modelDescription.xml"),
-        (_zip(tmp_path / "trunc.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)[:60]}), "not valid XML"),
-        (_zip(tmp_path / "fmi1.fmu", {"modelDescription.xml": MD.format(v="1.0", cs=CS), binary: "x"}), "FMI 1.0"),
-        (_zip(tmp_path / "me.fmu", {"modelDescription.xml": MD.format(v="2.0", cs="")}), "without co-simulation"),
-        (_zip(tmp_path / "nobin.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)}), "no binary for this"),
-    ]
-
-
-def test_fmu_files_that_are_not_fmus(tmp_path, copies, capsys):
-    for path, problem in _fmu_cases(tmp_path):
-        t0 = time.perf_counter()
-        assert main(["run", str(copies[0]), str(copies[1]), "--backend", "fmu", "--fmu", str(path)]) == 2, path
-        line = one_line(capsys)
-        assert problem in line and str(path) in line, (path, line)
-        assert time.perf_counter() - t0 < 5
-
-
-def test_sweep_refuses_a_bad_fmu_before_it_starts(tmp_path, copies, capsys):
-    bad = _zip(tmp_path / "nomd.fmu", {"x.txt": "x"})
-    out = tmp_path / "s.csv"
-    assert main(["sweep", str(copies[0]), str(copies[1]), "-p", "mass_kg=240,250", "--backend", "fmu",
-                 "--fmu", str(bad), "-o", str(out)]) == 2
-    assert "no modelDescription.xml" in one_line(capsys)
-    assert not out.exists()
-
-
-# ----------------------------------------------------------------------------- API argument types
-
-@pytest.mark.parametrize("kwargs, argument", [
-    ({"staged_m": "0.3"}, "staged_m"),
-    ({"laps": "2"}, "laps"),
-    ({"laps": float("nan")}, "laps"),
-    ({"start": "flying"}, "start"),
-    ({"start": ["standing"]}, "start"),
-    ({"track": 3}, "track"),
-])
-def test_run_event_names_the_bad_argument(kwargs, argument):
-    import qsslap
-    from qsslap.simulation.events import run_event
-    from qsslap_vehicle.errors import ArgumentError
-
-    car = qsslap.load_vehicle(RS8)
-    event = "endurance" if "laps" in kwargs else "acceleration"
-    with pytest.raises(ArgumentError) as e:
-        run_event(event, car, **kwargs)
-    assert e.value.argument == argument and str(e.value).startswith(f"{argument}: ")
-
-
-def test_run_event_needs_a_vehicle():
-    from qsslap.simulation.events import run_event
-    from qsslap_vehicle.errors import ArgumentTypeError
-
-    with pytest.raises(ArgumentTypeError, match="^vehicle: must be a Vehicle"):
-        run_event("skidpad", RS8)
 
 
 def test_track_import_full_disk_leaves_no_temporary(tmp_path, capsys, monkeypatch):

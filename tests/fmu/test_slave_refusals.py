@@ -1,7 +1,6 @@
-"""Issue 15, the FMU's inputs: every non-finite or out-of-range input, step and experiment refused
-with one line naming the variable (the slave's RefusedCall, fmi2Error through the native layer),
-nothing changed; the time domain never passes the top speed the FMU reports and its standing-start
-75 m time is the acceleration event's."""
+"""The slave refuses what it cannot run: every non-finite or out-of-range input, parameter, step and
+experiment, a value of the wrong type and a non-finite output, with one line naming the variable (the slave's
+RefusedCall, fmi2Error through the native layer); a refused set changes nothing."""
 
 from __future__ import annotations
 
@@ -10,7 +9,6 @@ import math
 import pytest
 
 from tests.fmu.slave_helpers import get_value, make_resources, new_slave, set_value, slave_module
-from tests.helpers import ROOT, shared_path
 
 pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
 
@@ -175,53 +173,6 @@ def test_reversed_gear_ratios_are_refused_at_initialisation(make):
 def test_a_start_speed_above_the_top_speed_is_refused(make):
     s = make(initialise=False, v_start_mps=60.0)
     _refused(s.exit_initialization_mode, "v_start_mps", "top speed")
-
-
-# ----------------------------------------------------------------------------- rev limiter
-
-def _full_throttle(s, seconds, h=0.05):
-    """(highest speed, standing-start time to 75 m) of a full-throttle run of ``seconds``."""
-    v_max, t75, s_prev = 0.0, None, 0.0
-    for i in range(round(seconds / h)):
-        s.do_step(i * h, h)
-        v, x = get_value(s, "v_mps"), get_value(s, "s_m")
-        assert math.isfinite(v) and math.isfinite(x)
-        v_max = max(v_max, v)
-        if t75 is None and x >= 75.0:
-            t75 = (i + 1) * h - h * (x - 75.0) / (x - s_prev)
-        s_prev = x
-    return v_max, t75
-
-
-VEHICLES = [
-    # the RS8's drag holds it below its rev-limited top speed; FSAE No Aero reaches its top speed
-    pytest.param(ROOT / "vehicles" / "rs8.toml", False, False, id="RS8"),
-    pytest.param("FSAE No Aero.OLVeh", False, True, id="FSAE No Aero, computed top speed",
-                 marks=pytest.mark.requires_shared),
-    pytest.param("FSAE No Aero.OLVeh", True, True, id="FSAE No Aero, stored top speed",
-                 marks=pytest.mark.requires_shared),
-]
-
-
-@pytest.mark.integration  # 9000 RK4 sub-steps of the pure-Python slave per car (~1 s each); the fast loop has
-@pytest.mark.parametrize(("path", "stored", "reaches"), VEHICLES)  # test_slave's rev-limited top speed
-def test_full_throttle_for_90_s_never_passes_the_top_speed(make, path, stored, reaches):
-    """90 s at full throttle (RK4 sub-steps of 0.01 s): never above effective.top_speed_mps (1e-9
-    relative), and the standing-start 75 m time within 1 % of the acceleration event's."""
-    import qsslap
-
-    if not str(path).endswith(".toml"):
-        path = shared_path("reference", "optimumlap", "raw", path)
-    s = make(vehicle_file=str(path), use_stored_shift_speeds=stored, max_substep_s=0.01)
-    top = get_value(s, "effective.top_speed_mps")
-    car = qsslap.load_vehicle(path)
-    assert top == (car if stored else car.without_overrides()).params().top_speed_mps
-    v_max, t75 = _full_throttle(s, 90.0)
-    assert v_max <= top * (1.0 + 1e-9), (v_max, top)
-    if reaches:  # it gets there: the limiter, not the drag, holds it
-        assert v_max >= top * (1.0 - 1e-9), (v_max, top)
-    event = qsslap.run_event("acceleration", car).kpis["time_s"]
-    assert t75 == pytest.approx(event, rel=0.01)
 
 
 def test_a_non_finite_output_is_refused_naming_it(make):

@@ -1,6 +1,9 @@
-"""The sweep's resources are checked before anything runs: ``workers`` (a local Dask cluster: at most
-WORKERS_PER_CPU per usable CPU; ``workers=1000000`` hung), ``threads`` (at most numba's
-NUMBA_NUM_THREADS; -3 passed), and a start speed above the car's top speed."""
+"""What a sweep checks before anything runs: its resources, ``workers`` (a local Dask cluster: at most
+WORKERS_PER_CPU per usable CPU; ``workers=1000000`` hung) and ``threads`` (at most numba's
+NUMBA_NUM_THREADS; -3 passed); a start speed above the car's top speed; its size; the scheduler's address;
+the competition file.  Each refusal is one line naming the argument (the flag on the command line), within
+the deadline, and nothing is written; a sweep that runs says first how many setups it has and how long
+they take."""
 
 from __future__ import annotations
 
@@ -10,10 +13,11 @@ import qsslap
 from qsslap import ArgumentError
 from qsslap.sweeps.run import WORKERS_PER_CPU, max_threads, max_workers, usable_cpus
 from qsslap_vehicle.errors import ArgumentTypeError
-from tests.helpers import ROOT, run_cli
+from tests.helpers import ROOT, deadline, run_cli
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
 ACCELERATION = ROOT / "tracks" / "acceleration.csv"
+SKIDPAD = ROOT / "tracks" / "skidpad.csv"
 
 
 def _sweep(tmp_path, **kw):
@@ -75,3 +79,45 @@ def test_the_command_names_the_flag(tmp_path, capsys, no_cluster, argv, flag):
     assert code == 2 and stdout == ""
     assert err.startswith(f"qsslap: error: {flag}: ") and err.count("\n") == 1, err
     assert not out.exists()
+
+
+def _error_line(err):
+    """The one error line of a sweep's stderr (its ``qsslap: sweep:`` progress lines aside)."""
+    lines = [line for line in err.splitlines() if not line.startswith("qsslap: sweep: ")]
+    assert len(lines) == 1 and "Traceback" not in lines[0], lines
+    assert lines[0].startswith("qsslap: error: "), lines
+    return lines[0]
+
+
+@pytest.mark.parametrize("extra", [
+    ["-p", "mass_kg=1:100000000:1"],  # one grid of 1e8 values
+    ["-p", "mass_kg=200:300:0.01", "-p", "tyre.mu_lat=1:2:0.0001"],  # 1e4 x 1e4
+    ["-p", "tyre.mu_lat=1:2", "--samples", "1000000000"],
+])
+def test_too_large_a_sweep_is_refused_up_front(tmp_path, capsys, extra):
+    out = tmp_path / "s.csv"
+    with deadline():
+        code, _, err = run_cli(capsys, "sweep", RS8, SKIDPAD, *extra, "-o", out)
+    assert code == 2 and "too" in _error_line(err)
+    assert not out.exists()
+
+
+def test_a_scheduler_that_is_not_an_address_is_refused(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "sweep", RS8, SKIDPAD, "-p", "mass_kg=240:260:5", "-o", tmp_path / "s.csv",
+                           "--scheduler", "hello")
+    assert code == 2 and "--scheduler: expected a scheduler address" in _error_line(err)
+
+
+def test_a_missing_competition_file_is_refused_before_the_sweep(tmp_path, capsys):
+    out = tmp_path / "s.csv"
+    code, _, err = run_cli(capsys, "sweep", RS8, "skidpad", "-p", "mass_kg=240,250", "-o", out,
+                           "--competition", tmp_path / "nope.toml")
+    assert code == 2 and "nope.toml" in _error_line(err)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_count_and_estimate_are_printed_up_front(tmp_path, capsys):
+    code, _, err = run_cli(capsys, "sweep", RS8, SKIDPAD, "-p", "mass_kg=240:260:5", "--kpis", "time", "-o",
+                           tmp_path / "s.csv")
+    assert code == 0
+    assert "qsslap: sweep: 5 setups, 0 already in s.csv, 5 to run (about" in err
