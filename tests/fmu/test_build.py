@@ -1,4 +1,4 @@
-"""The FMU build and the native layer (issue 9): reproducible builds and GUID, validation, the
+"""The FMU build and the native layer: reproducible builds and GUID, validation, the
 requirements written into the FMU, the GUID check, the state machine, errors always logged, the
 FMU-state plumbing, instantiate/free cycles, libpython search and the requirement checks, what is
 left in sys.path / sys.modules, and the default FMU of an installed qsslap.
@@ -100,7 +100,7 @@ def test_fmpy_validate_and_fmutool_check_find_no_problems(native_fmu):
                            "-check"], capture_output=True, text=True, timeout=300)
     out = proc.stdout + proc.stderr
     assert proc.returncode == 0, out
-    assert "No semantic error" in out or "compliant" in out, out
+    assert "seems to be compliant with FMI-2.0" in out and "No semantic error" in out, out
     assert "ERROR" not in out.upper().replace("NO SEMANTIC ERROR", ""), out
 
 

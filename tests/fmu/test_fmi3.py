@@ -1,13 +1,13 @@
-"""The FMI 3.0 build of the vehicle FMU (issue 10, item 4): ``build_fmu.py --fmi 3`` / ``qsslap build-fmu --fmi 3``
+"""The FMI 3.0 build of the vehicle FMU, what only it has: ``build_fmu.py --fmi 3`` / ``qsslap build-fmu --fmi 3``
 with pythonfmu3.
 
-Built once per session (``fmi3_build`` in conftest.py, through ``build_fmu.py --fmi 3``).  Checked: fmpy
-validate reports nothing; the modelDescription is the interface table's (one FMI 3.0 variable per table
-row, arrays with ``<Dimension start>``, units and display units, Output dependencies); fmpy simulates it
-to the FMI 2.0 FMU's default experiment; the master's walk on it equals the walk on the FMI 2.0 FMU to
-1e-12 relative (lap time and speed channel) on the backend-agreement cases of test_fmu.py, and the
-native backend to the same tolerance as the FMI 2.0 FMU; bad parameters give fmi3Error (not fatal) and the
-reason in the log; the command lines build and walk it.
+Built once per session (``fmi3_build`` in conftest.py, through ``build_fmu.py --fmi 3``).  Checked: the
+build's validation sees FMI 3.0 problems; the modelDescription is the interface table's (one FMI 3.0 variable
+per table row, arrays with ``<Dimension start>``, units and display units, Output dependencies); fmpy
+simulates it to the FMI 2.0 FMU's default experiment; the backend talks FMI 3.0 to it; bad parameters, a
+refused initialisation and a bad step give fmi3Error (not fatal) and the reason in the log; the command
+lines build and walk it.  Validation, the walk against the native solver and the FMI 2.0 FMU (1e-12
+relative) and the FMU state are checked for both builds in test_agreement.py.
 
 The FMU's Linux binary is the FMI 3.0 native layer (fmu_src/native/qssfmu3.c): C hosts run it with no
 LD_PRELOAD, PYTHONHOME or PYTHONPATH -- the ``ecos`` command line (its CSV against fmpy's FMI 2.0 numbers)
@@ -17,7 +17,6 @@ provide; no Python found).
 
 from __future__ import annotations
 
-import math
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
@@ -39,19 +38,8 @@ from qsslap_vehicle import interface  # noqa: E402
 
 pytestmark = pytest.mark.integration
 
-S = qsslap.Segment
 RS8 = ROOT / "vehicles" / "rs8.toml"
-BUNDLED_TRACKS = sorted((ROOT / "tracks").glob("*.csv"))
-NUMERICS = (None, "optimumlap")
 REL_FMI = 1e-12  #: FMI 3.0 walk against the FMI 2.0 walk, relative (lap time, every speed)
-REL_NATIVE = 1e-9  #: FMI 3.0 walk against the native backend (test_fmu.py's tolerance for FMI 2.0)
-SYNTHETIC_TRACKS = {
-    "open straight 75 m": qsslap.Track("open straight", False, (S(75.0),)),
-    "closed circle R 30 m": qsslap.Track("closed circle", True, (S(2 * math.pi * 30.0, 30.0, 1),)),
-    "mixed closed": qsslap.Track("mixed", True, (
-        S(80.0), S(40.0, 20.0, 1), S(60.0), S(30.0, 12.0, -1), S(120.0), S(math.pi * 25.0, 25.0, 1), S(50.0),
-        S(25.0, 9.0, -1), S(35.0, 18.0, 1), S(40.0))),
-}
 
 
 @pytest.fixture(scope="module")
@@ -76,15 +64,6 @@ def test_build_script_reports_fmi3_and_no_problems(fmi3_build):
     _, seconds, stdout = fmi3_build
     assert "FMI 3.0" in stdout and "no problems" in stdout, stdout
     assert seconds < 300
-
-
-def test_fmpy_validate_reports_no_problems(fmi3_fmu):
-    from fmpy.validation import validate_fmu
-
-    assert validate_fmu(str(fmi3_fmu)) == []
-    proc = subprocess.run([sys.executable, "-m", "fmpy", "validate", str(fmi3_fmu)], capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0 and "No problems found" in proc.stdout, proc.stdout + proc.stderr
 
 
 def test_a_broken_description_is_caught_by_the_validation(fmi3_fmu, tmp_path):
@@ -201,25 +180,10 @@ def test_fmpy_simulates_the_default_experiment_as_the_fmi2_fmu(fmi3_fmu, referen
     assert np.allclose(rows, reference, rtol=REL_FMI, atol=0.0)
 
 
-# ----------------------------------------------------------------------------- the master walks it
-
-def _assert_same_lap(fmi2, fmi3, native):
-    assert fmi3.lap_time == pytest.approx(fmi2.lap_time, rel=REL_FMI, abs=0.0)
-    v2, v3 = fmi2.channels["v_mps"].to_numpy(float), fmi3.channels["v_mps"].to_numpy(float)
-    assert v2.shape == v3.shape
-    assert np.all(np.abs(v3 - v2) <= REL_FMI * np.abs(v2)), np.max(np.abs(v3 - v2))
-    assert np.array_equal(fmi2.channels["gear"].to_numpy(), fmi3.channels["gear"].to_numpy())
-    assert abs(fmi3.lap_time / native.lap_time - 1.0) <= REL_NATIVE
-    assert np.max(np.abs(native.channels["v_mps"].to_numpy(float) - v3)) <= REL_NATIVE
+# ----------------------------------------------------------------------------- the backend
 
 
-def _walks(vehicle, track, compat, native_fmu, fmi3_fmu):
-    return (qsslap.simulate(vehicle, track, compat=compat, backend="fmu", fmu=native_fmu),
-            qsslap.simulate(vehicle, track, compat=compat, backend="fmu", fmu=fmi3_fmu),
-            qsslap.simulate(vehicle, track, compat=compat))
-
-
-def test_the_backend_runs_fmi3(fmi3_fmu, rs8):
+def test_the_backend_talks_fmi3_two_calls_a_query(fmi3_fmu, rs8):
     caps = FMUVehicle(fmi3_fmu, rs8)
     try:
         assert caps.fmi_version == 3 and caps.fmi_calls_per_query == 2 and caps._batch_size == interface.BATCH
@@ -227,86 +191,6 @@ def test_the_backend_runs_fmi3(fmi3_fmu, rs8):
         assert caps.get_real("effective.engine.torque_Nm[2]") == rs8["engine.torque_Nm"][1]
     finally:
         caps.close()
-
-
-@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
-def test_nebraska_agrees(native_fmu, fmi3_fmu, nebraska, compat):
-    vehicle, track = nebraska
-    _assert_same_lap(*_walks(vehicle, track, compat, native_fmu, fmi3_fmu))
-
-
-@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
-@pytest.mark.parametrize("track_file", BUNDLED_TRACKS, ids=[p.stem for p in BUNDLED_TRACKS])
-def test_bundled_tracks_agree(native_fmu, fmi3_fmu, rs8, track_file, compat):
-    track = qsslap.load_track(track_file)
-    if compat == "optimumlap" and not track.segments:
-        pytest.skip("OptimumLap's numerics need a track of segments")
-    _assert_same_lap(*_walks(rs8, track, compat, native_fmu, fmi3_fmu))
-
-
-@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
-@pytest.mark.parametrize("name", list(SYNTHETIC_TRACKS))
-def test_synthetic_tracks_agree(native_fmu, fmi3_fmu, rs8, name, compat):
-    _assert_same_lap(*_walks(rs8, SYNTHETIC_TRACKS[name], compat, native_fmu, fmi3_fmu))
-
-
-def test_channels_and_kpis_agree(native_fmu, fmi3_fmu, rs8):
-    fmi2, fmi3, _ = _walks(rs8, SYNTHETIC_TRACKS["mixed closed"], None, native_fmu, fmi3_fmu)
-    for col in fmi2.channels.columns:
-        x, y = fmi2.channels[col].to_numpy(float), fmi3.channels[col].to_numpy(float)
-        assert np.allclose(y, x, rtol=REL_FMI, atol=0.0), col
-    for key, val in fmi2.kpis.items():
-        assert fmi3.kpis[key] == pytest.approx(val, rel=REL_FMI, abs=1e-300), key
-
-
-def test_a_changed_vehicle_reaches_the_arrays(native_fmu, fmi3_fmu, rs8):
-    """Parameters set array by array (the entries past the count as the FMU has them): a vehicle with fewer
-    torque points and another final drive walks as on the FMI 2.0 FMU."""
-    n = len(rs8["engine.speed_rpm"]) - 3
-    other = rs8.replace({"engine.speed_rpm": rs8["engine.speed_rpm"][:n],
-                         "engine.torque_Nm": rs8["engine.torque_Nm"][:n],
-                         "drivetrain.final_drive_ratio": rs8["drivetrain.final_drive_ratio"] * 1.1})
-    caps = FMUVehicle(fmi3_fmu, other)
-    try:
-        assert caps.get_integer("effective.engine.n_points") == n
-    finally:
-        caps.close()
-    _assert_same_lap(*_walks(other, SYNTHETIC_TRACKS["mixed closed"], None, native_fmu, fmi3_fmu))
-
-
-# ----------------------------------------------------------------------------- FMU state
-
-def test_a_restored_state_steps_to_the_same_results_also_in_a_second_instance(fmi3_fmu, tmp_path):
-    """canGetAndSetFMUState / canSerializeFMUState (the core's state): after fmi3SetFMUState, and in a second
-    instance after fmi3DeserializeFMUState, the time domain steps to bit-identical results."""
-    md = read_model_description(str(fmi3_fmu))
-    assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
-    a, vr, _ = _instance(fmi3_fmu, tmp_path / "a", "a")
-    b, _, _ = _instance(fmi3_fmu, tmp_path / "b", "b")
-    for fmu in (a, b):
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-    for i in range(5):
-        a.doStep(0.1 * i, 0.1)
-    state = a.getFMUState()
-
-    def run(fmu):
-        out = []
-        for i in range(5, 15):
-            fmu.doStep(0.1 * i, 0.1)
-            out.append(fmu.getFloat64([vr["v_mps"], vr["s_m"]]))
-        return out
-
-    first = run(a)
-    a.setFMUState(state)
-    assert run(a) == first
-    copy = b.deserializeFMUState(a.serializeFMUState(state))
-    b.setFMUState(copy)
-    assert run(b) == first and first[-1][0] > first[0][0] > 0.0
-    for fmu, st in ((a, state), (b, copy)):
-        fmu.freeFMUState(st)
-        fmu.terminate()
-        fmu.freeInstance()
 
 
 # ----------------------------------------------------------------------------- errors
@@ -430,7 +314,6 @@ def test_qsslap_run_on_the_fmi3_fmu_prints_the_fmi2_lap(native_fmu, fmi3_fmu, tm
     out3 = run(fmi3_fmu)
     assert "lap" in out3.lower()
     assert out3 == run(native_fmu)
-
 
 
 # ----------------------------------------------------------------------------- C hosts (the native layer)

@@ -1,6 +1,10 @@
-"""The vehicle FMU (issue 3): build and validation, backend agreement with the native solver,
-isolation (sys.modules, host physics), independent importers, worker processes, bad
-parameters, the time-domain default experiment, exit statuses.
+"""The vehicle FMU, what is checked on its FMI 2.0 build: its model description, the physics bundled under
+unique names, the build failing loudly, vehicles other than the default (longer tables, a vehicle file),
+MiniCar (an independent FMU with the same query interface), isolation (sys.modules, host physics), two FMUs in
+one process, worker processes, independent importers, bad parameters, the time-domain default experiment
+and an input file, feedthrough through pythonfmu's binary, the events, exit statuses, the batch interface, a
+C host.  The checks both builds share (validation, agreement with the native solver, FMU state) are
+parametrised over the FMI 2.0 and FMI 3.0 builds in test_agreement.py.
 
 The FMUs are built here (session fixtures, into a temporary directory): ``QSSVehicle`` with
 ``vehicles/rs8.toml`` (or a synthetic car where that file is absent), a second QSSVehicle
@@ -13,7 +17,6 @@ process, without building, in ``test_slave.py``.
 from __future__ import annotations
 
 import importlib.util
-import math
 import multiprocessing
 import os
 import shutil
@@ -31,32 +34,19 @@ import qsslap
 from qsslap.fmu.backend import FMUVehicle, resolve_fmu_path
 from qsslap.simulation.simulate import optimumlap_step_times
 from qsslap.solver import passes
+from tests.fmu.laps import NUMERICS, REL_TOL, SYNTHETIC_TRACKS, V_TOL_MPS, S
 from tests.helpers import OPTIMUMLAP, ROOT, shared_path, synthetic_car
 
 pytest.importorskip("fmpy", reason="fmpy is not installed (pip install -e .[fmu])")
 pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
 
 from fmpy import read_model_description  # noqa: E402
-from fmpy.validation import validate_fmu  # noqa: E402
 
 from qsslap_vehicle import interface  # noqa: E402
 
 pytestmark = pytest.mark.integration
 
-S = qsslap.Segment
 OTHER = Path(__file__).parent / "other"
-BUNDLED_TRACKS = sorted((ROOT / "tracks").glob("*.csv"))
-NUMERICS = (None, "optimumlap")
-REL_TOL = 1e-9  #: lap time, relative
-V_TOL_MPS = 1e-9  #: speed channel, absolute
-
-SYNTHETIC_TRACKS = {
-    "open straight 75 m": qsslap.Track("open straight", False, (S(75.0),)),
-    "closed circle R 30 m": qsslap.Track("closed circle", True, (S(2 * math.pi * 30.0, 30.0, 1),)),
-    "mixed closed": qsslap.Track("mixed", True, (
-        S(80.0), S(40.0, 20.0, 1), S(60.0), S(30.0, 12.0, -1), S(120.0), S(math.pi * 25.0, 25.0, 1), S(50.0),
-        S(25.0, 9.0, -1), S(35.0, 18.0, 1), S(40.0))),
-}
 
 
 # ----------------------------------------------------------------------------- fixtures
@@ -166,23 +156,8 @@ def _assert_agree(native, fmu):
 
 # ----------------------------------------------------------------------------- build and validation
 
-def test_fmpy_validate_reports_no_problems(fmu_a):
-    assert validate_fmu(str(fmu_a)) == []
 
-
-def test_fmutool_check_reports_compliance(fmu_a):
-    exe = shutil.which("fmutool")
-    if exe is None:
-        pytest.skip("fmutool is absent (pip install fmu-manipulation-toolbox)")
-    proc = _run([exe, "-input", str(fmu_a), "-check"])
-    out = proc.stdout + proc.stderr
-    assert proc.returncode == 0, out
-    assert "seems to be compliant with FMI-2.0" in out, out
-    assert "No semantic error" in out, out
-    assert "ERROR" not in out, out
-
-
-def test_model_description(fmu_a, vehicle_a):
+def test_the_model_description_has_units_limits_and_the_tables_dependencies(fmu_a, vehicle_a):
     md = read_model_description(str(fmu_a))
     by_name = {v.name: v for v in md.modelVariables}
     assert md.coSimulation.modelIdentifier == "QSSVehicle"
@@ -247,7 +222,7 @@ def test_fmu_bundles_physics_under_unique_names(fmu_a, fmu_b):
     assert names[0][0] != names[1][0] and names[0][1] != names[1][1]
 
 
-def test_build_fails_loudly(tmp_path):
+def test_a_bad_or_missing_vehicle_fails_the_build_naming_it(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(_toml("bad", _synthetic_toml_values(mass_kg=-1.0)), encoding="utf-8")
     for vehicle in (bad, tmp_path / "missing.toml"):
@@ -271,51 +246,7 @@ def test_invalid_fmu_fails_the_build(tmp_path, monkeypatch):
     assert not (tmp_path / "x.fmu").exists() and (tmp_path / "x.fmu.invalid").exists()
 
 
-# ----------------------------------------------------------------------------- backend agreement
-
-@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
-def test_nebraska_agrees(fmu_a, nebraska, compat):
-    vehicle, track = nebraska
-    _assert_agree(qsslap.simulate(vehicle, track, compat=compat),
-                  qsslap.simulate(vehicle, track, compat=compat, backend="fmu", fmu=fmu_a))
-
-
-@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
-@pytest.mark.parametrize("track_file", BUNDLED_TRACKS, ids=[p.stem for p in BUNDLED_TRACKS])
-def test_bundled_tracks_agree(fmu_a, vehicle_a, track_file, compat):
-    track = qsslap.load_track(track_file)
-    if compat == "optimumlap" and not track.segments:
-        pytest.skip("OptimumLap's numerics need a track of segments")
-    _assert_agree(qsslap.simulate(vehicle_a, track, compat=compat),
-                  qsslap.simulate(vehicle_a, track, compat=compat, backend="fmu", fmu=fmu_a))
-
-
-@pytest.mark.parametrize("compat", NUMERICS, ids=["default", "optimumlap"])
-@pytest.mark.parametrize("name", list(SYNTHETIC_TRACKS))
-def test_synthetic_tracks_agree(fmu_a, vehicle_a, name, compat):
-    track = SYNTHETIC_TRACKS[name]
-    _assert_agree(qsslap.simulate(vehicle_a, track, compat=compat),
-                  qsslap.simulate(vehicle_a, track, compat=compat, backend="fmu", fmu=fmu_a))
-
-
-def test_channels_and_kpis_agree(fmu_a, vehicle_a):
-    track = SYNTHETIC_TRACKS["mixed closed"]
-    a = qsslap.simulate(vehicle_a, track)
-    b = qsslap.simulate(vehicle_a, track, backend="fmu", fmu=fmu_a)
-    for col in a.channels.columns:
-        x, y = a.channels[col].to_numpy(float), b.channels[col].to_numpy(float)
-        assert np.allclose(x, y, rtol=1e-9, atol=1e-9), col
-    for key, val in a.kpis.items():
-        assert b.kpis[key] == pytest.approx(val, rel=1e-9, abs=1e-9), key
-
-
-def test_changed_vehicle_is_passed_parameter_by_parameter(fmu_a, vehicle_a):
-    heavier = vehicle_a.replace({"mass_kg": vehicle_a["mass_kg"] + 25.0, "scaling.grip_factor": 0.9})
-    track = SYNTHETIC_TRACKS["mixed closed"]
-    caps = FMUVehicle(fmu_a, heavier)
-    assert caps.mass_kg == heavier["mass_kg"]
-    _assert_agree(qsslap.simulate(heavier, track), qsslap.simulate(heavier, track, caps=caps))
-    caps.close()
+# ----------------------------------------------------------------------------- other vehicles, MiniCar, the contract
 
 
 def _bigger(vehicle, n_points, n_gears):
@@ -616,8 +547,7 @@ def test_bad_vehicle_file_through_the_backend(fmu_a, tmp_path):
     assert "cannot read file" in str(err.value)
 
 
-def test_missing_fmu(tmp_path, monkeypatch):
-
+def test_a_missing_fmu_or_a_failed_default_build_is_an_input_error(tmp_path, monkeypatch):
     with pytest.raises(qsslap.InputError, match="not found"):
         FMUVehicle(tmp_path / "none.fmu", None)
     from qsslap.fmu import build as fmu_build
@@ -652,7 +582,9 @@ def test_default_experiment_is_the_acceleration_run(fmu_a, vehicle_a, tmp_path):
     assert abs(t75 / master.lap_time - 1.0) < 0.01, (t75, master.lap_time)
 
 
-def test_drive_example(fmu_a, tmp_path):
+def test_an_input_file_drives_the_time_domain(fmu_a, tmp_path):
+    """examples/drive.csv through ``fmpy simulate --input-file`` (full throttle, then braking from 2.5 s, then a
+    corner): the car brakes, never reverses, and every time-domain output follows the inputs."""
     import pandas as pd
 
     out = tmp_path / "drive.csv"
@@ -702,50 +634,6 @@ def test_feedthrough_and_parameters_as_set_through_the_fmi_calls(fmu_a, vehicle_
         p.top_speed_mps, p.shift_speeds_mps[0]]
     f.terminate()
     f.freeInstance()
-
-
-def test_fmu_state_rollback_through_the_fmi_calls(fmu_a):
-    """fmi2GetFMUstate/SetFMUstate and (de)serialisation through pythonfmu's binary: a restored state
-    steps to bit-identical results, also in a second instance."""
-    from fmpy import extract
-    from fmpy.fmi2 import FMU2Slave
-
-    md = read_model_description(str(fmu_a))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzip = extract(str(fmu_a))
-    out = [vr[n] for n in ("v_mps", "s_m", "td.power_W", "ax_mps2")]
-
-    def instance(name):
-        f = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier="QSSVehicle", instanceName=name)
-        f.instantiate()
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        f.exitInitializationMode()
-        return f
-
-    def run(f, t0):
-        rows = []
-        for i in range(30):
-            if i == 10:
-                f.setReal([vr["throttle"], vr["curvature_1pm"]], [0.4, 0.02])
-            f.doStep(t0 + 0.05 * i, 0.05)
-            rows.append(f.getReal(out))
-        return rows
-
-    a, b = instance("a"), instance("b")
-    run(a, 0.0)
-    state = a.getFMUState()
-    data = a.serializeFMUState(state)
-    first = run(a, 1.5)
-    a.setFMUState(state)
-    assert run(a, 1.5) == first
-    restored = b.deSerializeFMUstate(data)
-    b.setFMUState(restored)
-    assert run(b, 1.5) == first
-    for f, s in ((a, state), (b, restored)):
-        f.freeFMUState(s)
-        f.terminate()
-        f.freeInstance()
 
 
 # ----------------------------------------------------------------------------- events, command line, exit status
