@@ -219,6 +219,7 @@ def test_the_graph_sees_the_whole_library():
     g = graph(ROOT)
     assert len(g) > 90 and all(layer_of(m) for m in g if m != FACE)
     assert "qsslap.simulation.simulate" in g["qsslap"]  # the face's imports
+    assert "qsslap.sweeps.spec" in g["qsslap.sweeps"] or "qsslap.sweeps.run" in g["qsslap.sweeps"]  # a package's
     assert "qsslap.fmu.backend" in g["qsslap.simulation.simulate"]  # a lazy import, inside a function
     assert "qsslap.io.cache" in g["qsslap.fmu.cache"]  # a relative one, inside a function
     assert "qsslap_vehicle.errors" in g["qsslap.simulation.simulate"]

@@ -1,5 +1,6 @@
 """The command line's structure: one error path (flags for API arguments), no argparse or flag
-outside ``qsslap.cli``, no import cycle, ``--version``, ``track import`` passing only given options."""
+outside ``qsslap.cli``, ``--version``, ``track import`` passing only given options (no import cycle:
+tests/test_architecture.py)."""
 
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ def test_every_mapped_flag_exists():
             assert f in flags, (argument, f)
 
 
-def test_version(capsys):
+def test_version_prints_the_package_version(capsys):
     with pytest.raises(SystemExit) as e:
         main(["--version"])
     assert e.value.code == 0
@@ -85,65 +86,6 @@ def test_track_import_passes_only_the_options_given(monkeypatch, tmp_path, capsy
                     ("xy", {"closed": False, "smooth_m": 3.0, "ds": 0.5, "allow_crossing": True}),
                     (None, {"name": "n", "circle": "left", "v_min_mps": 2.0})]
     assert "stop here" in capsys.readouterr().err
-
-
-def modules():
-    """module name -> (path, is package) of every module under master/ (``qsslap.*``)."""
-    out = {}
-    for path in MASTER.rglob("*.py"):
-        parts = path.relative_to(MASTER).with_suffix("").parts
-        if parts[-1] == "__init__":
-            out[".".join(("qsslap", *parts[:-1]))] = (path, True)
-        else:
-            out[".".join(("qsslap", *parts))] = (path, False)
-    return out
-
-
-def top_level_imports(name, path, is_pkg, known):
-    """The qsslap modules ``name`` imports when it is imported (module body, not inside functions)."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    package = name if is_pkg else name.rpartition(".")[0]
-    stack, found = list(tree.body), set()
-    while stack:
-        node = stack.pop()
-        if isinstance(node, (ast.If, ast.Try)):
-            stack.extend(node.body + node.orelse + getattr(node, "finalbody", []) +
-                         [h for hh in getattr(node, "handlers", []) for h in hh.body])
-        elif isinstance(node, ast.Import):
-            found.update(a.name for a in node.names if a.name.startswith("qsslap."))
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = ".".join(base[: len(base) - node.level + 1])
-                base = f"{base}.{node.module}" if node.module else base
-            else:
-                base = node.module or ""
-            if base != "qsslap" and not base.startswith("qsslap."):
-                continue
-            for a in node.names:
-                sub = f"{base}.{a.name}"
-                found.add(sub if sub in known else base)
-    return {m for m in found if m in known and m != name}
-
-
-def test_no_import_cycle():
-    known = modules()
-    graph = {m: top_level_imports(m, p, pkg, known) for m, (p, pkg) in known.items()}
-    state = {}
-
-    def visit(m, trail):
-        state[m] = "open"
-        for n in sorted(graph[m]):
-            if state.get(n) == "open":
-                pytest.fail("import cycle: " + " -> ".join([*trail[trail.index(n):], n]))
-            if n not in state:
-                visit(n, [*trail, n])
-        state[m] = "done"
-
-    for m in sorted(graph):
-        if m not in state:
-            visit(m, [m])
-    assert "qsslap.sweeps.spec" in graph["qsslap.sweeps"] or "qsslap.sweeps.run" in graph["qsslap.sweeps"]
 
 
 #: flags library modules name (none: library code names the API parameter, master/cli/errors.py FLAGS maps it)

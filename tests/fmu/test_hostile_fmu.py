@@ -13,6 +13,8 @@ import os
 import stat
 import sys
 import time
+import zipfile
+from pathlib import Path
 
 import pytest
 
@@ -38,8 +40,6 @@ VEHICLE_VARS = [(name, "input" if name in interface.QUERY_INPUTS else "output", 
 def cache_dir(tmp_path, monkeypatch):
     root = tmp_path / "cache"
     monkeypatch.setenv("QSSLAP_CACHE_DIR", str(root))
-    monkeypatch.setattr(fmu_cache, "_extracted", {})
-    monkeypatch.setattr(description, "_checked", {})
     return root
 
 
@@ -191,14 +191,13 @@ def test_sweep_refuses_a_bad_fmu_before_it_starts(tmp_path, cache_dir, capsys):
 
 # ----------------------------------------------------------------------------- the cache
 
-def test_every_cache_is_under_the_one_cache_root(tmp_path, cache_dir, monkeypatch):
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert fmu_cache._cache_root() == cache_dir / "fmu"
+def test_every_cache_is_under_the_one_cache_root(tmp_path, cache_dir):
+    """The FMU extraction cache and the default FMU under cache_root()/fmu (numba's compiled code under
+    cache_root()/numba-*: tests/solver/test_native_cache.py)."""
+    unzipped = Path(fmu_cache.unzipped(_vehicle_fmu(tmp_path / "ok.fmu")))
+    assert unzipped.parent == cache.cache_root() / "fmu" == cache_dir / "fmu"
+    assert (unzipped / "modelDescription.xml").is_file()
     assert fmu_build.default_fmu_path().parent == cache.cache_root() / "fmu"
-    from qsslap.solver import native
-
-    if native.ENABLED:
-        assert native._cache_dir().parent == cache.cache_root()
 
 
 def test_a_cache_folder_of_another_mode_is_not_used(tmp_path, cache_dir):
@@ -210,31 +209,44 @@ def test_a_cache_folder_of_another_mode_is_not_used(tmp_path, cache_dir):
     assert list((cache_dir / "fmu").iterdir()) == []
 
 
-def _folder(root, name, size, age_s, now):
+def _folder(root, name, size, age_s):
+    """A folder as an earlier extraction leaves it: ``size`` bytes, last used ``age_s`` ago."""
     d = root / name
     d.mkdir()
     (d / "data").write_bytes(b"x" * size)
-    os.utime(d, (now - age_s, now - age_s))
+    when = time.time() - age_s
+    os.utime(d, (when, when))
     return d
 
 
-def test_the_cache_is_bounded_least_recently_used_first(tmp_path):
-    root = tmp_path / "fmu"
-    root.mkdir()
-    now = time.time()
-    old = _folder(root, "a" * 20, 400, 5 * 86400, now)
-    mid = _folder(root, "b" * 20, 400, 3 * 86400, now)
-    new = _folder(root, "c" * 20, 400, 2 * 86400, now)
-    busy = _folder(root, "d" * 20, 400, 60, now)  # used a minute ago: another process may load from it
-    stale = _folder(root, ".x.unpack-1", 10, 2 * 3600, now)  # a killed extraction
+def _unpacked_bytes(fmu):
+    with zipfile.ZipFile(fmu) as z:
+        return sum(info.file_size for info in z.infolist() if not info.is_dir())
+
+
+def test_the_cache_is_bounded_least_recently_used_first(tmp_path, cache_dir, monkeypatch):
+    """An extraction into a cache over MAX_CACHE_BYTES removes the least recently used folders until the rest
+    fits, never one used in the last IN_USE_S; partial extractions abandoned for STALE_PARTIAL_S go, built
+    FMU files stay; the next extraction removes the folders unused for KEEP_DAYS."""
+    root = cache.private_dir("fmu")
+    old = _folder(root, "a" * 20, 400, 5 * 86400)
+    mid = _folder(root, "b" * 20, 400, 3 * 86400)
+    new = _folder(root, "c" * 20, 400, 2 * 86400)
+    busy = _folder(root, "d" * 20, 400, 60)  # used a minute ago: another process may load from it
+    stale = _folder(root, ".x.unpack-1", 10, 2 * 3600)  # a killed extraction
     built = root / "QSSVehicle-abc.fmu"
     built.write_bytes(b"fmu")
-    fmu_cache._prune(root, keep=new, max_bytes=1000, now=now)
+    path = _vehicle_fmu(tmp_path / "ok.fmu")
+    # room for this FMU, the busy folder and one more: the two least recently used go
+    default = fmu_cache.MAX_CACHE_BYTES
+    monkeypatch.setattr(fmu_cache, "MAX_CACHE_BYTES", _unpacked_bytes(path) + 2 * 400 + 100)
+    unzipped = Path(fmu_cache.unzipped(path))
     assert not old.exists() and not mid.exists() and new.exists() and busy.exists()
-    assert not stale.exists() and built.exists()
-    ancient = _folder(root, "e" * 20, 1, 40 * 86400, now)
-    fmu_cache._prune(root, keep=new, now=now)
-    assert not ancient.exists()
+    assert not stale.exists() and built.exists() and (unzipped / "modelDescription.xml").is_file()
+    monkeypatch.setattr(fmu_cache, "MAX_CACHE_BYTES", default)
+    ancient = _folder(root, "e" * 20, 1, 40 * 86400)
+    fmu_cache.unzipped(_vehicle_fmu(tmp_path / "other.fmu", extra=[("resources/other.txt", b"other")]))
+    assert not ancient.exists() and new.exists() and busy.exists() and unzipped.exists()
 
 
 # ----------------------------------------------------------------------------- missing extras

@@ -65,15 +65,27 @@ def test_rolling_start_and_threads(rs8):
     assert [g["lap_time_s"] for g in got] == ref
 
 
-def test_shared_shift_speeds_are_the_computed_ones(rs8):
+def test_shared_shift_speeds_are_the_computed_ones(rs8, monkeypatch):
+    """The crossover search (qsslap_vehicle.powertrain.crossover_shift_speeds_mps, its calls counted) runs once
+    per distinct set of powertrain values; the records are those simulate builds."""
+    from qsslap_vehicle import powertrain
+
+    changes = ({"mass_kg": 260.0}, {"mass_kg": 270.0}, {"drivetrain.final_drive_ratio": 8.0})
+    want = [rs8.without_overrides().replace(c).params() for c in changes]
+    searched = []
+    real = powertrain.crossover_shift_speeds_mps
+
+    def search(p):
+        searched.append(p.final_drive_ratio)
+        return real(p)
+
+    monkeypatch.setattr(powertrain, "crossover_shift_speeds_mps", search)
     b = ParamsBuilder(rs8)
-    for c in ({"mass_kg": 260.0}, {"mass_kg": 270.0}, {"drivetrain.final_drive_ratio": 8.0}):
-        v = b.vehicle(c)
-        p = b.params(v)
-        q = rs8.without_overrides().replace(c).params()
+    for c, q in zip(changes, want):
+        p = b.params(b.vehicle(c))
         assert np.array_equal(p.shift_speeds_mps, q.shift_speeds_mps)
         assert p.top_speed_mps == q.top_speed_mps
-    assert len(b.cache) == 2
+    assert searched == [rs8["drivetrain.final_drive_ratio"], 8.0]  # the two masses share one search
 
 
 def test_vehicle_params_is_the_record_of_the_changed_vehicle(rs8):

@@ -93,15 +93,31 @@ def test_kpi_values_closed_form():
     assert k["time_accelerating_pct"] + k["time_braking_pct"] + k["time_constant_speed_pct"] == pytest.approx(100.0)
 
 
-def test_result_is_lazy_and_cached():
+def test_result_is_lazy_and_cached(monkeypatch):
+    """The KPIs and the channels are computed when first asked for, once each (the calls of the functions
+    that compute them are counted), and asking for the KPIs does not compute the channels."""
+    from qsslap.simulation import results
+
+    computed = []
+
+    def counted(name, real):
+        def f(*args, **kwargs):
+            computed.append(name)
+            return real(*args, **kwargs)
+
+        return f
+
+    monkeypatch.setattr(K, "kpis_from_values", counted("kpis", K.kpis_from_values))
+    monkeypatch.setattr(results, "make_channels", counted("channels", results.make_channels))
     car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
     res = qsslap.simulate(car, qsslap.load_track(ROOT / "tracks" / "endurance.csv"))
-    assert "kpis" not in vars(res) and "channels" not in vars(res)
     assert res.lap_time > 0.0 and res.lap_time_s == res.lap_time
+    assert computed == []
     k = res.kpis
-    assert res.kpis is k and "channels" not in vars(res)
+    assert res.kpis == k and computed == ["kpis"]
     ch = res.channels
-    assert res.channels is ch and list(ch.columns) == list(CHANNELS)
+    assert res.channels.equals(ch) and list(ch.columns) == list(CHANNELS)
+    assert computed == ["kpis", "channels"]
     assert ch["t_s"].iloc[-1] == res.lap_time
     assert res.info["mesh"].n == len(ch)
 
