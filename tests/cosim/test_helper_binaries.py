@@ -64,6 +64,7 @@ def test_a_planted_symlink_is_replaced_and_its_target_untouched(ecos_src, cache_
     assert not exe.is_symlink() and _sha(exe) == _sha(ecos_src)
 
 
+@pytest.mark.integration  # runs the helper binary and the planted script
 def test_a_planted_binary_of_the_same_size_is_replaced_not_run(ecos_src, cache_dir, tmp_path):
     first = run.ecos_binary()
     marker = tmp_path / "the planted binary ran"
