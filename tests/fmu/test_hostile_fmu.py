@@ -1,6 +1,8 @@
-"""The FMU backend (``--fmu``) and its cache against hostile FMU archives: refused as input errors before
-anything runs, nothing written outside the cache, a failed extraction removed, the cache under the one cache
-root, private and bounded; a missing ``fmu``/``fmu3`` extra named with what to install.
+"""The FMU backend (``--fmu``) and its cache against hostile FMU archives and files that are not FMUs (not a
+zip, a FIFO, no modelDescription.xml, FMI 1.0, no co-simulation, no binary for this platform): refused as
+input errors, on one line naming the file, before anything runs, nothing written outside the cache, a failed
+extraction removed, the cache under the one cache root, private and bounded; a missing ``fmu``/``fmu3``
+extra named with what to install.
 
 The FMUs are small and made here: a modelDescription with qsslap's vehicle interface and an empty binary
 (tests/cosim/hostile.py), so nothing in them ever runs."""
@@ -11,12 +13,14 @@ import os
 import stat
 import sys
 import time
+import zipfile
+from pathlib import Path
 
 import pytest
 
 from qsslap_vehicle import interface
 from qsslap_vehicle.errors import InputError
-from tests.helpers import run_cli
+from tests.helpers import ROOT, deadline, run_cli
 
 pytest.importorskip("fmpy")
 
@@ -26,6 +30,8 @@ from qsslap.fmu import cache as fmu_cache  # noqa: E402
 from qsslap.io import archive, cache
 from tests.cosim import hostile  # noqa: E402
 
+RS8 = ROOT / "vehicles" / "rs8.toml"
+SKIDPAD = ROOT / "tracks" / "skidpad.csv"
 VEHICLE_VARS = [(name, "input" if name in interface.QUERY_INPUTS else "output", kind)
                 for kind, group in interface.REQUIRED.items() for name in group]
 
@@ -34,8 +40,6 @@ VEHICLE_VARS = [(name, "input" if name in interface.QUERY_INPUTS else "output", 
 def cache_dir(tmp_path, monkeypatch):
     root = tmp_path / "cache"
     monkeypatch.setenv("QSSLAP_CACHE_DIR", str(root))
-    monkeypatch.setattr(fmu_cache, "_extracted", {})
-    monkeypatch.setattr(description, "_checked", {})
     return root
 
 
@@ -130,16 +134,70 @@ def test_the_command_line_says_one_line_for_a_bomb(tmp_path, cache_dir, capsys):
     assert _left_in(cache_dir) == []
 
 
+# ----------------------------------------------------------------------------- files that are not FMUs
+
+def _zipped(path, entries):
+    import zipfile
+
+    with zipfile.ZipFile(path, "w") as z:
+        for name, data in entries.items():
+            z.writestr(name, data)
+    return path
+
+
+MD = ('<?xml version="1.0"?><fmiModelDescription fmiVersion="{v}" modelName="m" guid="g">{cs}'
+      '<ModelVariables/></fmiModelDescription>')
+CS = '<CoSimulation modelIdentifier="m"/>'
+
+
+def _not_fmus(tmp_path):
+    """(file, what is wrong with it): files given as ``--fmu`` that are not FMUs of this platform."""
+    from fmpy import platform, sharedLibraryExtension
+
+    binary = f"binaries/{platform}/m{sharedLibraryExtension}"
+    text = tmp_path / "text.fmu"
+    text.write_text("not a zip")
+    fifo = tmp_path / "fifo.fmu"
+    os.mkfifo(fifo)
+    return [
+        (text, "not a readable zip file"),
+        (fifo, "not a regular file"),
+        (tmp_path / "missing.fmu", "FMU file not found"),
+        (_zipped(tmp_path / "nomd.fmu", {"x.txt": "x"}), "no modelDescription.xml"),
+        (_zipped(tmp_path / "trunc.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)[:60]}), "not valid XML"),
+        (_zipped(tmp_path / "fmi1.fmu", {"modelDescription.xml": MD.format(v="1.0", cs=CS), binary: "x"}), "FMI 1.0"),
+        (_zipped(tmp_path / "me.fmu", {"modelDescription.xml": MD.format(v="2.0", cs="")}), "without co-simulation"),
+        (_zipped(tmp_path / "nobin.fmu", {"modelDescription.xml": MD.format(v="2.0", cs=CS)}), "no binary for this"),
+    ]
+
+
+def test_files_that_are_not_fmus_are_one_line_naming_the_file(tmp_path, cache_dir, capsys):
+    for path, problem in _not_fmus(tmp_path):
+        with deadline():
+            code, _, err = run_cli(capsys, "run", RS8, SKIDPAD, "--backend", "fmu", "--fmu", path)
+        assert code == 2, path
+        assert err.count("\n") == 1 and err.startswith("qsslap: error: "), err
+        assert problem in err and str(path) in err, (path, err)
+
+
+def test_sweep_refuses_a_bad_fmu_before_it_starts(tmp_path, cache_dir, capsys):
+    bad = _zipped(tmp_path / "nomd.fmu", {"x.txt": "x"})
+    out = tmp_path / "s.csv"
+    code, _, err = run_cli(capsys, "sweep", RS8, SKIDPAD, "-p", "mass_kg=240,250", "--backend", "fmu", "--fmu", bad,
+                           "-o", out)
+    assert code == 2 and err.count("\n") == 1 and "no modelDescription.xml" in err, err
+    assert not out.exists()
+
+
 # ----------------------------------------------------------------------------- the cache
 
-def test_every_cache_is_under_the_one_cache_root(tmp_path, cache_dir, monkeypatch):
-    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert fmu_cache._cache_root() == cache_dir / "fmu"
+def test_every_cache_is_under_the_one_cache_root(tmp_path, cache_dir):
+    """The FMU extraction cache and the default FMU under cache_root()/fmu (numba's compiled code under
+    cache_root()/numba-*: tests/solver/test_native_cache.py)."""
+    unzipped = Path(fmu_cache.unzipped(_vehicle_fmu(tmp_path / "ok.fmu")))
+    assert unzipped.parent == cache.cache_root() / "fmu" == cache_dir / "fmu"
+    assert (unzipped / "modelDescription.xml").is_file()
     assert fmu_build.default_fmu_path().parent == cache.cache_root() / "fmu"
-    from qsslap.solver import native
-
-    if native.ENABLED:
-        assert native._cache_dir().parent == cache.cache_root()
 
 
 def test_a_cache_folder_of_another_mode_is_not_used(tmp_path, cache_dir):
@@ -151,31 +209,44 @@ def test_a_cache_folder_of_another_mode_is_not_used(tmp_path, cache_dir):
     assert list((cache_dir / "fmu").iterdir()) == []
 
 
-def _folder(root, name, size, age_s, now):
+def _folder(root, name, size, age_s):
+    """A folder as an earlier extraction leaves it: ``size`` bytes, last used ``age_s`` ago."""
     d = root / name
     d.mkdir()
     (d / "data").write_bytes(b"x" * size)
-    os.utime(d, (now - age_s, now - age_s))
+    when = time.time() - age_s
+    os.utime(d, (when, when))
     return d
 
 
-def test_the_cache_is_bounded_least_recently_used_first(tmp_path):
-    root = tmp_path / "fmu"
-    root.mkdir()
-    now = time.time()
-    old = _folder(root, "a" * 20, 400, 5 * 86400, now)
-    mid = _folder(root, "b" * 20, 400, 3 * 86400, now)
-    new = _folder(root, "c" * 20, 400, 2 * 86400, now)
-    busy = _folder(root, "d" * 20, 400, 60, now)  # used a minute ago: another process may load from it
-    stale = _folder(root, ".x.unpack-1", 10, 2 * 3600, now)  # a killed extraction
+def _unpacked_bytes(fmu):
+    with zipfile.ZipFile(fmu) as z:
+        return sum(info.file_size for info in z.infolist() if not info.is_dir())
+
+
+def test_the_cache_is_bounded_least_recently_used_first(tmp_path, cache_dir, monkeypatch):
+    """An extraction into a cache over MAX_CACHE_BYTES removes the least recently used folders until the rest
+    fits, never one used in the last IN_USE_S; partial extractions abandoned for STALE_PARTIAL_S go, built
+    FMU files stay; the next extraction removes the folders unused for KEEP_DAYS."""
+    root = cache.private_dir("fmu")
+    old = _folder(root, "a" * 20, 400, 5 * 86400)
+    mid = _folder(root, "b" * 20, 400, 3 * 86400)
+    new = _folder(root, "c" * 20, 400, 2 * 86400)
+    busy = _folder(root, "d" * 20, 400, 60)  # used a minute ago: another process may load from it
+    stale = _folder(root, ".x.unpack-1", 10, 2 * 3600)  # a killed extraction
     built = root / "QSSVehicle-abc.fmu"
     built.write_bytes(b"fmu")
-    fmu_cache._prune(root, keep=new, max_bytes=1000, now=now)
+    path = _vehicle_fmu(tmp_path / "ok.fmu")
+    # room for this FMU, the busy folder and one more: the two least recently used go
+    default = fmu_cache.MAX_CACHE_BYTES
+    monkeypatch.setattr(fmu_cache, "MAX_CACHE_BYTES", _unpacked_bytes(path) + 2 * 400 + 100)
+    unzipped = Path(fmu_cache.unzipped(path))
     assert not old.exists() and not mid.exists() and new.exists() and busy.exists()
-    assert not stale.exists() and built.exists()
-    ancient = _folder(root, "e" * 20, 1, 40 * 86400, now)
-    fmu_cache._prune(root, keep=new, now=now)
-    assert not ancient.exists()
+    assert not stale.exists() and built.exists() and (unzipped / "modelDescription.xml").is_file()
+    monkeypatch.setattr(fmu_cache, "MAX_CACHE_BYTES", default)
+    ancient = _folder(root, "e" * 20, 1, 40 * 86400)
+    fmu_cache.unzipped(_vehicle_fmu(tmp_path / "other.fmu", extra=[("resources/other.txt", b"other")]))
+    assert not ancient.exists() and new.exists() and busy.exists() and unzipped.exists()
 
 
 # ----------------------------------------------------------------------------- missing extras
