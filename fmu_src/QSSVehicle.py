@@ -58,6 +58,7 @@ interface = importlib.import_module(VEHICLE_PACKAGE + ".interface")
 params_mod = importlib.import_module(VEHICLE_PACKAGE + ".params")
 schema = importlib.import_module(VEHICLE_PACKAGE + ".schema")
 timedomain = importlib.import_module(VEHICLE_PACKAGE + ".timedomain")
+units = importlib.import_module(VEHICLE_PACKAGE + ".units")
 tyre = importlib.import_module(VEHICLE_PACKAGE + ".tyre")
 vehicle_mod = importlib.import_module(VEHICLE_PACKAGE + ".vehicle")
 _version = importlib.import_module(VEHICLE_PACKAGE + "._version")
@@ -166,7 +167,7 @@ UNITS = {
     "1/m": ({"m": -1}, 1.0),
     "rad": ({"rad": 1}, 1.0),
     "rad/s": ({"rad": 1, "s": -1}, 1.0),
-    "rpm": ({"rad": 1, "s": -1}, math.pi / 30.0),
+    "rpm": ({"rad": 1, "s": -1}, units.RPM_TO_RADPS),
     "s": ({"s": 1}, 1.0),
     "kg": ({"kg": 1}, 1.0),
     "kg/s": ({"kg": 1, "s": -1}, 1.0),
@@ -176,16 +177,16 @@ UNITS = {
     "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
     "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
     "J/kg": ({"m": 2, "s": -2}, 1.0),
-    "kWh": ({"kg": 1, "m": 2, "s": -2}, 3.6e6),
-    "kg/l": ({"kg": 1, "m": -3}, 1000.0),
-    # load sensitivity: per kgf of load per wheel, kgf = 9.81 N as OptimumLap uses it
-    "1/kgf": ({"kg": -1, "m": -1, "s": 2}, 1.0 / 9.81),
+    "kWh": ({"kg": 1, "m": 2, "s": -2}, units.J_PER_KWH),
+    "kg/l": ({"kg": 1, "m": -3}, units.L_PER_M3),
+    # load sensitivity: per kgf of load per wheel, the kgf of OptimumLap's gravity (units.KGF_N)
+    "1/kgf": ({"kg": -1, "m": -1, "s": 2}, 1.0 / units.KGF_N),
 }
 #: unit -> (display unit, factor): display value = factor * value
 DISPLAY_UNITS = {
-    "m/s": ("km/h", 3.6),
-    "rad/s": ("rpm", 30.0 / math.pi),
-    "W": ("kW", 1e-3),
+    "m/s": ("km/h", units.MPS_TO_KMH),
+    "rad/s": ("rpm", units.RADPS_TO_RPM),
+    "W": ("kW", units.W_TO_KW),
 }
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String}

@@ -28,8 +28,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
+from qsslap_vehicle.units import KMH_TO_MPS
+
 ROOT = Path(__file__).resolve().parents[1]
-KPH = 1 / 3.6
+KPH = KMH_TO_MPS
 REV_LIMIT_RPM = 11500.0
 GEAR5 = 0.950
 EFFICIENCY = 0.90

@@ -20,13 +20,16 @@ import argparse
 import sys
 from pathlib import Path
 
+from qsslap_vehicle.constants import G_MPS2
+from qsslap_vehicle.units import MPS_TO_KMH
+
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 MICHIGAN = SHARED / "reference" / "optimumlap" / "raw" / "FSAE Michigan Endurance 2014.OLTra"
 OUT = ROOT / "docs" / "validation.md"
-KPH = 3.6
-G = 9.81
-V100 = 100 / 3.6
+KPH = MPS_TO_KMH
+G = G_MPS2
+V100 = 100 / MPS_TO_KMH
 
 CARS = ("RS8", "RS9")
 VEHICLE_FILES = {"RS8": ROOT / "vehicles" / "rs8.toml", "RS9": ROOT / "vehicles" / "rs9.toml"}

@@ -10,7 +10,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .units import G_MPS2  # noqa: F401  (gravity, re-exported for the physics modules)
+from .constants import (
+    CO2_GASOLINE_KGPL,
+    G_MPS2,  # noqa: F401  (gravity, re-exported for the physics modules)
+    GASOLINE_DENSITY_KGPL,
+)
 
 
 class VehicleParams(NamedTuple):
@@ -39,8 +43,8 @@ class VehicleParams(NamedTuple):
     thermal_efficiency: float
     fuel_energy_density_Jpkg: float
     # energy and electric powertrain (defaults: a combustion car without a power cap)
-    fuel_density_kgpl: float = 0.745
-    fuel_co2_kgpl: float = 2.31
+    fuel_density_kgpl: float = GASOLINE_DENSITY_KGPL
+    fuel_co2_kgpl: float = CO2_GASOLINE_KGPL
     electric: float = 0.0  #: 1.0 = electric motor
     power_limit_W: float = np.inf  #: battery (electric) or shaft (ic) power cap; inf = none
     motor_efficiency: float = 1.0  #: battery to motor shaft (electric)

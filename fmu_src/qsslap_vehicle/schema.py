@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import NamedTuple
 
+from .constants import CO2_GASOLINE_KGPL, GASOLINE_DENSITY_KGPL
+
 
 class Key(NamedTuple):
     key: str  #: canonical name
@@ -86,10 +88,10 @@ KEYS: tuple[Key, ...] = (
     _k("engine.fuel_energy_density_Jpkg", "J/kg", 47.2e6, 0.0, True, "fuel lower heating value",
        high=200000000.0, typical=(20000000.0, 50000000.0),
        floor=1000.0, reason="the fuel is the energy / heating value"),
-    _k("engine.fuel_density_kgpl", "kg/l", 0.745, 0.0, True,
+    _k("engine.fuel_density_kgpl", "kg/l", GASOLINE_DENSITY_KGPL, 0.0, True,
        "fuel density (gasoline 0.745; ethanol E100 0.789), for the fuel volume and CO2", high=2.0, typical=(0.6, 0.9),
        floor=0.1, reason="the litres are kg / density"),
-    _k("engine.fuel_co2_kgpl", "kg/l", 2.31, 0.0, False,
+    _k("engine.fuel_co2_kgpl", "kg/l", CO2_GASOLINE_KGPL, 0.0, False,
        "CO2 per litre of fuel (FSAE D.13: gasoline 2.31, E85 1.65; E100 1.51)", high=10.0, typical=(1.0, 3.5)),
     _k("engine.electric", "1", 0.0, 0.0, False,
        "0 = combustion engine, 1 = electric motor (a file writes engine.kind = \"ic\" | \"electric\")", high=1.0),

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, InputError
+from qsslap_vehicle.units import M_PER_KM
 
 from ..model.limits import MAX_CORRELATE_LENGTH_M
 
@@ -217,8 +218,8 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
     log = read_log(log_path)  # at most limits.MAX_TABLE_LINES lines, refused before it is split
     track, s_log, t_log = log_track(log, closed=closed, smooth_m=smooth_m, ds=track_ds, name=Path(log_path).stem)
     if track.length > MAX_CORRELATE_LENGTH_M:  # every step of the fit simulates the whole log
-        raise InputError(log["source"], "distance", f"the log is {track.length / 1e3:.4g} km long, more than the "
-                         f"limit of {MAX_CORRELATE_LENGTH_M / 1e3:g} km for a correlation (one lap or run; "
+        raise InputError(log["source"], "distance", f"the log is {track.length / M_PER_KM:.4g} km long, more than the "
+                         f"limit of {MAX_CORRELATE_LENGTH_M / M_PER_KM:g} km for a correlation (one lap or run; "
                          "the fit simulates it ~100 times)")
     v_log = np.maximum(log["v_mps"], 0.0)
     clip = not track.closed and start_speed_mps is None  # the first logged speed, at most each car's top speed

@@ -19,14 +19,12 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qsslap_vehicle.constants import CO2_ELECTRIC_KGPKWH  # noqa: F401 (FSAE D.13.4; with the points it is for)
 from qsslap_vehicle.errors import MAX_TOML_FILE_BYTES, ArgumentError, InputError, parse_toml, read_text_file
+from qsslap_vehicle.units import J_PER_KWH, M_PER_KM
 
 RULES = ("fsae", "fsg")
 
-#: FSAE 2024 D.13.4: CO2 per litre of fuel / per kWh
-CO2_GASOLINE_KGPL = 2.31
-CO2_E85_KGPL = 1.65
-CO2_ELECTRIC_KGPKWH = 0.65
 #: FSAE 2024 D.13.4.c: the EF_min car emits this much per 100 km at 1.45 Tmin
 EF_MIN_CO2_IC_KGP100KM = 60.06
 EF_MIN_CO2_EV_KGP100KM = 20.02
@@ -132,7 +130,7 @@ def ef_min(t_min_s, laps_t_min, co2_min_kg, laps_co2_min, lap_length_m, electric
     """EF of the reference worst car: average lap 1.45 x the fastest one and 60.06 kg CO2 per
     100 km (IC) or 20.02 kg/100 km (EV) over a lap of ``lap_length_m``."""
     per_100km = EF_MIN_CO2_EV_KGP100KM if electric else EF_MIN_CO2_IC_KGP100KM
-    co2_lap = per_100km * lap_length_m / 100e3
+    co2_lap = per_100km * lap_length_m / (100.0 * M_PER_KM)
     return (1.0 / 1.45) * (co2_min_kg / laps_co2_min) / co2_lap
 
 
@@ -427,7 +425,7 @@ def score_car(events: dict, comp: Competition | None = None, rules: str | None =
             ef_max = comp.ef_max if comp.ef_max is not None else max(ef, 1.0)
             eff.update(ef=ef, ef_min=efm, ef_max=ef_max, points=efficiency_score(ef, efm, ef_max, eligible, rules))
         else:
-            e_kwh = (float(ek.get("battery_energy_J", 0.0)) or float(ek.get("tank_energy_J", 0.0))) / 3.6e6
+            e_kwh = (float(ek.get("battery_energy_J", 0.0)) or float(ek.get("tank_energy_J", 0.0))) / J_PER_KWH
             ef = fsg_efficiency_factor(t, e_kwh)
             best = comp.fsg_ef_best if comp.fsg_ef_best is not None else ef
             eff.update(ef=ef, ef_best=best, points=fsg_efficiency_score(ef, best) if eligible else 0.0)

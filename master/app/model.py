@@ -24,6 +24,7 @@ from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_typical
 from qsslap_vehicle.vehicle import load_vehicle
 
 from ..analysis.warnings import car_caveats
+from ..io.bundled import bundled_dir
 from ..model.track import Track
 from ..present.display import number
 from ..simulation.events import EVENTS, run_event
@@ -33,19 +34,10 @@ CURVE_POINTS = 600
 #: most entries of an array parameter edited from the page (gear ratios, the torque table: tens)
 MAX_TABLE_ENTRIES = 256
 
-BUNDLED_VEHICLES = Path(__file__).resolve().parent.parent.parent / "vehicles"
-
-
 def bundled_vehicle_files() -> list[Path]:
-    """The vehicle files shipped with qsslap (the repository's ``vehicles/`` or the installed copy)."""
-    try:
-        from importlib.resources import files
-
-        root = Path(str(files("qsslap._vehicles")))
-    except (ModuleNotFoundError, TypeError):
-        root = BUNDLED_VEHICLES
-    if not root.is_dir():
-        root = BUNDLED_VEHICLES
+    """The vehicle files shipped with qsslap (the repository's ``vehicles/`` or the installed copy:
+    :func:`qsslap.io.bundled.bundled_dir`)."""
+    root = bundled_dir("vehicles")
     files_ = [p for p in root.iterdir() if p.suffix.lower() in (".toml", ".olveh")]
     return sorted(files_, key=lambda p: (p.name != "rs8.toml", p.name))  # the RS8 of the paper first
 

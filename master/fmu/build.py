@@ -43,6 +43,7 @@ from xml.etree import ElementTree
 from qsslap_vehicle.errors import InputError
 
 from ..io.outputs import write_bytes
+from .cache import fmu_dir
 
 MODEL_IDENTIFIER = "QSSVehicle"
 MIN_PYTHON = (3, 11)
@@ -170,13 +171,6 @@ def guid_of(digest: str) -> str:
     return "{" + f"{d[:8]}-{d[8:12]}-{d[12:16]}-{d[16:20]}-{d[20:32]}" + "}"
 
 
-def _cache_root() -> Path:
-    """The FMU cache folder ``qsslap.io.cache.cache_root()/fmu`` (made private, 0700, where a build writes to it)."""
-    from ..io.cache import cache_root
-
-    return cache_root() / "fmu"
-
-
 #: what to install where the build's Python packages are missing (the extras of pyproject.toml)
 FMU_EXTRA = "pip install 'qsslap[fmu]'"
 FMU3_EXTRA = "pip install 'qsslap[fmu3]'"
@@ -195,8 +189,8 @@ def default_fmu_path(fmi: int = 2) -> Path:
     by :func:`qsslap.fmu.backend.resolve_fmu_path`; the digest changes with the sources); ``fmi=3``:
     ``QSSVehicle3-<digest>.fmu``."""
     if fmi == 3:
-        return _cache_root() / f"{MODEL_IDENTIFIER}3-{build_digest(fmi=3)[:12]}.fmu"
-    return _cache_root() / f"{MODEL_IDENTIFIER}-{build_digest()[:12]}.fmu"
+        return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}3-{build_digest(fmi=3)[:12]}.fmu"
+    return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}-{build_digest()[:12]}.fmu"
 
 
 # ----------------------------------------------------------------------------- pieces
@@ -400,11 +394,9 @@ def _stage_physics(stage: Path, package_name: str, vehicle_path: Path) -> tuple[
 def _output_folder(output: Path) -> None:
     """Make the folder of ``output``: the private cache folder (``qsslap.io.cache.private_dir``) where it is the
     cache's, else the folder named (parents made)."""
-    from ..io.cache import private_dir
-
     try:
-        if output.parent == _cache_root().absolute():
-            private_dir("fmu")
+        if output.parent == fmu_dir(make=False).absolute():
+            fmu_dir()  # made private
         else:
             output.parent.mkdir(parents=True, exist_ok=True)
     except InputError as exc:

@@ -29,11 +29,14 @@ IN_USE_S = 3600  #: a folder used this recently is never removed (another proces
 STALE_PARTIAL_S = 3600  #: a partial extraction this old is abandoned (its process was killed) and removed
 
 
-def _cache_root() -> Path:
-    """The FMU cache folder (``qsslap.io.cache.cache_root()/fmu``), made private (0700, this user's) here."""
-    from ..io.cache import private_dir
+def fmu_dir(*, make: bool = True) -> Path:
+    """The FMU folder of the cache, ``qsslap.io.cache.cache_root()/fmu``: the unpacked FMUs and the built ones.
 
-    return private_dir("fmu")
+    ``make``: made (or checked) private here (:func:`qsslap.io.cache.private_dir`: 0700, this user's, no link; else
+    an InputError naming it); ``make=False``: only its path."""
+    from ..io.cache import cache_root, private_dir
+
+    return private_dir("fmu") if make else cache_root() / "fmu"
 
 
 def _unzip(path: Path) -> str:
@@ -50,7 +53,7 @@ def _unzip(path: Path) -> str:
             h.update(block)
     digest = h.hexdigest()[:20]
     try:
-        root = _cache_root()
+        root = fmu_dir()
     except InputError:  # the cache folder is refused (not this user's, a link, ...): a private temporary one
         root = None
     if root is not None:

@@ -24,11 +24,12 @@ import numpy as np
 
 from qsslap_vehicle import envelope
 from qsslap_vehicle.aero import downforce_N, drag_force_N
-from qsslap_vehicle.params import G_MPS2
+from qsslap_vehicle.constants import G_MPS2
 from qsslap_vehicle.powertrain import crossover_shift_speeds_mps, engine_force_N, rev_limit_speed_mps
 from qsslap_vehicle.tyre import traction_limit_N
+from qsslap_vehicle.units import MPS_TO_KMH
 
-V100_MPS = 100.0 / 3.6  #: 100 km/h
+V100_MPS = 100.0 / MPS_TO_KMH  #: 100 km/h
 EULER_DS_M = 0.1  #: OptimumLap's step of the vehicle KPIs
 EULER_V0_MPS = 1.0  #: explicit Euler in distance cannot start at rest: OptimumLap's 1 m/s start
 GRID = 200_001  #: speed-grid points of the exact integrals

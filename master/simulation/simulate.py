@@ -11,6 +11,7 @@ import math
 import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, ArgumentTypeError, InputError
+from qsslap_vehicle.units import MPS_TO_KMH
 from qsslap_vehicle.vehicle import Vehicle
 
 from ..model.track import Mesh, Track, mesh_optimumlap
@@ -118,7 +119,7 @@ def check_start_speed(start_speed_mps, caps: Backend, vehicle) -> None:
     top = top_speed_mps(caps)
     if start_speed_mps > top * (1.0 + START_SPEED_TOLERANCE):
         raise ArgumentError("start_speed_mps", f"{start_speed_mps:g} m/s is above the top speed of {vehicle.name}, "
-                            f"{top:.4g} m/s ({top * 3.6:.4g} km/h): the car cannot enter the track that fast")
+                            f"{top:.4g} m/s ({top * MPS_TO_KMH:.4g} km/h): the car cannot enter the track that fast")
 
 
 def _check_profile(vehicle, track, mesh: Mesh, v, dt):

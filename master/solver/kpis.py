@@ -28,7 +28,8 @@ import numpy as np
 from qsslap_vehicle import aero, envelope, powertrain, tyre
 from qsslap_vehicle._jit import loop_kernel as kernel  # compiled into numba callers, plain Python elsewhere
 from qsslap_vehicle._jit import sin
-from qsslap_vehicle.params import G_MPS2
+from qsslap_vehicle.constants import CO2_ELECTRIC_KGPKWH, G_MPS2
+from qsslap_vehicle.units import J_PER_KWH
 
 from . import passes  # the passes' own steps: midpoint_speed, end_speed
 from .native import ENABLED  # also sets numba's cache directory
@@ -594,11 +595,6 @@ def kpis_from_values(vals, caps, p, compat, sweeps) -> dict:
     return kp
 
 
-#: kg CO2 per kWh of electric energy (FSAE 2024 D.13.4)
-CO2_KGPKWH = 0.65
-J_PER_KWH = 3.6e6
-
-
 def energy_kpis(p, energy_J, regen_J, compat=None) -> dict:
     """Energy at the tank or battery, fuel volume and CO2 from the shaft energy ``energy_J`` [J].
 
@@ -616,7 +612,7 @@ def energy_kpis(p, energy_J, regen_J, compat=None) -> dict:
         regen_J = regen_J if compat != "optimumlap" else 0.0
         batt = out - regen_J
         k.update(tank_energy_J=0.0, battery_out_energy_J=out, regen_energy_J=regen_J, battery_energy_J=batt,
-                 fuel_l=0.0, co2_kg=batt / J_PER_KWH * CO2_KGPKWH)
+                 fuel_l=0.0, co2_kg=batt / J_PER_KWH * CO2_ELECTRIC_KGPKWH)
         k["fuel_kg"] = 0.0  # an electric car burns no fuel, in either numerics
         if p.battery_energy_J > 0.0:
             k["battery_used_pct"] = 100.0 * batt / p.battery_energy_J

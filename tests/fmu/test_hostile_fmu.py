@@ -134,7 +134,7 @@ def test_the_command_line_says_one_line_for_a_bomb(tmp_path, cache_dir, capsys):
 
 def test_every_cache_is_under_the_one_cache_root(tmp_path, cache_dir, monkeypatch):
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
-    assert fmu_cache._cache_root() == cache_dir / "fmu"
+    assert fmu_cache.fmu_dir() == cache_dir / "fmu"
     assert fmu_build.default_fmu_path().parent == cache.cache_root() / "fmu"
     from qsslap.solver import native
 

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from qsslap_vehicle.constants import STANDARD_GRAVITY_MPS2 as G0_MPS2  # an accelerometer's g, for logs in g
 from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.units import KMH_TO_MPS
 
 from ...model.limits import (
     MAX_LAT_ACCEL_MPS2,
@@ -25,8 +27,6 @@ from ...model.track import Track
 from ..tables import read_table
 from . import geometry as geo
 from .base import DEFAULT_DS_M, DEFAULT_SMOOTH_M, DEFAULT_V_MIN_MPS, check_width, station_track
-
-G0_MPS2 = 9.80665  #: standard gravity, for accelerations logged in g [m/s^2]
 
 
 def distance_from_time(t_s, v_mps):
@@ -232,8 +232,8 @@ def track_from_log(v_mps, *, s_m=None, t_s=None, ay_mps2=None, yaw_rate_radps=No
 
 LOG_DIST = ("s_m", "distance_m", "dist_m", "s", "distance", "dist")
 LOG_TIME = ("t_s", "time_s", "t", "time")
-LOG_SPEED = {"v_mps": 1.0, "speed_mps": 1.0, "v": 1.0, "speed": 1.0, "v_kph": 1 / 3.6, "v_kmh": 1 / 3.6,
-              "speed_kph": 1 / 3.6, "speed_kmh": 1 / 3.6}
+LOG_SPEED = {"v_mps": 1.0, "speed_mps": 1.0, "v": 1.0, "speed": 1.0, "v_kph": KMH_TO_MPS, "v_kmh": KMH_TO_MPS,
+              "speed_kph": KMH_TO_MPS, "speed_kmh": KMH_TO_MPS}
 LOG_AY = {"ay_mps2": 1.0, "ay": 1.0, "lat_acc_mps2": 1.0, "acc_lat_mps2": 1.0, "a_lat_mps2": 1.0,
            "ay_g": G0_MPS2, "lat_acc_g": G0_MPS2, "acc_lat_g": G0_MPS2}
 LOG_YAW = {"yaw_rate_radps": 1.0, "r_radps": 1.0, "yawrate_radps": 1.0, "yaw_rate": 1.0,
