@@ -67,6 +67,11 @@ OP_OUTPUTS = tuple(f"op.{f}" for f in OP_FIELDS)
 FORCE_FIELDS = ("drag_N", "downforce_N", "normal_load_N", "resistance_N")
 FORCE_OUTPUTS = tuple(f"op.{f}" for f in FORCE_FIELDS)
 DRIVE_INPUTS = ("throttle", "brake", "curvature_1pm", "grade_rad")
+#: the time domain's names a co-simulation sets and reads (``qsslap.cosim.names``): its switch and start speed,
+#: the state outputs speed, distance and gear, and the grip use at the car's speed
+TIME_DOMAIN, V_START = "time_domain", "v_start_mps"
+STATE_V, STATE_S, STATE_GEAR = "v_mps", "s_m", "gear"
+TD_GRIP_USED = "td.grip_used"
 #: the constants the master reads after initialisation (effective.<key> where the FMU has it)
 CONSTANTS = ("mass_kg", "drivetrain.efficiency", "engine.fuel_energy_density_Jpkg", "engine.thermal_efficiency")
 #: what any FMU the master walks must have (docs/fmu.md, "another FMU")
@@ -136,10 +141,10 @@ def _settings():
             "true: use the stored up-shift speeds and top speed (drivetrain.shift_speeds_mps, top_speed_mps, or "
             "those an .OLVeh stores) where given (OptimumLap numerics); false: compute them (tractive-force "
             "crossover, rev-limited top speed)"), **fixed),
-        Variable("time_domain", "Boolean", unit=None, description=(
+        Variable(TIME_DOMAIN, "Boolean", unit=None, description=(
             "true: doStep integrates speed and distance from throttle, brake, curvature_1pm and grade_rad; "
             "false: doStep does nothing (the capability queries need no doStep)"), **fixed),
-        Variable("v_start_mps", "Real", unit="m/s", description="time domain: speed at the start time",
+        Variable(V_START, "Real", unit="m/s", description="time domain: speed at the start time",
                  min=0.0, max=200.0, **fixed),
         Variable("max_substep_s", "Real", unit="s", description=(
             "time domain: longest Runge-Kutta sub-step inside one doStep"), min=1e-9, max=1.0, **fixed),
@@ -215,10 +220,10 @@ def _time_domain():
                  "drive", start=0.0),
         Variable(g, "Real", "input", "continuous", "rad", "time domain: road grade (uphill positive)", "drive",
                  start=0.0),
-        Variable("v_mps", "Real", "output", "continuous", "m/s", "time domain: speed (integrated)", "state"),
-        Variable("s_m", "Real", "output", "continuous", "m", "time domain: distance travelled since the start "
+        Variable(STATE_V, "Real", "output", "continuous", "m/s", "time domain: speed (integrated)", "state"),
+        Variable(STATE_S, "Real", "output", "continuous", "m", "time domain: distance travelled since the start "
                  "time (integrated)", "state"),
-        Variable("gear", "Integer", "output", "discrete", None, "time domain: engaged gear at v_mps (1 = first)",
+        Variable(STATE_GEAR, "Integer", "output", "discrete", None, "time domain: engaged gear at v_mps (1 = first)",
                  "state"),
         Variable("engine_speed_radps", "Real", "output", "continuous", "rad/s", "time domain: engine speed at v_mps",
                  "state"),
@@ -226,21 +231,22 @@ def _time_domain():
                  "v_mps with the inputs as set", "td", depends=DRIVE_INPUTS),
     ]
     td = (
-        ("drive_force_N", "N", "driving force at the wheels (throttle x engine force, capped by traction; the "
-                               "rev limiter holds the top speed)", (t, b, k, g)),
-        ("brake_force_N", "N", "braking force of the tyres (brake x braking limit)", (b, k, g)),
-        ("resistance_N", "N", "drag + rolling resistance + grade force", (g,)),
-        ("torque_Nm", "N.m", "engine torque delivered", DRIVE_INPUTS),
-        ("power_W", "W", "engine power delivered", DRIVE_INPUTS),
-        ("fuel_rate_kgps", "kg/s", "fuel mass flow for that power", DRIVE_INPUTS),
-        ("grip_used", "1", "combined friction use", DRIVE_INPUTS),
-        ("corner_speed_limit_mps", "m/s", "corner speed limit on curvature_1pm and grade_rad", (k, g)),
-        ("accel_available_mps2", "m/s2", "full-throttle acceleration available at v_mps on curvature_1pm", (k, g)),
-        ("decel_available_mps2", "m/s2", "full-braking deceleration available (positive) at v_mps on "
-                                         "curvature_1pm", (k, g)),
+        ("td.drive_force_N", "N", "driving force at the wheels (throttle x engine force, capped by traction; the "
+                                  "rev limiter holds the top speed)", (t, b, k, g)),
+        ("td.brake_force_N", "N", "braking force of the tyres (brake x braking limit)", (b, k, g)),
+        ("td.resistance_N", "N", "drag + rolling resistance + grade force", (g,)),
+        ("td.torque_Nm", "N.m", "engine torque delivered", DRIVE_INPUTS),
+        ("td.power_W", "W", "engine power delivered", DRIVE_INPUTS),
+        ("td.fuel_rate_kgps", "kg/s", "fuel mass flow for that power", DRIVE_INPUTS),
+        (TD_GRIP_USED, "1", "combined friction use", DRIVE_INPUTS),
+        ("td.corner_speed_limit_mps", "m/s", "corner speed limit on curvature_1pm and grade_rad", (k, g)),
+        ("td.accel_available_mps2", "m/s2", "full-throttle acceleration available at v_mps on curvature_1pm",
+         (k, g)),
+        ("td.decel_available_mps2", "m/s2", "full-braking deceleration available (positive) at v_mps on "
+                                            "curvature_1pm", (k, g)),
     )
     for name, unit, d, deps in td:
-        out.append(Variable(f"td.{name}", "Real", "output", "continuous", unit, f"time domain: {d}", "td",
+        out.append(Variable(name, "Real", "output", "continuous", unit, f"time domain: {d}", "td",
                             depends=deps))
     return out
 

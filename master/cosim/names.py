@@ -1,28 +1,28 @@
 """Every name the co-simulation depends on, in one place.
 
-The vehicle FMU's time-domain interface (``fmu_src/QSSVehicle.py``) and the driver's
-(``fmu_src/QSSDriver.py``).  When the vehicle's interface changes (a ``grade_rad``
-time-domain input, ``td.*`` outputs such as ``td.grip_used``), this module is the one place
-to adapt.
+The vehicle FMU's variables are read from its interface table (:mod:`qsslap_vehicle.interface`: the names the
+slave registers), not copied: a change there is a change here.  The driver's are those its slave
+(``fmu_src/QSSDriver.py``) registers; the instances, the closed loop's connections and the logged channels are
+the co-simulation's own.
 """
 
 from __future__ import annotations
 
+from qsslap_vehicle import interface as vehicle_fmu
+
 CAR = "car"  #: instance name of the vehicle FMU in the SSP and the engines
 DRIVER = "driver"  #: instance name of the driver FMU
 
-CAR_MODEL = "QSSVehicle"
-DRIVER_MODEL = "QSSDriver"
+DRIVER_MODEL = "QSSDriver"  #: the driver FMU's model identifier (the vehicle's: qsslap.fmu.build.MODEL_IDENTIFIER)
 
-#: vehicle FMU variables
-CAR_THROTTLE, CAR_BRAKE, CAR_CURVATURE = "throttle", "brake", "curvature_1pm"
-CAR_GRADE = "grade_rad"  #: time-domain grade input: only in a vehicle FMU that has it (connected when present)
-CAR_S, CAR_V = "s_m", "v_mps"
-CAR_GEAR = "gear"
-CAR_V_START = "v_start_mps"
-CAR_TIME_DOMAIN = "time_domain"
+#: vehicle FMU variables (its interface table's); CAR_GRADE, the time-domain grade input: only in a vehicle FMU
+#: that has it (connected when present)
+CAR_THROTTLE, CAR_BRAKE, CAR_CURVATURE, CAR_GRADE = vehicle_fmu.DRIVE_INPUTS
+CAR_S, CAR_V, CAR_GEAR = vehicle_fmu.STATE_S, vehicle_fmu.STATE_V, vehicle_fmu.STATE_GEAR
+CAR_V_START = vehicle_fmu.V_START
+CAR_TIME_DOMAIN = vehicle_fmu.TIME_DOMAIN
 #: the time-domain grip use output: sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2) at the car's speed with its inputs as set
-CAR_GRIP_USED = "td.grip_used"
+CAR_GRIP_USED = vehicle_fmu.TD_GRIP_USED
 
 #: driver FMU variables
 DRV_S, DRV_V = "s_m", "v_mps"
