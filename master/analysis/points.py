@@ -336,9 +336,11 @@ def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str |
 def battery_laps(ev) -> int | None:
     """Laps of an endurance EventResult the battery covers, or None where it covers them all
     (or no capacity is given): the first lap, then flying laps, while the energy lasts."""
+    from .warnings import over_capacity
+
     k = ev.kpis
-    pct = k.get("battery_used_pct")
-    if pct is None or not pct > 100.0:
+    pct = over_capacity(k)
+    if pct is None:
         return None
     laps = int(k.get("laps", 1))
     capacity = float(k["battery_energy_J"]) * 100.0 / float(pct)

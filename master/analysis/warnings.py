@@ -1,6 +1,8 @@
-"""Warnings where a number stops meaning what it seems (issue 11): pure functions over results.
+"""Warnings where a number stops meaning what it seems: pure functions over results, and the rules, once.
 
-Each function returns a list of :class:`Caveat` records (``code``, ``message``, ``subject``);
+The rules (:func:`over_capacity`, :func:`at_points_cap`, :func:`typical_problem`) are what every consumer calls:
+the command line, compare, the report, the app, the points and the sweeps.  Each ``*_caveats`` function returns a
+list of :class:`Caveat` records (``code``, ``message``, ``subject``);
 the command line prints them under ``warnings:``, its JSON output holds them as a ``warnings`` list,
 sweeps write their codes in a ``warnings`` column and the report has a warnings section.
 
@@ -25,7 +27,7 @@ import hashlib
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-from qsslap_vehicle.schema import KEYS, check_typical
+from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_typical
 
 #: keys that mean nothing for an electric car / a combustion car (not checked against their ranges)
 _IC_ONLY = ("engine.thermal_efficiency", "engine.fuel_energy_density_Jpkg", "engine.fuel_density_kgpl",
@@ -45,29 +47,63 @@ class Caveat:
         return asdict(self)
 
 
-def vehicle_caveats(vehicle) -> list[Caveat]:
-    """Parameters of ``vehicle`` outside the schema's validated ranges (``schema.check_typical``)."""
+# ----------------------------------------------------------------------------- the rules
+
+def typical_problem(vehicle, key: str, value) -> str | None:
+    """The rule ``outside_validated``: why ``value`` of parameter ``key`` lies outside the schema's validated
+    (typical) range (``schema.check_typical``), or None: in range, no range, or a key that means nothing for this
+    kind of car (an engine's efficiency on an electric car, a battery on a combustion one)."""
     electric = bool(vehicle.values.get("engine.electric", 0.0))
-    skip = _IC_ONLY if electric else _EV_ONLY
-    out = []
-    for spec in KEYS:
-        key = spec.key
-        if key in skip or key not in vehicle.values or spec.typical is None:
+    spec = BY_NAME.get(key)
+    if spec is None or spec.typical is None or key in (_IC_ONLY if electric else _EV_ONLY):
+        return None
+    return check_typical(key, float(value))
+
+
+def outside_validated(vehicle) -> dict:
+    """Parameter -> the problem of its first value outside the validated range (:func:`typical_problem`), in the
+    schema's order."""
+    out = {}
+    for spec in KEYS + OVERRIDE_KEYS:
+        if spec.key not in vehicle.values:
             continue
-        val = vehicle.values[key]
-        vals = list(val) if isinstance(val, (list, tuple)) else [val]
-        for v in vals:
-            problem = check_typical(key, float(v))
+        val = vehicle.values[spec.key]
+        for v in (list(val) if isinstance(val, (list, tuple)) else [val]):
+            problem = typical_problem(vehicle, spec.key, v)
             if problem:
-                out.append(Caveat("outside_validated", f"{key}: {problem} (results are extrapolated)", key))
+                out[spec.key] = problem
                 break
     return out
 
 
-def battery_caveats(kpis: dict, event: str = "endurance") -> list[Caveat]:
-    """An event that uses more than the battery holds (``battery_used_pct`` > 100)."""
+def over_capacity(kpis: dict) -> float | None:
+    """The rule ``battery_over_capacity``: the share [%] of the battery an electric car's run needs
+    (``battery_used_pct``) where it is more than the battery holds (> 100), else None."""
     pct = kpis.get("battery_used_pct")
-    if pct is None or not pct > 100.0:
+    if isinstance(pct, bool) or not isinstance(pct, (int, float)) or not pct > 100.0:
+        return None
+    return pct
+
+
+def at_points_cap(event_score: dict) -> bool:
+    """The rule ``points_at_cap``: an event's score (of ``points.score_car``) whose time is at or below the
+    competition's fastest, so its time points sit at their maximum (a car that did not finish is not at the cap)."""
+    return bool(event_score.get("finished", True) and event_score.get("fastest_from") == "competition"
+                and event_score["time_s"] <= event_score["fastest_s"])
+
+
+# ----------------------------------------------------------------------------- the warnings
+
+def vehicle_caveats(vehicle) -> list[Caveat]:
+    """Parameters of ``vehicle`` outside the schema's validated ranges (:func:`outside_validated`)."""
+    return [Caveat("outside_validated", f"{key}: {problem} (results are extrapolated)", key)
+            for key, problem in outside_validated(vehicle).items()]
+
+
+def battery_caveats(kpis: dict, event: str = "endurance") -> list[Caveat]:
+    """An event that uses more than the battery holds (:func:`over_capacity`)."""
+    pct = over_capacity(kpis)
+    if pct is None:
         return []
     return [Caveat("battery_over_capacity",
                    f"{event}: uses {pct:.0f} % of the battery: the car does not finish (no time or efficiency "
@@ -84,7 +120,7 @@ def points_caveats(score: dict) -> list[Caveat]:
             continue
         if s.get("finished") is False:
             continue
-        if s.get("fastest_from") == "competition" and s["time_s"] <= s["fastest_s"]:
+        if at_points_cap(s):
             out.append(Caveat("points_at_cap",
                               f"{event}: {s['time_s']:.4g} s beats the competition's fastest {s['fastest_s']:.4g} s: "
                               f"maximum points, no longer sensitive to the car", event))
@@ -180,5 +216,6 @@ def format_block(caveats, label: str = "") -> str:
     return "\n".join([head, *(f"  - {c.message}" for c in caveats)])
 
 
-__all__ = ["Caveat", "as_dicts", "battery_caveats", "car_caveats", "codes", "format_block",
-           "points_caveats", "track_caveats", "vehicle_caveats"]
+__all__ = ["Caveat", "as_dicts", "at_points_cap", "battery_caveats", "car_caveats", "codes", "format_block",
+           "outside_validated", "over_capacity", "points_caveats", "track_caveats", "typical_problem",
+           "vehicle_caveats"]

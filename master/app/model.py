@@ -20,10 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from qsslap_vehicle.errors import InputError
-from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_typical
+from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS
 from qsslap_vehicle.vehicle import load_vehicle
 
-from ..analysis.warnings import car_caveats
+from ..analysis.warnings import car_caveats, outside_validated
 from ..io.bundled import bundled_dir
 from ..model.track import Track
 from ..present.display import number
@@ -301,13 +301,7 @@ def powertrain(vehicle) -> dict:
 def comparison(base: Run, work: Run) -> dict:
     """Everything the page shows of the current comparison (JSON-ready)."""
     warn = [dict(code=c.code, message=c.message) for c in work.warnings]
-    typical = {}
-    for k, v in work.vehicle.values.items():
-        for x in (v if isinstance(v, tuple) else (v,)):
-            w = check_typical(k, x)
-            if w:
-                typical[k] = w
-                break
+    typical = outside_validated(work.vehicle)
     return dict(baseline=base.vehicle.name, working=work.vehicle.name, events=event_rows(base, work),
                 points=dict(baseline=_total(base.score), working=_total(work.score)) if work.score else None,
                 warnings=warn, typical=typical, overlays=overlays(base, work),

@@ -31,7 +31,7 @@ def register(subparsers):
 def cmd_sensitivity(args) -> int:
     from qsslap_vehicle.vehicle import load_vehicle
 
-    from ..analysis.warnings import format_block, track_caveats, vehicle_caveats
+    from ..analysis.warnings import Caveat, format_block, track_caveats, vehicle_caveats
     from ..sweeps.run import default_fmu
     from ..sweeps.sensitivity import format_study, plot_lines, sensitivities, study_targets, to_records, write_maps
 
@@ -57,7 +57,7 @@ def cmd_sensitivity(args) -> int:
         found += track_caveats(load_competition(args.competition), {e: args.track for e in args.events})
     if args.json:
         warnings = [c.to_dict() for c in found]
-        warnings += [{"code": "points_at_cap", "message": n, "subject": e} for e, n in
+        warnings += [Caveat("points_at_cap", n, e).to_dict() for e, n in
                      zip(study.capped, [n for n in study.notes if not n.startswith("total:")])]
         print(to_json({"step": study.step, "ranked_by": study.ranked_by, "notes": study.notes,
                        "rows": to_records(study), "warnings": warnings}))

@@ -116,7 +116,7 @@ def chunk_rows(vehicle, target: Target, keys, indices, rows, kp) -> list[dict]:
         row = {"setup": int(i)}
         row.update({key: float(x) for key, x in zip(keys, r)})
         row.update(k)
-        row["warnings"] = setup_warnings(base, keys, r, row)
+        row["warnings"] = setup_warnings(base, keys, r, row, vehicle)
         out.append(row)
     return out
 
@@ -134,24 +134,20 @@ def _base_caveats(vehicle, target):
     return found
 
 
-def setup_warnings(base, keys, values, row) -> str:
+def setup_warnings(base, keys, values, row, vehicle) -> str:
     """A row's ``warnings`` cell: the codes (``;``-separated, empty: none) of :mod:`qsslap.analysis.warnings`
-    that hold for this setup: parameters outside the validated ranges (the swept ones checked at
+    that hold for this setup (its rules): parameters outside the validated ranges (the swept ones checked at
     their values), a track not the competition's, points at the cap, a battery over capacity."""
-    from qsslap_vehicle.schema import BY_NAME, check_typical
-
-    from ..analysis.warnings import Caveat, codes
+    from ..analysis.warnings import Caveat, codes, over_capacity, typical_problem
 
     swept = {k.split("[")[0] for k in keys}
     found = [c for c in base if not (c.code == "outside_validated" and c.subject in swept)]
     for key, x in zip(keys, values):
-        name = key.split("[")[0]
-        if name in BY_NAME and check_typical(name, float(x)):
+        if typical_problem(vehicle, key.split("[")[0], x):
             found.append(Caveat("outside_validated", key, key))
     if row.get("points_at_cap"):
         found.append(Caveat("points_at_cap", "", ""))
-    pct = row.get("battery_used_pct")
-    if isinstance(pct, float) and pct > 100.0:
+    if over_capacity(row) is not None:
         found.append(Caveat("battery_over_capacity", "", ""))
     return codes(found)
 
@@ -168,11 +164,11 @@ def add_points(target: Target, result, kpis: dict, electric=None):
     ``points_at_cap`` (1 or 0): the time is at or below the competition's fastest, so the event's
     time points sit at their maximum and no longer change with the setup."""
     from ..analysis import points
+    from ..analysis.warnings import at_points_cap
 
     score = points.score_car({target.event: result}, _competition(str(target.competition)), electric=electric)
     ev = score[target.event]
     kpis["points"] = float(ev["points"])
-    kpis["points_at_cap"] = int(ev.get("finished", True) and ev["fastest_from"] == "competition"
-                                and ev["time_s"] <= ev["fastest_s"])
+    kpis["points_at_cap"] = int(at_points_cap(ev))
     if "efficiency" in score:
         kpis["efficiency_points"] = float(score["efficiency"]["points"])
