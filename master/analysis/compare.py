@@ -16,62 +16,40 @@ import math
 from pathlib import Path
 
 from qsslap_vehicle.errors import ArgumentError
-from qsslap_vehicle.units import J_TO_KJ, MPS2_TO_G, MPS_TO_KMH
 
 from ..model import vehicle_kpis as vk
+from ..model.quantities import PAPER, display_unit, factor, label
 from ..simulation.events import DEFAULT_TRACKS, EVENTS, run_event
 
-KPH = MPS_TO_KMH
-G = MPS2_TO_G
+#: the vehicle-KPI rows (Table 5); labels, units and factors: the registry's, in the paper's words
+VEHICLE_KEYS = ("top_speed_mps", "top_speed_rev_limit_mps", "traction_limit_force_N", "traction_limit_speed_mps",
+                "time_0_100kph_euler_s", "time_0_100kph_exact_s", "time_0_100m_euler_s", "time_0_100m_exact_s",
+                "braking_distance_100_0kph_euler_m", "braking_distance_100_0kph_exact_m",
+                # (the Euler braking time is left out: its last step, ds / v at a speed just above 0, is an artefact)
+                "braking_time_100_0kph_exact_s", "downforce_100kph_N", "drag_100kph_N", "drag_rolling_100kph_N")
 
-#: (key, label, display unit, factor) of the vehicle-KPI rows (Table 5)
-VEHICLE_ROWS = (
-    ("top_speed_mps", "highest speed (drag-limited)", "km/h", KPH),
-    ("top_speed_rev_limit_mps", "top speed at the rev limit (top gear)", "km/h", KPH),
-    ("traction_limit_force_N", "traction limit (force)", "N", 1.0),
-    ("traction_limit_speed_mps", "traction limit (speed)", "km/h", KPH),
-    ("time_0_100kph_euler_s", "time 0-100 km/h (OptimumLap Euler)", "s", 1.0),
-    ("time_0_100kph_exact_s", "time 0-100 km/h (exact)", "s", 1.0),
-    ("time_0_100m_euler_s", "time 0-100 m (OptimumLap Euler)", "s", 1.0),
-    ("time_0_100m_exact_s", "time 0-100 m (exact)", "s", 1.0),
-    ("braking_distance_100_0kph_euler_m", "distance 100-0 km/h (OptimumLap Euler)", "m", 1.0),
-    ("braking_distance_100_0kph_exact_m", "distance 100-0 km/h (exact)", "m", 1.0),
-    # (the Euler braking time is left out: its last step, ds / v at a speed just above 0, is an artefact)
-    ("braking_time_100_0kph_exact_s", "time 100-0 km/h (exact)", "s", 1.0),
-    ("downforce_100kph_N", "downforce at 100 km/h", "N", 1.0),
-    ("drag_100kph_N", "aerodynamic drag at 100 km/h", "N", 1.0),
-    ("drag_rolling_100kph_N", "drag + rolling resistance at 100 km/h", "N", 1.0),
-)
+#: Table 3's rows: the top speed with the resistive forces switched on one by one (``top_speed_<key>_mps``)
+TOP_SPEED_KEYS = ("none", "rolling", "aero", "rolling_aero_no_downforce", "rolling_aero")
 
+#: the event rows (Tables 6-8); ``gear_engaged``: skid pad only
+EVENT_KEYS = ("lap_time_s", "time_s", "time_accelerating_pct", "time_braking_pct", "time_constant_speed_pct",
+              "v_min_mps", "v_avg_mps", "v_mean_nodes_mps", "v_max_mps", "fuel_kg", "energy_J", "gear_shifts",
+              "ay_max_mps2", "ax_max_mps2", "ax_min_mps2",  # ax_min signed, as everywhere
+              "gear_engaged")
+
+
+def _rows(keys):
+    return tuple((k, label(k, PAPER), display_unit(k), factor(k)) for k in keys)
+
+
+#: (key, label, display unit, factor) of the vehicle-KPI rows and of the event rows
+VEHICLE_ROWS = _rows(VEHICLE_KEYS)
+EVENT_ROWS = _rows(EVENT_KEYS)
 #: (key, label) of Table 3's rows
-TOP_SPEED_ROWS = (
-    ("none", "none"),
-    ("rolling", "rolling"),
-    ("aero", "aerodynamic"),
-    ("rolling_aero_no_downforce", "rolling + aerodynamic, neglecting downforce"),
-    ("rolling_aero", "rolling + aerodynamic, incl. downforce"),
-)
-
-#: (key, label, display unit, factor) of the event rows (Tables 6-8); ``gear_engaged``: skid pad only
-EVENT_ROWS = (
-    ("lap_time_s", "lap time", "s", 1.0),
-    ("time_s", "event time", "s", 1.0),
-    ("time_accelerating_pct", "% accelerating", "%", 1.0),
-    ("time_braking_pct", "% braking", "%", 1.0),
-    ("time_constant_speed_pct", "% coasting (constant speed)", "%", 1.0),
-    ("v_min_mps", "lowest speed", "km/h", KPH),
-    ("v_avg_mps", "average speed (distance / time)", "km/h", KPH),
-    ("v_mean_nodes_mps", "average speed (mean of nodes, OptimumLap)", "km/h", KPH),
-    ("v_max_mps", "highest speed", "km/h", KPH),
-    ("fuel_kg", "fuel consumption", "kg", 1.0),
-    ("energy_J", "energy spent", "kJ", J_TO_KJ),
-    ("gear_shifts", "gear shifts", "", 1.0),
-    ("ay_max_mps2", "max lateral acceleration", "g", G),
-    ("ax_max_mps2", "max longitudinal acceleration", "g", G),
-    ("ax_min_mps2", "min longitudinal acceleration (braking < 0)", "g", G),  # signed, as everywhere
-    ("gear_engaged", "engaged gear", "", 1.0),
-)
-EVENT_KEYS = tuple(r[0] for r in EVENT_ROWS)
+TOP_SPEED_ROWS = tuple((k, label(f"top_speed_{k}_mps", PAPER)) for k in TOP_SPEED_KEYS)
+#: the display unit and factor of the shift speeds (Table 2) and of the top speeds (Table 3)
+SHIFT_UNIT, SHIFT_FACTOR = display_unit("shift_speeds_crossover_mps"), factor("shift_speeds_crossover_mps")
+SPEED_UNIT, SPEED_FACTOR = display_unit("top_speed_mps"), factor("top_speed_mps")
 
 
 def default_events(tracks=None) -> tuple[str, ...]:
@@ -190,11 +168,11 @@ def table_rows(data) -> dict:
             vals = [c["shift_speeds_mps"][kind] for c in cars]
             if kind == "stored" and all(v is None for v in vals):
                 continue
-            rows.append((f"gear {i + 1}-{i + 2} ({kind})", "km/h",
-                         [_fmt(v[i] if v is not None and i < len(v) else None, KPH) for v in vals]))
+            rows.append((f"gear {i + 1}-{i + 2} ({kind})", SHIFT_UNIT,
+                         [_fmt(v[i] if v is not None and i < len(v) else None, SHIFT_FACTOR) for v in vals]))
     sections["Shift speeds (Table 2)"] = rows
     sections["Top speed by resistive force (Table 3)"] = [
-        (lab, "km/h", [_fmt(c["top_speeds_mps"][key], KPH) for c in cars]) for key, lab in TOP_SPEED_ROWS]
+        (lab, SPEED_UNIT, [_fmt(c["top_speeds_mps"][key], SPEED_FACTOR) for c in cars]) for key, lab in TOP_SPEED_ROWS]
     for e in data["events"]:
         rows = []
         for key, lab, unit, f in EVENT_ROWS:

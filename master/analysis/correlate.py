@@ -348,6 +348,7 @@ def plot_correlation(result: CorrelationResult, directory, stem="correlation", f
     from qsslap_vehicle.units import MPS_TO_KMH
 
     from ..io.outputs import check_new, make_dir, save_figures
+    from ..model.quantities import axis_label
 
     directory = make_dir(directory)
     paths = [directory / f"{stem}.{ext}" for ext in formats]
@@ -362,14 +363,14 @@ def plot_correlation(result: CorrelationResult, directory, stem="correlation", f
     fitted = ", ".join(f"{n} x{result.multipliers[n]:.4f}" for n in result.fit)
     ax1.plot(o["s_sim_m"], o["v_after_mps"] * MPS_TO_KMH, "-", lw=1.2, color="tab:red",
              label=f"simulated, fitted: {fitted} ({result.lap_time_after_s:.3f} s)")
-    ax1.set_ylabel("speed [km/h]")
+    ax1.set_ylabel(axis_label("v_mps"))
     ax1.set_title(f"{result.baseline.name} against the log ({result.lap_time_log_s:.3f} s)")
     ax1.legend(loc="lower right", fontsize=8)
     ax1.grid(alpha=0.3)
     ax2.plot(o["s_log_m"], o["dt_before_s"], "-", color="tab:blue", alpha=0.7, label="as given")
     ax2.plot(o["s_log_m"], o["dt_after_s"], "-", color="tab:red", label="fitted")
     ax2.axhline(0.0, color="0.3", lw=0.8)
-    ax2.set_xlabel("distance [m]")
+    ax2.set_xlabel(axis_label("s_m"))
     ax2.set_ylabel("time simulated - logged [s]")
     ax2.legend(loc="best", fontsize=8)
     ax2.grid(alpha=0.3)

@@ -261,7 +261,7 @@ def _num(x):
 
 def endurance_totals(ev) -> dict:
     """Totals of an endurance EventResult from its runs (first lap + (laps - 1) flying laps)."""
-    from ..simulation.results import ADDITIVE_KPIS
+    from ..model.quantities import ADDITIVE_KPIS
 
     k = dict(ev.kpis)
     runs = ev.runs

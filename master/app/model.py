@@ -25,6 +25,7 @@ from qsslap_vehicle.vehicle import load_vehicle
 
 from ..analysis.warnings import car_caveats, outside_validated
 from ..io.bundled import bundled_dir
+from ..model.quantities import axis_label, factor
 from ..model.track import Track
 from ..present.display import number
 from ..simulation.events import EVENTS, run_event
@@ -33,6 +34,8 @@ from ..simulation.events import EVENTS, run_event
 CURVE_POINTS = 600
 #: most entries of an array parameter edited from the page (gear ratios, the torque table: tens)
 MAX_TABLE_ENTRIES = 256
+#: the channels the page's charts plot (their axis labels: the registry's, sent with the data)
+CHART_CHANNELS = ("s_m", "v_mps", "ay_mps2", "ax_mps2", "engine_speed_radps", "torque_Nm", "power_W")
 
 def bundled_vehicle_files() -> list[Path]:
     """The vehicle files shipped with qsslap (the repository's ``vehicles/`` or the installed copy:
@@ -272,15 +275,15 @@ def overlays(base: Run, work: Run) -> dict:
         vb = np.interp(s, cb["s_m"].to_numpy(), cb["v_mps"].to_numpy())
         tb = np.interp(s, cb["s_m"].to_numpy(), cb["t_s"].to_numpy())
         x, y = track_xy(s, cw["curvature_1pm"].to_numpy())
+        kmh, g = factor("v_mps"), factor("ay_mps2")  # the display units of the CLI: km/h and OptimumLap's g
         out[e] = dict(
             s_m=_list(s, idx, 2),
-            v_base_kmh=_list(vb * 3.6, idx, 2), v_work_kmh=_list(cw["v_mps"].to_numpy() * 3.6, idx, 2),
+            v_base_kmh=_list(vb * kmh, idx, 2), v_work_kmh=_list(cw["v_mps"].to_numpy() * kmh, idx, 2),
             dt_s=_list(cw["t_s"].to_numpy() - tb, idx, 4),
             x_m=_list(x, idx, 2), y_m=_list(y, idx, 2),
-            dv_kmh=_list((cw["v_mps"].to_numpy() - vb) * 3.6, idx, 2),
-            gg_base=dict(ay=_list(cb["ay_mps2"] / 9.80665, _thin(len(cb))), ax=_list(cb["ax_mps2"] / 9.80665,
-                                                                                         _thin(len(cb)))),
-            gg_work=dict(ay=_list(cw["ay_mps2"] / 9.80665, idx), ax=_list(cw["ax_mps2"] / 9.80665, idx)),
+            dv_kmh=_list((cw["v_mps"].to_numpy() - vb) * kmh, idx, 2),
+            gg_base=dict(ay=_list(cb["ay_mps2"] * g, _thin(len(cb))), ax=_list(cb["ax_mps2"] * g, _thin(len(cb)))),
+            gg_work=dict(ay=_list(cw["ay_mps2"] * g, idx), ax=_list(cw["ax_mps2"] * g, idx)),
         )
     return out
 
@@ -291,11 +294,12 @@ def powertrain(vehicle) -> dict:
 
     rpm, torque, power = engine_curve(vehicle, n=120)
     v, forces, resistance = tractive_curves(vehicle, n=120)
+    kmh = factor("v_mps")
     return dict(rpm=_list(rpm, slice(None), 1), torque_Nm=_list(torque, slice(None), 2),
-                power_kW=_list(power / 1000.0, slice(None), 3),
-                gears=[dict(v_kmh=_list(vg * 3.6, slice(None), 2), force_N=_list(fg, slice(None), 1))
+                power_kW=_list(power * factor("power_W"), slice(None), 3),
+                gears=[dict(v_kmh=_list(vg * kmh, slice(None), 2), force_N=_list(fg, slice(None), 1))
                        for vg, fg in forces],
-                resistance=dict(v_kmh=_list(v * 3.6, slice(None), 2), force_N=_list(resistance, slice(None), 1)))
+                resistance=dict(v_kmh=_list(v * kmh, slice(None), 2), force_N=_list(resistance, slice(None), 1)))
 
 
 def comparison(base: Run, work: Run) -> dict:
@@ -305,6 +309,7 @@ def comparison(base: Run, work: Run) -> dict:
     return dict(baseline=base.vehicle.name, working=work.vehicle.name, events=event_rows(base, work),
                 points=dict(baseline=_total(base.score), working=_total(work.score)) if work.score else None,
                 warnings=warn, typical=typical, overlays=overlays(base, work),
+                axes={name: axis_label(name) for name in CHART_CHANNELS},
                 powertrain=dict(baseline=powertrain(base.vehicle), working=powertrain(work.vehicle)))
 
 

@@ -1,7 +1,7 @@
 """Everything the command line prints: KPI tables, the points table, track summaries, JSON.
 
-Display units only here (and in the report): :func:`qsslap.present.display.display`; numbers of 4 significant
-digits: :func:`qsslap.present.display.number`.
+Labels, display units and factors: the registry's (:mod:`qsslap.model.quantities`; a detail row:
+:func:`qsslap.present.display.display`); numbers of 4 significant digits: :func:`qsslap.present.display.number`.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..model.quantities import FIRST_SCREEN, QUANTITIES, factor, heading
 from ..present.display import display, number
 
 
@@ -32,39 +33,31 @@ def kpi_table(kpis: dict, title: str = "", skip=()) -> str:
     return "\n".join(lines)
 
 
-#: KPIs the per-event tables leave out: internal, or not about this kind of car
-INTERNAL_KPIS = ("sweeps",)
-BATTERY_KPIS = ("battery_out_energy_J", "regen_energy_J", "battery_energy_J", "battery_used_pct")
-FUEL_KPIS = ("tank_energy_J", "fuel_kg", "fuel_l", "lap_fuel_kg")
-
-
 def detail_skip(kpis: dict, electric: bool) -> set:
     """Rows of a per-event table that do not apply: internal counts, a lap time equal to the
-    event time, battery rows of a combustion car, fuel rows of an electric one."""
-    skip = set(INTERNAL_KPIS) | set(FUEL_KPIS if electric else BATTERY_KPIS)
+    event time, battery rows of a combustion car, fuel rows of an electric one (the registry's ``scope``)."""
+    skip = {q.name for q in QUANTITIES if q.scope in ("internal", "combustion" if electric else "electric")}
     lap, t = kpis.get("lap_time_s"), kpis.get("time_s")
     if lap is not None and t is not None and math.isclose(lap, t, rel_tol=1e-9):
         skip.add("lap_time_s")
     return skip
 
 
-#: the first screen's rows: (label, KPI key, factor to the display unit); ``None`` key: computed
-def _first_screen_rows(electric, with_capacity):
-    from qsslap_vehicle.units import MPS2_TO_G, MPS_TO_KMH
+#: the first screen's rows (KPI names; labels, units and factors: the registry's, in its first-screen wording)
+FIRST_SCREEN_ROWS = ("time_s", "laps", "v_avg_mps", "v_max_mps", "ay_max_mps2", "ax_max_mps2", "ax_min_mps2")
+FIRST_SCREEN_ELECTRIC = ("battery_energy_J", "battery_used_pct")  #: battery_used_pct: where a capacity is given
+FIRST_SCREEN_COMBUSTION = ("fuel_l",)
 
-    rows = [("time [s]", "time_s", 1.0), ("laps", "laps", 1.0),
-            ("average speed [km/h]", "v_avg_mps", MPS_TO_KMH), ("top speed [km/h]", "v_max_mps", MPS_TO_KMH),
-            ("max lateral accel. [g]", "ay_max_mps2", MPS2_TO_G),
-            ("max longitudinal accel. [g]", "ax_max_mps2", MPS2_TO_G),
-            ("min longitudinal accel. [g] (braking < 0)", "ax_min_mps2", MPS2_TO_G)]
+
+def _first_screen_rows(electric, with_capacity):
+    """(label, KPI key, factor to the display unit) of the first screen's rows."""
+    keys = list(FIRST_SCREEN_ROWS)
     if electric:
-        rows.append(("battery energy [kWh]", "battery_energy_J", 1.0 / 3.6e6))
-        if with_capacity:
-            rows.append(("battery used [%]", "battery_used_pct", 1.0))
+        keys += [k for k in FIRST_SCREEN_ELECTRIC if with_capacity or k != "battery_used_pct"]
     else:
-        rows.append(("fuel [l]", "fuel_l", 1.0))
-    rows.append(("CO2 [kg]", "co2_kg", 1.0))
-    return rows
+        keys += FIRST_SCREEN_COMBUSTION
+    keys.append("co2_kg")
+    return [(heading(k, FIRST_SCREEN), k, factor(k, FIRST_SCREEN)) for k in keys]
 
 
 def event_table(events: dict, electric: bool, score: dict | None = None, title: str = "") -> str:
@@ -76,13 +69,13 @@ def event_table(events: dict, electric: bool, score: dict | None = None, title: 
     names = list(events)
     with_capacity = any("battery_used_pct" in k for k in events.values())
     rows = []
-    for label, key, factor in _first_screen_rows(electric, with_capacity):
+    for label, key, f in _first_screen_rows(electric, with_capacity):
         if not any(key in k for k in events.values()):
             continue
         if key == "laps":
             cells = [str(int(k[key])) if key in k else "" for k in events.values()]
         else:
-            cells = [number(k[key] * factor) if key in k else "" for k in events.values()]
+            cells = [number(k[key] * f) if key in k else "" for k in events.values()]
         rows.append((label, cells))
     if score is not None:
         cells = [f"{number(score[e]['points'])} / {score[e]['max_points']:g}" if e in score else "" for e in names]

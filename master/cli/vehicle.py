@@ -57,9 +57,9 @@ def _input_rows(vehicle):
 
 
 def cmd_show(args) -> int:
-    from qsslap_vehicle.units import MPS_TO_KMH
     from qsslap_vehicle.vehicle import load_vehicle
 
+    from ..model.quantities import quantity
     from ..model.vehicle_kpis import vehicle_kpis
 
     vehicle = load_vehicle(args.vehicle)
@@ -77,7 +77,7 @@ def cmd_show(args) -> int:
     print(kpi_table(scalars, "vehicle KPIs"))
     for key in ("shift_speeds_crossover_mps", "shift_speeds_stored_mps"):
         if kpis.get(key) is not None:
-            label = key[: -len("_mps")]
-            text = ", ".join(f"{v * MPS_TO_KMH:.2f}" for v in kpis[key]) or "none (one gear)"
-            print(f"  {label} [km/h]  {text}")
+            q = quantity(key)  # a list of speeds: the detail tables' row name and display unit
+            text = ", ".join(f"{v * q.factor:.2f}" for v in kpis[key]) or "none (one gear)"
+            print(f"  {q.short} [{q.display_unit}]  {text}")
     return 0

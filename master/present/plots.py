@@ -29,9 +29,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from qsslap_vehicle.units import G_MPS2, MPS2_TO_G, MPS_TO_KMH, RADPS_TO_RPM, W_TO_KW  # noqa: E402
+from qsslap_vehicle.constants import G_MPS2  # noqa: E402
+from qsslap_vehicle.units import MPS2_TO_G, MPS_TO_KMH, RADPS_TO_RPM, W_TO_KW  # noqa: E402
 
 from ..io.outputs import check_new, make_dir, save_figures  # noqa: E402
+from ..model import quantities as Q  # noqa: E402
 
 FORMATS = ("png", "svg")
 DPI = 120
@@ -105,9 +107,9 @@ def plot_engine(vehicles, save_as=None, labels=None, formats=FORMATS, overwrite=
         lt, = ax1.plot(rpm, tq, color=c, label=f"{lab} torque")
         lp, = ax2.plot(rpm, pw * W_TO_KW, color=c, ls="--", label=f"{lab} power")
         out[lab] = {"engine_speed_rpm": _xy(lt)[0], "torque_Nm": _xy(lt)[1], "power_W": _xy(lp)[1] / W_TO_KW}
-    ax1.set_xlabel("engine speed [rpm]")
-    ax1.set_ylabel("torque [N.m] (solid)")
-    ax2.set_ylabel("power [kW] (dashed)")
+    ax1.set_xlabel(Q.axis_label("engine_speed_radps"))
+    ax1.set_ylabel(f"{Q.axis_label('torque_Nm')} (solid)")
+    ax2.set_ylabel(f"{Q.axis_label('power_W')} (dashed)")
     ax1.grid(alpha=0.3)
     h1, l1 = ax1.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
@@ -150,7 +152,7 @@ def plot_tractive_force(vehicles, save_as=None, labels=None, formats=FORMATS, ov
         x, y = _xy(line)
         d["resistance"] = {"v_mps": x / MPS_TO_KMH, "force_N": y}
         out[lab] = d
-    ax.set_xlabel("speed [km/h]")
+    ax.set_xlabel(Q.axis_label("v_mps"))
     ax.set_ylabel("force at the wheels [N]")
     ax.grid(alpha=0.3)
     ax.legend(ncol=2, fontsize=8)
@@ -256,7 +258,7 @@ def plot_track_maps(results, save_as=None, labels=None, formats=FORMATS, clim_km
     axes[0][0].set_ylabel("y [m]")
     axes[0][0].legend(loc="best")
     cb = fig.colorbar(sc, ax=list(axes[0]), shrink=0.85)
-    cb.set_label("speed [km/h]")
+    cb.set_label(Q.axis_label("v_mps"))
     fig.suptitle(f"Speed on the track: {results[0].track_name}")
     out["_clim_kmh"] = tuple(float(c) for c in sc.get_clim())
     save(fig, save_as, formats, overwrite=overwrite)
@@ -295,7 +297,7 @@ def plot_track_map_delta(base, other, save_as=None, labels=None, formats=FORMATS
     ax.set_ylabel("y [m]")
     ax.legend(loc="best")
     cb = fig.colorbar(sc, ax=ax, shrink=0.85)
-    cb.set_label(f"speed {lb} - {la} [km/h]\n(red: {lb} faster)")
+    cb.set_label(f"{Q.label('v_mps')} {lb} - {la} [{Q.display_unit('v_mps')}]\n(red: {lb} faster)")
     ax.set_title(f"Where {lb} is faster than {la}: {base.track_name}")
     off = sc.get_offsets()
     out = {"x_m": np.asarray(off[:, 0], dtype=float), "y_m": np.asarray(off[:, 1], dtype=float),
@@ -327,7 +329,7 @@ def _overlay(results, labels, save_as, xcol, ycol, xlabel, ylabel, title, fx=1.0
 
 def plot_speed(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Fig. 6: speed vs distance, several cars overlaid."""
-    out = _overlay(results, labels, save_as, "s_m", "v_mps", "distance [m]", "speed [km/h]",
+    out = _overlay(results, labels, save_as, "s_m", "v_mps", Q.axis_label("s_m"), Q.axis_label("v_mps"),
                    f"Speed vs distance: {_list(results)[0].track_name}", fy=MPS_TO_KMH, formats=formats,
                    overwrite=overwrite)
     return {k: {"s_m": d["x"], "v_mps": d["v_mps"]} for k, d in out.items()}
@@ -335,7 +337,7 @@ def plot_speed(results, save_as=None, labels=None, formats=FORMATS, overwrite=Fa
 
 def plot_lateral(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
     """Fig. 7: lateral acceleration vs distance."""
-    out = _overlay(results, labels, save_as, "s_m", "ay_mps2", "distance [m]", "lateral acceleration [g]",
+    out = _overlay(results, labels, save_as, "s_m", "ay_mps2", Q.axis_label("s_m"), Q.axis_label("ay_mps2"),
                    f"Lateral acceleration vs distance: {_list(results)[0].track_name}", fy=MPS2_TO_G,
                    formats=formats, overwrite=overwrite)
     return {k: {"s_m": d["x"], "ay_mps2": d["ay_mps2"]} for k, d in out.items()}
@@ -370,7 +372,7 @@ def plot_delta_time(results, save_as=None, labels=None, formats=FORMATS, overwri
         line, = ax.plot(s, dt, color=f"C{i}", label=f"{lab} - {labs[0]}")
         xd, yd = _xy(line)
         out[lab] = {"s_m": xd, "delta_t_s": yd}
-    ax.set_xlabel("distance [m]")
+    ax.set_xlabel(Q.axis_label("s_m"))
     ax.set_ylabel(f"time behind {labs[0]} [s]")
     ax.grid(alpha=0.3)
     ax.legend()
@@ -381,12 +383,12 @@ def plot_delta_time(results, save_as=None, labels=None, formats=FORMATS, overwri
 
 #: rows of :func:`plot_traces`: (channel(s), axis label, display factor)
 TRACE_ROWS = (
-    (("v_mps",), "speed\n[km/h]", MPS_TO_KMH),
-    (("gear",), "gear", 1.0),
-    (("engine_speed_radps",), "engine\n[rpm]", RADPS_TO_RPM),
-    (("throttle", "brake"), "throttle (-)\nbrake (--)", 1.0),
-    (("ax_mps2",), "ax [g]", MPS2_TO_G),
-    (("ay_mps2",), "ay [g]", MPS2_TO_G),
+    (("v_mps",), Q.axis_label("v_mps", sep="\n"), Q.factor("v_mps")),
+    (("gear",), Q.axis_label("gear"), Q.factor("gear")),
+    (("engine_speed_radps",), Q.axis_label("engine_speed_radps", sep="\n"), Q.factor("engine_speed_radps")),
+    (("throttle", "brake"), f"{Q.label('throttle')} (-)\n{Q.label('brake')} (--)", 1.0),
+    (("ax_mps2",), Q.axis_label("ax_mps2", symbol=True), Q.factor("ax_mps2")),
+    (("ay_mps2",), Q.axis_label("ay_mps2", symbol=True), Q.factor("ay_mps2")),
 )
 
 
@@ -420,7 +422,7 @@ def plot_traces(results, save_as=None, labels=None, formats=FORMATS, lateral=Non
         ax.grid(alpha=0.3)
     axes[1].yaxis.get_major_locator().set_params(integer=True)
     axes[0].legend(loc="best", ncol=min(len(labs), 3))
-    axes[-1].set_xlabel("distance [m]")
+    axes[-1].set_xlabel(Q.axis_label("s_m"))
     fig.suptitle(f"Traces: {results[0].track_name}")
     save(fig, save_as, formats, overwrite=overwrite)
     return out
@@ -470,7 +472,7 @@ def plot_ay_vs_radius(results, save_as=None, labels=None, formats=FORMATS, overw
     ax.set_xscale("log")
     _plain_log_axis(ax.xaxis)
     ax.set_xlabel("corner radius [m]")
-    ax.set_ylabel("|lateral acceleration| [g]")
+    ax.set_ylabel(f"|{Q.label('ay_mps2')}| [{Q.display_unit('ay_mps2')}]")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     ax.set_title(f"Lateral acceleration vs corner radius: {results[0].track_name}")
@@ -549,8 +551,8 @@ def plot_gg(results, save_as=None, labels=None, formats=FORMATS, vehicles=None, 
     ax.axhline(0, color="0.5", lw=0.5)
     ax.axvline(0, color="0.5", lw=0.5)
     ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("lateral acceleration [g]")
-    ax.set_ylabel("longitudinal acceleration [g]")
+    ax.set_xlabel(Q.axis_label("ay_mps2"))
+    ax.set_ylabel(Q.axis_label("ax_mps2"))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="lower center", ncol=2 if len(labs) > 1 else 1)
     ax.set_title(f"g-g diagram: {results[0].track_name}")

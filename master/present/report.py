@@ -20,8 +20,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
-from qsslap_vehicle.units import MPS_TO_KMH, W_TO_KW
+from qsslap_vehicle.units import W_TO_KW
 
+from ..model import quantities as Q
 from ..simulation.events import EVENTS
 from . import plots
 from .display import display
@@ -123,16 +124,11 @@ INPUT_ROWS = (
     ("engine.electric", "electric (1) or combustion (0)", "", 1.0),
 )
 
-#: the vehicle KPIs: (key in compare.vehicle_section()["vehicle_kpis"], label, unit, factor)
-VEHICLE_KPI_ROWS = (
-    ("time_0_100kph_exact_s", "time 0-100 km/h", "s", 1.0),
-    ("time_0_100m_exact_s", "time 0-100 m", "s", 1.0),
-    ("braking_distance_100_0kph_exact_m", "braking distance 100-0 km/h", "m", 1.0),
-    ("top_speed_mps", "top speed (drag-limited)", "km/h", MPS_TO_KMH),
-    ("top_speed_rev_limit_mps", "top speed at the rev limit (top gear)", "km/h", MPS_TO_KMH),
-    ("downforce_100kph_N", "downforce at 100 km/h", "N", 1.0),
-    ("drag_100kph_N", "drag at 100 km/h", "N", 1.0),
-)
+#: the vehicle KPIs (keys in compare.vehicle_section()["vehicle_kpis"]; labels, units, factors: the registry's)
+VEHICLE_KPI_KEYS = ("time_0_100kph_exact_s", "time_0_100m_exact_s", "braking_distance_100_0kph_exact_m",
+                    "top_speed_mps", "top_speed_rev_limit_mps", "downforce_100kph_N", "drag_100kph_N")
+#: (key, label, display unit, factor) of the vehicle-KPI rows
+VEHICLE_KPI_ROWS = tuple((k, Q.label(k), Q.display_unit(k), Q.factor(k)) for k in VEHICLE_KPI_KEYS)
 
 #: the short per-event table (at most 10 rows); the full one is behind a details fold
 SHORT_KEYS = ("time_s", "lap_time_s", "v_avg_mps", "v_max_mps", "v_min_mps", "ay_max_mps2", "ax_max_mps2",
@@ -193,10 +189,11 @@ def vehicle_kpi_rows(cars):
         texts = [_num(s["vehicle_kpis"][key], f, 3) for s in secs]
         rows.append((f"{label} [{unit}]", texts, len(set(texts)) > 1))
     n = max(len(s["shift_speeds_mps"]["crossover"]) for s in secs)
+    unit, f = Q.display_unit("shift_speeds_crossover_mps"), Q.factor("shift_speeds_crossover_mps")
     for i in range(n):
         texts = [_num(s["shift_speeds_mps"]["crossover"][i] if i < len(s["shift_speeds_mps"]["crossover"]) else None,
-                      MPS_TO_KMH, 1) for s in secs]
-        rows.append((f"shift speed gear {i + 1}-{i + 2} [km/h]", texts, len(set(texts)) > 1))
+                      f, 1) for s in secs]
+        rows.append((f"shift speed gear {i + 1}-{i + 2} [{unit}]", texts, len(set(texts)) > 1))
     return rows
 
 
@@ -208,7 +205,7 @@ def summary_rows(results, scores, labels, with_points):
     """
     header = ["event"]
     for i, lab in enumerate(labels):
-        header.append(f"{lab} time [s]")
+        header.append(f"{lab} {Q.heading('time_s')}")
         if i:
             header.append(f"{lab} - {labels[0]} [s]")
         if with_points:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..io.importers import geometry as geo
+from ..model.quantities import axis_label
 from ..model.track import Track
 
 FORMATS = ("png", "svg")
@@ -74,7 +75,7 @@ def figure_track_map(track: Track):
     ax.set_title(f"{track.name}: {track.length:.1f} m, {'closed' if track.closed else 'open'}{how}")
     ax.legend(loc="best", fontsize="small")
     cb = fig.colorbar(lc, ax=ax, shrink=0.8)
-    cb.set_label("curvature [1/m] (left +)")
+    cb.set_label(f"{axis_label('curvature_1pm')} (left +)")
     return fig
 
 
@@ -94,8 +95,8 @@ def figure_curvature(track: Track):
     lim = _limit(k)
     ax.set_ylim(-1.3 * lim, 1.3 * lim)
     ax.set_xlim(0.0, float(s[-1]))
-    ax.set_xlabel("distance [m]")
-    ax.set_ylabel("curvature [1/m] (left +)")
+    ax.set_xlabel(axis_label("s_m"))
+    ax.set_ylabel(f"{axis_label('curvature_1pm')} (left +)")
     ax.set_title(f"{track.name}: curvature along the line")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper right", fontsize="small")

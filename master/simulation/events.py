@@ -23,8 +23,9 @@ from qsslap_vehicle.errors import ArgumentError, InputError
 
 from ..io.bundled import bundled_dir
 from ..io.track_files import load_track
+from ..model.quantities import ADDITIVE_KPIS
 from ..model.track import Segment, Track
-from .results import ADDITIVE_KPIS, Result
+from .results import Result
 from .simulate import make_backend, simulate
 
 EVENTS = ("acceleration", "skidpad", "autocross", "endurance")

@@ -13,29 +13,10 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-#: channel name -> description (units in the names)
-CHANNELS = {
-    "s_m": "distance along the line",
-    "t_s": "elapsed time",
-    "v_mps": "speed",
-    "v_limit_mps": "corner speed limit at the node",
-    "ax_mps2": "longitudinal acceleration (v_i+1^2 - v_i^2) / (2 ds) of the step that starts at the node",
-    "ay_mps2": "lateral acceleration v^2 * curvature (left positive)",
-    "curvature_1pm": "signed curvature (left positive)",
-    "gear": "engaged gear (1 = first)",
-    "engine_speed_radps": "engine speed",
-    "torque_Nm": "engine torque delivered",
-    "power_W": "engine power delivered",
-    "drag_N": "aerodynamic drag",
-    "downforce_N": "aerodynamic downforce",
-    "normal_load_N": "total normal load on the tyres",
-    "grip_used": "combined friction use sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2) of the step that starts at the node",
-    "throttle": "throttle, delivered over full-throttle torque [0..1], of the step that starts at the node",
-    "brake": "brake, braking force over the braking limit [0..1], of the step that starts at the node",
-    "traction_limited": "1 where the tyres, not the engine, limit the step that starts at the node",
-    "fuel_rate_kgps": "fuel mass flow",
-}
+from ..model.quantities import CHANNEL, names, quantity
 
+#: channel name -> description (units in the names), in the channels' order (:mod:`qsslap.model.quantities`)
+CHANNELS = {name: quantity(name).description for name in names(CHANNEL)}
 
 
 class Result:
@@ -263,12 +244,6 @@ def kpi_values(mesh, v, vlim, dt, nd: Nodes, compat, n_gears, p) -> np.ndarray:
                           nd.wheel, nd.res_work, drag_work, grade_work, 1 if compat == "optimumlap" else 0,
                           compat == "optimumlap", int(n_gears),
                           *(float(x) for x in K.regen_args(p, compat == "optimumlap")))
-
-
-#: energy KPIs that add up over the runs of an event (endurance: first lap + (n - 1) flying laps)
-ADDITIVE_KPIS = ("energy_J", "fuel_kg", "wheel_energy_J", "braking_energy_J", "resistance_energy_J",
-                 "drag_energy_J", "rolling_energy_J", "grade_energy_J", "tank_energy_J", "battery_energy_J",
-                 "battery_out_energy_J", "regen_energy_J", "fuel_l", "co2_kg")
 
 
 def _energy_params(caps, vehicle):

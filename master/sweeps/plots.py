@@ -143,7 +143,10 @@ def sweep_baseline(output) -> dict | None:
 # ----------------------------------------------------------------------------- figures
 
 def _label(col):
-    return {"time_s": "time [s]", "lap_time_s": "lap time [s]"}.get(col, col)
+    """A target column's axis label: the registry's, in SI (a table's values are SI); else the column's name."""
+    from ..model.quantities import find, heading
+
+    return heading(col, si=True) if find(col) else col
 
 
 def _is_grid(x, y):

@@ -26,6 +26,7 @@ import numpy as np
 from qsslap_vehicle.errors import ArgumentError, InputError
 from qsslap_vehicle.schema import BY_NAME
 
+from ..model.quantities import heading
 from .evaluate import Target, evaluate_chunk
 from .spec import ParamError, changes_for, check_key
 
@@ -254,7 +255,7 @@ def plot_lines(vehicle, targets: dict, keys, out_dir, span=0.1, n=11, *, overwri
             t = [r.get(target.time_key, math.nan) for r in rows]
             ax.plot(xs, t, "o-", ms=3)
             ax.axvline(_value(vehicle, key), color="0.6", lw=0.8)
-            ax.set_ylabel(f"{event} time [s]")
+            ax.set_ylabel(f"{event} {heading('time_s', si=True)}")
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel(f"{key} [{_unit(key)}]")
         fig.suptitle(f"{vehicle.name}: time vs {key}")
@@ -308,7 +309,8 @@ def plot_map(vehicle, event, target, key_x, key_y, path, span=0.1, n=11, *, over
         check_new(path)
     xs, ys, rows = map_grid(vehicle, target, key_x, key_y, span, n)
     t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
-    return _draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} time [s]", path, "%.3f", overwrite)
+    return _draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} {heading('time_s', si=True)}", path, "%.3f",
+                     overwrite)
 
 
 def _map_stem(event, key_x, key_y):
@@ -337,7 +339,7 @@ def write_maps(vehicle, targets: dict, key_x, key_y, out_dir, span=0.1, n=11, *,
         xs, ys, rows = map_grid(vehicle, target, key_x, key_y, span, n)
         stem = _map_stem(event, key_x, key_y)
         t = np.array([r.get(target.time_key, math.nan) for r in rows]).reshape(len(ys), len(xs))
-        paths.append(_draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} time [s]",
+        paths.append(_draw_map(vehicle, event, key_x, key_y, xs, ys, t, f"{event} {heading('time_s', si=True)}",
                                out_dir / f"{stem}.png", "%.3f", overwrite))
         if not target.competition:
             continue
