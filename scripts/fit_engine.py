@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import least_squares
 
-from qsslap_vehicle.units import KMH_TO_MPS
+from qsslap_vehicle.units import KMH_TO_MPS, RPM_TO_RADPS
 
 ROOT = Path(__file__).resolve().parents[1]
 KPH = KMH_TO_MPS
@@ -54,7 +54,7 @@ def torque_curve(t_pk, n_pk, a_lo, a_hi, rpm=RPM):
 def engine_values(theta):
     g1, g2, g3, g4, t_pk, n_pk, a_lo, a_hi = theta
     r = 0.226
-    fd = REV_LIMIT_RPM * math.pi / 30 * r / (V_TOP_REV_MPS * GEAR5)
+    fd = REV_LIMIT_RPM * RPM_TO_RADPS * r / (V_TOP_REV_MPS * GEAR5)
     return {
         "drivetrain.efficiency": EFFICIENCY,
         "drivetrain.final_drive_ratio": fd,

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from ..model import quantities as Q
 from ..model.quantities import FIRST_SCREEN, QUANTITIES, factor, heading
 from ..present.display import display, number
 
@@ -87,7 +88,7 @@ def event_table(events: dict, electric: bool, score: dict | None = None, title: 
     lines += [f"  {lab:<{w0}}  " + "  ".join(f"{c:>{w}}" for c, w in zip(cells, widths)) for lab, cells in rows]
     if score is not None and "efficiency" in score:
         eff = score["efficiency"]
-        lines.append(f"  efficiency points {number(eff['points'])} / {eff['max_points']:g}; "
+        lines.append(f"  {Q.label('efficiency_points')} {number(eff['points'])} / {eff['max_points']:g}; "
                      f"total {number(score['total'])} points ({score['rules'].upper()}, {score['competition']})")
     return "\n".join(lines)
 

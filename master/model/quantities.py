@@ -73,6 +73,7 @@ SUFFIXES = (
     ("_1pm", "1/m", "1/m", 1.0, False),
     ("_rad", "rad", "rad", 1.0, False),
     ("_rpm", "rpm", "rpm", 1.0, False),
+    ("_m2", "m2", "m2", 1.0, False),
 )
 #: display units other than the suffix's: unit -> factor SI -> it
 DISPLAY_FACTORS = {"kWh": J_TO_KWH}
@@ -428,6 +429,16 @@ def heading(name: str, table: str | None = None, *, si: bool = False, sep: str =
     if "{unit}" in text:
         return text.replace("{unit}", unit_text)
     return f"{text}{sep}{unit_text}" if unit_text else text
+
+
+def suffix_display(name: str) -> tuple[str, float]:
+    """(display unit, factor SI -> it) of any unit-suffixed name: a quantity's, else its suffix's (a vehicle input
+    such as ``engine.power_limit_W`` in kW); "" for a pure number."""
+    found = find(name)
+    if found is not None:
+        return found[0].display_unit, found[0].factor
+    _, _, unit, f, _ = _suffix(name)
+    return unit, f
 
 
 def axis_label(name: str, *, sep: str = " ", symbol: bool = False) -> str:

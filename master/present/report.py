@@ -20,7 +20,6 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from qsslap_vehicle.errors import InputError
-from qsslap_vehicle.units import W_TO_KW
 
 from ..model import quantities as Q
 from ..simulation.events import EVENTS
@@ -104,25 +103,28 @@ figcaption{font-size:85%;color:#555}details{margin:0.5em 0 1.5em}summary{cursor:
 ul.warnings li{color:#8a4b00}
 @media print{details{display:block}figure{page-break-inside:avoid}}"""
 
-#: the inputs side by side: (canonical key or callable name, label, display unit, factor)
-INPUT_ROWS = (
-    ("mass_kg", "mass (with driver)", "kg", 1.0),
-    ("aero.lift_coefficient", "downforce coefficient CL", "", 1.0),
-    ("aero.drag_coefficient", "drag coefficient CD", "", 1.0),
-    ("aero.frontal_area_m2", "frontal area", "m2", 1.0),
-    ("tyre.mu_long", "friction coefficient, longitudinal", "", 1.0),
-    ("tyre.mu_lat", "friction coefficient, lateral", "", 1.0),
-    ("tyre.radius_m", "tyre radius", "m", 1.0),
-    ("drivetrain.driven_weight_fraction", "share of weight on driven wheels", "", 1.0),
-    ("drivetrain.gear_ratios", "gear ratios", "", 1.0),
-    ("drivetrain.final_drive_ratio", "final drive", "", 1.0),
-    ("drivetrain.efficiency", "drivetrain efficiency", "", 1.0),
-    ("engine.rev_limit_rpm", "rev limit", "rpm", 1.0),
-    ("peak_power_W", "peak power (engine shaft)", "kW", W_TO_KW),
-    ("peak_torque_Nm", "peak torque", "N.m", 1.0),
-    ("engine.power_limit_W", "power cap (0 = none)", "kW", W_TO_KW),
-    ("engine.electric", "electric (1) or combustion (0)", "", 1.0),
+#: the inputs side by side: (canonical key or callable name, label); display unit and factor by the key's unit
+#: suffix (:func:`qsslap.model.quantities.suffix_display`)
+INPUT_LABELS = (
+    ("mass_kg", "mass (with driver)"),
+    ("aero.lift_coefficient", "downforce coefficient CL"),
+    ("aero.drag_coefficient", "drag coefficient CD"),
+    ("aero.frontal_area_m2", "frontal area"),
+    ("tyre.mu_long", "friction coefficient, longitudinal"),
+    ("tyre.mu_lat", "friction coefficient, lateral"),
+    ("tyre.radius_m", "tyre radius"),
+    ("drivetrain.driven_weight_fraction", "share of weight on driven wheels"),
+    ("drivetrain.gear_ratios", "gear ratios"),
+    ("drivetrain.final_drive_ratio", "final drive"),
+    ("drivetrain.efficiency", "drivetrain efficiency"),
+    ("engine.rev_limit_rpm", "rev limit"),
+    ("peak_power_W", "peak power (engine shaft)"),
+    ("peak_torque_Nm", "peak torque"),
+    ("engine.power_limit_W", "power cap (0 = none)"),
+    ("engine.electric", "electric (1) or combustion (0)"),
 )
+#: (key, label, display unit, factor) of the input rows
+INPUT_ROWS = tuple((key, lab, *Q.suffix_display(key)) for key, lab in INPUT_LABELS)
 
 #: the vehicle KPIs (keys in compare.vehicle_section()["vehicle_kpis"]; labels, units, factors: the registry's)
 VEHICLE_KPI_KEYS = ("time_0_100kph_exact_s", "time_0_100m_exact_s", "braking_distance_100_0kph_exact_m",
