@@ -7,7 +7,8 @@ and FMU backend (``master/fmu/backend.py`` and the modules of ``master/fmu/`` it
 ``qsslap_vehicle`` (and ``qsslap``, which imports it) is blocked: any attempt to import it fails.  The passes'
 one import from it, the decorator from ``_jit`` that marks functions for numba, is stood in for by an identity; the
 backend's imports, the interface table (names only: ``interface`` and the ``schema`` it
-reads) and the error type, are loaded by file path under an empty stand-in of the package; so are the
+reads, with the ``constants`` of its defaults) and the error type, are loaded by file path under an empty
+stand-in of the package; so are the
 master's unpacker and cache root (``master/io/archive.py``, ``master/io/cache.py``: no physics), under stand-ins
 of ``qsslap`` and its packages ``qsslap.io`` and ``qsslap.fmu``.  So every answer comes
 from the FMU's own bundled copy of the physics.  Runs the passes as ``qsslap.simulate`` does
@@ -26,7 +27,8 @@ import types
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
-NAMES_ONLY = ("errors", "schema", "interface")  #: modules of qsslap_vehicle the backend may load: no physics
+#: modules of qsslap_vehicle the backend may load: no physics (the constants: the schema's defaults)
+NAMES_ONLY = ("constants", "errors", "schema", "interface")
 #: modules of the master the backend may load (the unpacker and the cache root: no physics)
 MASTER_ONLY = ("io.archive", "io.cache")
 #: the FMU backend and the modules of qsslap.fmu it imports, in import order
