@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from qsslap_vehicle.errors import ArgumentError, InputError
+from qsslap_vehicle.units import M_PER_KM
 
 from ..model.limits import MAX_CORRELATE_LENGTH_M
 
@@ -349,8 +350,8 @@ def correlate(vehicle, log_path, *, kind="log", fit=("grip", "power"), ds=None, 
     log = read_log(log_path)  # at most limits.MAX_TABLE_LINES lines, refused before it is split
     track, s_log, t_log = log_track(log, closed=closed, smooth_m=smooth_m, ds=track_ds, name=Path(log_path).stem)
     if track.length > MAX_CORRELATE_LENGTH_M:  # every step of the fit simulates the whole log
-        raise InputError(log["source"], "distance", f"the log is {track.length / 1e3:.4g} km long, more than the "
-                         f"limit of {MAX_CORRELATE_LENGTH_M / 1e3:g} km for a correlation (one lap or run; "
+        raise InputError(log["source"], "distance", f"the log is {track.length / M_PER_KM:.4g} km long, more than the "
+                         f"limit of {MAX_CORRELATE_LENGTH_M / M_PER_KM:g} km for a correlation (one lap or run; "
                          "the fit simulates it ~100 times)")
     v_log = np.maximum(log["v_mps"], 0.0)
     clip = not track.closed and start_speed_mps is None  # the first logged speed, at most each car's top speed
@@ -496,6 +497,7 @@ def plot_correlation(result: CorrelationResult, directory, stem="correlation", f
     from qsslap_vehicle.units import MPS_TO_KMH
 
     from ..io.outputs import check_new, make_dir, save_figures
+    from ..model.quantities import axis_label
 
     directory = make_dir(directory)
     paths = [directory / f"{stem}.{ext}" for ext in formats]
@@ -510,14 +512,14 @@ def plot_correlation(result: CorrelationResult, directory, stem="correlation", f
     fitted = ", ".join(f"{n} x{result.multipliers[n]:.4f}" for n in result.fit)
     ax1.plot(o["s_sim_m"], o["v_after_mps"] * MPS_TO_KMH, "-", lw=1.2, color="tab:red",
              label=f"simulated, fitted: {fitted} ({result.lap_time_after_s:.3f} s)")
-    ax1.set_ylabel("speed [km/h]")
+    ax1.set_ylabel(axis_label("v_mps"))
     ax1.set_title(f"{result.baseline.name} against the log ({result.lap_time_log_s:.3f} s)")
     ax1.legend(loc="lower right", fontsize=8)
     ax1.grid(alpha=0.3)
     ax2.plot(o["s_log_m"], o["dt_before_s"], "-", color="tab:blue", alpha=0.7, label="as given")
     ax2.plot(o["s_log_m"], o["dt_after_s"], "-", color="tab:red", label="fitted")
     ax2.axhline(0.0, color="0.3", lw=0.8)
-    ax2.set_xlabel("distance [m]")
+    ax2.set_xlabel(axis_label("s_m"))
     ax2.set_ylabel("time simulated - logged [s]")
     ax2.legend(loc="best", fontsize=8)
     ax2.grid(alpha=0.3)

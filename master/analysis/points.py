@@ -19,15 +19,13 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from qsslap_vehicle.constants import CO2_ELECTRIC_KGPKWH  # noqa: F401 (FSAE D.13.4; with the points it is for)
 from qsslap_vehicle.errors import MAX_TOML_FILE_BYTES, ArgumentError, InputError, parse_toml, read_text_file
+from qsslap_vehicle.units import J_PER_KWH, M_PER_KM
 
 #: the points rules: FSAE 2024, Formula Student Germany (from secondary sources, unverified)
 RULES = ("fsae", "fsg")
 
-#: FSAE 2024 D.13.4: CO2 per litre of fuel / per kWh
-CO2_GASOLINE_KGPL = 2.31
-CO2_E85_KGPL = 1.65
-CO2_ELECTRIC_KGPKWH = 0.65
 #: FSAE 2024 D.13.4.c: the EF_min car emits this much per 100 km at 1.45 Tmin
 EF_MIN_CO2_IC_KGP100KM = 60.06
 EF_MIN_CO2_EV_KGP100KM = 20.02
@@ -246,7 +244,7 @@ def ef_min(t_min_s, laps_t_min, co2_min_kg, laps_co2_min, lap_length_m, electric
     """EF of the reference worst car: average lap 1.45 x the fastest one and 60.06 kg CO2 per
     100 km (IC) or 20.02 kg/100 km (EV) over a lap of ``lap_length_m``."""
     per_100km = EF_MIN_CO2_EV_KGP100KM if electric else EF_MIN_CO2_IC_KGP100KM
-    co2_lap = per_100km * lap_length_m / 100e3
+    co2_lap = per_100km * lap_length_m / (100.0 * M_PER_KM)
     return (1.0 / 1.45) * (co2_min_kg / laps_co2_min) / co2_lap
 
 
@@ -475,7 +473,7 @@ def _num(x):
 
 def endurance_totals(ev) -> dict:
     """Totals of an endurance EventResult from its runs (first lap + (laps - 1) flying laps)."""
-    from ..simulation.results import ADDITIVE_KPIS
+    from ..model.quantities import ADDITIVE_KPIS
 
     k = dict(ev.kpis)
     runs = ev.runs
@@ -600,9 +598,11 @@ def score_vehicles(vehicles: list, comp: Competition | None = None, rules: str |
 def battery_laps(ev) -> int | None:
     """Laps of an endurance EventResult the battery covers, or None where it covers them all
     (or no capacity is given): the first lap, then flying laps, while the energy lasts."""
+    from .warnings import over_capacity
+
     k = ev.kpis
-    pct = k.get("battery_used_pct")
-    if pct is None or not pct > 100.0:
+    pct = over_capacity(k)
+    if pct is None:
         return None
     laps = int(k.get("laps", 1))
     capacity = float(k["battery_energy_J"]) * 100.0 / float(pct)
@@ -708,7 +708,7 @@ def score_car(events: dict, comp: Competition | None = None, rules: str | None =
             ef_max = comp.ef_max if comp.ef_max is not None else max(ef, 1.0)
             eff.update(ef=ef, ef_min=efm, ef_max=ef_max, points=efficiency_score(ef, efm, ef_max, eligible, rules))
         else:
-            e_kwh = (float(ek.get("battery_energy_J", 0.0)) or float(ek.get("tank_energy_J", 0.0))) / 3.6e6
+            e_kwh = (float(ek.get("battery_energy_J", 0.0)) or float(ek.get("tank_energy_J", 0.0))) / J_PER_KWH
             ef = fsg_efficiency_factor(t, e_kwh)
             best = comp.fsg_ef_best if comp.fsg_ef_best is not None else ef
             eff.update(ef=ef, ef_best=best, points=fsg_efficiency_score(ef, best) if eligible else 0.0)
