@@ -1,8 +1,4 @@
-<<<<<<< HEAD
-"""Warnings where a number stops meaning what it seems: pure functions over results.
-=======
 """Warnings where a number stops meaning what it seems: pure functions over results, and the rules, once.
->>>>>>> registry
 
 The rules (:func:`over_capacity`, :func:`at_points_cap`, :func:`typical_problem`) are what every consumer calls:
 the command line, compare, the report, the app, the points and the sweeps.  Each ``*_caveats`` function returns a

@@ -433,7 +433,6 @@ def _overlay(results, labels, save_as, xcol, ycol, xlabel, ylabel, title, fx=1.0
 
 
 def plot_speed(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-<<<<<<< HEAD
     """Fig. 6: speed against distance, the cars overlaid.
 
     Parameters
@@ -455,18 +454,13 @@ def plot_speed(results, save_as=None, labels=None, formats=FORMATS, overwrite=Fa
     dict
         ``{label: {s_m, v_mps}}``.
     """
-    out = _overlay(results, labels, save_as, "s_m", "v_mps", "distance [m]", "speed [km/h]",
-=======
-    """Fig. 6: speed vs distance, several cars overlaid."""
     out = _overlay(results, labels, save_as, "s_m", "v_mps", Q.axis_label("s_m"), Q.axis_label("v_mps"),
->>>>>>> registry
                    f"Speed vs distance: {_list(results)[0].track_name}", fy=MPS_TO_KMH, formats=formats,
                    overwrite=overwrite)
     return {k: {"s_m": d["x"], "v_mps": d["v_mps"]} for k, d in out.items()}
 
 
 def plot_lateral(results, save_as=None, labels=None, formats=FORMATS, overwrite=False):
-<<<<<<< HEAD
     """Fig. 7: lateral acceleration against distance, the cars overlaid.
 
     Parameters
@@ -488,11 +482,7 @@ def plot_lateral(results, save_as=None, labels=None, formats=FORMATS, overwrite=
     dict
         ``{label: {s_m, ay_mps2}}``.
     """
-    out = _overlay(results, labels, save_as, "s_m", "ay_mps2", "distance [m]", "lateral acceleration [g]",
-=======
-    """Fig. 7: lateral acceleration vs distance."""
     out = _overlay(results, labels, save_as, "s_m", "ay_mps2", Q.axis_label("s_m"), Q.axis_label("ay_mps2"),
->>>>>>> registry
                    f"Lateral acceleration vs distance: {_list(results)[0].track_name}", fy=MPS2_TO_G,
                    formats=formats, overwrite=overwrite)
     return {k: {"s_m": d["x"], "ay_mps2": d["ay_mps2"]} for k, d in out.items()}
