@@ -201,8 +201,9 @@ _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 INPUT_LIMITS = {"curvature_1pm": (-10.0, 10.0), "grade_rad": (-1.0, 1.0), "v_mps": (0.0, 1000.0),
                 "ax_mps2": (-1000.0, 1000.0)}
 #: most Runge-Kutta sub-steps one doStep takes (about 2 s of CPU in plain Python; a 10 s step at the default
-#: max_substep_s = 1 ms): a step that would need more (step size / max_substep_s) is refused, naming both,
-#: instead of hanging the host (max_substep_s = 1e-9 did)
+#: max_substep_s = 1 ms): a longer step is taken as far as that budget reaches and discarded (fmi2Discard,
+#: the time reached in fmi2GetRealStatus(fmi2LastSuccessfulTime)) instead of hanging the host
+#: (max_substep_s = 1e-9 did); the master goes on from there
 MAX_SUBSTEPS_PER_STEP = 10_000
 
 QUERY_KEYS = {"corner": (0, 2), "accel": (0, 1, 2), "decel": (0, 1, 2), "op": (0, 1, 2, 3), "forces": (1, 2)}
@@ -256,6 +257,7 @@ class QSSVehicle(Fmi2Slave):
         self._drive = [1.0, 0.0, 0.0, 0.0]  # throttle, brake, curvature, grade
         self._batch_in = np.zeros((len(interface.BATCH_INPUTS), BATCH))
         self._state = {"t": 0.0, "v": 0.0, "s": 0.0}
+        self.last_successful_time = 0.0  # after a discarded doStep: the time reached (fmi2LastSuccessfulTime)
         self._mode = INSTANTIATED
         self._config = None  # (Vehicle or None, VehicleParams, effective values, scalar record) once computed
         self._cache = {}  # output group -> (key, values)
@@ -554,7 +556,7 @@ class QSSVehicle(Fmi2Slave):
         tol = _real_or_none(tolerance)
         if tolerance is not None and (tol is None or not math.isfinite(tol) or tol < 0.0):
             self._fail(f"fmi2SetupExperiment: tolerance must be a finite number >= 0, got {tolerance!r}")
-        self._state["t"] = start
+        self._state["t"] = self.last_successful_time = start
 
     def enter_initialization_mode(self):
         self._mode = INITIALISATION
@@ -578,9 +580,14 @@ class QSSVehicle(Fmi2Slave):
             self._fail(f"fmi2DoStep: the step size must be a finite number > 0, got {step_size!r}")
         if t is None or not math.isfinite(t) or not math.isfinite(t + h):
             self._fail(f"fmi2DoStep: currentCommunicationPoint must be a finite number, got {current_time!r}")
-        if self._par["time_domain"]:
-            self._integrate(h)
-        self._state["t"] = t + h
+        done = self._integrate(h) if self._par["time_domain"] else h
+        self._state["t"] = t + done
+        self.last_successful_time = t + done
+        if done < h:  # too long for the sub-step budget: taken as far as it reaches, the rest discarded
+            self.log(f"fmi2DoStep: a step of {h:g} s needs more than {MAX_SUBSTEPS_PER_STEP} sub-steps of "
+                     f"max_substep_s = {self._par['max_substep_s']:g} s: taken to t = {t + done:.17g} s "
+                     "(fmi2Discard; fmi2LastSuccessfulTime); go on from there", Fmi2Status.warning)
+            return False
         return True
 
     def terminate(self):
@@ -744,18 +751,23 @@ class QSSVehicle(Fmi2Slave):
         return out
 
     def _integrate(self, step_size):
-        """Classical Runge-Kutta in sub-steps of at most max_substep_s, the inputs held over the step."""
+        """Classical Runge-Kutta in sub-steps of at most max_substep_s, the inputs held over the step; the
+        time integrated: ``step_size``, or less where the step needs more than MAX_SUBSTEPS_PER_STEP
+        sub-steps (then that many of max_substep_s)."""
         n = step_size / self._par["max_substep_s"] - 1e-9
-        if not n <= MAX_SUBSTEPS_PER_STEP:
-            self._fail(f"fmi2DoStep: a step of {step_size:g} s needs {n:.3g} sub-steps of max_substep_s = "
-                       f"{self._par['max_substep_s']:g} s (at most {MAX_SUBSTEPS_PER_STEP} per doStep): take shorter "
-                       "communication steps or a longer max_substep_s")
-        n = max(1, math.ceil(n))
+        if n <= MAX_SUBSTEPS_PER_STEP:
+            n = max(1, math.ceil(n))
+            h, done = step_size / n, step_size
+        else:
+            n = MAX_SUBSTEPS_PER_STEP
+            h = self._par["max_substep_s"]
+            done = n * h
         st, d = self._state, self._drive
-        v, s = timedomain.rk4_step(self._params(), st["v"], st["s"], step_size / n, n, d[2], d[3], d[0], d[1])
+        v, s = timedomain.rk4_step(self._params(), st["v"], st["s"], h, n, d[2], d[3], d[0], d[1])
         if not (math.isfinite(v) and math.isfinite(s)):  # the state stays as it was
             self._fail(f"fmi2DoStep: the time-domain state is not finite after the step (v_mps = {v}, s_m = {s})")
         st["v"], st["s"] = v, s
+        return done
 
     # ----------------------------------------------------------------------- batch
 

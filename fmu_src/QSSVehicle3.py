@@ -14,7 +14,7 @@ Every FMI call is answered by an instance of the FMI 2.0 slave class (:attr:`QSS
 same physics, same checks, same messages, same results (bit for bit).
 
 Errors: the FMI 2.0 slave raises ``RefusedCall`` with a one-line reason (logged at status error).
-``do_step`` turns it into a step result with status error (``fmi3Error``, the instance steps on); in
+``do_step`` turns it into a step result with status error (``fmi3Error`` and the error state, as FMI 2.0); in
 every other call the exception reaches the FMU's native layer (``fmu_src/native/qssfmu3.c``), which
 returns ``fmi3Error`` and logs ``<fmi3 call>: RefusedCall: <variable>: <reason>`` (docs/fmu.md,
 "FMI 3.0 build").
@@ -163,10 +163,16 @@ class QSSVehicle(Fmi3Slave):
 
     def do_step(self, current_time, step_size):
         try:
-            self._core.do_step(current_time, step_size)
-        except core.RefusedCall:  # logged by the core at status error: fmi3Error, the instance lives on
+            whole = self._core.do_step(current_time, step_size)
+        except core.RefusedCall:  # logged by the core at status error: fmi3Error and the error state
             return Fmi3StepResult(status=Fmi3Status.error)
-        return Fmi3StepResult()
+        # too long for the sub-step budget: fmi3Discard, lastSuccessfulTime = last_successful_time
+        return Fmi3StepResult() if whole else Fmi3StepResult(status=Fmi3Status.discard)
+
+    @property
+    def last_successful_time(self):
+        """After a discarded step: the time the instance got to (the native layer's lastSuccessfulTime)."""
+        return self._core.last_successful_time
 
     def terminate(self):
         self._core.terminate()

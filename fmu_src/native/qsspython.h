@@ -9,9 +9,11 @@
  *     functions (no macros, no struct fields), so one binary works with every CPython >= 3.11;
  *   - the helper module (HELPER_SOURCE): imports, checks, log draining, exception text;
  *   - find_python / ensure_python: the process's own Python, $QSSFMU_PYTHON, python3 on PATH, the
- *     sonames libpython3.M.so.1.0, the build-time hint resources/qssfmu_python.txt (docs/fmu.md,
- *     "The native layer"); a libpython is loaded RTLD_GLOBAL and the interpreter started with
- *     its home and site-packages; it is never finalized;
+ *     sonames libpython3.M.so.1.0 (docs/fmu.md, "The native layer"); a candidate is asked (its
+ *     python executable, in a subprocess) for its libpython, home, site-packages and numpy before
+ *     anything is loaded, so one without numpy >= QSS_NUMPY_MIN is passed over; the chosen libpython
+ *     is loaded RTLD_GLOBAL and the interpreter started with its own home and site-packages only
+ *     (no PYTHONPATH, no user site); it is never finalized;
  *   - small helpers: python_usable, helper_call, tuple, exception_text, uri_to_path, none.
  *
  * Before including it define QSS_PREFIX and QSS_MIN_MINOR (or take the defaults) and, for the
@@ -38,9 +40,11 @@
 #ifndef QSS_SLAVE_BASE
 #define QSS_SLAVE_BASE "Fmi2Slave"
 #endif
+#ifndef QSS_NUMPY_MIN
+#define QSS_NUMPY_MIN "1.26" /* the FMU's declared numpy minimum (resources/requirements.txt) */
+#endif
 #define QSS_MAX_MINOR 20
 #define ENV_PYTHON "QSSFMU_PYTHON"
-#define HINT_FILE "qssfmu_python.txt"
 
 /* ------------------------------------------------------------------ the Python C-API */
 
@@ -161,17 +165,31 @@ static int bind_python(void *h, const char **missing)
 static const char HELPER_SOURCE[] =
     "import importlib, os, sys\n"
     "PREFIX = " "'" QSS_PREFIX "'\n"
-    "def check(minimum):\n"
+    "def _vt(v):\n"
+    "    out = []\n"
+    "    for part in str(v).split('.')[:2]:\n"
+    "        digits = ''.join(c for c in part if c.isdigit()) if part[:1].isdigit() else ''\n"
+    "        out.append(int(digits) if digits else -1)\n"
+    "    return tuple(out)\n"
+    "def check(minimum, numpy_min, source):\n"
+    "    where = '%s, %s' % (sys.version.split()[0], sys.executable or sys.prefix)\n"
     "    if sys.version_info[:2] < (3, minimum):\n"
     "        return ('needs CPython >= 3.%d; it runs in Python %s (%s)'\n"
-    "                % (minimum, sys.version.split()[0], sys.executable or sys.prefix))\n"
+    "                % (minimum, sys.version.split()[0], sys.executable or sys.prefix)), ''\n"
     "    try:\n"
     "        import numpy  # noqa\n"
     "    except Exception as exc:\n"
-    "        return ('needs numpy in the Python that runs it (Python %s, %s): %s: %s; '\n"
+    "        return ('needs numpy in the Python that runs it (Python %s): %s: %s; '\n"
     "                'install numpy there (pip install numpy), or point " ENV_PYTHON " to a Python that has it'\n"
-    "                % (sys.version.split()[0], sys.executable or sys.prefix, type(exc).__name__, exc))\n"
-    "    return ''\n"
+    "                % (where, type(exc).__name__, exc)), ''\n"
+    "    have = getattr(numpy, '__version__', '?')\n"
+    "    home = os.path.dirname(getattr(numpy, '__file__', '') or '')\n"
+    "    if _vt(have) < _vt(numpy_min):\n"
+    "        return ('needs numpy >= %s in the Python that runs it (Python %s): it has numpy %s (%s); '\n"
+    "                'upgrade it there (pip install \"numpy>=%s\"), or point " ENV_PYTHON " to a Python that has it'\n"
+    "                % (numpy_min, where, have, home, numpy_min)), ''\n"
+    "    return '', ('runs in Python %s (%s) with numpy %s (%s; needs >= %s)'\n"
+    "                % (where, source or 'the host process', have, home, numpy_min))\n"
     "def add_site(dirs):\n"
     "    import site\n"
     "    for d in dirs.split(os.pathsep):\n"
@@ -179,9 +197,18 @@ static const char HELPER_SOURCE[] =
     "            site.addsitedir(d)\n"
     "def load(resources, module, identifier):\n"
     "    sys.path.insert(0, resources)\n"
+    "    bytecode = sys.dont_write_bytecode\n"
+    "    sys.dont_write_bytecode = True\n"
     "    try:\n"
     "        mod = importlib.import_module(module)\n"
+    "        for name in sorted(os.listdir(resources)):\n"
+    "            pkg = os.path.join(resources, name)\n"
+    "            if name.startswith(PREFIX) and name.endswith('_vehicle') and os.path.isdir(pkg):\n"
+    "                for f in sorted(os.listdir(pkg)):\n"
+    "                    if f.endswith('.py') and f != '__init__.py' and f != '__main__.py':\n"
+    "                        importlib.import_module(name + '.' + f[:-3])\n"
     "    finally:\n"
+    "        sys.dont_write_bytecode = bytecode\n"
     "        while resources in sys.path:\n"
     "            sys.path.remove(resources)\n"
     "        importlib.invalidate_caches()\n"
@@ -227,6 +254,8 @@ static int g_python_ready;     /* the C-API is bound and an interpreter runs */
 static int g_started_python;   /* this layer initialised the interpreter (it is never finalized) */
 static int g_checked;          /* version and numpy checked in this process */
 static char g_check_error[1024];
+static char g_info[2048];      /* the Python and numpy in use (logged with logging on at instantiation) */
+static char g_source[4400];    /* which candidate was chosen */
 static PyObject *g_helper;     /* the helper module (a new reference) */
 static int g_instances;        /* live instances of this library */
 static char g_sitedirs[4096];  /* site-packages to add to an interpreter this layer starts */
@@ -366,11 +395,23 @@ static int try_library(const char *lib, const char *home_in, const char *sitedir
         return 0;
     }
     if (!py.IsInitialized()) {
-        const char *old = getenv("PYTHONHOME");
-        char *saved = old ? strdup(old) : NULL;
+        /* the chosen Python's own home and site-packages only: PYTHONHOME set (which also turns off the
+         * detection of a virtual environment around a python3 on PATH), no PYTHONPATH, no user site,
+         * all for this call only */
+        static const char *const vars[] = {"PYTHONHOME", "PYTHONPATH", "PYTHONNOUSERSITE", "PYTHONSTARTUP"};
+        char *saved[4];
+        for (int i = 0; i < 4; i++) {
+            const char *old = getenv(vars[i]);
+            saved[i] = old ? strdup(old) : NULL;
+        }
         setenv("PYTHONHOME", home, 1);
+        unsetenv("PYTHONPATH");
+        setenv("PYTHONNOUSERSITE", "1", 1);
+        unsetenv("PYTHONSTARTUP");
         py.InitializeEx(0);
-        if (saved) { setenv("PYTHONHOME", saved, 1); free(saved); } else unsetenv("PYTHONHOME");
+        for (int i = 0; i < 4; i++) {
+            if (saved[i]) { setenv(vars[i], saved[i], 1); free(saved[i]); } else unsetenv(vars[i]);
+        }
         py.EvalSaveThread(); /* release the GIL: every call takes it with PyGILState_Ensure */
         g_started_python = 1;
         snprintf(g_sitedirs, sizeof g_sitedirs, "%s", sitedirs ? sitedirs : "");
@@ -379,7 +420,7 @@ static int try_library(const char *lib, const char *home_in, const char *sitedir
 }
 
 /* Ask a python executable for its libpython, home and site-packages; 1 when it answered. */
-static int ask_python(const char *exe, char *lib, char *home, char *sites, char *version, size_t n)
+static int ask_python(const char *exe, char *lib, char *home, char *sites, char *version, char *numpy, size_t n)
 {
     static const char code[] =
         "import os,site,sys,sysconfig\n"
@@ -392,27 +433,41 @@ static int ask_python(const char *exe, char *lib, char *home, char *sites, char 
         "print(lib)\n"
         "print(sys.base_prefix)\n"
         "print(os.pathsep.join(site.getsitepackages()))\n"
-        "print(\"%d.%d.%d\"%sys.version_info[:3])\n";
+        "print(\"%d.%d.%d\"%sys.version_info[:3])\n"
+        "try:\n"
+        "  import numpy\n"
+        "  print(numpy.__version__)\n"
+        "except Exception:\n"
+        "  print(\"\")\n";
     if (strchr(exe, '\'')) return 0;
     char cmd[8192];
     snprintf(cmd, sizeof cmd, "'%s' -I -c '%s' 2>/dev/null", exe, code);
     FILE *p = popen(cmd, "r");
     if (!p) return 0;
-    char *lines[4] = {lib, home, sites, version};
+    char *lines[5] = {lib, home, sites, version, numpy};
     int got = 0;
-    for (int i = 0; i < 4; i++) {
+    for (int i = 0; i < 5; i++) {
         if (!fgets(lines[i], (int)n, p)) break;
         lines[i][strcspn(lines[i], "\r\n")] = 0;
         got++;
     }
     int rc = pclose(p);
-    return got == 4 && rc == 0;
+    return got == 5 && rc == 0;
+}
+
+/* "1.24.2" >= QSS_NUMPY_MIN ("1.26")? */
+static int numpy_new_enough(const char *v)
+{
+    int a = 0, b = 0, ma = 0, mb = 0;
+    if (sscanf(v, "%d.%d", &a, &b) != 2) return 0;
+    sscanf(QSS_NUMPY_MIN, "%d.%d", &ma, &mb);
+    return a > ma || (a == ma && b >= mb);
 }
 
 static int try_executable(const char *exe, const char *source, char *why, size_t n)
 {
-    char lib[4096], home[4096], sites[4096], version[64];
-    if (!ask_python(exe, lib, home, sites, version, sizeof lib)) {
+    char lib[4096], home[4096], sites[4096], version[64], numpy[256] = "";
+    if (!ask_python(exe, lib, home, sites, version, numpy, sizeof lib)) {
         append(why, n, "%s %s: not found or did not run", source, exe);
         return 0;
     }
@@ -425,17 +480,58 @@ static int try_executable(const char *exe, const char *source, char *why, size_t
                source, exe, version);
         return 0;
     }
-    return try_library(lib, home, sites, source, why, n);
+    if (!*numpy) {
+        append(why, n, "%s %s (Python %s) has no numpy", source, exe, version);
+        return 0;
+    }
+    if (!numpy_new_enough(numpy)) {
+        append(why, n, "%s %s (Python %s) has numpy %s, older than " QSS_NUMPY_MIN, source, exe, version, numpy);
+        return 0;
+    }
+    if (!try_library(lib, home, sites, source, why, n)) return 0;
+    snprintf(g_source, sizeof g_source, "%s %s", source, exe);
+    return 1;
+}
+
+/* A libpython (a soname or a file) as a candidate: asked through its own python executable
+ * (<home>/bin/python3.M) where there is one, so that a Python without numpy >= QSS_NUMPY_MIN is passed
+ * over before anything is loaded; without one it is loaded and checked afterwards (ensure_python). */
+static int try_library_candidate(const char *lib, const char *source, char *why, size_t n)
+{
+    void *probe = dlopen(lib, RTLD_LAZY | RTLD_NOLOAD);
+    if (!probe) probe = dlopen(lib, RTLD_LAZY | RTLD_LOCAL);
+    char file[4096] = "";
+    int minor = -1;
+    if (probe) {
+        const char *(*getversion)(void) = (const char *(*)(void))dlsym(probe, "Py_GetVersion");
+        Dl_info info;
+        if (getversion) {
+            minor = version_minor(getversion());
+            if (dladdr((void *)getversion, &info) && info.dli_fname) snprintf(file, sizeof file, "%s", info.dli_fname);
+        }
+        dlclose(probe);
+    }
+    char home[4096], exe[4200];
+    if (*file && minor >= QSS_MIN_MINOR && home_of(file, minor, home, sizeof home)) {
+        snprintf(exe, sizeof exe, "%s/bin/python3.%d", home, minor);
+        if (is_file(exe)) return try_executable(exe, source, why, n);
+    }
+    if (!try_library(lib, NULL, NULL, source, why, n)) return 0;
+    snprintf(g_source, sizeof g_source, "%s %s", source, lib);
+    return 1;
 }
 
 /* Find and start a Python, unless the process already has one. 1 on success, else *why says what was tried.
- * Order: the process's own Python; $QSSFMU_PYTHON (a python executable or a libpython file);
- * python3 on PATH; the standard sonames libpython3.M.so.1.0 (newest first); the build-time hint
- * in resources/qssfmu_python.txt. */
+ * Order: the process's own Python; $QSSFMU_PYTHON (a python executable or a libpython file: nothing else
+ * when it is set); each python3 on PATH, in PATH order; the standard sonames libpython3.M.so.1.0 (newest first).  A candidate
+ * older than 3.QSS_MIN_MINOR, without a shared libpython, without numpy or with a numpy older than
+ * QSS_NUMPY_MIN is passed over with its reason.  Nothing of the build machine is used. */
 static int find_python(const char *resources, char *why, size_t n)
 {
+    (void)resources;
     const char *missing = NULL;
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized") && bind_python(NULL, &missing)) {
+        snprintf(g_source, sizeof g_source, "the host process's Python");
         if (py.IsInitialized()) return 1;
         /* linked into the process but not started: start it from where it lives */
         Dl_info info;
@@ -447,13 +543,30 @@ static int find_python(const char *resources, char *why, size_t n)
     if (env && *env) {
         const char *base = strrchr(env, '/');
         base = base ? base + 1 : env;
-        if (strncmp(base, "libpython", 9) == 0 ? try_library(env, NULL, NULL, ENV_PYTHON "=", why, n)
+        if (strncmp(base, "libpython", 9) == 0 ? try_library_candidate(env, ENV_PYTHON "=", why, n)
                                                : try_executable(env, ENV_PYTHON "=", why, n))
             return 1;
         append(why, n, "(" ENV_PYTHON " is set: nothing else was tried)");
         return 0;
     }
-    if (try_executable("python3", "python3 on PATH", why, n)) return 1;
+    /* every python3 on PATH in turn (a first one without numpy does not end the search) */
+    const char *path = getenv("PATH");
+    int tried = 0;
+    for (const char *p = path ? path : ""; *p && tried < 32;) {
+        size_t k = strcspn(p, ":");
+        char exe[4200];
+        if (k > 0 && k < 4000) {
+            snprintf(exe, sizeof exe, "%.*s/python3", (int)k, p);
+            if (is_file(exe) && access(exe, X_OK) == 0) {
+                tried++;
+                if (try_executable(exe, "python3 on PATH", why, n)) return 1;
+            }
+        }
+        p += k;
+        if (*p == ':') p++;
+    }
+    if (!tried) append(why, n, "no python3 on PATH");
+    int any = 0;
     for (int minor = QSS_MAX_MINOR; minor >= QSS_MIN_MINOR; minor--) {
         char name[64];
         snprintf(name, sizeof name, "libpython3.%d.so.1.0", minor);
@@ -461,23 +574,10 @@ static int find_python(const char *resources, char *why, size_t n)
         if (!probe) probe = dlopen(name, RTLD_LAZY | RTLD_LOCAL);
         if (!probe) continue;
         dlclose(probe);
-        if (try_library(name, NULL, NULL, "soname", why, n)) return 1;
+        any = 1;
+        if (try_library_candidate(name, "soname", why, n)) return 1;
     }
-    append(why, n, "no libpython3.%d..3.%d.so.1.0 on the library path", QSS_MIN_MINOR, QSS_MAX_MINOR);
-    char hint[4200];
-    snprintf(hint, sizeof hint, "%s/%s", resources, HINT_FILE);
-    FILE *f = fopen(hint, "r");
-    if (f) {
-        char lib[4096] = "", home[4096] = "", sites[4096] = "";
-        if (fgets(lib, sizeof lib, f)) lib[strcspn(lib, "\r\n")] = 0;
-        if (fgets(home, sizeof home, f)) home[strcspn(home, "\r\n")] = 0;
-        if (fgets(sites, sizeof sites, f)) sites[strcspn(sites, "\r\n")] = 0;
-        fclose(f);
-        if (*lib && is_file(lib)) {
-            if (try_library(lib, home, sites, "build-time hint", why, n)) return 1;
-        } else
-            append(why, n, "build-time hint %s: not found", *lib ? lib : "(empty)");
-    }
+    if (!any) append(why, n, "no libpython3.%d..3.%d.so.1.0 on the library path", QSS_MIN_MINOR, QSS_MAX_MINOR);
     return 0;
 }
 
@@ -518,11 +618,18 @@ static int ensure_python(const char *resources, char *why, size_t n)
         *g_sitedirs = 0;
     }
     if (ok && !g_checked) {
-        PyObject *r = helper_call("check", tuple(1, py.LongFromLong(QSS_MIN_MINOR)));
+        PyObject *r = helper_call("check", tuple(3, py.LongFromLong(QSS_MIN_MINOR), py.UnicodeFromString(QSS_NUMPY_MIN),
+                                                 py.UnicodeFromString(g_source)));
         if (!r) { exception_text(g_check_error, sizeof g_check_error); }
         else {
-            const char *c = py.UnicodeAsUTF8AndSize(r, NULL);
-            snprintf(g_check_error, sizeof g_check_error, "%s", c ? c : "");
+            PyObject *e = py.SeqGetItem(r, 0), *i = py.SeqGetItem(r, 1);
+            const char *c = e ? py.UnicodeAsUTF8AndSize(e, NULL) : NULL;
+            const char *t = i ? py.UnicodeAsUTF8AndSize(i, NULL) : NULL;
+            snprintf(g_check_error, sizeof g_check_error, "%s", c ? c : "check failed");
+            snprintf(g_info, sizeof g_info, "%s", t ? t : "");
+            if (e) py.DecRef(e);
+            if (i) py.DecRef(i);
+            py.ErrClear();
             py.DecRef(r);
         }
         g_checked = 1;
@@ -530,6 +637,18 @@ static int ensure_python(const char *resources, char *why, size_t n)
     }
     py.GILRelease(gil);
     return ok;
+}
+
+/* With the GIL held, when the last instance is gone: every module of this build (QSS_PREFIX*) leaves
+ * sys.modules and the helper is dropped (made again by the next instance). */
+static void release_modules(void)
+{
+    if (!g_helper) return;
+    PyObject *r = helper_call("release", py.TupleNew(0));
+    if (r) py.DecRef(r); else py.ErrClear();
+    py.DecRef(g_helper);
+    g_helper = NULL;
+    g_checked = 0;
 }
 
 /* file:///a%20b/c, file:/a/c, file://localhost/a/c, or a plain path -> /a b/c */

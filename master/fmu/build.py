@@ -13,12 +13,13 @@ What goes into the FMU (docs/fmu.md, "Building" and "The native layer"):
   and pythonfmu's Python side copied as ``qssfmu_<digest>_pythonfmu``; the slave script
   ``qssfmu_<digest>_slave.py`` generated from the template imports those two, so neither a host's
   own ``qsslap_vehicle``/``pythonfmu`` nor another QSSVehicle FMU can shadow them;
-* ``binaries/linux64/QSSVehicle.so``: the native layer ``fmu_src/native/qssfmu.c``, compiled with
+* ``binaries/linux64/QSSVehicle.so``: the native layer ``fmu_src/native/qssfmu.c`` over the one core
+  ``qsscore.h`` (shared with the FMI 3.0 entry file ``qssfmu3.c``), compiled with
   gcc (GUID check, state machine, statuses, errors always logged, libpython found and loaded by
   ``qsspython.h``, which the FMI 3.0 layer ``qssfmu3.c`` shares);
   ``binaries/win64/QSSVehicle.dll`` stays pythonfmu's;
 * ``resources/requirements.txt`` (for ``pythonfmu deploy``), the requirements in the
-  modelDescription ``description``, the build-time libpython hint ``resources/qssfmu_python.txt``;
+  modelDescription ``description`` (no path of the build machine is in the FMU);
 * a reproducible GUID (a digest of the build inputs), no ``generationDateAndTime``, sorted zip
   entries with fixed timestamps (``SOURCE_DATE_EPOCH`` or 1980-01-01).
 """
@@ -32,7 +33,6 @@ import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 import zipfile
@@ -47,10 +47,12 @@ from .cache import fmu_dir
 
 MODEL_IDENTIFIER = "QSSVehicle"
 MIN_PYTHON = (3, 11)
-NUMPY_REQUIREMENT = "numpy>=1.26"
+#: numpy's declared minimum: requirements.txt, and the native layer checks it (a Python with an older
+#: numpy is passed over in the search, or refused with one logged line)
+NUMPY_MINIMUM = "1.26"
+NUMPY_REQUIREMENT = f"numpy>={NUMPY_MINIMUM}"
 REQUIREMENTS_TEXT = (f"CPython >= {MIN_PYTHON[0]}.{MIN_PYTHON[1]} with {NUMPY_REQUIREMENT} where the FMU runs "
                      "(the Linux binary finds a libpython itself; QSSFMU_PYTHON overrides)")
-PYTHON_HINT = "qssfmu_python.txt"
 #: gcc flags of the native layer (part of the GUID: other flags, another binary)
 CFLAGS = ("-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-s", "-Wl,--build-id=none",
           "-fno-ident")
@@ -220,10 +222,12 @@ def render_slave(package_name: str, vehicle_resource: str, build_id: str) -> str
     return text
 
 
-def bundle_imports(text: str, pythonfmu_name: str) -> str:
-    """``from pythonfmu...`` / ``import pythonfmu`` -> the bundled copy's name (the FMU's own pythonfmu)."""
-    text = re.sub(r"^(\s*)from pythonfmu(?=[\s.])", rf"\1from {pythonfmu_name}", text, flags=re.M)
-    return re.sub(r"^(\s*)import pythonfmu\b(?!\s+as)", rf"\1import {pythonfmu_name} as pythonfmu", text, flags=re.M)
+def bundle_imports(text: str, pythonfmu_name: str, package: str = "pythonfmu") -> str:
+    """``from pythonfmu...`` / ``import pythonfmu`` -> the bundled copy's name (the FMU's own pythonfmu;
+    ``package="pythonfmu3"`` for the FMI 3.0 build's copy of pythonfmu3)."""
+    text = re.sub(rf"^(\s*)from {package}(?=[\s.])", rf"\1from {pythonfmu_name}", text, flags=re.M)
+    return re.sub(rf"^(\s*)import {package}\b(?!\s+as)", rf"\1import {pythonfmu_name} as {package}", text,
+                  flags=re.M)
 
 
 def check_vehicle(vehicle_path: Path) -> None:
@@ -238,10 +242,12 @@ def check_vehicle(vehicle_path: Path) -> None:
 
 
 def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
-                   model_identifier: str = MODEL_IDENTIFIER, prefix: str | None = None, fmi: int = 2) -> None:
+                   model_identifier: str = MODEL_IDENTIFIER, prefix: str | None = None, fmi: int = 2,
+                   numpy_minimum: str = NUMPY_MINIMUM) -> None:
     """Compile the native layer for this build (GUID and module prefix compiled in) into ``out``
-    (``min_minor``: the oldest CPython 3.x it accepts; other values only for tests; ``fmi``: 2 for
-    ``qssfmu.c``, 3 for the FMI 3.0 layer ``qssfmu3.c``; both include ``qsspython.h``).
+    (``min_minor``: the oldest CPython 3.x it accepts, ``numpy_minimum`` the oldest numpy; other values
+    only for tests; ``fmi``: 2 for ``qssfmu.c``, 3 for the FMI 3.0 entry file ``qssfmu3.c``; both are thin
+    layers over the one core ``qsscore.h``, which includes ``qsspython.h``).
 
     ``model_identifier`` (the slave class and the library's name) and ``prefix`` (the bundled modules'
     prefix, default ``qssfmu_<digest[:12]>_``; the layer imports ``<prefix>slave``) serve other FMUs on
@@ -257,7 +263,8 @@ def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
         work = Path(tmp) / "src"
         shutil.copytree(native, work)
         defines = [f'-DQSS_GUID="{guid_of(digest)}"', f'-DQSS_MODEL_IDENTIFIER="{model_identifier}"',
-                   f'-DQSS_PREFIX="{prefix}"', f"-DQSS_MIN_MINOR={int(min_minor)}"]
+                   f'-DQSS_PREFIX="{prefix}"', f"-DQSS_MIN_MINOR={int(min_minor)}",
+                   f'-DQSS_NUMPY_MIN="{numpy_minimum}"']
         source = "qssfmu3.c" if fmi == 3 else "qssfmu.c"
         cmd = [gcc, *CFLAGS, *defines, "-o", f"{model_identifier}.so", source, *LIBS]
         proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True,
@@ -265,18 +272,6 @@ def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
         if proc.returncode != 0:
             raise BuildError(f"compiling the native layer failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
         shutil.copyfile(work / f"{model_identifier}.so", out)
-
-
-def python_hint() -> str:
-    """The build machine's Python (libpython, home, site-packages): the native layer's last resort."""
-    import site
-
-    lib = ""
-    for name in (sysconfig.get_config_var("LDLIBRARY"), sysconfig.get_config_var("INSTSONAME")):
-        for d in (sysconfig.get_config_var("LIBDIR"), os.path.join(sys.base_prefix, "lib")):
-            if not lib and name and d and ".so" in name and os.path.isfile(os.path.join(d, name)):
-                lib = os.path.join(d, name)
-    return f"{lib}\n{sys.base_prefix}\n{os.pathsep.join(site.getsitepackages())}\n"
 
 
 def requirements_txt(model_identifier: str = MODEL_IDENTIFIER) -> str:
@@ -482,7 +477,7 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     (``pythonfmu3/``) is its base class.  ``binaries/x86_64-linux/QSSVehicle.so`` is the FMI 3.0 native
     layer ``fmu_src/native/qssfmu3.c`` (compiled with gcc: it finds and loads a libpython itself, a Python
     exception is fmi3Error with its reason logged; docs/fmu.md, "FMI 3.0 build"), the Windows library stays
-    pythonfmu3's; the libpython hint ``resources/qssfmu_python.txt`` as in the FMI 2.0 build.  Arrays are
+    pythonfmu3's; no path of the build machine is in the FMU (as in the FMI 2.0 build).  Arrays are
     FMI 3.0 arrays (``<Dimension start>``); the instantiationToken is the digest's GUID, no generation date,
     sorted entries with fixed timestamps.
 
@@ -513,7 +508,8 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     vehicle_path, output = _vehicle_and_output(vehicle_path, output, 3)
     digest = build_digest(vehicle_path, fmi=3)
     prefix = f"qssfmu3_{digest[:12]}_"
-    package_name, core_name, slave_name, pfmu_name = (prefix + n for n in ("vehicle", "core", "slave", "pythonfmu"))
+    package_name, core_name, slave_name, pfmu_name, pfmu3_name = (
+        prefix + n for n in ("vehicle", "core", "slave", "pythonfmu", "pythonfmu3"))
     _output_folder(output)
     with tempfile.TemporaryDirectory(prefix="qssfmu3_build_") as tmp:
         stage = Path(tmp) / "stage"
@@ -547,14 +543,32 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
         # the Windows library stays pythonfmu3's (as the FMI 2.0 build keeps pythonfmu's); pythonfmu3's
         # C++ sources (sources/) no longer describe the Linux binary: left out, as the FMI 2.0 FMU has none
         entries = {n: d for n, d in entries.items() if "/__pycache__/" not in n and not n.startswith("sources/")}
+        entries = _rename_pythonfmu3(entries, slave_name, pfmu3_name)
         so = Path(tmp) / f"{MODEL_IDENTIFIER}.so"
         compile_native(so, digest, prefix=prefix, fmi=3)
         entries[f"binaries/x86_64-linux/{MODEL_IDENTIFIER}.so"] = so.read_bytes()
         entries["resources/requirements.txt"] = requirements_txt().encode()
-        entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
         _write_zip(output, entries)
     _check(output, validate)
     return output
+
+
+def _rename_pythonfmu3(entries: dict[str, bytes], slave_name: str, pfmu3_name: str) -> dict[str, bytes]:
+    """pythonfmu3's Python side, which pythonfmu3's builder puts in as ``resources/pythonfmu3/``, as the FMU's
+    own ``resources/<prefix>pythonfmu3/``, the slave script (and the package's own absolute imports) pointing
+    at it: a host that imported its own pythonfmu3 keeps it, and the FMU's copy leaves with the last instance."""
+    out = {}
+    for name, data in entries.items():
+        if name.startswith("resources/pythonfmu3/"):
+            name = f"resources/{pfmu3_name}/" + name[len("resources/pythonfmu3/"):]
+        own = name.startswith(f"resources/{pfmu3_name}/") and name.endswith(".py")
+        if own or name == f"resources/{slave_name}.py":
+            data = bundle_imports(data.decode("utf-8"), pfmu3_name, "pythonfmu3").encode("utf-8")
+        out[name] = data
+    if not any(n.startswith(f"resources/{pfmu3_name}/") for n in out):
+        raise BuildError("pythonfmu3's builder put no resources/pythonfmu3/ into the FMU (another pythonfmu3 "
+                         "version?): the FMU's copy could not be given its own name")
+    return out
 
 
 def _fix_model_description3(data: bytes, digest: str) -> bytes:
@@ -593,7 +607,6 @@ def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool
             compile_native(so, digest, model_identifier=model_identifier, prefix=prefix)
             entries[f"binaries/linux64/{model_identifier}.so"] = so.read_bytes()
     entries["resources/requirements.txt"] = requirements_txt(model_identifier).encode()
-    entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
     _write_zip(output, entries)
 
 

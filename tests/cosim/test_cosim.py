@@ -210,7 +210,6 @@ def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
 
     from qsslap.cosim import names
     from qsslap.cosim.format import DRIVER_FMU
-    from qsslap.fmu import build as fmu_build
 
     with zipfile.ZipFile(endurance_ssp.path) as z:
         (tmp_path / "driver.fmu").write_bytes(z.read(DRIVER_FMU))
@@ -218,12 +217,12 @@ def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
     with zipfile.ZipFile(tmp_path / "driver.fmu") as z:
         so = z.read(f"binaries/linux64/{names.DRIVER_MODEL}.so")
         listing = z.namelist()
-        hint = z.read(f"resources/{fmu_build.PYTHON_HINT}")
     # the GUID and the bundled modules' prefix are compiled into the native layer
     assert md.guid.encode() in so and b"qssdrv_" in so and b"QSSDriver" in so
     prefix = next(n.split("/")[1][: -len("slave.py")] for n in listing if n.endswith("_slave.py"))
     assert f"resources/{prefix}pythonfmu/fmi2slave.py" in listing and "resources/pythonfmu/fmi2slave.py" not in listing
-    assert hint.strip() and md.coSimulation.canGetAndSetFMUstate is False
+    assert "resources/qssfmu_python.txt" not in listing  # no path of the build machine
+    assert md.coSimulation.canGetAndSetFMUstate is False
 
 
 def test_driver_sources_found_where_the_vehicle_sources_are(tmp_path, monkeypatch):

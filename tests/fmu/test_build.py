@@ -195,6 +195,32 @@ elif case == "rollback":
         print("FOREIGN", exc.status)
     g.exitInitializationMode(); g.terminate(); g.freeInstance()
     f.exitInitializationMode(); f.terminate(); f.freeInstance()
+elif case == "steps":
+    from ctypes import byref
+    from fmpy.fmi2 import fmi2Real
+    def last_time():
+        x = fmi2Real(-1.0)
+        st = f.fmi2GetRealStatus(f.component, 2, byref(x))  # fmi2LastSuccessfulTime
+        return st, x.value
+    f = slave(); f.instantiate(callbacks=cb)
+    f.setupExperiment(startTime=0.0); f.enterInitializationMode(); f.exitInitializationMode()
+    f.doStep(0.0, 0.1)
+    saved = f.getFMUstate()
+    v0 = f.getReal([vr["v_mps"]])[0]
+    for bad in (0.0, -0.01, float("nan")):
+        print(f"BAD{bad}", status(f.doStep, 0.1, bad), status(f.doStep, 0.1, 0.1))
+        print(f"RESTORE{bad}", status(f.setFMUstate, saved), f.getReal([vr["v_mps"]])[0] == v0,
+              status(f.doStep, 0.1, 0.1), f.getReal([vr["v_mps"]])[0] > v0)
+        f.setFMUstate(saved)
+    print("LONG", status(f.doStep, 0.1, 20.0), *last_time())
+    t = last_time()[1]
+    print("ON-FROM-THERE", status(f.doStep, t, 0.01), *last_time())
+    print("BAD-AGAIN", status(f.doStep, t + 0.01, -1.0))
+    print("RESET", status(f.reset))
+    f.setupExperiment(startTime=0.0); f.enterInitializationMode(); f.exitInitializationMode()
+    print("AFTER-RESET", status(f.doStep, 0.0, 0.1), f.getReal([vr["v_mps"]])[0] == v0)
+    f.freeFMUstate(saved)
+    f.terminate(); f.freeInstance()
 for s, c, m in logs:
     print(f"LOG {s} {c} {m}")
 print("END")
@@ -248,6 +274,24 @@ def test_fmu_state_plumbing_round_trips_through_the_slave_hooks(native_fmu):
     assert float(out["SECOND"]) == 300.0
     assert out["FOREIGN"] == "3"
     assert any("not a serialized state of this QSSVehicle build" in line for line in logs), logs
+
+
+def test_invalid_steps_are_errors_a_saved_state_or_reset_recovers_and_a_too_long_step_is_discarded(native_fmu):
+    """A step size of 0, < 0 or NaN is fmi2Error and the error state (the next doStep is refused);
+    fmi2SetFMUstate with a state taken before returns the instance to step mode at that state, fmi2Reset
+    too. A step of 20 s (20,000 sub-steps of 1 ms, the budget is 10,000) is fmi2Discard, not fmi2Error:
+    fmi2GetRealStatus(fmi2LastSuccessfulTime) gives the 10 s it got to and the master goes on from there."""
+    out, logs = _protocol(native_fmu, "steps")
+    for bad in ("0.0", "-0.01", "nan"):
+        assert out[f"BAD{bad}"] == "3 3" and out[f"RESTORE{bad}"] == "0 True 0 True", out
+    for line in [ln for ln in logs if "invalid step" in ln]:
+        assert line.startswith("LOG 3 logStatusError fmi2DoStep: invalid step"), line
+    assert sum("fmi2DoStep: not allowed in state error" in line for line in logs) == 3, logs
+    long_status, st, t = out["LONG"].split()
+    assert (long_status, st) == ("2", "0") and abs(float(t) - 10.1) < 1e-9, out["LONG"]
+    assert out["ON-FROM-THERE"].split()[:2] == ["0", "0"] and abs(float(out["ON-FROM-THERE"].split()[2]) - 10.11) < 1e-9
+    assert out["BAD-AGAIN"] == "3" and out["RESET"] == "0" and out["AFTER-RESET"] == "0 True", out
+    assert not any(line.startswith("LOG 4") for line in logs)
 
 
 SPACES_SCRIPT = '''
@@ -330,17 +374,22 @@ print("HOST-PYTHONFMU-KEPT", sys.modules["pythonfmu"] is host_pythonfmu)
 print("BUNDLED-PYTHONFMU", any(m.startswith("qssfmu_") and m.endswith("_pythonfmu") for m in sys.modules))
 f.setupExperiment(startTime=0.0); f.enterInitializationMode(); f.exitInitializationMode(); f.terminate()
 f.freeInstance()
+import os
 print("AFTER-FREE", sorted(m for m in sys.modules if m.startswith("qssfmu_")))
 print("PATH-AFTER-FREE", sys.path == path_before)
+print("BYTECODE", sorted(r for r, _, _ in os.walk(d) if "__pycache__" in r))  # the folder is writable
 '''
 
 
 def test_nothing_shadows_the_hosts_packages(native_fmu):
-    proc = _py(ISOLATION_SCRIPT, native_fmu)
+    """The host's own pythonfmu stays, the FMU's modules leave with the last free, and no bytecode is written
+    into the unpacked folder (a host that writes bytecode: PYTHONDONTWRITEBYTECODE unset)."""
+    env = {k: v for k, v in _clean_env().items() if k != "PYTHONDONTWRITEBYTECODE"}
+    proc = _py(ISOLATION_SCRIPT, native_fmu, env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = dict(line.split(" ", 1) for line in proc.stdout.splitlines())
     assert out == {"RESOURCES-ON-PATH": "False", "PATH-UNCHANGED": "True", "HOST-PYTHONFMU-KEPT": "True",
-                   "BUNDLED-PYTHONFMU": "True", "AFTER-FREE": "[]", "PATH-AFTER-FREE": "True"}
+                   "BUNDLED-PYTHONFMU": "True", "AFTER-FREE": "[]", "PATH-AFTER-FREE": "True", "BYTECODE": "[]"}
 
 
 NO_NUMPY_SCRIPT = '''
@@ -388,13 +437,79 @@ def private_unzipped(unzipped, tmp_path):
     return copy
 
 
-def test_c_host_without_the_build_time_hint(private_unzipped, model, vrs, c_host):
-    """The build machine's libpython recorded in the FMU is the last resort: with it invalidated, the
-    layer finds python3 on PATH (here this test's own Python first on PATH)."""
-    (private_unzipped / "resources" / "qssfmu_python.txt").write_text("/nonexistent/libpython3.11.so\n/x\n/y\n")
-    env = _clean_env(PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+def test_the_fmu_carries_no_path_of_the_build_machine(native_fmu):
+    """No file of the FMU names the build machine's Python, virtual environment or checkout (there was a
+    libpython hint, resources/qssfmu_python.txt)."""
+    import sysconfig
+
+    marks = {str(Path(p).resolve()) for p in (sys.prefix, sys.base_prefix, sys.exec_prefix, ROOT,
+                                              sysconfig.get_config_var("LIBDIR") or "/") if len(str(p)) > 5}
+    marks = {m for m in marks if m.count("/") >= 2}
+    with zipfile.ZipFile(native_fmu) as z:
+        names = z.namelist()
+        found = [(n, m) for n in names for m in marks if m.encode() in z.read(n)]
+    assert "resources/qssfmu_python.txt" not in names
+    assert marks and not found, found
+
+
+def test_c_host_finds_the_first_python3_on_path_with_numpy(private_unzipped, model, vrs, c_host, tmp_path):
+    """A python3 without numpy first on PATH is passed over, with its reason, and the search goes on to the
+    next python3 on PATH (this test's own, with numpy); the logged line names the Python and numpy in use
+    and both are this one's (its own site-packages, nothing of the first)."""
+    import numpy
+
+    bare = tmp_path / "bare"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(bare)], check=True, timeout=300)
+    assert subprocess.run([str(bare / "bin" / "python3"), "-c", "import numpy"], capture_output=True).returncode != 0
+    env = _clean_env(PATH=f"{bare / 'bin'}{os.pathsep}{Path(sys.executable).parent}{os.pathsep}/usr/bin:/bin")
     proc = _c_host_run(c_host, private_unzipped, model, vrs, env)
     assert proc.returncode == 0, proc.stderr
+    info = [line for line in proc.stderr.splitlines() if "runs in Python" in line]
+    assert len(info) == 1, proc.stderr
+    assert f"python3 on PATH {Path(sys.executable).parent / 'python3'}" in info[0], info
+    assert f"with numpy {numpy.__version__} ({Path(numpy.__file__).parent}" in info[0], info
+
+
+def test_a_python_with_too_old_a_numpy_is_refused_in_one_line(private_unzipped, model, vrs, c_host):
+    """numpy's declared minimum is checked: a layer compiled to need numpy 99.0 (CI's numpy is older) passes
+    this test's Python over, saying which numpy it has, and finds no other."""
+    import numpy
+
+    from qsslap.fmu import build as fmu_build
+
+    digest = fmu_build.build_digest(ROOT / "vehicles" / "rs8.toml")
+    fmu_build.compile_native(private_unzipped / "binaries" / "linux64" / "QSSVehicle.so", digest,
+                             numpy_minimum="99.0")
+    proc = _c_host_run(c_host, private_unzipped, model, vrs, _clean_env(QSSFMU_PYTHON=sys.executable))
+    assert proc.returncode == 4, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if "logStatusError" in line]
+    assert len(lines) == 1 and f"has numpy {numpy.__version__}, older than 99.0" in lines[0], proc.stderr
+
+
+def test_a_chosen_python_takes_numpy_from_its_own_site_packages_only(private_unzipped, model, vrs, c_host):
+    """QSSFMU_PYTHON=/usr/bin/python3 with a virtual environment's python3 first on PATH: the layer asks
+    /usr/bin/python3 about its own numpy (Debian's), not the environment's (it loaded Debian's libpython and
+    imported the environment's numpy); where Debian's numpy is older than the declared minimum, it says so."""
+    import numpy
+
+    from qsslap.fmu import build as fmu_build
+
+    debian = Path("/usr/lib/python3/dist-packages/numpy/version.py")
+    require(Path("/usr/bin/python3").is_file() and debian.is_file(), "Debian's python3 and python3-numpy are absent")
+    have = subprocess.run(["/usr/bin/python3", "-I", "-c", "import numpy; print(numpy.__version__)"],
+                          capture_output=True, text=True).stdout.strip()
+    assert have and Path(numpy.__file__).parent != debian.parent
+    env = _clean_env(QSSFMU_PYTHON="/usr/bin/python3",
+                     PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    proc = _c_host_run(c_host, private_unzipped, model, vrs, env)
+    minimum = tuple(int(x) for x in fmu_build.NUMPY_MINIMUM.split("."))
+    if tuple(int(x) for x in have.split(".")[:2]) < minimum:
+        assert proc.returncode == 4, proc.stderr
+        assert f"has numpy {have}, older than {fmu_build.NUMPY_MINIMUM}" in proc.stderr, proc.stderr
+    else:
+        assert proc.returncode == 0, proc.stderr
+        assert f"with numpy {have} ({debian.parent}" in proc.stderr, proc.stderr
+    assert str(Path(numpy.__file__).parent) not in proc.stderr
 
 
 def test_environment_override_names_what_it_tried(private_unzipped, model, vrs, c_host):
@@ -420,11 +535,9 @@ def test_an_older_python3_on_path_is_passed_over(private_unzipped, model, vrs, c
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
     (bin_dir / "python3").symlink_to(old)
-    (private_unzipped / "resources" / "qssfmu_python.txt").write_text("")
     proc = _c_host_run(c_host, private_unzipped, model, vrs, _clean_env(PATH=str(bin_dir)))
-    debian = Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0").is_file() and \
-        Path("/usr/lib/python3/dist-packages/numpy").is_dir()
-    if debian:
+    debian = _debian_numpy()
+    if debian and _new_enough(debian):
         assert proc.returncode == 0, proc.stderr
     else:
         assert proc.returncode == 4 and "older than 3.11" in proc.stderr, proc.stderr
@@ -439,14 +552,34 @@ def test_environment_override_with_a_libpython(private_unzipped, model, vrs, c_h
     assert proc.returncode == 0, proc.stderr
 
 
+def _debian_numpy():
+    """Debian's numpy version where Debian's libpython3.11 and python3-numpy are installed, else None."""
+    if not (Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0").is_file()
+            and Path("/usr/lib/python3/dist-packages/numpy").is_dir() and Path("/usr/bin/python3.11").is_file()):
+        return None
+    return subprocess.run(["/usr/bin/python3.11", "-I", "-c", "import numpy; print(numpy.__version__)"],
+                          capture_output=True, text=True).stdout.strip() or None
+
+
+def _new_enough(version):
+    from qsslap.fmu.build import NUMPY_MINIMUM
+
+    return tuple(int(x) for x in version.split(".")[:2]) >= tuple(int(x) for x in NUMPY_MINIMUM.split("."))
+
+
 def test_debian_libpython_by_soname(private_unzipped, model, vrs, c_host):
-    """No python3 on PATH, no hint: the standard soname (Debian's libpython3.11 with python3-numpy)."""
-    require(Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0").is_file()
-            and Path("/usr/lib/python3/dist-packages/numpy").is_dir(),
+    """No python3 on PATH: the standard soname (Debian's libpython3.11), asked through its own python3.11
+    first: with python3-numpy at the declared minimum it runs, with an older one (Debian 12's 1.24.2) it is
+    passed over, saying so."""
+    have = _debian_numpy()
+    require(have is not None,
             "Debian's libpython3.11 and python3-numpy are absent (apt-get install libpython3.11 python3-numpy)")
-    (private_unzipped / "resources" / "qssfmu_python.txt").write_text("")
     proc = _c_host_run(c_host, private_unzipped, model, vrs, _clean_env(PATH="/nonexistent"))
-    assert proc.returncode == 0, proc.stderr
+    if _new_enough(have):
+        assert proc.returncode == 0, proc.stderr
+    else:
+        assert proc.returncode == 4, proc.stderr
+        assert "soname /usr/bin/python3.11 (Python 3.11" in proc.stderr and f"has numpy {have}, older" in proc.stderr
 
 
 def test_an_older_python_says_so(private_unzipped, model, vrs, c_host, tmp_path):

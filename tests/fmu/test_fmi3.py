@@ -21,6 +21,7 @@ import subprocess
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
+from ctypes import byref
 
 import numpy as np
 import pytest
@@ -256,19 +257,65 @@ def test_a_refused_initialisation_is_fmi3_error_and_reset_makes_the_instance_usa
     fmu.freeInstance()
 
 
-def test_a_bad_step_is_fmi3_error_and_the_instance_lives_on(fmi3_fmu, tmp_path):
+def test_an_invalid_step_is_fmi3_error_with_the_error_state_and_a_saved_state_or_reset_recovers(fmi3_fmu, tmp_path):
+    """As FMI 2.0: a step size <= 0 or NaN is fmi3Error with the reason logged and the standard's error state
+    (the next fmi3DoStep is refused); fmi3SetFMUState with a state taken before brings the instance back to
+    step mode at that state, and so does fmi3Reset (then initialised again)."""
     from fmpy.fmi1 import FMICallException
 
     fmu, vr, logs = _instance(fmi3_fmu, tmp_path)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
-    with pytest.raises(FMICallException) as exc:
-        fmu.doStep(0.0, -1.0)
-    assert exc.value.status == 3
-    assert any(status == 3 and msg.startswith("fmi3DoStep: the step size must be a finite number > 0")
-               for status, msg in logs), logs
     fmu.doStep(0.0, 0.1)
-    assert fmu.getFloat64([vr["v_mps"]])[0] > 0.0
+    saved = fmu.getFMUState()
+    v_saved = fmu.getFloat64([vr["v_mps"]])[0]
+    for bad in (-1.0, 0.0, float("nan")):
+        with pytest.raises(FMICallException) as exc:
+            fmu.doStep(0.1, bad)
+        assert exc.value.status == 3
+        assert any(status == 3 and msg.startswith("fmi3DoStep: invalid step") for status, msg in logs), logs
+        with pytest.raises(FMICallException):
+            fmu.doStep(0.1, 0.1)
+        assert (3, "fmi3DoStep: not allowed in state error") in logs
+        fmu.setFMUState(saved)
+        assert fmu.getFloat64([vr["v_mps"]])[0] == v_saved
+        fmu.doStep(0.1, 0.1)
+        assert fmu.getFloat64([vr["v_mps"]])[0] > v_saved
+        fmu.setFMUState(saved)
+    with pytest.raises(FMICallException):
+        fmu.doStep(0.1, -1.0)
+    fmu.reset()
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    fmu.doStep(0.0, 0.1)
+    assert fmu.getFloat64([vr["v_mps"]])[0] == v_saved
+    assert not any(s == 4 for s, _ in logs)
+    fmu.freeFMUState(saved)
+    fmu.terminate()
+    fmu.freeInstance()
+
+
+def test_a_step_too_long_for_the_sub_step_budget_is_fmi3_discard_with_the_last_successful_time(fmi3_fmu, tmp_path):
+    """h = 20 s at max_substep_s = 1 ms needs 20,000 sub-steps, more than the budget of 10,000: fmi3Discard
+    (not an error), lastSuccessfulTime = 10 s, the instance in step mode going on from there."""
+    from fmpy.fmi3 import fmi3Boolean, fmi3Float64
+
+    fmu, vr, logs = _instance(fmi3_fmu, tmp_path)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    event, terminate, early, last = fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64()
+    from fmpy.fmi1 import FMICallException
+
+    try:
+        status = fmu.fmi3DoStep(fmu.component, 0.0, 20.0, fmi3Boolean(False), byref(event), byref(terminate),
+                                byref(early), byref(last))
+    except FMICallException as exc:
+        status = exc.status
+    assert status == 2 and last.value == pytest.approx(10.0, abs=1e-9), (status, last.value, logs)
+    assert fmu.getFloat64([vr["time"]])[0] == last.value
+    fmu.doStep(last.value, 0.01)
+    assert fmu.getFloat64([vr["time"]])[0] == pytest.approx(10.01)
+    assert not any(s >= 3 for s, _ in logs), logs
     fmu.terminate()
     fmu.freeInstance()
 
@@ -362,6 +409,47 @@ def _c_rows(stdout):
     return np.array([[float(x) for x in line.split(",")] for line in stdout.splitlines() if line[:1].isdigit()])
 
 
+ISOLATION3_SCRIPT = '''
+import os, sys
+import pythonfmu3  # the host's own pythonfmu3, imported first
+from pythonfmu3 import Boolean  # noqa: F401
+host = sys.modules["pythonfmu3"]
+from fmpy import extract, read_model_description
+from fmpy.fmi3 import FMU3Slave
+fmu = sys.argv[1]
+md = read_model_description(fmu)
+d = str(extract(fmu))
+names = [n for n in os.listdir(os.path.join(d, "resources")) if os.path.isdir(os.path.join(d, "resources", n))]
+print("PLAIN-PYTHONFMU3-SHIPPED", "pythonfmu3" in names)
+path_before = list(sys.path)
+f = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier="QSSVehicle", instanceName="car")
+f.instantiate()
+print("HOST-PYTHONFMU3-KEPT", sys.modules["pythonfmu3"] is host)
+print("IN-RESOURCES", sorted(m for m, mod in sys.modules.items()
+                             if (getattr(mod, "__file__", None) or "").startswith(d)
+                             and not m.startswith("qssfmu3_")))
+f.enterInitializationMode(); f.exitInitializationMode(); f.doStep(0.0, 0.01); f.terminate()
+f.freeInstance()
+print("AFTER-FREE", sorted(m for m, mod in sys.modules.items() if m.startswith("qssfmu3_")
+                           or (getattr(mod, "__file__", None) or "").startswith(d)))
+print("PATH-AFTER-FREE", sys.path == path_before)
+print("BYTECODE", sorted(r for r, _, _ in os.walk(d) if "__pycache__" in r))  # the folder is writable
+'''
+
+
+def test_a_host_with_its_own_pythonfmu3_keeps_it_and_nothing_of_the_fmu_stays(fmi3_fmu):
+    """The FMU's copy of pythonfmu3 has a name of its own: a host that imported pythonfmu3 first instantiates
+    the FMU (it failed: ``cannot import name 'Boolean' from 'pythonfmu3'``) and keeps its own; every module
+    the FMU brought is gone after the last free; no bytecode is written into the (writable) unpacked folder."""
+    env = {k: v for k, v in _clean_env().items() if k != "PYTHONDONTWRITEBYTECODE"}  # a host that writes bytecode
+    proc = subprocess.run([sys.executable, "-c", ISOLATION3_SCRIPT, str(fmi3_fmu)], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    out = dict(line.split(" ", 1) for line in proc.stdout.splitlines())
+    assert out == {"PLAIN-PYTHONFMU3-SHIPPED": "False", "HOST-PYTHONFMU3-KEPT": "True", "IN-RESOURCES": "[]",
+                   "AFTER-FREE": "[]", "PATH-AFTER-FREE": "True", "BYTECODE": "[]"}, proc.stdout
+
+
 def test_the_linux_binary_is_the_native_layer(unzipped3):
     """qssfmu3.c, not pythonfmu3's library: exports every FMI 3.0 function, no C++ runtime, no libpython."""
     so = unzipped3 / "binaries" / "x86_64-linux" / "QSSVehicle.so"
@@ -375,7 +463,7 @@ def test_the_linux_binary_is_the_native_layer(unzipped3):
         assert exported == wanted
     ldd = subprocess.run(["ldd", str(so)], capture_output=True, text=True)
     assert "libpython" not in ldd.stdout and "libstdc++" not in ldd.stdout, ldd.stdout
-    assert (unzipped3 / "resources" / "qssfmu_python.txt").is_file()
+    assert not (unzipped3 / "resources" / "qssfmu_python.txt").exists()  # no path of the build machine
     assert not (unzipped3 / "sources").exists()  # pythonfmu3's C++ sources describe its binary, not this one
 
 

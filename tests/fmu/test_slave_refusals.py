@@ -121,15 +121,23 @@ def test_do_step_refuses_a_bad_time(make, t):
     _refused(lambda: make().do_step(t, 0.1), "fmi2DoStep", "currentCommunicationPoint")
 
 
-def test_do_step_caps_the_sub_steps(make):
-    """max_substep_s = 1e-9 hung the host: a doStep needing more than 1e5 sub-steps is refused."""
+def test_a_step_beyond_the_sub_step_budget_is_taken_as_far_as_it_reaches_and_discarded(make):
+    """max_substep_s = 1e-9 hung the host: a doStep needing more than MAX_SUBSTEPS_PER_STEP sub-steps takes
+    that many, returns False (fmi2Discard) with the time reached in last_successful_time (the native layer's
+    fmi2LastSuccessfulTime), logs a warning naming the budget, and the next step goes on from there."""
     mod = slave_module()
     s = make(max_substep_s=1e-9)
-    msg = _refused(lambda: s.do_step(0.0, 1.0), "fmi2DoStep", "max_substep_s", str(mod.MAX_SUBSTEPS_PER_STEP))
-    assert "1e+09" in msg
-    s.do_step(0.0, mod.MAX_SUBSTEPS_PER_STEP * 1e-9 / 10)  # within the cap: fine
-    for h in (1e300, 1.797693134862316e+305):  # h / max_substep_s overflows to inf
-        _refused(lambda h=h: make(max_substep_s=1e-3).do_step(0.0, h), "fmi2DoStep", "sub-steps")
+    assert s.do_step(0.0, 1.0) is False
+    reached = mod.MAX_SUBSTEPS_PER_STEP * 1e-9
+    assert s.last_successful_time == reached and get_value(s, "s_m") > 0.0
+    assert any("fmi2DoStep" in m.msg and str(mod.MAX_SUBSTEPS_PER_STEP) in m.msg and int(m.status) == 1
+               for m in s._get_log_queue()), [m.msg for m in s._get_log_queue()]
+    assert s.do_step(reached, mod.MAX_SUBSTEPS_PER_STEP * 1e-9 / 10) is True  # within the budget: whole
+    assert s.last_successful_time == reached + mod.MAX_SUBSTEPS_PER_STEP * 1e-9 / 10
+    for h in (1e300, 1.797693134862316e+305):  # h / max_substep_s overflows to inf: the budget's 10 s
+        t = make(max_substep_s=1e-3)
+        assert t.do_step(0.0, h) is False
+        assert t.last_successful_time == mod.MAX_SUBSTEPS_PER_STEP * 1e-3
 
 
 @pytest.mark.parametrize(("start", "stop", "tol", "words"), [
