@@ -193,13 +193,8 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 #: output group -> indices of the query inputs (curvature, speed, grade, acceleration) it depends on
-#: hard limits of the inputs (query.*, the time domain's inputs, batch.*), by the input's base name; a value
-#: outside them (or not finite) is refused by its setter and nothing changes:
-#: |curvature| <= 10 1/m (a 0.1 m radius: no car turns tighter; the corner limit is sqrt(mu g / kappa)),
-#: |grade| <= 1 rad (57 deg, beyond any road: the normal load is m g cos(grade), 0 at pi/2),
-#: 0 <= speed <= 1000 m/s (the car does not reverse; the drag is v^2), |ax| <= 1000 m/s2 (about 100 g)
-INPUT_LIMITS = {"curvature_1pm": (-10.0, 10.0), "grade_rad": (-1.0, 1.0), "v_mps": (0.0, 1000.0),
-                "ax_mps2": (-1000.0, 1000.0)}
+#: hard limits of the inputs, by base name (one definition: the interface table declares them as min/max)
+INPUT_LIMITS = interface.INPUT_LIMITS
 #: most Runge-Kutta sub-steps one doStep takes (about 2 s of CPU in plain Python; a 10 s step at the default
 #: max_substep_s = 1 ms): a longer step is taken as far as that budget reaches and discarded (fmi2Discard,
 #: the time reached in fmi2GetRealStatus(fmi2LastSuccessfulTime)) instead of hanging the host

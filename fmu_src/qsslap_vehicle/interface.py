@@ -35,6 +35,7 @@ Groups (``Variable.group``):
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
@@ -67,6 +68,13 @@ OP_OUTPUTS = tuple(f"op.{f}" for f in OP_FIELDS)
 FORCE_FIELDS = ("drag_N", "downforce_N", "normal_load_N", "resistance_N")
 FORCE_OUTPUTS = tuple(f"op.{f}" for f in FORCE_FIELDS)
 DRIVE_INPUTS = ("throttle", "brake", "curvature_1pm", "grade_rad")
+#: hard limits of the inputs (query.*, the time domain's inputs, batch.*), by the input's base name: declared as
+#: their min/max and refused outside them (or not finite) by their setter, nothing changed:
+#: |curvature| <= 10 1/m (a 0.1 m radius: no car turns tighter; the corner limit is sqrt(mu g / kappa)),
+#: |grade| <= 1 rad (57 deg, beyond any road: the normal load is m g cos(grade), 0 at pi/2),
+#: 0 <= speed <= 1000 m/s (the car does not reverse; the drag is v^2), |ax| <= 1000 m/s2 (about 100 g)
+INPUT_LIMITS = {"curvature_1pm": (-10.0, 10.0), "grade_rad": (-1.0, 1.0), "v_mps": (0.0, 1000.0),
+                "ax_mps2": (-1000.0, 1000.0)}
 #: the time domain's names a co-simulation sets and reads (``qsslap.cosim.names``): its switch and start speed,
 #: the state outputs speed, distance and gear, and the grip use at the car's speed
 TIME_DOMAIN, V_START = "time_domain", "v_start_mps"
@@ -115,8 +123,15 @@ def _vehicle_variables():
                 "0 = combustion engine, 1 = electric motor", "false = combustion engine, true = electric motor"),
                 "vehicle", key=k.key))
             continue
+        # min: the smallest value accepted: for a scalar the floor of the numerics where there is one (mass_kg
+        # >= 1 kg), the next double above a strict lower limit (> 0: 5e-324), else the limit itself; an array's
+        # entries past its count stay 0, so an array declares the limit itself
+        low = k.low
+        if not CAPACITY.get(k.key):
+            low = k.floor if k.floor is not None else (
+                math.nextafter(k.low, math.inf) if k.strict and k.low is not None else k.low)
         out.append(Variable(k.key, "Real", "parameter", "fixed", k.unit, k.description, "vehicle",
-                            size=CAPACITY.get(k.key, 0), min=k.low, max=k.high, key=k.key))
+                            size=CAPACITY.get(k.key, 0), min=low, max=k.high, key=k.key))
     out.append(Variable("drivetrain.n_gears", "Integer", "parameter", "fixed", None,
                         f"number of gears in use: drivetrain.gear_ratios[1..n_gears] (capacity {GEARS})", "count",
                         min=1, max=GEARS))
@@ -164,15 +179,23 @@ def _effective():
     return out
 
 
+def _limits(name):
+    """min/max of an input from :data:`INPUT_LIMITS` (by its base name)."""
+    lo, hi = INPUT_LIMITS[name.rsplit(".", 1)[-1]]
+    return {"min": lo, "max": hi}
+
+
 def _queries():
     k, v, g, a = QUERY_INPUTS
     out = [
         Variable(k, "Real", "input", "continuous", "1/m", "query: signed path curvature (left positive)", "query",
-                 start=0.0),
-        Variable(v, "Real", "input", "continuous", "m/s", "query: speed", "query", start=0.0),
-        Variable(g, "Real", "input", "continuous", "rad", "query: road grade (uphill positive)", "query", start=0.0),
+                 start=0.0, **_limits(k)),
+        Variable(v, "Real", "input", "continuous", "m/s", "query: speed", "query", start=0.0, **_limits(v)),
+        Variable(g, "Real", "input", "continuous", "rad", "query: road grade (uphill positive)", "query", start=0.0,
+                 **_limits(g)),
         Variable(a, "Real", "input", "continuous", "m/s2",
-                 "query: demanded longitudinal acceleration (for the operating point)", "query", start=0.0),
+                 "query: demanded longitudinal acceleration (for the operating point)", "query", start=0.0,
+                 **_limits(a)),
         Variable(CORNER, "Real", "output", "continuous", "m/s",
                  "highest steady speed on query.curvature_1pm and query.grade_rad (capped at the top speed)",
                  "corner", depends=(k, g)),
@@ -217,9 +240,9 @@ def _time_domain():
         Variable(b, "Real", "input", "continuous", "1", "time domain: braking force over the braking limit "
                  "(clipped to [0, 1])", "drive", start=0.0, min=0.0, max=1.0),
         Variable(k, "Real", "input", "continuous", "1/m", "time domain: signed path curvature (left positive)",
-                 "drive", start=0.0),
+                 "drive", start=0.0, **_limits(k)),
         Variable(g, "Real", "input", "continuous", "rad", "time domain: road grade (uphill positive)", "drive",
-                 start=0.0),
+                 start=0.0, **_limits(g)),
         Variable(STATE_V, "Real", "output", "continuous", "m/s", "time domain: speed (integrated)", "state"),
         Variable(STATE_S, "Real", "output", "continuous", "m", "time domain: distance travelled since the start "
                  "time (integrated)", "state"),
@@ -260,7 +283,7 @@ def _batch():
     for name in BATCH_INPUTS:
         unit, d = ins[name]
         out.append(Variable(f"batch.{name}", "Real", unit=unit, description=f"batch query: {d}", size=BATCH,
-                            **tunable))
+                            **_limits(name), **tunable))
     out.append(Variable("batch.gear", "Integer", "local", "discrete", None, "batch answer: engaged gear", "batch",
                         size=BATCH))
     answers = {v.name.split(".", 1)[-1]: v for v in _queries() if v.causality == "output"}

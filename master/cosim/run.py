@@ -424,8 +424,8 @@ def archive_vehicle(values: dict):
             raise InputError("car.ssv", count, f"is {n!r}: must be 1 to the {have} entries {key}[i] given")
         counts[key] = n
     for k in schema.KEYS:
-        if k.kind == "scalar" and k.key in values:
-            out[k.key] = values[k.key]
+        if k.kind == "scalar" and k.key in values:  # a Boolean (engine.electric) is the canonical 0/1
+            out[k.key] = float(values[k.key]) if isinstance(values[k.key], bool) else values[k.key]
         elif k.kind == "array":
             out[k.key] = tuple(values[f"{k.key}[{i}]"] for i in range(1, counts[k.key] + 1))
     return Vehicle.from_values("ssv", out, "car.ssv")

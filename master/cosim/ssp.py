@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from qsslap_vehicle import interface
+from qsslap_vehicle.constants import STANDARD_GRAVITY_MPS2
 from qsslap_vehicle.errors import ArgumentError
 
 from . import names
@@ -73,6 +75,9 @@ def vehicle_parameters(vehicle) -> dict:
                 out[f"{key}[{i}]"] = float(x)
         else:
             out[key] = float(value)
+    for key in interface.BOOLEAN_KEYS:  # Boolean FMU variables (engine.electric): a Boolean, not a Real 0/1
+        if key in out:
+            out[key] = bool(out[key])
     out["drivetrain.n_gears"] = len(vehicle.values["drivetrain.gear_ratios"])
     out["engine.n_points"] = len(vehicle.values["engine.speed_rpm"])
     return out
@@ -103,11 +108,47 @@ def read_ssv(path) -> dict:
     return out
 
 
-def _connectors(comp, variables):
+#: the SI base-unit exponents (and factor) of the units the connectors carry (SSP 1.0 ``ssc:BaseUnit``)
+_BASE_UNITS = {
+    "1": {}, "m": {"m": 1}, "m2": {"m": 2}, "s": {"s": 1}, "kg": {"kg": 1}, "rad": {"rad": 1},
+    "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "1/m": {"m": -1}, "rad/s": {"rad": 1, "s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
+    "J/kg": {"m": 2, "s": -2}, "kg/m3": {"kg": 1, "m": -3}, "kg/s": {"kg": 1, "s": -1},
+    "kg/l": {"kg": 1, "m": -3, "factor": 1000.0}, "rpm": {"rad": 1, "s": -1, "factor": 2.0 * math.pi / 60.0},
+    "kWh": {"kg": 1, "m": 2, "s": -2, "factor": 3.6e6},
+    "1/kgf": {"kg": -1, "m": -1, "s": 2, "factor": 1.0 / STANDARD_GRAVITY_MPS2},
+}
+#: the driver FMU's connectors' units (QSSDriver.py)
+_DRIVER_UNITS = {names.DRV_S: "m", names.DRV_V: "m/s", names.DRV_THROTTLE: "1", names.DRV_BRAKE: "1",
+                 names.DRV_CURVATURE: "1/m", names.DRV_GRADE: "rad", names.DRV_TARGET: "m/s"}
+
+
+def car_unit(name: str) -> str | None:
+    """The unit of the vehicle FMU's variable ``name`` (``key[i]``: the array's), from the interface table."""
+    var = interface.BY_VARIABLE.get(name.split("[", 1)[0])
+    return None if var is None or var.type != "Real" else var.unit
+
+
+def _connectors(comp, variables, unit_of, used):
     conns = ET.SubElement(comp, _q(SSD_NS, "Connectors"))
     for name, kind, typ in variables:
         c = ET.SubElement(conns, _q(SSD_NS, "Connector"), {"name": name, "kind": kind})
-        ET.SubElement(c, _q(SSC_NS, typ))
+        unit = unit_of(name) if typ == "Real" else None
+        attrs = {}
+        if unit in _BASE_UNITS:
+            attrs["unit"] = unit
+            used.add(unit)
+        ET.SubElement(c, _q(SSC_NS, typ), attrs)
+
+
+def _units(root, used):
+    """``ssd:Units``: the definition of every unit a connector names."""
+    if not used:
+        return
+    units = ET.SubElement(root, _q(SSD_NS, "Units"))
+    for name in sorted(used):
+        base = {k: (repr(float(v)) if k == "factor" else str(v)) for k, v in _BASE_UNITS[name].items()}
+        ET.SubElement(ET.SubElement(units, _q(SSC_NS, "Unit"), {"name": name}), _q(SSC_NS, "BaseUnit"), base)
 
 
 def _fmu_variables(fmu_path) -> set:
@@ -129,7 +170,8 @@ def write_ssd(path, *, stop_s: float, step_s: float, connections, car_params: li
                 (names.CAR_V, "output", "Real")]
     if has_grade:
         car_vars.append((names.CAR_GRADE, "input", "Real"))
-    _connectors(car, car_vars + car_params)
+    used = set()
+    _connectors(car, car_vars + car_params, car_unit, used)
     bindings = ET.SubElement(car, _q(SSD_NS, "ParameterBindings"))
     ET.SubElement(bindings, _q(SSD_NS, "ParameterBinding"), {"source": CAR_SSV})
     drv = ET.SubElement(elements, _q(SSD_NS, "Component"), {"name": names.DRIVER, "type": FMU_TYPE,
@@ -137,11 +179,12 @@ def write_ssd(path, *, stop_s: float, step_s: float, connections, car_params: li
     _connectors(drv, [(names.DRV_S, "input", "Real"), (names.DRV_V, "input", "Real"),
                       (names.DRV_THROTTLE, "output", "Real"), (names.DRV_BRAKE, "output", "Real"),
                       (names.DRV_CURVATURE, "output", "Real"), (names.DRV_GRADE, "output", "Real"),
-                      (names.DRV_TARGET, "output", "Real")])
+                      (names.DRV_TARGET, "output", "Real")], _DRIVER_UNITS.get, used)
     conns = ET.SubElement(system, _q(SSD_NS, "Connections"))
     for a, av, b, bv in connections:
         ET.SubElement(conns, _q(SSD_NS, "Connection"), {"startElement": a, "startConnector": av,
                                                         "endElement": b, "endConnector": bv})
+    _units(root, used)
     ET.SubElement(root, _q(SSD_NS, "DefaultExperiment"), {"startTime": "0.0", "stopTime": repr(float(stop_s))})
     # libcosim's fixed step (OSP annotation); ecos takes --stepSize, the fmpy engine reads it from here
     ann = ET.SubElement(ET.SubElement(root.find(_q(SSD_NS, "DefaultExperiment")), _q(SSD_NS, "Annotations")),

@@ -134,6 +134,18 @@ def test_archive_contents_and_schema(endurance_ssp, tmp_path):
     schemas = Path(fmpy.__file__).parent / "ssp" / "schema"
     xmlschema.XMLSchema(str(schemas / "SystemStructureDescription.xsd")).validate(str(tmp_path / SSD_NAME))
     xmlschema.XMLSchema(str(schemas / "SystemStructureParameterValues.xsd")).validate(str(tmp_path / CAR_SSV))
+    # every Real connector carries its unit, defined in ssd:Units (the FMUs' units: m, m/s, 1/m, rad, 1, ...)
+    import xml.etree.ElementTree as ET
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+    root = ET.parse(tmp_path / SSD_NAME).getroot()
+    defined = {u.get("name") for u in root.findall("ssd:Units/ssc:Unit", ns)}
+    reals = [(c.get("name"), c.find("ssc:Real", ns).get("unit")) for c in root.iter(f"{{{ns['ssd']}}}Connector")
+             if c.find("ssc:Real", ns) is not None]
+    assert reals and all(unit in defined for _, unit in reals), [r for r in reals if r[1] not in defined]
+    units = dict(reals)
+    assert (units[names.CAR_V], units[names.CAR_CURVATURE], units[names.CAR_THROTTLE]) == ("m/s", "1/m", "1")
     from qsslap.cosim.run import unpack
 
     ar = unpack(endurance_ssp.path, tmp_path / "u")

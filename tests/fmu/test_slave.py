@@ -71,7 +71,8 @@ def test_model_description_from_the_table(make):
     assert "1" in units
     by_name = {sv.get("name"): sv for sv in root.find("ModelVariables")}
     mass = by_name["mass_kg"][0]
-    assert mass.get("min") == "0.0" and float(mass.get("max")) > 1000.0 and mass.get("unit") == "kg"
+    assert mass.get("min") == "1.0" and float(mass.get("max")) > 1000.0 and mass.get("unit") == "kg"
+    assert by_name["curvature_1pm"][0].get("min") == "-10.0" and by_name["grade_rad"][0].get("max") == "1.0"
     assert by_name["aero.drag_coefficient"][0].get("unit") == "1"
     assert by_name["engine.electric"][0].tag == "Boolean"
     index = {sv.get("name"): str(i + 1) for i, sv in enumerate(root.find("ModelVariables"))}

@@ -198,3 +198,34 @@ def test_a_non_finite_output_is_refused_naming_it(make):
 def test_a_value_of_the_wrong_type_is_refused(make, name, value):
     s = make(initialise=False)
     _refused(lambda: s._set[s.vr[name]](value), name, "must be")
+
+
+def _declared_limits():
+    """(name, min, max) of every Real parameter and input the interface table declares limits for."""
+    iface = slave_module().interface
+    out = []
+    for name, var, index in iface.scalar_names():
+        if var.type == "Real" and var.causality in ("parameter", "input") and var.min is not None and index <= 0:
+            out.append((name, var.min, var.max))
+    return out
+
+
+@pytest.mark.parametrize(("name", "low", "high"), _declared_limits(), ids=lambda x: x if isinstance(x, str) else "")
+def test_declared_min_and_max_are_the_refusals(make, name, low, high):
+    """Declarations equal behaviour: a Real parameter or input accepts its declared min and max and refuses the
+    next double beyond each (mass_kg: min 1 kg, the floor; curvature_1pm: +-10 1/m; grade_rad: +-1 rad)."""
+    s = make(initialise=False)
+    for x in (low, high):
+        set_value(s, name, x)
+        assert get_value(s, name) == x
+    if name in ("throttle", "brake"):  # pedals: declared [0, 1], a value beyond is clipped (documented), not refused
+        return
+    for x in (math.nextafter(low, -INF), math.nextafter(high, INF)):
+        _refused(lambda x=x: set_value(s, name, x), name)
+
+
+def test_mass_curvature_and_grade_declare_their_refusals():
+    iface = slave_module().interface
+    by = iface.BY_VARIABLE
+    assert (by["mass_kg"].min, by["curvature_1pm"].min, by["curvature_1pm"].max) == (1.0, -10.0, 10.0)
+    assert (by["grade_rad"].min, by["grade_rad"].max, by["query.curvature_1pm"].max) == (-1.0, 1.0, 10.0)
