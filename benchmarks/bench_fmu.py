@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
 """Time one converged closed lap through the FMU backend and the native one, in the same run.
 
-    python benchmarks/bench_fmu.py [--fmu dist/QSSVehicle.fmu] [--vehicle vehicles/rs8.toml]
+    python benchmarks/bench_fmu.py [--fmu MASTER.fmu] [--public dist/QSSVehicle.fmu] [--vehicle vehicles/rs8.toml]
                                    [--track ".../FSAE Michigan Endurance 2014.OLTra"] [--ds 0.25] [--repeat 5]
+
+``--fmu``: the master's own FMU (default: the one ``backend="fmu"`` uses, profile "master", built into the
+cache on first use); ``--public``: also walk a shipped (public) FMU, which has no batch block, through its
+scalar capability queries (default: build one into a temporary folder; ``--public none`` skips it).
 
 The lap: the periodic flying lap of the default numerics (``qsslap.simulate``), mesh spacing
 ``--ds``.  Printed per backend: the best of ``--repeat`` runs of the whole ``simulate`` (the
@@ -12,7 +16,7 @@ initialising are not counted).  For the FMU also: the FMI calls per query (set -
 FMU declares feedthrough, set -> doStep -> get otherwise) and the calls of one whole lap, the
 split into corner limits, the forward/backward passes and the channels, and the channels
 answered through the ``batch.*`` block against the same channels one query at a time (set ->
-get, no doStep).  Target: the FMU lap in at most 0.3 s of CPU time.  The machine's load
+get, no doStep).  Target: the FMU lap in at most 0.1 s of CPU time.  The machine's load
 matters: compare CPU times where it is shared.
 """
 
@@ -69,12 +73,27 @@ def timed(f, repeat):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--fmu", type=Path, default=ROOT / "dist" / "QSSVehicle.fmu")
+    ap.add_argument("--fmu", type=Path, default=None)
+    ap.add_argument("--public", default=None)
     ap.add_argument("--vehicle", type=Path, default=ROOT / "vehicles" / "rs8.toml")
     ap.add_argument("--track", type=Path, default=MICHIGAN)
     ap.add_argument("--ds", type=float, default=0.25)
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
+    if args.fmu is None:
+        from qsslap.fmu.backend import resolve_fmu_path
+
+        args.fmu = resolve_fmu_path()
+    public_tmp = None
+    if args.public is None:
+        import tempfile
+
+        from qsslap.fmu.build import build
+
+        public_tmp = tempfile.TemporaryDirectory()
+        args.public = build(args.vehicle, Path(public_tmp.name) / "QSSVehicle.fmu")
+    elif args.public == "none":
+        args.public = None
     for what, path in (("FMU", args.fmu), ("vehicle", args.vehicle), ("track", args.track)):
         if not path.is_file():
             hint = " (python build_fmu.py)" if what == "FMU" else ""
@@ -103,8 +122,8 @@ def main(argv=None) -> int:
     FMUVehicle(args.fmu, vehicle).close()
     init_s = time.perf_counter() - w0
 
-    def fmu_lap(batch=True):
-        caps = make_backend(vehicle, "fmu", args.fmu)
+    def fmu_lap(batch=True, fmu_path=None):
+        caps = make_backend(vehicle, "fmu", fmu_path or args.fmu)
         if not batch:
             caps._batch_size = 0
         result = qsslap.simulate(vehicle, track, ds=args.ds, caps=caps)
@@ -113,6 +132,7 @@ def main(argv=None) -> int:
 
     fmu = timed(fmu_lap, args.repeat)
     fmu_scalar = timed(lambda: fmu_lap(batch=False), max(1, args.repeat // 2))
+    public = timed(lambda: fmu_lap(fmu_path=args.public), max(1, args.repeat // 2)) if args.public else None
 
     caps = make_backend(vehicle, "fmu", args.fmu)  # one counted lap (not timed)
     counter = Counting(caps)
@@ -139,15 +159,22 @@ def main(argv=None) -> int:
         return t1 - t0, t4 - t3, t2 - t1
 
     corner_s, corner_many_s, passes_s = min(fmu_profile() for _ in range(args.repeat))
-    for run in (fmu[2], fmu_scalar[2], counted):
+    for run in (fmu[2], fmu_scalar[2], counted) + ((public[2],) if public else ()):
         assert abs(run.lap_time / native[2].lap_time - 1.0) < 1e-9, (run.lap_time, native[2].lap_time)
+        same = all(np.array_equal(run.channels[c].to_numpy(), native[2].channels[c].to_numpy())
+                   for c in ("v_mps", "t_s") if c in run.channels)
+        print(f"bit-identical to native (v_mps, t_s): {same}")
     n_corners = len(set(zip(mesh.curvature_1pm.tolist(), mesh.grade_rad.tolist())))
     calls = counter.calls
     total = sum(calls.values())
 
     print(f"lap time {native[2].lap_time:.6f} s (both backends; {native[2].kpis['sweeps']} sweep(s))")
     print(f"native: {native[0]:8.4f} s CPU, {native[1]:8.4f} s wall  (whole simulate)")
-    print(f"FMU:    {fmu[0]:8.4f} s CPU, {fmu[1]:8.4f} s wall  (whole simulate; target <= 0.3 s CPU)")
+    print(f"FMU:    {fmu[0]:8.4f} s CPU, {fmu[1]:8.4f} s wall  (the master's own FMU, whole simulate; "
+          "target <= 0.1 s CPU)")
+    if public:
+        print(f"public: {public[0]:8.4f} s CPU, {public[1]:8.4f} s wall  (the shipped FMU through its scalar "
+              "capability queries, no batch block)")
     print(f"        of which {corner_many_s:.4f} s corner limits ({n_corners} distinct curvatures through "
           f"corner_many; {corner_s:.4f} s one query each), {passes_s:.4f} s forward/backward passes, "
           f"{fmu[0] - corner_many_s - passes_s:.4f} s the channels")

@@ -50,6 +50,9 @@ VEHICLE_PACKAGE = "qsslap_vehicle"
 DEFAULT_VEHICLE_FILE = "vehicles/default.toml"
 #: identifies the build (digest of sources and default vehicle); build_fmu.py writes it here
 BUILD_ID = "unbuilt"
+#: the FMU profile (interface.PROFILES): "public" (shipped) or "master" (the master's own, with the batch block
+#: and effective.*); build_fmu.py writes it here
+PROFILE = "master"
 
 aero = importlib.import_module(VEHICLE_PACKAGE + ".aero")
 envelope = importlib.import_module(VEHICLE_PACKAGE + ".envelope")
@@ -258,16 +261,18 @@ class QSSVehicle(Fmi2Slave):
         self._cache = {}  # output group -> (key, values)
         self._batch_version = 0  # counts changes of the batch inputs
         self._start_values(default)
-        for name, var, index in interface.scalar_names():
+        for name, var, index in interface.scalar_names(PROFILE):
             self._register(name, var, index)
         vr_of = {v.name: vr for vr, v in self.vars.items()}
         self._input_vrs = frozenset(vr for vr, (var, _) in self._var.items() if var.causality == "input")
         first = interface.BATCH_INPUTS[0]
         last = interface.BATCH_INPUTS[-1]
-        # contiguous blocks of value references: vectorised set/get of the batch block
-        self._batch_in_vrs = (vr_of[f"batch.{first}[1]"], vr_of[f"batch.{last}[{BATCH}]"] + 1)
-        self._batch_out_vrs = (vr_of[f"batch.{interface.BATCH_OUTPUTS[0]}[1]"],
-                               vr_of[f"batch.{interface.BATCH_OUTPUTS[-1]}[{BATCH}]"] + 1)
+        # contiguous blocks of value references: vectorised set/get of the batch block (empty: no batch block)
+        self._batch_in_vrs = self._batch_out_vrs = (0, 0)
+        if "batch.n" in vr_of:
+            self._batch_in_vrs = (vr_of[f"batch.{first}[1]"], vr_of[f"batch.{last}[{BATCH}]"] + 1)
+            self._batch_out_vrs = (vr_of[f"batch.{interface.BATCH_OUTPUTS[0]}[1]"],
+                                   vr_of[f"batch.{interface.BATCH_OUTPUTS[-1]}[{BATCH}]"] + 1)
         self._initial_state = self._get_fmu_state()
 
     # ----------------------------------------------------------------------- registration
@@ -355,12 +360,13 @@ class QSSVehicle(Fmi2Slave):
                 return (lambda: st["v"]), None
             if name == "s_m":
                 return (lambda: st["s"]), None
-            j = 4 if name == "gear" else 5
-            return (lambda: self._td()[j]), None
-        if group == "td":
+            field = name  # gear, engine_speed_radps: the operating point's
+        elif group == "td":
             field = "accel_mps2" if name == "ax_mps2" else name.split(".", 1)[1]
-            j = timedomain.DriveState._fields.index(field)
-            return (lambda: self._td()[j]), None
+        if group in ("state", "td"):
+            part = next(g for g, fields in timedomain.DRIVE_GROUPS.items() if field in fields)
+            j = timedomain.DRIVE_GROUPS[part].index(field)
+            return (lambda: self._td(part)[j]), None
         if group == "batch":
             row, what = name.split("[")[0].split(".", 1)[1], None
             if row in interface.BATCH_INPUTS:
@@ -732,17 +738,26 @@ class QSSVehicle(Fmi2Slave):
 
     # ----------------------------------------------------------------------- time domain
 
-    def _td(self):
-        """The time domain's outputs (timedomain.DriveState) at the current speed with the inputs as set."""
+    def _td(self, part):
+        """A group of the time domain's outputs (``timedomain.DRIVE_GROUPS``: "forces", "op", "caps") at the
+        current speed with the inputs as set: computed on first read, kept while speed and inputs stay (a host
+        reading one output pays for its group only; the values are those of ``timedomain.drive_state``)."""
         d = self._drive
         key = (self._state["v"], d[0], d[1], d[2], d[3])
-        hit = self._cache.get("td")
+        hit = self._cache.get("td." + part)  # not the query groups' "op"/"forces"
         if hit is not None and hit[0] == key:
             return hit[1]
-        out = timedomain.drive_state(self._params(), key[0], d[2], d[3], d[0], d[1])
+        p, v = self._params(), key[0]
+        if part == "forces":
+            out = timedomain.drive_forces(p, v, d[2], d[3], d[0], d[1])
+        elif part == "op":
+            out = timedomain.drive_operating_point(p, v, d[2], d[3], self._td("forces")[0])
+        else:
+            out = timedomain.drive_capabilities(p, v, d[2], d[3])
         if not math.isfinite(sum(out)):
-            self._not_finite(_TD_OUTPUTS, out, ("v_mps",) + interface.DRIVE_INPUTS, key)
-        self._cache["td"] = (key, out)
+            names = [_TD_OUTPUTS[timedomain.DriveState._fields.index(f)] for f in timedomain.DRIVE_GROUPS[part]]
+            self._not_finite(names, out, ("v_mps",) + interface.DRIVE_INPUTS, key)
+        self._cache["td." + part] = (key, out)
         return out
 
     def _integrate(self, step_size):

@@ -77,7 +77,7 @@ class QSSVehicle(Fmi3Slave):
         inner_vr = {sv.name: vr for vr, sv in c.vars.items()}
         self._inner = {}  # FMI 3.0 value reference -> the FMI 2.0 slave's value references (one per entry)
         self._iface = {}  # FMI 3.0 value reference -> interface.Variable
-        for var in interface.VARIABLES:
+        for var in interface.variables(core.PROFILE):
             kind = _TYPES[var.type]
             extra = {"dimensions": [Dimension(start=str(var.size))]} if var.size else {}
             sv = kind(var.name, causality=Fmi3Causality[var.causality], variability=Fmi3Variability[var.variability],

@@ -229,7 +229,9 @@ def _queries():
               ("resistance_N", "drag + rolling resistance + grade force at query.v_mps on query.grade_rad", (v, g)))
     for name, d, deps in forces:
         out.append(Variable(f"op.{name}", "Real", "output", "continuous", "N", d, "forces", depends=deps))
-    return out
+    # a capability query answers its query.* inputs only: constant in a run that does not change them
+    return [v._replace(description=f"{v.description} (a capability query: constant while "
+                                   f"{', '.join(v.depends)} are)") if v.causality == "output" else v for v in out]
 
 
 def _time_domain():
@@ -256,13 +258,14 @@ def _time_domain():
     td = (
         ("td.drive_force_N", "N", "driving force at the wheels (throttle x engine force, capped by traction; the "
                                   "rev limiter holds the top speed)", (t, b, k, g)),
-        ("td.brake_force_N", "N", "braking force of the tyres (brake x braking limit)", (b, k, g)),
+        ("td.brake_force_N", "N", "braking force of the tyres (brake x braking limit; 0 while brake = 0)", (b, k, g)),
         ("td.resistance_N", "N", "drag + rolling resistance + grade force", (g,)),
         ("td.torque_Nm", "N.m", "engine torque delivered", DRIVE_INPUTS),
         ("td.power_W", "W", "engine power delivered", DRIVE_INPUTS),
         ("td.fuel_rate_kgps", "kg/s", "fuel mass flow for that power", DRIVE_INPUTS),
         (TD_GRIP_USED, "1", "combined friction use", DRIVE_INPUTS),
-        ("td.corner_speed_limit_mps", "m/s", "corner speed limit on curvature_1pm and grade_rad", (k, g)),
+        ("td.corner_speed_limit_mps", "m/s", "corner speed limit on curvature_1pm and grade_rad (constant while "
+                                             "they are)", (k, g)),
         ("td.accel_available_mps2", "m/s2", "full-throttle acceleration available at v_mps on curvature_1pm",
          (k, g)),
         ("td.decel_available_mps2", "m/s2", "full-braking deceleration available (positive) at v_mps on "
@@ -300,11 +303,36 @@ VARIABLES: tuple[Variable, ...] = tuple(
 BY_VARIABLE: dict[str, Variable] = {v.name: v for v in VARIABLES}
 UNITS = sorted({v.unit for v in VARIABLES if v.unit is not None})
 
+#: the FMU profiles, both made from this one table: ``public`` is the FMU ``qsslap build-fmu`` ships and
+#: ``qsslap cosim export`` archives (the plant's inputs and outputs, the physical parameters, the derived
+#: values a user needs, the scalar capability queries any master can use); ``master`` is the master's own FMU
+#: (the default FMU of ``backend="fmu"``, in the cache, never shipped): the same and the master's private
+#: channel, the ``batch.*`` block and the values in effect ``effective.*``
+PROFILES = ("public", "master")
+#: the calculated parameters of the public profile: the derived values (the top speed and the up-shift speeds
+#: in effect, computed or stored)
+DERIVED = (EFFECTIVE + "top_speed_mps", EFFECTIVE + "drivetrain.shift_speeds_mps")
+#: the master's private groups: not in the public profile (but for DERIVED)
+PRIVATE_GROUPS = ("batch", "effective")
 
-def scalar_names() -> list[tuple[str, Variable, int]]:
-    """(FMU name, variable, 0-based index or -1) of every scalar FMU variable, in value-reference order."""
+
+def in_profile(var: Variable, profile: str) -> bool:
+    """Whether ``var`` is a variable of the FMU profile ``profile`` (:data:`PROFILES`)."""
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    return profile == "master" or var.group not in PRIVATE_GROUPS or var.name in DERIVED
+
+
+def variables(profile: str = "master") -> tuple[Variable, ...]:
+    """The variables of the FMU profile ``profile``, in value-reference order."""
+    return tuple(v for v in VARIABLES if in_profile(v, profile))
+
+
+def scalar_names(profile: str = "master") -> list[tuple[str, Variable, int]]:
+    """(FMU name, variable, 0-based index or -1) of every scalar FMU variable of ``profile``, in value-reference
+    order."""
     out = []
-    for v in VARIABLES:
+    for v in variables(profile):
         if v.size:
             out.extend((n, v, i) for i, n in enumerate(v.names()))
         else:

@@ -91,19 +91,42 @@ class DriveState(NamedTuple):
     decel_available_mps2: float
 
 
+#: DriveState's fields in the three groups computed apart (a host that reads one output pays for its group only)
+DRIVE_GROUPS = {"forces": ("accel_mps2", "drive_force_N", "brake_force_N", "resistance_N"),
+                "op": ("gear", "engine_speed_radps", "torque_Nm", "power_W", "fuel_rate_kgps", "grip_used"),
+                "caps": ("corner_speed_limit_mps", "accel_available_mps2", "decel_available_mps2")}
+
+
+def drive_forces(p, v_mps, curvature_1pm, grade_rad, throttle, brake):
+    """(acceleration, drive, brake, resistance) of :class:`DriveState` at ``v_mps`` with the inputs as set."""
+    drive, braking, resist = wheel_forces_N(p, v_mps, curvature_1pm, grade_rad, throttle, brake)
+    a = longitudinal_accel_mps2(p, drive, braking, resist)  # accel_mps2 from the same forces, computed once
+    if v_mps <= 0.0 and a < 0.0:
+        a = 0.0
+    return float(a), float(drive), float(braking), float(resist)
+
+
+def drive_operating_point(p, v_mps, curvature_1pm, grade_rad, a):
+    """(gear, engine speed, torque, power, fuel rate, grip used) of :class:`DriveState` at acceleration ``a``."""
+    op = operating_point(p, v_mps, curvature_1pm, grade_rad, a)
+    return (int(op.gear), float(op.engine_speed_radps), float(op.torque_Nm), float(op.power_W),
+            float(op.fuel_rate_kgps), float(op.grip_used))
+
+
+def drive_capabilities(p, v_mps, curvature_1pm, grade_rad):
+    """(corner limit, acceleration and deceleration available) of :class:`DriveState`."""
+    return (float(corner_speed_limit_mps(p, curvature_1pm, grade_rad)),
+            float(accel_available_mps2(p, v_mps, curvature_1pm, grade_rad)),
+            float(decel_available_mps2(p, v_mps, curvature_1pm, grade_rad)))
+
+
 def drive_state(p, v_mps, curvature_1pm, grade_rad, throttle, brake):
     """The time domain's outputs at speed ``v_mps`` with the inputs as they are now: the forces,
     the operating point at the resulting acceleration (gear, engine speed, torque, power, fuel
     rate, grip used) and the capabilities at this speed, curvature and grade."""
-    drive, braking, resist = wheel_forces_N(p, v_mps, curvature_1pm, grade_rad, throttle, brake)
-    a = accel_mps2(p, v_mps, curvature_1pm, grade_rad, throttle, brake)
-    op = operating_point(p, v_mps, curvature_1pm, grade_rad, a)
-    return DriveState(float(a), float(drive), float(braking), float(resist), int(op.gear),
-                      float(op.engine_speed_radps), float(op.torque_Nm), float(op.power_W),
-                      float(op.fuel_rate_kgps), float(op.grip_used),
-                      float(corner_speed_limit_mps(p, curvature_1pm, grade_rad)),
-                      float(accel_available_mps2(p, v_mps, curvature_1pm, grade_rad)),
-                      float(decel_available_mps2(p, v_mps, curvature_1pm, grade_rad)))
+    forces = drive_forces(p, v_mps, curvature_1pm, grade_rad, throttle, brake)
+    return DriveState(*forces, *drive_operating_point(p, v_mps, curvature_1pm, grade_rad, forces[0]),
+                      *drive_capabilities(p, v_mps, curvature_1pm, grade_rad))
 
 
 def time_to_distance_s(p, distance_m, v_start_mps=0.0, dt_s=1e-3, t_max_s=60.0):

@@ -21,6 +21,7 @@ CAR_THROTTLE, CAR_BRAKE, CAR_CURVATURE, CAR_GRADE = vehicle_fmu.DRIVE_INPUTS
 CAR_S, CAR_V, CAR_GEAR = vehicle_fmu.STATE_S, vehicle_fmu.STATE_V, vehicle_fmu.STATE_GEAR
 CAR_V_START = vehicle_fmu.V_START
 CAR_TIME_DOMAIN = vehicle_fmu.TIME_DOMAIN
+CAR_MAX_SUBSTEP = "max_substep_s"  #: the time domain's longest Runge-Kutta sub-step (a setting)
 #: the time-domain grip use output: sqrt((Fx/Fx_max)^2 + (ay/ay_max)^2) at the car's speed with its inputs as set
 CAR_GRIP_USED = vehicle_fmu.TD_GRIP_USED
 

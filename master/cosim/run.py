@@ -497,13 +497,22 @@ def _step_fmpy(ar: Archive, slaves, vrs, types, stop_s: float, step_s: float) ->
             slaves[names.CAR].setInteger([car[key]], [int(value)])
         elif kind == "Boolean":
             slaves[names.CAR].setBoolean([car[key]], [bool(value)])
-    conns = [(slaves[a], vrs[a][av], slaves[b], vrs[b][bv]) for a, av, b, bv in ar.connections]
-    logged = [(slaves[i], vrs[i][v], ch) for i, v, ch in names.LOGGED]
+    # one getReal per source FMU and one setReal per destination FMU a step (not one call per variable)
+    reads: dict = {}  # source instance -> its value references
+    writes: dict = {}  # destination instance -> [(its value reference, position of the value in `reads`)]
+    for a, av, b, bv in ar.connections:
+        reads.setdefault(a, []).append(vrs[a][av])
+        writes.setdefault(b, []).append((vrs[b][bv], (a, len(reads[a]) - 1)))
+    logged_by = {}  # instance -> (value references, columns of `rows`)
+    for col, (i, v, _) in enumerate(names.LOGGED, start=1):
+        refs, cols = logged_by.setdefault(i, ([], []))
+        refs.append(vrs[i][v])
+        cols.append(col)
 
     def exchange():  # Jacobi: every output read, then every input set
-        vals = [src.getReal([vr])[0] for src, vr, _, _ in conns]
-        for (_, _, dst, dvr), x in zip(conns, vals):
-            dst.setReal([dvr], [x])
+        vals = {a: slaves[a].getReal(refs) for a, refs in reads.items()}
+        for b, targets in writes.items():
+            slaves[b].setReal([vr for vr, _ in targets], [vals[a][j] for _, (a, j) in targets])
 
     # the initial outputs, before the first step: propagated in initialisation mode (as libcosim and
     # ecos do) and again after it
@@ -512,11 +521,12 @@ def _step_fmpy(ar: Archive, slaves, vrs, types, stop_s: float, step_s: float) ->
         sl.exitInitializationMode()
     exchange()
     n = check_steps(ar.source, "the run", stop_s, step_s)
-    rows = np.empty((n + 1, 1 + len(logged)))
+    rows = np.empty((n + 1, 1 + len(names.LOGGED)))
     t = 0.0
     for k in range(n + 1):
         rows[k, 0] = t
-        rows[k, 1:] = [sl.getReal([vr])[0] for sl, vr, _ in logged]
+        for i, (refs, cols) in logged_by.items():
+            rows[k, cols] = slaves[i].getReal(refs)
         if k == n:
             break
         for sl in slaves.values():
@@ -525,7 +535,7 @@ def _step_fmpy(ar: Archive, slaves, vrs, types, stop_s: float, step_s: float) ->
         exchange()
     for sl in slaves.values():
         sl.terminate()
-    return pd.DataFrame(rows, columns=["t_s", *[ch for _, _, ch in logged]])
+    return pd.DataFrame(rows, columns=["t_s", *[ch for _, _, ch in names.LOGGED]])
 
 
 def _run_libcosim(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
@@ -560,7 +570,7 @@ def _run_libcosim(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
         rows[k, 1:] = [obs.last_real_values(slave_index=si, variable_references=[vr])[0] for si, vr, _ in logged]
         if k < n:
             ex.step()
-    return pd.DataFrame(rows, columns=["t_s", *[ch for _, _, ch in logged]])
+    return pd.DataFrame(rows, columns=["t_s", *[ch for _, _, ch in names.LOGGED]])
 
 
 #: system libraries the helper binaries need -> the Debian/Ubuntu package that installs each
@@ -657,11 +667,36 @@ def ecos_binary() -> Path:
 ECOS_PARAMETER_SET = "vehicle"
 
 
-def ecos_command(ssp_path, step_s: float, stop_s: float) -> list:
+ECOS_CSV_NS = "http://github.com/Ecos-platform/libecos/resources/schema/CsvConfig"
+
+
+def write_ecos_csv_config(path) -> Path:
+    """ecos's CSV configuration (``--csvConfig``): the car's public outputs and the driver's logged outputs, not
+    every variable (ecos writes all of them otherwise: 1,063 columns, 65 MB for a Michigan lap)."""
+    from qsslap_vehicle import interface
+
+    wanted = {names.CAR: [v.name for v in interface.variables("public") if v.causality == "output"]}
+    for inst, var, _ in names.LOGGED:
+        if var not in wanted.setdefault(inst, []):
+            wanted[inst].append(var)
+    root = ET.Element(f"{{{ECOS_CSV_NS}}}CsvConfig")
+    comps = ET.SubElement(root, f"{{{ECOS_CSV_NS}}}components")
+    for inst, variables in wanted.items():
+        comp = ET.SubElement(comps, f"{{{ECOS_CSV_NS}}}component", {"name": inst})
+        for var in variables:
+            ET.SubElement(comp, f"{{{ECOS_CSV_NS}}}variable", {"name": var})
+    path = Path(path)
+    ET.ElementTree(root).write(path, encoding="UTF-8", xml_declaration=True)
+    return path
+
+
+def ecos_command(ssp_path, step_s: float, stop_s: float, csv_config=None) -> list:
     """The ``ecos`` command line that runs the archive (the parameter set named: ecos applies none otherwise;
-    single-threaded: two FMUs gain nothing from its thread pool)."""
+    single-threaded: two FMUs gain nothing from its thread pool; ``csv_config``: the columns to write)."""
     opts = {"path": str(Path(ssp_path).resolve()), "stepSize": repr(step_s), "stopTime": repr(stop_s),
             "parameterSet": ECOS_PARAMETER_SET, "noParallel": None}
+    if csv_config is not None:
+        opts["csvConfig"] = str(Path(csv_config).resolve())
     cmd = [str(ecos_binary()), "simulate"]
     for name, value in opts.items():  # ecos's own option names
         cmd += [f"--{name}"] + ([] if value is None else [value])
@@ -684,14 +719,18 @@ def read_ecos_csv(folder) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def _run_ecos(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
+def _run_ecos(ar: Archive, stop_s: float, step_s: float) -> tuple[pd.DataFrame, float]:
     """ecos on the checked, unpacked archive (ecos reads a folder as it reads an archive; it writes
-    ``<folder>.csv`` into its working folder)."""
+    ``<folder>.csv`` of the outputs :func:`write_ecos_csv_config` names into its working folder): (the channels,
+    the wall time [s] of the ecos process)."""
     out = ar.work / "ecos"
     out.mkdir()
+    config = write_ecos_csv_config(ar.work / "ecos_csv.xml")
     env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD",)}
-    proc = subprocess.run(ecos_command(ar.folder, step_s, stop_s), cwd=out, capture_output=True, text=True,
+    t0 = time.perf_counter()
+    proc = subprocess.run(ecos_command(ar.folder, step_s, stop_s, config), cwd=out, capture_output=True, text=True,
                           env=env)
+    wall = time.perf_counter() - t0
     err = missing_library(proc.stderr, "ecos")
     if proc.returncode != 0 and err is not None:
         raise err
@@ -701,7 +740,7 @@ def _run_ecos(ar: Archive, stop_s: float, step_s: float) -> pd.DataFrame:
         raise InputError(ar.source, None, f"ecos ended with status {proc.returncode} ({last[-300:] or 'no message'};"
                                           " an FMU whose library cannot be loaded?)")
     try:
-        return read_ecos_csv(out)
+        return read_ecos_csv(out), wall
     except RuntimeError as exc:
         raise RuntimeError(f"{exc}; ecos exit status {proc.returncode}: {proc.stderr[-2000:]}") from None
 
@@ -806,9 +845,9 @@ def run_ssp(path, engine: str = "fmpy", *, stop_s=None, step_s=None, allow_outsi
             ch = _run_fmpy(ar, stop, step)
         elif engine == "libcosim":
             ch = _run_libcosim(ar, stop, step)
-        else:
-            ch = _run_ecos(ar, stop, step)
-        wall = time.perf_counter() - t0
+        else:  # the wall time of the ecos process (its CSV of the public outputs written), not of reading it
+            ch, ecos_wall = _run_ecos(ar, stop, step)
+        wall = ecos_wall if engine == "ecos" else time.perf_counter() - t0
         return analyse(engine, ch, ar, wall)
 
 

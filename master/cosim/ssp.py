@@ -66,6 +66,12 @@ class ExportInfo:
     v_start_mps: float
 
 
+#: the car's longest Runge-Kutta sub-step in the closed loop (max_substep_s): chosen by the convergence study of
+#: docs/cosim.md ("Sub-step"): at h = 0.01 s one sub-step of 0.01 s and ten of 1 ms give the Michigan 2014 lap to
+#: 4e-8 relative, and halving 0.01 s changes it by 1.5e-7 (< 1e-4); a longer communication step keeps 0.01 s
+CLOSED_LOOP_MAX_SUBSTEP_S = 0.01
+
+
 def vehicle_parameters(vehicle) -> dict:
     """The vehicle's canonical values as FMU parameters: ``name -> float|int|bool`` (arrays ``key[i]``, counts)."""
     out = {}
@@ -288,6 +294,7 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
             raise BuildError(f"the vehicle FMU has no parameter(s) {', '.join(missing[:5])} (arrays too short?)")
         first = _initial_driver_outputs(profile, step)
         values = {**params, names.CAR_TIME_DOMAIN: True, names.CAR_V_START: v0,
+                  names.CAR_MAX_SUBSTEP: min(step, CLOSED_LOOP_MAX_SUBSTEP_S),
                   names.CAR_THROTTLE: first[0], names.CAR_BRAKE: first[1], names.CAR_CURVATURE: first[2]}
         write_ssv(stage / CAR_SSV, values, "vehicle")
         connections = list(names.CONNECTIONS) + (list(names.OPTIONAL_CONNECTIONS) if has_grade else [])

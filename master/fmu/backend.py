@@ -85,9 +85,9 @@ def resolve_fmu_path(fmu_path=None) -> Path:
     from . import build as fmu_build
 
     try:
-        path = fmu_build.default_fmu_path()
+        path = fmu_build.default_fmu_path()  # the master's own FMU (profile "master": with the batch block)
         if not path.is_file():
-            fmu_build.build(output=path)
+            fmu_build.build(output=path, profile="master")
     except (fmu_build.BuildError, ImportError, OSError) as exc:
         problem = f"cannot build the default FMU ({exc}); name an FMU file (python build_fmu.py -o PATH builds one)"
         try:

@@ -41,6 +41,7 @@ from xml.dom.minidom import parseString
 from xml.etree import ElementTree
 
 from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.interface import PROFILES
 
 from ..io.outputs import write_bytes
 from .cache import fmu_dir
@@ -137,10 +138,10 @@ def default_vehicle_path() -> Path:
 
 # ----------------------------------------------------------------------------- the digest and GUID
 
-def build_digest(vehicle_path=None, fmi: int = 2) -> str:
+def build_digest(vehicle_path=None, fmi: int = 2, profile: str = "public") -> str:
     """sha256 (hex) over every build input: template, physics, default vehicle, pythonfmu (version and
-    sources), the native layer's sources and flags (``fmi=3``: also the FMI 3.0 template and pythonfmu3).
-    Same inputs, same digest, same GUID."""
+    sources), the native layer's sources and flags, the profile (``fmi=3``: also the FMI 3.0 template and
+    pythonfmu3). Same inputs, same digest, same GUID."""
     from importlib.metadata import version
 
     vehicle_path = Path(vehicle_path) if vehicle_path is not None else default_vehicle_path()
@@ -160,6 +161,8 @@ def build_digest(vehicle_path=None, fmi: int = 2) -> str:
     for f in native_sources():
         add("native", f.relative_to(native).as_posix(), f.read_bytes())
     add("native", "flags", " ".join(CFLAGS + LIBS).encode())
+    if profile != "public":  # the public FMU's digest is as before the profiles
+        add("profile", profile, profile.encode())
     if fmi == 3:
         add("fmi3", "QSSVehicle3.py", template3_path().read_bytes())
         add("pythonfmu3", "version", version("pythonfmu3").encode())
@@ -186,8 +189,9 @@ def _need(module: str, extra: str, what: str):
         raise BuildError(f"{what} needs {module}, which is not installed ({extra})") from None
 
 
-def default_fmu_path(fmi: int = 2) -> Path:
-    """Where the default FMU lives: ``cache_root()/fmu/QSSVehicle-<digest>.fmu``.
+def default_fmu_path(fmi: int = 2, profile: str = "master") -> Path:
+    """Where the default FMU lives: ``cache_root()/fmu/QSSVehicle-<digest>.fmu``: the master's own FMU
+    (profile ``master``: the public interface and the master's batch block and ``effective.*``; never shipped).
 
     Built on first use by the FMU backend (:func:`qsslap.fmu.backend.resolve_fmu_path`); the digest
     changes with the build inputs (sources, physics, default vehicle), so a changed qsslap builds
@@ -198,24 +202,27 @@ def default_fmu_path(fmi: int = 2) -> Path:
     ----------
     fmi : {2, 3}, default 2
         FMI 2.0, or FMI 3.0 (``QSSVehicle3-<digest>.fmu``).
+    profile : {"master", "public"}, default "master"
+        The profile (``qsslap_vehicle.interface.PROFILES``).
 
     Returns
     -------
     pathlib.Path
         The path (the file may not exist yet).
     """
+    tag = "" if profile == "master" else f"-{profile}"
     if fmi == 3:
-        return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}3-{build_digest(fmi=3)[:12]}.fmu"
-    return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}-{build_digest()[:12]}.fmu"
+        return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}3{tag}-{build_digest(fmi=3, profile=profile)[:12]}.fmu"
+    return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}{tag}-{build_digest(profile=profile)[:12]}.fmu"
 
 
 # ----------------------------------------------------------------------------- pieces
 
-def render_slave(package_name: str, vehicle_resource: str, build_id: str) -> str:
-    """The slave script: the template with its three build constants replaced."""
+def render_slave(package_name: str, vehicle_resource: str, build_id: str, profile: str = "public") -> str:
+    """The slave script: the template with its four build constants replaced."""
     text = template_path().read_text(encoding="utf-8")
     for const, value in (("VEHICLE_PACKAGE", package_name), ("DEFAULT_VEHICLE_FILE", vehicle_resource),
-                         ("BUILD_ID", build_id)):
+                         ("BUILD_ID", build_id), ("PROFILE", profile)):
         text, n = re.subn(rf'^{const} = "[^"\n]*"$', f"{const} = {value!r}", text, count=1, flags=re.M)
         if n != 1:
             raise BuildError(f"{template_path()}: constant {const} not found (the template and the builder disagree)")
@@ -342,7 +349,8 @@ def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
 
 # ----------------------------------------------------------------------------- the build
 
-def build(vehicle_path=None, output=None, validate=True, *, native: bool = True, fmi: int = 2) -> Path:
+def build(vehicle_path=None, output=None, validate=True, *, native: bool = True, fmi: int = 2,
+          profile: str = "public") -> Path:
     """Build the vehicle FMU (FMI 2.0 co-simulation, the native layer) from the installed package.
 
     Parameters
@@ -360,6 +368,10 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
         False keeps pythonfmu's prebuilt library (no gcc needed; docs/fmu.md lists what is lost).
     fmi : {2, 3}, default 2
         2: FMI 2.0 (pythonfmu and the native layer); 3: FMI 3.0 (:func:`build3`).
+    profile : {"public", "master"}, default "public"
+        ``public``: the FMU to ship (the plant, the physical parameters, the derived values, the scalar
+        capability queries; docs/fmu.md "Interface"); ``master``: the master's own FMU, with its private
+        batch block and ``effective.*`` (the default FMU of ``backend="fmu"``; never shipped).
 
     Returns
     -------
@@ -382,15 +394,17 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
     """
     if fmi not in (2, 3):
         raise BuildError(f"fmi must be 2 or 3, got {fmi!r}")
+    if profile not in PROFILES:
+        raise BuildError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
     if fmi == 3:
-        return build3(vehicle_path, output, validate)
+        return build3(vehicle_path, output, validate, profile=profile)
     _need("pythonfmu", FMU_EXTRA, "the FMU build")
     if validate is True:
         _need("fmpy", FMU_EXTRA, "the FMU build's validation")
     from pythonfmu import FmuBuilder
 
-    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 2)
-    digest = build_digest(vehicle_path)
+    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 2, profile)
+    digest = build_digest(vehicle_path, profile=profile)
     short = digest[:12]
     package_name, slave_name = f"qssfmu_{short}_vehicle", f"qssfmu_{short}_slave"
     _output_folder(output)
@@ -399,7 +413,8 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
         stage.mkdir()
         pkg, vehicles = _stage_physics(stage, package_name, vehicle_path)
         script = stage / f"{slave_name}.py"
-        script.write_text(render_slave(package_name, f"vehicles/{vehicle_path.name}", short), encoding="utf-8")
+        script.write_text(render_slave(package_name, f"vehicles/{vehicle_path.name}", short, profile),
+                          encoding="utf-8")
         raw = Path(tmp) / "pythonfmu.fmu"
         try:
             FmuBuilder.build_FMU(script, dest=raw, project_files=[pkg, vehicles])
@@ -442,13 +457,13 @@ def _output_folder(output: Path) -> None:
         raise BuildError(f"cannot make the folder {output.parent} ({exc.strerror or exc})") from None
 
 
-def _vehicle_and_output(vehicle_path, output, fmi):
+def _vehicle_and_output(vehicle_path, output, fmi, profile="public"):
     """The default vehicle (checked) and the output path of a build."""
     vehicle_path = Path(vehicle_path).resolve() if vehicle_path is not None else default_vehicle_path()
     if not vehicle_path.is_file():
         raise BuildError(f"default vehicle file {vehicle_path} not found (pass a vehicle file)")
     if output is None:
-        output = default_fmu_path(fmi=fmi)
+        output = default_fmu_path(fmi=fmi, profile=profile)
     output = Path(output).resolve()
     if output.suffix != ".fmu":
         raise BuildError(f"output {output} must end in .fmu")
@@ -467,7 +482,7 @@ def _check(output: Path, validate) -> None:
             raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
 
 
-def build3(vehicle_path=None, output=None, validate=True) -> Path:
+def build3(vehicle_path=None, output=None, validate=True, *, profile: str = "public") -> Path:
     """The FMI 3.0 build (pythonfmu3): the same physics, interface table and slave logic as :func:`build`.
 
     The FMU's resources hold the physics as ``qssfmu3_<digest>_vehicle`` (plain Python), pythonfmu's
@@ -505,8 +520,8 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     _need("fmpy", FMU3_EXTRA, "the FMI 3.0 build")
     from pythonfmu3 import FmuBuilder
 
-    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 3)
-    digest = build_digest(vehicle_path, fmi=3)
+    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 3, profile)
+    digest = build_digest(vehicle_path, fmi=3, profile=profile)
     prefix = f"qssfmu3_{digest[:12]}_"
     package_name, core_name, slave_name, pfmu_name, pfmu3_name = (
         prefix + n for n in ("vehicle", "core", "slave", "pythonfmu", "pythonfmu3"))
@@ -520,8 +535,8 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
         for f in pythonfmu_sources():
             shutil.copyfile(f, pfmu / f.name)
         core = stage / f"{core_name}.py"
-        core.write_text(bundle_imports(render_slave(package_name, f"vehicles/{vehicle_path.name}", digest[:12]),
-                                       pfmu_name), encoding="utf-8")
+        core.write_text(bundle_imports(render_slave(package_name, f"vehicles/{vehicle_path.name}", digest[:12],
+                                                    profile), pfmu_name), encoding="utf-8")
         text = template3_path().read_text(encoding="utf-8")
         text, n = re.subn(r'^CORE_MODULE = "[^"\n]*"$', f"CORE_MODULE = {core_name!r}", text, count=1, flags=re.M)
         if n != 1:

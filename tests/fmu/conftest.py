@@ -31,6 +31,18 @@ def native_fmu(tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def master_fmu(tmp_path_factory) -> Path:
+    """The master's own FMU (profile "master": the public interface with the batch block and effective.*) of
+    the default vehicle vehicles/rs8.toml, as ``backend="fmu"`` builds it into the cache."""
+    pytest.importorskip("pythonfmu", reason="pythonfmu is not installed (pip install -e .[fmu])")
+    require(shutil.which("gcc") is not None, "gcc is absent (apt-get install gcc): the native layer is compiled")
+    from qsslap.fmu.build import build
+
+    return build(ROOT / "vehicles" / "rs8.toml", tmp_path_factory.mktemp("master") / "QSSVehicle.fmu",
+                 profile="master")
+
+
+@pytest.fixture(scope="session")
 def fmi3_build(tmp_path_factory) -> tuple[Path, float, str]:
     """(QSSVehicle3.fmu, build wall time [s], the script's stdout): ``build_fmu.py --fmi 3`` with the default
     vehicle vehicles/rs8.toml, in a subprocess."""

@@ -1,6 +1,8 @@
-"""The vehicle FMU against the native solver, one set of checks parametrised over its two builds: the FMI 2.0
-FMU (``native_fmu``) and the FMI 3.0 FMU (``fmi3_fmu``, both in conftest.py, default vehicle
-vehicles/rs8.toml).  Each build is valid to fmpy; the master's walk on it gives the native solver's lap time
+"""The vehicle FMU against the native solver, one set of checks parametrised over its builds: the shipped
+(public) FMI 2.0 FMU (``native_fmu``) and FMI 3.0 FMU (``fmi3_fmu``), both walked through their scalar
+capability queries, and the master's own FMI 2.0 FMU (``master_fmu``, profile "master", walked through its
+batch block; all in conftest.py, default vehicle vehicles/rs8.toml).  Each build is valid to fmpy; the
+master's walk on it gives the native solver's lap time
 (1e-9 relative), speeds (1e-9 m/s), gears, channels and KPIs on OptimumLap's Nebraska, the bundled tracks and
 the synthetic tracks, in both numerics, also for a vehicle other than the default one (parameters and
 arrays set through the FMI calls); a restored FMU state steps to bit-identical results, also in a second
@@ -30,7 +32,7 @@ from fmpy import read_model_description  # noqa: E402
 
 pytestmark = pytest.mark.integration
 
-FMI2, FMI3 = "FMI 2.0", "FMI 3.0"
+FMI2, FMI3, MASTER = "FMI 2.0", "FMI 3.0", "FMI 2.0 master profile"
 REL_FMI = 1e-12  #: the FMI 3.0 walk against the FMI 2.0 walk, relative (lap time, every speed)
 
 #: what a build's walk is held to: (reference, lap time relative, speed absolute [m/s], speed relative); the
@@ -38,13 +40,15 @@ REL_FMI = 1e-12  #: the FMI 3.0 walk against the FMI 2.0 walk, relative (lap tim
 REFERENCES = {
     FMI2: (("native", REL_TOL, V_TOL_MPS, 0.0),),
     FMI3: (("native", REL_TOL, V_TOL_MPS, 0.0), (FMI2, REL_FMI, 0.0, REL_FMI)),
+    MASTER: (("native", REL_TOL, V_TOL_MPS, 0.0), (FMI2, REL_FMI, 0.0, REL_FMI)),
 }
 #: channels and KPIs against each reference: (relative, channel absolute, KPI absolute)
 CHANNEL_TOLERANCES = {"native": (1e-9, 1e-9, 1e-9), FMI2: (REL_FMI, 0.0, 1e-300)}
-FIXTURES = {FMI2: "native_fmu", FMI3: "fmi3_fmu"}
+#: the shipped (public) FMUs walked through their scalar capability queries, the master's own through its batch block
+FIXTURES = {FMI2: "native_fmu", FMI3: "fmi3_fmu", MASTER: "master_fmu"}
 
 
-@pytest.fixture(scope="module", params=[FMI2, FMI3])
+@pytest.fixture(scope="module", params=[FMI2, FMI3, MASTER])
 def build(request):
     """The build under test: (its name, its FMU file)."""
     return request.param, request.getfixturevalue(FIXTURES[request.param])
@@ -156,7 +160,7 @@ def test_a_changed_vehicle_reaches_the_parameters_and_the_arrays(build, referenc
     caps = FMUVehicle(fmu, changed)
     try:
         assert caps.mass_kg == changed["mass_kg"]
-        assert caps.get_integer("effective.engine.n_points") == n
+        assert caps.get_integer("engine.n_points") == n
         run = qsslap.simulate(changed, track, caps=caps)
     finally:
         caps.close()

@@ -37,6 +37,8 @@ from fmpy import read_model_description  # noqa: E402
 
 from qsslap_vehicle import interface  # noqa: E402
 
+PUBLIC = interface.variables("public")  #: the shipped FMU's variables
+
 pytestmark = pytest.mark.integration
 
 RS8 = ROOT / "vehicles" / "rs8.toml"
@@ -91,10 +93,10 @@ def test_a_broken_description_is_caught_by_the_validation(fmi3_fmu, tmp_path):
 def test_one_variable_per_table_row_in_value_reference_order(md3):
     assert md3.fmiVersion == "3.0" and md3.coSimulation is not None
     names = [v.name for v in md3.modelVariables]
-    assert names == [v.name for v in interface.VARIABLES] + ["time"]
+    assert names == [v.name for v in PUBLIC] + ["time"]
     assert [v.valueReference for v in md3.modelVariables] == list(range(len(names)))
     kinds = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean", "String": "String"}
-    for var, v in zip(interface.VARIABLES, md3.modelVariables):
+    for var, v in zip(PUBLIC, md3.modelVariables):
         assert v.type == kinds[var.type], var.name
         assert v.causality == var.causality and v.variability == var.variability, var.name
     time = md3.modelVariables[-1]
@@ -105,8 +107,7 @@ def test_arrays_have_dimensions_and_counts(xml3):
     by_name = {el.get("name"): el for el in xml3.find("ModelVariables")}
     expected = {"drivetrain.gear_ratios": interface.GEARS, "engine.speed_rpm": interface.POINTS,
                 "engine.torque_Nm": interface.POINTS, "drivetrain.shift_speeds_mps": interface.GEARS - 1}
-    expected.update({v.name: interface.BATCH for v in interface.VARIABLES if v.group == "batch" and v.size})
-    expected.update({interface.EFFECTIVE + k: n for k, n in list(expected.items()) if not k.startswith("batch.")})
+    expected[interface.EFFECTIVE + "drivetrain.shift_speeds_mps"] = interface.GEARS - 1  # the derived values
     arrays = {name: el for name, el in by_name.items() if el.find("Dimension") is not None}
     assert set(arrays) == set(expected)
     for name, n in expected.items():
@@ -119,7 +120,7 @@ def test_arrays_have_dimensions_and_counts(xml3):
     assert start == list(rs8["drivetrain.gear_ratios"]) + [0.0] * (interface.GEARS - n)
     assert by_name["drivetrain.n_gears"].tag == "Int32" and by_name["drivetrain.n_gears"].get("start") == str(n)
     assert by_name["engine.n_points"].get("start") == str(len(rs8["engine.speed_rpm"]))
-    assert by_name["batch.n"].get("max") == str(interface.BATCH)
+    assert not [n for n in by_name if n.startswith("batch.")]  # the master's private block: not shipped
 
 
 def test_units_and_display_units(xml3):
@@ -127,7 +128,7 @@ def test_units_and_display_units(xml3):
     assert set(units) == set(interface.UNITS)
     assert units["m/s"].find("DisplayUnit").attrib == {"name": "km/h", "factor": "3.6"}
     by_name = {el.get("name"): el for el in xml3.find("ModelVariables")}
-    for var in interface.VARIABLES:
+    for var in PUBLIC:
         el = by_name[var.name]
         assert el.get("unit") == var.unit, var.name
     assert by_name["engine.speed_rpm"].get("unit") == "rpm"
@@ -137,13 +138,13 @@ def test_units_and_display_units(xml3):
 
 
 def test_output_dependencies_are_the_tables(xml3):
-    vr = {v.name: i for i, v in enumerate(interface.VARIABLES)}
+    vr = {v.name: i for i, v in enumerate(PUBLIC)}
     outputs = {int(o.get("valueReference")): o.get("dependencies") for o in xml3.find("ModelStructure")
                if o.tag == "Output"}
-    declared = {v.name for v in interface.VARIABLES if v.causality == "output"}
-    assert {interface.VARIABLES[i].name for i in outputs} == declared
+    declared = {v.name for v in PUBLIC if v.causality == "output"}
+    assert {PUBLIC[i].name for i in outputs} == declared
     for i, deps in outputs.items():
-        assert sorted(map(int, deps.split())) == sorted(vr[d] for d in interface.VARIABLES[i].depends)
+        assert sorted(map(int, deps.split())) == sorted(vr[d] for d in PUBLIC[i].depends)
 
 
 def test_same_physics_sources_in_the_resources(fmi3_fmu):
@@ -187,9 +188,10 @@ def test_fmpy_simulates_the_default_experiment_as_the_fmi2_fmu(fmi3_fmu, referen
 def test_the_backend_talks_fmi3_two_calls_a_query(fmi3_fmu, rs8):
     caps = FMUVehicle(fmi3_fmu, rs8)
     try:
-        assert caps.fmi_version == 3 and caps.fmi_calls_per_query == 2 and caps._batch_size == interface.BATCH
+        # the shipped (public) FMU: the scalar capability queries, no batch block
+        assert caps.fmi_version == 3 and caps.fmi_calls_per_query == 2 and caps._batch_size == 0
         assert caps.n_gears == len(rs8["drivetrain.gear_ratios"]) and caps.mass_kg == rs8["mass_kg"]
-        assert caps.get_real("effective.engine.torque_Nm[2]") == rs8["engine.torque_Nm"][1]
+        assert caps.get_real("engine.torque_Nm[2]") == rs8["engine.torque_Nm"][1]
     finally:
         caps.close()
 

@@ -85,11 +85,13 @@ def _synthetic_toml_values(**changes):
 
 
 def _build(vehicle_path, out_dir) -> Path:
+    """The master's own FMU (profile "master": the public interface, the batch block and effective.*) of
+    ``vehicle_path``, built in a subprocess (validated: a problem fails the build)."""
     out = Path(out_dir) / "QSSVehicle.fmu"
-    proc = subprocess.run([sys.executable, str(ROOT / "build_fmu.py"), "--vehicle", str(vehicle_path), "-o", str(out)],
-                          capture_output=True, text=True, cwd=ROOT)
+    code = "import sys; from qsslap.fmu.build import build; build(sys.argv[1], sys.argv[2], profile='master')"
+    proc = subprocess.run([sys.executable, "-c", code, str(vehicle_path), str(out)], capture_output=True, text=True,
+                          cwd=ROOT)
     assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert "no problems" in proc.stdout
     return out
 
 

@@ -457,3 +457,20 @@ def test_values_outside_the_validated_range_are_allowed_with_a_warning(make):
     assert _get(s, "effective.mass_kg") == 600.0
     warnings = [m.msg for m in s.log_queue if m.status.name == "warning"]
     assert any(w.startswith("mass_kg: 600 is outside the validated range 150 .. 450 kg") for w in warnings), warnings
+
+
+def test_the_time_domain_outputs_are_drive_states_in_any_order_of_reading(make):
+    """The time domain's outputs are computed in groups (forces, operating point, capabilities) on first read:
+    read in any order, each equals timedomain.drive_state's field exactly (one physics, value-identical)."""
+    mod = helpers.slave_module()
+    s = make()
+    for name, x in (("throttle", 0.6), ("brake", 0.1), ("curvature_1pm", 0.02), ("grade_rad", 0.01)):
+        set_value(s, name, x)
+    s.do_step(0.0, 0.5)
+    d = s._drive
+    expected = mod.timedomain.drive_state(s._params(), get_value(s, "v_mps"), d[2], d[3], d[0], d[1])
+    outputs = list(zip(mod._TD_OUTPUTS, expected))
+    for order in (outputs, outputs[::-1], outputs[5:] + outputs[:5]):
+        s._cache.clear()
+        for name, want in order:
+            assert get_value(s, name) == want, name
