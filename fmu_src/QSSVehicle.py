@@ -161,30 +161,7 @@ BATCH = interface.BATCH
 # --------------------------------------------------------------------------- units
 
 #: unit name -> (base-unit exponents, factor): value in base units = factor * value
-UNITS = {
-    "1": ({}, 1.0),
-    "m": ({"m": 1}, 1.0),
-    "m2": ({"m": 2}, 1.0),
-    "m/s": ({"m": 1, "s": -1}, 1.0),
-    "m/s2": ({"m": 1, "s": -2}, 1.0),
-    "1/m": ({"m": -1}, 1.0),
-    "rad": ({"rad": 1}, 1.0),
-    "rad/s": ({"rad": 1, "s": -1}, 1.0),
-    "rpm": ({"rad": 1, "s": -1}, units.RPM_TO_RADPS),
-    "s": ({"s": 1}, 1.0),
-    "kg": ({"kg": 1}, 1.0),
-    "kg/s": ({"kg": 1, "s": -1}, 1.0),
-    "kg/m3": ({"kg": 1, "m": -3}, 1.0),
-    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
-    "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0),
-    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
-    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
-    "J/kg": ({"m": 2, "s": -2}, 1.0),
-    "kWh": ({"kg": 1, "m": 2, "s": -2}, units.J_PER_KWH),
-    "kg/l": ({"kg": 1, "m": -3}, units.L_PER_M3),
-    # load sensitivity: per kgf of load per wheel, the kgf of OptimumLap's gravity (units.KGF_N)
-    "1/kgf": ({"kg": -1, "m": -1, "s": 2}, 1.0 / units.KGF_N),
-}
+UNITS = interface.UNIT_BASES  #: unit -> (SI base-unit exponents, factor): the interface table's
 #: unit -> (display unit, factor): display value = factor * value
 DISPLAY_UNITS = {
     "m/s": ("km/h", units.MPS_TO_KMH),

@@ -38,7 +38,35 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from . import units as _units
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
+
+#: unit -> (SI base-unit exponents, factor) of every unit in the table: the FMU's UnitDefinitions and the SSP
+#: archive's ssd:Units
+UNIT_BASES = {
+    "1": ({}, 1.0),
+    "m": ({"m": 1}, 1.0),
+    "m2": ({"m": 2}, 1.0),
+    "m/s": ({"m": 1, "s": -1}, 1.0),
+    "m/s2": ({"m": 1, "s": -2}, 1.0),
+    "1/m": ({"m": -1}, 1.0),
+    "rad": ({"rad": 1}, 1.0),
+    "rad/s": ({"rad": 1, "s": -1}, 1.0),
+    "rpm": ({"rad": 1, "s": -1}, _units.RPM_TO_RADPS),
+    "s": ({"s": 1}, 1.0),
+    "kg": ({"kg": 1}, 1.0),
+    "kg/s": ({"kg": 1, "s": -1}, 1.0),
+    "kg/m3": ({"kg": 1, "m": -3}, 1.0),
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
+    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "J/kg": ({"m": 2, "s": -2}, 1.0),
+    "kWh": ({"kg": 1, "m": 2, "s": -2}, _units.J_PER_KWH),
+    "kg/l": ({"kg": 1, "m": -3}, _units.L_PER_M3),
+    # load sensitivity: per kgf of load per wheel, the kgf of OptimumLap's gravity (_units.KGF_N)
+    "1/kgf": ({"kg": -1, "m": -1, "s": 2}, 1.0 / _units.KGF_N),
+}
 
 GEARS = 10  #: capacity of drivetrain.gear_ratios (and GEARS - 1 up-shift speeds)
 POINTS = 64  #: capacity of the torque table (engine.speed_rpm, engine.torque_Nm)

@@ -685,9 +685,9 @@ def write_ecos_csv_config(path) -> Path:
         comp = ET.SubElement(comps, f"{{{ECOS_CSV_NS}}}component", {"name": inst})
         for var in variables:
             ET.SubElement(comp, f"{{{ECOS_CSV_NS}}}variable", {"name": var})
-    path = Path(path)
-    ET.ElementTree(root).write(path, encoding="UTF-8", xml_declaration=True)
-    return path
+    from ..io.outputs import write_bytes
+
+    return write_bytes(Path(path), ET.tostring(root, encoding="UTF-8", xml_declaration=True), "ecos CSV configuration")
 
 
 def ecos_command(ssp_path, step_s: float, stop_s: float, csv_config=None) -> list:

@@ -29,7 +29,6 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from qsslap_vehicle import interface
-from qsslap_vehicle.constants import STANDARD_GRAVITY_MPS2
 from qsslap_vehicle.errors import ArgumentError
 
 from . import names
@@ -114,16 +113,6 @@ def read_ssv(path) -> dict:
     return out
 
 
-#: the SI base-unit exponents (and factor) of the units the connectors carry (SSP 1.0 ``ssc:BaseUnit``)
-_BASE_UNITS = {
-    "1": {}, "m": {"m": 1}, "m2": {"m": 2}, "s": {"s": 1}, "kg": {"kg": 1}, "rad": {"rad": 1},
-    "m/s": {"m": 1, "s": -1}, "m/s2": {"m": 1, "s": -2}, "1/m": {"m": -1}, "rad/s": {"rad": 1, "s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2}, "N.m": {"kg": 1, "m": 2, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3},
-    "J/kg": {"m": 2, "s": -2}, "kg/m3": {"kg": 1, "m": -3}, "kg/s": {"kg": 1, "s": -1},
-    "kg/l": {"kg": 1, "m": -3, "factor": 1000.0}, "rpm": {"rad": 1, "s": -1, "factor": 2.0 * math.pi / 60.0},
-    "kWh": {"kg": 1, "m": 2, "s": -2, "factor": 3.6e6},
-    "1/kgf": {"kg": -1, "m": -1, "s": 2, "factor": 1.0 / STANDARD_GRAVITY_MPS2},
-}
 #: the driver FMU's connectors' units (QSSDriver.py)
 _DRIVER_UNITS = {names.DRV_S: "m", names.DRV_V: "m/s", names.DRV_THROTTLE: "1", names.DRV_BRAKE: "1",
                  names.DRV_CURVATURE: "1/m", names.DRV_GRADE: "rad", names.DRV_TARGET: "m/s"}
@@ -141,7 +130,7 @@ def _connectors(comp, variables, unit_of, used):
         c = ET.SubElement(conns, _q(SSD_NS, "Connector"), {"name": name, "kind": kind})
         unit = unit_of(name) if typ == "Real" else None
         attrs = {}
-        if unit in _BASE_UNITS:
+        if unit in interface.UNIT_BASES:
             attrs["unit"] = unit
             used.add(unit)
         ET.SubElement(c, _q(SSC_NS, typ), attrs)
@@ -153,7 +142,10 @@ def _units(root, used):
         return
     units = ET.SubElement(root, _q(SSD_NS, "Units"))
     for name in sorted(used):
-        base = {k: (repr(float(v)) if k == "factor" else str(v)) for k, v in _BASE_UNITS[name].items()}
+        exps, factor = interface.UNIT_BASES[name]  # as the FMU's UnitDefinitions
+        base = {k: str(e) for k, e in exps.items()}
+        if factor != 1.0:
+            base["factor"] = repr(factor)
         ET.SubElement(ET.SubElement(units, _q(SSC_NS, "Unit"), {"name": name}), _q(SSC_NS, "BaseUnit"), base)
 
 

@@ -32,6 +32,23 @@ def test_export_and_run(tmp_path):
     assert (tmp_path / "ch.csv").is_file() and (tmp_path / "plots" / "cosim_speed.png").is_file()
 
 
+@pytest.mark.integration
+@pytest.mark.requires_fmu
+def test_libcosim_runs_and_exits_with_nothing_logged_as_an_error(tmp_path):
+    """Under libcosim the FMUs are terminated while the process's Python is already finalizing: that exit is
+    quiet (every exit logged ``fmi2Terminate: the process's Python is not running``, status 0)."""
+    pytest.importorskip("pythonfmu")
+    pytest.importorskip("libcosimpy")
+    out = _qsslap("cosim", "export", ROOT / "vehicles" / "rs8.toml", ROOT / "tracks" / "acceleration.csv",
+                  "-o", "acc.ssp", "--step", "0.01", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    for _ in range(3):
+        out = _qsslap("cosim", "run", "acc.ssp", "--engine", "libcosim", "--json", cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+        assert "not running" not in out.stderr and "error" not in out.stderr.lower(), out.stderr[-2000:]
+        assert json.loads(out.stdout)["engine"] == "libcosim"
+
+
 def test_bad_arguments_exit_2(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, _, err = run_cli(capsys, "cosim", "run", "missing.ssp")
