@@ -27,8 +27,9 @@ import types
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
-#: modules of qsslap_vehicle the backend may load: no physics (the constants: the schema's defaults)
-NAMES_ONLY = ("constants", "errors", "schema", "interface")
+#: modules of qsslap_vehicle the backend may load: no physics (the constants: the schema's defaults; the unit
+#: factors: the interface table's units)
+NAMES_ONLY = ("constants", "units", "errors", "schema", "interface")
 #: modules of the master the backend may load (the unpacker and the cache root: no physics)
 MASTER_ONLY = ("io.archive", "io.cache")
 #: the FMU backend and the modules of qsslap.fmu it imports, in import order
