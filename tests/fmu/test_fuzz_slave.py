@@ -41,10 +41,11 @@ reals = st.one_of(
     st.floats(min_value=0.0, max_value=60.0),
     st.sampled_from([0.0, -0.0, 1e-300, -1e-300, 5e-324, 1e300, -1e300, 1e30, 0.5, 1.0, 1e-9, 3.0, -3.0]),
 )
-# steps of 1 s .. 1e6 s are valid and take up to MAX_SUBSTEPS_PER_STEP sub-steps each: left out to keep a case short
-steps = st.one_of(st.floats(allow_nan=True, allow_infinity=True).filter(lambda h: not 1.0 < h < 1e6),
+# steps longer than 1 s are valid and take up to MAX_SUBSTEPS_PER_STEP sub-steps each (longer ones are taken as far
+# as that reaches and discarded: test_slave_refusals.py): left out to keep a case short
+steps = st.one_of(st.floats(allow_nan=True, allow_infinity=True).filter(lambda h: not h > 1.0),
                   st.floats(min_value=1e-4, max_value=0.5),
-                  st.sampled_from([0.0, -0.01, 1e-300, 1e300, 0.01, 0.1]))
+                  st.sampled_from([0.0, -0.01, 1e-300, 0.01, 0.1]))
 operations = st.one_of(
     st.tuples(st.just("real"), st.sampled_from(INPUTS), reals),
     st.tuples(st.just("real"), st.sampled_from(INPUTS), reals),
