@@ -50,6 +50,9 @@ VEHICLE_PACKAGE = "qsslap_vehicle"
 DEFAULT_VEHICLE_FILE = "vehicles/default.toml"
 #: identifies the build (digest of sources and default vehicle); build_fmu.py writes it here
 BUILD_ID = "unbuilt"
+#: the FMU profile (interface.PROFILES): "public" (shipped) or "master" (the master's own, with the batch block
+#: and effective.*); build_fmu.py writes it here
+PROFILE = "master"
 
 aero = importlib.import_module(VEHICLE_PACKAGE + ".aero")
 envelope = importlib.import_module(VEHICLE_PACKAGE + ".envelope")
@@ -158,30 +161,7 @@ BATCH = interface.BATCH
 # --------------------------------------------------------------------------- units
 
 #: unit name -> (base-unit exponents, factor): value in base units = factor * value
-UNITS = {
-    "1": ({}, 1.0),
-    "m": ({"m": 1}, 1.0),
-    "m2": ({"m": 2}, 1.0),
-    "m/s": ({"m": 1, "s": -1}, 1.0),
-    "m/s2": ({"m": 1, "s": -2}, 1.0),
-    "1/m": ({"m": -1}, 1.0),
-    "rad": ({"rad": 1}, 1.0),
-    "rad/s": ({"rad": 1, "s": -1}, 1.0),
-    "rpm": ({"rad": 1, "s": -1}, units.RPM_TO_RADPS),
-    "s": ({"s": 1}, 1.0),
-    "kg": ({"kg": 1}, 1.0),
-    "kg/s": ({"kg": 1, "s": -1}, 1.0),
-    "kg/m3": ({"kg": 1, "m": -3}, 1.0),
-    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
-    "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0),
-    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
-    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
-    "J/kg": ({"m": 2, "s": -2}, 1.0),
-    "kWh": ({"kg": 1, "m": 2, "s": -2}, units.J_PER_KWH),
-    "kg/l": ({"kg": 1, "m": -3}, units.L_PER_M3),
-    # load sensitivity: per kgf of load per wheel, the kgf of OptimumLap's gravity (units.KGF_N)
-    "1/kgf": ({"kg": -1, "m": -1, "s": 2}, 1.0 / units.KGF_N),
-}
+UNITS = interface.UNIT_BASES  #: unit -> (SI base-unit exponents, factor): the interface table's
 #: unit -> (display unit, factor): display value = factor * value
 DISPLAY_UNITS = {
     "m/s": ("km/h", units.MPS_TO_KMH),
@@ -193,16 +173,12 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean, "String": String
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool, "String": str}
 
 #: output group -> indices of the query inputs (curvature, speed, grade, acceleration) it depends on
-#: hard limits of the inputs (query.*, the time domain's inputs, batch.*), by the input's base name; a value
-#: outside them (or not finite) is refused by its setter and nothing changes:
-#: |curvature| <= 10 1/m (a 0.1 m radius: no car turns tighter; the corner limit is sqrt(mu g / kappa)),
-#: |grade| <= 1 rad (57 deg, beyond any road: the normal load is m g cos(grade), 0 at pi/2),
-#: 0 <= speed <= 1000 m/s (the car does not reverse; the drag is v^2), |ax| <= 1000 m/s2 (about 100 g)
-INPUT_LIMITS = {"curvature_1pm": (-10.0, 10.0), "grade_rad": (-1.0, 1.0), "v_mps": (0.0, 1000.0),
-                "ax_mps2": (-1000.0, 1000.0)}
+#: hard limits of the inputs, by base name (one definition: the interface table declares them as min/max)
+INPUT_LIMITS = interface.INPUT_LIMITS
 #: most Runge-Kutta sub-steps one doStep takes (about 2 s of CPU in plain Python; a 10 s step at the default
-#: max_substep_s = 1 ms): a step that would need more (step size / max_substep_s) is refused, naming both,
-#: instead of hanging the host (max_substep_s = 1e-9 did)
+#: max_substep_s = 1 ms): a longer step is taken as far as that budget reaches and discarded (fmi2Discard,
+#: the time reached in fmi2GetRealStatus(fmi2LastSuccessfulTime)) instead of hanging the host
+#: (max_substep_s = 1e-9 did); the master goes on from there
 MAX_SUBSTEPS_PER_STEP = 10_000
 
 QUERY_KEYS = {"corner": (0, 2), "accel": (0, 1, 2), "decel": (0, 1, 2), "op": (0, 1, 2, 3), "forces": (1, 2)}
@@ -256,21 +232,24 @@ class QSSVehicle(Fmi2Slave):
         self._drive = [1.0, 0.0, 0.0, 0.0]  # throttle, brake, curvature, grade
         self._batch_in = np.zeros((len(interface.BATCH_INPUTS), BATCH))
         self._state = {"t": 0.0, "v": 0.0, "s": 0.0}
+        self.last_successful_time = 0.0  # after a discarded doStep: the time reached (fmi2LastSuccessfulTime)
         self._mode = INSTANTIATED
         self._config = None  # (Vehicle or None, VehicleParams, effective values, scalar record) once computed
         self._cache = {}  # output group -> (key, values)
         self._batch_version = 0  # counts changes of the batch inputs
         self._start_values(default)
-        for name, var, index in interface.scalar_names():
+        for name, var, index in interface.scalar_names(PROFILE):
             self._register(name, var, index)
         vr_of = {v.name: vr for vr, v in self.vars.items()}
         self._input_vrs = frozenset(vr for vr, (var, _) in self._var.items() if var.causality == "input")
         first = interface.BATCH_INPUTS[0]
         last = interface.BATCH_INPUTS[-1]
-        # contiguous blocks of value references: vectorised set/get of the batch block
-        self._batch_in_vrs = (vr_of[f"batch.{first}[1]"], vr_of[f"batch.{last}[{BATCH}]"] + 1)
-        self._batch_out_vrs = (vr_of[f"batch.{interface.BATCH_OUTPUTS[0]}[1]"],
-                               vr_of[f"batch.{interface.BATCH_OUTPUTS[-1]}[{BATCH}]"] + 1)
+        # contiguous blocks of value references: vectorised set/get of the batch block (empty: no batch block)
+        self._batch_in_vrs = self._batch_out_vrs = (0, 0)
+        if "batch.n" in vr_of:
+            self._batch_in_vrs = (vr_of[f"batch.{first}[1]"], vr_of[f"batch.{last}[{BATCH}]"] + 1)
+            self._batch_out_vrs = (vr_of[f"batch.{interface.BATCH_OUTPUTS[0]}[1]"],
+                                   vr_of[f"batch.{interface.BATCH_OUTPUTS[-1]}[{BATCH}]"] + 1)
         self._initial_state = self._get_fmu_state()
 
     # ----------------------------------------------------------------------- registration
@@ -358,12 +337,13 @@ class QSSVehicle(Fmi2Slave):
                 return (lambda: st["v"]), None
             if name == "s_m":
                 return (lambda: st["s"]), None
-            j = 4 if name == "gear" else 5
-            return (lambda: self._td()[j]), None
-        if group == "td":
+            field = name  # gear, engine_speed_radps: the operating point's
+        elif group == "td":
             field = "accel_mps2" if name == "ax_mps2" else name.split(".", 1)[1]
-            j = timedomain.DriveState._fields.index(field)
-            return (lambda: self._td()[j]), None
+        if group in ("state", "td"):
+            part = next(g for g, fields in timedomain.DRIVE_GROUPS.items() if field in fields)
+            j = timedomain.DRIVE_GROUPS[part].index(field)
+            return (lambda: self._td(part)[j]), None
         if group == "batch":
             row, what = name.split("[")[0].split(".", 1)[1], None
             if row in interface.BATCH_INPUTS:
@@ -554,7 +534,7 @@ class QSSVehicle(Fmi2Slave):
         tol = _real_or_none(tolerance)
         if tolerance is not None and (tol is None or not math.isfinite(tol) or tol < 0.0):
             self._fail(f"fmi2SetupExperiment: tolerance must be a finite number >= 0, got {tolerance!r}")
-        self._state["t"] = start
+        self._state["t"] = self.last_successful_time = start
 
     def enter_initialization_mode(self):
         self._mode = INITIALISATION
@@ -578,9 +558,14 @@ class QSSVehicle(Fmi2Slave):
             self._fail(f"fmi2DoStep: the step size must be a finite number > 0, got {step_size!r}")
         if t is None or not math.isfinite(t) or not math.isfinite(t + h):
             self._fail(f"fmi2DoStep: currentCommunicationPoint must be a finite number, got {current_time!r}")
-        if self._par["time_domain"]:
-            self._integrate(h)
-        self._state["t"] = t + h
+        done = self._integrate(h) if self._par["time_domain"] else h
+        self._state["t"] = t + done
+        self.last_successful_time = t + done
+        if done < h:  # too long for the sub-step budget: taken as far as it reaches, the rest discarded
+            self.log(f"fmi2DoStep: a step of {h:g} s needs more than {MAX_SUBSTEPS_PER_STEP} sub-steps of "
+                     f"max_substep_s = {self._par['max_substep_s']:g} s: taken to t = {t + done:.17g} s "
+                     "(fmi2Discard; fmi2LastSuccessfulTime); go on from there", Fmi2Status.warning)
+            return False
         return True
 
     def terminate(self):
@@ -730,32 +715,46 @@ class QSSVehicle(Fmi2Slave):
 
     # ----------------------------------------------------------------------- time domain
 
-    def _td(self):
-        """The time domain's outputs (timedomain.DriveState) at the current speed with the inputs as set."""
+    def _td(self, part):
+        """A group of the time domain's outputs (``timedomain.DRIVE_GROUPS``: "forces", "op", "caps") at the
+        current speed with the inputs as set: computed on first read, kept while speed and inputs stay (a host
+        reading one output pays for its group only; the values are those of ``timedomain.drive_state``)."""
         d = self._drive
         key = (self._state["v"], d[0], d[1], d[2], d[3])
-        hit = self._cache.get("td")
+        hit = self._cache.get("td." + part)  # not the query groups' "op"/"forces"
         if hit is not None and hit[0] == key:
             return hit[1]
-        out = timedomain.drive_state(self._params(), key[0], d[2], d[3], d[0], d[1])
+        p, v = self._params(), key[0]
+        if part == "forces":
+            out = timedomain.drive_forces(p, v, d[2], d[3], d[0], d[1])
+        elif part == "op":
+            out = timedomain.drive_operating_point(p, v, d[2], d[3], self._td("forces")[0])
+        else:
+            out = timedomain.drive_capabilities(p, v, d[2], d[3])
         if not math.isfinite(sum(out)):
-            self._not_finite(_TD_OUTPUTS, out, ("v_mps",) + interface.DRIVE_INPUTS, key)
-        self._cache["td"] = (key, out)
+            names = [_TD_OUTPUTS[timedomain.DriveState._fields.index(f)] for f in timedomain.DRIVE_GROUPS[part]]
+            self._not_finite(names, out, ("v_mps",) + interface.DRIVE_INPUTS, key)
+        self._cache["td." + part] = (key, out)
         return out
 
     def _integrate(self, step_size):
-        """Classical Runge-Kutta in sub-steps of at most max_substep_s, the inputs held over the step."""
+        """Classical Runge-Kutta in sub-steps of at most max_substep_s, the inputs held over the step; the
+        time integrated: ``step_size``, or less where the step needs more than MAX_SUBSTEPS_PER_STEP
+        sub-steps (then that many of max_substep_s)."""
         n = step_size / self._par["max_substep_s"] - 1e-9
-        if not n <= MAX_SUBSTEPS_PER_STEP:
-            self._fail(f"fmi2DoStep: a step of {step_size:g} s needs {n:.3g} sub-steps of max_substep_s = "
-                       f"{self._par['max_substep_s']:g} s (at most {MAX_SUBSTEPS_PER_STEP} per doStep): take shorter "
-                       "communication steps or a longer max_substep_s")
-        n = max(1, math.ceil(n))
+        if n <= MAX_SUBSTEPS_PER_STEP:
+            n = max(1, math.ceil(n))
+            h, done = step_size / n, step_size
+        else:
+            n = MAX_SUBSTEPS_PER_STEP
+            h = self._par["max_substep_s"]
+            done = n * h
         st, d = self._state, self._drive
-        v, s = timedomain.rk4_step(self._params(), st["v"], st["s"], step_size / n, n, d[2], d[3], d[0], d[1])
+        v, s = timedomain.rk4_step(self._params(), st["v"], st["s"], h, n, d[2], d[3], d[0], d[1])
         if not (math.isfinite(v) and math.isfinite(s)):  # the state stays as it was
             self._fail(f"fmi2DoStep: the time-domain state is not finite after the step (v_mps = {v}, s_m = {s})")
         st["v"], st["s"] = v, s
+        return done
 
     # ----------------------------------------------------------------------- batch
 

@@ -35,9 +35,38 @@ Groups (``Variable.group``):
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
+from . import units as _units
 from .schema import BY_NAME, KEYS, OVERRIDE_KEYS
+
+#: unit -> (SI base-unit exponents, factor) of every unit in the table: the FMU's UnitDefinitions and the SSP
+#: archive's ssd:Units
+UNIT_BASES = {
+    "1": ({}, 1.0),
+    "m": ({"m": 1}, 1.0),
+    "m2": ({"m": 2}, 1.0),
+    "m/s": ({"m": 1, "s": -1}, 1.0),
+    "m/s2": ({"m": 1, "s": -2}, 1.0),
+    "1/m": ({"m": -1}, 1.0),
+    "rad": ({"rad": 1}, 1.0),
+    "rad/s": ({"rad": 1, "s": -1}, 1.0),
+    "rpm": ({"rad": 1, "s": -1}, _units.RPM_TO_RADPS),
+    "s": ({"s": 1}, 1.0),
+    "kg": ({"kg": 1}, 1.0),
+    "kg/s": ({"kg": 1, "s": -1}, 1.0),
+    "kg/m3": ({"kg": 1, "m": -3}, 1.0),
+    "N": ({"kg": 1, "m": 1, "s": -2}, 1.0),
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "W": ({"kg": 1, "m": 2, "s": -3}, 1.0),
+    "J": ({"kg": 1, "m": 2, "s": -2}, 1.0),
+    "J/kg": ({"m": 2, "s": -2}, 1.0),
+    "kWh": ({"kg": 1, "m": 2, "s": -2}, _units.J_PER_KWH),
+    "kg/l": ({"kg": 1, "m": -3}, _units.L_PER_M3),
+    # load sensitivity: per kgf of load per wheel, the kgf of OptimumLap's gravity (_units.KGF_N)
+    "1/kgf": ({"kg": -1, "m": -1, "s": 2}, 1.0 / _units.KGF_N),
+}
 
 GEARS = 10  #: capacity of drivetrain.gear_ratios (and GEARS - 1 up-shift speeds)
 POINTS = 64  #: capacity of the torque table (engine.speed_rpm, engine.torque_Nm)
@@ -67,6 +96,13 @@ OP_OUTPUTS = tuple(f"op.{f}" for f in OP_FIELDS)
 FORCE_FIELDS = ("drag_N", "downforce_N", "normal_load_N", "resistance_N")
 FORCE_OUTPUTS = tuple(f"op.{f}" for f in FORCE_FIELDS)
 DRIVE_INPUTS = ("throttle", "brake", "curvature_1pm", "grade_rad")
+#: hard limits of the inputs (query.*, the time domain's inputs, batch.*), by the input's base name: declared as
+#: their min/max and refused outside them (or not finite) by their setter, nothing changed:
+#: |curvature| <= 10 1/m (a 0.1 m radius: no car turns tighter; the corner limit is sqrt(mu g / kappa)),
+#: |grade| <= 1 rad (57 deg, beyond any road: the normal load is m g cos(grade), 0 at pi/2),
+#: 0 <= speed <= 1000 m/s (the car does not reverse; the drag is v^2), |ax| <= 1000 m/s2 (about 100 g)
+INPUT_LIMITS = {"curvature_1pm": (-10.0, 10.0), "grade_rad": (-1.0, 1.0), "v_mps": (0.0, 1000.0),
+                "ax_mps2": (-1000.0, 1000.0)}
 #: the time domain's names a co-simulation sets and reads (``qsslap.cosim.names``): its switch and start speed,
 #: the state outputs speed, distance and gear, and the grip use at the car's speed
 TIME_DOMAIN, V_START = "time_domain", "v_start_mps"
@@ -115,8 +151,15 @@ def _vehicle_variables():
                 "0 = combustion engine, 1 = electric motor", "false = combustion engine, true = electric motor"),
                 "vehicle", key=k.key))
             continue
+        # min: the smallest value accepted: for a scalar the floor of the numerics where there is one (mass_kg
+        # >= 1 kg), the next double above a strict lower limit (> 0: 5e-324), else the limit itself; an array's
+        # entries past its count stay 0, so an array declares the limit itself
+        low = k.low
+        if not CAPACITY.get(k.key):
+            low = k.floor if k.floor is not None else (
+                math.nextafter(k.low, math.inf) if k.strict and k.low is not None else k.low)
         out.append(Variable(k.key, "Real", "parameter", "fixed", k.unit, k.description, "vehicle",
-                            size=CAPACITY.get(k.key, 0), min=k.low, max=k.high, key=k.key))
+                            size=CAPACITY.get(k.key, 0), min=low, max=k.high, key=k.key))
     out.append(Variable("drivetrain.n_gears", "Integer", "parameter", "fixed", None,
                         f"number of gears in use: drivetrain.gear_ratios[1..n_gears] (capacity {GEARS})", "count",
                         min=1, max=GEARS))
@@ -164,15 +207,23 @@ def _effective():
     return out
 
 
+def _limits(name):
+    """min/max of an input from :data:`INPUT_LIMITS` (by its base name)."""
+    lo, hi = INPUT_LIMITS[name.rsplit(".", 1)[-1]]
+    return {"min": lo, "max": hi}
+
+
 def _queries():
     k, v, g, a = QUERY_INPUTS
     out = [
         Variable(k, "Real", "input", "continuous", "1/m", "query: signed path curvature (left positive)", "query",
-                 start=0.0),
-        Variable(v, "Real", "input", "continuous", "m/s", "query: speed", "query", start=0.0),
-        Variable(g, "Real", "input", "continuous", "rad", "query: road grade (uphill positive)", "query", start=0.0),
+                 start=0.0, **_limits(k)),
+        Variable(v, "Real", "input", "continuous", "m/s", "query: speed", "query", start=0.0, **_limits(v)),
+        Variable(g, "Real", "input", "continuous", "rad", "query: road grade (uphill positive)", "query", start=0.0,
+                 **_limits(g)),
         Variable(a, "Real", "input", "continuous", "m/s2",
-                 "query: demanded longitudinal acceleration (for the operating point)", "query", start=0.0),
+                 "query: demanded longitudinal acceleration (for the operating point)", "query", start=0.0,
+                 **_limits(a)),
         Variable(CORNER, "Real", "output", "continuous", "m/s",
                  "highest steady speed on query.curvature_1pm and query.grade_rad (capped at the top speed)",
                  "corner", depends=(k, g)),
@@ -206,7 +257,9 @@ def _queries():
               ("resistance_N", "drag + rolling resistance + grade force at query.v_mps on query.grade_rad", (v, g)))
     for name, d, deps in forces:
         out.append(Variable(f"op.{name}", "Real", "output", "continuous", "N", d, "forces", depends=deps))
-    return out
+    # a capability query answers its query.* inputs only: constant in a run that does not change them
+    return [v._replace(description=f"{v.description} (a capability query: constant while "
+                                   f"{', '.join(v.depends)} are)") if v.causality == "output" else v for v in out]
 
 
 def _time_domain():
@@ -217,9 +270,9 @@ def _time_domain():
         Variable(b, "Real", "input", "continuous", "1", "time domain: braking force over the braking limit "
                  "(clipped to [0, 1])", "drive", start=0.0, min=0.0, max=1.0),
         Variable(k, "Real", "input", "continuous", "1/m", "time domain: signed path curvature (left positive)",
-                 "drive", start=0.0),
+                 "drive", start=0.0, **_limits(k)),
         Variable(g, "Real", "input", "continuous", "rad", "time domain: road grade (uphill positive)", "drive",
-                 start=0.0),
+                 start=0.0, **_limits(g)),
         Variable(STATE_V, "Real", "output", "continuous", "m/s", "time domain: speed (integrated)", "state"),
         Variable(STATE_S, "Real", "output", "continuous", "m", "time domain: distance travelled since the start "
                  "time (integrated)", "state"),
@@ -233,13 +286,14 @@ def _time_domain():
     td = (
         ("td.drive_force_N", "N", "driving force at the wheels (throttle x engine force, capped by traction; the "
                                   "rev limiter holds the top speed)", (t, b, k, g)),
-        ("td.brake_force_N", "N", "braking force of the tyres (brake x braking limit)", (b, k, g)),
+        ("td.brake_force_N", "N", "braking force of the tyres (brake x braking limit; 0 while brake = 0)", (b, k, g)),
         ("td.resistance_N", "N", "drag + rolling resistance + grade force", (g,)),
         ("td.torque_Nm", "N.m", "engine torque delivered", DRIVE_INPUTS),
         ("td.power_W", "W", "engine power delivered", DRIVE_INPUTS),
         ("td.fuel_rate_kgps", "kg/s", "fuel mass flow for that power", DRIVE_INPUTS),
         (TD_GRIP_USED, "1", "combined friction use", DRIVE_INPUTS),
-        ("td.corner_speed_limit_mps", "m/s", "corner speed limit on curvature_1pm and grade_rad", (k, g)),
+        ("td.corner_speed_limit_mps", "m/s", "corner speed limit on curvature_1pm and grade_rad (constant while "
+                                             "they are)", (k, g)),
         ("td.accel_available_mps2", "m/s2", "full-throttle acceleration available at v_mps on curvature_1pm",
          (k, g)),
         ("td.decel_available_mps2", "m/s2", "full-braking deceleration available (positive) at v_mps on "
@@ -260,7 +314,7 @@ def _batch():
     for name in BATCH_INPUTS:
         unit, d = ins[name]
         out.append(Variable(f"batch.{name}", "Real", unit=unit, description=f"batch query: {d}", size=BATCH,
-                            **tunable))
+                            **_limits(name), **tunable))
     out.append(Variable("batch.gear", "Integer", "local", "discrete", None, "batch answer: engaged gear", "batch",
                         size=BATCH))
     answers = {v.name.split(".", 1)[-1]: v for v in _queries() if v.causality == "output"}
@@ -277,11 +331,36 @@ VARIABLES: tuple[Variable, ...] = tuple(
 BY_VARIABLE: dict[str, Variable] = {v.name: v for v in VARIABLES}
 UNITS = sorted({v.unit for v in VARIABLES if v.unit is not None})
 
+#: the FMU profiles, both made from this one table: ``public`` is the FMU ``qsslap build-fmu`` ships and
+#: ``qsslap cosim export`` archives (the plant's inputs and outputs, the physical parameters, the derived
+#: values a user needs, the scalar capability queries any master can use); ``master`` is the master's own FMU
+#: (the default FMU of ``backend="fmu"``, in the cache, never shipped): the same and the master's private
+#: channel, the ``batch.*`` block and the values in effect ``effective.*``
+PROFILES = ("public", "master")
+#: the calculated parameters of the public profile: the derived values (the top speed and the up-shift speeds
+#: in effect, computed or stored)
+DERIVED = (EFFECTIVE + "top_speed_mps", EFFECTIVE + "drivetrain.shift_speeds_mps")
+#: the master's private groups: not in the public profile (but for DERIVED)
+PRIVATE_GROUPS = ("batch", "effective")
 
-def scalar_names() -> list[tuple[str, Variable, int]]:
-    """(FMU name, variable, 0-based index or -1) of every scalar FMU variable, in value-reference order."""
+
+def in_profile(var: Variable, profile: str) -> bool:
+    """Whether ``var`` is a variable of the FMU profile ``profile`` (:data:`PROFILES`)."""
+    if profile not in PROFILES:
+        raise ValueError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
+    return profile == "master" or var.group not in PRIVATE_GROUPS or var.name in DERIVED
+
+
+def variables(profile: str = "master") -> tuple[Variable, ...]:
+    """The variables of the FMU profile ``profile``, in value-reference order."""
+    return tuple(v for v in VARIABLES if in_profile(v, profile))
+
+
+def scalar_names(profile: str = "master") -> list[tuple[str, Variable, int]]:
+    """(FMU name, variable, 0-based index or -1) of every scalar FMU variable of ``profile``, in value-reference
+    order."""
     out = []
-    for v in VARIABLES:
+    for v in variables(profile):
         if v.size:
             out.extend((n, v, i) for i, n in enumerate(v.names()))
         else:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from qsslap_vehicle import interface
 from qsslap_vehicle.errors import ArgumentError
 
 from . import names
@@ -64,6 +65,12 @@ class ExportInfo:
     v_start_mps: float
 
 
+#: the car's longest Runge-Kutta sub-step in the closed loop (max_substep_s): chosen by the convergence study of
+#: docs/cosim.md ("Sub-step"): at h = 0.01 s one sub-step of 0.01 s and ten of 1 ms give the Michigan 2014 lap to
+#: 4e-8 relative, and halving 0.01 s changes it by 1.5e-7 (< 1e-4); a longer communication step keeps 0.01 s
+CLOSED_LOOP_MAX_SUBSTEP_S = 0.01
+
+
 def vehicle_parameters(vehicle) -> dict:
     """The vehicle's canonical values as FMU parameters: ``name -> float|int|bool`` (arrays ``key[i]``, counts)."""
     out = {}
@@ -73,6 +80,9 @@ def vehicle_parameters(vehicle) -> dict:
                 out[f"{key}[{i}]"] = float(x)
         else:
             out[key] = float(value)
+    for key in interface.BOOLEAN_KEYS:  # Boolean FMU variables (engine.electric): a Boolean, not a Real 0/1
+        if key in out:
+            out[key] = bool(out[key])
     out["drivetrain.n_gears"] = len(vehicle.values["drivetrain.gear_ratios"])
     out["engine.n_points"] = len(vehicle.values["engine.speed_rpm"])
     return out
@@ -103,11 +113,40 @@ def read_ssv(path) -> dict:
     return out
 
 
-def _connectors(comp, variables):
+#: the driver FMU's connectors' units (QSSDriver.py)
+_DRIVER_UNITS = {names.DRV_S: "m", names.DRV_V: "m/s", names.DRV_THROTTLE: "1", names.DRV_BRAKE: "1",
+                 names.DRV_CURVATURE: "1/m", names.DRV_GRADE: "rad", names.DRV_TARGET: "m/s"}
+
+
+def car_unit(name: str) -> str | None:
+    """The unit of the vehicle FMU's variable ``name`` (``key[i]``: the array's), from the interface table."""
+    var = interface.BY_VARIABLE.get(name.split("[", 1)[0])
+    return None if var is None or var.type != "Real" else var.unit
+
+
+def _connectors(comp, variables, unit_of, used):
     conns = ET.SubElement(comp, _q(SSD_NS, "Connectors"))
     for name, kind, typ in variables:
         c = ET.SubElement(conns, _q(SSD_NS, "Connector"), {"name": name, "kind": kind})
-        ET.SubElement(c, _q(SSC_NS, typ))
+        unit = unit_of(name) if typ == "Real" else None
+        attrs = {}
+        if unit in interface.UNIT_BASES:
+            attrs["unit"] = unit
+            used.add(unit)
+        ET.SubElement(c, _q(SSC_NS, typ), attrs)
+
+
+def _units(root, used):
+    """``ssd:Units``: the definition of every unit a connector names."""
+    if not used:
+        return
+    units = ET.SubElement(root, _q(SSD_NS, "Units"))
+    for name in sorted(used):
+        exps, factor = interface.UNIT_BASES[name]  # as the FMU's UnitDefinitions
+        base = {k: str(e) for k, e in exps.items()}
+        if factor != 1.0:
+            base["factor"] = repr(factor)
+        ET.SubElement(ET.SubElement(units, _q(SSC_NS, "Unit"), {"name": name}), _q(SSC_NS, "BaseUnit"), base)
 
 
 def _fmu_variables(fmu_path) -> set:
@@ -129,7 +168,8 @@ def write_ssd(path, *, stop_s: float, step_s: float, connections, car_params: li
                 (names.CAR_V, "output", "Real")]
     if has_grade:
         car_vars.append((names.CAR_GRADE, "input", "Real"))
-    _connectors(car, car_vars + car_params)
+    used = set()
+    _connectors(car, car_vars + car_params, car_unit, used)
     bindings = ET.SubElement(car, _q(SSD_NS, "ParameterBindings"))
     ET.SubElement(bindings, _q(SSD_NS, "ParameterBinding"), {"source": CAR_SSV})
     drv = ET.SubElement(elements, _q(SSD_NS, "Component"), {"name": names.DRIVER, "type": FMU_TYPE,
@@ -137,11 +177,12 @@ def write_ssd(path, *, stop_s: float, step_s: float, connections, car_params: li
     _connectors(drv, [(names.DRV_S, "input", "Real"), (names.DRV_V, "input", "Real"),
                       (names.DRV_THROTTLE, "output", "Real"), (names.DRV_BRAKE, "output", "Real"),
                       (names.DRV_CURVATURE, "output", "Real"), (names.DRV_GRADE, "output", "Real"),
-                      (names.DRV_TARGET, "output", "Real")])
+                      (names.DRV_TARGET, "output", "Real")], _DRIVER_UNITS.get, used)
     conns = ET.SubElement(system, _q(SSD_NS, "Connections"))
     for a, av, b, bv in connections:
         ET.SubElement(conns, _q(SSD_NS, "Connection"), {"startElement": a, "startConnector": av,
                                                         "endElement": b, "endConnector": bv})
+    _units(root, used)
     ET.SubElement(root, _q(SSD_NS, "DefaultExperiment"), {"startTime": "0.0", "stopTime": repr(float(stop_s))})
     # libcosim's fixed step (OSP annotation); ecos takes --stepSize, the fmpy engine reads it from here
     ann = ET.SubElement(ET.SubElement(root.find(_q(SSD_NS, "DefaultExperiment")), _q(SSD_NS, "Annotations")),
@@ -245,6 +286,7 @@ def export_ssp(vehicle, track, output, *, ds=None, step_s=None, car_fmu=None, dr
             raise BuildError(f"the vehicle FMU has no parameter(s) {', '.join(missing[:5])} (arrays too short?)")
         first = _initial_driver_outputs(profile, step)
         values = {**params, names.CAR_TIME_DOMAIN: True, names.CAR_V_START: v0,
+                  names.CAR_MAX_SUBSTEP: min(step, CLOSED_LOOP_MAX_SUBSTEP_S),
                   names.CAR_THROTTLE: first[0], names.CAR_BRAKE: first[1], names.CAR_CURVATURE: first[2]}
         write_ssv(stage / CAR_SSV, values, "vehicle")
         connections = list(names.CONNECTIONS) + (list(names.OPTIONAL_CONNECTIONS) if has_grade else [])

@@ -13,12 +13,13 @@ What goes into the FMU (docs/fmu.md, "Building" and "The native layer"):
   and pythonfmu's Python side copied as ``qssfmu_<digest>_pythonfmu``; the slave script
   ``qssfmu_<digest>_slave.py`` generated from the template imports those two, so neither a host's
   own ``qsslap_vehicle``/``pythonfmu`` nor another QSSVehicle FMU can shadow them;
-* ``binaries/linux64/QSSVehicle.so``: the native layer ``fmu_src/native/qssfmu.c``, compiled with
+* ``binaries/linux64/QSSVehicle.so``: the native layer ``fmu_src/native/qssfmu.c`` over the one core
+  ``qsscore.h`` (shared with the FMI 3.0 entry file ``qssfmu3.c``), compiled with
   gcc (GUID check, state machine, statuses, errors always logged, libpython found and loaded by
   ``qsspython.h``, which the FMI 3.0 layer ``qssfmu3.c`` shares);
   ``binaries/win64/QSSVehicle.dll`` stays pythonfmu's;
 * ``resources/requirements.txt`` (for ``pythonfmu deploy``), the requirements in the
-  modelDescription ``description``, the build-time libpython hint ``resources/qssfmu_python.txt``;
+  modelDescription ``description`` (no path of the build machine is in the FMU);
 * a reproducible GUID (a digest of the build inputs), no ``generationDateAndTime``, sorted zip
   entries with fixed timestamps (``SOURCE_DATE_EPOCH`` or 1980-01-01).
 """
@@ -32,7 +33,6 @@ import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 import zipfile
@@ -41,16 +41,19 @@ from xml.dom.minidom import parseString
 from xml.etree import ElementTree
 
 from qsslap_vehicle.errors import InputError
+from qsslap_vehicle.interface import PROFILES
 
 from ..io.outputs import write_bytes
 from .cache import fmu_dir
 
 MODEL_IDENTIFIER = "QSSVehicle"
 MIN_PYTHON = (3, 11)
-NUMPY_REQUIREMENT = "numpy>=1.26"
+#: numpy's declared minimum: requirements.txt, and the native layer checks it (a Python with an older
+#: numpy is passed over in the search, or refused with one logged line)
+NUMPY_MINIMUM = "1.26"
+NUMPY_REQUIREMENT = f"numpy>={NUMPY_MINIMUM}"
 REQUIREMENTS_TEXT = (f"CPython >= {MIN_PYTHON[0]}.{MIN_PYTHON[1]} with {NUMPY_REQUIREMENT} where the FMU runs "
                      "(the Linux binary finds a libpython itself; QSSFMU_PYTHON overrides)")
-PYTHON_HINT = "qssfmu_python.txt"
 #: gcc flags of the native layer (part of the GUID: other flags, another binary)
 CFLAGS = ("-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-s", "-Wl,--build-id=none",
           "-fno-ident")
@@ -135,10 +138,10 @@ def default_vehicle_path() -> Path:
 
 # ----------------------------------------------------------------------------- the digest and GUID
 
-def build_digest(vehicle_path=None, fmi: int = 2) -> str:
+def build_digest(vehicle_path=None, fmi: int = 2, profile: str = "public") -> str:
     """sha256 (hex) over every build input: template, physics, default vehicle, pythonfmu (version and
-    sources), the native layer's sources and flags (``fmi=3``: also the FMI 3.0 template and pythonfmu3).
-    Same inputs, same digest, same GUID."""
+    sources), the native layer's sources and flags, the profile (``fmi=3``: also the FMI 3.0 template and
+    pythonfmu3). Same inputs, same digest, same GUID."""
     from importlib.metadata import version
 
     vehicle_path = Path(vehicle_path) if vehicle_path is not None else default_vehicle_path()
@@ -158,6 +161,8 @@ def build_digest(vehicle_path=None, fmi: int = 2) -> str:
     for f in native_sources():
         add("native", f.relative_to(native).as_posix(), f.read_bytes())
     add("native", "flags", " ".join(CFLAGS + LIBS).encode())
+    if profile != "public":  # the public FMU's digest is as before the profiles
+        add("profile", profile, profile.encode())
     if fmi == 3:
         add("fmi3", "QSSVehicle3.py", template3_path().read_bytes())
         add("pythonfmu3", "version", version("pythonfmu3").encode())
@@ -184,8 +189,9 @@ def _need(module: str, extra: str, what: str):
         raise BuildError(f"{what} needs {module}, which is not installed ({extra})") from None
 
 
-def default_fmu_path(fmi: int = 2) -> Path:
-    """Where the default FMU lives: ``cache_root()/fmu/QSSVehicle-<digest>.fmu``.
+def default_fmu_path(fmi: int = 2, profile: str = "master") -> Path:
+    """Where the default FMU lives: ``cache_root()/fmu/QSSVehicle-<digest>.fmu``: the master's own FMU
+    (profile ``master``: the public interface and the master's batch block and ``effective.*``; never shipped).
 
     Built on first use by the FMU backend (:func:`qsslap.fmu.backend.resolve_fmu_path`); the digest
     changes with the build inputs (sources, physics, default vehicle), so a changed qsslap builds
@@ -196,34 +202,39 @@ def default_fmu_path(fmi: int = 2) -> Path:
     ----------
     fmi : {2, 3}, default 2
         FMI 2.0, or FMI 3.0 (``QSSVehicle3-<digest>.fmu``).
+    profile : {"master", "public"}, default "master"
+        The profile (``qsslap_vehicle.interface.PROFILES``).
 
     Returns
     -------
     pathlib.Path
         The path (the file may not exist yet).
     """
+    tag = "" if profile == "master" else f"-{profile}"
     if fmi == 3:
-        return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}3-{build_digest(fmi=3)[:12]}.fmu"
-    return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}-{build_digest()[:12]}.fmu"
+        return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}3{tag}-{build_digest(fmi=3, profile=profile)[:12]}.fmu"
+    return fmu_dir(make=False) / f"{MODEL_IDENTIFIER}{tag}-{build_digest(profile=profile)[:12]}.fmu"
 
 
 # ----------------------------------------------------------------------------- pieces
 
-def render_slave(package_name: str, vehicle_resource: str, build_id: str) -> str:
-    """The slave script: the template with its three build constants replaced."""
+def render_slave(package_name: str, vehicle_resource: str, build_id: str, profile: str = "public") -> str:
+    """The slave script: the template with its four build constants replaced."""
     text = template_path().read_text(encoding="utf-8")
     for const, value in (("VEHICLE_PACKAGE", package_name), ("DEFAULT_VEHICLE_FILE", vehicle_resource),
-                         ("BUILD_ID", build_id)):
+                         ("BUILD_ID", build_id), ("PROFILE", profile)):
         text, n = re.subn(rf'^{const} = "[^"\n]*"$', f"{const} = {value!r}", text, count=1, flags=re.M)
         if n != 1:
             raise BuildError(f"{template_path()}: constant {const} not found (the template and the builder disagree)")
     return text
 
 
-def bundle_imports(text: str, pythonfmu_name: str) -> str:
-    """``from pythonfmu...`` / ``import pythonfmu`` -> the bundled copy's name (the FMU's own pythonfmu)."""
-    text = re.sub(r"^(\s*)from pythonfmu(?=[\s.])", rf"\1from {pythonfmu_name}", text, flags=re.M)
-    return re.sub(r"^(\s*)import pythonfmu\b(?!\s+as)", rf"\1import {pythonfmu_name} as pythonfmu", text, flags=re.M)
+def bundle_imports(text: str, pythonfmu_name: str, package: str = "pythonfmu") -> str:
+    """``from pythonfmu...`` / ``import pythonfmu`` -> the bundled copy's name (the FMU's own pythonfmu;
+    ``package="pythonfmu3"`` for the FMI 3.0 build's copy of pythonfmu3)."""
+    text = re.sub(rf"^(\s*)from {package}(?=[\s.])", rf"\1from {pythonfmu_name}", text, flags=re.M)
+    return re.sub(rf"^(\s*)import {package}\b(?!\s+as)", rf"\1import {pythonfmu_name} as {package}", text,
+                  flags=re.M)
 
 
 def check_vehicle(vehicle_path: Path) -> None:
@@ -238,10 +249,12 @@ def check_vehicle(vehicle_path: Path) -> None:
 
 
 def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
-                   model_identifier: str = MODEL_IDENTIFIER, prefix: str | None = None, fmi: int = 2) -> None:
+                   model_identifier: str = MODEL_IDENTIFIER, prefix: str | None = None, fmi: int = 2,
+                   numpy_minimum: str = NUMPY_MINIMUM) -> None:
     """Compile the native layer for this build (GUID and module prefix compiled in) into ``out``
-    (``min_minor``: the oldest CPython 3.x it accepts; other values only for tests; ``fmi``: 2 for
-    ``qssfmu.c``, 3 for the FMI 3.0 layer ``qssfmu3.c``; both include ``qsspython.h``).
+    (``min_minor``: the oldest CPython 3.x it accepts, ``numpy_minimum`` the oldest numpy; other values
+    only for tests; ``fmi``: 2 for ``qssfmu.c``, 3 for the FMI 3.0 entry file ``qssfmu3.c``; both are thin
+    layers over the one core ``qsscore.h``, which includes ``qsspython.h``).
 
     ``model_identifier`` (the slave class and the library's name) and ``prefix`` (the bundled modules'
     prefix, default ``qssfmu_<digest[:12]>_``; the layer imports ``<prefix>slave``) serve other FMUs on
@@ -257,7 +270,8 @@ def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
         work = Path(tmp) / "src"
         shutil.copytree(native, work)
         defines = [f'-DQSS_GUID="{guid_of(digest)}"', f'-DQSS_MODEL_IDENTIFIER="{model_identifier}"',
-                   f'-DQSS_PREFIX="{prefix}"', f"-DQSS_MIN_MINOR={int(min_minor)}"]
+                   f'-DQSS_PREFIX="{prefix}"', f"-DQSS_MIN_MINOR={int(min_minor)}",
+                   f'-DQSS_NUMPY_MIN="{numpy_minimum}"']
         source = "qssfmu3.c" if fmi == 3 else "qssfmu.c"
         cmd = [gcc, *CFLAGS, *defines, "-o", f"{model_identifier}.so", source, *LIBS]
         proc = subprocess.run(cmd, cwd=work, capture_output=True, text=True,
@@ -265,18 +279,6 @@ def compile_native(out: Path, digest: str, *, min_minor: int = MIN_PYTHON[1],
         if proc.returncode != 0:
             raise BuildError(f"compiling the native layer failed ({' '.join(cmd)}):\n{proc.stderr.strip()}")
         shutil.copyfile(work / f"{model_identifier}.so", out)
-
-
-def python_hint() -> str:
-    """The build machine's Python (libpython, home, site-packages): the native layer's last resort."""
-    import site
-
-    lib = ""
-    for name in (sysconfig.get_config_var("LDLIBRARY"), sysconfig.get_config_var("INSTSONAME")):
-        for d in (sysconfig.get_config_var("LIBDIR"), os.path.join(sys.base_prefix, "lib")):
-            if not lib and name and d and ".so" in name and os.path.isfile(os.path.join(d, name)):
-                lib = os.path.join(d, name)
-    return f"{lib}\n{sys.base_prefix}\n{os.pathsep.join(site.getsitepackages())}\n"
 
 
 def requirements_txt(model_identifier: str = MODEL_IDENTIFIER) -> str:
@@ -347,7 +349,8 @@ def _write_zip(path: Path, entries: dict[str, bytes]) -> None:
 
 # ----------------------------------------------------------------------------- the build
 
-def build(vehicle_path=None, output=None, validate=True, *, native: bool = True, fmi: int = 2) -> Path:
+def build(vehicle_path=None, output=None, validate=True, *, native: bool = True, fmi: int = 2,
+          profile: str = "public") -> Path:
     """Build the vehicle FMU (FMI 2.0 co-simulation, the native layer) from the installed package.
 
     Parameters
@@ -365,6 +368,10 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
         False keeps pythonfmu's prebuilt library (no gcc needed; docs/fmu.md lists what is lost).
     fmi : {2, 3}, default 2
         2: FMI 2.0 (pythonfmu and the native layer); 3: FMI 3.0 (:func:`build3`).
+    profile : {"public", "master"}, default "public"
+        ``public``: the FMU to ship (the plant, the physical parameters, the derived values, the scalar
+        capability queries; docs/fmu.md "Interface"); ``master``: the master's own FMU, with its private
+        batch block and ``effective.*`` (the default FMU of ``backend="fmu"``; never shipped).
 
     Returns
     -------
@@ -387,15 +394,17 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
     """
     if fmi not in (2, 3):
         raise BuildError(f"fmi must be 2 or 3, got {fmi!r}")
+    if profile not in PROFILES:
+        raise BuildError(f"profile must be one of {', '.join(PROFILES)}, got {profile!r}")
     if fmi == 3:
-        return build3(vehicle_path, output, validate)
+        return build3(vehicle_path, output, validate, profile=profile)
     _need("pythonfmu", FMU_EXTRA, "the FMU build")
     if validate is True:
         _need("fmpy", FMU_EXTRA, "the FMU build's validation")
     from pythonfmu import FmuBuilder
 
-    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 2)
-    digest = build_digest(vehicle_path)
+    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 2, profile)
+    digest = build_digest(vehicle_path, profile=profile)
     short = digest[:12]
     package_name, slave_name = f"qssfmu_{short}_vehicle", f"qssfmu_{short}_slave"
     _output_folder(output)
@@ -404,7 +413,8 @@ def build(vehicle_path=None, output=None, validate=True, *, native: bool = True,
         stage.mkdir()
         pkg, vehicles = _stage_physics(stage, package_name, vehicle_path)
         script = stage / f"{slave_name}.py"
-        script.write_text(render_slave(package_name, f"vehicles/{vehicle_path.name}", short), encoding="utf-8")
+        script.write_text(render_slave(package_name, f"vehicles/{vehicle_path.name}", short, profile),
+                          encoding="utf-8")
         raw = Path(tmp) / "pythonfmu.fmu"
         try:
             FmuBuilder.build_FMU(script, dest=raw, project_files=[pkg, vehicles])
@@ -447,13 +457,13 @@ def _output_folder(output: Path) -> None:
         raise BuildError(f"cannot make the folder {output.parent} ({exc.strerror or exc})") from None
 
 
-def _vehicle_and_output(vehicle_path, output, fmi):
+def _vehicle_and_output(vehicle_path, output, fmi, profile="public"):
     """The default vehicle (checked) and the output path of a build."""
     vehicle_path = Path(vehicle_path).resolve() if vehicle_path is not None else default_vehicle_path()
     if not vehicle_path.is_file():
         raise BuildError(f"default vehicle file {vehicle_path} not found (pass a vehicle file)")
     if output is None:
-        output = default_fmu_path(fmi=fmi)
+        output = default_fmu_path(fmi=fmi, profile=profile)
     output = Path(output).resolve()
     if output.suffix != ".fmu":
         raise BuildError(f"output {output} must end in .fmu")
@@ -472,7 +482,7 @@ def _check(output: Path, validate) -> None:
             raise BuildError(f"{bad}: fmpy validate reports {len(problems)} problem(s):\n  " + "\n  ".join(problems))
 
 
-def build3(vehicle_path=None, output=None, validate=True) -> Path:
+def build3(vehicle_path=None, output=None, validate=True, *, profile: str = "public") -> Path:
     """The FMI 3.0 build (pythonfmu3): the same physics, interface table and slave logic as :func:`build`.
 
     The FMU's resources hold the physics as ``qssfmu3_<digest>_vehicle`` (plain Python), pythonfmu's
@@ -482,7 +492,7 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     (``pythonfmu3/``) is its base class.  ``binaries/x86_64-linux/QSSVehicle.so`` is the FMI 3.0 native
     layer ``fmu_src/native/qssfmu3.c`` (compiled with gcc: it finds and loads a libpython itself, a Python
     exception is fmi3Error with its reason logged; docs/fmu.md, "FMI 3.0 build"), the Windows library stays
-    pythonfmu3's; the libpython hint ``resources/qssfmu_python.txt`` as in the FMI 2.0 build.  Arrays are
+    pythonfmu3's; no path of the build machine is in the FMU (as in the FMI 2.0 build).  Arrays are
     FMI 3.0 arrays (``<Dimension start>``); the instantiationToken is the digest's GUID, no generation date,
     sorted entries with fixed timestamps.
 
@@ -510,10 +520,11 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
     _need("fmpy", FMU3_EXTRA, "the FMI 3.0 build")
     from pythonfmu3 import FmuBuilder
 
-    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 3)
-    digest = build_digest(vehicle_path, fmi=3)
+    vehicle_path, output = _vehicle_and_output(vehicle_path, output, 3, profile)
+    digest = build_digest(vehicle_path, fmi=3, profile=profile)
     prefix = f"qssfmu3_{digest[:12]}_"
-    package_name, core_name, slave_name, pfmu_name = (prefix + n for n in ("vehicle", "core", "slave", "pythonfmu"))
+    package_name, core_name, slave_name, pfmu_name, pfmu3_name = (
+        prefix + n for n in ("vehicle", "core", "slave", "pythonfmu", "pythonfmu3"))
     _output_folder(output)
     with tempfile.TemporaryDirectory(prefix="qssfmu3_build_") as tmp:
         stage = Path(tmp) / "stage"
@@ -524,8 +535,8 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
         for f in pythonfmu_sources():
             shutil.copyfile(f, pfmu / f.name)
         core = stage / f"{core_name}.py"
-        core.write_text(bundle_imports(render_slave(package_name, f"vehicles/{vehicle_path.name}", digest[:12]),
-                                       pfmu_name), encoding="utf-8")
+        core.write_text(bundle_imports(render_slave(package_name, f"vehicles/{vehicle_path.name}", digest[:12],
+                                                    profile), pfmu_name), encoding="utf-8")
         text = template3_path().read_text(encoding="utf-8")
         text, n = re.subn(r'^CORE_MODULE = "[^"\n]*"$', f"CORE_MODULE = {core_name!r}", text, count=1, flags=re.M)
         if n != 1:
@@ -547,14 +558,32 @@ def build3(vehicle_path=None, output=None, validate=True) -> Path:
         # the Windows library stays pythonfmu3's (as the FMI 2.0 build keeps pythonfmu's); pythonfmu3's
         # C++ sources (sources/) no longer describe the Linux binary: left out, as the FMI 2.0 FMU has none
         entries = {n: d for n, d in entries.items() if "/__pycache__/" not in n and not n.startswith("sources/")}
+        entries = _rename_pythonfmu3(entries, slave_name, pfmu3_name)
         so = Path(tmp) / f"{MODEL_IDENTIFIER}.so"
         compile_native(so, digest, prefix=prefix, fmi=3)
         entries[f"binaries/x86_64-linux/{MODEL_IDENTIFIER}.so"] = so.read_bytes()
         entries["resources/requirements.txt"] = requirements_txt().encode()
-        entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
         _write_zip(output, entries)
     _check(output, validate)
     return output
+
+
+def _rename_pythonfmu3(entries: dict[str, bytes], slave_name: str, pfmu3_name: str) -> dict[str, bytes]:
+    """pythonfmu3's Python side, which pythonfmu3's builder puts in as ``resources/pythonfmu3/``, as the FMU's
+    own ``resources/<prefix>pythonfmu3/``, the slave script (and the package's own absolute imports) pointing
+    at it: a host that imported its own pythonfmu3 keeps it, and the FMU's copy leaves with the last instance."""
+    out = {}
+    for name, data in entries.items():
+        if name.startswith("resources/pythonfmu3/"):
+            name = f"resources/{pfmu3_name}/" + name[len("resources/pythonfmu3/"):]
+        own = name.startswith(f"resources/{pfmu3_name}/") and name.endswith(".py")
+        if own or name == f"resources/{slave_name}.py":
+            data = bundle_imports(data.decode("utf-8"), pfmu3_name, "pythonfmu3").encode("utf-8")
+        out[name] = data
+    if not any(n.startswith(f"resources/{pfmu3_name}/") for n in out):
+        raise BuildError("pythonfmu3's builder put no resources/pythonfmu3/ into the FMU (another pythonfmu3 "
+                         "version?): the FMU's copy could not be given its own name")
+    return out
 
 
 def _fix_model_description3(data: bytes, digest: str) -> bytes:
@@ -593,7 +622,6 @@ def repackage(raw: Path, output: Path, *, digest: str, prefix: str, native: bool
             compile_native(so, digest, model_identifier=model_identifier, prefix=prefix)
             entries[f"binaries/linux64/{model_identifier}.so"] = so.read_bytes()
     entries["resources/requirements.txt"] = requirements_txt(model_identifier).encode()
-    entries[f"resources/{PYTHON_HINT}"] = python_hint().encode()
     _write_zip(output, entries)
 
 

@@ -134,6 +134,18 @@ def test_archive_contents_and_schema(endurance_ssp, tmp_path):
     schemas = Path(fmpy.__file__).parent / "ssp" / "schema"
     xmlschema.XMLSchema(str(schemas / "SystemStructureDescription.xsd")).validate(str(tmp_path / SSD_NAME))
     xmlschema.XMLSchema(str(schemas / "SystemStructureParameterValues.xsd")).validate(str(tmp_path / CAR_SSV))
+    # every Real connector carries its unit, defined in ssd:Units (the FMUs' units: m, m/s, 1/m, rad, 1, ...)
+    import xml.etree.ElementTree as ET
+
+    ns = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+          "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon"}
+    root = ET.parse(tmp_path / SSD_NAME).getroot()
+    defined = {u.get("name") for u in root.findall("ssd:Units/ssc:Unit", ns)}
+    reals = [(c.get("name"), c.find("ssc:Real", ns).get("unit")) for c in root.iter(f"{{{ns['ssd']}}}Connector")
+             if c.find("ssc:Real", ns) is not None]
+    assert reals and all(unit in defined for _, unit in reals), [r for r in reals if r[1] not in defined]
+    units = dict(reals)
+    assert (units[names.CAR_V], units[names.CAR_CURVATURE], units[names.CAR_THROTTLE]) == ("m/s", "1/m", "1")
     from qsslap.cosim.run import unpack
 
     ar = unpack(endurance_ssp.path, tmp_path / "u")
@@ -210,7 +222,6 @@ def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
 
     from qsslap.cosim import names
     from qsslap.cosim.format import DRIVER_FMU
-    from qsslap.fmu import build as fmu_build
 
     with zipfile.ZipFile(endurance_ssp.path) as z:
         (tmp_path / "driver.fmu").write_bytes(z.read(DRIVER_FMU))
@@ -218,12 +229,12 @@ def test_driver_fmu_is_on_the_native_layer(endurance_ssp, tmp_path):
     with zipfile.ZipFile(tmp_path / "driver.fmu") as z:
         so = z.read(f"binaries/linux64/{names.DRIVER_MODEL}.so")
         listing = z.namelist()
-        hint = z.read(f"resources/{fmu_build.PYTHON_HINT}")
     # the GUID and the bundled modules' prefix are compiled into the native layer
     assert md.guid.encode() in so and b"qssdrv_" in so and b"QSSDriver" in so
     prefix = next(n.split("/")[1][: -len("slave.py")] for n in listing if n.endswith("_slave.py"))
     assert f"resources/{prefix}pythonfmu/fmi2slave.py" in listing and "resources/pythonfmu/fmi2slave.py" not in listing
-    assert hint.strip() and md.coSimulation.canGetAndSetFMUstate is False
+    assert "resources/qssfmu_python.txt" not in listing  # no path of the build machine
+    assert md.coSimulation.canGetAndSetFMUstate is False
 
 
 def test_driver_sources_found_where_the_vehicle_sources_are(tmp_path, monkeypatch):
