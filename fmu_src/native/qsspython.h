@@ -30,6 +30,7 @@
 #include <string.h>
 #include <sys/stat.h>
 #include <unistd.h>
+#include <wchar.h>
 
 #ifndef QSS_PREFIX
 #define QSS_PREFIX "qssfmu_unbuilt_"
@@ -41,7 +42,7 @@
 #define QSS_SLAVE_BASE "Fmi2Slave"
 #endif
 #ifndef QSS_NUMPY_MIN
-#define QSS_NUMPY_MIN "1.26" /* the FMU's declared numpy minimum (resources/requirements.txt) */
+#define QSS_NUMPY_MIN "1.24" /* the FMU's declared numpy minimum (resources/requirements.txt) */
 #endif
 #define QSS_MAX_MINOR 20
 #define ENV_PYTHON "QSSFMU_PYTHON"
@@ -355,8 +356,8 @@ static void append(char *why, size_t n, const char *fmt, ...)
 }
 
 /* Load the libpython `lib`; with `home` (NULL: derived from the library's place). 1 on success. */
-static int try_library(const char *lib, const char *home_in, const char *sitedirs, const char *source,
-                       char *why, size_t n)
+static int try_library(const char *lib, const char *home_in, const char *sitedirs, const char *program,
+                       const char *source, char *why, size_t n)
 {
     void *h = dlopen(lib, RTLD_NOW | RTLD_GLOBAL);
     if (!h) { append(why, n, "%s %s: cannot load (%s)", source, lib, dlerror()); return 0; }
@@ -408,6 +409,16 @@ static int try_library(const char *lib, const char *home_in, const char *sitedir
         unsetenv("PYTHONPATH");
         setenv("PYTHONNOUSERSITE", "1", 1);
         unsetenv("PYTHONSTARTUP");
+        /* the program is the chosen python executable: else CPython takes the first python3 on PATH as
+         * sys.executable, and site.py then adds the virtual environment around it (its pyvenv.cfg), so
+         * a chosen /usr/bin/python3 would import a venv's numpy (Py_SetProgramName: deprecated since
+         * 3.11 but exported; bound optionally) */
+        if (program) {
+            wchar_t *(*decode)(const char *, size_t *) = (wchar_t *(*)(const char *, size_t *))sym(h, "Py_DecodeLocale");
+            void (*set_program)(const wchar_t *) = (void (*)(const wchar_t *))sym(h, "Py_SetProgramName");
+            static wchar_t *program_w; /* kept for the life of the interpreter, as CPython requires */
+            if (decode && set_program && (program_w = decode(program, NULL)) != NULL) set_program(program_w);
+        }
         py.InitializeEx(0);
         for (int i = 0; i < 4; i++) {
             if (saved[i]) { setenv(vars[i], saved[i], 1); free(saved[i]); } else unsetenv(vars[i]);
@@ -455,7 +466,7 @@ static int ask_python(const char *exe, char *lib, char *home, char *sites, char 
     return got == 5 && rc == 0;
 }
 
-/* "1.24.2" >= QSS_NUMPY_MIN ("1.26")? */
+/* "1.24.2" >= QSS_NUMPY_MIN ("1.24")? */
 static int numpy_new_enough(const char *v)
 {
     int a = 0, b = 0, ma = 0, mb = 0;
@@ -488,7 +499,7 @@ static int try_executable(const char *exe, const char *source, char *why, size_t
         append(why, n, "%s %s (Python %s) has numpy %s, older than " QSS_NUMPY_MIN, source, exe, version, numpy);
         return 0;
     }
-    if (!try_library(lib, home, sites, source, why, n)) return 0;
+    if (!try_library(lib, home, sites, exe, source, why, n)) return 0;
     snprintf(g_source, sizeof g_source, "%s %s", source, exe);
     return 1;
 }
@@ -516,7 +527,7 @@ static int try_library_candidate(const char *lib, const char *source, char *why,
         snprintf(exe, sizeof exe, "%s/bin/python3.%d", home, minor);
         if (is_file(exe)) return try_executable(exe, source, why, n);
     }
-    if (!try_library(lib, NULL, NULL, source, why, n)) return 0;
+    if (!try_library(lib, NULL, NULL, NULL, source, why, n)) return 0;
     snprintf(g_source, sizeof g_source, "%s %s", source, lib);
     return 1;
 }
@@ -536,7 +547,7 @@ static int find_python(const char *resources, char *why, size_t n)
         /* linked into the process but not started: start it from where it lives */
         Dl_info info;
         if (dladdr((void *)py.GetVersion, &info) && info.dli_fname
-            && try_library(info.dli_fname, NULL, NULL, "the process's libpython", why, n))
+            && try_library(info.dli_fname, NULL, NULL, NULL, "the process's libpython", why, n))
             return 1;
     }
     const char *env = getenv(ENV_PYTHON);

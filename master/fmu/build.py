@@ -48,9 +48,10 @@ from .cache import fmu_dir
 
 MODEL_IDENTIFIER = "QSSVehicle"
 MIN_PYTHON = (3, 11)
-#: numpy's declared minimum: requirements.txt, and the native layer checks it (a Python with an older
+#: numpy's declared minimum where the FMU runs (the oldest it is tested with: Debian 12's 1.24.2, by
+#: tests/fmu/test_build.py); requirements.txt, and the native layer checks it (a Python with an older
 #: numpy is passed over in the search, or refused with one logged line)
-NUMPY_MINIMUM = "1.26"
+NUMPY_MINIMUM = "1.24"
 NUMPY_REQUIREMENT = f"numpy>={NUMPY_MINIMUM}"
 REQUIREMENTS_TEXT = (f"CPython >= {MIN_PYTHON[0]}.{MIN_PYTHON[1]} with {NUMPY_REQUIREMENT} where the FMU runs "
                      "(the Linux binary finds a libpython itself; QSSFMU_PYTHON overrides)")

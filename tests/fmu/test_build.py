@@ -569,14 +569,19 @@ def _new_enough(version):
 
 def test_debian_libpython_by_soname(private_unzipped, model, vrs, c_host):
     """No python3 on PATH: the standard soname (Debian's libpython3.11), asked through its own python3.11
-    first: with python3-numpy at the declared minimum it runs, with an older one (Debian 12's 1.24.2) it is
-    passed over, saying so."""
+    first: with python3-numpy at the declared minimum or later (Debian 12's 1.24.2) it runs and gives this
+    environment's numbers bit for bit, with an older one it is passed over, saying so."""
     have = _debian_numpy()
     require(have is not None,
             "Debian's libpython3.11 and python3-numpy are absent (apt-get install libpython3.11 python3-numpy)")
     proc = _c_host_run(c_host, private_unzipped, model, vrs, _clean_env(PATH="/nonexistent"))
     if _new_enough(have):
         assert proc.returncode == 0, proc.stderr
+        # the same numbers as in this environment's Python and numpy (another numpy, bit for bit)
+        here = _c_host_run(c_host, private_unzipped, model, vrs, _clean_env(QSSFMU_PYTHON=sys.executable,
+                                                                            PATH="/nonexistent"))
+        assert here.returncode == 0, here.stderr
+        assert proc.stdout.strip() and proc.stdout == here.stdout
     else:
         assert proc.returncode == 4, proc.stderr
         assert "soname /usr/bin/python3.11 (Python 3.11" in proc.stderr and f"has numpy {have}, older" in proc.stderr
