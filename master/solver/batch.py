@@ -2,11 +2,13 @@
 
 The setups' parameter records (:class:`~qsslap_vehicle.params.VehicleParams`, one per setup)
 go into a numba typed list; one numba entry function, compiled with ``parallel=True``, runs a
-``prange`` loop over the setups, two at a time, that calls the pass functions of
+``prange`` loop over the setups, four at a time, that calls the pass functions of
 :mod:`qsslap.solver.passes` with the very same compiled physics as the one-at-a-time native
-backend (:mod:`qsslap.solver.native`): the forward passes of the two setups run side by side in
-one loop (:func:`~qsslap.solver.passes.forward_pass_pair`, each step made of the same step
-functions as one setup's), the rest as for one setup.  No physics is written twice and every
+backend (:mod:`qsslap.solver.native`), compiled into the loop (:func:`.passes.inlined`): the
+forward passes of the four setups run side by side in one loop
+(:func:`~qsslap.solver.passes.forward_pass_quad`, each step made of the same step functions as
+one setup's; the last two or one: :func:`~qsslap.solver.passes.forward_pass_pair`, one setup's),
+the rest as for one setup.  No physics is written twice and every
 setup's profile is that of one setup alone, so every setup's lap time is bit-identical (``==``)
 to ``qsslap.simulate(vehicle.replace(changes), track)`` (tests/solver/test_pass_pairs.py);
 with ``kpis="full"`` the per-node arrays and KPI figures come from the very kernels
@@ -15,8 +17,11 @@ same :func:`qsslap.solver.kpis.kpis_from_values`, so they are identical too.
 
 These things make a batch cheaper than a loop of ``simulate`` calls, without changing a result:
 
-* two setups' forward passes side by side: each is one chain of dependent operations that keeps
-  the processor waiting; two chains fill each other's waits (about 1.5 times the speed);
+* the capability functions compiled into the loop (:func:`.passes.inlined`): a call passes the
+  whole parameter record by value, as costly as the physics (passes -30 %);
+* four setups' forward passes side by side: each is one chain of dependent operations that keeps
+  the processor waiting; four chains fill each other's waits (1.4 times the speed of one after
+  the other, with the physics inlined; 1.85 times);
 * the corner speed limit is a pure function of (curvature, grade), so it is evaluated once per
   distinct (curvature, grade) pair of the mesh and scattered to the nodes (the pairs are found
   once per sweep: :meth:`ParamsBuilder.mesh`);
@@ -58,8 +63,8 @@ SHIFT_KEY = "drivetrain.shift_speeds_mps"
 _FIXED_POWERTRAIN = frozenset(POWERTRAIN_KEYS + (SHIFT_KEY, "engine.kind"))
 
 
-#: setups per scheduling chunk of the parallel loop
-PARALLEL_CHUNK = 4
+#: groups of setups (four, or the last pair / one) per scheduling chunk of the parallel loop
+PARALLEL_CHUNK = 1
 
 #: one parallel loop at a time in the process: the loop runs without the GIL, and numba's
 #: ``workqueue`` threading layer (the one left where neither TBB nor OpenMP is installed) aborts
@@ -67,16 +72,17 @@ PARALLEL_CHUNK = 4
 _ONE_AT_A_TIME = threading.Lock()
 
 _corner = envelope.corner_speed_limit_mps
-_accel = envelope.accel_available_mps2
-_decel = envelope.decel_available_mps2
+_accel = kpi_kernels.accel_inlined  # envelope.accel_available_mps2, compiled into the loop
+_decel = kpi_kernels.decel_inlined
 _sure = envelope.decel_nonnegative  # the braking pass skips the steps it cannot lower
 
 
 def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_start, v_end, tol,
            max_sweeps, out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k):
-    """The setups loop (parallel with numba), two setups at a time: corner limits, the passes
-    (:func:`.passes.profile_closed_pair` / :func:`.passes.profile_open_pair`: their forward
-    passes side by side, the same profiles as one at a time) and the lap time per setup; with
+    """The setups loop (parallel with numba), four setups at a time (the last ones two or one at a
+    time): corner limits, the passes (:func:`.passes.profile_closed_quad` /
+    :func:`.passes.profile_open_quad`, ``*_pair``: their forward passes side by side, the same
+    profiles as one at a time) and the lap time per setup; with
     ``want_kpis`` also the per-node arrays and the KPI figures of :mod:`.kpis` (one row of
     ``out_k`` per setup, the very kernel ``simulate`` uses).
 
@@ -86,8 +92,37 @@ def _entry(plist, ku, gu, inv, s, kappa, kappa_cell, grade, closed, periodic, v_
     n_setups = len(plist)
     n = len(inv)
     width = n - 1 if want_kpis else 0  # the passes' queries, for the KPI stages to reuse
-    for j in _prange((n_setups + 1) // 2):
-        i = 2 * j
+    n_quads = n_setups // 4
+    rest = n_setups - 4 * n_quads  # the last 0-3 setups: a pair and / or one
+    for j in _prange(n_quads + (rest + 1) // 2):
+        if j < n_quads:
+            i = 4 * j
+            ps = (plist[i], plist[i + 1], plist[i + 2], plist[i + 3])
+            vlims = (_node_limits(ps[0], ku, gu, inv), _node_limits(ps[1], ku, gu, inv),
+                     _node_limits(ps[2], ku, gu, inv), _node_limits(ps[3], ku, gu, inv))
+            recs = ((np.empty((4, width)), np.empty((4, width))), (np.empty((4, width)), np.empty((4, width))),
+                    (np.empty((4, width)), np.empty((4, width))), (np.empty((4, width)), np.empty((4, width))))
+            if periodic:
+                starts = (np.argmin(vlims[0][:-1]), np.argmin(vlims[1][:-1]), np.argmin(vlims[2][:-1]),
+                          np.argmin(vlims[3][:-1]))
+                r = passes.profile_closed_quad(ps, _accel, _decel, _sure, s, kappa_cell, grade, vlims, starts, tol,
+                                               max_sweeps, recs)
+                vs = (r[0][0], r[1][0], r[2][0], r[3][0])
+                sw = (r[0][1], r[1][1], r[2][1], r[3][1])
+            else:
+                vs = passes.profile_open_quad(ps, _accel, _decel, _sure, s, kappa_cell, grade, vlims, v_start, v_end,
+                                              recs)
+                sw = (1, 1, 1, 1)
+            _finish(i, ps[0], s, kappa, kappa_cell, grade, closed, vs[0], vlims[0], sw[0], recs[0][0], recs[0][1],
+                    out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k)
+            _finish(i + 1, ps[1], s, kappa, kappa_cell, grade, closed, vs[1], vlims[1], sw[1], recs[1][0],
+                    recs[1][1], out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k)
+            _finish(i + 2, ps[2], s, kappa, kappa_cell, grade, closed, vs[2], vlims[2], sw[2], recs[2][0],
+                    recs[2][1], out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k)
+            _finish(i + 3, ps[3], s, kappa, kappa_cell, grade, closed, vs[3], vlims[3], sw[3], recs[3][0],
+                    recs[3][1], out_t, out_sweeps, out_ok, keep, out_v, out_vlim, want_kpis, out_k)
+            continue
+        i = 4 * n_quads + 2 * (j - n_quads)
         p = plist[i]
         vlim = _node_limits(p, ku, gu, inv)
         rec_fwd = np.empty((4, width))

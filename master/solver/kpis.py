@@ -52,11 +52,15 @@ VALUES = ("lap_time_s", "distance_m", "v_max_mps", "v_min_mps", "v_mean_nodes_mp
 CORNER_CURVATURE_1PM = 1.0 / 500.0
 N_VALUES = len(VALUES)
 
-_accel = envelope.accel_available_mps2
-_decel = envelope.decel_available_mps2
+#: the capabilities the passes ask at every step, compiled into the loops that call them
+#: (:func:`.passes.inlined`: the same functions, without the call); the batched solver's too
+accel_inlined = passes.inlined(envelope.accel_available_mps2, drive_force_N=passes.inlined(envelope.drive_force_N))
+decel_inlined = passes.inlined(envelope.decel_available_mps2)
+_accel = accel_inlined
+_decel = decel_inlined
 _powertrain = envelope.powertrain_state  # the halves of envelope.operating_point
 _control = envelope.control_state
-_pedals = envelope.pedal_state  # control_state without the grip used (a channel only)
+_pedals = passes.inlined(envelope.pedal_state)  # control_state without the grip used (a channel only)
 _gear_index = powertrain.gear_index
 _resistance = envelope.resistance_N
 _drag = aero.drag_force_N

@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from qsslap_vehicle._jit import ENABLED
 from qsslap_vehicle._jit import loop_kernel as kernel
 
 # the numerics' parameters (what simulate and the batched solver run the passes with)
@@ -31,6 +32,31 @@ OPTIMUMLAP_DS_M = 0.25  #: OptimumLap 1.0.5's spacing on its endurance tracks [m
 OPTIMUMLAP_START_MPS = 1.0  #: OptimumLap starts open tracks at 1 m/s
 TOL = 1e-12  #: a closed lap's sweeps stop where its start speed changes by at most this share (of max(v, 1 m/s))
 MAX_SWEEPS = 200  #: the most sweeps of a closed lap
+
+
+def inlined(func, **callees):
+    """``func``, a physics function of :mod:`qsslap_vehicle` (a ``kernel``), compiled into the
+    numba functions that call it at numba's own level (``inline="always"``), with the kernels
+    named in ``callees`` (name -> an :func:`inlined` copy) compiled into it likewise.
+
+    The same source, the same operations in the same order (no fast-math: the same values, bit
+    for bit); only the call is gone.  It matters for the capability functions the passes and the
+    KPI stages call at every step: a call passes the whole parameter record
+    (:class:`~qsslap_vehicle.params.VehicleParams`, some sixty values) by value, which costs as
+    much as the arithmetic, and LLVM leaves ``drive_force_N`` (engine force and traction limit)
+    out of line.  A name ``func`` does not call is ignored.  Without numba: ``func`` itself.
+    """
+    if not ENABLED:  # pragma: no cover - QSSLAP_JIT=0
+        return func
+    import types
+
+    from numba.extending import register_jitable
+
+    scope = dict(func.__globals__)
+    scope.update({k: f for k, f in callees.items() if k in func.__code__.co_names})
+    copy = types.FunctionType(func.__code__, scope, func.__name__, func.__defaults__, func.__closure__)
+    copy.__qualname__, copy.__doc__ = func.__qualname__, func.__doc__
+    return register_jitable(inline="always", _nrt=False, error_model="numpy")(copy)
 
 
 @kernel
@@ -124,6 +150,64 @@ def forward_pass_pair(p, q, accel, s, kappa_cell, grade, vlim, v0, rec, s_q, kap
         v[i + 1] = min(end_speed(v[i], a2, h), vlim[i + 1])
         w[i + 1] = min(end_speed(w[i], b2, h_q), vlim_q[i + 1])
     return v, w
+
+
+@kernel
+def forward_pass_quad(p0, p1, p2, p3, accel, s0, k0, g0, l0, r0, s1, k1, g1, l1, r1, s2, k2, g2, l2, r2, s3, k3, g3,
+                      l3, r3):
+    """:func:`forward_pass_rec` of four setups at once, setup ``j`` (``pj``) on its own arrays
+    (``sj``, ``kj``, ``gj``, ``lj``: distances, step curvatures, grades, corner limits, all of one
+    length; ``rj`` its queries as in :func:`forward_pass_rec`), each from ``lj[0]``, in one loop.
+
+    As :func:`forward_pass_pair`: each setup's steps are those of :func:`forward_pass_rec` (the
+    same functions of the same values, the same profile bit for bit); four independent chains
+    of dependent operations keep the processor's units busier than two (the batched solver,
+    with the physics compiled into the loop: about 1.3 times the speed of pairs).
+    Returns ``(v0, v1, v2, v3)``.
+    """
+    n = len(s0)
+    keep0 = r0.shape[1] > 0
+    keep1 = r1.shape[1] > 0
+    keep2 = r2.shape[1] > 0
+    keep3 = r3.shape[1] > 0
+    v0 = np.empty(n)
+    v1 = np.empty(n)
+    v2 = np.empty(n)
+    v3 = np.empty(n)
+    v0[0] = l0[0]
+    v1[0] = l1[0]
+    v2[0] = l2[0]
+    v3[0] = l3[0]
+    for i in range(n - 1):
+        h0 = s0[i + 1] - s0[i]
+        h1 = s1[i + 1] - s1[i]
+        h2 = s2[i + 1] - s2[i]
+        h3 = s3[i + 1] - s3[i]
+        a0 = accel(p0, v0[i], k0[i], g0[i])
+        a1 = accel(p1, v1[i], k1[i], g1[i])
+        a2 = accel(p2, v2[i], k2[i], g2[i])
+        a3 = accel(p3, v3[i], k3[i], g3[i])
+        m0 = midpoint_speed(v0[i], a0, h0)
+        m1 = midpoint_speed(v1[i], a1, h1)
+        m2 = midpoint_speed(v2[i], a2, h2)
+        m3 = midpoint_speed(v3[i], a3, h3)
+        b0 = accel(p0, m0, k0[i], g0[i])
+        b1 = accel(p1, m1, k1[i], g1[i])
+        b2 = accel(p2, m2, k2[i], g2[i])
+        b3 = accel(p3, m3, k3[i], g3[i])
+        if keep0:
+            _keep(r0, i, v0[i], a0, m0, b0)
+        if keep1:
+            _keep(r1, i, v1[i], a1, m1, b1)
+        if keep2:
+            _keep(r2, i, v2[i], a2, m2, b2)
+        if keep3:
+            _keep(r3, i, v3[i], a3, m3, b3)
+        v0[i + 1] = min(end_speed(v0[i], b0, h0), l0[i + 1])
+        v1[i + 1] = min(end_speed(v1[i], b1, h1), l1[i + 1])
+        v2[i + 1] = min(end_speed(v2[i], b2, h2), l2[i + 1])
+        v3[i + 1] = min(end_speed(v3[i], b3, h3), l3[i + 1])
+    return v0, v1, v2, v3
 
 
 @kernel
@@ -232,6 +316,35 @@ def profile_closed_pair(p, q, accel, decel, sure, s, kappa_cell, grade, vlim, vl
 
 
 @kernel
+def profile_closed_quad(ps, accel, decel, sure, s, kappa_cell, grade, vlims, starts, tol, max_sweeps, recs):
+    """:func:`profile_closed_rec` of four setups ``ps`` (a tuple of four records; ``vlims``,
+    ``starts`` and ``recs`` (forward, braking) likewise, one per setup) on one mesh: their first
+    sweeps' forward passes run side by side (:func:`forward_pass_quad`), the rest as for one
+    setup.  The same profiles, bit for bit.  Returns ``((v, sweeps) x 4)``."""
+    n = len(s)
+    i0, s0, k0, g0, l0 = rotated(s, kappa_cell, grade, vlims[0], starts[0])
+    i1, s1, k1, g1, l1 = rotated(s, kappa_cell, grade, vlims[1], starts[1])
+    i2, s2, k2, g2, l2 = rotated(s, kappa_cell, grade, vlims[2], starts[2])
+    i3, s3, k3, g3, l3 = rotated(s, kappa_cell, grade, vlims[3], starts[3])
+    f0, b0 = _sweep_records(n, recs[0][0].shape[1] > 0)
+    f1, b1 = _sweep_records(n, recs[1][0].shape[1] > 0)
+    f2, b2 = _sweep_records(n, recs[2][0].shape[1] > 0)
+    f3, b3 = _sweep_records(n, recs[3][0].shape[1] > 0)
+    v0, v1, v2, v3 = l0, l1, l2, l3
+    if max_sweeps >= 1:
+        v0, v1, v2, v3 = forward_pass_quad(ps[0], ps[1], ps[2], ps[3], accel, s0, k0, g0, l0, f0, s1, k1, g1, l1, f1,
+                                           s2, k2, g2, l2, f2, s3, k3, g3, l3, f3)
+    v0, e0, n0 = closed_sweeps(ps[0], accel, decel, sure, s0, k0, g0, l0, v0, tol, max_sweeps, f0, b0)
+    v1, e1, n1 = closed_sweeps(ps[1], accel, decel, sure, s1, k1, g1, l1, v1, tol, max_sweeps, f1, b1)
+    v2, e2, n2 = closed_sweeps(ps[2], accel, decel, sure, s2, k2, g2, l2, v2, tol, max_sweeps, f2, b2)
+    v3, e3, n3 = closed_sweeps(ps[3], accel, decel, sure, s3, k3, g3, l3, v3, tol, max_sweeps, f3, b3)
+    return ((unrotated(v0, e0, i0, f0, b0, recs[0][0], recs[0][1]), n0),
+            (unrotated(v1, e1, i1, f1, b1, recs[1][0], recs[1][1]), n1),
+            (unrotated(v2, e2, i2, f2, b2, recs[2][0], recs[2][1]), n2),
+            (unrotated(v3, e3, i3, f3, b3, recs[3][0], recs[3][1]), n3))
+
+
+@kernel
 def rotated(s, kappa_cell, grade, vlim, start):
     """The closed lap's arrays rotated to begin at node ``start``: ``(idx, s, kappa_cell, grade,
     vlim)``, ``idx[j]`` the original node of rotated node j (the distances re-accumulated from
@@ -312,6 +425,33 @@ def profile_open_pair(p, q, accel, decel, sure, s, kappa_cell, grade, vlim, vlim
                              vlim_q, v_start, rec_fwd_q)
     return (backward_pass_rec(p, decel, sure, s, kappa_cell, grade, v, v_end, rec_bwd),
             backward_pass_rec(q, decel, sure, s, kappa_cell, grade, w, v_end, rec_bwd_q))
+
+
+@kernel
+def profile_open_quad(ps, accel, decel, sure, s, kappa_cell, grade, vlims, v_start, v_end, recs):
+    """:func:`profile_open_rec` of four setups on one mesh (``ps``, ``vlims``, ``recs``: one per
+    setup, as :func:`profile_closed_quad`), their forward passes side by side
+    (:func:`forward_pass_quad`).  Returns the four profiles."""
+    l0 = _capped_start(vlims[0], v_start)
+    l1 = _capped_start(vlims[1], v_start)
+    l2 = _capped_start(vlims[2], v_start)
+    l3 = _capped_start(vlims[3], v_start)
+    v0, v1, v2, v3 = forward_pass_quad(ps[0], ps[1], ps[2], ps[3], accel, s, kappa_cell, grade, l0, recs[0][0], s,
+                                       kappa_cell, grade, l1, recs[1][0], s, kappa_cell, grade, l2, recs[2][0], s,
+                                       kappa_cell, grade, l3, recs[3][0])
+    return (backward_pass_rec(ps[0], decel, sure, s, kappa_cell, grade, v0, v_end, recs[0][1]),
+            backward_pass_rec(ps[1], decel, sure, s, kappa_cell, grade, v1, v_end, recs[1][1]),
+            backward_pass_rec(ps[2], decel, sure, s, kappa_cell, grade, v2, v_end, recs[2][1]),
+            backward_pass_rec(ps[3], decel, sure, s, kappa_cell, grade, v3, v_end, recs[3][1]))
+
+
+@kernel
+def _capped_start(vlim, v_start):
+    """``vlim`` with its first entry min(``v_start``, vlim[0]): the forward pass's start (:func:`forward_pass_quad`
+    starts each setup from its limits' first entry)."""
+    out = vlim.copy()
+    out[0] = min(v_start, vlim[0])
+    return out
 
 
 @kernel
