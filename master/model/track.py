@@ -228,9 +228,15 @@ class Track:
     def _meshes(self) -> dict:
         return {}
 
+    @functools.cached_property
+    def _segment_table(self):
+        """The segments as arrays, once per track (it is immutable): :func:`segment_table`."""
+        return segment_table(self)
+
     def __getstate__(self):  # a pickled track (a Dask task's) travels without the meshes it keeps
         state = dict(self.__dict__)
         state.pop("_meshes", None)
+        state.pop("_segment_table", None)
         return state
 
 
@@ -315,6 +321,45 @@ def check_ds(ds, argument="ds") -> float:
     return float(ds)
 
 
+@dataclass(frozen=True)
+class SegmentTable:
+    """A track's segments as arrays (slivers merged: :func:`_merge_slivers`), what
+    :func:`mesh_segments` cuts: lengths [m], signed curvatures [1/m] (each ``Segment.curvature_1pm``),
+    radii [m], directions, the tightest curvature of the slivers merged at each boundary, and the
+    track's length [m] (``math.fsum`` of the original lengths, as :attr:`Track.length`)."""
+
+    length_m: np.ndarray
+    curvature_1pm: np.ndarray
+    radius_m: np.ndarray
+    direction: np.ndarray
+    slivers: dict
+    total_m: float
+
+
+def segment_table(track: Track) -> SegmentTable:
+    """:class:`SegmentTable` of ``track``'s segments: one pass over them in Python, the rest in numpy
+    (the curvature ``direction / radius``, 0 on a straight, as ``Segment.curvature_1pm`` computes it:
+    the same IEEE division)."""
+    from operator import attrgetter
+
+    raw = track.segments
+    n = len(raw)
+    lengths = np.fromiter(map(attrgetter("length_m"), raw), float, n)
+    total = math.fsum(lengths.tolist())
+    if np.all(lengths >= MIN_SEGMENT_M):  # the usual case: no sliver to merge
+        segs, slivers = raw, {}
+    else:
+        segs, slivers = _merge_slivers(track)
+        n = len(segs)
+        lengths = np.fromiter(map(attrgetter("length_m"), segs), float, n)
+    radius = np.fromiter(map(attrgetter("radius_m"), segs), float, n)
+    direction = np.fromiter(map(attrgetter("direction"), segs), float, n)
+    arc = radius != 0.0
+    kap = np.zeros(n)
+    np.divide(direction, radius, out=kap, where=arc)
+    return SegmentTable(lengths, kap, radius, direction, slivers, total)
+
+
 def mesh_segments(track: Track, ds: float) -> Mesh:
     """Default mesh: each segment in ceil(L/ds) equal steps, nodes on every boundary.
 
@@ -323,14 +368,14 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
     linearly into the next (node and step curvatures follow the blended radius).
     """
     ds = check_ds(ds)
-    check_mesh_size(track.length, ds)
-    segs, slivers = _merge_slivers(track)
-    lengths = np.array([g.length_m for g in segs])
-    kap = np.array([g.curvature_1pm for g in segs])
+    table = track._segment_table
+    check_mesh_size(table.total_m, ds)
+    lengths, kap, slivers = table.length_m, table.curvature_1pm, table.slivers
+    n_segs = len(lengths)
     counts = np.maximum(1, _step_counts(lengths, ds))
     starts = np.concatenate(([0.0], np.cumsum(lengths)))
     bounds = np.concatenate(([0], np.cumsum(counts)))
-    seg_of_cell = np.repeat(np.arange(len(segs)), counts)
+    seg_of_cell = np.repeat(np.arange(n_segs), counts)
     j = np.arange(bounds[-1]) - bounds[seg_of_cell]  # step index within its segment
     h = lengths / counts
     s = np.empty(bounds[-1] + 1)
@@ -342,8 +387,8 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
     node_k[:-1] = cell_k
     node_k[-1] = kap[-1]
     if track.blend_radii:
-        radius = np.array([g.radius_m for g in segs])
-        direction = np.array([g.direction for g in segs])
+        radius = table.radius_m
+        direction = table.direction
         nxt_r = np.append(radius[1:], 0.0)
         blend = (direction != 0) & (np.append(direction[1:], 0) == direction)
         cells = blend[seg_of_cell]
@@ -360,7 +405,7 @@ def mesh_segments(track: Track, ds: float) -> Mesh:
         left[0], right[-1] = right[0], left[-1]
     node_k[bounds] = np.where(np.abs(left) >= np.abs(right), left, right)
     for b, k_sliver in slivers.items():  # a merged sliver: its curvature where it was, if tighter
-        at = (0, len(s) - 1) if track.closed and b in (0, len(segs)) else (bounds[b],)
+        at = (0, len(s) - 1) if track.closed and b in (0, n_segs) else (bounds[b],)
         for i in at:
             if abs(k_sliver) > abs(node_k[i]):
                 node_k[i] = k_sliver
