@@ -164,10 +164,11 @@ class ParquetStore:
                 continue
             if not (f.name.startswith("part-") and f.name.endswith(".parquet")):
                 raise _broken(f, "is not a part file of a sweep (part-*.parquet)")
-            t = _read_parquet(f)
+            t = _read_parquet(f, columns=("setup", "error"))  # a part's other columns are not read here
+            names = _column_names(f)
             if self.columns is None:
-                self.columns = t.column_names
-            elif t.column_names != self.columns:
+                self.columns = names
+            elif names != self.columns:
                 raise _broken(f, "columns differ from the other part files'")
             self._setups(f, t, done)
         return done - self.retry
@@ -203,16 +204,14 @@ class ParquetStore:
                                                  f"the same sweep again to resume)") from None
 
     def finish(self):
-        import pandas as pd
-
+        """Merge the part files into OUT, in setup order, one setup once (:func:`_latest`), a window of
+        :data:`MERGE_WINDOW` setups at a time: memory stays bounded however many setups the sweep has
+        (each window a row group of OUT; a part is read once per window its setups reach)."""
         if not self.parts.exists():
             return
         files = sorted(self.parts.glob("part-*.parquet"))
-        df = pd.concat([pd.read_parquet(f) for f in files], ignore_index=True) if files else pd.DataFrame()
-        if len(df):
-            df = _latest(df)
         try:
-            atomic_write(self.path, lambda f: df.to_parquet(f, index=False), "the sweep table")
+            atomic_write(self.path, lambda f: _merge_parts(files, f), "the sweep table")
         except WriteError as exc:
             raise StoppedError(self.path, None, f"cannot merge the part files ({exc.reason}); they are "
                                                 f"kept in {self.parts} (run the same sweep again)") from None
@@ -221,13 +220,94 @@ class ParquetStore:
         self.parts.rmdir()
 
 
-def _read_parquet(path):
+def _read_parquet(path, columns=None):
+    """The Parquet file ``path`` as a pyarrow Table (``columns``: only those of them it has), or the
+    "not a readable Parquet file" refusal naming it."""
     import pyarrow.parquet as pq
 
     try:
+        if columns is not None:
+            names = pq.read_schema(path).names
+            return pq.read_table(path, columns=[c for c in columns if c in names])
         return pq.read_table(path)
     except Exception as exc:  # noqa: BLE001 - ArrowInvalid, OSError, ...: the file is not Parquet
         raise _broken(path, f"is not a readable Parquet file ({' '.join(str(exc).split())[:120]})") from None
+
+
+def _column_names(path) -> list:
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_schema(path).names
+    except Exception as exc:  # noqa: BLE001 - as _read_parquet
+        raise _broken(path, f"is not a readable Parquet file ({' '.join(str(exc).split())[:120]})") from None
+
+
+#: setups per window of the merge of a Parquet sweep's part files (:meth:`ParquetStore.finish`): about
+#: 50 MB of rows in memory at a time
+MERGE_WINDOW = 65_536
+
+
+def _merged_schema(files):
+    """One schema for the part files' columns (the same names, checked by ``done``): a column whose
+    types differ between parts (whole numbers in one, floats or nulls in another) becomes float64,
+    or text where it is not numbers in every part, as ``pandas.concat`` made them."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    schemas = [pq.read_schema(f) for f in files]
+    fields = []
+    for name in schemas[0].names:
+        types = {s.field(name).type for s in schemas} - {pa.null()}
+        if len(types) == 1:
+            t = types.pop()
+        elif not types:
+            t = pa.null()
+        elif all(pa.types.is_integer(t) or pa.types.is_floating(t) or pa.types.is_boolean(t) for t in types):
+            t = pa.float64()
+        else:
+            t = pa.string()
+        fields.append(pa.field(name, t))
+    return pa.schema(fields)
+
+
+def _merge_parts(files, f):
+    """Write the rows of the part files ``files`` to the open binary file ``f`` as one Parquet table,
+    in setup order, a setup once (its latest row that is not an environment error: :func:`_latest`),
+    :data:`MERGE_WINDOW` setups at a time."""
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    if not files:
+        pd.DataFrame().to_parquet(f, index=False)
+        return
+    spans = []
+    for path in files:
+        setups = _read_parquet(path, columns=("setup",)).column("setup")
+        if len(setups):
+            spans.append((pc.min(setups).as_py(), pc.max(setups).as_py(), path))
+    schema = _merged_schema(files)
+    writer = pq.ParquetWriter(f, schema)
+    try:
+        top = max((hi for _, hi, _ in spans), default=-1)
+        for lo in range(0, top + 1, MERGE_WINDOW):
+            hi = lo + MERGE_WINDOW
+            pieces = []
+            for first, last, path in spans:
+                if last < lo or first >= hi:
+                    continue
+                t = _read_parquet(path)
+                s = t.column("setup")
+                pieces.append(t.filter(pc.and_(pc.greater_equal(s, lo), pc.less(s, hi))).to_pandas())
+            if pieces:
+                df = _latest(pd.concat(pieces, ignore_index=True))
+                writer.write_table(pa.Table.from_pandas(df, schema=schema, preserve_index=False, safe=False))
+        if not spans:  # parts without rows: an empty table of the parts' columns
+            writer.write_table(schema.empty_table())
+    finally:
+        writer.close()
 
 
 def _add(done: set, retry: set, i: int, env: bool, path, where: str):
