@@ -128,7 +128,8 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
     on_chunk : callable, optional
         Called with each chunk's rows (a list of dicts) after they are written.
     announce : bool, default False
-        Print the count and an estimated run time on stderr before the first chunk.
+        Print the count on stderr before the first chunk and, once the rate after the warm-up is
+        measured, the time left at that rate (:class:`Pace`).
 
     Returns
     -------
@@ -149,17 +150,13 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
     pending = np.array([i for i in range(n) if i not in done], dtype=np.int64)
     _check_chunk(chunk)
     size = chunk or (256 if target.batched else 16)
-    t0 = time.perf_counter()
-    columns = table_columns(vehicle, target, keys) if store.columns is None or announce else None
-    per_setup = time.perf_counter() - t0
     if store.columns is None:
-        store.columns = columns
-    if announce:
-        workers = getattr(runner, "n_workers", 1) if runner is not None else 1
-        print(f"qsslap: sweep: {n:,} setups, {len(done):,} already in {out.name}, {len(pending):,} to run "
-              f"(about {_duration(len(pending) * per_setup / max(workers, 1))}, from one setup's time)",
+        store.columns = table_columns(vehicle, target, keys)
+    if announce:  # no time yet: the first setups' time is mostly compiling or loading the solver
+        print(f"qsslap: sweep: {n:,} setups, {len(done):,} already in {out.name}, {len(pending):,} to run",
               file=sys.stderr, flush=True)
     bar = _progress(n, len(done), progress)
+    pace = Pace(len(pending))
     pause_after = _pause_after()
     count = 0
 
@@ -168,6 +165,9 @@ def run_sweep(vehicle, target: Target, keys, table, out, *, chunk=None, progress
         store.write(rows)
         count += len(rows)
         bar.update(len(rows))
+        said = pace.update(len(rows))
+        if said and announce:
+            print(f"qsslap: sweep: {said}", file=sys.stderr, flush=True)
         if on_chunk:
             on_chunk(rows)
         if pause_after is not None and count >= pause_after:
@@ -227,6 +227,42 @@ def _run_batched(vehicle, target, keys, table, parts, threads, written):
             finish(ahead)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
+
+
+class Pace:
+    """The time a sweep has left, from the rate measured after its warm-up, said once.
+
+    The first chunk written is the warm-up (compiling or loading the solver, starting Dask
+    workers, meshing): not a rate.  From then on, once at least ``min_rows`` setups and
+    ``min_s`` seconds are measured, :meth:`update` returns the rate and the time left at it
+    (``"1,234 setups/s after warm-up: about 3 min left"``) once, where that time is at least
+    ``min_left_s`` (a sweep about to end is not worth an estimate); else None.  ``clock``: seconds.
+    """
+
+    def __init__(self, total, *, min_rows=1, min_s=2.0, min_left_s=10.0, clock=time.perf_counter):
+        self.total, self.min_rows, self.min_s, self.min_left_s, self.clock = total, min_rows, min_s, min_left_s, clock
+        self.done = 0
+        self.start = None  #: (time, setups done) at the end of the warm-up
+        self.said = False
+
+    def update(self, rows):
+        """``rows`` more setups written: the estimate to say now, or None."""
+        now = self.clock()
+        self.done += rows
+        if self.start is None:
+            self.start = (now, self.done)
+            return None
+        if self.said:
+            return None
+        elapsed, measured = now - self.start[0], self.done - self.start[1]
+        if measured < self.min_rows or elapsed < self.min_s or elapsed <= 0.0:
+            return None
+        self.said = True
+        rate = measured / elapsed
+        left = (self.total - self.done) / rate
+        if left < self.min_left_s:
+            return None
+        return f"{rate:,.0f} setups/s after warm-up: about {_duration(left)} left"
 
 
 def _duration(seconds: float) -> str:
@@ -332,10 +368,10 @@ def sweep(vehicle, target, params, output, *, samples=None, method="random", see
 
     This is the ``qsslap sweep`` command as a function, its flags as keyword arguments named as in
     the rest of the API. Every argument is checked, and every swept parameter's extreme values
-    against the schema, before any setup runs; the count, the setups already in the output and an
-    estimated run time are printed on stderr first. The output is locked for the whole sweep
-    (``OUT.lock``), appended to chunk by chunk (each chunk fsync'd) and resumed by the same call
-    (docs/sweeps.md).
+    against the schema, before any setup runs; the count and the setups already in the output are
+    printed on stderr, then, once measured after the warm-up, the rate and the time left at it. The
+    output is locked for the whole sweep (``OUT.lock``), appended to chunk by chunk (each chunk
+    fsync'd) and resumed by the same call (docs/sweeps.md).
 
     Parameters
     ----------

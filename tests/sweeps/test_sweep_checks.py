@@ -116,8 +116,9 @@ def test_a_missing_competition_file_is_refused_before_the_sweep(tmp_path, capsys
     assert list(tmp_path.iterdir()) == []
 
 
-def test_the_count_and_estimate_are_printed_up_front(tmp_path, capsys):
+def test_the_count_is_printed_up_front_and_a_short_sweep_gets_no_estimate(tmp_path, capsys):
     code, _, err = run_cli(capsys, "sweep", RS8, SKIDPAD, "-p", "mass_kg=240:260:5", "--kpis", "time", "-o",
                            tmp_path / "s.csv")
     assert code == 0
-    assert "qsslap: sweep: 5 setups, 0 already in s.csv, 5 to run (about" in err
+    assert "qsslap: sweep: 5 setups, 0 already in s.csv, 5 to run\n" in err
+    assert "about" not in err  # no time from the first setup's (compiling) time, none for a sweep this short
