@@ -54,6 +54,22 @@ def work_chunk(token, spec, indices, rows, threads=1):
     return evaluate_chunk(vehicle, target, keys, indices, rows, threads=threads, builder=builder)
 
 
+_TLS_HINT = ("set DASK_DISTRIBUTED__COMM__TLS__CA_FILE, DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT and "
+             "DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY (PEM files; or distributed.comm.tls in dask's config), "
+             "see docs/sweeps.md")
+
+
+def _check_tls_settings():
+    """A ``tls://`` scheduler needs the client's TLS files in dask's configuration (the environment's
+    ``DASK_DISTRIBUTED__COMM__TLS__*`` or dask's config file): else one clear refusal, before connecting."""
+    import dask
+
+    tls = dask.config.get("distributed.comm.tls", default={}) or {}
+    client = tls.get("client") or {}
+    if not tls.get("ca-file") or not client.get("cert"):
+        raise ArgumentError("scheduler", f"a tls:// scheduler needs the client's certificate: {_TLS_HINT}")
+
+
 class DaskRunner:
     """Runs a sweep's chunks on a Dask cluster: a new local one (``workers``) or a running one (``scheduler``).
 
@@ -89,10 +105,15 @@ class DaskRunner:
         self.cluster = None
         self.threads = int(threads_per_worker)
         if scheduler:
+            if str(scheduler).startswith("tls://"):
+                _check_tls_settings()
             try:
                 self.client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError) as exc:
                 raise ArgumentError("scheduler", f"cannot reach {scheduler} ({exc})") from None
+            except (TypeError, ValueError) as exc:  # dask's word for TLS settings it cannot use
+                raise ArgumentError("scheduler", f"cannot connect to {scheduler} with dask's TLS settings "
+                                                 f"({' '.join(str(exc).split())[:160]}); {_TLS_HINT}") from None
         else:
             if workers is None or workers < 1:
                 raise ArgumentError("workers", f"must be >= 1, got {workers}")
