@@ -209,9 +209,14 @@ class ParquetStore:
         (each window a row group of OUT; a part is read once per window its setups reach)."""
         if not self.parts.exists():
             return
+        import pandas as pd
+
         files = sorted(self.parts.glob("part-*.parquet"))
         try:
-            atomic_write(self.path, lambda f: _merge_parts(files, f), "the sweep table")
+            if files:
+                atomic_write(self.path, lambda f: _merge_parts(files, f), "the sweep table")
+            else:
+                atomic_write(self.path, lambda f: pd.DataFrame().to_parquet(f, index=False), "the sweep table")
         except WriteError as exc:
             raise StoppedError(self.path, None, f"cannot merge the part files ({exc.reason}); they are "
                                                 f"kept in {self.parts} (run the same sweep again)") from None
@@ -280,9 +285,6 @@ def _merge_parts(files, f):
     import pyarrow.compute as pc
     import pyarrow.parquet as pq
 
-    if not files:
-        pd.DataFrame().to_parquet(f, index=False)
-        return
     spans = []
     for path in files:
         setups = _read_parquet(path, columns=("setup",)).column("setup")
