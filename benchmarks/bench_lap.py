@@ -11,7 +11,9 @@ each from a fresh copy of the Track (``dataclasses.replace``), so the mesh is bu
 every timed call; beside the plain-Python per-node loops of the same algorithm (the very same
 pass and KPI functions and physics, not compiled: ``qsslap.solver.passes``,
 ``qsslap.solver.kpis``), measured in the same run, with the mesh also built inside, and their
-ratio.  Targets: lap_time <= 1.5 ms, kpis <= 2 ms, with the mesh built inside.
+ratio.  Targets: lap_time <= 1.5 ms, kpis <= 2 ms, with the mesh built inside; building the mesh of a fresh
+track <= 0.3 ms, and a lap with its mesh built <= 1.5 x the passes alone (a lap call in a fresh process:
+the track copies are made before the timing, so their own checks are not counted).
 Then the same calls on one Track, which keeps its mesh (``Track.mesh``): a loop over setups on
 one track meshes it once.
 
@@ -106,13 +108,18 @@ def main(argv=None):
     bad = [k for k in ref_kpis if not abs(k_plain[k] - ref_kpis[k]) <= 1e-12 * abs(ref_kpis[k])]
     assert not bad, f"plain-Python KPIs differ: {bad}"
 
-    def fresh():  # a copy of the track: it keeps no mesh yet
-        return dataclasses.replace(track)
+    # copies of the track, made before the timing (a copy's own checks of its segments are not the
+    # mesh): each keeps no mesh and no segment table yet, as a track just loaded in a fresh process
+    copies = [dataclasses.replace(track) for _ in range(7 * args.repeat + 8)]
+
+    def fresh():
+        return copies.pop()
 
     rows = [
         ("simulate(...).lap_time", lambda: qsslap.simulate(car, fresh(), ds=ds).lap_time, plain_lap, 1.5),
         ("simulate(...).kpis", lambda: qsslap.simulate(car, fresh(), ds=ds).kpis, plain_kpis, 2.0),
         ("simulate(...).channels", lambda: qsslap.simulate(car, fresh(), ds=ds).channels, None, None),
+        ("Track.mesh(ds) of a fresh track", lambda: fresh().mesh(ds), None, 0.3),
         ("  .lap_time, the mesh kept", lambda: qsslap.simulate(car, track, ds=ds).lap_time, None, None),
         ("  .kpis, the mesh kept", lambda: qsslap.simulate(car, track, ds=ds).kpis, None, None),
         ("  .channels, the mesh kept", lambda: qsslap.simulate(car, track, ds=ds).channels, None, None),
@@ -133,10 +140,16 @@ def main(argv=None):
         if plain_f is not None:
             p_min, p_med = plain[i]
             line += f"   {p_min * 1e3:13.1f} ms {p_med * 1e3:8.1f}   {p_min / f_min:5.0f}x"
+        elif target is not None:
+            line += " " * 43
+        if target is not None:
             line += f"  <= {target} ms: {'met' if f_min <= target * 1e-3 else 'NOT met'}"
         print(line)
     s_min, s_med = fast[-1]
     print(f"{'  the three passes alone (no mesh)':34s} {s_min * 1e3:9.3f} ms {s_med * 1e3:8.3f}")
+    ratio = fast[0][0] / s_min
+    print(f"a lap with its mesh built (a fresh track) / the passes alone: {ratio:.2f}x (min; median "
+          f"{fast[0][1] / s_med:.2f}x), target <= 1.5x: {'met' if ratio <= 1.5 else 'NOT met'}")
     return 0
 
 
