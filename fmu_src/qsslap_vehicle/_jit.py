@@ -101,6 +101,20 @@ if ENABLED:
         return lambda condition, a, b: np.where(condition, a, b)
 
 
+def all_within(x, tol):
+    """True where every ``|x| <= tol`` (numpy arrays or scalars); compiled for scalars as one comparison."""
+    return bool(np.all(np.abs(x) <= tol))
+
+
+if ENABLED:
+
+    @overload(all_within)
+    def _all_within_compiled(x, tol):
+        if isinstance(x, types.Float):
+            return lambda x, tol: abs(x) <= tol
+        return lambda x, tol: np.all(np.abs(x) <= tol)
+
+
 def cos(x):
     """``np.cos(x)``; compiled for scalars with ``cos(0) = 1`` taken without the call (a flat
     track's grade is 0 at every node: the same value, exactly, for a fraction of the cost)."""

@@ -24,6 +24,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import loadtransfer
 from ._jit import cos, kernel, select, sin
 from .aero import downforce_per_speed2_kgpm, drag_force_N
 from .params import G_MPS2
@@ -38,8 +39,11 @@ def corner_speed_limit_mps(p, curvature_1pm, grade_rad):
     With Fz = m g cos(grade) + k_a v^2 and mu_lat linear in Fz this is a quadratic in v^2,
     solved exactly (without load sensitivity it reduces to
     v = sqrt(mu g R / (1 - mu k_a R / m))).  Capped at the top speed, also on straights and
-    where downforce outgrows the lateral demand (no root).
+    where downforce outgrows the lateral demand (no root).  The load-transfer model: the smaller of
+    its axles' closed forms (:func:`.loadtransfer.corner_speed_limit_mps`).
     """
+    if p.load_transfer:
+        return loadtransfer.corner_speed_limit_mps(p, curvature_1pm, grade_rad)
     kappa = np.abs(curvature_1pm)
     ka = downforce_per_speed2_kgpm(p)
     f0 = p.mass_kg * G_MPS2 * cos(grade_rad)
@@ -196,8 +200,11 @@ def pedal_state(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
 
 @kernel
 def grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
-    """``grip_used`` of :func:`operating_point`: the combined friction use."""
+    """``grip_used`` of :func:`operating_point`: the combined friction use (the load-transfer model: of
+    its more used axle, :func:`.loadtransfer.grip_used`)."""
     f_wheel, _ = wheel_forces_N(p, v_mps, grade_rad, ax_mps2)
+    if p.load_transfer:
+        return loadtransfer.grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2, f_wheel)
     fz = normal_load_N(p, v_mps, grade_rad)
     fx_max = np.maximum(mu_long(p, fz), 0.0) * fz * select(f_wheel > 0.0, p.driven_weight_fraction, 1.0)
     ay = v_mps * v_mps * np.abs(curvature_1pm)

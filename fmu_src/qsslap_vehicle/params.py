@@ -51,3 +51,15 @@ class VehicleParams(NamedTuple):
     battery_energy_J: float = 0.0  #: usable battery energy (0 = not given)
     regen_efficiency: float = 0.0  #: driven wheels' braking energy to the battery (0 = off)
     regen_power_limit_W: float = np.inf  #: cap on regenerated power at the battery; inf = none
+    # the load-transfer model (defaults: the point mass; :mod:`.loadtransfer`)
+    load_transfer: float = 0.0  #: 1.0 = model "load_transfer", 0.0 = the point mass
+    wheelbase_m: float = 1.55
+    front_weight_fraction: float = 0.5  #: static front axle share w_f
+    cg_height_m: float = 0.0
+    track_front_m: float = 1.2
+    track_rear_m: float = 1.2
+    lltd_front: float = 0.5  #: front share of the roll moment
+    aero_balance_front: float = 0.5  #: front share of the downforce
+    drive_layout: float = 0.0  #: 0 = RWD, 1 = FWD, 2 = AWD
+    brake_bias_front: float = 0.0  #: fixed front braking share; 0 = ideal
+    ellipse_exponent: float = 2.0

@@ -27,13 +27,29 @@ class Key(NamedTuple):
     #: with ``reason``); the FMU's ``min`` stays ``low``
     floor: float | None = None
     reason: str = ""  #: why ``floor`` (and ``high`` where it is tighter than physics needs) is where it is
+    #: the vehicle model the key applies to: "" = every model, else :data:`POINT_MASS` or :data:`LOAD_TRANSFER`
+    #: (a key of another model than the car's is refused unless it holds its default)
+    model: str = ""
 
 
-def _k(key, unit, default, low, strict, description, kind="scalar", high=None, typical=None, floor=None, reason=""):
-    return Key(key, unit, kind, default, low, strict, description, high, typical, floor, reason)
+def _k(key, unit, default, low, strict, description, kind="scalar", high=None, typical=None, floor=None, reason="",
+       model=""):
+    return Key(key, unit, kind, default, low, strict, description, high, typical, floor, reason, model)
+
+
+#: the vehicle models (the ``model`` key): its canonical value is the index in this tuple
+POINT_MASS, LOAD_TRANSFER = "point_mass", "load_transfer"
+MODELS = (POINT_MASS, LOAD_TRANSFER)
+#: ``drivetrain.layout``: the driven axle(s); its canonical value is the index in this tuple
+LAYOUTS = ("RWD", "FWD", "AWD")
+#: keys whose file value is a name (a string) and whose canonical value is the name's index
+CHOICES: dict[str, tuple[str, ...]] = {"model": MODELS, "drivetrain.layout": LAYOUTS}
 
 
 KEYS: tuple[Key, ...] = (
+    _k("model", "1", 0.0, 0.0, False,
+       'vehicle model: 0 = point mass (OptimumLap\'s), 1 = load transfer (axle and wheel loads; a file writes '
+       'model = "point_mass" | "load_transfer")', high=1.0),
     _k("mass_kg", "kg", None, 0.0, True, "vehicle mass with driver and fuel", high=10000.0, typical=(150.0, 450.0),
        floor=1.0, reason="the accelerations are F / m: 1e-300 kg covered 1.5e292 m in 6 s"),
     _k("aero.drag_coefficient", "1", None, 0.0, False, "drag coefficient CD (on aero.frontal_area_m2)",
@@ -67,8 +83,9 @@ KEYS: tuple[Key, ...] = (
        "reference mass for the lateral load sensitivity (OptimumLap 'Mass Lateral Friction')",
        high=10000.0, typical=(0.0, 450.0)),
     _k("drivetrain.driven_weight_fraction", "1", 0.5, 0.0, True,
-       "share of the normal load on the driven wheels (OptimumLap 'Percent Weight on Driven Wheel')",
-       high=1.0, typical=(0.3, 1.0)),
+       "share of the normal load on the driven wheels (OptimumLap 'Percent Weight on Driven Wheel'; point mass only: "
+       "the load-transfer model drives the axles of drivetrain.layout)",
+       high=1.0, typical=(0.3, 1.0), model=POINT_MASS),
     _k("drivetrain.efficiency", "1", None, 0.0, True, "drivetrain efficiency, engine to wheels",
        high=1.0, typical=(0.7, 1.0)),
     _k("drivetrain.final_drive_ratio", "1", None, 0.0, True, "final drive ratio", high=100.0, typical=(1.0, 15.0),
@@ -108,6 +125,33 @@ KEYS: tuple[Key, ...] = (
        high=1.0, typical=(0.0, 0.9)),
     _k("regen.power_limit_W", "W", 0.0, 0.0, False, "electric: cap on the regenerated power at the battery (0 = none)",
        high=10000000.0, typical=(0.0, 200000.0)),
+    # -- the load-transfer model (model = "load_transfer"; refused on a point mass unless at the default)
+    _k("chassis.wheelbase_m", "m", 1.55, 0.0, True, "wheelbase l (front to rear axle)", high=10.0,
+       typical=(1.5, 3.2), floor=0.1, reason="the longitudinal load transfer is m a_x h / l", model=LOAD_TRANSFER),
+    _k("chassis.front_weight_fraction", "1", 0.5, 0.0, True,
+       "static share of the weight on the front axle w_f (= CG to rear axle / wheelbase)", high=1.0,
+       typical=(0.35, 0.6), model=LOAD_TRANSFER),
+    _k("chassis.cg_height_m", "m", 0.0, 0.0, False, "height h of the centre of gravity above the ground", high=5.0,
+       typical=(0.2, 0.45), model=LOAD_TRANSFER),
+    _k("chassis.track_front_m", "m", 1.2, 0.0, True, "front track t_f (wheel centre to wheel centre)", high=5.0,
+       typical=(1.0, 1.7), floor=0.1, reason="the lateral load transfer is lltd m a_y h / t", model=LOAD_TRANSFER),
+    _k("chassis.track_rear_m", "m", 1.2, 0.0, True, "rear track t_r", high=5.0, typical=(1.0, 1.7), floor=0.1,
+       reason="the lateral load transfer is (1 - lltd) m a_y h / t", model=LOAD_TRANSFER),
+    _k("chassis.lltd_front", "1", 0.5, 0.0, False,
+       "front share of the roll moment m a_y h (folds roll stiffness and roll centres): the front axle's wheel "
+       "loads move by lltd m a_y h / t_f; default: chassis.front_weight_fraction", high=1.0, typical=(0.3, 0.7),
+       model=LOAD_TRANSFER),
+    _k("aero.balance_front", "1", 0.5, -1.0, False, "front axle's share of the downforce", high=2.0,
+       typical=(0.3, 0.7), model=LOAD_TRANSFER),
+    _k("drivetrain.layout", "1", 0.0, 0.0, False,
+       'driven axle(s): 0 = rear, 1 = front, 2 = both, each up to its grip (a file writes "RWD" | "FWD" | "AWD")',
+       high=2.0, model=LOAD_TRANSFER),
+    _k("brakes.bias_front", "1", 0.0, 0.0, False,
+       "fixed front share of the braking force (0 = ideal distribution: each axle up to its grip)", high=1.0,
+       typical=(0.5, 0.8), model=LOAD_TRANSFER),
+    _k("tyre.ellipse_exponent", "1", 2.0, 0.0, True,
+       "exponent n of each axle's friction ellipse: F_x = F_x,max (1 - (F_y / F_y,max)^n)^(1/n)", high=10.0,
+       typical=(1.5, 2.5), floor=1.0, reason="below 1 the friction ellipse is not convex", model=LOAD_TRANSFER),
     _k("scaling.power_factor", "1", 1.0, 0.0, True, "multiplies engine torque", high=100.0, typical=(0.5, 2.0)),
     _k("scaling.aero_factor", "1", 1.0, 0.0, False, "multiplies drag and downforce coefficients",
        high=100.0, typical=(0.5, 2.0)),
@@ -125,6 +169,9 @@ OVERRIDE_KEYS: tuple[Key, ...] = (
 )
 
 BY_NAME: dict[str, Key] = {k.key: k for k in KEYS + OVERRIDE_KEYS}
+#: the load-transfer keys a vehicle file with model = "load_transfer" must give (the geometry)
+LOAD_TRANSFER_REQUIRED = ("chassis.wheelbase_m", "chassis.front_weight_fraction", "chassis.cg_height_m",
+                          "chassis.track_front_m", "chassis.track_rear_m")
 SCALAR_KEYS = tuple(k.key for k in KEYS if k.kind == "scalar")
 ARRAY_KEYS = tuple(k.key for k in KEYS if k.kind == "array")
 
@@ -150,9 +197,11 @@ def check_value(key: str, value: float) -> str | None:
 
 
 def check_typical(key: str, value: float) -> str | None:
-    """A warning where ``value`` lies outside the validated (typical) range of ``key``, else None."""
+    """A warning where ``value`` lies outside the validated (typical) range of ``key``, else None (also for a
+    key of one vehicle model at its default: the other model's car holds it unused, ``brakes.bias_front`` 0 is
+    the ideal distribution)."""
     spec = BY_NAME[key]
-    if spec.typical is None:
+    if spec.typical is None or (spec.model and value == spec.default):
         return None
     lo, hi = spec.typical
     if lo <= value <= hi:

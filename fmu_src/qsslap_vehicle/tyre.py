@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import loadtransfer
 from ._jit import cos, kernel
 from .aero import downforce_N
 from .params import G_MPS2
@@ -61,7 +62,11 @@ def friction_ellipse(p, v_mps, curvature_1pm, grade_rad):
 
 @kernel
 def traction_limit_N(p, v_mps, curvature_1pm, grade_rad):
-    """Largest driving force the driven tyres transmit: mu_long Fz w_driven f [N]."""
+    """Largest driving force the driven tyres transmit: mu_long Fz w_driven f [N].
+
+    The load-transfer model: its driven axles' (:func:`.loadtransfer.traction_limit_N`)."""
+    if p.load_transfer:
+        return loadtransfer.traction_limit_N(p, v_mps, curvature_1pm, grade_rad)
     fz = normal_load_N(p, v_mps, grade_rad)
     f = friction_ellipse(p, v_mps, curvature_1pm, grade_rad)
     return np.maximum(mu_long(p, fz), 0.0) * p.driven_weight_fraction * fz * f
@@ -69,7 +74,11 @@ def traction_limit_N(p, v_mps, curvature_1pm, grade_rad):
 
 @kernel
 def braking_limit_N(p, v_mps, curvature_1pm, grade_rad):
-    """Largest braking force of the four tyres: mu_long Fz f [N]."""
+    """Largest braking force of the four tyres: mu_long Fz f [N].
+
+    The load-transfer model: both axles' by the brake bias (:func:`.loadtransfer.braking_limit_N`)."""
+    if p.load_transfer:
+        return loadtransfer.braking_limit_N(p, v_mps, curvature_1pm, grade_rad)
     fz = normal_load_N(p, v_mps, grade_rad)
     f = friction_ellipse(p, v_mps, curvature_1pm, grade_rad)
     return np.maximum(mu_long(p, fz), 0.0) * fz * f

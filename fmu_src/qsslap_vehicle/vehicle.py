@@ -17,7 +17,16 @@ from types import MappingProxyType
 import numpy as np
 
 from .errors import MAX_TOML_FILE_BYTES, InputError, input_path, parse_toml, read_text_file
-from .schema import BY_NAME, KEYS, OVERRIDE_KEYS, check_value
+from .schema import (
+    BY_NAME,
+    CHOICES,
+    KEYS,
+    LOAD_TRANSFER,
+    LOAD_TRANSFER_REQUIRED,
+    MODELS,
+    OVERRIDE_KEYS,
+    check_value,
+)
 from .units import KWH_TO_J, RPM_TO_RADPS
 
 #: ``engine.kind`` in a file -> the canonical ``engine.electric``
@@ -86,11 +95,14 @@ class Vehicle:
             A required key missing, an unknown key, or a value outside what the schema allows, naming
             the key.
         """
-        values = _engine_kind(source, values)
+        values = _choices(source, _engine_kind(source, values))
         full = {}
         for k in KEYS:
             if k.key in values:
                 full[k.key] = values[k.key]
+            elif k.key == "chassis.lltd_front":  # default: the static weight distribution
+                wf = "chassis.front_weight_fraction"
+                full[k.key] = values.get(wf, BY_NAME[wf].default)
             elif k.default is not None:
                 full[k.key] = k.default
             else:
@@ -106,6 +118,7 @@ class Vehicle:
         clean = {key: (val if checked.get(key, _MISSING) is val else _check(source, key, val))
                  for key, val in full.items()}
         _check_tables(source, clean)
+        _check_model(source, clean, values)
         return cls(name, MappingProxyType(clean), str(source), MappingProxyType(dict(stored or {})))
 
     def __getitem__(self, key):
@@ -137,9 +150,10 @@ class Vehicle:
 
             raise ArgumentTypeError("changes", f"must be a mapping of canonical keys to values, got "
                                                f"{type(changes).__name__}")
+        changes = {**(changes or {}), **kw}
         new = dict(self.values)
-        new.update(changes or {})
-        new.update(kw)
+        new.update(changes)
+        new = _model_change(self.source, self.values, new, changes)
         return Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
 
     def without_overrides(self) -> Vehicle:
@@ -223,10 +237,75 @@ class Vehicle:
             battery_energy_J=float(v["battery.energy_kWh"]) * KWH_TO_J,
             regen_efficiency=float(v["regen.efficiency"]) if v["engine.electric"] else 0.0,
             regen_power_limit_W=float(v["regen.power_limit_W"]) or math.inf,
+            load_transfer=float(v["model"]),
+            wheelbase_m=float(v["chassis.wheelbase_m"]),
+            front_weight_fraction=float(v["chassis.front_weight_fraction"]),
+            cg_height_m=float(v["chassis.cg_height_m"]),
+            track_front_m=float(v["chassis.track_front_m"]),
+            track_rear_m=float(v["chassis.track_rear_m"]),
+            lltd_front=float(v["chassis.lltd_front"]),
+            aero_balance_front=float(v["aero.balance_front"]),
+            drive_layout=float(v["drivetrain.layout"]),
+            brake_bias_front=float(v["brakes.bias_front"]),
+            ellipse_exponent=float(v["tyre.ellipse_exponent"]),
         )
         shifts = v.get("drivetrain.shift_speeds_mps")
         shifts = crossover_shift_speeds_mps(p) if shifts is None else np.array(shifts, dtype=float)
         return p._replace(shift_speeds_mps=np.ascontiguousarray(shifts, dtype=float))
+
+
+def _choices(source, values):
+    """Turn the names of :data:`.schema.CHOICES` (``model = "load_transfer"``, ``drivetrain.layout = "AWD"``)
+    into their canonical index; a number is taken as the index itself (checked in :func:`_check`)."""
+    if not any(isinstance(values.get(key), str) for key in CHOICES):
+        return values
+    values = dict(values)
+    for key, names in CHOICES.items():
+        val = values.get(key)
+        if isinstance(val, str):
+            if val not in names:
+                raise InputError(source, key, f"must be one of {', '.join(map(repr, names))}, got {_short(val)}")
+            values[key] = float(names.index(val))
+    return values
+
+
+def model_name(values) -> str:
+    """The vehicle model of canonical ``values``: ``"point_mass"`` or ``"load_transfer"``."""
+    return MODELS[int(values.get("model", 0.0))]
+
+
+def _check_model(source, clean, given):
+    """The keys of the other vehicle model hold their defaults; a load-transfer car gives its geometry."""
+    model = model_name(clean)
+    for k in KEYS:
+        if not k.model or k.model == model:
+            continue
+        default = clean["chassis.front_weight_fraction"] if k.key == "chassis.lltd_front" else k.default
+        if clean[k.key] != default:
+            raise InputError(source, k.key, f'applies only to model = "{k.model}" (this car is model = "{model}")')
+    if model == LOAD_TRANSFER:
+        for key in LOAD_TRANSFER_REQUIRED:
+            if key not in given:
+                raise InputError(source, key, 'required with model = "load_transfer" (the car\'s geometry)')
+
+
+def _model_change(source, old, new, changes):
+    """``replace()``'s values: where the model changes, the old model's own keys not in ``changes`` go back to
+    their defaults; ``chassis.lltd_front`` follows ``chassis.front_weight_fraction`` where it did."""
+    if new.get("model") != old.get("model") and "model" in changes:
+        was = model_name(_choices(source, {"model": old.get("model", 0.0)}))
+        for k in KEYS:
+            if k.model == was and k.key not in changes:
+                new[k.key] = k.default
+    wf = "chassis.front_weight_fraction"
+    if (wf in changes and "chassis.lltd_front" not in changes
+            and old.get("chassis.lltd_front") == old.get(wf)):
+        new["chassis.lltd_front"] = new[wf]
+    return new
+
+
+#: canonical values a choice key may take (its names' indices)
+_CHOICE_VALUES = {key: tuple(float(i) for i in range(len(names))) for key, names in CHOICES.items()}
 
 
 def _engine_kind(source, values):
@@ -278,6 +357,9 @@ def _check(source, key, val):
     val = _number(source, key, val, spec)
     if key == "engine.electric" and val not in (0.0, 1.0):
         raise InputError(source, key, f"must be 0 (ic) or 1 (electric), got {val:g}")
+    if key in _CHOICE_VALUES and val not in _CHOICE_VALUES[key]:
+        names = ", ".join(f"{i} = {n!r}" for i, n in enumerate(CHOICES[key]))
+        raise InputError(source, key, f"must be one of {names}, got {val:g}")
     if key == "battery.energy_kWh" and 0.0 < val < MIN_BATTERY_KWH:
         # the share of the battery used is energy / battery: a vanishing battery makes it overflow
         raise InputError(source, key, f"must be 0 (not given) or >= {MIN_BATTERY_KWH:g} kWh, got {val:g}")

@@ -1,0 +1,350 @@
+"""The load-transfer vehicle (``model = "load_transfer"``): axle and wheel loads, per-axle grip.
+
+The same three capabilities as the point mass (corner speed limit, full-throttle acceleration,
+full-braking deceleration), with the loads of four wheels.  Notation: m mass, g gravity,
+N = m g cos(grade), k = 1/2 rho C_L A (so downforce k v^2), w = front weight fraction,
+beta = aero front balance, h CG height, l wheelbase, t_f, t_r tracks, lambda = front share of
+the roll moment, a_y = v^2 |kappa|, a_x the car's acceleration, theta the grade:
+
+* axle loads: Fz_f = w N + beta k v^2 - m (a_x + g sin theta) h / l,
+  Fz_r = (1 - w) N + (1 - beta) k v^2 + m (a_x + g sin theta) h / l (each kept within [0, total]);
+  the grade's pull acts at the CG like an acceleration; drag's pitch moment is taken as part of
+  the aero balance;
+* lateral transfer per wheel: dF_f = lambda m a_y h / t_f, dF_r = (1 - lambda) m a_y h / t_r;
+  wheel loads Fz/2 +- dF, the transfer capped at Fz/2 (the inner wheel lifts, the outer carries the axle);
+* each wheel's friction is OptimumLap's load law per wheel, mu(F) = mu_ref - s (F / g - M_ref / 4)
+  (>= 0): the point mass's law at its mean wheel load N/4 when all four wheels carry N/4;
+  an axle's grip is the sum over its wheels of mu(F_i) F_i (lateral and longitudinal alike);
+* lateral demand by the yaw balance: front w m a_y, rear (1 - w) m a_y; each axle's
+  longitudinal capacity from its friction ellipse with exponent n:
+  F_x = F_x,max (1 - (F_y / F_y,max)^n)^(1/n);
+* traction on the driven axle(s) (RWD, FWD; AWD: both, each up to its grip), braking on both
+  axles, ideal (each up to its grip) or with a fixed front share b: min(F_x,f / b, F_x,r / (1 - b)).
+
+The corner speed limit is closed form (a quadratic in v^2 per axle and branch, see
+:func:`corner_speed_limit_mps`); the traction and braking limits depend on a_x through the loads
+and are the fixed point of a = (T(a) - R) / m (and d = (B(-d) + R) / m), found by the secant
+method to round-off (:func:`traction_limit_N`, :func:`braking_limit_N`).
+
+Called by :mod:`.tyre` and :mod:`.envelope` where ``p.load_transfer`` is set; scalars or numpy
+arrays alike (compiled for scalars).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._jit import all_within, cos, kernel, select, sin
+from .aero import downforce_per_speed2_kgpm
+from .constants import G_MPS2
+
+#: the fixed points stop where the residual is at most this share of max(1 m/s^2, |a|)
+FIXED_POINT_TOL = 1e-14
+#: the most secant steps of a fixed point (it converges in 4-8 on the bundled cars)
+FIXED_POINT_MAX_STEPS = 60
+
+
+@kernel
+def axle_loads_N(p, v_mps, grade_rad, ax_mps2):
+    """``(Fz_f, Fz_r)`` [N]: static weight, downforce by the aero balance, longitudinal transfer."""
+    total = p.mass_kg * G_MPS2 * cos(grade_rad)
+    down = downforce_per_speed2_kgpm(p) * v_mps * v_mps
+    shift = p.mass_kg * (ax_mps2 + G_MPS2 * sin(grade_rad)) * p.cg_height_m / p.wheelbase_m
+    front = p.front_weight_fraction * total + p.aero_balance_front * down - shift
+    whole = total + down
+    front = np.minimum(np.maximum(front, 0.0), np.maximum(whole, 0.0))
+    return front, whole - front
+
+
+@kernel
+def lateral_transfer_N(p, v_mps, curvature_1pm):
+    """``(dF_f, dF_r)`` [N]: load moved to each outer wheel (and off each inner) by the roll moment."""
+    moment = p.mass_kg * v_mps * v_mps * np.abs(curvature_1pm) * p.cg_height_m
+    return p.lltd_front * moment / p.track_front_m, (1.0 - p.lltd_front) * moment / p.track_rear_m
+
+
+@kernel
+def wheel_loads_N(axle_N, transfer_N):
+    """``(inner, outer)`` wheel loads [N] of an axle: half the axle load -+ the transfer, inner >= 0."""
+    half = 0.5 * axle_N
+    d = np.minimum(transfer_N, np.maximum(half, 0.0))
+    return half - d, half + d
+
+
+@kernel
+def wheel_mu(mu_ref, sensitivity_per_kgf, reference_mass_kg, fz_N):
+    """OptimumLap's load law for one wheel: mu_ref - s (Fz / g - M_ref / 4), >= 0."""
+    return np.maximum(mu_ref - sensitivity_per_kgf * (fz_N / G_MPS2 - 0.25 * reference_mass_kg), 0.0)
+
+
+@kernel
+def axle_grip_N(p, inner_N, outer_N):
+    """``(longitudinal, lateral)`` grip [N] of an axle: the sum over its wheels of mu(F_i) F_i."""
+    gx = (wheel_mu(p.mu_long, p.load_sensitivity_long_per_kgf, p.reference_mass_long_kg, inner_N) * inner_N
+          + wheel_mu(p.mu_long, p.load_sensitivity_long_per_kgf, p.reference_mass_long_kg, outer_N) * outer_N)
+    gy = (wheel_mu(p.mu_lat, p.load_sensitivity_lat_per_kgf, p.reference_mass_lat_kg, inner_N) * inner_N
+          + wheel_mu(p.mu_lat, p.load_sensitivity_lat_per_kgf, p.reference_mass_lat_kg, outer_N) * outer_N)
+    return gx, gy
+
+
+@kernel
+def ellipse(p, ratio):
+    """The share of an axle's longitudinal grip left at lateral use ``ratio`` (clipped to [0, 1])."""
+    r = np.minimum(np.maximum(ratio, 0.0), 1.0)
+    if p.ellipse_exponent == 2.0:
+        return np.sqrt(1.0 - r * r)
+    n = p.ellipse_exponent
+    return (1.0 - r ** n) ** (1.0 / n)
+
+
+@kernel
+def _lateral_use(p, v_mps, curvature_1pm, gy_f, gy_r):
+    """``(use_f, use_r)``: each axle's lateral demand over its lateral grip, a_y / (F_y,max / (share m)) (the
+    point mass's a_y / a_y,max, operation for operation, where the shares are 1/2)."""
+    ay = v_mps * v_mps * np.abs(curvature_1pm)
+    use_f = ay / np.maximum(gy_f / (p.front_weight_fraction * p.mass_kg), 1e-300)
+    use_r = ay / np.maximum(gy_r / ((1.0 - p.front_weight_fraction) * p.mass_kg), 1e-300)
+    return use_f, use_r
+
+
+@kernel
+def axle_capacity_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``(Fx_f, Fx_r, use_f, use_r)``: each axle's longitudinal force left by its lateral demand [N] at
+    acceleration ``ax_mps2``, and each axle's lateral use F_y / F_y,max."""
+    fz_f, fz_r = axle_loads_N(p, v_mps, grade_rad, ax_mps2)
+    d_f, d_r = lateral_transfer_N(p, v_mps, curvature_1pm)
+    in_f, out_f = wheel_loads_N(fz_f, d_f)
+    in_r, out_r = wheel_loads_N(fz_r, d_r)
+    gx_f, gy_f = axle_grip_N(p, in_f, out_f)
+    gx_r, gy_r = axle_grip_N(p, in_r, out_r)
+    use_f, use_r = _lateral_use(p, v_mps, curvature_1pm, gy_f, gy_r)
+    return gx_f * ellipse(p, use_f), gx_r * ellipse(p, use_r), use_f, use_r
+
+
+@kernel
+def driven_force_N(p, fx_f, fx_r):
+    """The traction of the driven axle(s): RWD the rear's, FWD the front's, AWD both."""
+    if p.drive_layout == 0.0:
+        return fx_r
+    if p.drive_layout == 1.0:
+        return fx_f
+    return fx_f + fx_r
+
+
+@kernel
+def brake_capacity_N(p, fx_f, fx_r):
+    """The braking force of both axles: ideal (each to its grip), or a fixed front share b."""
+    b = p.brake_bias_front
+    if b == 0.0:
+        return fx_f + fx_r
+    if b == 1.0:
+        return fx_f
+    return np.minimum(fx_f / b, fx_r / (1.0 - b))
+
+
+@kernel
+def traction_at_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """The driven axles' longitudinal capacity [N] with the loads of acceleration ``ax_mps2``."""
+    fx_f, fx_r, _, _ = axle_capacity_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+    return driven_force_N(p, fx_f, fx_r)
+
+
+@kernel
+def braking_at_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """The braking capacity [N] with the loads of acceleration ``ax_mps2`` (< 0 when braking)."""
+    fx_f, fx_r, _, _ = axle_capacity_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
+    return brake_capacity_N(p, fx_f, fx_r)
+
+
+@kernel
+def _resistance_N(p, v_mps, grade_rad):
+    """Drag + rolling resistance (on the total normal load) + grade force [N] (as the point mass's)."""
+    total = p.mass_kg * G_MPS2 * cos(grade_rad) + downforce_per_speed2_kgpm(p) * v_mps * v_mps
+    drag = 0.5 * p.air_density_kgpm3 * p.drag_coefficient * p.frontal_area_m2 * v_mps * v_mps
+    return drag + p.rolling_resistance_coefficient * total + p.mass_kg * G_MPS2 * sin(grade_rad)
+
+
+@kernel
+def _residual(p, v_mps, curvature_1pm, grade_rad, res_N, x, braking):
+    """phi(x) - x of a fixed point: traction (x = a_x) or braking (x = d = -a_x)."""
+    if braking:
+        return (braking_at_N(p, v_mps, curvature_1pm, grade_rad, -x) + res_N) / p.mass_kg - x
+    return (traction_at_N(p, v_mps, curvature_1pm, grade_rad, x) - res_N) / p.mass_kg - x
+
+
+@kernel
+def _fixed_point(p, v_mps, curvature_1pm, grade_rad, braking):
+    """The first root of :func:`_residual` from x = 0 the way its sign points (where the plain iteration
+    x <- phi(x) from 0 goes where phi rises): secant steps that go that way (else a fixed-point step),
+    kept inside the sign change once one is known (bisection where the secant leaves it), to a residual
+    of FIXED_POINT_TOL max(1, |x|)."""
+    res = _resistance_N(p, v_mps, grade_rad)
+    x0 = 0.0 * v_mps
+    g0 = _residual(p, v_mps, curvature_1pm, grade_rad, res, x0, braking)
+    pos_x, pos_g, neg_x = x0, g0, x0
+    has_pos, has_neg = g0 > 0.0, g0 < 0.0
+    xp, gp = x0, g0
+    x = x0 + g0  # one fixed-point step: phi(0)
+    for _ in range(FIXED_POINT_MAX_STEPS):
+        gx = _residual(p, v_mps, curvature_1pm, grade_rad, res, x, braking)
+        if all_within(gx, FIXED_POINT_TOL * np.maximum(np.abs(x), 1.0)):
+            break
+        up = gx > 0.0
+        pos_x = select(up, x, pos_x)
+        pos_g = select(up, gx, pos_g)
+        neg_x = select(up, neg_x, x)
+        has_pos = has_pos | up
+        has_neg = has_neg | (gx < 0.0)
+        dg = gx - gp
+        sec = select(dg != 0.0, x - gx * (x - xp) / select(dg != 0.0, dg, 1.0), x + gx)
+        # before a sign change: only steps the way the residual points (a secant that turns back, where phi
+        # rises faster than 1:1, would jump past the first root); the fixed-point step x + g never passes it
+        # where phi rises (the driven axle gains load as it accelerates)
+        sec = select((sec - x) * gx > 0.0, sec, x + gx)
+        inside = (sec - pos_x) * (sec - neg_x) < 0.0
+        xp, gp = x, gx
+        x = select(has_pos & has_neg, select(inside, sec, 0.5 * (pos_x + neg_x)), sec)
+    return x
+
+
+@kernel
+def traction_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad):
+    """The acceleration a with a = (T(a) - R) / m: the tyre-limited acceleration, T at its own loads."""
+    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, False)
+
+
+@kernel
+def braking_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad):
+    """The deceleration d > 0 with d = (B(-d) + R) / m: the tyre-limited deceleration."""
+    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, True)
+
+
+@kernel
+def traction_limit_N(p, v_mps, curvature_1pm, grade_rad):
+    """Largest driving force [N] of the driven axle(s), with the loads of the acceleration it gives."""
+    a = traction_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad)
+    return traction_at_N(p, v_mps, curvature_1pm, grade_rad, a)
+
+
+@kernel
+def braking_limit_N(p, v_mps, curvature_1pm, grade_rad):
+    """Largest braking force [N] of the four tyres, with the loads of the deceleration it gives."""
+    d = braking_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad)
+    return braking_at_N(p, v_mps, curvature_1pm, grade_rad, -d)
+
+
+@kernel
+def _first_root_above(c2, c1, c0, u0):
+    """Smallest root above ``u0`` of c2 u^2 + c1 u + c0 (positive at u0), inf where there is none."""
+    disc = c1 * c1 - 4.0 * c2 * c0
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    q = -0.5 * (c1 + select(c1 >= 0.0, sq, -sq))
+    qs = select(q != 0.0, q, 1.0)
+    c2s = select(c2 != 0.0, c2, 1.0)
+    ra = select(c2 != 0.0, q / c2s, np.inf)
+    rb = select(q != 0.0, c0 / qs, np.inf)
+    lo = np.minimum(ra, rb)
+    hi = np.maximum(ra, rb)
+    quad = select(lo > u0, lo, select(hi > u0, hi, np.inf))
+    c1s = select(c1 != 0.0, c1, -1.0)
+    lin = select(c1 < 0.0, -c0 / c1s, np.inf)
+    return select(c2 == 0.0, lin, select(disc >= 0.0, quad, np.inf))
+
+
+@kernel
+def axle_corner_limit_u(p, kappa, f0, ka, c, share):
+    """Largest v^2 the axle holds at a_x = 0: its grip sum_i mu(F_i) F_i = share m kappa v^2.
+
+    Axle load F = f0 + ka u, transfer per wheel D = c kappa u, mu(F) = A - B F per wheel.  Below the
+    lift (D < F / 2): grip = A F - B (F^2 / 2 + 2 D^2); above (inner wheel lifted): (A - B F) F.
+    Each branch is a quadratic in u = v^2, solved exactly; the lift at u_L = f0 / (2 c kappa - ka).
+    """
+    big_a = p.mu_lat + 0.25 * p.load_sensitivity_lat_per_kgf * p.reference_mass_lat_kg
+    big_b = p.load_sensitivity_lat_per_kgf / G_MPS2
+    demand = share * p.mass_kg * kappa
+    ck = c * kappa
+    # no lift: -B (ka^2/2 + 2 ck^2) u^2 + (A ka - B f0 ka - demand) u + (A f0 - B f0^2 / 2)
+    u1 = _first_root_above(-big_b * (0.5 * ka * ka + 2.0 * ck * ck), big_a * ka - big_b * f0 * ka - demand,
+                           big_a * f0 - 0.5 * big_b * f0 * f0, 0.0)
+    slope = 2.0 * ck - ka
+    u_lift = select(slope > 0.0, f0 / select(slope > 0.0, slope, 1.0), np.inf)
+    # lifted: -B ka^2 u^2 + (A ka - 2 B f0 ka - demand) u + (A f0 - B f0^2)
+    u2 = _first_root_above(-big_b * ka * ka, big_a * ka - 2.0 * big_b * f0 * ka - demand,
+                           big_a * f0 - big_b * f0 * f0, u_lift)
+    return select(u1 <= u_lift, u1, u2)
+
+
+@kernel
+def corner_speed_limit_mps(p, curvature_1pm, grade_rad):
+    """Highest speed [m/s] at which both axles hold the curvature at a_x = 0 (capped at the top speed).
+
+    Per axle (``axle_corner_limit_u``) a closed form: a quadratic in v^2 below the inner wheel's
+    lift and another above it; the car's limit is the smaller axle's.
+    """
+    kappa = np.abs(curvature_1pm)
+    total = p.mass_kg * G_MPS2 * cos(grade_rad)
+    shift = p.mass_kg * G_MPS2 * sin(grade_rad) * p.cg_height_m / p.wheelbase_m
+    k = downforce_per_speed2_kgpm(p)
+    w = p.front_weight_fraction
+    m_h = p.mass_kg * p.cg_height_m
+    u_f = axle_corner_limit_u(p, kappa, w * total - shift, p.aero_balance_front * k,
+                              p.lltd_front * m_h / p.track_front_m, w)
+    u_r = axle_corner_limit_u(p, kappa, (1.0 - w) * total + shift, (1.0 - p.aero_balance_front) * k,
+                              (1.0 - p.lltd_front) * m_h / p.track_rear_m, 1.0 - w)
+    return np.minimum(np.sqrt(np.minimum(u_f, u_r)), p.top_speed_mps)
+
+
+@kernel
+def limiting_axle(p, curvature_1pm, grade_rad):
+    """The axle that sets the corner limit: 1.0 front (understeer), 2.0 rear (oversteer), 0.0 neither
+    (a straight, or the top speed below both)."""
+    kappa = np.abs(curvature_1pm)
+    total = p.mass_kg * G_MPS2 * cos(grade_rad)
+    shift = p.mass_kg * G_MPS2 * sin(grade_rad) * p.cg_height_m / p.wheelbase_m
+    k = downforce_per_speed2_kgpm(p)
+    w = p.front_weight_fraction
+    m_h = p.mass_kg * p.cg_height_m
+    u_f = axle_corner_limit_u(p, kappa, w * total - shift, p.aero_balance_front * k,
+                              p.lltd_front * m_h / p.track_front_m, w)
+    u_r = axle_corner_limit_u(p, kappa, (1.0 - w) * total + shift, (1.0 - p.aero_balance_front) * k,
+                              (1.0 - p.lltd_front) * m_h / p.track_rear_m, 1.0 - w)
+    top = p.top_speed_mps * p.top_speed_mps
+    return select((kappa == 0.0) | (np.minimum(u_f, u_r) >= top), 0.0, select(u_f <= u_r, 1.0, 2.0))
+
+
+@kernel
+def grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2, f_wheel_N):
+    """The combined friction use of the more used axle, ((F_x / F_x,max)^n + (F_y / F_y,max)^n)^(1/n).
+
+    ``f_wheel_N`` (m a + resistance) goes to the driven axle(s) when > 0 and to both axles when < 0,
+    split as the limits split it (AWD and ideal braking: in proportion to the axles' grip; a fixed
+    bias by its shares).
+    """
+    fz_f, fz_r = axle_loads_N(p, v_mps, grade_rad, ax_mps2)
+    d_f, d_r = lateral_transfer_N(p, v_mps, curvature_1pm)
+    in_f, out_f = wheel_loads_N(fz_f, d_f)
+    in_r, out_r = wheel_loads_N(fz_r, d_r)
+    gx_f, gy_f = axle_grip_N(p, in_f, out_f)
+    gx_r, gy_r = axle_grip_N(p, in_r, out_r)
+    use_f, use_r = _lateral_use(p, v_mps, curvature_1pm, gy_f, gy_r)
+    fx = np.abs(f_wheel_N)
+    drive = f_wheel_N > 0.0
+    grip_sum = np.maximum(gx_f + gx_r, 1e-300)
+    if p.drive_layout == 0.0:
+        drive_f = 0.0 * fx
+    elif p.drive_layout == 1.0:
+        drive_f = fx
+    else:
+        drive_f = fx * (gx_f / grip_sum)
+    if p.brake_bias_front == 0.0:
+        brake_f = fx * (gx_f / grip_sum)
+    else:
+        brake_f = fx * p.brake_bias_front
+    x_f = select(drive, drive_f, brake_f)
+    x_r = fx - x_f
+    rx_f = x_f / np.maximum(gx_f, 1e-300)
+    rx_r = x_r / np.maximum(gx_r, 1e-300)
+    if p.ellipse_exponent == 2.0:
+        return np.maximum(np.sqrt(rx_f * rx_f + use_f * use_f), np.sqrt(rx_r * rx_r + use_r * use_r))
+    n = p.ellipse_exponent
+    return np.maximum((rx_f ** n + use_f ** n) ** (1.0 / n), (rx_r ** n + use_r ** n) ** (1.0 / n))
