@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from qsslap_vehicle.errors import InputError
-from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS
+from qsslap_vehicle.schema import BY_NAME, CHOICES, KEYS, LOAD_TRANSFER_REQUIRED, OVERRIDE_KEYS
 from qsslap_vehicle.vehicle import load_vehicle
 
 from ..analysis.warnings import car_caveats, outside_validated
@@ -332,10 +332,14 @@ def _file_items(vehicle) -> dict:
     """section -> {key: TOML value text} of the file keys (``engine.kind`` for ``engine.electric``)."""
     out: dict = {"": {}}
     for k, v in vehicle.values.items():
-        if BY_NAME[k].default is not None and v == BY_NAME[k].default:
+        required = k in LOAD_TRANSFER_REQUIRED and vehicle.values.get("model") == 1.0  # the geometry is given
+        if BY_NAME[k].default is not None and v == BY_NAME[k].default and not required:
             continue  # a default: the reader fills it in
         if k == "engine.electric":
             sec, key, text = "engine", "kind", '"electric"' if v else '"ic"'
+        elif k in CHOICES:
+            sec, _, key = k.rpartition(".")
+            text = f'"{CHOICES[k][int(v)]}"'
         elif "." in k:
             sec, key = k.split(".", 1)
             text = _fmt(v)

@@ -41,12 +41,17 @@ def cmd_convert(args) -> int:
 
 
 def _input_rows(vehicle):
-    from qsslap_vehicle.schema import BY_NAME
+    from qsslap_vehicle.schema import BY_NAME, CHOICES, MODELS
 
     rows = []
+    model = MODELS[int(vehicle.values.get("model", 0.0))]
     for key, val in vehicle.values.items():
         unit = BY_NAME[key].unit
-        if isinstance(val, tuple):
+        if BY_NAME[key].model and BY_NAME[key].model != model:
+            continue  # a key of the other vehicle model (refused unless at its default): not shown
+        if key in CHOICES:
+            text = CHOICES[key][int(val)]
+        elif isinstance(val, tuple):
             text = "[" + ", ".join(f"{x:g}" for x in val) + "]"
         elif key == "engine.electric":
             key, text, unit = "engine.kind", "electric" if val else "ic", "1"

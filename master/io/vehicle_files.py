@@ -36,7 +36,7 @@ import tomlkit
 
 from qsslap_vehicle._version import __version__
 from qsslap_vehicle.errors import ArgumentError, InputError, read_text_file
-from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS
+from qsslap_vehicle.schema import BY_NAME, CHOICES, KEYS, OVERRIDE_KEYS
 from qsslap_vehicle.vehicle import ENGINE_KINDS, OLVEH_KEYS, load_vehicle, read_olveh, read_toml
 
 from . import olveh as ol
@@ -108,7 +108,10 @@ def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_over
     tables = {}
     for key in keys:
         section, leaf = _split(key)
-        if key == "engine.electric":
+        if key in CHOICES:
+            item = tomlkit.item(CHOICES[key][int(values[key])])
+            item.comment(_comment(key))
+        elif key == "engine.electric":
             item = tomlkit.item(KIND_NAMES[float(values[key])])
             item.comment('"ic" (combustion engine) or "electric" (motor)')
             leaf = "kind"

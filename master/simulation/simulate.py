@@ -98,6 +98,9 @@ def simulate(vehicle, track: Track, *, ds=None, compat=None, backend="native", f
         raise ArgumentTypeError("compat", f"must be None or 'optimumlap', got {_what(compat)}")
     if compat not in (None, "optimumlap"):
         raise ArgumentError("compat", f"unknown numerics {compat!r} (expected optimumlap)")
+    if compat == "optimumlap" and getattr(vehicle, "values", {}).get("model", 0.0) != 0.0:
+        raise ArgumentError("compat", 'the OptimumLap numerics are point-mass only: this car is model = '
+                                      '"load_transfer" (run it without compat, or set model = "point_mass")')
     start_speed_mps = check_speed(start_speed_mps, "start_speed_mps")
     end_speed_mps = check_speed(end_speed_mps, "end_speed_mps")
     if caps is None:
