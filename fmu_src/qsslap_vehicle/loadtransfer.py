@@ -348,3 +348,13 @@ def grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2, f_wheel_N):
         return np.maximum(np.sqrt(rx_f * rx_f + use_f * use_f), np.sqrt(rx_r * rx_r + use_r * use_r))
     n = p.ellipse_exponent
     return np.maximum((rx_f ** n + use_f ** n) ** (1.0 / n), (rx_r ** n + use_r ** n) ** (1.0 / n))
+
+
+@kernel
+def wheel_loads_all_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
+    """``(front inner, front outer, rear inner, rear outer)`` wheel loads [N] at acceleration ``ax_mps2``."""
+    fz_f, fz_r = axle_loads_N(p, v_mps, grade_rad, ax_mps2)
+    d_f, d_r = lateral_transfer_N(p, v_mps, curvature_1pm)
+    in_f, out_f = wheel_loads_N(fz_f, d_f)
+    in_r, out_r = wheel_loads_N(fz_r, d_r)
+    return in_f, out_f, in_r, out_r

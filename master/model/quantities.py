@@ -33,6 +33,8 @@ COSIM = "cosim"  #: ``CosimResult.kpis`` of a closed-loop lap (``qsslap cosim ru
 CHANNEL = "channel"  #: a column of ``Result.channels`` (and of a channels CSV)
 CSV = "channels CSV"  #: a column of a channels CSV only (``run --channels``, ``event --channels``)
 COSIM_CHANNEL = "cosim channel"  #: a column of ``CosimResult.channels``
+LT_RUN = "load-transfer run"  #: ``Result.kpis`` / ``EventResult.kpis`` of a car with model = "load_transfer" only
+LT_CHANNEL = "load-transfer channel"  #: a column of ``Result.channels`` of a car with model = "load_transfer" only
 CARRIERS = {
     RUN: "`Result.kpis` (`qsslap.simulate`, `qsslap run`)",
     EVENT: "`EventResult.kpis` (`qsslap.run_event`, `qsslap event`)",
@@ -42,6 +44,8 @@ CARRIERS = {
     CHANNEL: "`Result.channels`, one row per node (and a channels CSV)",
     CSV: "a channels CSV only (`Result.to_csv`, the command line's channels files)",
     COSIM_CHANNEL: "`CosimResult.channels`, one row per communication step",
+    LT_RUN: "`Result.kpis` and `EventResult.kpis` of a car with `model = \"load_transfer\"` (and a sweep's table)",
+    LT_CHANNEL: "`Result.channels` of a car with `model = \"load_transfer\"`, after the others",
 }
 _RUN_EVENT = (RUN, EVENT, SWEEP)
 _EVENT = (EVENT, SWEEP)
@@ -363,6 +367,27 @@ QUANTITIES: tuple[Quantity, ...] = (
        group=_G_CHANNELS, at="node"),
     _q("engine_speed_rpm", "engine speed", "engine_speed_radps in rpm, beside it in a channels CSV", (CSV,),
        group=_G_CHANNELS, at="node"),
+    # -- the load-transfer model's channels and KPIs (model = "load_transfer")
+    _q("fz_front_inner_N", "front inner wheel load", "normal load on the front inner wheel (inner: towards the "
+       "curve's centre; left on a straight) at the node's acceleration", (LT_CHANNEL,), group=_G_CHANNELS,
+       at="node"),
+    _q("fz_front_outer_N", "front outer wheel load", "normal load on the front outer wheel", (LT_CHANNEL,),
+       group=_G_CHANNELS, at="node"),
+    _q("fz_rear_inner_N", "rear inner wheel load", "normal load on the rear inner wheel", (LT_CHANNEL,),
+       group=_G_CHANNELS, at="node"),
+    _q("fz_rear_outer_N", "rear outer wheel load", "normal load on the rear outer wheel", (LT_CHANNEL,),
+       group=_G_CHANNELS, at="node"),
+    _q("limiting_axle", "axle limiting the corner", "the axle that sets the node's corner speed limit: 1 front "
+       "(understeer), 2 rear (oversteer), 0 none (a straight, or the top speed lower)", (LT_CHANNEL,),
+       group=_G_CHANNELS, at="node", unit="1"),
+    _q("time_inner_wheel_lifted_s", "time with an inner wheel lifted", "time at nodes where a wheel carries no "
+       "load (trapezoid weights: half of each adjacent step)", (LT_RUN,), group=_G_KPIS),
+    _q("distance_inner_wheel_lifted_m", "distance with an inner wheel lifted", "distance at nodes where a wheel "
+       "carries no load (half of each adjacent step)", (LT_RUN,), group=_G_KPIS),
+    _q("time_front_limited_s", "time at the limit, front axle", "time at nodes on a curve at their corner speed "
+       "limit (within 1e-6) where the front axle sets it (understeer)", (LT_RUN,), group=_G_KPIS),
+    _q("time_rear_limited_s", "time at the limit, rear axle", "time at nodes on a curve at their corner speed "
+       "limit (within 1e-6) where the rear axle sets it (oversteer)", (LT_RUN,), group=_G_KPIS),
     # -- co-simulation channels (qsslap.cosim.run; s_m, t_s, v_mps, throttle, brake, curvature_1pm, grip_used above)
     _q("v_target_mps", "target speed", "the driver's target (QSS) speed at the car's position", (COSIM_CHANNEL,),
        group=_G_COSIM_CHANNELS),

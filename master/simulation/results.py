@@ -13,6 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
+from ..model import load_transfer
 from ..model.quantities import CHANNEL, names, quantity
 
 #: channel name -> description (units in the names), in the channels' order (:mod:`qsslap.model.quantities`)
@@ -177,7 +178,10 @@ class Solution:
         return self._nodes
 
     def channels(self) -> pd.DataFrame:
-        return make_channels(self.mesh, self.v, self.vlim, self.dt, self.nodes)
+        ch = make_channels(self.mesh, self.v, self.vlim, self.dt, self.nodes)
+        if load_transfer.is_load_transfer(self.vehicle):  # the load-transfer model's own, after the others
+            ch = pd.concat([ch, load_transfer.channels(self.vehicle.params(), ch, self.mesh.grade_rad)], axis=1)
+        return ch
 
     def kpi_nodes(self) -> Nodes:
         """The per-node arrays the KPIs read: :attr:`nodes` where they are built already; else, for the
@@ -197,7 +201,10 @@ class Solution:
         nd = self.kpi_nodes()
         p = _energy_params(self.caps, self.vehicle)
         vals = kpi_values(self.mesh, self.v, self.vlim, self.dt, nd, self.compat, self.caps.n_gears, p)
-        return kpis_from_values(vals, self.caps, p, self.compat, self.sweeps)
+        kp = kpis_from_values(vals, self.caps, p, self.compat, self.sweeps)
+        if load_transfer.is_load_transfer(self.vehicle):
+            kp.update(load_transfer.kpis(self.channels()))
+        return kp
 
 
 def build_result(caps, vehicle, track, mesh, v, vlim, dt, *, compat, sweeps, lowered=None, queries=None) -> Result:
