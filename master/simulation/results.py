@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from ..model import load_transfer
+from ..model import vehicle_kpis as load_transfer
 from ..model.quantities import CHANNEL, names, quantity
 
 #: channel name -> description (units in the names), in the channels' order (:mod:`qsslap.model.quantities`)
@@ -180,7 +180,8 @@ class Solution:
     def channels(self) -> pd.DataFrame:
         ch = make_channels(self.mesh, self.v, self.vlim, self.dt, self.nodes)
         if load_transfer.is_load_transfer(self.vehicle):  # the load-transfer model's own, after the others
-            ch = pd.concat([ch, load_transfer.channels(self.vehicle.params(), ch, self.mesh.grade_rad)], axis=1)
+            own = load_transfer.load_transfer_channels(self.vehicle.params(), ch, self.mesh.grade_rad)
+            ch = pd.concat([ch, own], axis=1)
         return ch
 
     def kpi_nodes(self) -> Nodes:
@@ -203,7 +204,7 @@ class Solution:
         vals = kpi_values(self.mesh, self.v, self.vlim, self.dt, nd, self.compat, self.caps.n_gears, p)
         kp = kpis_from_values(vals, self.caps, p, self.compat, self.sweeps)
         if load_transfer.is_load_transfer(self.vehicle):
-            kp.update(load_transfer.kpis(self.channels()))
+            kp.update(load_transfer.load_transfer_kpis(self.channels()))
         return kp
 
 

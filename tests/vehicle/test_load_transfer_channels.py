@@ -7,7 +7,7 @@ import pytest
 
 import qsslap
 from qsslap.model import quantities as Q
-from qsslap.model.load_transfer import CHANNELS
+from qsslap.model.vehicle_kpis import LOAD_TRANSFER_CHANNELS as CHANNELS
 from qsslap.simulation.events import run_event
 from tests.helpers import ROOT
 
