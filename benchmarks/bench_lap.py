@@ -137,7 +137,25 @@ def main(argv=None):
         print(line)
     s_min, s_med = fast[-1]
     print(f"{'  the three passes alone (no mesh)':34s} {s_min * 1e3:9.3f} ms {s_med * 1e3:8.3f}")
+    load_transfer_row(car, track, ds, args.repeat, fast[3][0])
     return 0
+
+
+def load_transfer_row(car, track, ds, repeat, point_mass_s):
+    """The same lap (mesh kept) with model = "load_transfer" (the car's own geometry if it has the model, else
+    the ASSUMED RS8 geometry of vehicles/rs8_load_transfer.toml), against the point mass (target: within 3x)."""
+    import qsslap
+
+    if car["model"] == 0.0:
+        geo = qsslap.load_vehicle(ROOT / "vehicles" / "rs8_load_transfer.toml")
+        keys = [k for k in geo.values if k.startswith(("chassis.", "brakes.")) or k in (
+            "model", "aero.balance_front", "drivetrain.layout", "tyre.ellipse_exponent")]
+        car = car.replace({k: geo[k] for k in keys})
+    qsslap.simulate(car, track, ds=ds)  # compiles the load-transfer branch (or loads the cache)
+    (lt_min, lt_med), = cpu([lambda: qsslap.simulate(car, track, ds=ds).lap_time], repeat)
+    ratio = lt_min / point_mass_s
+    print(f"{'  .lap_time, load transfer':34s} {lt_min * 1e3:9.3f} ms {lt_med * 1e3:8.3f}   "
+          f"{ratio:.2f}x the point mass (mesh kept)  <= 3x: {'met' if ratio <= 3.0 else 'NOT met'}")
 
 
 if __name__ == "__main__":

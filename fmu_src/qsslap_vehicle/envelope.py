@@ -88,7 +88,11 @@ def longitudinal_accel_mps2(p, drive_N, brake_N, resistance_force_N):
 
 @kernel
 def accel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
-    """Full-throttle acceleration [m/s^2]: (min(engine force, traction limit) - resistance) / m."""
+    """Full-throttle acceleration [m/s^2]: (min(engine force, traction limit) - resistance) / m (the
+    load-transfer model: :func:`.loadtransfer.accel_available_mps2`, the same where the engine limits)."""
+    if p.load_transfer:
+        return loadtransfer.accel_available_mps2(p, v_mps, curvature_1pm, grade_rad, engine_force_N(p, v_mps),
+                                                 resistance_N(p, v_mps, grade_rad))
     return longitudinal_accel_mps2(p, drive_force_N(p, v_mps, curvature_1pm, grade_rad, 1.0), 0.0,
                                    resistance_N(p, v_mps, grade_rad))
 

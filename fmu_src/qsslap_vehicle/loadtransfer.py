@@ -40,20 +40,36 @@ from .constants import G_MPS2
 
 #: the fixed points stop where the residual is at most this share of max(1 m/s^2, |a|)
 FIXED_POINT_TOL = 1e-14
+#: ... or where a secant step is at most this share of max(1 m/s^2, |a|) (its error is about the square)
+FIXED_POINT_STEP = 1e-9
 #: the most secant steps of a fixed point (it converges in 4-8 on the bundled cars)
 FIXED_POINT_MAX_STEPS = 60
 
 
 @kernel
-def axle_loads_N(p, v_mps, grade_rad, ax_mps2):
-    """``(Fz_f, Fz_r)`` [N]: static weight, downforce by the aero balance, longitudinal transfer."""
+def _static(p, v_mps, curvature_1pm, grade_rad):
+    """What the loads need that does not depend on a_x: ``(base_f, whole, g_sin, d_f, d_r, a_y)``: the front
+    axle's load before the longitudinal transfer, the total normal load, g sin(grade), the lateral transfers."""
     total = p.mass_kg * G_MPS2 * cos(grade_rad)
     down = downforce_per_speed2_kgpm(p) * v_mps * v_mps
-    shift = p.mass_kg * (ax_mps2 + G_MPS2 * sin(grade_rad)) * p.cg_height_m / p.wheelbase_m
-    front = p.front_weight_fraction * total + p.aero_balance_front * down - shift
-    whole = total + down
-    front = np.minimum(np.maximum(front, 0.0), np.maximum(whole, 0.0))
+    base_f = p.front_weight_fraction * total + p.aero_balance_front * down
+    d_f, d_r = lateral_transfer_N(p, v_mps, curvature_1pm)
+    return base_f, total + down, G_MPS2 * sin(grade_rad), d_f, d_r, v_mps * v_mps * np.abs(curvature_1pm)
+
+
+@kernel
+def _axles(p, base_f, whole, g_sin, ax_mps2):
+    """``(Fz_f, Fz_r)`` from :func:`_static`'s parts at acceleration ``ax_mps2``."""
+    shift = p.mass_kg * (ax_mps2 + g_sin) * p.cg_height_m / p.wheelbase_m
+    front = np.minimum(np.maximum(base_f - shift, 0.0), np.maximum(whole, 0.0))
     return front, whole - front
+
+
+@kernel
+def axle_loads_N(p, v_mps, grade_rad, ax_mps2):
+    """``(Fz_f, Fz_r)`` [N]: static weight, downforce by the aero balance, longitudinal transfer."""
+    base_f, whole, g_sin, _, _, _ = _static(p, v_mps, 0.0 * v_mps, grade_rad)
+    return _axles(p, base_f, whole, g_sin, ax_mps2)
 
 
 @kernel
@@ -98,37 +114,30 @@ def ellipse(p, ratio):
 
 
 @kernel
-def _lateral_use(p, v_mps, curvature_1pm, gy_f, gy_r):
-    """``(use_f, use_r)``: each axle's lateral demand over its lateral grip, a_y / (F_y,max / (share m)) (the
-    point mass's a_y / a_y,max, operation for operation, where the shares are 1/2)."""
-    ay = v_mps * v_mps * np.abs(curvature_1pm)
-    use_f = ay / np.maximum(gy_f / (p.front_weight_fraction * p.mass_kg), 1e-300)
-    use_r = ay / np.maximum(gy_r / ((1.0 - p.front_weight_fraction) * p.mass_kg), 1e-300)
-    return use_f, use_r
+def _use(p, ay, gy, share):
+    """An axle's lateral use: a_y / (F_y,max / (share m)) (the point mass's a_y / a_y,max, operation for
+    operation, where the share is 1/2)."""
+    return ay / np.maximum(gy / (share * p.mass_kg), 1e-300)
+
+
+@kernel
+def _axle_fx(p, fz, d, ay, share):
+    """``(Fx, use)``: an axle's longitudinal force left by its lateral demand share m a_y [N], and that use."""
+    inner, outer = wheel_loads_N(fz, d)
+    gx, gy = axle_grip_N(p, inner, outer)
+    use = _use(p, ay, gy, share)
+    return gx * ellipse(p, use), use
 
 
 @kernel
 def axle_capacity_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     """``(Fx_f, Fx_r, use_f, use_r)``: each axle's longitudinal force left by its lateral demand [N] at
     acceleration ``ax_mps2``, and each axle's lateral use F_y / F_y,max."""
-    fz_f, fz_r = axle_loads_N(p, v_mps, grade_rad, ax_mps2)
-    d_f, d_r = lateral_transfer_N(p, v_mps, curvature_1pm)
-    in_f, out_f = wheel_loads_N(fz_f, d_f)
-    in_r, out_r = wheel_loads_N(fz_r, d_r)
-    gx_f, gy_f = axle_grip_N(p, in_f, out_f)
-    gx_r, gy_r = axle_grip_N(p, in_r, out_r)
-    use_f, use_r = _lateral_use(p, v_mps, curvature_1pm, gy_f, gy_r)
-    return gx_f * ellipse(p, use_f), gx_r * ellipse(p, use_r), use_f, use_r
-
-
-@kernel
-def driven_force_N(p, fx_f, fx_r):
-    """The traction of the driven axle(s): RWD the rear's, FWD the front's, AWD both."""
-    if p.drive_layout == 0.0:
-        return fx_r
-    if p.drive_layout == 1.0:
-        return fx_f
-    return fx_f + fx_r
+    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    fz_f, fz_r = _axles(p, base_f, whole, g_sin, ax_mps2)
+    fx_f, use_f = _axle_fx(p, fz_f, d_f, ay, p.front_weight_fraction)
+    fx_r, use_r = _axle_fx(p, fz_r, d_r, ay, 1.0 - p.front_weight_fraction)
+    return fx_f, fx_r, use_f, use_r
 
 
 @kernel
@@ -143,17 +152,39 @@ def brake_capacity_N(p, fx_f, fx_r):
 
 
 @kernel
+def _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, ax_mps2, braking):
+    """The driven axles' traction (``braking`` False) or the braking capacity [N] at ``ax_mps2``; only the
+    axles it needs."""
+    fz_f, fz_r = _axles(p, base_f, whole, g_sin, ax_mps2)
+    if braking or p.drive_layout != 0.0:
+        fx_f, _ = _axle_fx(p, fz_f, d_f, ay, p.front_weight_fraction)
+    else:
+        fx_f = 0.0 * fz_f
+    if braking or p.drive_layout != 1.0:
+        fx_r, _ = _axle_fx(p, fz_r, d_r, ay, 1.0 - p.front_weight_fraction)
+    else:
+        fx_r = 0.0 * fz_r
+    if braking:
+        return brake_capacity_N(p, fx_f, fx_r)
+    if p.drive_layout == 0.0:
+        return fx_r
+    if p.drive_layout == 1.0:
+        return fx_f
+    return fx_f + fx_r
+
+
+@kernel
 def traction_at_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     """The driven axles' longitudinal capacity [N] with the loads of acceleration ``ax_mps2``."""
-    fx_f, fx_r, _, _ = axle_capacity_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
-    return driven_force_N(p, fx_f, fx_r)
+    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    return _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, ax_mps2, False)
 
 
 @kernel
 def braking_at_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     """The braking capacity [N] with the loads of acceleration ``ax_mps2`` (< 0 when braking)."""
-    fx_f, fx_r, _, _ = axle_capacity_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2)
-    return brake_capacity_N(p, fx_f, fx_r)
+    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    return _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, ax_mps2, True)
 
 
 @kernel
@@ -165,33 +196,29 @@ def _resistance_N(p, v_mps, grade_rad):
 
 
 @kernel
-def _residual(p, v_mps, curvature_1pm, grade_rad, res_N, x, braking):
-    """phi(x) - x of a fixed point: traction (x = a_x) or braking (x = d = -a_x)."""
-    if braking:
-        return (braking_at_N(p, v_mps, curvature_1pm, grade_rad, -x) + res_N) / p.mass_kg - x
-    return (traction_at_N(p, v_mps, curvature_1pm, grade_rad, x) - res_N) / p.mass_kg - x
-
-
-@kernel
 def _fixed_point(p, v_mps, curvature_1pm, grade_rad, braking):
-    """The first root of :func:`_residual` from x = 0 the way its sign points (where the plain iteration
-    x <- phi(x) from 0 goes where phi rises): secant steps that go that way (else a fixed-point step),
-    kept inside the sign change once one is known (bisection where the secant leaves it), to a residual
-    of FIXED_POINT_TOL max(1, |x|)."""
+    """``(x, capacity)``: the first root of phi(x) - x from x = 0 the way its sign points (where the plain
+    iteration x <- phi(x) from 0 goes where phi rises), phi(x) = (T(x) - R) / m for traction (x = a_x) or
+    (B(-x) + R) / m for braking (x = d), and the capacity there: secant steps that go that way (else a
+    fixed-point step), kept inside the sign change once one is known (bisection where the secant leaves
+    it), to a residual of FIXED_POINT_TOL max(1, |x|)."""
     res = _resistance_N(p, v_mps, grade_rad)
+    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    sign = -1.0 if braking else 1.0
     x0 = 0.0 * v_mps
-    g0 = _residual(p, v_mps, curvature_1pm, grade_rad, res, x0, braking)
-    pos_x, pos_g, neg_x = x0, g0, x0
+    c0 = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, sign * x0, braking)
+    g0 = (c0 - sign * res) / p.mass_kg - x0
+    pos_x, neg_x = x0, x0
     has_pos, has_neg = g0 > 0.0, g0 < 0.0
     xp, gp = x0, g0
-    x = x0 + g0  # one fixed-point step: phi(0)
+    x, cap = x0 + g0, c0  # one fixed-point step: phi(0)
     for _ in range(FIXED_POINT_MAX_STEPS):
-        gx = _residual(p, v_mps, curvature_1pm, grade_rad, res, x, braking)
+        cap = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, sign * x, braking)
+        gx = (cap - sign * res) / p.mass_kg - x
         if all_within(gx, FIXED_POINT_TOL * np.maximum(np.abs(x), 1.0)):
             break
         up = gx > 0.0
         pos_x = select(up, x, pos_x)
-        pos_g = select(up, gx, pos_g)
         neg_x = select(up, neg_x, x)
         has_pos = has_pos | up
         has_neg = has_neg | (gx < 0.0)
@@ -204,33 +231,35 @@ def _fixed_point(p, v_mps, curvature_1pm, grade_rad, braking):
         inside = (sec - pos_x) * (sec - neg_x) < 0.0
         xp, gp = x, gx
         x = select(has_pos & has_neg, select(inside, sec, 0.5 * (pos_x + neg_x)), sec)
-    return x
+        if all_within(x - xp, FIXED_POINT_STEP * np.maximum(np.abs(x), 1.0)):
+            # a secant step this small leaves an error of about its square: round-off; the capacity at
+            # the root is m x + sign R (phi(x) = x)
+            return x, p.mass_kg * x + sign * res
+    return x, cap
 
 
 @kernel
 def traction_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad):
     """The acceleration a with a = (T(a) - R) / m: the tyre-limited acceleration, T at its own loads."""
-    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, False)
+    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, False)[0]
 
 
 @kernel
 def braking_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad):
     """The deceleration d > 0 with d = (B(-d) + R) / m: the tyre-limited deceleration."""
-    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, True)
+    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, True)[0]
 
 
 @kernel
 def traction_limit_N(p, v_mps, curvature_1pm, grade_rad):
     """Largest driving force [N] of the driven axle(s), with the loads of the acceleration it gives."""
-    a = traction_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad)
-    return traction_at_N(p, v_mps, curvature_1pm, grade_rad, a)
+    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, False)[1]
 
 
 @kernel
 def braking_limit_N(p, v_mps, curvature_1pm, grade_rad):
     """Largest braking force [N] of the four tyres, with the loads of the deceleration it gives."""
-    d = braking_fixed_point_mps2(p, v_mps, curvature_1pm, grade_rad)
-    return braking_at_N(p, v_mps, curvature_1pm, grade_rad, -d)
+    return _fixed_point(p, v_mps, curvature_1pm, grade_rad, True)[1]
 
 
 @kernel
@@ -326,7 +355,9 @@ def grip_used(p, v_mps, curvature_1pm, grade_rad, ax_mps2, f_wheel_N):
     in_r, out_r = wheel_loads_N(fz_r, d_r)
     gx_f, gy_f = axle_grip_N(p, in_f, out_f)
     gx_r, gy_r = axle_grip_N(p, in_r, out_r)
-    use_f, use_r = _lateral_use(p, v_mps, curvature_1pm, gy_f, gy_r)
+    ay = v_mps * v_mps * np.abs(curvature_1pm)
+    use_f = _use(p, ay, gy_f, p.front_weight_fraction)
+    use_r = _use(p, ay, gy_r, 1.0 - p.front_weight_fraction)
     fx = np.abs(f_wheel_N)
     drive = f_wheel_N > 0.0
     grip_sum = np.maximum(gx_f + gx_r, 1e-300)
@@ -358,3 +389,22 @@ def wheel_loads_all_N(p, v_mps, curvature_1pm, grade_rad, ax_mps2):
     in_f, out_f = wheel_loads_N(fz_f, d_f)
     in_r, out_r = wheel_loads_N(fz_r, d_r)
     return in_f, out_f, in_r, out_r
+
+
+@kernel
+def accel_available_mps2(p, v_mps, curvature_1pm, grade_rad, engine_N, resistance_N):
+    """Full-throttle acceleration [m/s^2] with the engine force ``engine_N`` and the resistance ``resistance_N``.
+
+    Engine-limited where the driven axles carry the engine force both at a_x = 0 and at the engine's own
+    a_e = (F_e - R) / m (then a_e is the first fixed point from 0: two capacity evaluations), else
+    (min(F_e, T(a_t)) - R) / m with the traction fixed point a_t.
+    """
+    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    a_e = (engine_N - 0.0 - resistance_N) / p.mass_kg
+    t0 = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, 0.0 * v_mps, False)
+    t1 = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, a_e, False)
+    ok = (t0 >= engine_N) & (t1 >= engine_N)
+    if all_within(select(ok, 0.0, 1.0), 0.5):
+        return a_e
+    t = _fixed_point(p, v_mps, curvature_1pm, grade_rad, False)[1]
+    return select(ok, a_e, (np.minimum(engine_N, t) - 0.0 - resistance_N) / p.mass_kg)
