@@ -100,6 +100,8 @@ def accel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
 @kernel
 def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad):
     """Full-braking deceleration [m/s^2], positive: (braking limit + resistance) / m."""
+    if p.load_transfer:
+        return loadtransfer.decel_available_mps2(p, v_mps, curvature_1pm, grade_rad, resistance_N(p, v_mps, grade_rad))
     return -longitudinal_accel_mps2(p, 0.0, brake_force_N(p, v_mps, curvature_1pm, grade_rad, 1.0),
                                     resistance_N(p, v_mps, grade_rad))
 

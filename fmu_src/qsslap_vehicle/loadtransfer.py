@@ -152,25 +152,64 @@ def brake_capacity_N(p, fx_f, fx_r):
 
 
 @kernel
-def _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, ax_mps2, braking):
-    """The driven axles' traction (``braking`` False) or the braking capacity [N] at ``ax_mps2``; only the
-    axles it needs."""
-    fz_f, fz_r = _axles(p, base_f, whole, g_sin, ax_mps2)
-    if braking or p.drive_layout != 0.0:
-        fx_f, _ = _axle_fx(p, fz_f, d_f, ay, p.front_weight_fraction)
+def _axle_fx_flat(mu_x, s_x, m_x, mu_y, s_y, m_y, mass_kg, n, fz, d, ay, share):
+    """:func:`_axle_fx`'s force with scalar arguments only (the fixed point's inner loop: no parameter record
+    passed), operation for operation the same."""
+    half = 0.5 * fz
+    dd = np.minimum(d, np.maximum(half, 0.0))
+    inner, outer = half - dd, half + dd
+    gx = (np.maximum(mu_x - s_x * (inner / G_MPS2 - 0.25 * m_x), 0.0) * inner
+          + np.maximum(mu_x - s_x * (outer / G_MPS2 - 0.25 * m_x), 0.0) * outer)
+    gy = (np.maximum(mu_y - s_y * (inner / G_MPS2 - 0.25 * m_y), 0.0) * inner
+          + np.maximum(mu_y - s_y * (outer / G_MPS2 - 0.25 * m_y), 0.0) * outer)
+    r = np.minimum(np.maximum(ay / np.maximum(gy / (share * mass_kg), 1e-300), 0.0), 1.0)
+    if n == 2.0:
+        return gx * np.sqrt(1.0 - r * r)
+    return gx * (1.0 - r ** n) ** (1.0 / n)
+
+
+@kernel
+def _cap(k, base_f, whole, g_sin, d_f, d_r, ay, ax_mps2, braking):
+    """:func:`_capacity` on the scalars ``k`` of :func:`_scalars` (the fixed point's inner loop passes no
+    parameter record)."""
+    m, h_l, mu_x, s_x, m_x, mu_y, s_y, m_y, n, w, layout, b = k
+    shift = m * (ax_mps2 + g_sin) * h_l[0] / h_l[1]
+    fz_f = np.minimum(np.maximum(base_f - shift, 0.0), np.maximum(whole, 0.0))
+    fz_r = whole - fz_f
+    if braking or layout != 0.0:
+        fx_f = _axle_fx_flat(mu_x, s_x, m_x, mu_y, s_y, m_y, m, n, fz_f, d_f, ay, w)
     else:
         fx_f = 0.0 * fz_f
-    if braking or p.drive_layout != 1.0:
-        fx_r, _ = _axle_fx(p, fz_r, d_r, ay, 1.0 - p.front_weight_fraction)
+    if braking or layout != 1.0:
+        fx_r = _axle_fx_flat(mu_x, s_x, m_x, mu_y, s_y, m_y, m, n, fz_r, d_r, ay, 1.0 - w)
     else:
         fx_r = 0.0 * fz_r
     if braking:
-        return brake_capacity_N(p, fx_f, fx_r)
-    if p.drive_layout == 0.0:
+        if b == 0.0:
+            return fx_f + fx_r
+        if b == 1.0:
+            return fx_f
+        return np.minimum(fx_f / b, fx_r / (1.0 - b))
+    if layout == 0.0:
         return fx_r
-    if p.drive_layout == 1.0:
+    if layout == 1.0:
         return fx_f
     return fx_f + fx_r
+
+
+@kernel
+def _scalars(p):
+    """The parameters :func:`_cap` reads, as one tuple of floats."""
+    return (p.mass_kg, (p.cg_height_m, p.wheelbase_m), p.mu_long, p.load_sensitivity_long_per_kgf,
+            p.reference_mass_long_kg, p.mu_lat, p.load_sensitivity_lat_per_kgf, p.reference_mass_lat_kg,
+            p.ellipse_exponent, p.front_weight_fraction, p.drive_layout, p.brake_bias_front)
+
+
+@kernel
+def _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, ax_mps2, braking):
+    """The driven axles' traction (``braking`` False) or the braking capacity [N] at ``ax_mps2``; only the
+    axles it needs."""
+    return _cap(_scalars(p), base_f, whole, g_sin, d_f, d_r, ay, ax_mps2, braking)
 
 
 @kernel
@@ -197,24 +236,31 @@ def _resistance_N(p, v_mps, grade_rad):
 
 @kernel
 def _fixed_point(p, v_mps, curvature_1pm, grade_rad, braking):
+    """:func:`_solve` for a query (its own resistance and loads)."""
+    res = _resistance_N(p, v_mps, grade_rad)
+    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    return _solve(_scalars(p), base_f, whole, g_sin, d_f, d_r, ay, res, 0.0 * v_mps, braking)
+
+
+@kernel
+def _solve(k, base_f, whole, g_sin, d_f, d_r, ay, res, x0, braking):
     """``(x, capacity)``: the first root of phi(x) - x from x = 0 the way its sign points (where the plain
     iteration x <- phi(x) from 0 goes where phi rises), phi(x) = (T(x) - R) / m for traction (x = a_x) or
     (B(-x) + R) / m for braking (x = d), and the capacity there: secant steps that go that way (else a
     fixed-point step), kept inside the sign change once one is known (bisection where the secant leaves
-    it), to a residual of FIXED_POINT_TOL max(1, |x|)."""
-    res = _resistance_N(p, v_mps, grade_rad)
-    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    it), to a residual of FIXED_POINT_TOL max(1, |x|).  ``x0``: 0 (a scalar or an array of zeros); ``k``:
+    :func:`_scalars`."""
+    mass = k[0]
     sign = -1.0 if braking else 1.0
-    x0 = 0.0 * v_mps
-    c0 = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, sign * x0, braking)
-    g0 = (c0 - sign * res) / p.mass_kg - x0
+    c0 = _cap(k, base_f, whole, g_sin, d_f, d_r, ay, sign * x0, braking)
+    g0 = (c0 - sign * res) / mass - x0
     pos_x, neg_x = x0, x0
     has_pos, has_neg = g0 > 0.0, g0 < 0.0
     xp, gp = x0, g0
     x, cap = x0 + g0, c0  # one fixed-point step: phi(0)
     for _ in range(FIXED_POINT_MAX_STEPS):
-        cap = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, sign * x, braking)
-        gx = (cap - sign * res) / p.mass_kg - x
+        cap = _cap(k, base_f, whole, g_sin, d_f, d_r, ay, sign * x, braking)
+        gx = (cap - sign * res) / mass - x
         if all_within(gx, FIXED_POINT_TOL * np.maximum(np.abs(x), 1.0)):
             break
         up = gx > 0.0
@@ -234,7 +280,7 @@ def _fixed_point(p, v_mps, curvature_1pm, grade_rad, braking):
         if all_within(x - xp, FIXED_POINT_STEP * np.maximum(np.abs(x), 1.0)):
             # a secant step this small leaves an error of about its square: round-off; the capacity at
             # the root is m x + sign R (phi(x) = x)
-            return x, p.mass_kg * x + sign * res
+            return x, mass * x + sign * res
     return x, cap
 
 
@@ -401,10 +447,20 @@ def accel_available_mps2(p, v_mps, curvature_1pm, grade_rad, engine_N, resistanc
     """
     base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
     a_e = (engine_N - 0.0 - resistance_N) / p.mass_kg
-    t0 = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, 0.0 * v_mps, False)
-    t1 = _capacity(p, base_f, whole, g_sin, d_f, d_r, ay, a_e, False)
+    k = _scalars(p)
+    t0 = _cap(k, base_f, whole, g_sin, d_f, d_r, ay, 0.0 * v_mps, False)
+    t1 = _cap(k, base_f, whole, g_sin, d_f, d_r, ay, a_e, False)
     ok = (t0 >= engine_N) & (t1 >= engine_N)
     if all_within(select(ok, 0.0, 1.0), 0.5):
         return a_e
-    t = _fixed_point(p, v_mps, curvature_1pm, grade_rad, False)[1]
+    t = _solve(k, base_f, whole, g_sin, d_f, d_r, ay, resistance_N, 0.0 * v_mps, False)[1]
     return select(ok, a_e, (np.minimum(engine_N, t) - 0.0 - resistance_N) / p.mass_kg)
+
+
+@kernel
+def decel_available_mps2(p, v_mps, curvature_1pm, grade_rad, resistance_N):
+    """Full-braking deceleration [m/s^2], positive, with the resistance ``resistance_N``: (B + R) / m at the
+    braking fixed point (as the point mass's ``-(0 - B - R) / m``)."""
+    base_f, whole, g_sin, d_f, d_r, ay = _static(p, v_mps, curvature_1pm, grade_rad)
+    b = _solve(_scalars(p), base_f, whole, g_sin, d_f, d_r, ay, resistance_N, 0.0 * v_mps, True)[1]
+    return -((0.0 - 1.0 * b - resistance_N) / p.mass_kg)
