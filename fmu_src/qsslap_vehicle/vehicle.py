@@ -157,20 +157,25 @@ class Vehicle:
         return Vehicle.from_values(self.name, new, self.source, self.stored, _checked=self.values)
 
     def without_overrides(self) -> Vehicle:
-        """The vehicle with its shift speeds and top speed computed afresh (itself if it has no stored ones).
+        """The vehicle with OptimumLap's stored shift speeds and top speed left out, computed afresh (itself if it
+        has none): those an ``.OLVeh`` or a TOML file's compat-only ``[optimumlap]`` table holds (OptimumLap's own
+        crossover search lands a few rpm off), while unchanged.  Shift speeds and a top speed set by the user
+        (``drivetrain.shift_speeds_mps`` / ``top_speed_mps`` in a file, or by :meth:`replace`) stay: the default
+        numerics use them.
 
         Made once per vehicle, so that its parameter record is computed once too.
 
         Returns
         -------
         Vehicle
-            The car without ``drivetrain.shift_speeds_mps`` and ``top_speed_mps``.
+            The car without OptimumLap's stored ``drivetrain.shift_speeds_mps`` and ``top_speed_mps``.
         """
         return self._without_overrides
 
     @cached_property
     def _without_overrides(self) -> Vehicle:
-        keys = {o.key for o in OVERRIDE_KEYS}
+        compat = self.stored.get(COMPAT_ONLY, {})
+        keys = {k for k, v in compat.items() if self.values.get(k) == v}  # an OptimumLap file's, unchanged
         if keys.isdisjoint(self.values):
             return self
         new = {k: v for k, v in self.values.items() if k not in keys}
@@ -469,7 +474,7 @@ def read_toml(path) -> Vehicle:
         raise InputError(path, "name", "must be a string")
     check_name(path, "name", name)
     doc.pop("description", None)
-    _optimumlap_table(path, doc)
+    compat_keys = _optimumlap_table(path, doc)
     flat = {}
 
     def walk(prefix, table):
@@ -484,7 +489,7 @@ def read_toml(path) -> Vehicle:
                 flat[key] = val
 
     walk("", doc)
-    return Vehicle.from_values(name, flat, path)
+    return _mark_compat_only(Vehicle.from_values(name, flat, path), compat_keys)
 
 
 #: ``[optimumlap]`` key of a TOML file -> (table, override key it sets)
@@ -499,9 +504,10 @@ def _optimumlap_table(path, doc):
     ``[optimumlap.file]`` (what the .OLVeh held beside the inputs) is for the writer, ignored here."""
     table = doc.pop("optimumlap", None)
     if table is None:
-        return
+        return ()
     if not isinstance(table, dict):
         raise InputError(path, "optimumlap", "must be a table")
+    keys = []
     for k, val in table.items():
         if k == "file":
             continue
@@ -513,6 +519,22 @@ def _optimumlap_table(path, doc):
         if not isinstance(target, dict) or leaf in target:
             raise InputError(path, f"optimumlap.{k}", f"given twice (also as {section + '.' if section else ''}{leaf})")
         target[leaf] = val
+        keys.append(f"{section}.{leaf}" if section else leaf)
+    return tuple(keys)
+
+
+#: ``Vehicle.stored`` key: the overrides an OptimumLap file stored (key -> value), compat-only while unchanged
+COMPAT_ONLY = "compat_only"
+
+
+def _mark_compat_only(vehicle, keys):
+    """``vehicle`` with its overrides ``keys`` (what an OptimumLap file stored) marked compat-only in ``stored``."""
+    import dataclasses
+
+    marked = {k: vehicle.values[k] for k in keys if k in vehicle.values}
+    if not marked:
+        return vehicle
+    return dataclasses.replace(vehicle, stored=MappingProxyType({**vehicle.stored, COMPAT_ONLY: marked}))
 
 
 #: OptimumLap .OLVeh record key -> (canonical key, factor to the canonical unit)
@@ -620,4 +642,4 @@ def read_olveh(path) -> Vehicle:
         values["top_speed_mps"] = rec["topSpeed"]
     name = header[4] or Path(path).stem
     check_name(path, "header string 5 (the vehicle's name)", name)
-    return Vehicle.from_values(name, values, path, stored)
+    return _mark_compat_only(Vehicle.from_values(name, values, path, stored), [k.key for k in OVERRIDE_KEYS])

@@ -204,6 +204,9 @@ class FMUVehicle(FMUInstance):
         """Set the parameters for ``vehicle`` (a Vehicle, a vehicle file or None)."""
         reals, ints, bools, strings = {}, {}, {}, {}
         stored = compat == "optimumlap"
+        if not stored and hasattr(vehicle, "without_overrides"):  # user-set shift speeds / top speed act here too
+            vehicle = vehicle.without_overrides()
+            stored = any(k in vehicle.values for k in OVERRIDE_KEYS)
         if "use_stored_shift_speeds" in self._vars:
             bools["use_stored_shift_speeds"] = stored
         elif stored and (not hasattr(vehicle, "values") or any(k in vehicle.values for k in OVERRIDE_KEYS)):

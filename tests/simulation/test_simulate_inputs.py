@@ -76,7 +76,7 @@ def test_a_top_speed_below_optimumlaps_start_is_refused_in_compat():
     _one_line(info, "top_speed_mps", "0.5 m/s", "1 m/s")
     with pytest.raises(InputError):
         qsslap.simulate(CAR, ACCELERATION, compat="optimumlap", start_speed_mps=40.0)  # above 36.97 m/s
-    assert_finite_result(qsslap.simulate(slow.without_overrides(), ACCELERATION, compat="optimumlap"))
+    assert_finite_result(qsslap.simulate(CAR, ACCELERATION, compat="optimumlap"))  # without the override
 
 
 # ----------------------------------------------------------------------------- speeds and arguments

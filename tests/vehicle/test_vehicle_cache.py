@@ -42,7 +42,10 @@ def test_params_made_once_per_vehicle(rs8, records):
 
 
 def test_without_overrides_made_once_and_itself_without_overrides(rs8, records):
-    stored = rs8.replace({"top_speed_mps": 30.0})
+    from qsslap_vehicle.vehicle import _mark_compat_only
+
+    # a top speed as an OptimumLap file stores it (compat-only); one set by replace() would stay
+    stored = _mark_compat_only(rs8.replace({"top_speed_mps": 30.0}), ["top_speed_mps"])
     plain = stored.without_overrides()
     assert "top_speed_mps" not in plain.values
     assert stored.params().top_speed_mps == 30.0 and plain.params().top_speed_mps != 30.0
