@@ -18,6 +18,9 @@ from ..model.quantities import CHANNEL, names, quantity
 #: channel name -> description (units in the names), in the channels' order (:mod:`qsslap.model.quantities`)
 CHANNELS = {name: quantity(name).description for name in names(CHANNEL)}
 
+#: "no kept capability queries" (4 x 0) for the compiled node stage
+_NO_QUERIES = np.empty((4, 0))
+
 
 class Result:
     """One simulated run, as `qsslap.simulate` returns it.
@@ -238,8 +241,11 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
 
     s, kappa, grade = mesh.s_m, mesh.curvature_1pm, mesh.grade_rad
     if compat is None and getattr(caps, "backend", None) == "native" and K.ENABLED:
-        h, ax, nodes, wheel, res_work, drag_work, grade_work = K.native_nodes_c(
-            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, vlim, bool(mesh.closed), True)
+        # native_nodes_rec with no kept queries is native_nodes: one compiled function (and one
+        # first-run compile) for the KPIs and the channels
+        h, ax, nodes, wheel, res_work, drag_work, grade_work = K.native_nodes_rec_c(
+            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, vlim, bool(mesh.closed), True, _NO_QUERIES,
+            _NO_QUERIES)
         return Nodes(h, ax, nodes, wheel, res_work, drag_work, grade_work)
     if compat == "optimumlap":
         h = np.diff(s)
