@@ -42,6 +42,19 @@ def _channel_files(target, names, inputs) -> dict:
     return files
 
 
+def _not_finished(results) -> dict:
+    """event -> laps covered, for the events the car does not finish (its battery runs out)."""
+    from ..analysis.points import battery_laps
+    from ..analysis.warnings import over_capacity
+
+    out = {}
+    for name, r in results.items():
+        if over_capacity(r.kpis) is not None:
+            covered = battery_laps(r) if "laps" in r.kpis else None
+            out[name] = 0 if covered is None else covered
+    return out
+
+
 def cmd_event(args) -> int:
     import qsslap
     from qsslap.simulation.events import EVENTS, run_event
@@ -86,7 +99,7 @@ def cmd_event(args) -> int:
             print(kpi_table(kpis, f"{name}: {vehicle.name}", skip=detail_skip(kpis, electric)))
             print()
     else:
-        print(event_table(out, electric, score, title))
+        print(event_table(out, electric, score, title, dnf=_not_finished(results)))
     block = format_block(warnings)
     if block:
         print(block)

@@ -61,12 +61,16 @@ def _first_screen_rows(electric, with_capacity):
     return [(heading(k, FIRST_SCREEN), k, factor(k, FIRST_SCREEN)) for k in keys]
 
 
-def event_table(events: dict, electric: bool, score: dict | None = None, title: str = "") -> str:
+def event_table(events: dict, electric: bool, score: dict | None = None, title: str = "",
+                dnf: dict | None = None) -> str:
     """The first screen of ``qsslap event``: events as columns, a few rows in display units.
 
-    ``events``: event -> KPIs (SI); ``score``: a ``points.score_car`` dict (adds the points rows).
+    ``events``: event -> KPIs (SI); ``score``: a ``points.score_car`` dict (adds the points rows);
+    ``dnf``: event -> the laps covered, for the events the car does not finish (an electric car's
+    empty battery): their time reads ``DNF`` and their laps ``covered of N``, not a finish time.
     Every number has 4 significant digits (:func:`number`); ``--json`` holds the same values in SI.
     """
+    dnf = dnf or {}
     names = list(events)
     with_capacity = any("battery_used_pct" in k for k in events.values())
     rows = []
@@ -74,7 +78,10 @@ def event_table(events: dict, electric: bool, score: dict | None = None, title: 
         if not any(key in k for k in events.values()):
             continue
         if key == "laps":
-            cells = [str(int(k[key])) if key in k else "" for k in events.values()]
+            cells = [(f"{dnf[e]} of {int(k[key])}" if e in dnf else str(int(k[key]))) if key in k else ""
+                     for e, k in events.items()]
+        elif key == "time_s":
+            cells = [("DNF" if e in dnf else number(k[key] * f)) if key in k else "" for e, k in events.items()]
         else:
             cells = [number(k[key] * f) if key in k else "" for k in events.values()]
         rows.append((label, cells))
