@@ -1,7 +1,8 @@
-"""Regenerate the tables of README.md that come from the code (the vehicle keys, the FMU's interface).
+"""Regenerate the tables of the documents that come from the code: the vehicle keys (docs/files.md) and the
+FMU's interface (docs/fmu-interface.md).
 
-    python scripts/update_readme.py          # rewrite README.md
-    python scripts/update_readme.py --check  # exit 1 if README.md is out of date
+    python scripts/update_readme.py          # rewrite them
+    python scripts/update_readme.py --check  # exit 1 if one is out of date
 """
 
 from __future__ import annotations
@@ -38,7 +39,16 @@ def fmu_table() -> str:
 
     with tempfile.TemporaryDirectory() as tmp:
         path = build_fmu.build(output=Path(tmp) / "QSSVehicle.fmu")
-        return build_fmu.interface_table(path)
+        return "\n".join(_escaped_row(row) for row in build_fmu.interface_table(path).splitlines())
+
+
+def _escaped_row(row: str, width: int = 5) -> str:
+    """A table row whose last cell (a description) holds a ``|`` of its own, with that ``|`` escaped: a Markdown
+    renderer would otherwise split it into one more cell than the header has."""
+    parts = row.split("|")
+    if not row.startswith("|") or len(parts) <= width + 2:
+        return row
+    return "|".join(parts[:width]) + "|" + "\\|".join(parts[width:-1]) + "|"
 
 
 def _replace(text, start, end, body):
@@ -46,24 +56,29 @@ def _replace(text, start, end, body):
     return re.sub(re.escape(start) + ".*?" + re.escape(end), lambda _: block, text, flags=re.S)
 
 
-def render(text: str) -> str:
-    text = _replace(text, START, END, keys_table())
-    return _replace(text, FMU_START, FMU_END, fmu_table())
+#: the document of each generated table
+KEYS_DOC = ROOT / "docs" / "files.md"
+FMU_DOC = ROOT / "docs" / "fmu-interface.md"
 
 
 def main() -> int:
-    path = ROOT / "README.md"
-    text = path.read_text(encoding="utf-8")
-    new = render(text)
-    if "--check" in sys.argv:
-        if new != text:
-            print("README.md is out of date: run python scripts/update_readme.py", file=sys.stderr)
-            return 1
-        return 0
     from qsslap.io.outputs import write_text
 
-    write_text(path, new, "README.md")
-    return 0
+    stale = 0
+    for path, start, end, make in ((KEYS_DOC, START, END, keys_table), (FMU_DOC, FMU_START, FMU_END, fmu_table)):
+        text = path.read_text(encoding="utf-8")
+        if start not in text:
+            print(f"{path.relative_to(ROOT)}: no {start} marker", file=sys.stderr)
+            return 1
+        new = _replace(text, start, end, make())
+        if new == text:
+            continue
+        if "--check" in sys.argv:
+            print(f"{path.relative_to(ROOT)} is out of date: run python scripts/update_readme.py", file=sys.stderr)
+            stale = 1
+        else:
+            write_text(path, new, str(path.relative_to(ROOT)))
+    return stale
 
 
 if __name__ == "__main__":

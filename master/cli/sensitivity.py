@@ -20,7 +20,9 @@ def register(subparsers):
     se.add_argument("--step", type=float, default=1e-3, help="relative finite-difference step h (default 1e-3)")
     se.add_argument("--track", default=None, help="with one event: its track instead of the bundled one")
     se.add_argument("--plot", default=None, metavar="DIR", help="write time-vs-parameter PNGs into DIR")
-    se.add_argument("--map", default=None, metavar="KEY1,KEY2", help="2-D map of the first event's time (PNG)")
+    se.add_argument("--map", default=None, metavar="KEY1,KEY2",
+                    help="2-D maps (PNG) of every event asked for: its time, and its points where a competition "
+                         "is given")
     se.add_argument("--span", type=float, default=0.1, help="plots: +- this fraction around the baseline")
     se.add_argument("--values", type=int, default=11, metavar="N", help="plots: values per parameter (default 11)")
     options.add_json(se)

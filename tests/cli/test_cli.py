@@ -104,15 +104,16 @@ def test_entry_point():
 
 
 def test_readme_vehicle_keys_are_current():
-    """README's vehicle-keys table is the schema's (in process: scripts/update_readme.py's own table)."""
+    """docs/files.md's vehicle-keys table is the schema's (in process: scripts/update_readme.py's own table)."""
     import importlib.util
 
     spec = importlib.util.spec_from_file_location("update_readme", ROOT / "scripts" / "update_readme.py")
     update_readme = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(update_readme)
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    text = update_readme.KEYS_DOC.read_text(encoding="utf-8")
+    assert update_readme.START in text
     new = update_readme._replace(text, update_readme.START, update_readme.END, update_readme.keys_table())
-    assert new == text, "README.md is out of date: run python scripts/update_readme.py"
+    assert new == text, "docs/files.md is out of date: run python scripts/update_readme.py"
 
 
 @pytest.mark.integration
