@@ -37,15 +37,57 @@ Examples
 
 from qsslap_vehicle._version import __version__
 from qsslap_vehicle.errors import ArgumentError, InputError
-from qsslap_vehicle.vehicle import Vehicle, load_vehicle
 
-from .io.importers import import_track
-from .io.track_files import load_track, write_track_csv
-from .model.track import Mesh, Segment, Track
-from .simulation.events import EventResult, run_all, run_event
-from .simulation.results import Result
-from .simulation.simulate import simulate
-from .sweeps import sweep
+# The rest of the face is imported on first use (PEP 562): ``import qsslap`` (and the command line's start,
+# which decides which solver a run uses before the physics is imported) stays light.
+
+
+def __getattr__(name):
+    if name == "Vehicle":
+        from qsslap_vehicle.vehicle import Vehicle as value
+    elif name == "load_vehicle":
+        from qsslap_vehicle.vehicle import load_vehicle as value
+    elif name == "import_track":
+        from .io.importers import import_track as value
+    elif name == "load_track":
+        from .io.track_files import load_track as value
+    elif name == "write_track_csv":
+        from .io.track_files import write_track_csv as value
+    elif name == "Mesh":
+        from .model.track import Mesh as value
+    elif name == "Segment":
+        from .model.track import Segment as value
+    elif name == "Track":
+        from .model.track import Track as value
+    elif name == "EventResult":
+        from .simulation.events import EventResult as value
+    elif name == "run_all":
+        from .simulation.events import run_all as value
+    elif name == "run_event":
+        from .simulation.events import run_event as value
+    elif name == "Result":
+        from .simulation.results import Result as value
+    elif name == "simulate":
+        from .simulation.simulate import simulate as value
+    elif name == "sweep":
+        from .sweeps import sweep as value
+    elif name in _SUBPACKAGES:
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
+    else:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    globals()[name] = value
+    return value
+
+
+#: the packages of the face, importable as attributes (``qsslap.sweeps.read_table`` after ``import qsslap``)
+_SUBPACKAGES = ("model", "io", "solver", "fmu", "simulation", "analysis", "sweeps", "present", "cosim", "app", "cli")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))
+
 
 __all__ = ["__version__", "ArgumentError", "EventResult", "InputError", "Mesh", "Result", "Segment", "Track", "Vehicle",
            "import_track", "load_track", "load_vehicle", "run_all", "run_event", "simulate", "sweep",

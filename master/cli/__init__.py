@@ -26,9 +26,16 @@ from .errors import (
     guard_closed_streams,
     occupy_closed_descriptors,
 )
-from .parser import build_parser, dispatch
 
 __all__ = ["EXIT_INPUT", "EXIT_INTERRUPTED", "FLAGS", "build_parser", "console_main", "main"]
+
+
+def __getattr__(name):
+    if name in ("build_parser", "dispatch"):  # imported on first use: the parser imports every command module
+        from . import parser
+
+        return getattr(parser, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def main(argv=None) -> int:
@@ -37,6 +44,8 @@ def main(argv=None) -> int:
     A stdout closed before the start (``qsslap ... >&-``) ends as a closed pipe does: silently, 141,
     at the first line printed (:func:`.errors.guard_closed_streams`).
     """
+    from .parser import build_parser, dispatch
+
     guard_closed_streams()
     args = build_parser().parse_args(argv)
     return flush_stdout(dispatch(args))  # what an error path printed before it ended, flushed safely too
@@ -49,7 +58,11 @@ def console_main() -> None:
     when the FMU backend was used the process ends through ``os._exit`` after flushing.
     """
     occupy_closed_descriptors()
+    from ..solver.compiled import choose_solver, finish_background_compile
+
+    choose_solver(sys.argv[1:2])  # before the physics is imported: compiled, or plain Python on a first run
     code = main()
+    finish_background_compile(code)
     if "qsslap.fmu.host" in sys.modules:
         from ..fmu.host import safe_exit
 

@@ -3,8 +3,6 @@ physics of :mod:`qsslap_vehicle.envelope` (plain Python where numba is switched 
 
 from __future__ import annotations
 
-import functools
-import hashlib
 from pathlib import Path
 
 import numpy as np
@@ -12,26 +10,15 @@ import numpy as np
 from qsslap_vehicle import envelope
 from qsslap_vehicle._jit import ENABLED
 
+from . import compiled as _compiled
 from . import passes
 
 _MASTER = Path(__file__).resolve().parents[1]  #: the package qsslap's folder (master/ in a checkout)
 
 
-@functools.cache
 def _source_digest():
-    """Digest of numba's version, the physics package, the passes and the KPI kernels (what the
-    compiled code is made of: numba checks only the file of a compiled function, not those of the
-    functions compiled into it)."""
-    import numba
-
-    import qsslap_vehicle
-
-    here = Path(__file__).resolve().parent
-    h = hashlib.sha1(numba.__version__.encode())
-    for f in sorted(Path(qsslap_vehicle.__file__).parent.glob("*.py")) + [Path(passes.__file__), here / "kpis.py",
-                                                                           here / "batch.py"]:
-        h.update(f.read_bytes())
-    return h.hexdigest()[:16]
+    """:func:`.compiled.source_digest` (what the compiled code is made of)."""
+    return _compiled.source_digest()
 
 
 def _cache_dir(base=None):
@@ -45,7 +32,7 @@ def _cache_dir(base=None):
         from ..io.cache import cache_root
 
         base = cache_root()
-    return Path(base) / f"numba-{_source_digest()}"
+    return _compiled.cache_dir(base)
 
 
 def _is_qsslap_source(py_file) -> bool:
@@ -94,6 +81,33 @@ if ENABLED:
 
     def _compile(f):
         return numba.njit(cache=True)(f)
+
+    def _note_first_compile():
+        """Where the command line asked for it (:func:`.compiled.choose_solver`), one note on stderr at the first
+        compile of one of qsslap's functions in this process (a compile happens only where numba's cache has
+        none: the first run, or the first after an update)."""
+        import os
+
+        from numba.core import event
+
+        if os.environ.get(_compiled.NOTE_ENV) != "1":
+            return
+
+        class _Note(event.Listener):
+            said = False
+
+            def on_start(self, ev):
+                if not self.said and _is_qsslap_source(ev.data["dispatcher"].py_func.__code__.co_filename):
+                    self.said = True
+                    _compiled.compile_note(_cache_dir(Path(numba.config.CACHE_DIR) / "qsslap"
+                                                      if numba.config.CACHE_DIR else None))
+
+            def on_end(self, ev):
+                pass
+
+        event.register("numba:compile", _Note())
+
+    _note_first_compile()
 else:  # pragma: no cover - QSSLAP_JIT=0
 
     def _compile(f):
