@@ -58,6 +58,25 @@ def nebraska():
     return veh, track
 
 
+@pytest.fixture(scope="session", autouse=True)
+def compiled_solver():
+    """The compiled solver built (or loaded from numba's cache) once, before the first test: no test's time
+    includes the first compile, and the processes the tests start find it cached (marked complete, so the
+    command line does not fall back to the plain-Python solver; see qsslap.solver.compiled)."""
+    from qsslap.solver import compiled
+    from qsslap_vehicle._jit import ENABLED
+
+    if ENABLED and not compiled.is_complete():
+        import qsslap
+        from qsslap.simulation.events import EVENTS, run_event
+        from tests.helpers import ROOT
+
+        car = qsslap.load_vehicle(ROOT / "vehicles" / "rs8.toml")
+        for event in EVENTS:
+            run_event(event, car).result.channels  # noqa: B018 - the passes, the KPIs and the channels compiled
+        compiled.mark_complete()
+
+
 def pytest_configure(config):
     """The fast loop (``-m "not integration"``) draws fewer fuzz examples (:func:`tests.helpers.examples`)."""
     from tests import helpers

@@ -178,8 +178,15 @@ def _take_background_role() -> bool:
 def finish_background_compile(status: int) -> None:
     """At the end of the ``qsslap`` executable: in the background compile that succeeded, mark the cache
     complete (the next first run of a command of :data:`FEW_RUNS` is compiled)."""
-    if not _held or status != 0:
-        return
+    if _held and status == 0:
+        mark_complete()
+
+
+def mark_complete() -> None:
+    """Mark the cache complete: every entry point of :data:`FEW_RUNS`'s commands was compiled into it (by a
+    ``qsslap event all``, in the background or elsewhere)."""
+    from ..io.cache import private_dir
     from ..io.outputs import write_text
 
-    write_text(cache_dir() / MARKER, f"compiled solver of source {source_digest()}\n", "compile marker")
+    folder = private_dir(cache_dir().name, root=cache_base())
+    write_text(folder / MARKER, f"compiled solver of source {source_digest()}\n", "compile marker")
