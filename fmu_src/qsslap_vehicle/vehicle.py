@@ -87,6 +87,9 @@ class Vehicle:
             the key.
         """
         values = _engine_kind(source, values)
+        unknown = sorted(set(values) - set(BY_NAME))
+        if unknown:  # before the required keys: a misspelled required key is reported as written
+            raise _unknown_key(source, unknown[0])
         full = {}
         for k in KEYS:
             if k.key in values:
@@ -98,10 +101,6 @@ class Vehicle:
         for k in OVERRIDE_KEYS:
             if values.get(k.key) is not None:
                 full[k.key] = values[k.key]
-        unknown = sorted(set(values) - set(BY_NAME))
-        if unknown:
-            key = unknown[0] if unknown[0].isprintable() and len(unknown[0]) <= 60 else _short(unknown[0])
-            raise InputError(source, key, "unknown parameter (see README, 'Vehicle files')")
         checked = _checked or {}
         clean = {key: (val if checked.get(key, _MISSING) is val else _check(source, key, val))
                  for key, val in full.items()}
@@ -304,6 +303,19 @@ def _number(source, key, val, spec):
     if problem:
         raise InputError(source, key, problem)
     return val
+
+
+def _unknown_key(source, key: str) -> InputError:
+    """The error for an unknown key of a vehicle file: the key as written, and the canonical key it is closest
+    to where one is close (a misspelling), else where the keys are listed."""
+    import difflib
+
+    shown = key if key.isprintable() and len(key) <= 60 else _short(key)
+    close = difflib.get_close_matches(key, list(BY_NAME), n=1, cutoff=0.75) if len(key) <= 200 else []
+    if not close and "." not in key:  # a key written without its table ([tyre] mu_lat as mu_lat)
+        close = [k for k in BY_NAME if k.rsplit(".", 1)[-1] == key][:1]
+    hint = f"did you mean {close[0]}?" if close else "the keys: docs/files.md, 'Vehicle files'"
+    return InputError(source, shown, f"unknown parameter ({hint})")
 
 
 def _short(val, limit=60):

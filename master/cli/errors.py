@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import errno
 import io
+import re
 import sys
 
 from qsslap_vehicle.errors import ArgumentError, InputError
@@ -91,7 +92,13 @@ def run_command(func, args) -> int:
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return closed_pipe()
-    except OSError as exc:  # the environment, not the input: a full disk, a file that went away
+    except (ImportError, OSError) as exc:  # the environment, not the input: a missing extra or system library,
+        missing = missing_dependency(exc)  # a full disk, a file that went away
+        if missing:
+            print(PREFIX + missing, file=sys.stderr)
+            return EXIT_INPUT
+        if not isinstance(exc, OSError):
+            return internal_error(exc)
         if exc.filename is not None:
             print(PREFIX + f"{exc.filename}: {exc.strerror or exc}", file=sys.stderr)
             return EXIT_INPUT
@@ -101,6 +108,32 @@ def run_command(func, args) -> int:
     except Exception as exc:  # noqa: BLE001 - the one place a bug becomes one line, not a traceback
         return internal_error(exc)
     return flush_stdout(code)
+
+
+#: optional Python packages -> the extra of qsslap that installs them
+EXTRAS = {"pythonfmu": "fmu", "fmpy": "fmu", "pythonfmu3": "fmu3", "dask": "dask", "distributed": "dask",
+          "starlette": "app", "uvicorn": "app", "libcosimpy": "test", "ecospy": "test", "pdoc": "docs",
+          "selenium": "test", "scipy": "test"}
+#: shared libraries a host loads -> the Debian/Ubuntu package that has them
+SYSTEM_LIBRARIES = {"libtbb.so.12": "libtbb12", "libtbb.so.2": "libtbb2", "libpython3.11.so.1.0": "libpython3.11",
+                    "libpython3.12.so.1.0": "libpython3.12", "libgomp.so.1": "libgomp1"}
+_SONAME = re.compile(r"(lib[\w.+-]+?\.so(?:\.[\d.]+)?): cannot open shared object file")
+
+
+def missing_dependency(exc: BaseException) -> str | None:
+    """The one line for an optional package or a system library that is not installed (what to install), or None
+    for any other error."""
+    if isinstance(exc, ModuleNotFoundError) and exc.name:
+        top = exc.name.split(".")[0]
+        if top in EXTRAS:
+            return (f"the Python package '{top}' is not installed (it comes with the '{EXTRAS[top]}' extra: "
+                    f"pip install 'qsslap[{EXTRAS[top]}]', or -e '.[{EXTRAS[top]}]' in a clone)")
+    m = _SONAME.search(str(exc))
+    if m:
+        package = SYSTEM_LIBRARIES.get(m[1])
+        how = f"on Debian/Ubuntu: apt-get install {package}" if package else "install the package that provides it"
+        return f"the system library {m[1]} is missing ({how})"
+    return None
 
 
 def flush_stdout(code: int) -> int:

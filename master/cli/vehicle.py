@@ -36,8 +36,28 @@ def cmd_convert(args) -> int:
     res = convert(args.input, args.output, overwrite=True)  # -o names the file to write: a re-run replaces it
     print(f"{args.input} -> {res['output']} ({res['vehicle'].name})")
     if res["not_carried"]:
-        print(f"  note: an .OLVeh has no field for {', '.join(res['not_carried'])} (left out)")
+        from qsslap_vehicle.vehicle import load_vehicle
+
+        print(dropped_warning(load_vehicle(args.input), res["not_carried"]))
     return 0
+
+
+def dropped_warning(vehicle, keys) -> str:
+    """The one warning line for the keys a conversion to ``.OLVeh`` drops: each with its value and what a car read
+    back from the file gets instead (the schema's default), e.g. an E100 fuel density read back as gasoline's."""
+    from qsslap_vehicle.schema import BY_NAME
+
+    parts = []
+    for key in keys:
+        spec, value = BY_NAME[key], vehicle.values.get(key)
+        shown = "[" + ", ".join(f"{x:g}" for x in value) + "]" if isinstance(value, (list, tuple)) else f"{value:g}"
+        if key == "engine.electric":  # an .OLVeh reader decides it from the fuel energy density (docs/energy.md)
+            back = "electric only where the fuel energy density is below 5 MJ/kg"
+        else:
+            back = "computed" if spec.default is None else f"{spec.default:g}"
+        parts.append(f"{key} = {shown} (read back as {back})")
+    return ("  warning: conversion_drops: an .OLVeh has no field for " + "; ".join(parts)
+            + ": left out of the file")
 
 
 def _input_rows(vehicle):

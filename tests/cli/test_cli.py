@@ -145,3 +145,33 @@ def test_event_channels_one_file_or_a_folder(capsys, tmp_path):
     capsys.readouterr()
     assert main(["event", "skidpad", RS8, "--channels", RS8]) == 2  # an output that is an input
     assert "input" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("exc, line", [
+    (OSError("libtbb.so.12: cannot open shared object file: No such file or directory"),
+     "qsslap: error: the system library libtbb.so.12 is missing (on Debian/Ubuntu: apt-get install libtbb12)"),
+    (ImportError("libpython3.11.so.1.0: cannot open shared object file: No such file or directory"),
+     "qsslap: error: the system library libpython3.11.so.1.0 is missing (on Debian/Ubuntu: apt-get install "
+     "libpython3.11)"),
+    (ModuleNotFoundError("No module named 'distributed'", name="distributed"),
+     "qsslap: error: the Python package 'distributed' is not installed (it comes with the 'dask' extra: "
+     "pip install 'qsslap[dask]', or -e '.[dask]' in a clone)"),
+])
+def test_a_missing_extra_or_system_library_is_named_with_what_to_install(capsys, exc, line):
+    from qsslap.cli.errors import run_command
+
+    def command(args):
+        raise exc
+
+    assert run_command(command, None) == 2
+    assert capsys.readouterr().err == line + "\n"
+
+
+def test_another_missing_module_is_still_an_internal_error(capsys):
+    from qsslap.cli.errors import run_command
+
+    def command(args):
+        raise ModuleNotFoundError("No module named 'qsslap.nothing'", name="qsslap.nothing")
+
+    assert run_command(command, None) == 1
+    assert "internal error" in capsys.readouterr().err
