@@ -81,6 +81,9 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
     _wait(driver, lambda: driver.execute_script("return document.body.dataset.drawn"), what="first results")
     car = qsslap.load_vehicle(RS8)
     mass = car["mass_kg"] + 20.0
+    headings = [h.text for h in driver.find_elements("css selector", "#editor h3")]
+    assert len(headings) == len(set(headings)), f"a section heading repeats: {headings}"
+    assert not driver.find_element("id", "stale").is_displayed()
 
     # +20 kg: the page's endurance time is the command line's, to its printed digits
     before = driver.find_element("id", "time-endurance-working").text
@@ -99,6 +102,7 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
     field = driver.find_element("id", "in-mass_kg").find_element("xpath", "..")
     assert field.find_element("id", "err-mass_kg").text == err  # in the field's own row
     assert driver.find_element("id", "time-endurance-working").text == expected
+    assert driver.find_element("id", "stale").is_displayed()  # the results kept are marked stale
 
     # screenshot of the main view: not blank, speed chart present
     assert driver.find_element("id", "chart-speed").find_elements("tag name", "polyline")
@@ -136,6 +140,7 @@ def test_edit_error_save_offline(chromium_driver, app_url, tmp_path):
     heavier = _cli_endurance_time(tmp_path, mass + 5)
     _wait(driver, lambda: driver.find_element("id", "time-endurance-working").text == heavier,
           what=f"endurance time {heavier} after the burst")
+    assert not driver.find_element("id", "stale").is_displayed()  # valid again: results of the inputs shown
     edits = [u for u in chromium_network_requests(driver) if urlparse(u).path == "/api/edit"]
     assert len(edits) == 1, f"{len(burst)} keystrokes gave {len(edits)} re-runs (not debounced): {edits}"
 
