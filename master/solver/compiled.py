@@ -38,9 +38,9 @@ _MASTER = Path(__file__).resolve().parents[1]  #: the package qsslap's folder (m
 
 @functools.cache
 def source_digest() -> str:
-    """Digest of numba's version, the physics package, the passes and the KPI kernels (what the
-    compiled code is made of: numba checks only the file of a compiled function, not those of the
-    functions compiled into it)."""
+    """Digest of numba's version, where qsslap is installed, the physics package, the passes and the KPI
+    kernels (what the compiled code is made of: numba checks only the file of a compiled function, not those
+    of the functions compiled into it)."""
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -52,6 +52,7 @@ def source_digest() -> str:
         physics = _MASTER.parent / "qsslap_vehicle"
     here = Path(__file__).resolve().parent
     h = hashlib.sha1(numba_version.encode())
+    h.update(str(_MASTER).encode())  # numba keys its entries by the source file's path: one folder per install
     for f in sorted(physics.glob("*.py")) + [here / "passes.py", here / "kpis.py", here / "batch.py"]:
         h.update(f.read_bytes())
     return h.hexdigest()[:16]
