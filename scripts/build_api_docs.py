@@ -467,6 +467,10 @@ def build(output: Path, modules=MODULES) -> list[str]:
     reference in ``output`` is replaced (its pages removed first), a folder that holds anything else is
     refused.
     """
+    import qsslap
+
+    for name in qsslap.__all__:  # the face imports its names on first use (PEP 562); pdoc reads the module's own
+        getattr(qsslap, name)
     from qsslap.io.outputs import make_dir, write_text
 
     pages, problems = render(modules)

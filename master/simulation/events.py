@@ -211,7 +211,7 @@ def _acceleration(vehicle, track, staged_m, kw, start):
         segs = (run_in,) + tuple(track.segments)
     staged = Track(track.name, False, segs, source=track.source)
     res = simulate(vehicle, staged, **kw)
-    ch = res.channels
+    ch = res.channel_arrays()
     t_line = float(np.interp(staged_m, ch["s_m"], ch["t_s"]))
     v_line = float(np.interp(staged_m, ch["s_m"], ch["v_mps"]))
     k = _kpis(res, time_s=res.lap_time - t_line, lap_time_s=res.lap_time - t_line, staged_m=staged_m,
@@ -224,7 +224,7 @@ def _skidpad(vehicle, track, kw, start):
         raise InputError(track.source, "closed", "the skid pad event needs a closed track (one timed circle)")
     res = simulate(vehicle, track, start_speed_mps=_start_speed(track, start), **kw)
     k = _kpis(res)
-    ch = res.channels
+    ch = res.channel_arrays()
     k["ay_steady_mps2"] = float(np.abs(ch["ay_mps2"]).mean())
     k["gear_engaged"] = int(np.bincount(ch["gear"]).argmax())
     return EventResult("skidpad", k, {"lap": res})
@@ -244,7 +244,7 @@ def _endurance(vehicle, track, kw, laps, start):
         first = simulate(vehicle, track, start_speed_mps=1.0, **kw)  # OptimumLap's open-track start
     else:
         # first lap from rest, braking into the line at the flying lap's speed there
-        first = simulate(vehicle, track, start_speed_mps=0.0, end_speed_mps=float(flying.channels["v_mps"].iloc[0]),
+        first = simulate(vehicle, track, start_speed_mps=0.0, end_speed_mps=float(flying.channel_arrays()["v_mps"][0]),
                          **kw)
     total_t = first.lap_time + (n - 1) * flying.lap_time
     fk, lk = first.kpis, flying.kpis

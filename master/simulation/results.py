@@ -8,10 +8,12 @@ kW, g) appear only in the command line's tables and plots.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # imported where the DataFrame is made: a run that shows no channel does not load pandas
+    import pandas as pd
 
 from ..model.quantities import CHANNEL, names, quantity
 
@@ -100,6 +102,19 @@ class Result:
         """
         return self._solution.channels()
 
+    def channel_arrays(self) -> dict:
+        """The channels as numpy arrays (the values of :attr:`channels`, without building the DataFrame: what
+        the events read, so that a command that prints no channel does not load pandas).
+
+        Returns
+        -------
+        dict
+            Channel name -> numpy array, one value per mesh node, in the channels' order.
+        """
+        if "channels" in self.__dict__ or self._solution is None:
+            return {name: self.channels[name].to_numpy() for name in self.channels.columns}
+        return self._solution.channel_arrays()
+
     @property
     def lap_time_s(self) -> float:
         """The lap (or run) time [s]: ``lap_time``, named with its unit."""
@@ -181,6 +196,9 @@ class Solution:
 
     def channels(self) -> pd.DataFrame:
         return make_channels(self.mesh, self.v, self.vlim, self.dt, self.nodes)
+
+    def channel_arrays(self) -> dict:
+        return channel_arrays(self.mesh, self.v, self.vlim, self.dt, self.nodes)
 
     def kpi_nodes(self) -> Nodes:
         """The per-node arrays the KPIs read: :attr:`nodes` where they are built already; else, for the
@@ -284,10 +302,17 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
 
 def make_channels(mesh, v, vlim, dt, nd: Nodes) -> pd.DataFrame:
     """The channels (:data:`CHANNELS`) as a DataFrame, one row per node."""
+    import pandas as pd
+
+    return pd.DataFrame(channel_arrays(mesh, v, vlim, dt, nd))
+
+
+def channel_arrays(mesh, v, vlim, dt, nd: Nodes) -> dict:
+    """The channels (:data:`CHANNELS`) as numpy arrays, name -> array, in the channels' order."""
     kappa = mesh.curvature_1pm
     r = nd.nodes
     t = np.concatenate(([0.0], np.cumsum(dt)))
-    return pd.DataFrame({
+    return ({
         "s_m": mesh.s_m, "t_s": t, "v_mps": v, "v_limit_mps": vlim, "ax_mps2": nd.ax, "ay_mps2": v * v * kappa,
         "curvature_1pm": kappa, "gear": r[0].astype(int), "engine_speed_radps": r[1], "torque_Nm": r[2],
         "power_W": r[3], "drag_N": r[9], "downforce_N": r[10], "normal_load_N": r[11], "grip_used": r[8],
