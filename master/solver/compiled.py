@@ -119,13 +119,15 @@ def compile_note(where) -> None:
 
 #: set in the background compile's environment: the process holds the lock and marks the cache complete at its end
 ROLE_ENV = "QSSLAP_COMPILE_IN_BACKGROUND"
-_held = []  #: the background compile's open lock file (held until the process ends)
+_held = []  #: the background compile's lock descriptor (held until the process ends)
 
 
-def _lock_path():
+def _open_lock() -> int:
+    """A descriptor of the compile lock file in the cache folder (the one writer's lock-file opener)."""
     from ..io.cache import private_dir
+    from ..io.outputs import open_rw
 
-    return private_dir(cache_dir().name, root=cache_base()) / "compile.lock"
+    return open_rw(private_dir(cache_dir().name, root=cache_base()) / "compile.lock", "compile lock")
 
 
 def _try_lock(f) -> bool:
@@ -144,11 +146,14 @@ def start_background_compile() -> bool:
     its output discarded, compiled (:data:`ROLE_ENV`: it holds the lock, and marks the cache complete when it
     succeeded, :func:`finish_background_compile`)."""
     try:
-        with open(_lock_path(), "a") as lock:
-            if not _try_lock(lock):
-                return False  # one is running
+        fd = _open_lock()
     except Exception:  # noqa: BLE001 - no cache folder: the compile says why when it runs in the foreground
         return False
+    try:
+        if not _try_lock(fd):
+            return False  # one is running
+    finally:
+        os.close(fd)
     from ..io.bundled import bundled_dir
 
     env = {k: v for k, v in os.environ.items() if k not in ("QSSLAP_JIT", NOTE_ENV)}
@@ -166,13 +171,13 @@ def _take_background_role() -> bool:
     """In the background compile: hold the lock (False where another one holds it: nothing to do)."""
     os.environ.pop(ROLE_ENV, None)
     try:
-        lock = open(_lock_path(), "a")  # noqa: SIM115 - held until the process ends
+        fd = _open_lock()  # held until the process ends
     except Exception:  # noqa: BLE001
         return False
-    if not _try_lock(lock):
-        lock.close()
+    if not _try_lock(fd):
+        os.close(fd)
         return False
-    _held.append(lock)
+    _held.append(fd)
     return True
 
 
