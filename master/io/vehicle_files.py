@@ -96,7 +96,7 @@ def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_over
     """
     doc = tomlkit.document()
     doc.add(tomlkit.comment(f"qsslap vehicle file: {title or vehicle.name}"))
-    doc.add(tomlkit.comment('Format: README, "Vehicle files". Keys are the canonical parameter names; '
+    doc.add(tomlkit.comment('Format: docs/files.md, "Vehicle files". Keys are the canonical parameter names; '
                             'units in the names.'))
     for line in notes:
         doc.add(tomlkit.comment(line))
