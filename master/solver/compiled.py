@@ -78,10 +78,17 @@ def is_complete() -> bool:
     return (cache_dir() / MARKER).is_file()
 
 
+#: "1": print the notes even where stderr is not a terminal (a log, a test)
+NOTES_ENV = "QSSLAP_NOTES"
+
+
 def _note(text: str) -> None:
+    """One line on stderr where a person reads it (a terminal, or :data:`NOTES_ENV` set): a pipe, a log or a test
+    reading stderr gets only the command's own output and errors."""
     try:
-        print(f"qsslap: {text}", file=sys.stderr, flush=True)
-    except (OSError, ValueError):  # a closed stderr: the note is not worth an error
+        if os.environ.get(NOTES_ENV) == "1" or sys.stderr.isatty():
+            print(f"qsslap: {text}", file=sys.stderr, flush=True)
+    except (AttributeError, OSError, ValueError):  # no or a closed stderr: the note is not worth an error
         pass
 
 

@@ -36,7 +36,8 @@ def test_a_closed_stdout_with_an_input_error_still_says_it_on_stderr(capsys, mon
 
 def _shell(command, tmp_path):
     return subprocess.run(["bash", "-c", command], capture_output=True, text=True, cwd=ROOT, timeout=600,
-                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "PYTHON": sys.executable})
+                          env={"PATH": "/usr/bin:/bin", "HOME": str(tmp_path), "PYTHON": sys.executable,
+                               "QSSLAP_JIT": "0"})  # a cache of its own: plain Python, no compile
 
 
 @pytest.mark.integration

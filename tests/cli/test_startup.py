@@ -21,6 +21,7 @@ RS8 = str(ROOT / "vehicles" / "rs8.toml")
 def empty_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("QSSLAP_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv(compiled.NOTES_ENV, "1")  # stderr is captured, not a terminal
     for name in ("QSSLAP_JIT", compiled.NOTE_ENV, compiled.ROLE_ENV, compiled.BACKGROUND_ENV):
         monkeypatch.delenv(name, raising=False)
     return tmp_path / "cache"
@@ -55,6 +56,13 @@ def test_once_compiled_nothing_changes_and_nothing_is_said(empty_cache, monkeypa
     assert capsys.readouterr().err == ""
 
 
+def test_the_note_is_for_a_terminal(empty_cache, monkeypatch, capsys):
+    monkeypatch.delenv(compiled.NOTES_ENV)
+    monkeypatch.setattr(compiled, "start_background_compile", lambda: True)
+    compiled.choose_solver(["event"])  # stderr captured: not a terminal
+    assert os.environ["QSSLAP_JIT"] == "0" and capsys.readouterr().err == ""
+
+
 def test_plain_python_asked_for_is_left_alone(empty_cache, monkeypatch, capsys):
     monkeypatch.setenv("QSSLAP_JIT", "0")
     monkeypatch.setattr(compiled, "start_background_compile", lambda: pytest.fail("no background compile"))
@@ -82,7 +90,7 @@ def _wait_for_the_background_compile(cache):
 
 def _env(cache, **extra):
     env = {k: v for k, v in os.environ.items() if k not in ("QSSLAP_JIT", "NUMBA_CACHE_DIR", compiled.NOTE_ENV)}
-    return {**env, "QSSLAP_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT), **extra}
+    return {**env, "QSSLAP_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT), compiled.NOTES_ENV: "1", **extra}
 
 
 @pytest.mark.integration
