@@ -26,6 +26,7 @@ input is refused, an existing one is replaced only with ``overwrite=True``, and 
 
 from __future__ import annotations
 
+import math
 import os
 import tomllib
 import uuid
@@ -37,6 +38,7 @@ import tomlkit
 from qsslap_vehicle._version import __version__
 from qsslap_vehicle.errors import ArgumentError, InputError, read_text_file
 from qsslap_vehicle.schema import BY_NAME, KEYS, OVERRIDE_KEYS
+from qsslap_vehicle.units import RPM_TO_RADPS
 from qsslap_vehicle.vehicle import ENGINE_KINDS, OLVEH_KEYS, load_vehicle, read_olveh, read_toml
 
 from . import olveh as ol
@@ -54,12 +56,26 @@ def _comment(key: str) -> str:
     return f"{unit}{spec.description}"
 
 
-def _value(val):
+def _clean(x: float, factor: float | None) -> float:
+    """``x`` (in the file's unit) as the shortest decimal of at most 12 significant digits that gives the same SI
+    value, both as the physics computes it (``x * factor``) and as the ``.OLVeh`` writer does (``x / (1 /
+    factor)``), else ``x`` as it is: an rpm read from rad/s as ``7247.000000000001`` is written ``7247.0`` and
+    reads back to the very same car (and ``.OLVeh``)."""
+    x = float(x)
+    if factor is None or not math.isfinite(x):
+        return x
+    clean = float(f"{x:.12g}")
+    same = clean * factor == x * factor and clean / (1.0 / factor) == x / (1.0 / factor)
+    return clean if same else x
+
+
+def _value(val, key: str | None = None):
+    factor = RPM_TO_RADPS if key is not None and BY_NAME[key].unit == "rpm" else None
     if isinstance(val, (list, tuple)):
         arr = tomlkit.array()
-        arr.extend(float(x) for x in val)
+        arr.extend(_clean(x, factor) for x in val)
         return arr
-    return float(val)
+    return _clean(val, factor)
 
 
 def _split(key: str):
@@ -113,7 +129,7 @@ def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_over
             item.comment('"ic" (combustion engine) or "electric" (motor)')
             leaf = "kind"
         else:
-            item = tomlkit.item(_value(values[key]))
+            item = tomlkit.item(_value(values[key], key))
             item.comment(_comment(key))
         if not section:
             doc.add(leaf, item)
@@ -131,7 +147,7 @@ def vehicle_document(vehicle, *, title: str | None = None, notes=(), compat_over
         table.add(tomlkit.comment("(the default numerics compute the crossover shift speeds and the top speed)"))
         for name, key in COMPAT_KEYS.items():
             if key in overrides:
-                item = tomlkit.item(_value(overrides[key]))
+                item = tomlkit.item(_value(overrides[key], key))
                 item.comment(_comment(key).split(" (default")[0])
                 table.add(name, item)
         doc.add(tomlkit.nl())
@@ -311,7 +327,7 @@ def olveh_document(path):
     header.extend(whole.header)
     header.multiline(True)
     carried.add("header", header)
-    digest = tomlkit.item(inputs_digest(vehicle))
+    digest = tomlkit.item(inputs_digest(vehicle, si=True))
     digest.comment("of the inputs: where they change, the computed records below are computed afresh")
     carried.add("inputs_sha1", digest)
     for i, sec in enumerate(whole.sections):
@@ -334,7 +350,7 @@ def olveh_document(path):
             val = vehicle.values[key]
             if not _same(r.value, _to_file_units(val, factor)):
                 exact.add(r.key, tomlkit.inline_table())
-                exact[r.key].update({"raw": r.value, "value": _value(val)})
+                exact[r.key].update({"raw": r.value, "value": _value(val, key)})  # as the TOML above has it
         elif r.key not in compat:
             others.add(r.key, r.value)
     carried.add("values", others)
@@ -395,7 +411,7 @@ def olveh_file(path) -> ol.OLVehFile:
     vehicle = load_vehicle(path)
     table = _olveh_table(path)
     values = dict(table.get("values", {}))
-    if table.get("inputs_sha1") not in (None, inputs_digest(vehicle)):
+    if table.get("inputs_sha1") not in (None, inputs_digest(vehicle), inputs_digest(vehicle, si=True)):
         values = {}  # the car was changed since: OptimumLap's stored outputs no longer hold
     exact = table.get("exact", {})
     if "header" in table:
@@ -442,12 +458,21 @@ def olveh_file(path) -> ol.OLVehFile:
     return ol.OLVehFile(header, sections)
 
 
-def inputs_digest(vehicle) -> str:
-    """SHA-1 of the canonical inputs (the overrides left out): whether a car changed since conversion."""
+def inputs_digest(vehicle, *, si: bool = False) -> str:
+    """SHA-1 of the canonical inputs (the overrides left out): whether a car changed since conversion.
+
+    ``si``: the rpm keys as the rad/s the physics uses (what the converter writes now, so that an rpm written
+    as its clean decimal is the same input); without it, as the file's numbers (the converter's digest before).
+    """
     import hashlib
     import json
 
-    inputs = {k.key: vehicle.values[k.key] for k in KEYS}
+    def value(key, val):
+        if not si or BY_NAME[key].unit != "rpm":
+            return val
+        return [float(x) * RPM_TO_RADPS for x in val] if isinstance(val, (list, tuple)) else float(val) * RPM_TO_RADPS
+
+    inputs = {k.key: value(k.key, vehicle.values[k.key]) for k in KEYS}
     return hashlib.sha1(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
 

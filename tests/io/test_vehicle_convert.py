@@ -6,6 +6,7 @@ CSV export of FSAE No Aero on Nebraska 2012.  The files are made at test time, i
 
 from __future__ import annotations
 
+import re
 import tomllib
 
 import numpy as np
@@ -27,6 +28,19 @@ def assert_same_params(a, b):
         assert np.array_equal(np.asarray(getattr(pa, name)), np.asarray(getattr(pb, name))), name
 
 
+def in_si(vehicle) -> dict:
+    """A car's values with the rpm keys as the rad/s the physics uses."""
+    from qsslap_vehicle.schema import BY_NAME
+    from qsslap_vehicle.units import RPM_TO_RADPS
+
+    def si(key, val):
+        if key not in BY_NAME or BY_NAME[key].unit != "rpm":
+            return val
+        return tuple(x * RPM_TO_RADPS for x in val) if isinstance(val, (list, tuple)) else val * RPM_TO_RADPS
+
+    return {key: si(key, val) for key, val in vehicle.values.items()}
+
+
 @pytest.mark.requires_shared
 @pytest.mark.parametrize("name", OLVEH_NAMES)
 def test_olveh_to_toml_to_olveh_byte_for_byte(name, tmp_path):
@@ -36,7 +50,7 @@ def test_olveh_to_toml_to_olveh_byte_for_byte(name, tmp_path):
     # the TOML reads as the same car: the same parameter record, engine.electric included
     original, converted = qsslap.load_vehicle(src), qsslap.load_vehicle(toml_path)
     assert_same_params(original, converted)
-    assert dict(converted.values) == dict(original.values)
+    assert in_si(converted) == in_si(original)  # an rpm written as its clean decimal: the same rad/s
     assert converted.values["engine.electric"] == original.values["engine.electric"]
     assert converted.name == original.name
     assert_same_params(original.without_overrides(), converted.without_overrides())
@@ -45,6 +59,10 @@ def test_olveh_to_toml_to_olveh_byte_for_byte(name, tmp_path):
     res = vf.convert(toml_path, back)
     assert back.read_bytes() == src.read_bytes()
     assert res["not_carried"] == []
+    # ... with clean numbers where a clean decimal is the same SI value (no 5500.000000000001)
+    text = toml_path.read_text(encoding="utf-8")
+    speeds = re.search(r"(?m)^speed_rpm = \[([^\]]*)\]", text)[1].split(",")
+    assert sum(len(x.strip()) > 12 for x in speeds) <= len(speeds) // 5, speeds
 
 
 def test_every_raw_olveh_is_covered():
