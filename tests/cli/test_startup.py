@@ -23,7 +23,10 @@ def empty_cache(tmp_path, monkeypatch):
     monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
     monkeypatch.setenv(compiled.NOTES_ENV, "1")  # stderr is captured, not a terminal
     for name in ("QSSLAP_JIT", compiled.NOTE_ENV, compiled.ROLE_ENV, compiled.BACKGROUND_ENV):
-        monkeypatch.delenv(name, raising=False)
+        # set, then removed: monkeypatch records the variable, so what choose_solver writes into os.environ is
+        # undone after the test (a QSSLAP_JIT=0 left behind would reach every later test's processes)
+        monkeypatch.setenv(name, "")
+        monkeypatch.delenv(name)
     return tmp_path / "cache"
 
 
@@ -68,6 +71,10 @@ def test_plain_python_asked_for_is_left_alone(empty_cache, monkeypatch, capsys):
     monkeypatch.setattr(compiled, "start_background_compile", lambda: pytest.fail("no background compile"))
     compiled.choose_solver(["event"])
     assert capsys.readouterr().err == "" and compiled.NOTE_ENV not in os.environ
+
+
+def test_what_choose_solver_sets_is_undone_after_each_test():
+    assert "QSSLAP_JIT" not in os.environ and compiled.NOTE_ENV not in os.environ
 
 
 def test_the_digest_is_the_native_backends(empty_cache):
