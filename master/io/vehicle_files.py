@@ -69,8 +69,12 @@ def _clean(x: float, factor: float | None) -> float:
     return clean if same else x
 
 
+#: the keys read in rpm and used in rad/s (an .OLVeh stores them in rad/s)
+RPM_KEYS = frozenset(key for key, factor in OLVEH_KEYS.values() if factor == 1.0 / RPM_TO_RADPS)
+
+
 def _value(val, key: str | None = None):
-    factor = RPM_TO_RADPS if key is not None and BY_NAME[key].unit == "rpm" else None
+    factor = RPM_TO_RADPS if key in RPM_KEYS else None
     if isinstance(val, (list, tuple)):
         arr = tomlkit.array()
         arr.extend(_clean(x, factor) for x in val)
@@ -468,7 +472,7 @@ def inputs_digest(vehicle, *, si: bool = False) -> str:
     import json
 
     def value(key, val):
-        if not si or BY_NAME[key].unit != "rpm":
+        if not si or key not in RPM_KEYS:
             return val
         return [float(x) * RPM_TO_RADPS for x in val] if isinstance(val, (list, tuple)) else float(val) * RPM_TO_RADPS
 
