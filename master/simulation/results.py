@@ -8,16 +8,21 @@ kW, g) appear only in the command line's tables and plots.
 from __future__ import annotations
 
 import functools
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-import pandas as pd
+
+if TYPE_CHECKING:  # imported where the DataFrame is made: a run that shows no channel does not load pandas
+    import pandas as pd
 
 from ..model import vehicle_kpis as load_transfer
 from ..model.quantities import CHANNEL, names, quantity
 
 #: channel name -> description (units in the names), in the channels' order (:mod:`qsslap.model.quantities`)
 CHANNELS = {name: quantity(name).description for name in names(CHANNEL)}
+
+#: "no kept capability queries" (4 x 0) for the compiled node stage
+_NO_QUERIES = np.empty((4, 0))
 
 
 class Result:
@@ -97,6 +102,19 @@ class Result:
         (:data:`qsslap.simulation.results.CHANNELS` describes each).
         """
         return self._solution.channels()
+
+    def channel_arrays(self) -> dict:
+        """The channels as numpy arrays (the values of :attr:`channels`, without building the DataFrame: what
+        the events read, so that a command that prints no channel does not load pandas).
+
+        Returns
+        -------
+        dict
+            Channel name -> numpy array, one value per mesh node, in the channels' order.
+        """
+        if "channels" in self.__dict__ or self._solution is None:
+            return {name: self.channels[name].to_numpy() for name in self.channels.columns}
+        return self._solution.channel_arrays()
 
     @property
     def lap_time_s(self) -> float:
@@ -184,6 +202,9 @@ class Solution:
             ch = pd.concat([ch, own], axis=1)
         return ch
 
+    def channel_arrays(self) -> dict:
+        return channel_arrays(self.mesh, self.v, self.vlim, self.dt, self.nodes)
+
     def kpi_nodes(self) -> Nodes:
         """The per-node arrays the KPIs read: :attr:`nodes` where they are built already; else, for the
         native backend, only the rows a KPI reads, from the passes' kept queries
@@ -246,8 +267,11 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
 
     s, kappa, grade = mesh.s_m, mesh.curvature_1pm, mesh.grade_rad
     if compat is None and getattr(caps, "backend", None) == "native" and K.ENABLED:
-        h, ax, nodes, wheel, res_work, drag_work, grade_work = K.native_nodes_c(
-            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, vlim, bool(mesh.closed), True)
+        # native_nodes_rec with no kept queries is native_nodes: one compiled function (and one
+        # first-run compile) for the KPIs and the channels
+        h, ax, nodes, wheel, res_work, drag_work, grade_work = K.native_nodes_rec_c(
+            caps.p, s, kappa, mesh.cell_curvature_1pm, grade, v, vlim, bool(mesh.closed), True, _NO_QUERIES,
+            _NO_QUERIES)
         return Nodes(h, ax, nodes, wheel, res_work, drag_work, grade_work)
     if compat == "optimumlap":
         h = np.diff(s)
@@ -286,10 +310,17 @@ def node_arrays(caps, mesh, v, vlim, compat=None, lowered=None) -> Nodes:
 
 def make_channels(mesh, v, vlim, dt, nd: Nodes) -> pd.DataFrame:
     """The channels (:data:`CHANNELS`) as a DataFrame, one row per node."""
+    import pandas as pd
+
+    return pd.DataFrame(channel_arrays(mesh, v, vlim, dt, nd))
+
+
+def channel_arrays(mesh, v, vlim, dt, nd: Nodes) -> dict:
+    """The channels (:data:`CHANNELS`) as numpy arrays, name -> array, in the channels' order."""
     kappa = mesh.curvature_1pm
     r = nd.nodes
     t = np.concatenate(([0.0], np.cumsum(dt)))
-    return pd.DataFrame({
+    return ({
         "s_m": mesh.s_m, "t_s": t, "v_mps": v, "v_limit_mps": vlim, "ax_mps2": nd.ax, "ay_mps2": v * v * kappa,
         "curvature_1pm": kappa, "gear": r[0].astype(int), "engine_speed_radps": r[1], "torque_Nm": r[2],
         "power_W": r[3], "drag_N": r[9], "downforce_N": r[10], "normal_load_N": r[11], "grip_used": r[8],
