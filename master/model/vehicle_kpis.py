@@ -19,9 +19,9 @@ All results are SI with unit-suffixed keys; display units belong to the command 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from qsslap_vehicle import envelope, loadtransfer
 from qsslap_vehicle.aero import downforce_N, drag_force_N
@@ -29,6 +29,9 @@ from qsslap_vehicle.constants import G_MPS2
 from qsslap_vehicle.powertrain import crossover_shift_speeds_mps, engine_force_N, rev_limit_speed_mps
 from qsslap_vehicle.tyre import traction_limit_N
 from qsslap_vehicle.units import MPS_TO_KMH
+
+if TYPE_CHECKING:  # pandas is imported where a DataFrame is made (start-up of the command line)
+    import pandas as pd
 
 V100_MPS = 100.0 / MPS_TO_KMH  #: 100 km/h
 EULER_DS_M = 0.1  #: OptimumLap's step of the vehicle KPIs
@@ -296,6 +299,8 @@ def load_transfer_channels(p, channels_df: pd.DataFrame, grade_rad) -> pd.DataFr
     grade = np.broadcast_to(np.asarray(grade_rad, dtype=float), v.shape)
     fi, fo, ri, ro = loadtransfer.wheel_loads_all_N(p, v, kappa, grade, ax)
     axle = loadtransfer.limiting_axle(p, kappa, grade)
+    import pandas as pd
+
     return pd.DataFrame({"fz_front_inner_N": fi, "fz_front_outer_N": fo, "fz_rear_inner_N": ri,
                          "fz_rear_outer_N": ro, "limiting_axle": np.asarray(axle, dtype=float)},
                         index=channels_df.index)

@@ -198,11 +198,14 @@ class Solution:
     def channels(self) -> pd.DataFrame:
         ch = make_channels(self.mesh, self.v, self.vlim, self.dt, self.nodes)
         if load_transfer.is_load_transfer(self.vehicle):  # the load-transfer model's own, after the others
+            import pandas as pd
+
             own = load_transfer.load_transfer_channels(self.vehicle.params(), ch, self.mesh.grade_rad)
             ch = pd.concat([ch, own], axis=1)
         return ch
 
     def channel_arrays(self) -> dict:
+        """The channels every model has, as arrays (the load-transfer model's own: :meth:`channels`)."""
         return channel_arrays(self.mesh, self.v, self.vlim, self.dt, self.nodes)
 
     def kpi_nodes(self) -> Nodes:
