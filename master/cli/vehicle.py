@@ -45,16 +45,20 @@ def cmd_convert(args) -> int:
 def dropped_warning(vehicle, keys) -> str:
     """The one warning line for the keys a conversion to ``.OLVeh`` drops: each with its value and what a car read
     back from the file gets instead (the schema's default), e.g. an E100 fuel density read back as gasoline's."""
-    from qsslap_vehicle.schema import BY_NAME
+    from qsslap_vehicle.schema import BY_NAME, CHOICES
+
+    def number(key, x):  # a choice by its name (model = "load_transfer"), as a file writes it
+        return repr(CHOICES[key][int(x)]).replace("'", '"') if key in CHOICES else f"{x:g}"
 
     parts = []
     for key in keys:
         spec, value = BY_NAME[key], vehicle.values.get(key)
-        shown = "[" + ", ".join(f"{x:g}" for x in value) + "]" if isinstance(value, (list, tuple)) else f"{value:g}"
+        shown = ("[" + ", ".join(f"{x:g}" for x in value) + "]" if isinstance(value, (list, tuple))
+                 else number(key, value))
         if key == "engine.electric":  # an .OLVeh reader decides it from the fuel energy density (docs/energy.md)
             back = "electric only where the fuel energy density is below 5 MJ/kg"
         else:
-            back = "computed" if spec.default is None else f"{spec.default:g}"
+            back = "computed" if spec.default is None else number(key, spec.default)
         parts.append(f"{key} = {shown} (read back as {back})")
     return ("  warning: conversion_drops: an .OLVeh has no field for " + "; ".join(parts)
             + ": left out of the file")

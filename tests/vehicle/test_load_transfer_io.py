@@ -47,7 +47,8 @@ def test_convert_to_olveh_names_the_load_transfer_keys_as_dropped(capsys, lt_fil
     assert {"model", "chassis.cg_height_m", "chassis.front_weight_fraction", "chassis.lltd_front",
             "drivetrain.layout", "brakes.bias_front"} <= set(res["not_carried"])
     code, out, err = run_cli(capsys, "vehicle", "convert", path, "-o", tmp_path / "again.OLVeh")
-    assert code == 0 and "has no field for model, " in out and "chassis.cg_height_m" in out, out + err
+    assert code == 0 and 'has no field for model = "load_transfer" (read back as "point_mass")' in out, out + err
+    assert 'drivetrain.layout = "AWD" (read back as "RWD")' in out and "chassis.cg_height_m = 0.3" in out, out
 
 
 def test_vehicle_show_lists_the_model_and_its_keys(capsys, lt_file):
