@@ -505,6 +505,8 @@ def build3(vehicle_path=None, output=None, validate=True, *, profile: str = "pub
         The FMU file (default: ``default_fmu_path(fmi=3)``).
     validate : bool or callable, default True
         As for :func:`build` (fmpy's validation and :func:`array_problems`).
+    profile : {"public", "master"}, default "public"
+        As for :func:`build`: ``public`` the FMU to ship, ``master`` the master's own (never shipped).
 
     Returns
     -------
